@@ -1,0 +1,230 @@
+//! The cluster model of MODEL.md section 2: N >= 3 sensors of one kind,
+//!
+//! ```text
+//! z_out = M z_in + b          (raw from true; M is N x 3, b is N)
+//! z_in  = M^+ (z_out - b)     (compensation, M^+ the Moore-Penrose pseudo-inverse)
+//! ```
+//!
+//! Both directions are one affine map of the rows, `out_k = A x_k + c`, applied by
+//! [`affine_rows`]; the pseudo-inverse and the rank check are [`pseudo_inverse`].
+
+use nalgebra::DMatrix;
+use ndarray::{Array2, ArrayView1, ArrayView2, Axis, Zip};
+
+use crate::CoreError;
+
+/// The Moore-Penrose pseudo-inverse of an (N, 3) matrix, with what the SVD says
+/// of its conditioning.
+#[derive(Debug, Clone)]
+pub struct PseudoInverse {
+    /// M^+, (3, N).
+    pub pinv: Array2<f64>,
+    /// Singular values of M, largest first.
+    pub singular_values: [f64; 3],
+    /// s_max / s_min.
+    pub condition_number: f64,
+}
+
+/// Compute M^+ for an (N, 3) matrix M with N >= 3 and rank 3.
+///
+/// The rank uses numpy's tolerance, `s_max * max(N, 3) * eps`. A rank below 3 is
+/// refused with the body-frame directions M cannot sense (right singular vectors
+/// of the vanishing singular values).
+pub fn pseudo_inverse(m: ArrayView2<'_, f64>) -> Result<PseudoInverse, CoreError> {
+    let (n, cols) = m.dim();
+    if cols != 3 || n < 3 {
+        return Err(CoreError::Shape(format!(
+            "M must be (N, 3) with N >= 3 sensors; got ({n}, {cols})"
+        )));
+    }
+    if m.iter().any(|v| !v.is_finite()) {
+        return Err(CoreError::Parameter(
+            "M must contain only finite numbers".to_string(),
+        ));
+    }
+    let mat = DMatrix::from_fn(n, 3, |i, j| m[[i, j]]);
+    let svd = mat.svd(true, true);
+    let (u, v_t) = match (svd.u, svd.v_t) {
+        (Some(u), Some(v_t)) => (u, v_t),
+        _ => {
+            return Err(CoreError::Parameter(
+                "the SVD of M did not converge".to_string(),
+            ))
+        }
+    };
+    // nalgebra does not promise an order: sort singular triplets, largest first.
+    let mut order = [0usize, 1, 2];
+    order.sort_by(|&a, &b| svd.singular_values[b].total_cmp(&svd.singular_values[a]));
+    let s: [f64; 3] = order.map(|k| svd.singular_values[k]);
+    let tol = s[0] * (n.max(3) as f64) * f64::EPSILON;
+    let rank = s.iter().filter(|&&x| x > tol).count();
+    if rank < 3 {
+        let null_directions = order[rank..]
+            .iter()
+            .map(|&k| {
+                let mut d = [v_t[(k, 0)], v_t[(k, 1)], v_t[(k, 2)]];
+                // Sign convention: largest component positive, for a readable message.
+                let big = d
+                    .iter()
+                    .copied()
+                    .max_by(|a, b| a.abs().total_cmp(&b.abs()))
+                    .unwrap_or(1.0);
+                if big < 0.0 {
+                    d = d.map(|x| -x);
+                }
+                // Round-off dust (and -0.0) would only obscure the message.
+                d.map(|x| if x.abs() < 1e-12 { 0.0 } else { x })
+            })
+            .collect();
+        return Err(CoreError::RankDeficient {
+            rank,
+            null_directions,
+            singular_values: s.to_vec(),
+        });
+    }
+    // M^+ = V S^-1 U^T.
+    let mut pinv = Array2::<f64>::zeros((3, n));
+    for &k in &order {
+        let inv_s = 1.0 / svd.singular_values[k];
+        for r in 0..3 {
+            let vr = v_t[(k, r)] * inv_s;
+            for c in 0..n {
+                pinv[[r, c]] += vr * u[(c, k)];
+            }
+        }
+    }
+    Ok(PseudoInverse {
+        pinv,
+        singular_values: s,
+        condition_number: s[0] / s[2],
+    })
+}
+
+/// Rows per block in the strided path: a block of input and output stays in L2.
+const BLOCK_ROWS: usize = 2048;
+
+/// Apply `out_k = A x_k + c` to every row `x_k` of `x`.
+///
+/// `x` is (K, p) with any strides (C- or Fortran-ordered, sliced); `a` is (m, p);
+/// `c` is (m,). Returns (K, m), C-ordered. NaN in a row gives NaN in that row's
+/// outputs. Memory traffic is one read of `x` and one write of the result.
+pub fn affine_rows(
+    x: ArrayView2<'_, f64>,
+    a: ArrayView2<'_, f64>,
+    c: ArrayView1<'_, f64>,
+) -> Result<Array2<f64>, CoreError> {
+    let (k, p) = x.dim();
+    let (m, pa) = a.dim();
+    if pa != p || c.len() != m {
+        return Err(CoreError::Shape(format!(
+            "affine map of shape ({m}, {pa}) + ({},) cannot apply to rows of length {p}",
+            c.len()
+        )));
+    }
+    let a_rows: Vec<f64> = a.iter().copied().collect(); // C order, m x p
+    let c_vec: Vec<f64> = c.iter().copied().collect();
+    let mut out = Array2::<f64>::zeros((k, m));
+    if k == 0 {
+        return Ok(out);
+    }
+    if let (Some(xs), Some(os)) = (x.as_slice(), out.as_slice_mut()) {
+        // C-contiguous rows: one pass, row by row. The sum runs in the same
+        // order as in the strided path, so every layout gives identical bits.
+        for (xr, or) in xs.chunks_exact(p).zip(os.chunks_exact_mut(m)) {
+            for (j, o) in or.iter_mut().enumerate() {
+                let arow = &a_rows[j * p..(j + 1) * p];
+                let mut acc = c_vec[j];
+                for (aa, xx) in arow.iter().zip(xr) {
+                    acc += aa * xx;
+                }
+                *o = acc;
+            }
+        }
+        return Ok(out);
+    }
+    // Any other layout: blocks of rows, one input column at a time, so a
+    // Fortran-ordered input is read along its contiguous columns.
+    for (xb, mut ob) in x
+        .axis_chunks_iter(Axis(0), BLOCK_ROWS)
+        .zip(out.axis_chunks_iter_mut(Axis(0), BLOCK_ROWS))
+    {
+        for j in 0..m {
+            let mut oc = ob.column_mut(j);
+            oc.fill(c_vec[j]);
+            for i in 0..p {
+                let aij = a_rows[j * p + i];
+                Zip::from(&mut oc)
+                    .and(xb.column(i))
+                    .for_each(|o, &xx| *o += aij * xx);
+            }
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::{array, Array1, ShapeBuilder};
+
+    #[test]
+    fn pinv_of_a_redundant_cluster_is_a_left_inverse() {
+        let m = array![
+            [1.01, 0.002, -0.003],
+            [0.001, 0.99, 0.004],
+            [0.002, -0.001, 1.02],
+            [0.577, 0.577, 0.577],
+        ];
+        let p = pseudo_inverse(m.view()).unwrap();
+        let eye = p.pinv.dot(&m);
+        for i in 0..3 {
+            for j in 0..3 {
+                let want = if i == j { 1.0 } else { 0.0 };
+                assert!((eye[[i, j]] - want).abs() < 1e-12);
+            }
+        }
+        assert!(p.condition_number >= 1.0);
+    }
+
+    #[test]
+    fn rank_deficient_names_the_blind_direction() {
+        let m = array![[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0]];
+        match pseudo_inverse(m.view()) {
+            Err(CoreError::RankDeficient {
+                rank,
+                null_directions,
+                ..
+            }) => {
+                assert_eq!(rank, 2);
+                let d = null_directions[0];
+                assert!((d[2] - 1.0).abs() < 1e-12, "{d:?}");
+            }
+            other => panic!("expected rank deficiency, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn affine_rows_same_for_every_layout() {
+        let k = 5000;
+        let xc = Array2::from_shape_fn((k, 4), |(r, c)| ((r * 7 + c * 13) % 17) as f64 - 8.0);
+        let mut xf = Array2::<f64>::zeros((k, 4).f());
+        xf.assign(&xc);
+        let a = array![[1.0, 2.0, 0.5, -1.0], [0.0, -1.0, 3.0, 0.25], [2.0, 0.0, 0.0, 1.0]];
+        let c = Array1::from(vec![0.1, -0.2, 0.3]);
+        let oc = affine_rows(xc.view(), a.view(), c.view()).unwrap();
+        let of = affine_rows(xf.view(), a.view(), c.view()).unwrap();
+        let want = xc.dot(&a.t()) + &c;
+        assert_eq!(oc, of);
+        for (g, w) in oc.iter().zip(want.iter()) {
+            assert!((g - w).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn affine_rows_refuses_mismatched_shapes() {
+        let x = Array2::<f64>::zeros((3, 4));
+        let a = Array2::<f64>::zeros((3, 3));
+        let c = Array1::<f64>::zeros(3);
+        assert!(affine_rows(x.view(), a.view(), c.view()).is_err());
+    }
+}

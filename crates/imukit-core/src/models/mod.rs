@@ -1,0 +1,10 @@
+//! The systematic-error models (MODEL.md sections 1 and 2).
+//!
+//! - [`sensor`]: one sensing axis, true input -> output and back
+//!   (dead zone, scale factor with sign asymmetry, k2/k3 nonlinearity, bias,
+//!   saturation, quantization).
+//! - [`cluster`]: N >= 3 sensors of one kind, `z_out = M z_in + b`, and its
+//!   compensation `z_in = M^+ (z_out - b)`.
+
+pub mod cluster;
+pub mod sensor;

@@ -1,0 +1,20 @@
+"""The ``imukit`` command line.
+
+Each command lives in its own module of this package and registers itself on
+:data:`imukit.cli.app.app`; this module imports them and runs the app.
+Exit codes: 0 success, 1 the data cannot support the requested result,
+2 bad usage or unreadable input.
+"""
+
+from __future__ import annotations
+
+from imukit.cli import demo, simulate  # noqa: F401  (they register their commands)
+from imukit.cli.app import app
+
+
+def main() -> None:
+    """Entry point of the ``imukit`` script."""
+    app()
+
+
+__all__ = ["app", "main"]

@@ -1,0 +1,70 @@
+"""The Earth as a source of known inputs: local normal gravity and Earth rate.
+
+Navigation frame: local level East-North-Up (ENU), z up. At rest, an
+accelerometer senses the specific force ``+g`` along up (``[0, 0, g]`` in ENU),
+a gyroscope the Earth rate ``[0, W cos(lat), W sin(lat)]``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from imukit._arrays import FloatArray, finite_scalar
+
+# WGS-84 defining and derived constants (NIMA TR8350.2).
+WGS84_A = 6378137.0
+"""Semi-major axis, m."""
+WGS84_F = 1.0 / 298.257223563
+"""Flattening."""
+WGS84_GAMMA_E = 9.7803253359
+"""Normal gravity at the equator, m/s^2."""
+WGS84_K = 0.00193185265241
+"""Somigliana constant."""
+WGS84_E2 = 0.00669437999013
+"""First eccentricity squared."""
+WGS84_M = 0.00344978650684
+"""omega^2 a^2 b / GM."""
+EARTH_RATE = 7.292115e-5
+"""Earth's rotation rate (WGS-84), rad/s."""
+STANDARD_GRAVITY = 9.80665
+"""Standard gravity g_n (the 'g' of 'g units'), m/s^2."""
+
+
+def normal_gravity(latitude_deg: float, height_m: float = 0.0) -> float:
+    """Magnitude of WGS-84 normal gravity, m/s^2.
+
+    Somigliana's closed formula on the ellipsoid, with the second-order free-air
+    correction for ellipsoidal height (NIMA TR8350.2 eq. 4-1 and 4-3).
+
+    Parameters
+    ----------
+    latitude_deg
+        Geodetic latitude, degrees in [-90, 90].
+    height_m
+        Height above the ellipsoid, m (|h| < 20 km: the series holds there).
+    """
+    lat = finite_scalar("latitude_deg", latitude_deg)
+    h = finite_scalar("height_m", height_m)
+    if abs(lat) > 90.0:
+        raise ValueError(f"latitude_deg must be in [-90, 90]; got {lat}")
+    if abs(h) > 20_000.0:
+        raise ValueError(f"height_m must be within +/- 20 km of the ellipsoid; got {h}")
+    s2 = math.sin(math.radians(lat)) ** 2
+    g0 = WGS84_GAMMA_E * (1.0 + WGS84_K * s2) / math.sqrt(1.0 - WGS84_E2 * s2)
+    a = WGS84_A
+    return g0 * (
+        1.0 - 2.0 / a * (1.0 + WGS84_F + WGS84_M - 2.0 * WGS84_F * s2) * h + 3.0 * h * h / (a * a)
+    )
+
+
+def earth_rate_enu(latitude_deg: float) -> FloatArray:
+    """Earth rotation rate in the local ENU frame, (3,) rad/s."""
+    lat = math.radians(finite_scalar("latitude_deg", latitude_deg))
+    return np.array([0.0, EARTH_RATE * math.cos(lat), EARTH_RATE * math.sin(lat)])
+
+
+def specific_force_at_rest_enu(g: float) -> FloatArray:
+    """Specific force sensed at rest in ENU, (3,) m/s^2: ``[0, 0, g]``."""
+    return np.array([0.0, 0.0, finite_scalar("g", g, minimum=0.0)])

@@ -1,0 +1,61 @@
+"""Input-axis layouts of sensor clusters, as (N, 3) arrays of unit vectors.
+
+Use with :meth:`imukit.ClusterModel.from_axes`. Redundant skewed layouts
+(N > 3) let a cluster keep sensing every direction when a sensor fails.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from imukit._arrays import FloatArray
+
+
+def orthogonal() -> FloatArray:
+    """The three body axes x, y, z: (3, 3) identity."""
+    return np.eye(3)
+
+
+def cone(n: int = 4, half_angle: float | None = None, *, azimuth: float = 0.0) -> FloatArray:
+    """``n`` axes evenly spaced on a cone about body z.
+
+    Parameters
+    ----------
+    n
+        Number of sensors, >= 3.
+    half_angle
+        Angle between each axis and z (rad). Default ``acos(1/sqrt(3))``
+        (54.74 deg), for which the layout's information matrix ``A^T A`` is
+        isotropic (``n/3 I``), the best conditioning a cone can have.
+    azimuth
+        Azimuth of the first axis from body x (rad).
+    """
+    if n < 3:
+        raise ValueError(f"a cone needs n >= 3 sensors; got {n}")
+    a = math.acos(1.0 / math.sqrt(3.0)) if half_angle is None else float(half_angle)
+    if not 0.0 < a < math.pi:
+        raise ValueError(f"half_angle must be in (0, pi) rad; got {a}")
+    phi = azimuth + 2.0 * math.pi * np.arange(n) / n
+    return np.column_stack(
+        [math.sin(a) * np.cos(phi), math.sin(a) * np.sin(phi), np.full(n, math.cos(a))]
+    )
+
+
+def dodecahedron() -> FloatArray:
+    """Six axes along the face normals of a regular dodecahedron (one of each
+    antipodal pair): the classic six-sensor redundant layout, any two axes
+    63.43 deg apart, information matrix ``2 I``."""
+    phi = (1.0 + math.sqrt(5.0)) / 2.0
+    v = np.array(
+        [
+            [0.0, 1.0, phi],
+            [0.0, -1.0, phi],
+            [1.0, phi, 0.0],
+            [-1.0, phi, 0.0],
+            [phi, 0.0, 1.0],
+            [phi, 0.0, -1.0],
+        ]
+    )
+    return v / np.linalg.norm(v, axis=1, keepdims=True)

@@ -13,6 +13,14 @@ Sensor-level errors of one axis live in :class:`SensorModel`, the cluster in
 from __future__ import annotations
 
 from imukit._core import __version__
+from imukit.calibration_file import ImuCalibration, load_calibration
 from imukit.models import ClusterModel, CompositeModel, SensorModel
 
-__all__ = ["ClusterModel", "CompositeModel", "SensorModel", "__version__"]
+__all__ = [
+    "ClusterModel",
+    "CompositeModel",
+    "ImuCalibration",
+    "SensorModel",
+    "__version__",
+    "load_calibration",
+]

@@ -8,7 +8,10 @@
 //! Conventions: SI units, arrays are (samples, axes), time runs along axis 0.
 
 pub mod error;
+pub mod field;
 pub mod models;
+pub mod noise;
 pub mod sim;
+pub mod statics;
 
 pub use error::CoreError;

@@ -3,7 +3,10 @@
 use imukit_core::models::cluster::{affine_rows as core_affine_rows, pseudo_inverse};
 use imukit_core::models::sensor::{Quantizer, Sensor, SensorParams};
 use imukit_core::CoreError;
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayDyn, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArrayDyn};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyArrayDyn, PyReadonlyArray1, PyReadonlyArray2,
+    PyReadonlyArrayDyn,
+};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
@@ -104,7 +107,9 @@ fn affine_rows<'py>(
     c: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let (x, a, c) = (x.as_array(), a.as_array(), c.as_array());
-    let out = py.detach(|| core_affine_rows(x, a, c)).map_err(value_error)?;
+    let out = py
+        .detach(|| core_affine_rows(x, a, c))
+        .map_err(value_error)?;
     Ok(out.into_pyarray(py))
 }
 

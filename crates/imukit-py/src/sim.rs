@@ -16,7 +16,9 @@ fn gauss_markov<'py>(
     x0: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let (w, phi, x0) = (w.as_array(), phi.as_array(), x0.as_array());
-    let out = py.detach(|| core_gauss_markov(w, phi, x0)).map_err(value_error)?;
+    let out = py
+        .detach(|| core_gauss_markov(w, phi, x0))
+        .map_err(value_error)?;
     Ok(out.into_pyarray(py))
 }
 

@@ -1,5 +1,6 @@
 """The typer application every command module registers on, and the shared
-ways commands report failure (exit codes 1 and 2 with a message, no traceback)."""
+ways commands report failure (exit codes 1 and 2 with a message, no traceback).
+"""
 
 from __future__ import annotations
 

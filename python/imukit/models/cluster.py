@@ -139,14 +139,17 @@ class ClusterModel:
             the other axes, so every row has norm ``gain (1 + S_ii)`` exactly.
         """
         s = as_vector("scale_factor", scale_factor, 3)
-        g = np.zeros((3, 3)) if misalignment is None else as_float_array(
-            "misalignment", misalignment, allow_nan=False
+        g = (
+            np.zeros((3, 3))
+            if misalignment is None
+            else as_float_array("misalignment", misalignment, allow_nan=False)
         )
         if g.shape != (3, 3):
             raise ValueError(f"misalignment must be (3, 3) angles in rad; got {g.shape}")
         if np.any(np.diag(g) != 0):
-            raise ValueError("misalignment must have a zero diagonal (an axis cannot tilt "
-                             "towards itself)")
+            raise ValueError(
+                "misalignment must have a zero diagonal (an axis cannot tilt towards itself)"
+            )
         if exact:
             axes = np.sin(g)
             rest = 1.0 - np.sum(axes**2, axis=1)

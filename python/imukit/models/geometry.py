@@ -46,7 +46,8 @@ def cone(n: int = 4, half_angle: float | None = None, *, azimuth: float = 0.0) -
 def dodecahedron() -> FloatArray:
     """Six axes along the face normals of a regular dodecahedron (one of each
     antipodal pair): the classic six-sensor redundant layout, any two axes
-    63.43 deg apart, information matrix ``2 I``."""
+    63.43 deg apart, information matrix ``2 I``.
+    """
     phi = (1.0 + math.sqrt(5.0)) / 2.0
     v = np.array(
         [
@@ -58,4 +59,5 @@ def dodecahedron() -> FloatArray:
             [phi, 0.0, -1.0],
         ]
     )
-    return v / np.linalg.norm(v, axis=1, keepdims=True)
+    unit: FloatArray = v / np.linalg.norm(v, axis=1, keepdims=True)
+    return unit

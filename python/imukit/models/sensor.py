@@ -92,7 +92,8 @@ class SensorModel:
     @property
     def params(self) -> tuple[float, float, float, float, float, float, float, float]:
         """The parameter vector in the core's order (bias, scale_factor, asymmetry,
-        k2, k3, dead_zone, quantum, saturation)."""
+        k2, k3, dead_zone, quantum, saturation).
+        """
         return (
             self.bias,
             self.scale_factor,
@@ -107,13 +108,15 @@ class SensorModel:
     @property
     def monotonic_range(self) -> tuple[float, float]:
         """Interval ``(u_min, u_max)`` of ``u`` (the input past the dead zone) on
-        which the nonlinearity is one-to-one; infinite ends mean unbounded."""
+        which the nonlinearity is one-to-one; infinite ends mean unbounded.
+        """
         return _core.sensor_monotonic_range(self.params)
 
     @property
     def max_quantization_error(self) -> float:
         """Bound of the quantization error of one sample (and, with the
-        accumulating quantizer, of the cumulative sum): ``quantum / 2``."""
+        accumulating quantizer, of the cumulative sum): ``quantum / 2``.
+        """
         return 0.5 * self.quantum
 
     def output(

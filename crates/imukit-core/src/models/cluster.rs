@@ -100,6 +100,40 @@ pub fn pseudo_inverse(m: ArrayView2<'_, f64>) -> Result<PseudoInverse, CoreError
     })
 }
 
+/// `out_k = A x_k + c` over C-contiguous rows of width `P` into rows of width `M`.
+/// The sum runs `c + a_0 x_0 + a_1 x_1 + ...` in every path, so all layouts give
+/// identical bits.
+fn rows_fixed<const P: usize, const M: usize>(xs: &[f64], os: &mut [f64], a: &[f64], c: &[f64]) {
+    let mut am = [[0.0; P]; M];
+    for (j, row) in am.iter_mut().enumerate() {
+        row.copy_from_slice(&a[j * P..(j + 1) * P]);
+    }
+    let mut cm = [0.0; M];
+    cm.copy_from_slice(c);
+    for (xr, or) in xs.chunks_exact(P).zip(os.chunks_exact_mut(M)) {
+        let xr: &[f64; P] = xr.try_into().expect("chunk of width P");
+        for j in 0..M {
+            let mut acc = cm[j];
+            for i in 0..P {
+                acc += am[j][i] * xr[i];
+            }
+            or[j] = acc;
+        }
+    }
+}
+
+fn rows_dynamic(xs: &[f64], os: &mut [f64], p: usize, m: usize, a: &[f64], c: &[f64]) {
+    for (xr, or) in xs.chunks_exact(p).zip(os.chunks_exact_mut(m)) {
+        for (j, o) in or.iter_mut().enumerate() {
+            let mut acc = c[j];
+            for (aa, xx) in a[j * p..(j + 1) * p].iter().zip(xr) {
+                acc += aa * xx;
+            }
+            *o = acc;
+        }
+    }
+}
+
 /// Rows per block in the strided path: a block of input and output stays in L2.
 const BLOCK_ROWS: usize = 2048;
 
@@ -128,17 +162,17 @@ pub fn affine_rows(
         return Ok(out);
     }
     if let (Some(xs), Some(os)) = (x.as_slice(), out.as_slice_mut()) {
-        // C-contiguous rows: one pass, row by row. The sum runs in the same
-        // order as in the strided path, so every layout gives identical bits.
-        for (xr, or) in xs.chunks_exact(p).zip(os.chunks_exact_mut(m)) {
-            for (j, o) in or.iter_mut().enumerate() {
-                let arow = &a_rows[j * p..(j + 1) * p];
-                let mut acc = c_vec[j];
-                for (aa, xx) in arow.iter().zip(xr) {
-                    acc += aa * xx;
-                }
-                *o = acc;
-            }
+        // C-contiguous rows: one pass, row by row, with the common cluster sizes
+        // unrolled at compile time.
+        match (p, m) {
+            (3, 3) => rows_fixed::<3, 3>(xs, os, &a_rows, &c_vec),
+            (4, 3) => rows_fixed::<4, 3>(xs, os, &a_rows, &c_vec),
+            (5, 3) => rows_fixed::<5, 3>(xs, os, &a_rows, &c_vec),
+            (6, 3) => rows_fixed::<6, 3>(xs, os, &a_rows, &c_vec),
+            (3, 4) => rows_fixed::<3, 4>(xs, os, &a_rows, &c_vec),
+            (3, 5) => rows_fixed::<3, 5>(xs, os, &a_rows, &c_vec),
+            (3, 6) => rows_fixed::<3, 6>(xs, os, &a_rows, &c_vec),
+            _ => rows_dynamic(xs, os, p, m, &a_rows, &c_vec),
         }
         return Ok(out);
     }
@@ -209,7 +243,11 @@ mod tests {
         let xc = Array2::from_shape_fn((k, 4), |(r, c)| ((r * 7 + c * 13) % 17) as f64 - 8.0);
         let mut xf = Array2::<f64>::zeros((k, 4).f());
         xf.assign(&xc);
-        let a = array![[1.0, 2.0, 0.5, -1.0], [0.0, -1.0, 3.0, 0.25], [2.0, 0.0, 0.0, 1.0]];
+        let a = array![
+            [1.0, 2.0, 0.5, -1.0],
+            [0.0, -1.0, 3.0, 0.25],
+            [2.0, 0.0, 0.0, 1.0]
+        ];
         let c = Array1::from(vec![0.1, -0.2, 0.3]);
         let oc = affine_rows(xc.view(), a.view(), c.view()).unwrap();
         let of = affine_rows(xf.view(), a.view(), c.view()).unwrap();

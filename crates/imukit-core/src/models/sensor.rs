@@ -92,6 +92,9 @@ pub struct Sensor {
     u_max: f64,
     /// Smallest `u <= 0` from which the nonlinearity increases (may be -inf).
     u_min: f64,
+    /// Image of the monotonic range: `nonlinearity(u_min..u_max)`.
+    v_min: f64,
+    v_max: f64,
 }
 
 /// Smallest positive root of `c0 + c1 t + c2 t^2` (t > 0), or +inf if none.
@@ -162,13 +165,22 @@ impl Sensor {
         let u_max = first_positive_root(gain_pos, 2.0 * p.k2, 3.0 * p.k3);
         // For u < 0 substitute u = -t, t > 0: g - 2 k2 t + 3 k3 t^2.
         let u_min = -first_positive_root(gain_neg, -2.0 * p.k2, 3.0 * p.k3);
-        Ok(Sensor {
+        let mut s = Sensor {
             p,
             gain_pos,
             gain_neg,
             u_max,
             u_min,
-        })
+            v_min: f64::NEG_INFINITY,
+            v_max: f64::INFINITY,
+        };
+        if u_max.is_finite() {
+            s.v_max = s.nonlinearity(u_max);
+        }
+        if u_min.is_finite() {
+            s.v_min = s.nonlinearity(u_min);
+        }
+        Ok(s)
     }
 
     /// The parameters.
@@ -206,7 +218,11 @@ impl Sensor {
     #[inline]
     pub fn analog(&self, x: f64) -> f64 {
         let d = self.p.dead_zone;
-        let u = if x.abs() <= d { 0.0 } else { x - d * x.signum() };
+        let u = if x.abs() <= d {
+            0.0
+        } else {
+            x - d * x.signum()
+        };
         let w = self.nonlinearity(u) + self.p.bias;
         // NaN passes through clamp unchanged.
         w.clamp(-self.p.saturation, self.p.saturation)
@@ -235,41 +251,39 @@ impl Sensor {
         if v == 0.0 || v.is_nan() {
             return v;
         }
-        let (lo0, hi0, g) = if v > 0.0 {
-            (0.0, self.u_max, self.gain_pos)
+        if v > self.v_max || v < self.v_min {
+            return f64::NAN;
+        }
+        let g = if v > 0.0 {
+            self.gain_pos
         } else {
-            (self.u_min, 0.0, self.gain_neg)
+            self.gain_neg
         };
-        // Bracket [lo, hi] with nonlinearity(lo) <= v <= nonlinearity(hi).
-        let (mut lo, mut hi) = (lo0, hi0);
-        if v > 0.0 {
-            if hi.is_finite() {
-                if self.nonlinearity(hi) < v {
-                    return f64::NAN;
-                }
-            } else {
-                hi = (v / g).max(f64::MIN_POSITIVE);
-                while self.nonlinearity(hi) < v {
-                    hi *= 2.0;
-                    if !hi.is_finite() {
-                        return f64::NAN;
-                    }
-                }
-            }
-        } else if lo.is_finite() {
-            if self.nonlinearity(lo) > v {
-                return f64::NAN;
-            }
+        if self.p.k2 == 0.0 && self.p.k3 == 0.0 {
+            return v / g;
+        }
+        // Bracket [lo, hi] on the branch of sign(v); an infinite end is replaced
+        // by doubling until it encloses the root.
+        let (mut lo, mut hi) = if v > 0.0 {
+            (0.0, self.u_max)
         } else {
+            (self.u_min, 0.0)
+        };
+        if v > 0.0 && !hi.is_finite() {
+            hi = (v / g).max(f64::MIN_POSITIVE);
+            while self.nonlinearity(hi) < v {
+                hi *= 2.0;
+            }
+        } else if v < 0.0 && !lo.is_finite() {
             lo = (v / g).min(-f64::MIN_POSITIVE);
             while self.nonlinearity(lo) > v {
                 lo *= 2.0;
-                if !lo.is_finite() {
-                    return f64::NAN;
-                }
             }
         }
-        let mut u = (v / g).clamp(lo, hi);
+        // Start from the first-order series inverse, u = w - (k2 w^2 + k3 w^3)/g
+        // with w = v/g: Newton then needs one or two steps for mild nonlinearity.
+        let w = v / g;
+        let mut u = (w - w * w * (self.p.k2 + w * self.p.k3) / g).clamp(lo, hi);
         for _ in 0..200 {
             let r = self.nonlinearity(u) - v;
             if r == 0.0 {
@@ -280,12 +294,11 @@ impl Sensor {
             } else {
                 lo = u;
             }
-            let slope = self.nonlinearity_slope(u);
-            let mut next = u - r / slope;
+            let mut next = u - r / self.nonlinearity_slope(u);
             if !(next > lo && next < hi) {
                 next = 0.5 * (lo + hi);
             }
-            if (next - u).abs() <= 2.0 * f64::EPSILON * u.abs() || next == u {
+            if (next - u).abs() <= 2.0 * f64::EPSILON * u.abs() {
                 return next;
             }
             u = next;
@@ -409,10 +422,7 @@ mod tests {
                 continue;
             }
             let back = s.input_one(s.output_one(x));
-            assert!(
-                (back - x).abs() <= 1e-12 * x.abs(),
-                "x={x} back={back}"
-            );
+            assert!((back - x).abs() <= 1e-12 * x.abs(), "x={x} back={back}");
         }
     }
 

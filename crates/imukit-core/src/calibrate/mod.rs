@@ -1,0 +1,7 @@
+//! Calibration estimators (MODEL.md section 3): the calibration parameters
+//! `theta = [M | b]` (and sensor-level terms) from known inputs and measured outputs.
+//!
+//! - [`kalman`]: the recursive estimator, a square-root information filter over
+//!   theta with random-walk process noise, innovation gating and stop/resume.
+
+pub mod kalman;

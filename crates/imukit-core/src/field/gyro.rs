@@ -1,0 +1,433 @@
+//! Gyroscope scale and misalignment from the rotations between rests.
+//!
+//! The calibrated rate is `w = T y` with `y = raw - b_g - S_g a` (bias and
+//! g-sensitivity already known from the rests) and `T = M_g^-1`, 9 parameters
+//! `vec(T)` row by row. Integrating `w` over the motion from rest k to rest k+1
+//! gives the body rotation `R_k` (body at the end relative to the start), which
+//! must turn the gravity direction measured at rest k into the one at rest k+1:
+//! `R_k^T u_k = u_{k+1}`. The residual is that difference projected on the plane
+//! perpendicular to `u_{k+1}` (the rotation about gravity is not seen), 2 numbers
+//! per motion.
+//!
+//! Integration: the rate is taken piecewise linear between samples, and each step
+//! is the exact rotation `Exp(phi_j)` with the fourth-order Magnus vector
+//! `phi_j = dt (w_j + w_{j+1})/2 + dt^2/12 w_j x w_{j+1}` (exact for a rate of
+//! constant direction and accurate to O(dt^5) otherwise; no Euler step anywhere).
+//! The Jacobian is analytic: with `R_j` the rotation after j steps and `J_r` the
+//! right Jacobian, `R(T + dT) ~= R Exp(R^T sum_j R_j J_r(phi_j) dphi_j)`.
+
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use ndarray::{ArrayView1, ArrayView2};
+
+use super::lm::{fisher_covariance, levenberg_marquardt};
+use super::so3::{exp_and_right_jacobian, skew};
+use crate::CoreError;
+
+fn row(a: &ArrayView2<'_, f64>, i: usize) -> Vector3<f64> {
+    Vector3::new(a[[i, 0]], a[[i, 1]], a[[i, 2]])
+}
+
+/// Rotation over samples `start..=end` (steps start -> end) of the rate `T y`, and
+/// the derivative of its right perturbation with respect to `vec(T)` (3 x 9),
+/// when `with_jacobian`.
+pub fn integrate_motion(
+    t: &ArrayView1<'_, f64>,
+    y: &ArrayView2<'_, f64>,
+    tm: &Matrix3<f64>,
+    start: usize,
+    end: usize,
+    with_jacobian: bool,
+) -> (Matrix3<f64>, nalgebra::SMatrix<f64, 3, 9>) {
+    let mut r = Matrix3::identity();
+    let mut h = nalgebra::SMatrix::<f64, 3, 9>::zeros();
+    if end <= start {
+        return (r, h);
+    }
+    let mut y0 = row(y, start);
+    let mut w0 = tm * y0;
+    for j in start..end {
+        let y1 = row(y, j + 1);
+        let w1 = tm * y1;
+        let dt = t[j + 1] - t[j];
+        let phi = (w0 + w1) * (0.5 * dt) + w0.cross(&w1) * (dt * dt / 12.0);
+        let (e, jr) = exp_and_right_jacobian(&phi);
+        r *= e;
+        if with_jacobian {
+            // d phi / d T_ab = dt/2 (y0_b + y1_b) e_a + dt^2/12 (y0_b e_a x w1 + y1_b w0 x e_a)
+            let rj = r * jr;
+            let c = dt * dt / 12.0;
+            for a in 0..3 {
+                let ea = Vector3::ith(a, 1.0);
+                let p = rj.column(a).into_owned();
+                let q1 = rj * ea.cross(&w1);
+                let q2 = rj * w0.cross(&ea);
+                for b in 0..3 {
+                    let col =
+                        p * (0.5 * dt * (y0[b] + y1[b])) + q1 * (c * y0[b]) + q2 * (c * y1[b]);
+                    h.set_column(3 * a + b, &col);
+                }
+            }
+        }
+        y0 = y1;
+        w0 = w1;
+    }
+    let g = r.transpose() * h;
+    (r, g)
+}
+
+/// Two unit vectors spanning the plane perpendicular to the unit vector `u`
+/// (rows of the 2 x 3 projection).
+pub fn tangent_basis(u: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    let pick = if u.x.abs() < 0.6 {
+        Vector3::x()
+    } else if u.y.abs() < 0.6 {
+        Vector3::y()
+    } else {
+        Vector3::z()
+    };
+    let e1 = u.cross(&pick).normalize();
+    let e2 = u.cross(&e1);
+    (e1, e2)
+}
+
+/// The gyroscope fit.
+#[derive(Debug, Clone)]
+pub struct GyroFit {
+    /// `vec(T)`, T = M_g^-1, row by row.
+    pub theta: Vec<f64>,
+    /// Inverse Fisher information of `vec(T)` (9 x 9 row-major), `None` if singular.
+    pub covariance: Option<Vec<f64>>,
+    /// Residual per motion in the tangent plane of the arrival direction (rad), (K, 2).
+    pub residuals: Vec<[f64; 2]>,
+    /// Rotation of each motion at the optimum, row-major.
+    pub rotations: Vec<[f64; 9]>,
+    /// Tangent basis of each residual (rows e1, e2), row-major 2 x 3.
+    pub bases: Vec<[f64; 6]>,
+    /// Whitened Jacobian at the optimum, (2K, 9) row-major.
+    pub jacobian: Vec<f64>,
+    /// Sum of squared whitened residuals.
+    pub chi2: f64,
+    /// Accepted Levenberg-Marquardt steps.
+    pub iterations: usize,
+}
+
+/// Inputs of the rotation fit, checked once.
+pub struct Motions<'a> {
+    /// Time (s), (n,).
+    pub t: ArrayView1<'a, f64>,
+    /// Bias- and g-sensitivity-corrected raw rate, (n, 3).
+    pub y: ArrayView2<'a, f64>,
+    /// (start, end) sample of each motion: the last sample of one rest, the first of the next.
+    pub spans: Vec<(usize, usize)>,
+    /// Gravity direction at the start of each motion (unit, body frame), (K, 3).
+    pub u_from: ArrayView2<'a, f64>,
+    /// Gravity direction at the end of each motion, (K, 3).
+    pub u_to: ArrayView2<'a, f64>,
+    /// Standard deviation of each residual component (rad), (K,).
+    pub sigma: ArrayView1<'a, f64>,
+}
+
+impl Motions<'_> {
+    fn check(&self) -> Result<(), CoreError> {
+        let n = self.t.len();
+        let k = self.spans.len();
+        if self.y.dim() != (n, 3) {
+            return Err(CoreError::Shape(format!(
+                "the rate must be (n, 3) with n = len(t) = {n}; got {:?}",
+                self.y.dim()
+            )));
+        }
+        if self.u_from.dim() != (k, 3) || self.u_to.dim() != (k, 3) || self.sigma.len() != k {
+            return Err(CoreError::Shape(format!(
+                "u_from, u_to must be (K, 3) and sigma (K,) with K = {k} motions"
+            )));
+        }
+        if let Some(&(s, e)) = self.spans.iter().find(|&&(s, e)| e >= n || s > e) {
+            return Err(CoreError::Parameter(format!(
+                "motion span ({s}, {e}) is not within the {n} samples"
+            )));
+        }
+        if self.sigma.iter().any(|&s| !(s.is_finite() && s > 0.0)) {
+            return Err(CoreError::Parameter(
+                "sigma must be positive and finite".to_string(),
+            ));
+        }
+        Ok(())
+    }
+
+    fn evaluate(
+        &self,
+        theta: &[f64],
+        with_jacobian: bool,
+    ) -> (DVector<f64>, DMatrix<f64>, Vec<Matrix3<f64>>) {
+        let tm = Matrix3::from_row_slice(theta);
+        let k = self.spans.len();
+        let mut r = DVector::zeros(2 * k);
+        let mut jac = DMatrix::zeros(if with_jacobian { 2 * k } else { 0 }, 9);
+        let mut rots = Vec::with_capacity(k);
+        for (i, &(s, e)) in self.spans.iter().enumerate() {
+            let (rot, g) = integrate_motion(&self.t, &self.y, &tm, s, e, with_jacobian);
+            let uf = row(&self.u_from, i);
+            let ut = row(&self.u_to, i);
+            let v = rot.transpose() * uf;
+            let (e1, e2) = tangent_basis(&ut);
+            let d = v - ut;
+            let sg = self.sigma[i];
+            r[2 * i] = e1.dot(&d) / sg;
+            r[2 * i + 1] = e2.dot(&d) / sg;
+            if with_jacobian {
+                let dv = skew(&v) * g; // 3 x 9
+                for p in 0..9 {
+                    let col = dv.column(p);
+                    jac[(2 * i, p)] = e1.dot(&col) / sg;
+                    jac[(2 * i + 1, p)] = e2.dot(&col) / sg;
+                }
+            }
+            rots.push(rot);
+        }
+        (r, jac, rots)
+    }
+
+    /// Whitened residuals (2K,) and their Jacobian (2K, 9) at `theta`.
+    pub fn residuals_and_jacobian(
+        &self,
+        theta: &[f64],
+    ) -> Result<(DVector<f64>, DMatrix<f64>), CoreError> {
+        self.check()?;
+        let (r, j, _) = self.evaluate(theta, true);
+        Ok((r, j))
+    }
+}
+
+/// Fit `vec(T)` from `theta0` by Levenberg-Marquardt.
+pub fn fit_gyroscope(
+    m: &Motions<'_>,
+    theta0: &[f64],
+    max_iterations: usize,
+) -> Result<GyroFit, CoreError> {
+    m.check()?;
+    if theta0.len() != 9 {
+        return Err(CoreError::Shape(
+            "theta0 must have 9 entries (vec(T))".to_string(),
+        ));
+    }
+    if m.spans.len() < 5 {
+        return Err(CoreError::Parameter(format!(
+            "found {} motions between rests; the 9 gyroscope parameters need at least 5 (2 equations each), 15 or more recommended",
+            m.spans.len()
+        )));
+    }
+    let res = levenberg_marquardt(DVector::from_column_slice(theta0), max_iterations, |th| {
+        let (r, j, _) = m.evaluate(th.as_slice(), true);
+        if r.iter().all(|x| x.is_finite()) {
+            Ok((r, j))
+        } else {
+            Err(CoreError::Parameter("non-finite residual".to_string()))
+        }
+    })?;
+    let (r, _, rots) = m.evaluate(res.theta.as_slice(), false);
+    let covariance = fisher_covariance(&res.jacobian).map(|c| c.transpose().as_slice().to_vec());
+    let residuals = (0..m.spans.len())
+        .map(|i| [r[2 * i] * m.sigma[i], r[2 * i + 1] * m.sigma[i]])
+        .collect();
+    let bases = (0..m.spans.len())
+        .map(|i| {
+            let (e1, e2) = tangent_basis(&row(&m.u_to, i));
+            [e1.x, e1.y, e1.z, e2.x, e2.y, e2.z]
+        })
+        .collect();
+    let rotations = rots
+        .iter()
+        .map(|q| {
+            let mut o = [0.0; 9];
+            for a in 0..3 {
+                for b in 0..3 {
+                    o[3 * a + b] = q[(a, b)];
+                }
+            }
+            o
+        })
+        .collect();
+    Ok(GyroFit {
+        theta: res.theta.as_slice().to_vec(),
+        covariance,
+        residuals,
+        rotations,
+        bases,
+        jacobian: res.jacobian.transpose().as_slice().to_vec(),
+        chi2: res.cost,
+        iterations: res.iterations,
+    })
+}
+
+/// Rotation of each span `(start, end)` of an already calibrated rate (rad/s),
+/// `w` (n, 3): the same integrator as the fit, for validation.
+pub fn rotations_over(
+    t: ArrayView1<'_, f64>,
+    w: ArrayView2<'_, f64>,
+    spans: &[(usize, usize)],
+) -> Result<Vec<Matrix3<f64>>, CoreError> {
+    let n = t.len();
+    if w.dim() != (n, 3) {
+        return Err(CoreError::Shape(format!(
+            "the rate must be (n, 3) with n = len(t) = {n}; got {:?}",
+            w.dim()
+        )));
+    }
+    spans
+        .iter()
+        .map(|&(s, e)| {
+            if e >= n || s > e {
+                Err(CoreError::Parameter(format!(
+                    "span ({s}, {e}) is not within the {n} samples"
+                )))
+            } else {
+                Ok(integrate_motion(&t, &w, &Matrix3::identity(), s, e, false).0)
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ndarray::{Array1, Array2};
+
+    /// A rate of changing direction (so the coning term matters) sampled at 100 Hz.
+    fn session() -> (Array1<f64>, Array2<f64>) {
+        let n = 401;
+        let t = Array1::from_shape_fn(n, |i| i as f64 * 0.01);
+        let y = Array2::from_shape_fn((n, 3), |(i, c)| {
+            let s = t[i];
+            match c {
+                0 => 1.5 * (2.0 * s).sin(),
+                1 => 0.8 * (3.0 * s).cos(),
+                _ => 0.5 + 0.3 * s,
+            }
+        });
+        (t, y)
+    }
+
+    #[test]
+    fn integration_converges_to_fine_reference() {
+        // The same continuous rate at 10x the rate, integrated by the same exact steps,
+        // is the reference; fourth order means the 100 Hz error is tiny.
+        let (t, y) = session();
+        let fine_n = 4001;
+        let tf = Array1::from_shape_fn(fine_n, |i| i as f64 * 0.001);
+        let yf = Array2::from_shape_fn((fine_n, 3), |(i, c)| {
+            let s = tf[i];
+            match c {
+                0 => 1.5 * (2.0 * s).sin(),
+                1 => 0.8 * (3.0 * s).cos(),
+                _ => 0.5 + 0.3 * s,
+            }
+        });
+        let id = Matrix3::identity();
+        let (r, _) = integrate_motion(&t.view(), &y.view(), &id, 0, 400, false);
+        let (rf, _) = integrate_motion(&tf.view(), &yf.view(), &id, 0, 4000, false);
+        assert!((r - rf).abs().max() < 2e-6, "{}", (r - rf).abs().max());
+    }
+
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        let (t, y) = session();
+        let theta = [1.01, 0.02, -0.01, 0.005, 0.98, 0.015, -0.02, 0.01, 1.03];
+        let tm = Matrix3::from_row_slice(&theta);
+        let (r, g) = integrate_motion(&t.view(), &y.view(), &tm, 10, 350, true);
+        for p in 0..9 {
+            let h = 1e-6;
+            let mut tp = theta;
+            tp[p] += h;
+            let mut tn = theta;
+            tn[p] -= h;
+            let (rp, _) = integrate_motion(
+                &t.view(),
+                &y.view(),
+                &Matrix3::from_row_slice(&tp),
+                10,
+                350,
+                false,
+            );
+            let (rn, _) = integrate_motion(
+                &t.view(),
+                &y.view(),
+                &Matrix3::from_row_slice(&tn),
+                10,
+                350,
+                false,
+            );
+            let dm = r.transpose() * (rp - rn) / (2.0 * h);
+            let fd = Vector3::new(dm[(2, 1)], dm[(0, 2)], dm[(1, 0)]);
+            assert!(
+                (fd - g.column(p)).abs().max() < 1e-6,
+                "param {p}: {fd} vs {}",
+                g.column(p)
+            );
+        }
+    }
+
+    #[test]
+    fn fit_recovers_scale_and_misalignment() {
+        // Rests in varied orientations joined by rotations; the true rate is integrated
+        // by the same integrator, the "raw" is M_g w; gravity directions follow.
+        let mtrue = Matrix3::new(1.02, 0.01, -0.015, -0.008, 0.97, 0.02, 0.012, -0.01, 1.04);
+        let per = 200;
+        let k = 12;
+        let n = k * per + 1;
+        let t = Array1::from_shape_fn(n, |i| i as f64 * 0.01);
+        let mut w = Array2::zeros((n, 3));
+        for i in 0..n {
+            let m = i / per;
+            let s = (i % per) as f64 / per as f64;
+            let amp = (std::f64::consts::PI * s).sin() * 1.5;
+            let axis = Vector3::new(
+                (m as f64 * 1.3).sin(),
+                (m as f64 * 0.7).cos(),
+                0.6 + 0.3 * (m % 3) as f64,
+            )
+            .normalize();
+            for c in 0..3 {
+                w[[i, c]] = amp * axis[c];
+            }
+        }
+        let mut raw = Array2::zeros((n, 3));
+        for i in 0..n {
+            let v = mtrue * row(&w.view(), i);
+            for c in 0..3 {
+                raw[[i, c]] = v[c];
+            }
+        }
+        let spans: Vec<(usize, usize)> = (0..k).map(|m| (m * per, (m + 1) * per)).collect();
+        let rots = rotations_over(t.view(), w.view(), &spans).unwrap();
+        let mut u = Vector3::new(0.1, -0.2, 1.0).normalize();
+        let mut uf = Array2::zeros((k, 3));
+        let mut ut = Array2::zeros((k, 3));
+        for (m, rot) in rots.iter().enumerate() {
+            let next = rot.transpose() * u;
+            for c in 0..3 {
+                uf[[m, c]] = u[c];
+                ut[[m, c]] = next[c];
+            }
+            u = next;
+        }
+        let sigma = Array1::from_elem(k, 1e-3);
+        let motions = Motions {
+            t: t.view(),
+            y: raw.view(),
+            spans,
+            u_from: uf.view(),
+            u_to: ut.view(),
+            sigma: sigma.view(),
+        };
+        let theta0 = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+        let fit = fit_gyroscope(&motions, &theta0, 100).unwrap();
+        let tinv = mtrue.try_inverse().unwrap();
+        for a in 0..3 {
+            for b in 0..3 {
+                assert!((fit.theta[3 * a + b] - tinv[(a, b)]).abs() < 1e-8, "{a}{b}");
+            }
+        }
+        assert!(fit.covariance.is_some());
+    }
+}

@@ -1,0 +1,158 @@
+//! A small Levenberg-Marquardt solver for the field models: a handful of
+//! parameters, residuals already whitened (divided by their standard deviation),
+//! so that `J^T J` at the optimum is the Fisher information.
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::CoreError;
+
+/// What the solver found.
+#[derive(Debug, Clone)]
+pub struct LmResult {
+    /// Parameters at the optimum.
+    pub theta: DVector<f64>,
+    /// Whitened residuals at the optimum.
+    pub residuals: DVector<f64>,
+    /// Their Jacobian at the optimum (rows: residuals, columns: parameters).
+    pub jacobian: DMatrix<f64>,
+    /// Sum of squared whitened residuals (chi-square).
+    pub cost: f64,
+    /// Accepted steps.
+    pub iterations: usize,
+}
+
+/// Minimise `|r(theta)|^2` from `theta0`; `model` returns the whitened residuals and
+/// their Jacobian. Columns are scaled by their norm (Marquardt's scaling), so
+/// parameters of very different magnitude (counts per m/s^2 and offsets in counts)
+/// are handled alike. Stops when a step changes the cost by less than 1e-12
+/// relative and every parameter by less than 1e-10 of its scale.
+pub fn levenberg_marquardt<F>(
+    theta0: DVector<f64>,
+    max_iterations: usize,
+    mut model: F,
+) -> Result<LmResult, CoreError>
+where
+    F: FnMut(&DVector<f64>) -> Result<(DVector<f64>, DMatrix<f64>), CoreError>,
+{
+    let mut theta = theta0;
+    let (mut r, mut j) = model(&theta)?;
+    let mut cost = r.norm_squared();
+    if !cost.is_finite() {
+        return Err(CoreError::Parameter(
+            "the initial guess gives non-finite residuals".to_string(),
+        ));
+    }
+    let mut lambda = 1e-3;
+    let mut iterations = 0;
+    let p = theta.len();
+    for _ in 0..max_iterations {
+        let jtj = j.transpose() * &j;
+        let g = j.transpose() * &r;
+        let scale: Vec<f64> = (0..p).map(|i| jtj[(i, i)].max(1e-300)).collect();
+        let mut accepted = false;
+        for _ in 0..30 {
+            let mut a = jtj.clone();
+            for (i, s) in scale.iter().enumerate() {
+                a[(i, i)] += lambda * s;
+            }
+            let Some(chol) = a.cholesky() else {
+                lambda *= 10.0;
+                continue;
+            };
+            let step = -chol.solve(&g);
+            let trial = &theta + &step;
+            let (rt, jt) = match model(&trial) {
+                Ok(v) => v,
+                Err(_) => {
+                    lambda *= 10.0;
+                    continue;
+                }
+            };
+            let ct = rt.norm_squared();
+            if ct.is_finite() && ct <= cost {
+                let small_step = step
+                    .iter()
+                    .zip(scale.iter())
+                    .all(|(s, d)| (s * d.sqrt()).abs() < 1e-10 * (1.0 + cost.sqrt()));
+                let small_change = cost - ct <= 1e-12 * cost.max(1e-300);
+                theta = trial;
+                r = rt;
+                j = jt;
+                cost = ct;
+                lambda = (lambda / 10.0).max(1e-12);
+                iterations += 1;
+                accepted = true;
+                if small_step || small_change {
+                    return Ok(LmResult {
+                        theta,
+                        residuals: r,
+                        jacobian: j,
+                        cost,
+                        iterations,
+                    });
+                }
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !accepted {
+            // No downhill step at any damping: we are at the optimum to rounding.
+            break;
+        }
+    }
+    Ok(LmResult {
+        theta,
+        residuals: r,
+        jacobian: j,
+        cost,
+        iterations,
+    })
+}
+
+/// Inverse of the Fisher information `J^T J`, or `None` when it is singular
+/// (some parameter combination is not determined by the data).
+pub fn fisher_covariance(jacobian: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+    let jtj = jacobian.transpose() * jacobian;
+    let p = jtj.nrows();
+    // Scale to unit diagonal so the rank test does not depend on parameter units.
+    let d: Vec<f64> = (0..p).map(|i| jtj[(i, i)].sqrt()).collect();
+    if d.iter().any(|&v| v <= 0.0 || !v.is_finite()) {
+        return None;
+    }
+    let scaled = DMatrix::from_fn(p, p, |i, k| jtj[(i, k)] / (d[i] * d[k]));
+    let svd = scaled.clone().svd(false, false);
+    let smax = svd.singular_values.max();
+    let smin = svd.singular_values.min();
+    if smin <= smax * 1e-12 {
+        return None;
+    }
+    let inv = scaled.try_inverse()?;
+    Some(DMatrix::from_fn(p, p, |i, k| inv[(i, k)] / (d[i] * d[k])))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fits_an_exponential_decay() {
+        // y = a exp(-k t) with a = 2, k = 0.7, exact data: the solver must find them.
+        let t: Vec<f64> = (0..20).map(|i| i as f64 * 0.25).collect();
+        let y: Vec<f64> = t.iter().map(|&t| 2.0 * (-0.7 * t).exp()).collect();
+        let res = levenberg_marquardt(DVector::from_vec(vec![1.0, 0.1]), 100, |th| {
+            let r = DVector::from_fn(t.len(), |i, _| th[0] * (-th[1] * t[i]).exp() - y[i]);
+            let j = DMatrix::from_fn(t.len(), 2, |i, c| {
+                let e = (-th[1] * t[i]).exp();
+                if c == 0 {
+                    e
+                } else {
+                    -th[0] * t[i] * e
+                }
+            });
+            Ok((r, j))
+        })
+        .unwrap();
+        assert!((res.theta[0] - 2.0).abs() < 1e-9 && (res.theta[1] - 0.7).abs() < 1e-9);
+        assert!(fisher_covariance(&res.jacobian).is_some());
+    }
+}

@@ -1,0 +1,52 @@
+"""What the data cannot determine, and warnings about what it determines poorly.
+
+- :class:`UnobservableError` (a ValueError): the known inputs leave some
+  parameters undetermined (e.g. every input on one plane, or too few distinct
+  conditions). The message names the parameters and the conditions to add.
+- :class:`CalibrationWarning` and its subclasses: a solution exists but its
+  uncertainty is unknown (:class:`UncertaintyWarning`), the design is poorly
+  conditioned (:class:`ConditioningWarning`), or a robust fit down-weighted
+  conditions (:class:`RobustWarning`).
+"""
+
+from __future__ import annotations
+
+
+class UnobservableError(ValueError):
+    """The calibration data cannot determine some parameters.
+
+    ``parameters`` lists their names (``"m_13"``, ``"b_2"``, ``"k2_1"`` ...) and
+    ``advice`` says what conditions to add; both are also in the message.
+    """
+
+    def __init__(self, message: str, *, parameters: tuple[str, ...] = (), advice: str = "") -> None:
+        super().__init__(message)
+        self.parameters = parameters
+        self.advice = advice
+
+
+class CalibrationWarning(UserWarning):
+    """Base class of the warnings issued by the calibration estimators."""
+
+
+class UncertaintyWarning(CalibrationWarning):
+    """The estimate exists but its uncertainty cannot be estimated from the data
+    (no degrees of freedom left and no ``sigma`` given)."""
+
+
+class ConditioningWarning(CalibrationWarning):
+    """The design (the set of known inputs) is poorly conditioned: small errors
+    in the data become large errors in some parameters."""
+
+
+class RobustWarning(CalibrationWarning):
+    """A robust fit down-weighted some conditions as outliers."""
+
+
+__all__ = [
+    "CalibrationWarning",
+    "ConditioningWarning",
+    "RobustWarning",
+    "UncertaintyWarning",
+    "UnobservableError",
+]

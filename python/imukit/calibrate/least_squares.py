@@ -1,0 +1,635 @@
+"""Least-squares calibration from known inputs (MODEL.md section 3).
+
+For K pairs (z_in,k known, z_out,k measured) each sensor i solves
+
+    [m_i1, m_i2, m_i3, b_i] Z = z_out,i,     Z = [z_in,1 ... z_in,K ; 1 ... 1]
+
+by QR on the column-scaled (and weighted) design ``Z^T`` -- never through the
+normal equations, so raw counts of order 1e4 and inputs of order 1e-4 are
+solved to rounding. The covariance of each sensor's 4 parameters is
+``sigma_i^2 (Z W Z^T)^-1`` (the Cramer-Rao bound under Gaussian noise), the
+sensors' blocks are independent.
+
+Raw samples of one condition (``condition=`` labels, the same known input)
+are reduced to their weighted means, counts and within-condition sums of
+squares: the estimate, covariance and sigma are exactly those of the raw
+solution, at the cost of one pass over the samples.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from imukit._arrays import FloatArray, as_float_array, as_rows
+from imukit.calibrate.errors import (
+    ConditioningWarning,
+    RobustWarning,
+    UncertaintyWarning,
+)
+from imukit.calibrate.observability import SINGULAR_RTOL, count_distinct, unobservable_error
+from imukit.calibrate.result import (
+    KINDS,
+    Calibration,
+    Provenance,
+    sha256_of_arrays,
+)
+from imukit.calibrate.sensor_terms import TERM_NAMES, SensorTerms
+
+CONDITION_WARN = 1e4
+"""Condition number of the scaled design above which a ConditioningWarning is issued."""
+HUBER_C = 1.345
+"""Huber threshold in standardised residuals (95 % efficiency under Gaussian noise)."""
+MAX_REPORTED = 1000
+"""At most this many down-weighted conditions are listed (the count is always given)."""
+
+
+@dataclass(frozen=True)
+class _Design:
+    """Rows to fit: known inputs (R, 3), outputs (R, N), weights (R, N).
+
+    For grouped data the rows are condition means, ``w`` the summed weights and
+    ``ss_within`` (R, N) the weighted sums of squares about each mean.
+    """
+
+    z: FloatArray
+    y: FloatArray
+    w: FloatArray
+    ss_within: FloatArray
+    labels: list[str]
+    row_of_sample: np.ndarray[Any, np.dtype[np.intp]] | None
+
+
+@dataclass(frozen=True)
+class _Fit:
+    coef: FloatArray  # (N, 4)
+    unit_cov: FloatArray  # (N, 4, 4): (Z W Z^T)^-1
+    cond: float
+
+
+def least_squares(
+    z_in: Any,
+    z_out: Any,
+    *,
+    sigma: Any = None,
+    weights: Any = None,
+    robust: bool = False,
+    condition: Any = None,
+    sensor_terms: Sequence[str] | None = None,
+    kind: str = "accelerometer",
+    input_unit: str = "",
+    output_unit: str = "",
+    frame: str = "body",
+    source: str = "",
+    max_iterations: int = 50,
+) -> Calibration:
+    """Estimate ``z_out = M z_in + b`` from known inputs, with its covariance.
+
+    Parameters
+    ----------
+    z_in
+        (K, 3) known inputs (specific force in m/s^2 or angular rate in rad/s,
+        or ``input_unit``), body axes.
+    z_out
+        (K, N) measured outputs (output units, e.g. raw counts).
+    sigma
+        (N,) or one number: the noise standard deviation of one row of each
+        sensor (output units), when known. Default: estimated from the residuals
+        with K - 4 degrees of freedom.
+    weights
+        (K,) or (K, N) non-negative relative weights (inverse variances up to
+        ``sigma^2``): row k of sensor i has variance ``sigma_i^2 / weights[k, i]``.
+    robust
+        True: Huber M-estimator by iteratively reweighted least squares; the
+        conditions it down-weights are listed in ``Calibration.downweighted``
+        and a :class:`RobustWarning` names them.
+    condition
+        (K,) labels grouping raw samples that share one known input; the rows
+        of a condition are reduced to sufficient statistics (same result as the
+        raw solution) and a robust fit weights whole conditions.
+    sensor_terms
+        Sensor-level terms to fit per sensor, any of ``"asymmetry"``, ``"k2"``,
+        ``"k3"`` (on the sensor's own linear response, jointly with M and b),
+        ``"dead_zone"`` (half-width, from inputs near zero) and ``"quantum"``
+        (quantization step, from the output codes). See
+        :mod:`imukit.calibrate.sensor_terms` for the model and units.
+    kind
+        ``"accelerometer"`` or ``"gyroscope"`` (recorded, and used in advice).
+    input_unit, output_unit, frame, source
+        Recorded in the result (default units: SI of the kind).
+    max_iterations
+        Iteration limit of the robust and sensor-term fits.
+
+    Returns
+    -------
+    Calibration
+        ``M`` (N, 3), ``b`` (N,), ``covariance`` (4N, 4N) over theta = [m_11,
+        m_12, m_13, b_1, ..., b_N], ``std_M``, ``std_b``, ``residuals`` (K, N),
+        ``sigma`` (N,), ``dof``, ``condition_number``.
+
+    Raises
+    ------
+    UnobservableError
+        When the known inputs cannot determine the parameters (fewer than 4
+        distinct inputs, or all on one plane); the message names the
+        parameters and the conditions to add.
+    ValueError
+        For malformed arguments.
+
+    Warns
+    -----
+    UncertaintyWarning
+        K = 4 (no degrees of freedom) without ``sigma``: the covariance is NaN.
+    ConditioningWarning
+        Condition number of the scaled design above 1e4.
+    """
+    z = as_rows("z_in", z_in, 3)
+    y = as_float_array("z_out", z_out)
+    if y.ndim == 1 and y.shape[0] == z.shape[0]:
+        y = y[:, np.newaxis]
+    if y.ndim != 2 or y.shape[0] != z.shape[0] or y.shape[1] < 1:
+        raise ValueError(
+            f"z_out must be (K, N) with K = len(z_in) = {z.shape[0]}; got {y.shape}"
+        )
+    for name, arr in (("z_in", z), ("z_out", y)):
+        if not np.all(np.isfinite(arr)):
+            bad = int(np.flatnonzero(~np.all(np.isfinite(arr.reshape(arr.shape[0], -1)), 1))[0])
+            raise ValueError(
+                f"{name} holds NaN or inf (first in row {bad}): drop those rows before calibrating"
+            )
+    if kind not in KINDS:
+        raise ValueError(f"kind must be one of {KINDS}; got {kind!r}")
+    k_rows, n = y.shape
+    sig = _sigma_arg(sigma, n)
+    w = _weights_arg(weights, k_rows, n)
+    terms = _terms_arg(sensor_terms)
+    if robust and terms:
+        raise ValueError(
+            "robust=True cannot be combined with sensor_terms: fit the robust cluster "
+            "first, drop the down-weighted conditions, then fit the sensor terms"
+        )
+    if max_iterations < 1:
+        raise ValueError(f"max_iterations must be >= 1; got {max_iterations}")
+
+    design = _design(z, y, w, condition)
+    n_distinct = count_distinct(design.z[np.any(design.w > 0, axis=1)])
+    method_info: dict[str, Any] = {}
+
+    fit = _solve(design.z, design.y, design.w, n, kind, n_distinct)
+    robust_w = np.ones_like(design.w)
+    if robust:
+        fit, robust_w, info = _huber(design, fit, sig, n, kind, n_distinct, max_iterations)
+        method_info.update(info)
+    if fit.cond > CONDITION_WARN:
+        warnings.warn(
+            f"the known inputs are poorly conditioned (condition number {fit.cond:.3g} of the "
+            "scaled design): small errors in the data become large parameter errors; spread "
+            "the conditions over all axes, both signs",
+            ConditioningWarning,
+            stacklevel=2,
+        )
+
+    weff = design.w * robust_w
+    n_rows_used = _rows_used(design, weff)
+    coef = fit.coef
+    unit_cov = fit.unit_cov
+    sensor_terms_out: tuple[SensorTerms, ...] | None = None
+    n_params = np.full(n, 4)
+    if terms:
+        coef, unit_cov_full, term_vals, n_params = _fit_terms(
+            design, coef, terms, kind, max_iterations, y
+        )
+        unit_cov = unit_cov_full
+        sensor_terms_out = term_vals
+
+    pred_rows = _predict(design.z, coef, sensor_terms_out)
+    r = design.y - pred_rows
+    rss = np.sum(weff * r**2, axis=0) + np.sum(robust_w * design.ss_within, axis=0)
+    dof_per = n_rows_used - n_params
+    dof = int(np.min(dof_per))
+    if sig is None:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            sig_est = np.where(dof_per > 0, np.sqrt(rss / np.maximum(dof_per, 1)), math.nan)
+        if dof <= 0:
+            warnings.warn(
+                f"exactly as many rows as parameters ({int(np.min(n_rows_used))} rows, "
+                f"{int(np.max(n_params))} parameters per sensor): the solution fits the data "
+                "exactly and its uncertainty cannot be estimated without sigma; pass sigma= "
+                "(the output noise) or add conditions",
+                UncertaintyWarning,
+                stacklevel=2,
+            )
+        sigma_out = sig_est
+    else:
+        sigma_out = sig
+
+    cov_blocks = sigma_out[:, None, None] ** 2 * unit_cov  # (N, p, p)
+    covariance = np.zeros((4 * n, 4 * n))
+    for i in range(n):
+        covariance[4 * i : 4 * i + 4, 4 * i : 4 * i + 4] = cov_blocks[i, :4, :4]
+    if sensor_terms_out is not None:
+        sensor_terms_out = tuple(
+            _with_std(t, cov_blocks[i], terms) for i, t in enumerate(sensor_terms_out)
+        )
+        if "quantum" in terms:
+            from imukit.calibrate.quantization import quantization_step
+
+            sensor_terms_out = tuple(
+                _replace_quantum(t, *quantization_step(y[:, i], name=f"z_out[:, {i}]"))
+                for i, t in enumerate(sensor_terms_out)
+            )
+
+    # Residuals per input row (raw samples when grouped).
+    if design.row_of_sample is not None:
+        residuals = y - _predict(z, coef, sensor_terms_out)
+    else:
+        residuals = r
+
+    downweighted: tuple[str, ...] = ()
+    if robust:
+        order = np.argsort(np.min(robust_w, axis=1), kind="stable")
+        flagged = [int(k) for k in order if np.min(robust_w[k]) < 1.0]
+        downweighted = tuple(design.labels[k] for k in flagged[:MAX_REPORTED])
+        method_info["n_downweighted"] = len(flagged)
+        if flagged:
+            shown = ", ".join(downweighted[:10]) + (" ..." if len(flagged) > 10 else "")
+            warnings.warn(
+                f"the robust fit down-weighted {len(flagged)} condition(s): {shown}",
+                RobustWarning,
+                stacklevel=2,
+            )
+    if weights is not None:
+        method_info["weighted"] = True
+    return Calibration(
+        M=coef[:, :3],
+        b=coef[:, 3],
+        covariance=covariance,
+        residuals=residuals,
+        sigma=sigma_out,
+        dof=dof,
+        condition_number=fit.cond,
+        kind=kind,  # type: ignore[arg-type]
+        input_unit=input_unit,
+        output_unit=output_unit,
+        frame=frame,
+        method="least-squares",
+        provenance=Provenance(
+            input_sha256=sha256_of_arrays(z, y), source=source, method_info=method_info
+        ),
+        sensor_terms=sensor_terms_out,
+        sigma_given=sig is not None,
+        downweighted=downweighted,
+    )
+
+
+# Arguments ----------------------------------------------------------------
+
+
+def _sigma_arg(sigma: Any, n: int) -> FloatArray | None:
+    if sigma is None:
+        return None
+    s = as_float_array("sigma", sigma, allow_nan=False)
+    if s.ndim == 0:
+        s = np.full(n, float(s))
+    if s.shape != (n,):
+        raise ValueError(f"sigma must be one number or ({n},), one per sensor; got {s.shape}")
+    if np.any(s <= 0):
+        raise ValueError("sigma must be > 0 (the output noise standard deviation)")
+    return s
+
+
+def _weights_arg(weights: Any, k: int, n: int) -> FloatArray:
+    if weights is None:
+        return np.ones((k, n))
+    w = as_float_array("weights", weights, allow_nan=False)
+    if w.shape == (k,):
+        w = np.repeat(w[:, np.newaxis], n, axis=1)
+    if w.shape != (k, n):
+        raise ValueError(f"weights must be ({k},) or ({k}, {n}); got {w.shape}")
+    if np.any(w < 0):
+        raise ValueError("weights must be >= 0 (relative inverse variances)")
+    return w
+
+
+def _terms_arg(sensor_terms: Sequence[str] | None) -> tuple[str, ...]:
+    if sensor_terms is None:
+        return ()
+    if isinstance(sensor_terms, str):
+        sensor_terms = [sensor_terms]
+    out = []
+    for t in sensor_terms:
+        if t not in TERM_NAMES:
+            raise ValueError(f"sensor_terms: unknown term {t!r}; choose from {TERM_NAMES}")
+        if t not in out:
+            out.append(t)
+    return tuple(x for x in TERM_NAMES if x in out)
+
+
+# Design and solve -----------------------------------------------------------
+
+
+def _design(z: FloatArray, y: FloatArray, w: FloatArray, condition: Any) -> _Design:
+    k, n = y.shape
+    if condition is None:
+        return _Design(z, y, w, np.zeros_like(y), [str(i) for i in range(k)], None)
+    lab = np.asarray(condition)
+    if lab.shape != (k,):
+        raise ValueError(f"condition must be (K,) = ({k},) labels, one per row; got {lab.shape}")
+    if lab.dtype.kind in "iu" and lab.size and lab.min() >= 0 and lab.max() < 4 * k + 1024:
+        # Small integer labels: bincount them directly (no sort).
+        present = np.bincount(lab) > 0
+        keys = np.flatnonzero(present)
+        remap = np.cumsum(present) - 1
+        codes = remap[lab]
+    else:
+        keys, codes = np.unique(lab, return_inverse=True)
+    codes = np.asarray(codes, dtype=np.intp).ravel()
+    c = len(keys)
+    cnt = np.bincount(codes, minlength=c).astype(np.float64)
+    zbar = np.column_stack([np.bincount(codes, z[:, j], c) for j in range(3)]) / cnt[:, None]
+    dev = float(np.max(np.abs(z - zbar[codes])))
+    if dev > 1e-12 * max(float(np.max(np.abs(z))), 1e-300):
+        raise ValueError(
+            f"condition groups rows whose known inputs differ (by up to {dev:.3g}): every "
+            "row of one condition must have the same z_in; fix the labels or leave "
+            "condition out to fit the rows as they are"
+        )
+    wsum = np.column_stack([np.bincount(codes, w[:, i], c) for i in range(n)])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ybar = np.column_stack([np.bincount(codes, w[:, i] * y[:, i], c) for i in range(n)]) / wsum
+    ybar = np.where(wsum > 0, ybar, 0.0)
+    dy = y - ybar[codes]
+    ss = np.column_stack([np.bincount(codes, w[:, i] * dy[:, i] ** 2, c) for i in range(n)])
+    return _Design(zbar, ybar, wsum, ss, [str(x) for x in keys.tolist()], codes)
+
+
+def _rows_used(design: _Design, weff: FloatArray) -> FloatArray:
+    """(N,) number of raw rows with positive weight per sensor (the dof's K)."""
+    if design.row_of_sample is None:
+        return np.sum(weff > 0, axis=0).astype(np.float64)
+    counts = np.bincount(design.row_of_sample, minlength=design.z.shape[0]).astype(np.float64)
+    return np.sum(np.where(weff > 0, counts[:, None], 0.0), axis=0)
+
+
+def _solve(
+    z: FloatArray, y: FloatArray, w: FloatArray, n: int, kind: str, n_distinct: int
+) -> _Fit:
+    """Weighted LS of every sensor by QR of the column-scaled design."""
+    a = np.column_stack([z, np.ones(z.shape[0])])
+    shared = bool(np.all(w == w[:, :1]))
+    coef = np.empty((n, 4))
+    unit_cov = np.empty((n, 4, 4))
+    cond = 0.0
+    groups: list[tuple[list[int], FloatArray]] = (
+        [(list(range(n)), w[:, 0])] if shared else [([i], w[:, i]) for i in range(n)]
+    )
+    for sensors, wi in groups:
+        keep = wi > 0
+        sw = np.sqrt(wi[keep])
+        aw = a[keep] * sw[:, None]
+        scale = np.max(np.abs(aw), axis=0)
+        scale[scale == 0] = 1.0
+        aw = aw / scale
+        if aw.shape[0] < 4:
+            _raise_singular(aw, scale, n, kind, n_distinct)
+        q, r = np.linalg.qr(aw)
+        s = np.linalg.svd(r, compute_uv=False)
+        if s[-1] <= SINGULAR_RTOL * s[0]:
+            _raise_singular(aw, scale, n, kind, n_distinct)
+        cond = max(cond, float(s[0] / s[-1]))
+        rhs = q.T @ (y[keep][:, sensors] * sw[:, None])
+        sol = np.linalg.solve(r, rhs)  # (4, len(sensors)), r triangular and well-posed here
+        rinv = np.linalg.solve(r, np.eye(4))
+        ucov = (rinv @ rinv.T) / np.outer(scale, scale)
+        for jj, i in enumerate(sensors):
+            coef[i] = sol[:, jj] / scale
+            unit_cov[i] = ucov
+    return _Fit(coef, unit_cov, cond)
+
+
+def _raise_singular(
+    aw: FloatArray, scale: FloatArray, n: int, kind: str, n_distinct: int
+) -> None:
+    if aw.shape[0] == 0:
+        null = np.eye(4)
+    else:
+        _, s, vt = np.linalg.svd(aw, full_matrices=True)
+        s_full = np.zeros(4)
+        s_full[: len(s)] = s
+        null = vt[s_full <= SINGULAR_RTOL * max(s_full[0], 1e-300)].T
+    raise unobservable_error(null, scale, n, kind=kind, n_distinct=n_distinct)
+
+
+def _huber(
+    design: _Design,
+    fit: _Fit,
+    sigma: FloatArray | None,
+    n: int,
+    kind: str,
+    n_distinct: int,
+    max_iterations: int,
+) -> tuple[_Fit, FloatArray, dict[str, Any]]:
+    """Huber IRLS over the design rows (conditions when grouped)."""
+    # Scale: the within-condition scatter when there is one (outliers in the
+    # known inputs leave it clean), else the MAD of the standardised residuals.
+    counts = (
+        np.bincount(design.row_of_sample, minlength=design.z.shape[0]).astype(np.float64)
+        if design.row_of_sample is not None
+        else np.ones(design.z.shape[0])
+    )
+    within_dof = float(np.sum(counts) - design.z.shape[0])
+    hw = np.ones_like(design.w)
+    a = np.column_stack([design.z, np.ones(design.z.shape[0])])
+    iterations = 0
+    scale_src = "given sigma"
+    for iterations in range(1, max_iterations + 1):  # noqa: B007
+        r = design.y - a @ fit.coef.T
+        u = r * np.sqrt(design.w)
+        if sigma is not None:
+            s = sigma
+        elif within_dof > 0 and np.all(np.sum(design.ss_within, axis=0) > 0):
+            s = np.sqrt(np.sum(design.ss_within, axis=0) / within_dof)
+            scale_src = "within-condition scatter"
+        else:
+            med = np.median(u, axis=0)
+            s = 1.4826 * np.median(np.abs(u - med), axis=0)
+            s = np.where(s > 0, s, np.finfo(float).tiny)
+            scale_src = "median absolute deviation"
+        t = np.abs(u) / s
+        new = np.where(t <= HUBER_C, 1.0, HUBER_C / np.maximum(t, 1e-300))
+        old_coef = fit.coef
+        fit = _solve(design.z, design.y, design.w * new, n, kind, n_distinct)
+        change = np.max(np.abs(fit.coef - old_coef) / (np.abs(old_coef) + 1e-300))
+        hw = new
+        if change < 1e-12:
+            break
+    info = {
+        "robust": "huber",
+        "huber_threshold": HUBER_C,
+        "robust_scale": scale_src,
+        "iterations": iterations,
+    }
+    return fit, hw, info
+
+
+# Sensor-level terms ---------------------------------------------------------
+
+_TERM_ORDER = ("asymmetry", "k2", "k3", "dead_zone")
+
+
+def _response(
+    u: FloatArray, b: float, vals: dict[str, float]
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Output, d y / d u, d y / d dead_zone and the dead-zoned response w."""
+    d = vals.get("dead_zone", 0.0)
+    outside = np.abs(u) > d
+    w = np.where(outside, u - d * np.sign(u), 0.0)
+    a, k2, k3 = vals.get("asymmetry", 0.0), vals.get("k2", 0.0), vals.get("k3", 0.0)
+    yv = w + 0.5 * a * np.abs(w) + k2 * w**2 + k3 * w**3 + b
+    dydw = 1.0 + 0.5 * a * np.sign(w) + 2.0 * k2 * w + 3.0 * k3 * w**2
+    dydu = np.where(outside, dydw, 0.0)
+    dydd = np.where(outside, -dydw * np.sign(u), 0.0)
+    return yv, dydu, dydd, w
+
+
+def _predict(
+    z: FloatArray, coef: FloatArray, terms: tuple[SensorTerms, ...] | None
+) -> FloatArray:
+    lin: FloatArray = z @ coef[:, :3].T
+    if terms is None:
+        return lin + coef[:, 3]
+    out = np.empty_like(lin)
+    for i, t in enumerate(terms):
+        vals = {k: float(getattr(t, k)) for k in _TERM_ORDER if getattr(t, k) is not None}
+        out[:, i] = _response(lin[:, i], float(coef[i, 3]), vals)[0]
+    return out
+
+
+def _fit_terms(
+    design: _Design,
+    coef0: FloatArray,
+    terms: tuple[str, ...],
+    kind: str,
+    max_iterations: int,
+    y_raw: FloatArray,
+) -> tuple[FloatArray, FloatArray, tuple[SensorTerms, ...], FloatArray]:
+    """Gauss-Newton per sensor over [m_i, b_i, terms] on the (grouped) rows."""
+    fitted = [t for t in _TERM_ORDER if t in terms]
+    n = coef0.shape[0]
+    p = 4 + len(fitted)
+    coef = coef0.copy()
+    unit_cov = np.empty((n, p, p))
+    results = []
+    z = design.z
+    for i in range(n):
+        wi = design.w[:, i]
+        keep = wi > 0
+        zi, yi, sw = z[keep], design.y[keep, i], np.sqrt(wi[keep])
+        theta = np.concatenate([coef[i], np.zeros(len(fitted))])
+
+        def unpack(th: FloatArray) -> dict[str, float]:
+            return {name: float(th[4 + j]) for j, name in enumerate(fitted)}
+
+        def resid_jac(th: FloatArray) -> tuple[FloatArray, FloatArray]:
+            u = zi @ th[:3]
+            yv, dydu, dydd, w = _response(u, float(th[3]), unpack(th))
+            cols = [dydu[:, None] * zi, np.ones((len(u), 1))]
+            for name in fitted:
+                cols.append(
+                    {
+                        "asymmetry": 0.5 * np.abs(w),
+                        "k2": w**2,
+                        "k3": w**3,
+                        "dead_zone": dydd,
+                    }[name][:, None]
+                )
+            jac = np.hstack(cols) * sw[:, None]
+            return (yi - yv) * sw, jac
+
+        res, jac = resid_jac(theta)
+        cost = float(res @ res)
+        for _ in range(max_iterations):
+            scale = np.max(np.abs(jac), axis=0)
+            scale[scale == 0] = 1.0
+            step_s, *_ = np.linalg.lstsq(jac / scale, res, rcond=None)
+            step = step_s / scale
+            lam = 1.0
+            improved = False
+            while lam > 1e-6:
+                trial = theta + lam * step
+                if "dead_zone" in fitted:
+                    j = 4 + fitted.index("dead_zone")
+                    trial[j] = max(trial[j], 0.0)
+                r2, j2 = resid_jac(trial)
+                c2 = float(r2 @ r2)
+                if c2 <= cost:
+                    improved = True
+                    break
+                lam *= 0.5
+            if not improved:
+                break
+            rel = np.max(np.abs(trial - theta) / (np.abs(theta) + 1e-300))
+            theta, res, jac, cost = trial, r2, j2, c2
+            if rel < 1e-12:
+                break
+        scale = np.max(np.abs(jac), axis=0)
+        scale[scale == 0] = 1.0
+        js = jac / scale
+        _, s, vt = np.linalg.svd(js, full_matrices=False)
+        if len(s) < p or s[-1] <= 1e-8 * s[0]:
+            raise _terms_unobservable(i, fitted, s, vt, zi @ theta[:3], kind)
+        vinv = (vt.T / s**2) @ vt
+        unit_cov[i] = vinv / np.outer(scale, scale)
+        coef[i] = theta[:4]
+        vals = unpack(theta)
+        results.append(SensorTerms(**{k: v for k, v in vals.items()},
+                                   **{k + "_std": 0.0 for k in vals}))
+    del y_raw
+    return coef, unit_cov, tuple(results), np.full(n, p)
+
+
+def _terms_unobservable(
+    i: int, fitted: list[str], s: FloatArray, vt: FloatArray, u: FloatArray, kind: str
+) -> Exception:
+    from imukit.calibrate.errors import UnobservableError
+
+    names = ["m_{}1", "m_{}2", "m_{}3", "b_{}", *[f + "_{}" for f in fitted]]
+    null = vt[s <= 1e-8 * s[0]] if len(s) == len(names) else vt[-1:]
+    weight = np.sqrt(np.sum(null**2, axis=0))
+    bad = [names[j].format(i + 1) for j in range(len(names)) if weight[j] > 1e-6]
+    scale = float(np.max(np.abs(u))) or 1.0
+    levels = len(np.unique(np.round(u / (scale * 1e-6))))
+    signs = "both signs" if np.any(u > 0) and np.any(u < 0) else "one sign only"
+    advice = (
+        "add conditions at more distinct input levels of that sensor, of both signs "
+        + ("(tilted positions between up and down)" if kind == "accelerometer"
+           else "(more table rates, small and large)")
+    )
+    return UnobservableError(
+        f"sensor {i + 1}: the sensor-level terms {fitted} cannot be fitted: its own input "
+        f"takes {levels} distinct level(s) ({signs}), so {', '.join(bad)} are not separable; "
+        + advice,
+        parameters=tuple(bad),
+        advice=advice,
+    )
+
+
+def _with_std(t: SensorTerms, cov: FloatArray, terms: tuple[str, ...]) -> SensorTerms:
+    fitted = [x for x in _TERM_ORDER if x in terms]
+    kw: dict[str, float | None] = {}
+    for j, name in enumerate(fitted):
+        kw[name] = getattr(t, name)
+        kw[name + "_std"] = float(math.sqrt(max(cov[4 + j, 4 + j], 0.0))) if np.isfinite(
+            cov[4 + j, 4 + j]) else math.nan
+    return SensorTerms(**kw)  # type: ignore[arg-type]
+
+
+def _replace_quantum(t: SensorTerms, q: float, q_std: float) -> SensorTerms:
+    from dataclasses import replace
+
+    return replace(t, quantum=q, quantum_std=q_std)

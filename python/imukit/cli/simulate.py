@@ -1,0 +1,297 @@
+"""``imukit simulate``: write a simulated session as CSV plus its truth JSON.
+
+Subcommands ``handheld``, ``tumble`` and ``rate-table`` call
+:func:`imukit.sim.handheld`, :func:`imukit.sim.tumble` and
+:func:`imukit.sim.rate_table`; the CSV and JSON layouts are in
+:mod:`imukit.sim.files`.
+"""
+
+from __future__ import annotations
+
+import math
+from enum import Enum
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+
+from imukit import sim
+from imukit.cli.app import EXIT_USAGE, app, fail
+from imukit.sim.scenarios import DEFAULT_LATITUDE_DEG, DEFAULT_RATE_HZ, Simulation
+
+
+class Units(str, Enum):
+    """Output units of the simulated sensors."""
+
+    si = "si"
+    counts = "counts"
+
+
+class Imu(str, Enum):
+    """Which IMU truth to simulate."""
+
+    mems = "mems"
+    ideal = "ideal"
+
+
+simulate_app = typer.Typer(
+    name="simulate",
+    help="Simulate a calibration session: CSV t,ax,ay,az,gx,gy,gz plus a truth JSON.",
+    no_args_is_help=True,
+)
+app.add_typer(simulate_app, name="simulate")
+
+OutputOpt = Annotated[
+    Path,
+    typer.Option(
+        "-o",
+        "--output",
+        help="CSV to write: '# units:' line, header t,ax,ay,az,gx,gy,gz, one row per sample "
+        "(t in s; accel m/s^2 and gyro rad/s, or counts with --units counts).",
+        dir_okay=False,
+    ),
+]
+TruthOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--truth",
+        help="Truth JSON to write (every truth parameter with units, seed, known "
+        "orientations/rates). Default: the CSV path with suffix .truth.json.",
+        dir_okay=False,
+    ),
+]
+SeedOpt = Annotated[int, typer.Option("--seed", min=0, help="Seed of the noise and geometry.")]
+ImuSeedOpt = Annotated[
+    int | None,
+    typer.Option("--imu-seed", min=0, help="Seed of the MEMS error draw (default: --seed)."),
+]
+UnitsOpt = Annotated[
+    Units | None,
+    typer.Option(
+        "--units",
+        help="Output units of the MEMS preset: si (m/s^2, rad/s) or counts (raw LSB: "
+        "2048 LSB/g, 16.4 LSB/(deg/s)). Default si.",
+        case_sensitive=False,
+    ),
+]
+ImuOpt = Annotated[
+    Imu,
+    typer.Option(
+        "--imu", help="mems: realistic consumer MEMS errors and noise; ideal: error-free."
+    ),
+]
+ImuTruthOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--imu-from",
+        help="Take the IMU truth from this truth JSON (written by imukit simulate) "
+        "instead of --imu.",
+        exists=False,
+        dir_okay=False,
+    ),
+]
+RateOpt = Annotated[float, typer.Option("--rate-hz", help="Sample rate, Hz.")]
+LatOpt = Annotated[
+    float, typer.Option("--latitude-deg", help="Site latitude, deg (gravity, Earth rate).")
+]
+HeightOpt = Annotated[float, typer.Option("--height-m", help="Site ellipsoidal height, m.")]
+
+
+def _imu(imu: Imu, imu_from: Path | None, units: Units | None, seed: int) -> sim.ImuTruth:
+    if imu_from is not None:
+        try:
+            truth, _ = sim.read_truth(imu_from)
+        except OSError as exc:
+            fail(f"cannot read --imu-from {imu_from}: {exc.strerror or exc}")
+        except ValueError as exc:
+            fail(f"--imu-from: {exc}")
+        if units is not None and truth.accelerometer.units != units.value:
+            fail(
+                f"--units {units.value} contradicts the truth in {imu_from} "
+                f"(its outputs are in {truth.accelerometer.units}); drop --units"
+            )
+        return truth
+    if imu is Imu.ideal:
+        if units is Units.counts:
+            fail("--units counts needs a sensor with a nominal LSB size: use --imu mems")
+        return sim.ImuTruth.ideal()
+    return sim.ImuTruth.mems(seed, units=(units or Units.si).value)
+
+
+def _write(run: Simulation, output: Path, truth: Path | None) -> None:
+    truth_path = truth if truth is not None else output.with_suffix(".truth.json")
+    if truth_path.resolve() == output.resolve():
+        fail("--truth must differ from --output")
+    try:
+        sim.write_outputs(output, truth_path, run)
+    except OSError as exc:
+        fail(f"cannot write {exc.filename or output}: {exc.strerror or exc}")
+    n = run.t.shape[0]
+    typer.echo(
+        f"wrote {output} ({n} samples, {n / run.rate_hz:g} s at {run.rate_hz:g} Hz; "
+        f"accel in {run.truth.accelerometer.unit}, gyro in {run.truth.gyroscope.unit}) "
+        f"and {truth_path}"
+    )
+
+
+@simulate_app.command("handheld")
+def handheld(
+    output: OutputOpt,
+    truth: TruthOpt = None,
+    seed: SeedOpt = 0,
+    units: UnitsOpt = None,
+    imu: ImuOpt = Imu.mems,
+    imu_seed: ImuSeedOpt = None,
+    imu_from: ImuTruthOpt = None,
+    poses: Annotated[
+        int, typer.Option("--poses", min=1, help="Rest poses after the initial rest.")
+    ] = 12,
+    initial_rest_s: Annotated[
+        float, typer.Option("--initial-rest-s", help="Initial rest, s.")
+    ] = 10.0,
+    rest_s: Annotated[float, typer.Option("--rest-s", help="Each later rest, s.")] = 3.0,
+    rotation_s: Annotated[
+        float, typer.Option("--rotation-s", help="Each rotation between rests, s.")
+    ] = 2.0,
+    rate_hz: RateOpt = DEFAULT_RATE_HZ,
+    latitude_deg: LatOpt = DEFAULT_LATITUDE_DEG,
+    height_m: HeightOpt = 0.0,
+) -> None:
+    """Hand-held session: an initial rest, then rests in many poses joined by
+    smooth (minimum-jerk) rotations."""
+    t = _imu(imu, imu_from, units, seed if imu_seed is None else imu_seed)
+    try:
+        run = sim.handheld(
+            t,
+            poses,
+            initial_rest_s=initial_rest_s,
+            rest_s=rest_s,
+            rotation_s=rotation_s,
+            rate_hz=rate_hz,
+            latitude_deg=latitude_deg,
+            height_m=height_m,
+            seed=seed,
+        )
+    except ValueError as exc:
+        fail(str(exc), EXIT_USAGE)
+    _write(run, output, truth)
+
+
+@simulate_app.command("tumble")
+def tumble(
+    output: OutputOpt,
+    truth: TruthOpt = None,
+    seed: SeedOpt = 0,
+    units: UnitsOpt = None,
+    imu: ImuOpt = Imu.mems,
+    imu_seed: ImuSeedOpt = None,
+    imu_from: ImuTruthOpt = None,
+    positions: Annotated[
+        int,
+        typer.Option(
+            "--positions",
+            min=1,
+            help="6 (faces), 12 (faces and edges), 24 (cube group), or any other N for N "
+            "random known orientations.",
+        ),
+    ] = 6,
+    duration_s: Annotated[
+        float, typer.Option("--duration-s", help="Time at each position, s.")
+    ] = 2.0,
+    rate_hz: RateOpt = DEFAULT_RATE_HZ,
+    latitude_deg: LatOpt = DEFAULT_LATITUDE_DEG,
+    height_m: HeightOpt = 0.0,
+) -> None:
+    """Static multi-position tumble test at known orientations."""
+    t = _imu(imu, imu_from, units, seed if imu_seed is None else imu_seed)
+    try:
+        run = sim.tumble(
+            t,
+            positions,
+            duration_s=duration_s,
+            rate_hz=rate_hz,
+            latitude_deg=latitude_deg,
+            height_m=height_m,
+            seed=seed,
+        )
+    except ValueError as exc:
+        fail(str(exc), EXIT_USAGE)
+    _write(run, output, truth)
+
+
+_AXES = {
+    "x": (1.0, 0.0, 0.0),
+    "y": (0.0, 1.0, 0.0),
+    "z": (0.0, 0.0, 1.0),
+}
+
+
+def _parse_axes(text: str) -> np.ndarray:
+    out = []
+    for item in text.split(","):
+        name = item.strip().lower()
+        sign = -1.0 if name.startswith("-") else 1.0
+        key = name.lstrip("+-")
+        if key not in _AXES:
+            fail(f"--axes must be a comma-separated list of x, y, z, -x, -y, -z; got {item!r}")
+        out.append(sign * np.array(_AXES[key]))
+    return np.array(out)
+
+
+def _parse_rates(text: str) -> list[float]:
+    try:
+        rates = [float(v) for v in text.split(",")]
+    except ValueError:
+        fail(f"--rates-deg-s must be comma-separated numbers in deg/s, e.g. -200,50; got {text!r}")
+    if not all(math.isfinite(r) for r in rates):
+        fail("--rates-deg-s must be finite numbers")
+    return rates
+
+
+@simulate_app.command("rate-table")
+def rate_table(
+    output: OutputOpt,
+    truth: TruthOpt = None,
+    seed: SeedOpt = 0,
+    units: UnitsOpt = None,
+    imu: ImuOpt = Imu.mems,
+    imu_seed: ImuSeedOpt = None,
+    imu_from: ImuTruthOpt = None,
+    rates_deg_s: Annotated[
+        str,
+        typer.Option(
+            "--rates-deg-s",
+            help="Table rates, deg/s, comma-separated (write --rates-deg-s=-200,200 when the "
+            "first is negative).",
+        ),
+    ] = "-200,-50,50,200",
+    axes: Annotated[
+        str,
+        typer.Option("--axes", help="Body axes mounted up on the table, e.g. x,y,z or -z."),
+    ] = "x,y,z",
+    duration_s: Annotated[
+        float, typer.Option("--duration-s", help="Time at each (axis, rate), s.")
+    ] = 5.0,
+    rate_hz: RateOpt = DEFAULT_RATE_HZ,
+    latitude_deg: LatOpt = DEFAULT_LATITUDE_DEG,
+    height_m: HeightOpt = 0.0,
+) -> None:
+    """Rate-table run: known rates about known body axes (table axis vertical)."""
+    rates = np.radians(_parse_rates(rates_deg_s))
+    ax = _parse_axes(axes)
+    t = _imu(imu, imu_from, units, seed if imu_seed is None else imu_seed)
+    try:
+        run = sim.rate_table(
+            t,
+            rates,
+            ax,
+            duration_s=duration_s,
+            rate_hz=rate_hz,
+            latitude_deg=latitude_deg,
+            height_m=height_m,
+            seed=seed,
+        )
+    except ValueError as exc:
+        fail(str(exc), EXIT_USAGE)
+    _write(run, output, truth)

@@ -15,12 +15,15 @@ from __future__ import annotations
 from imukit._core import __version__
 from imukit.calibration_file import ImuCalibration, load_calibration
 from imukit.models import ClusterModel, CompositeModel, SensorModel
+from imukit.statics import StaticIntervals, static_intervals
 
 __all__ = [
     "ClusterModel",
     "CompositeModel",
     "ImuCalibration",
     "SensorModel",
+    "StaticIntervals",
     "__version__",
     "load_calibration",
+    "static_intervals",
 ]

@@ -297,7 +297,8 @@ def _kind_to_dict(cal: Calibration) -> dict[str, Any]:
         "quality": {
             "residual_rms": _nullable(cal.residual_rms),
             "dof": cal.dof,
-            "condition_number": cal.condition_number if math.isfinite(cal.condition_number)
+            "condition_number": cal.condition_number
+            if math.isfinite(cal.condition_number)
             else None,
             "n_rows": cal.n_rows,
             "downweighted": list(cal.downweighted),
@@ -362,13 +363,15 @@ def _find_nonfinite(value: Any, where: str) -> None:
 
 def _get(block: Mapping[str, Any], key: str, where: str) -> Any:
     if key not in block:
-        raise CalibrationFileError(f"missing field '{where}.{key}'" if where else
-                                   f"missing field '{key}'")
+        raise CalibrationFileError(
+            f"missing field '{where}.{key}'" if where else f"missing field '{key}'"
+        )
     return block[key]
 
 
-def _array(value: Any, where: str, shape: tuple[int, ...] | None, *, nullable: bool = False
-           ) -> FloatArray | None:
+def _array(
+    value: Any, where: str, shape: tuple[int, ...] | None, *, nullable: bool = False
+) -> FloatArray | None:
     if value is None:
         if nullable:
             return None
@@ -450,8 +453,17 @@ def _from_dict(data: Any) -> ImuCalibration:
         if value is not None and not isinstance(value, dict):
             raise CalibrationFileError(f"'{name}' must be a JSON object")
         optional[name] = value
-    known = {"format", "version", "model", "created", "imukit_version",
-             "gyroscope_g_sensitivity", "noise", "body_frame", *KINDS}
+    known = {
+        "format",
+        "version",
+        "model",
+        "created",
+        "imukit_version",
+        "gyroscope_g_sensitivity",
+        "noise",
+        "body_frame",
+        *KINDS,
+    }
     extra = {k: v for k, v in data.items() if k not in known}
     return ImuCalibration(
         accelerometer=cals.get("accelerometer"),
@@ -473,12 +485,14 @@ def _kind_from_dict(block: Any, kind: str) -> Calibration:
         raise CalibrationFileError(f"'{w}.M' must be (N, 3); got {m.shape}")
     n = m.shape[0]
     b = _array(_get(block, "b", w), f"{w}.b", (n,))
+    assert b is not None
     cov = _array(_get(block, "covariance", w), f"{w}.covariance", (4 * n, 4 * n), nullable=True)
     if cov is None:
         cov = np.full((4 * n, 4 * n), math.nan)
     elif block.get("std_M") is not None:
         # std is redundant with the covariance: a hand edit of one but not the other is an error.
         std_m = _array(block["std_M"], f"{w}.std_M", (n, 3))
+        assert std_m is not None
         std_diag = np.sqrt(np.clip(np.diag(cov), 0, None)).reshape(n, 4)[:, :3]
         if not np.allclose(std_m, std_diag, rtol=1e-9, atol=0.0):
             raise CalibrationFileError(f"'{w}.std_M' does not match the covariance diagonal")
@@ -565,8 +579,8 @@ __all__ = [
     "UNKNOWN_ORIENTATION_NOTE",
     "VERSION",
     "CalibrationFileError",
-    "dumps",
     "ImuCalibration",
+    "dumps",
     "load_calibration",
     "write_text_atomic",
 ]

@@ -7,6 +7,7 @@
 //!
 //! Conventions: SI units, arrays are (samples, axes), time runs along axis 0.
 
+pub mod calibrate;
 pub mod error;
 pub mod field;
 pub mod models;

@@ -7,14 +7,20 @@
 
 use pyo3::prelude::*;
 
+mod calibrate;
 mod convert;
+mod field;
 mod models;
+mod noise;
 mod sim;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    field::register(m)?;
+    calibrate::register(m)?;
     models::register(m)?;
+    noise::register(m)?;
     sim::register(m)?;
     Ok(())
 }

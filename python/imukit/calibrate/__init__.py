@@ -13,6 +13,8 @@ from imukit.calibrate.errors import (
     UncertaintyWarning,
     UnobservableError,
 )
+from imukit.calibrate.kalman import KalmanCalibrator as KalmanCalibrator
+from imukit.calibrate.kalman import kalman as kalman
 from imukit.calibrate.least_squares import least_squares
 from imukit.calibrate.quantization import quantization_step
 from imukit.calibrate.result import Calibration, GSensitivity, Provenance

@@ -31,12 +31,14 @@ class CalibrationWarning(UserWarning):
 
 class UncertaintyWarning(CalibrationWarning):
     """The estimate exists but its uncertainty cannot be estimated from the data
-    (no degrees of freedom left and no ``sigma`` given)."""
+    (no degrees of freedom left and no ``sigma`` given).
+    """
 
 
 class ConditioningWarning(CalibrationWarning):
     """The design (the set of known inputs) is poorly conditioned: small errors
-    in the data become large errors in some parameters."""
+    in the data become large errors in some parameters.
+    """
 
 
 class RobustWarning(CalibrationWarning):

@@ -19,13 +19,16 @@ solution, at the cost of one pass over the samples.
 from __future__ import annotations
 
 import math
+import threading
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import scipy.linalg
 
+from imukit import _core
 from imukit._arrays import FloatArray, as_float_array, as_rows
 from imukit.calibrate.errors import (
     ConditioningWarning,
@@ -61,8 +64,8 @@ class _Design:
     y: FloatArray
     w: FloatArray
     ss_within: FloatArray
-    labels: list[str]
-    row_of_sample: np.ndarray[Any, np.dtype[np.intp]] | None
+    labels: list[str] | None  # None: the rows are their own labels (row index)
+    counts: FloatArray | None  # (R, N) raw rows with weight > 0 behind each row; None: raw
 
 
 @dataclass(frozen=True)
@@ -153,9 +156,7 @@ def least_squares(
     if y.ndim == 1 and y.shape[0] == z.shape[0]:
         y = y[:, np.newaxis]
     if y.ndim != 2 or y.shape[0] != z.shape[0] or y.shape[1] < 1:
-        raise ValueError(
-            f"z_out must be (K, N) with K = len(z_in) = {z.shape[0]}; got {y.shape}"
-        )
+        raise ValueError(f"z_out must be (K, N) with K = len(z_in) = {z.shape[0]}; got {y.shape}")
     for name, arr in (("z_in", z), ("z_out", y)):
         if not np.all(np.isfinite(arr)):
             bad = int(np.flatnonzero(~np.all(np.isfinite(arr.reshape(arr.shape[0], -1)), 1))[0])
@@ -176,14 +177,19 @@ def least_squares(
     if max_iterations < 1:
         raise ValueError(f"max_iterations must be >= 1; got {max_iterations}")
 
-    design = _design(z, y, w, condition)
-    n_distinct = count_distinct(design.z[np.any(design.w > 0, axis=1)])
+    # The input's SHA-256 (provenance) is computed beside the fit: hashlib
+    # releases the GIL, and on 1e6 samples it costs as much as the fit.
+    digest: list[str] = []
+    # On an exception the thread just finishes on its own (it only reads).
+    hasher = threading.Thread(target=lambda: digest.append(sha256_of_arrays(z, y)), daemon=True)
+    hasher.start()
+    design = _design(z, y, w, condition, auto=not robust)
     method_info: dict[str, Any] = {}
 
-    fit = _solve(design.z, design.y, design.w, n, kind, n_distinct)
+    fit = _solve(design.z, design.y, design.w, n, kind)
     robust_w = np.ones_like(design.w)
     if robust:
-        fit, robust_w, info = _huber(design, fit, sig, n, kind, n_distinct, max_iterations)
+        fit, robust_w, info = _huber(design, fit, sig, n, kind, max_iterations)
         method_info.update(info)
     if fit.cond > CONDITION_WARN:
         warnings.warn(
@@ -232,6 +238,8 @@ def least_squares(
     covariance = np.zeros((4 * n, 4 * n))
     for i in range(n):
         covariance[4 * i : 4 * i + 4, 4 * i : 4 * i + 4] = cov_blocks[i, :4, :4]
+    if not np.all(np.isfinite(covariance)):
+        covariance[:] = math.nan  # unknown uncertainty: all NaN (null in the file)
     if sensor_terms_out is not None:
         sensor_terms_out = tuple(
             _with_std(t, cov_blocks[i], terms) for i, t in enumerate(sensor_terms_out)
@@ -245,7 +253,7 @@ def least_squares(
             )
 
     # Residuals per input row (raw samples when grouped).
-    if design.row_of_sample is not None:
+    if design.counts is not None:
         residuals = y - _predict(z, coef, sensor_terms_out)
     else:
         residuals = r
@@ -254,7 +262,10 @@ def least_squares(
     if robust:
         order = np.argsort(np.min(robust_w, axis=1), kind="stable")
         flagged = [int(k) for k in order if np.min(robust_w[k]) < 1.0]
-        downweighted = tuple(design.labels[k] for k in flagged[:MAX_REPORTED])
+        downweighted = tuple(
+            design.labels[k] if design.labels is not None else str(k)
+            for k in flagged[:MAX_REPORTED]
+        )
         method_info["n_downweighted"] = len(flagged)
         if flagged:
             shown = ", ".join(downweighted[:10]) + (" ..." if len(flagged) > 10 else "")
@@ -265,6 +276,7 @@ def least_squares(
             )
     if weights is not None:
         method_info["weighted"] = True
+    hasher.join()
     return Calibration(
         M=coef[:, :3],
         b=coef[:, 3],
@@ -278,9 +290,7 @@ def least_squares(
         output_unit=output_unit,
         frame=frame,
         method="least-squares",
-        provenance=Provenance(
-            input_sha256=sha256_of_arrays(z, y), source=source, method_info=method_info
-        ),
+        provenance=Provenance(input_sha256=digest[0], source=source, method_info=method_info),
         sensor_terms=sensor_terms_out,
         sigma_given=sig is not None,
         downweighted=downweighted,
@@ -333,78 +343,179 @@ def _terms_arg(sensor_terms: Sequence[str] | None) -> tuple[str, ...]:
 # Design and solve -----------------------------------------------------------
 
 
-def _design(z: FloatArray, y: FloatArray, w: FloatArray, condition: Any) -> _Design:
+def _design(z: FloatArray, y: FloatArray, w: FloatArray, condition: Any, *, auto: bool) -> _Design:
+    """The rows to fit: raw rows, or sufficient statistics of conditions.
+
+    With ``condition`` labels the rows of each label are reduced to weighted
+    means, summed weights and within-condition sums of squares; without them
+    (and ``auto``), runs of consecutive identical known inputs are reduced the
+    same way when that shortens the design at least 8-fold. Either way the
+    least-squares problem is the raw one, exactly (up to rounding).
+    """
     k, n = y.shape
     if condition is None:
-        return _Design(z, y, w, np.zeros_like(y), [str(i) for i in range(k)], None)
+        if auto and k >= 64:
+            change = np.flatnonzero(np.any(z[1:] != z[:-1], axis=1)) + 1
+            if len(change) + 1 <= k // 8:
+                starts = np.concatenate([[0], change])
+                return _merge(*_segments(z, y, w, starts), None, None)
+        return _Design(z, y, w, np.zeros((1, n)), None, None)
     lab = np.asarray(condition)
     if lab.shape != (k,):
         raise ValueError(f"condition must be (K,) = ({k},) labels, one per row; got {lab.shape}")
-    if lab.dtype.kind in "iu" and lab.size and lab.min() >= 0 and lab.max() < 4 * k + 1024:
-        # Small integer labels: bincount them directly (no sort).
-        present = np.bincount(lab) > 0
+    # Samples of one condition usually come in runs: reduce the runs first.
+    change = np.flatnonzero(lab[1:] != lab[:-1]) + 1
+    starts = np.concatenate([[0], change]).astype(np.intp)
+    seg = _segments(z, y, w, starts)
+    seg_labels = lab[starts]
+    if seg_labels.dtype.kind in "iu" and seg_labels.min() >= 0 and seg_labels.max() < 4 * k + 1024:
+        present = np.bincount(seg_labels) > 0
         keys = np.flatnonzero(present)
-        remap = np.cumsum(present) - 1
-        codes = remap[lab]
+        codes = (np.cumsum(present) - 1)[seg_labels]
     else:
-        keys, codes = np.unique(lab, return_inverse=True)
-    codes = np.asarray(codes, dtype=np.intp).ravel()
-    c = len(keys)
-    cnt = np.bincount(codes, minlength=c).astype(np.float64)
-    zbar = np.column_stack([np.bincount(codes, z[:, j], c) for j in range(3)]) / cnt[:, None]
-    dev = float(np.max(np.abs(z - zbar[codes])))
-    if dev > 1e-12 * max(float(np.max(np.abs(z))), 1e-300):
+        keys, codes = np.unique(seg_labels, return_inverse=True)
+    return _merge(*seg, np.asarray(codes, dtype=np.intp).ravel(), [str(x) for x in keys.tolist()])
+
+
+_Seg = tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]
+
+
+def _segments(z: FloatArray, y: FloatArray, w: FloatArray, starts: Any) -> _Seg:
+    """Per run of rows: input, spread of the input, weight, mean, within-SS, count."""
+    lengths = np.diff(np.append(starts, len(z)))
+    # Usually every row of a run holds the very same input: one comparison pass.
+    differs = np.any(z[1:] != z[:-1], axis=1)
+    differs[starts[1:] - 1] = False  # run boundaries may differ
+    if not np.any(differs):
+        zbar = z[starts]
+        spread = np.zeros(len(starts))
+    else:
+        zbar = np.add.reduceat(z, starts, axis=0) / lengths[:, None]
+        spread = np.max(
+            np.maximum.reduceat(z, starts, axis=0) - np.minimum.reduceat(z, starts, axis=0), axis=1
+        )
+    if np.all(w == 1.0):
+        wsum = np.repeat(lengths[:, None].astype(np.float64), y.shape[1], axis=1)
+        ybar = np.add.reduceat(y, starts, axis=0) / wsum
+        dy = y - np.repeat(ybar, lengths, axis=0)
+        np.square(dy, out=dy)
+        ss = np.add.reduceat(dy, starts, axis=0)
+        cnt = wsum
+    else:
+        wsum = np.add.reduceat(w, starts, axis=0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ybar = np.where(wsum > 0, np.add.reduceat(w * y, starts, axis=0) / wsum, 0.0)
+        dy = y - np.repeat(ybar, lengths, axis=0)
+        ss = np.add.reduceat(w * dy * dy, starts, axis=0)
+        cnt = np.add.reduceat((w > 0).astype(np.float64), starts, axis=0)
+    return zbar, spread, wsum, ybar, ss, cnt
+
+
+def _merge(
+    zbar: FloatArray,
+    spread: FloatArray,
+    wsum: FloatArray,
+    ybar: FloatArray,
+    ss: FloatArray,
+    cnt: FloatArray,
+    codes: np.ndarray[Any, np.dtype[np.intp]] | None,
+    labels: list[str] | None,
+) -> _Design:
+    """Pool runs that share a condition label (parallel sums of squares)."""
+    tol = 1e-12 * max(float(np.max(np.abs(zbar))), 1e-300)
+    dev = float(np.max(spread))
+    if codes is not None and len(labels or ()) < len(codes):
+        c = len(labels or ())
+        zc = (
+            np.column_stack([np.bincount(codes, zbar[:, j], c) for j in range(3)])
+            / np.bincount(codes, minlength=c)[:, None]
+        )
+        dev = max(dev, float(np.max(np.abs(zbar - zc[codes]))))
+        n = ybar.shape[1]
+        wc = np.column_stack([np.bincount(codes, wsum[:, i], c) for i in range(n)])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            yc = (
+                np.column_stack([np.bincount(codes, wsum[:, i] * ybar[:, i], c) for i in range(n)])
+                / wc
+            )
+        yc = np.where(wc > 0, yc, 0.0)
+        d = ybar - yc[codes]
+        ssc = np.column_stack(
+            [np.bincount(codes, ss[:, i] + wsum[:, i] * d[:, i] ** 2, c) for i in range(n)]
+        )
+        cc = np.column_stack([np.bincount(codes, cnt[:, i], c) for i in range(n)])
+        zbar, ybar = zc.astype(np.float64), yc.astype(np.float64)
+        wsum, ss, cnt = wc.astype(np.float64), ssc.astype(np.float64), cc.astype(np.float64)
+    elif codes is not None and labels is not None:
+        labels = [labels[int(c)] for c in codes]  # one run per label: rows in run order
+    if dev > tol:
         raise ValueError(
             f"condition groups rows whose known inputs differ (by up to {dev:.3g}): every "
             "row of one condition must have the same z_in; fix the labels or leave "
             "condition out to fit the rows as they are"
         )
-    wsum = np.column_stack([np.bincount(codes, w[:, i], c) for i in range(n)])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        ybar = np.column_stack([np.bincount(codes, w[:, i] * y[:, i], c) for i in range(n)]) / wsum
-    ybar = np.where(wsum > 0, ybar, 0.0)
-    dy = y - ybar[codes]
-    ss = np.column_stack([np.bincount(codes, w[:, i] * dy[:, i] ** 2, c) for i in range(n)])
-    return _Design(zbar, ybar, wsum, ss, [str(x) for x in keys.tolist()], codes)
+    return _Design(zbar, ybar, wsum, ss, labels, cnt)
 
 
 def _rows_used(design: _Design, weff: FloatArray) -> FloatArray:
     """(N,) number of raw rows with positive weight per sensor (the dof's K)."""
-    if design.row_of_sample is None:
-        return np.sum(weff > 0, axis=0).astype(np.float64)
-    counts = np.bincount(design.row_of_sample, minlength=design.z.shape[0]).astype(np.float64)
-    return np.sum(np.where(weff > 0, counts[:, None], 0.0), axis=0)
+    if design.counts is None:
+        used: FloatArray = np.sum(weff > 0, axis=0).astype(np.float64)
+        return used
+    out: FloatArray = np.sum(np.where(weff > 0, design.counts, 0.0), axis=0)
+    return out
 
 
 def _solve(
-    z: FloatArray, y: FloatArray, w: FloatArray, n: int, kind: str, n_distinct: int
+    z: FloatArray,
+    y: FloatArray,
+    w: FloatArray,
+    n: int,
+    kind: str,
+    n_names: int | None = None,
 ) -> _Fit:
-    """Weighted LS of every sensor by QR of the column-scaled design."""
-    a = np.column_stack([z, np.ones(z.shape[0])])
-    shared = bool(np.all(w == w[:, :1]))
+    """Weighted LS of every sensor by QR of the column-scaled design.
+
+    One Householder QR of the augmented matrix ``[A | Y]`` (``mode="r"``) gives
+    R of the design and ``Q^T Y`` without forming Q; the columns are scaled to
+    unit maximum first so inputs of any magnitude are solved to rounding.
+    """
     coef = np.empty((n, 4))
     unit_cov = np.empty((n, 4, 4))
     cond = 0.0
+    shared = bool(np.all(w == w[:, :1]))
     groups: list[tuple[list[int], FloatArray]] = (
         [(list(range(n)), w[:, 0])] if shared else [([i], w[:, i]) for i in range(n)]
     )
     for sensors, wi in groups:
-        keep = wi > 0
-        sw = np.sqrt(wi[keep])
-        aw = a[keep] * sw[:, None]
-        scale = np.max(np.abs(aw), axis=0)
+        m = len(sensors)
+        if np.all(wi > 0):
+            zk, yk = z, (y if m == n else y[:, sensors])
+            sw = None if np.all(wi == 1.0) else np.sqrt(wi)
+        else:
+            keep = wi > 0
+            zk, yk = z[keep], y[keep][:, sensors]
+            sw = np.sqrt(wi[keep])
+        rows = zk.shape[0]
+        aug = np.empty((rows, 4 + m), order="F")  # LAPACK's layout: no copy in qr
+        aug[:, :3] = zk
+        aug[:, 3] = 1.0
+        aug[:, 4:] = yk
+        if sw is not None:
+            aug *= sw[:, None]
+        scale = np.max(np.abs(aug[:, :4]), axis=0) if rows else np.ones(4)
         scale[scale == 0] = 1.0
-        aw = aw / scale
-        if aw.shape[0] < 4:
-            _raise_singular(aw, scale, n, kind, n_distinct)
-        q, r = np.linalg.qr(aw)
+        aug[:, :4] /= scale
+        if rows < 4:
+            _raise_singular(aug[:, :4], zk, scale, n_names or n, kind)
+        r_aug: FloatArray = np.linalg.qr(aug, mode="r")  # type: ignore[assignment]
+        r = r_aug[:4, :4]
         s = np.linalg.svd(r, compute_uv=False)
         if s[-1] <= SINGULAR_RTOL * s[0]:
-            _raise_singular(aw, scale, n, kind, n_distinct)
+            _raise_singular(r, zk, scale, n_names or n, kind)
         cond = max(cond, float(s[0] / s[-1]))
-        rhs = q.T @ (y[keep][:, sensors] * sw[:, None])
-        sol = np.linalg.solve(r, rhs)  # (4, len(sensors)), r triangular and well-posed here
-        rinv = np.linalg.solve(r, np.eye(4))
+        rinv = scipy.linalg.solve_triangular(r, np.eye(4))
+        sol = rinv @ r_aug[:4, 4:]
         ucov = (rinv @ rinv.T) / np.outer(scale, scale)
         for jj, i in enumerate(sensors):
             coef[i] = sol[:, jj] / scale
@@ -412,17 +523,37 @@ def _solve(
     return _Fit(coef, unit_cov, cond)
 
 
+def design_covariance(
+    z_in: Any, *, weights: Any = None, kind: str = "accelerometer", n_sensors: int = 1
+) -> tuple[FloatArray, float]:
+    """Unit covariance ``(Z W Z^T)^-1`` (4, 4) of one sensor's [m_i1, m_i2, m_i3, b_i].
+
+    The covariance of a calibration from inputs ``z_in`` (K, 3) is this matrix
+    times sigma_i^2 (the noise variance of one row). Returns it with the
+    condition number of the scaled design; raises UnobservableError (naming
+    ``n_sensors`` sensors' parameters) when the inputs cannot determine them.
+    """
+    z = as_rows("z_in", z_in, 3)
+    if not np.all(np.isfinite(z)):
+        raise ValueError("z_in must contain only finite numbers")
+    w = _weights_arg(weights, z.shape[0], 1)
+    fit = _solve(z, np.zeros((z.shape[0], 1)), w, 1, kind, n_names=n_sensors)
+    return fit.unit_cov[0], fit.cond
+
+
 def _raise_singular(
-    aw: FloatArray, scale: FloatArray, n: int, kind: str, n_distinct: int
+    r: FloatArray, z_used: FloatArray, scale: FloatArray, n: int, kind: str
 ) -> None:
-    if aw.shape[0] == 0:
+    """Raise the UnobservableError for the (scaled) design's triangular factor ``r``
+    (or the few rows themselves when there are fewer than 4).
+    """
+    if r.shape[0] == 0:
         null = np.eye(4)
     else:
-        _, s, vt = np.linalg.svd(aw, full_matrices=True)
-        s_full = np.zeros(4)
-        s_full[: len(s)] = s
-        null = vt[s_full <= SINGULAR_RTOL * max(s_full[0], 1e-300)].T
-    raise unobservable_error(null, scale, n, kind=kind, n_distinct=n_distinct)
+        small = np.vstack([r, np.zeros((max(0, 4 - r.shape[0]), 4))])
+        _, s, vt = np.linalg.svd(small)
+        null = vt[s <= SINGULAR_RTOL * max(s[0], 1e-300)].T
+    raise unobservable_error(null, scale, n, kind=kind, n_distinct=count_distinct(z_used))
 
 
 def _huber(
@@ -431,17 +562,12 @@ def _huber(
     sigma: FloatArray | None,
     n: int,
     kind: str,
-    n_distinct: int,
     max_iterations: int,
 ) -> tuple[_Fit, FloatArray, dict[str, Any]]:
     """Huber IRLS over the design rows (conditions when grouped)."""
     # Scale: the within-condition scatter when there is one (outliers in the
     # known inputs leave it clean), else the MAD of the standardised residuals.
-    counts = (
-        np.bincount(design.row_of_sample, minlength=design.z.shape[0]).astype(np.float64)
-        if design.row_of_sample is not None
-        else np.ones(design.z.shape[0])
-    )
+    counts = design.counts[:, 0] if design.counts is not None else np.ones(design.z.shape[0])
     within_dof = float(np.sum(counts) - design.z.shape[0])
     hw = np.ones_like(design.w)
     a = np.column_stack([design.z, np.ones(design.z.shape[0])])
@@ -463,7 +589,7 @@ def _huber(
         t = np.abs(u) / s
         new = np.where(t <= HUBER_C, 1.0, HUBER_C / np.maximum(t, 1e-300))
         old_coef = fit.coef
-        fit = _solve(design.z, design.y, design.w * new, n, kind, n_distinct)
+        fit = _solve(design.z, design.y, design.w * new, n, kind)
         change = np.max(np.abs(fit.coef - old_coef) / (np.abs(old_coef) + 1e-300))
         hw = new
         if change < 1e-12:
@@ -497,17 +623,37 @@ def _response(
     return yv, dydu, dydd, w
 
 
-def _predict(
-    z: FloatArray, coef: FloatArray, terms: tuple[SensorTerms, ...] | None
-) -> FloatArray:
-    lin: FloatArray = z @ coef[:, :3].T
+def _predict(z: FloatArray, coef: FloatArray, terms: tuple[SensorTerms, ...] | None) -> FloatArray:
     if terms is None:
-        return lin + coef[:, 3]
+        out_lin: FloatArray = _core.affine_rows(
+            z, np.ascontiguousarray(coef[:, :3]), np.ascontiguousarray(coef[:, 3])
+        )
+        return out_lin
+    lin: FloatArray = _core.affine_rows(
+        z, np.ascontiguousarray(coef[:, :3]), np.zeros(coef.shape[0])
+    )
     out = np.empty_like(lin)
     for i, t in enumerate(terms):
         vals = {k: float(getattr(t, k)) for k in _TERM_ORDER if getattr(t, k) is not None}
         out[:, i] = _response(lin[:, i], float(coef[i, 3]), vals)[0]
     return out
+
+
+def _unpack(th: FloatArray, fitted: list[str]) -> dict[str, float]:
+    return {name: float(th[4 + j]) for j, name in enumerate(fitted)}
+
+
+def _terms_residual(
+    th: FloatArray, zi: FloatArray, yi: FloatArray, sw: FloatArray, fitted: list[str]
+) -> tuple[FloatArray, FloatArray]:
+    """Weighted residuals and Jacobian of one sensor's model (see sensor_terms)."""
+    u = zi @ th[:3]
+    yv, dydu, dydd, w = _response(u, float(th[3]), _unpack(th, fitted))
+    regressors = {"asymmetry": 0.5 * np.abs(w), "k2": w**2, "k3": w**3, "dead_zone": dydd}
+    cols = [dydu[:, None] * zi, np.ones((len(u), 1))]
+    cols += [regressors[name][:, None] for name in fitted]
+    jac = np.hstack(cols) * sw[:, None]
+    return (yi - yv) * sw, jac
 
 
 def _fit_terms(
@@ -532,24 +678,10 @@ def _fit_terms(
         zi, yi, sw = z[keep], design.y[keep, i], np.sqrt(wi[keep])
         theta = np.concatenate([coef[i], np.zeros(len(fitted))])
 
-        def unpack(th: FloatArray) -> dict[str, float]:
-            return {name: float(th[4 + j]) for j, name in enumerate(fitted)}
-
-        def resid_jac(th: FloatArray) -> tuple[FloatArray, FloatArray]:
-            u = zi @ th[:3]
-            yv, dydu, dydd, w = _response(u, float(th[3]), unpack(th))
-            cols = [dydu[:, None] * zi, np.ones((len(u), 1))]
-            for name in fitted:
-                cols.append(
-                    {
-                        "asymmetry": 0.5 * np.abs(w),
-                        "k2": w**2,
-                        "k3": w**3,
-                        "dead_zone": dydd,
-                    }[name][:, None]
-                )
-            jac = np.hstack(cols) * sw[:, None]
-            return (yi - yv) * sw, jac
+        def resid_jac(
+            th: FloatArray, zi: FloatArray = zi, yi: FloatArray = yi, sw: FloatArray = sw
+        ) -> tuple[FloatArray, FloatArray]:
+            return _terms_residual(th, zi, yi, sw, fitted)
 
         res, jac = resid_jac(theta)
         cost = float(res @ res)
@@ -586,9 +718,10 @@ def _fit_terms(
         vinv = (vt.T / s**2) @ vt
         unit_cov[i] = vinv / np.outer(scale, scale)
         coef[i] = theta[:4]
-        vals = unpack(theta)
-        results.append(SensorTerms(**{k: v for k, v in vals.items()},
-                                   **{k + "_std": 0.0 for k in vals}))
+        vals = _unpack(theta, fitted)
+        results.append(
+            SensorTerms(**{k: v for k, v in vals.items()}, **{k + "_std": 0.0 for k in vals})
+        )
     del y_raw
     return coef, unit_cov, tuple(results), np.full(n, p)
 
@@ -605,11 +738,17 @@ def _terms_unobservable(
     scale = float(np.max(np.abs(u))) or 1.0
     levels = len(np.unique(np.round(u / (scale * 1e-6))))
     signs = "both signs" if np.any(u > 0) and np.any(u < 0) else "one sign only"
-    advice = (
-        "add conditions at more distinct input levels of that sensor, of both signs "
-        + ("(tilted positions between up and down)" if kind == "accelerometer"
-           else "(more table rates, small and large)")
+    advice = "add conditions at more distinct input levels of that sensor, of both signs " + (
+        "(tilted positions between up and down)"
+        if kind == "accelerometer"
+        else "(more table rates, small and large)"
     )
+    if "dead_zone" in fitted:
+        advice += (
+            "; rows whose response lies inside the dead zone carry no information, so "
+            "misalignments need conditions where the other axes' inputs are large while "
+            "this sensor's response is outside the zone"
+        )
     return UnobservableError(
         f"sensor {i + 1}: the sensor-level terms {fitted} cannot be fitted: its own input "
         f"takes {levels} distinct level(s) ({signs}), so {', '.join(bad)} are not separable; "
@@ -624,9 +763,12 @@ def _with_std(t: SensorTerms, cov: FloatArray, terms: tuple[str, ...]) -> Sensor
     kw: dict[str, float | None] = {}
     for j, name in enumerate(fitted):
         kw[name] = getattr(t, name)
-        kw[name + "_std"] = float(math.sqrt(max(cov[4 + j, 4 + j], 0.0))) if np.isfinite(
-            cov[4 + j, 4 + j]) else math.nan
-    return SensorTerms(**kw)  # type: ignore[arg-type]
+        kw[name + "_std"] = (
+            float(math.sqrt(max(cov[4 + j, 4 + j], 0.0)))
+            if np.isfinite(cov[4 + j, 4 + j])
+            else math.nan
+        )
+    return SensorTerms(**kw)
 
 
 def _replace_quantum(t: SensorTerms, q: float, q_std: float) -> SensorTerms:

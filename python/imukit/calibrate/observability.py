@@ -54,7 +54,7 @@ def unobservable_error(
     null_scaled
         (4, r) orthonormal null-space basis in scaled coordinates.
     scale
-        (4,) column scales (theta_unscaled = scale * theta_scaled).
+        (4,) column scales (the design was divided by them: theta = theta_scaled / scale).
     n_sensors
         N, to name every sensor's parameters.
     kind
@@ -78,14 +78,17 @@ def unobservable_error(
             what = "the known inputs lie on one line"
         advice = (
             "add conditions spanning all three axes, at least 4 not on one plane (best: "
-            + ("rates about x, y and z in both directions" if kind == "gyroscope"
-               else "the six positions +x, -x, +y, -y, +z, -z up")
+            + (
+                "rates about x, y and z in both directions"
+                if kind == "gyroscope"
+                else "the six positions +x, -x, +y, -y, +z, -z up"
+            )
             + ")"
         )
         return UnobservableError(
             f"{what}: {listed} cannot be determined; {advice}", parameters=params, advice=advice
         )
-    v = null_scaled[:, 0] * scale
+    v = null_scaled[:, 0] / scale
     # Unscaled null vector (a, c): a . z_in + c = 0 for all conditions.
     a, c = v[:3], v[3]
     na = float(np.linalg.norm(a))
@@ -109,14 +112,17 @@ def unobservable_error(
         advice = f"add {_example(ax, kind)}"
     else:
         direction = "[" + ", ".join(f"{x:.3g}" for x in a_unit) + "]"
-        what = (
-            f"every known input lies on the plane {direction} . z_in = {offset:.6g}"
+        plane = (
+            f"{direction} . z_in = {offset:.6g}" if not through_zero else f"{direction} . z_in = 0"
         )
-        consequence = f"{listed} are not separable"
+        what = f"every known input lies on the plane {plane}"
+        consequence = (
+            f"{listed} are not separable"
+            if not through_zero
+            else (f"the combination of {listed} along {direction} cannot be determined")
+        )
         advice = f"add conditions off that plane, e.g. with the input along +/-{direction}"
-    return UnobservableError(
-        f"{what}: {consequence}; {advice}", parameters=params, advice=advice
-    )
+    return UnobservableError(f"{what}: {consequence}; {advice}", parameters=params, advice=advice)
 
 
 def count_distinct(z: FloatArray) -> int:

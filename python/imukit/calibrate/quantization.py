@@ -53,7 +53,6 @@ def quantization_step(codes: Any, *, name: str = "codes") -> tuple[float, float]
             parameters=("quantum",),
             advice="record raw samples spanning several codes",
         )
-    span = float(v[-1] - v[0])
     resolution = 64 * np.spacing(float(np.max(np.abs(v))))
     gaps = np.diff(v)
     gaps = gaps[gaps > resolution]
@@ -82,7 +81,8 @@ def quantization_step(codes: Any, *, name: str = "codes") -> tuple[float, float]
     dof = v.size - 2
     s2 = float(r @ r) / dof if dof > 0 else 0.0
     sxx = float(np.sum((n_code - n_code.mean()) ** 2))
-    # Floor: the values are only known to floating-point rounding.
-    std = math.sqrt(max(s2, (resolution / 64) ** 2) / sxx) if sxx > 0 else math.inf
-    del span
+    std = math.sqrt(s2 / sxx) if sxx > 0 else math.inf
+    # Floor: outputs converted from codes by a float factor carry a few ulps of
+    # rounding that is not independent between values; q cannot be known better.
+    std = max(std, 8.0 * np.finfo(np.float64).eps * abs(q))
     return q, std

@@ -38,6 +38,17 @@ def _readonly(a: FloatArray) -> FloatArray:
     return a
 
 
+def _rms(res: FloatArray) -> FloatArray:
+    """Column RMS without overflow for huge residuals (scaled by the column maximum)."""
+    out: FloatArray = np.sqrt(np.einsum("ij,ij->j", res, res) / res.shape[0])
+    if np.all(np.isfinite(out)):
+        return out
+    peak = np.max(np.abs(res), axis=0)
+    safe = np.where(peak > 0, peak, 1.0)
+    scaled: FloatArray = peak * np.sqrt(np.mean((res / safe) ** 2, axis=0))
+    return scaled
+
+
 def parameter_names(n_sensors: int) -> tuple[str, ...]:
     """Names of theta in order: ``m_11, m_12, m_13, b_1, m_21, ..., b_N`` (1-based)."""
     out: list[str] = []
@@ -93,7 +104,7 @@ def sha256_of_arrays(*arrays: Any) -> str:
     for a in arrays:
         arr = np.ascontiguousarray(np.asarray(a, dtype=np.float64))
         h.update(repr(arr.shape).encode())
-        h.update(arr.tobytes())
+        h.update(memoryview(arr).cast("B"))  # type: ignore[arg-type]  # no copy; GIL released
     return h.hexdigest()
 
 
@@ -163,7 +174,7 @@ class Calibration:
     sensor_terms: tuple[SensorTerms, ...] | None = None
     sigma_given: bool = False
     downweighted: tuple[str, ...] = ()
-    residual_rms: FloatArray = field(default=None)  # type: ignore[assignment]
+    residual_rms: FloatArray = field(default=None)  # type: ignore[arg-type]
     n_rows: int = -1
 
     def __post_init__(self) -> None:
@@ -193,9 +204,7 @@ class Calibration:
                 raise ValueError(f"sensor_terms must hold one SensorTerms per sensor ({n})")
             object.__setattr__(self, "sensor_terms", terms)
         if self.residual_rms is None:
-            rms = (
-                np.sqrt(np.mean(res**2, axis=0)) if res.shape[0] else np.full(n, math.nan)
-            )
+            rms = _rms(res) if res.shape[0] else np.full(n, math.nan)
         else:
             rms = as_float_array("residual_rms", self.residual_rms)
             if rms.shape != (n,):
@@ -258,6 +267,25 @@ class Calibration:
         """(N,) standard uncertainty of the biases."""
         return self.std.reshape(self.n_sensors, 4)[:, 3]
 
+    def interval(self, level: float = 0.95) -> tuple[FloatArray, FloatArray]:
+        """Two-sided confidence interval (lower, upper), each (4N,), of theta.
+
+        Uses Student's t with :attr:`dof` degrees of freedom when sigma was
+        estimated from the residuals (exact under Gaussian noise), the normal
+        quantile when sigma was given. NaN when the uncertainty is unknown.
+        """
+        from scipy import stats
+
+        if not 0.0 < level < 1.0:
+            raise ValueError(f"level must be in (0, 1); got {level}")
+        p = 0.5 + 0.5 * level
+        if self.sigma_given or self.dof <= 0:
+            q = float(stats.norm.ppf(p))
+        else:
+            q = float(stats.t.ppf(p, self.dof))
+        half = q * self.std if self.uncertainty_known else np.full(4 * self.n_sensors, math.nan)
+        return self.theta - half, self.theta + half
+
     @property
     def uncertainty_known(self) -> bool:
         """False when the covariance could not be estimated (it is all NaN)."""
@@ -295,7 +323,8 @@ class Calibration:
         ):
             arr = as_float_array("z_out", z_out)
             if arr.ndim == 1:
-                return self.composite.compensate(arr[np.newaxis, :])[0]
+                single: FloatArray = self.composite.compensate(arr[np.newaxis, :])[0]
+                return single
             return self.composite.compensate(arr)
         return self.cluster.compensate(z_out)
 
@@ -377,4 +406,6 @@ class GSensitivity:
 
 def stack_theta(M: Sequence[Sequence[float]] | FloatArray, b: Any) -> FloatArray:
     """(4N,) theta from M (N, 3) and b (N,)."""
-    return np.column_stack([np.asarray(M, dtype=np.float64), np.asarray(b, dtype=np.float64)]).ravel()
+    return np.column_stack(
+        [np.asarray(M, dtype=np.float64), np.asarray(b, dtype=np.float64)]
+    ).ravel()

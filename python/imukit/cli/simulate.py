@@ -9,7 +9,7 @@ Subcommands ``handheld``, ``tumble`` and ``rate-table`` call
 from __future__ import annotations
 
 import math
-from enum import Enum
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
 
@@ -21,14 +21,14 @@ from imukit.cli.app import EXIT_USAGE, app, fail
 from imukit.sim.scenarios import DEFAULT_LATITUDE_DEG, DEFAULT_RATE_HZ, Simulation
 
 
-class Units(str, Enum):
+class Units(StrEnum):
     """Output units of the simulated sensors."""
 
     si = "si"
     counts = "counts"
 
 
-class Imu(str, Enum):
+class Imu(StrEnum):
     """Which IMU truth to simulate."""
 
     mems = "mems"
@@ -119,14 +119,34 @@ def _imu(imu: Imu, imu_from: Path | None, units: Units | None, seed: int) -> sim
     return sim.ImuTruth.mems(seed, units=(units or Units.si).value)
 
 
+def _saturation_notes(run: Simulation) -> None:
+    """Say so on stderr when outputs sit at the range limit (inputs beyond it are lost)."""
+    for name, st, y in (
+        ("accelerometer", run.truth.accelerometer, run.accel),
+        ("gyroscope", run.truth.gyroscope, run.gyro),
+    ):
+        limit = np.array([s.saturation for s in st.model.sensors])
+        hit = int(np.count_nonzero(np.abs(y) >= limit))
+        if hit:
+            typer.echo(
+                f"imukit: note: {hit} {name} outputs sit at saturation (+/- {limit.min():g} "
+                f"{st.unit}): those inputs are beyond the sensor's range",
+                err=True,
+            )
+
+
 def _write(run: Simulation, output: Path, truth: Path | None) -> None:
     truth_path = truth if truth is not None else output.with_suffix(".truth.json")
     if truth_path.resolve() == output.resolve():
         fail("--truth must differ from --output")
+    for flag, p in (("--output", output), ("--truth", truth_path)):
+        if not p.parent.is_dir():
+            fail(f"{flag} {p}: the directory {p.parent} does not exist")
+    _saturation_notes(run)
     try:
         sim.write_outputs(output, truth_path, run)
     except OSError as exc:
-        fail(f"cannot write {exc.filename or output}: {exc.strerror or exc}")
+        fail(f"cannot write {output} / {truth_path}: {exc.strerror or exc}")
     n = run.t.shape[0]
     typer.echo(
         f"wrote {output} ({n} samples, {n / run.rate_hz:g} s at {run.rate_hz:g} Hz; "
@@ -158,8 +178,7 @@ def handheld(
     latitude_deg: LatOpt = DEFAULT_LATITUDE_DEG,
     height_m: HeightOpt = 0.0,
 ) -> None:
-    """Hand-held session: an initial rest, then rests in many poses joined by
-    smooth (minimum-jerk) rotations."""
+    """Hand-held session: initial rest, then rests in many poses joined by smooth rotations."""
     t = _imu(imu, imu_from, units, seed if imu_seed is None else imu_seed)
     try:
         run = sim.handheld(

@@ -141,10 +141,19 @@ def _role_of(base: str) -> _Column:
 
 
 _ROLE_WORDS = {
-    "t": ("t", 0), "time": ("t", 0), "sample": ("sample", 0), "n": ("sample", 0),
-    "ax": ("accel", 0), "ay": ("accel", 1), "az": ("accel", 2),
-    "gx": ("gyro", 0), "gy": ("gyro", 1), "gz": ("gyro", 2),
-    "temp": ("temperature", 0), "temperature": ("temperature", 0), "_": ("skip", 0),
+    "t": ("t", 0),
+    "time": ("t", 0),
+    "sample": ("sample", 0),
+    "n": ("sample", 0),
+    "ax": ("accel", 0),
+    "ay": ("accel", 1),
+    "az": ("accel", 2),
+    "gx": ("gyro", 0),
+    "gy": ("gyro", 1),
+    "gz": ("gyro", 2),
+    "temp": ("temperature", 0),
+    "temperature": ("temperature", 0),
+    "_": ("skip", 0),
 }
 
 
@@ -200,9 +209,17 @@ def _is_number(s: str) -> bool:
 
 
 def _detect_delimiter(lines: Sequence[str]) -> str | None:
+    """The delimiter most lines split by into the same number (>= 2) of fields.
+
+    A majority rather than all lines, so that one malformed or truncated line is
+    reported with its number when parsing, instead of defeating the detection.
+    """
+    if not lines:
+        return None
     for d in _DELIMITERS:
-        counts = {len(ln.split(d)) for ln in lines}
-        if len(counts) == 1 and counts.pop() >= 2:
+        counts = [len(ln.split(d)) for ln in lines]
+        mode = max(set(counts), key=counts.count)
+        if mode >= 2 and counts.count(mode) >= 0.8 * len(counts):
             return d
     return None
 
@@ -276,7 +293,9 @@ def sniff(
     ):
         raise ReadError(path, "has a header but no data rows", line=data_start + 1)
     first_data = next(
-        k for k in range(data_start, len(lines)) if lines[k].strip() and not lines[k].startswith("#")
+        k
+        for k in range(data_start, len(lines))
+        if lines[k].strip() and not lines[k].startswith("#")
     )
     data_fields = [f.strip() for f in _split(lines[first_data], probe_delim)]
     if header is not None and len(header) != len(data_fields):
@@ -296,10 +315,10 @@ def sniff(
             )
         cols = _columns_from_roles(path, columns, names)
         if header is not None:
-            for c, h in zip(cols, header, strict=True):
+            for col, h in zip(cols, header, strict=True):
                 hc = _classify(h)
-                if hc.unit is not None and _quantity(hc.role) == _quantity(c.role):
-                    c.unit, c.unit_text = hc.unit, hc.unit_text
+                if hc.unit is not None and _quantity(hc.role) == _quantity(col.role):
+                    col.unit, col.unit_text = hc.unit, hc.unit_text
     elif header is not None:
         cols = [_classify(h) for h in header]
     else:
@@ -329,7 +348,24 @@ def sniff(
                 line=first_data + 1,
             )
     t_cols = [k for k, c in enumerate(cols) if c.role == "t"]
-    int_time = bool(t_cols) and re.fullmatch(r"[+-]?\d+", data_fields[t_cols[0]]) is not None
+    int_time = False
+    if t_cols:
+        # integer stamps (ns, us) are parsed as int64 so that none is rounded; seconds
+        # that happen to be whole on the first row ("0") are not integer stamps
+        k = t_cols[0]
+        rows = [
+            _split(ln, probe_delim)
+            for ln in lines[first_data:]
+            if ln.strip() and not ln.startswith("#")
+        ][:SNIFF_LINES]
+        stamps = [r[k].strip() for r in rows if len(r) == len(cols)]
+        t_unit = cols[k].unit
+        unit = t_unit.name if t_unit is not None else None
+        int_time = (
+            unit != "s"
+            and bool(stamps)
+            and all(re.fullmatch(r"[+-]?\d+", v) is not None for v in stamps)
+        )
     return CsvLayout(
         delimiter=probe_delim,
         columns=cols,
@@ -388,7 +424,7 @@ def _single(path: Path, cols: list[_Column], role: str) -> int | None:
 
 def _group_unit(path: Path, cols: list[_Column], ks: list[int], quantity: str) -> Unit | None:
     """The one unit the header gives a column group; mixed units are refused."""
-    named = {(cols[k].unit.name if cols[k].unit else None) for k in ks if cols[k].unit_text}
+    named = {u.name if (u := cols[k].unit) is not None else None for k in ks if cols[k].unit_text}
     for k in ks:
         if cols[k].unit_text is not None and cols[k].unit is None:
             raise ReadError(
@@ -424,8 +460,15 @@ def _meta_unit(path: Path, metadata: Mapping[str, str], quantity: str) -> Unit |
     if units:
         # "# units: accel=g gyro=deg/s t=s"
         for m in re.finditer(r"(\w+)\s*=\s*([^\s,;]+)", units):
-            q = {"accel": "accel", "accelerometer": "accel", "gyro": "gyro", "gyroscope": "gyro",
-                 "t": "t", "time": "t", "temperature": "temperature"}.get(m.group(1).lower())
+            q = {
+                "accel": "accel",
+                "accelerometer": "accel",
+                "gyro": "gyro",
+                "gyroscope": "gyro",
+                "t": "t",
+                "time": "t",
+                "temperature": "temperature",
+            }.get(m.group(1).lower())
             if q == quantity:
                 try:
                     return require_unit(m.group(2), quantity, "metadata units")
@@ -434,9 +477,22 @@ def _meta_unit(path: Path, metadata: Mapping[str, str], quantity: str) -> Unit |
     return None
 
 
-def _plan(
-    path: Path, layout: CsvLayout, overrides: Mapping[str, str | None]
-) -> _Plan:
+def _units_line(path: Path, layout: CsvLayout) -> None:
+    """Per-column units of a ``# units: t=s, ax=m/s^2, ...`` line (imukit's simulator)."""
+    units = layout.metadata.get("units")
+    if not units:
+        return
+    by_name = {_squash(c.name): c for c in layout.columns}
+    for m in re.finditer(r"([\w.\[\]]+)\s*=\s*([^\s,;]+)", units):
+        c = by_name.get(_squash(m.group(1)))
+        if c is None or c.unit_text is not None:
+            continue
+        c.unit_text = m.group(2)
+        c.unit = parse_unit(c.unit_text, _quantity(c.role))
+
+
+def _plan(path: Path, layout: CsvLayout, overrides: Mapping[str, str | None]) -> _Plan:
+    _units_line(path, layout)
     cols = layout.columns
     p = _Plan(
         t=_single(path, cols, "t"),
@@ -454,8 +510,12 @@ def _plan(
             f"no accelerometer or gyroscope columns among: {names}. Name them (ax, ay, az, "
             "gx, gy, gz; acc_x, gyr_x ...) or give columns= / --columns",
         )
-    groups = {"accel": p.accel, "gyro": p.gyro, "t": [p.t] if p.t is not None else [],
-              "temperature": [p.temperature] if p.temperature is not None else []}
+    groups = {
+        "accel": p.accel,
+        "gyro": p.gyro,
+        "t": [p.t] if p.t is not None else [],
+        "temperature": [p.temperature] if p.temperature is not None else [],
+    }
     for q, ks in groups.items():
         if not ks:
             continue
@@ -551,18 +611,21 @@ def _parse(
             encoding=None,
         )
     except (ValueError, IndexError, OverflowError):
-        numeric = [k for k in range(len(layout.columns)) if k not in layout.string_columns
-                   and layout.columns[k].role != "skip"]
+        numeric = [
+            k
+            for k in range(len(layout.columns))
+            if k not in layout.string_columns and layout.columns[k].role != "skip"
+        ]
         raise _locate(path, lines, first_line, layout.delimiter, layout, numeric) from None
     return arr
 
 
-def _time_unit(path: Path, plan: _Plan, layout: CsvLayout, t_raw: npt.NDArray[Any]) -> tuple[Unit, str | None]:
+def _time_unit(
+    path: Path, plan: _Plan, layout: CsvLayout, t_raw: npt.NDArray[Any]
+) -> tuple[Unit, str | None]:
     unit = plan.units.get("t")
     if unit is not None:
         return unit, None
-    if layout.columns[plan.t or 0].name.lstrip("#").strip().lower() == "timestamp" and layout.int_time:
-        pass
     d = np.diff(t_raw.astype(np.float64))
     step = float(np.median(d)) if d.size else math.nan
     if layout.int_time and math.isfinite(step):
@@ -651,8 +714,11 @@ def iter_csv(
             require_unit(unit_flag, out_field, f"{out_field}_unit") if unit_flag else si(out_field)
         )
     total = p.stat().st_size
-    numeric = [k for k in range(len(layout.columns))
-               if k not in layout.string_columns and layout.columns[k].role != "skip"]
+    numeric = [
+        k
+        for k in range(len(layout.columns))
+        if k not in layout.string_columns and layout.columns[k].role != "skip"
+    ]
     int_t = _int_time_col(layout)
     float_cols = [k for k in numeric if k != int_t]
     pos = {k: j for j, k in enumerate(float_cols)}
@@ -685,14 +751,28 @@ def iter_csv(
             if vals.shape[0] != len(body):  # numpy skipped lines we did not
                 raise _locate(p, lines, line_no, layout.delimiter, layout, numeric)
             t_int = (
-                _parse(p, lines, line_no, layout, [int_t], np.int64)[:, 0] if int_t is not None
+                _parse(p, lines, line_no, layout, [int_t], np.int64)[:, 0]
+                if int_t is not None
                 else None
             )
             strs = {
                 k: _parse(p, lines, line_no, layout, [k], str)[:, 0] for k in layout.string_columns
             }
-            rec = _chunk(p, layout, plan, vals, pos, t_int, strs, units_final, warnings, source,
-                         out_field, rate, sample_base)
+            rec = _chunk(
+                p,
+                layout,
+                plan,
+                vals,
+                pos,
+                t_int,
+                strs,
+                units_final,
+                warnings,
+                source,
+                out_field,
+                rate,
+                sample_base,
+            )
             sample_base += len(rec)
             offset += sum(len(r) for r in raw)
             line_no += len(raw)
@@ -735,8 +815,11 @@ def _chunk(
                 continue
             u = plan.units.get(q)
             if u is None:
-                u, why = (guess_accel_unit(data) if q == "accel"
-                          else guess_gyro_unit(data, units_final.get("accel")))
+                u, why = (
+                    guess_accel_unit(data)
+                    if q == "accel"
+                    else guess_gyro_unit(data, units_final.get("accel"))
+                )
                 warnings.append(
                     f"{q} unit not given: {why} (give {q}_unit= / --{q}-unit to override)"
                 )
@@ -759,17 +842,20 @@ def _chunk(
     if gyro is not None:
         gyro = units_final["gyro"].to_si(gyro)
     # a reading in counts stays in counts; everything else is SI from here on
-    units = {q: (COUNTS if u.scale is None else si(q).name) for q, u in units_final.items()
-             if q in ("accel", "gyro")}
+    units = {
+        q: (COUNTS if u.scale is None else si(q).name)
+        for q, u in units_final.items()
+        if q in ("accel", "gyro")
+    }
     t: FloatArray | None = None
     t_ns: npt.NDArray[np.int64] | None = None
     if plan.t is not None:
         raw_t = t_int if t_int is not None else vals[:, pos[plan.t]]
         if first or "t" not in units_final:
-            tu, why = _time_unit(p, plan, layout, raw_t)
+            tu, t_why = _time_unit(p, plan, layout, raw_t)
             units_final["t"] = tu
-            if why:
-                warnings.append(why)
+            if t_why:
+                warnings.append(t_why)
         tu = units_final["t"]
         if t_int is not None and tu.name in ("ns", "us", "ms", "s"):
             mult = {"ns": 1, "us": 1_000, "ms": 1_000_000, "s": 1_000_000_000}[tu.name]

@@ -61,17 +61,39 @@ _COUNTS_SPELLINGS = ("counts", "count", "lsb", "raw", "adc", "digits", "cnt")
 _TABLE: dict[str, tuple[str, str, float, float]] = {}
 
 
-def _add(names: tuple[str, ...], canonical: str, quantity: str, scale: float, offset: float = 0.0) -> None:
+def _add(
+    names: tuple[str, ...], canonical: str, quantity: str, scale: float, offset: float = 0.0
+) -> None:
     for n in names:
         _TABLE[n] = (canonical, quantity, scale, offset)
 
 
-_add(("m/s^2", "m/s2", "ms^-2", "ms-2", "mps2", "mpss", "m/s/s", "m/sec^2", "ms2"), ACCEL_SI, "accel", 1.0)
+_add(
+    ("m/s^2", "m/s2", "ms^-2", "ms-2", "mps2", "mpss", "m/s/s", "m/sec^2", "ms2"),
+    ACCEL_SI,
+    "accel",
+    1.0,
+)
 _add(("g", "gee", "g0"), "g", "accel", STANDARD_GRAVITY)
 _add(("mg", "milli-g", "millig"), "mg", "accel", STANDARD_GRAVITY * 1e-3)
 _add(("rad/s", "rads^-1", "rads-1", "rad/sec", "rps", "rads", "radps"), GYRO_SI, "gyro", 1.0)
-_add(("deg/s", "degs^-1", "degs-1", "dps", "°/s", "deg/sec", "degps", "degs", "degree/s", "degrees/s"),
-     "deg/s", "gyro", math.pi / 180.0)
+_add(
+    (
+        "deg/s",
+        "degs^-1",
+        "degs-1",
+        "dps",
+        "°/s",
+        "deg/sec",
+        "degps",
+        "degs",
+        "degree/s",
+        "degrees/s",
+    ),
+    "deg/s",
+    "gyro",
+    math.pi / 180.0,
+)
 _add(("s", "sec", "second", "seconds"), "s", "t", 1.0)
 _add(("ms", "msec", "millisecond", "milliseconds"), "ms", "t", 1e-3)
 _add(("us", "µs", "μs", "usec", "microsecond", "microseconds"), "us", "t", 1e-6)

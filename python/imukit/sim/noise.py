@@ -42,7 +42,8 @@ def white(
     density: float, rate_hz: float, n: int, channels: int, rng: np.random.Generator
 ) -> FloatArray:
     """White noise of density ``density`` (unit/sqrt(Hz)): (n, channels), std
-    ``density * sqrt(rate_hz)``."""
+    ``density * sqrt(rate_hz)``.
+    """
     rate = _check(rate_hz, n, channels)
     d = finite_scalar("density", density, minimum=0.0)
     return rng.normal(0.0, d * math.sqrt(rate), size=(n, channels))
@@ -52,7 +53,8 @@ def random_walk(
     density: float, rate_hz: float, n: int, channels: int, rng: np.random.Generator
 ) -> FloatArray:
     """Bias random walk of density ``density`` (unit/s/sqrt(Hz)): (n, channels),
-    row k the sum of k + 1 steps of std ``density / sqrt(rate_hz)``."""
+    row k the sum of k + 1 steps of std ``density / sqrt(rate_hz)``.
+    """
     rate = _check(rate_hz, n, channels)
     k = finite_scalar("density", density, minimum=0.0)
     steps = rng.normal(0.0, k / math.sqrt(rate), size=(n, channels))
@@ -63,7 +65,8 @@ def gauss_markov(
     std: float, time_s: float, rate_hz: float, n: int, channels: int, rng: np.random.Generator
 ) -> FloatArray:
     """Stationary first-order Gauss-Markov process: (n, channels), steady-state
-    std ``std`` (unit), correlation time ``time_s`` (s, > 0)."""
+    std ``std`` (unit), correlation time ``time_s`` (s, > 0).
+    """
     rate = _check(rate_hz, n, channels)
     sigma = finite_scalar("std", std, minimum=0.0)
     tau = finite_scalar("time_s", time_s)

@@ -57,7 +57,8 @@ def _up_to_matrix(up: FloatArray) -> FloatArray:
 
 def from_up_directions(up: FloatArray, heading_rad: FloatArray | None = None) -> Rotation:
     """Orientations whose body direction ``up[i]`` (P, 3) points up, turned by
-    ``heading_rad[i]`` about the vertical (default 0)."""
+    ``heading_rad[i]`` about the vertical (default 0).
+    """
     up = np.asarray(up, dtype=np.float64)
     mats = np.array([_up_to_matrix(u) for u in up])
     r = Rotation.from_matrix(mats)
@@ -69,7 +70,9 @@ def from_up_directions(up: FloatArray, heading_rad: FloatArray | None = None) ->
 def six() -> Rotation:
     """Six positions: +x, -x, +y, -y, +z, -z up, exact (taken from the cube group)."""
     group = cube_matrices()
-    ups = [np.array(v) for v in ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1))]
+    ups = [
+        np.array(v) for v in ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1))
+    ]
     picked = []
     for u in ups:
         # the body direction pointing up is the last row of the body->ENU matrix
@@ -90,12 +93,15 @@ def random(n: int, rng: np.random.Generator) -> Rotation:
     """``n`` orientations uniform on SO(3) (so gravity directions uniform on the sphere)."""
     if n < 1:
         raise ValueError(f"n must be >= 1 orientations; got {n}")
-    return Rotation.random(n, rng=rng)
+    # normalised 4-D Gaussians are uniform on the unit quaternions, hence Haar on SO(3)
+    # (drawn here rather than by Rotation.random, whose generator argument changed name)
+    return Rotation.from_quat(rng.normal(size=(n, 4)))
 
 
 def spread(n: int, rng: np.random.Generator) -> Rotation:
     """``n`` poses whose up directions form a Fibonacci lattice on the sphere
-    (near-uniform spacing) in a random order, each at a random heading."""
+    (near-uniform spacing) in a random order, each at a random heading.
+    """
     if n < 1:
         raise ValueError(f"n must be >= 1 poses; got {n}")
     k = np.arange(n) + 0.5
@@ -109,7 +115,8 @@ def spread(n: int, rng: np.random.Generator) -> Rotation:
 
 def standard(positions: int, rng: np.random.Generator) -> Rotation:
     """6, 12 or 24 give :func:`six`, :func:`twelve`, :func:`cube_group`; any other
-    ``positions >= 1`` gives that many :func:`random` orientations."""
+    ``positions >= 1`` gives that many :func:`random` orientations.
+    """
     if positions == 6:
         return six()
     if positions == 12:

@@ -9,7 +9,8 @@ gyroscope senses ``omega_body + R^T omega_ie`` with ``omega_ie`` the Earth rate 
 ENU (:func:`imukit.earth.earth_rate_enu`; the transport rate is zero at rest on
 the Earth).
 
-Every scenario samples at ``rate_hz`` from ``t = 0`` (``t_k = k / rate_hz``, float64 s),
+Every scenario samples at ``rate_hz`` from ``t = 0`` (``t_k = k / rate_hz``, float64 s;
+durations are rounded to whole samples, the returned index ranges are exact),
 knows its true inputs at every sample (``true_accel``, ``true_gyro``, SI, body
 axes), and passes them through the truth (:meth:`ImuTruth` sensors, noise from
 ``seed``). One ``seed`` makes a run reproducible: a :class:`numpy.random.SeedSequence`
@@ -19,6 +20,7 @@ gives one stream for the scenario's random geometry and one for the noise.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -41,7 +43,8 @@ DEFAULT_RATE_HZ = 100.0
 @dataclass(frozen=True)
 class Environment:
     """The site: latitude (deg), height (m), normal gravity (m/s^2) and Earth
-    rate in ENU ((3,) rad/s)."""
+    rate in ENU ((3,) rad/s).
+    """
 
     latitude_deg: float
     height_m: float
@@ -178,6 +181,7 @@ class TumbleResult(Simulation):
         """Known positions: orientations, sample ranges, known inputs."""
         return {
             "positions": len(self.orientations),
+            "duration_s": float(self.ranges[0, 1] - self.ranges[0, 0]) / self.rate_hz,
             "ranges": _ranges(self.ranges),
             "ranges_note": "sample index ranges [start, stop) into the CSV rows",
             **_orientation_dict(self.orientations),
@@ -229,6 +233,7 @@ class RateTableResult(Simulation):
         mounts = _orientation_dict(self.mounts)
         return {
             "segments": len(self.table_rates),
+            "duration_s": float(self.ranges[0, 1] - self.ranges[0, 0]) / self.rate_hz,
             "ranges": _ranges(self.ranges),
             "ranges_note": "sample index ranges [start, stop) into the CSV rows",
             "axes_body": self.axes.tolist(),
@@ -275,7 +280,14 @@ class HandheldResult(Simulation):
 
     def known(self) -> dict[str, Any]:
         """Known rests and rotations."""
+
+        def seconds(r: IntArray) -> float:
+            return float(r[1] - r[0]) / self.rate_hz
+
         return {
+            "initial_rest_s": seconds(self.rests[0]),
+            "rest_s": seconds(self.rests[1]) if len(self.rests) > 1 else None,
+            "rotation_s": seconds(self.rotations[0]) if len(self.rotations) else None,
             "rests": _ranges(self.rests),
             "rotations": _ranges(self.rotations),
             "ranges_note": "sample index ranges [start, stop) into the CSV rows",
@@ -292,7 +304,8 @@ class HandheldResult(Simulation):
 
 def minimum_jerk(u: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Minimum-jerk profile on ``u`` in [0, 1]: ``s = 10u^3 - 15u^4 + 6u^5`` and
-    ``ds/du = 30u^2 (1 - u)^2`` (zero rate and acceleration at both ends)."""
+    ``ds/du = 30u^2 (1 - u)^2`` (zero rate and acceleration at both ends).
+    """
     s = u**3 * (10.0 + u * (-15.0 + 6.0 * u))
     ds = 30.0 * u**2 * (1.0 - u) ** 2
     return s, ds
@@ -429,6 +442,10 @@ def tumble(
     )
 
 
+LIKELY_DEG_S = 50.0
+"""Table rates above this many rad/s (2865 deg/s, beyond rate tables and MEMS ranges)
+are most likely deg/s passed by mistake: :func:`rate_table` warns."""
+
 DEFAULT_TABLE_RATES_RAD_S = tuple(math.radians(r) for r in (-200.0, -50.0, 50.0, 200.0))
 """Default table rates, rad/s: +/-50 and +/-200 deg/s (well inside +/-2000 deg/s,
 large enough for scale factors, two magnitudes to expose nonlinearity)."""
@@ -478,6 +495,14 @@ def rate_table(
     rates = np.atleast_1d(as_float_array("rates_rad_s", rates_rad_s, allow_nan=False))
     if rates.ndim != 1 or rates.size == 0:
         raise ValueError(f"rates_rad_s must be a non-empty (R,) list of rad/s; got {rates.shape}")
+    if np.max(np.abs(rates)) > LIKELY_DEG_S:
+        fastest = float(np.max(np.abs(rates)))
+        warnings.warn(
+            f"rates_rad_s holds {fastest:g} rad/s ({math.degrees(fastest):.0f} deg/s), beyond "
+            "any rate table: were deg/s passed? Convert with numpy.radians.",
+            UserWarning,
+            stacklevel=2,
+        )
     ax = np.eye(3) if axes is None else as_float_array("axes", axes, allow_nan=False)
     ax = np.atleast_2d(ax)
     if ax.ndim != 2 or ax.shape[1] != 3 or ax.shape[0] == 0:

@@ -29,7 +29,6 @@ from typing import Any, Literal
 
 import numpy as np
 
-from imukit import _core
 from imukit._arrays import FloatArray, as_rows, finite_scalar
 from imukit.earth import STANDARD_GRAVITY
 from imukit.models import ClusterModel, CompositeModel, SensorModel
@@ -87,9 +86,7 @@ class NoiseModel:
             and self.bias_instability_std == 0.0
         )
 
-    def sample(
-        self, rate_hz: float, n: int, channels: int, rng: np.random.Generator
-    ) -> FloatArray:
+    def sample(self, rate_hz: float, n: int, channels: int, rng: np.random.Generator) -> FloatArray:
         """Sum of the three terms, (n, channels) in SI (see :mod:`imukit.sim.noise`)."""
         out = np.zeros((n, channels))
         if self.white_noise_density > 0:
@@ -172,29 +169,27 @@ class SensorTruth:
     ) -> FloatArray:
         """Simulated outputs (K, N) for true inputs ``z_in`` (K, 3, SI, body axes)
         sampled at ``rate_hz``; time along axis 0. ``rng`` is required unless the
-        noise is zero. See the module docstring for the order of the steps."""
+        noise is zero. See the module docstring for the order of the steps.
+        """
         z = as_rows("z_in", z_in, 3)
         m = self.model.cluster.M
-        n = m.shape[0]
-        linear = _core.affine_rows(z, m, np.zeros(n))
+        noise = None
         if not self.noise.is_zero:
             if rng is None:
                 raise ValueError("rng=numpy.random.default_rng(seed) is needed to draw the noise")
+            # Input-referred noise enters along each sensor's axis, at its gain.
             gains = np.linalg.norm(m, axis=1)
-            linear = linear + self.noise.sample(rate_hz, z.shape[0], n, rng) * gains
-        out = np.empty_like(linear)
-        for i, s in enumerate(self.model.sensors):
-            out[:, i] = s.output(linear[:, i])
-        return out
+            noise = self.noise.sample(rate_hz, z.shape[0], m.shape[0], rng) * gains
+        return self.model.output(z, noise=noise)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict. ``sensors[i].bias`` is the sensor's own bias, i.e.
-        without the cluster bias ``b[i]`` (which the composite adds to it)."""
+        without the cluster bias ``b[i]`` (which the composite adds to it).
+        """
         c = self.model.cluster
         sensors = []
-        for s, b in zip(self.model.sensors, c.b, strict=True):
+        for s in self.model.sensors:
             d = asdict(s)
-            d["bias"] = s.bias - float(b)
             d["saturation"] = None if math.isinf(s.saturation) else s.saturation
             sensors.append(d)
         u = self.unit
@@ -325,7 +320,10 @@ class ImuTruth:
             raise ValueError(f"units must be 'si' or 'counts'; got {units!r}")
         rng = np.random.default_rng(seed)
         accel_noise = NoiseModel(
-            MEMS_ACCEL_NOISE, MEMS_ACCEL_RANDOM_WALK, MEMS_ACCEL_INSTABILITY, MEMS_INSTABILITY_TIME_S
+            MEMS_ACCEL_NOISE,
+            MEMS_ACCEL_RANDOM_WALK,
+            MEMS_ACCEL_INSTABILITY,
+            MEMS_INSTABILITY_TIME_S,
         )
         gyro_noise = NoiseModel(
             MEMS_GYRO_NOISE, MEMS_GYRO_RANDOM_WALK, MEMS_GYRO_INSTABILITY, MEMS_INSTABILITY_TIME_S
@@ -339,7 +337,12 @@ class ImuTruth:
             accel_noise,
         )
         gyro = _triad(
-            "gyroscope", rng, units, GYRO_LSB_PER_DPS * 180.0 / math.pi, MEMS_GYRO_BIAS_STD, gyro_noise
+            "gyroscope",
+            rng,
+            units,
+            GYRO_LSB_PER_DPS * 180.0 / math.pi,
+            MEMS_GYRO_BIAS_STD,
+            gyro_noise,
         )
         return cls(accel, gyro, name=f"mems-{units}", seed=seed)
 

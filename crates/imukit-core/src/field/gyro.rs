@@ -64,7 +64,8 @@ pub fn integrate_motion(
                 for b in 0..3 {
                     let col =
                         p * (0.5 * dt * (y0[b] + y1[b])) + q1 * (c * y0[b]) + q2 * (c * y1[b]);
-                    h.set_column(3 * a + b, &col);
+                    let mut hc = h.column_mut(3 * a + b);
+                    hc += col;
                 }
             }
         }
@@ -73,6 +74,83 @@ pub fn integrate_motion(
     }
     let g = r.transpose() * h;
     (r, g)
+}
+
+/// Derivative (3 x 12) of the right perturbation of the rotation over `start..=end`
+/// with respect to an offset of the corrected rate input `y = raw - b - S a`:
+/// columns 0..3 the bias `b`, columns 3..12 `vec(S)` row by row (`a` (n, 3) the
+/// specific force). The bias and g-sensitivity come from the rests; this is what
+/// their uncertainty does to each motion.
+pub fn offset_jacobian(
+    t: &ArrayView1<'_, f64>,
+    y: &ArrayView2<'_, f64>,
+    a: &ArrayView2<'_, f64>,
+    tm: &Matrix3<f64>,
+    start: usize,
+    end: usize,
+) -> (Matrix3<f64>, nalgebra::SMatrix<f64, 3, 12>) {
+    let mut r = Matrix3::identity();
+    let mut h = nalgebra::SMatrix::<f64, 3, 12>::zeros();
+    if end <= start {
+        return (r, h);
+    }
+    // B_j: dy_j = -B_j dp, with B_j = [I | e_i a_j,k]
+    let b_of = |j: usize| {
+        let mut b = nalgebra::SMatrix::<f64, 3, 12>::zeros();
+        for i in 0..3 {
+            b[(i, i)] = 1.0;
+            for k in 0..3 {
+                b[(i, 3 + 3 * i + k)] = a[[j, k]];
+            }
+        }
+        b
+    };
+    let mut w0 = tm * row(y, start);
+    let mut tb0 = tm * b_of(start);
+    for j in start..end {
+        let w1 = tm * row(y, j + 1);
+        let tb1 = tm * b_of(j + 1);
+        let dt = t[j + 1] - t[j];
+        let phi = (w0 + w1) * (0.5 * dt) + w0.cross(&w1) * (dt * dt / 12.0);
+        let (e, jr) = exp_and_right_jacobian(&phi);
+        r *= e;
+        let c = dt * dt / 12.0;
+        let dphi = -((tb0 + tb1) * (0.5 * dt) + (skew(&w0) * tb1 - skew(&w1) * tb0) * c);
+        h += r * jr * dphi;
+        w0 = w1;
+        tb0 = tb1;
+    }
+    (r, r.transpose() * h)
+}
+
+/// Whitened Jacobian (2K, 12) of the motion residuals with respect to the rest-fit
+/// parameters `[b (3), vec(S) (9)]`, at `theta = vec(T)`.
+pub fn rest_parameter_jacobian(
+    m: &Motions<'_>,
+    a: ArrayView2<'_, f64>,
+    theta: &[f64],
+) -> Result<DMatrix<f64>, CoreError> {
+    m.check()?;
+    if a.dim() != m.y.dim() || theta.len() != 9 {
+        return Err(CoreError::Shape(
+            "a must be (n, 3) like the rate, theta (9,)".to_string(),
+        ));
+    }
+    let tm = Matrix3::from_row_slice(theta);
+    let k = m.spans.len();
+    let mut jac = DMatrix::zeros(2 * k, 12);
+    for (i, &(s, e)) in m.spans.iter().enumerate() {
+        let (rot, g) = offset_jacobian(&m.t, &m.y, &a, &tm, s, e);
+        let v = rot.transpose() * row(&m.u_from, i);
+        let (e1, e2) = tangent_basis(&row(&m.u_to, i));
+        let dv = skew(&v) * g;
+        for p in 0..12 {
+            let col = dv.column(p);
+            jac[(2 * i, p)] = e1.dot(&col) / m.sigma[i];
+            jac[(2 * i + 1, p)] = e2.dot(&col) / m.sigma[i];
+        }
+    }
+    Ok(jac)
 }
 
 /// Two unit vectors spanning the plane perpendicular to the unit vector `u`
@@ -308,25 +386,49 @@ mod tests {
         (t, y)
     }
 
-    #[test]
-    fn integration_converges_to_fine_reference() {
-        // The same continuous rate at 10x the rate, integrated by the same exact steps,
-        // is the reference; fourth order means the 100 Hz error is tiny.
-        let (t, y) = session();
-        let fine_n = 4001;
-        let tf = Array1::from_shape_fn(fine_n, |i| i as f64 * 0.001);
-        let yf = Array2::from_shape_fn((fine_n, 3), |(i, c)| {
-            let s = tf[i];
+    fn sampled(step: f64, n: usize) -> (Array1<f64>, Array2<f64>) {
+        let t = Array1::from_shape_fn(n, |i| i as f64 * step);
+        let y = Array2::from_shape_fn((n, 3), |(i, c)| {
+            let s = t[i];
             match c {
                 0 => 1.5 * (2.0 * s).sin(),
                 1 => 0.8 * (3.0 * s).cos(),
                 _ => 0.5 + 0.3 * s,
             }
         });
+        (t, y)
+    }
+
+    #[test]
+    fn integration_converges_at_second_order_in_the_sample_interval() {
+        // The sampled rate is a piecewise-linear image of a smooth one, so the error
+        // against a 40x finer sampling must fall 4x per halving of the interval.
         let id = Matrix3::identity();
-        let (r, _) = integrate_motion(&t.view(), &y.view(), &id, 0, 400, false);
-        let (rf, _) = integrate_motion(&tf.view(), &yf.view(), &id, 0, 4000, false);
-        assert!((r - rf).abs().max() < 2e-6, "{}", (r - rf).abs().max());
+        let (tf, yf) = sampled(0.00025, 16001);
+        let (rf, _) = integrate_motion(&tf.view(), &yf.view(), &id, 0, 16000, false);
+        let err = |step: f64, n: usize| {
+            let (t, y) = sampled(step, n);
+            let (r, _) = integrate_motion(&t.view(), &y.view(), &id, 0, n - 1, false);
+            (r - rf).abs().max()
+        };
+        let (e1, e2) = (err(0.01, 401), err(0.005, 801));
+        assert!(e1 < 1e-4 && (e1 / e2 - 4.0).abs() < 0.5, "{e1} {e2}");
+    }
+
+    #[test]
+    fn integration_is_exact_for_a_rate_of_fixed_axis() {
+        // Any magnitude profile about one axis: the rotation is Exp(axis * integral).
+        let n = 301;
+        let t = Array1::from_shape_fn(n, |i| i as f64 * 0.01 + 0.002 * ((i * 7) % 3) as f64);
+        let axis = Vector3::new(0.3, -0.5, 0.81).normalize();
+        let y = Array2::from_shape_fn((n, 3), |(i, c)| axis[c] * (3.0 * t[i]).sin() * 2.0);
+        let (r, _) = integrate_motion(&t.view(), &y.view(), &Matrix3::identity(), 0, n - 1, false);
+        let mut angle = 0.0;
+        for j in 0..n - 1 {
+            angle += 0.5 * (t[j + 1] - t[j]) * 2.0 * ((3.0 * t[j]).sin() + (3.0 * t[j + 1]).sin());
+        }
+        let (exact, _) = exp_and_right_jacobian(&(axis * angle));
+        assert!((r - exact).abs().max() < 1e-12);
     }
 
     #[test]
@@ -364,6 +466,32 @@ mod tests {
                 "param {p}: {fd} vs {}",
                 g.column(p)
             );
+        }
+    }
+
+    #[test]
+    fn offset_jacobian_matches_finite_differences() {
+        let (t, y) = session();
+        let a = Array2::from_shape_fn(y.dim(), |(i, c)| 9.8 * ((i as f64) * 0.01 + c as f64).cos());
+        let tm = Matrix3::new(1.01, 0.02, -0.01, 0.005, 0.98, 0.015, -0.02, 0.01, 1.03);
+        let (r, g) = offset_jacobian(&t.view(), &y.view(), &a.view(), &tm, 10, 350);
+        for p in 0..12 {
+            let h = 1e-6;
+            let shift = |sign: f64| {
+                let mut yy = y.clone();
+                for j in 0..yy.nrows() {
+                    if p < 3 {
+                        yy[[j, p]] -= sign * h;
+                    } else {
+                        let (i, k) = ((p - 3) / 3, (p - 3) % 3);
+                        yy[[j, i]] -= sign * h * a[[j, k]];
+                    }
+                }
+                integrate_motion(&t.view(), &yy.view(), &tm, 10, 350, false).0
+            };
+            let dm = r.transpose() * (shift(1.0) - shift(-1.0)) / (2.0 * h);
+            let fd = Vector3::new(dm[(2, 1)], dm[(0, 2)], dm[(1, 0)]);
+            assert!((fd - g.column(p)).abs().max() < 1e-6, "param {p}: {fd} vs {}", g.column(p));
         }
     }
 

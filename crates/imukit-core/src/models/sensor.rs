@@ -262,6 +262,31 @@ impl Sensor {
         if self.p.k2 == 0.0 && self.p.k3 == 0.0 {
             return v / g;
         }
+        // Fast path: from the first-order series inverse u = w - (k2 w^2 + k3 w^3)/g
+        // (w = v/g), three Newton steps without branches (so the CPU overlaps
+        // successive samples) reach rounding for a mild nonlinearity. Accept the
+        // result only if it is on the right branch and its residual is at
+        // rounding level; otherwise take the safeguarded path below.
+        let w = v / g;
+        let mut u = w - w * w * (self.p.k2 + w * self.p.k3) / g;
+        for _ in 0..3 {
+            u -= (self.nonlinearity(u) - v) / self.nonlinearity_slope(u);
+        }
+        let on_branch = if v > 0.0 {
+            u > 0.0 && u <= self.u_max
+        } else {
+            u < 0.0 && u >= self.u_min
+        };
+        let scale = u.abs() * (g + u.abs() * (self.p.k2.abs() + u.abs() * self.p.k3.abs()));
+        if on_branch && (self.nonlinearity(u) - v).abs() <= 4.0 * f64::EPSILON * scale {
+            return u;
+        }
+        self.invert_safeguarded(v, g)
+    }
+
+    /// Newton's method safeguarded by bisection on a bracket of the branch of
+    /// sign(v): always converges on the monotonic range.
+    fn invert_safeguarded(&self, v: f64, g: f64) -> f64 {
         // Bracket [lo, hi] on the branch of sign(v); an infinite end is replaced
         // by doubling until it encloses the root.
         let (mut lo, mut hi) = if v > 0.0 {
@@ -280,8 +305,6 @@ impl Sensor {
                 lo *= 2.0;
             }
         }
-        // Start from the first-order series inverse, u = w - (k2 w^2 + k3 w^3)/g
-        // with w = v/g: Newton then needs one or two steps for mild nonlinearity.
         let w = v / g;
         let mut u = (w - w * w * (self.p.k2 + w * self.p.k3) / g).clamp(lo, hi);
         for _ in 0..200 {

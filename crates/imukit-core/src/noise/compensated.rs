@@ -74,11 +74,6 @@ impl BlockSum {
         }
     }
 
-    /// Add one term (its square) out of the blocked order, e.g. a boundary term.
-    pub(crate) fn add_square_direct(&mut self, d: f64) {
-        self.total.add(d * d);
-    }
-
     fn flush(&mut self) {
         let s = (self.lanes[0] + self.lanes[1]) + (self.lanes[2] + self.lanes[3]);
         self.total.add(s);

@@ -19,6 +19,14 @@ use ndarray::{ArrayView1, ArrayView2};
 
 use crate::CoreError;
 
+/// The window-mean gyro rate may sit this many times the rest variance (in squared
+/// terms) away from the rest bias before the window counts as turning: about 55
+/// per-sample noise standard deviations at the default threshold. A g-sensitive or
+/// drifting bias moves the rest mean by far less, while a deliberate steady turn is
+/// far more; a slow turn about gravity that slips through changes nothing the
+/// calibration sees (rotations about gravity are unobservable from the rests).
+const MEAN_RATE_TOLERANCE: f64 = 100.0;
+
 /// Options of [`static_intervals`]; times in seconds, angles in radians.
 #[derive(Debug, Clone)]
 pub struct StaticOptions {
@@ -42,7 +50,7 @@ impl Default for StaticOptions {
             window: 0.5,
             threshold_factor: 10.0,
             min_rest: 1.0,
-            min_gap: 0.5,
+            min_gap: 1.0,
             initial_rest: 1.0,
             merge_angle: 0.02,
         }
@@ -219,7 +227,7 @@ pub fn static_intervals(
             (0..n)
                 .map(|i| {
                     let d2: f64 = (0..3).map(|c| (mg[i][c] - b0[c]).powi(2)).sum();
-                    (vg[i] + d2) / level
+                    (vg[i] + d2 / MEAN_RATE_TOLERANCE) / level
                 })
                 .collect(),
         );
@@ -370,9 +378,9 @@ mod tests {
     #[test]
     fn a_turn_at_constant_rate_is_not_a_rest() {
         let (t, a, mut g) = session();
-        // Constant 0.3 rad/s about z (about gravity at the start) for 1.5 s inside the first rest.
+        // Constant 0.5 rad/s about z (about gravity at the start) for 1.5 s inside the first rest.
         for i in 100..250 {
-            g[[i, 2]] += 0.3;
+            g[[i, 2]] += 0.5;
         }
         let valid = Array1::from_elem(t.len(), true);
         let opts = StaticOptions {

@@ -1,0 +1,280 @@
+"""The known-angle protocol: six static positions and turns by a known angle.
+
+For users with a cube or fixture (the Ferraris protocol): each axis up and down
+at rest gives the accelerometer by least squares (:func:`imukit.calibrate.least_squares`
+on gravity), the same six rests give the gyroscope bias (and g-sensitivity), and a
+turn of a known angle about each axis gives one column of the gyroscope matrix:
+
+    integral of (raw_g - b_g - S_g a) dt over the turn  =  M_g (angle e_j)
+
+Parts are named as imucal does: ``x_p``/``x_a`` (x up / x down), ``y_p``, ``y_a``,
+``z_p``, ``z_a`` and ``x_rot``, ``y_rot``, ``z_rot``. Frame: the fixture's axes
+(the six positions define them), so no rotation is left unobservable here.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from imukit._arrays import FloatArray, as_rows
+from imukit.calibrate.field import (
+    GYRO_UNITS,
+    _gyro_rest_fit,
+    infer_accel_unit,
+    infer_gyro_unit,
+)
+from imukit.calibrate.least_squares import least_squares
+from imukit.calibrate.result import Calibration, GSensitivity, Provenance, sha256_of_arrays
+from imukit.earth import STANDARD_GRAVITY
+
+STATIC_PARTS: dict[str, tuple[int, float]] = {
+    "x_p": (0, 1.0), "x_a": (0, -1.0), "y_p": (1, 1.0), "y_a": (1, -1.0), "z_p": (2, 1.0), "z_a": (2, -1.0),
+}
+"""Static part name -> (axis pointing up or down, +1 up / -1 down)."""
+TURN_PARTS: dict[str, int] = {"x_rot": 0, "y_rot": 1, "z_rot": 2}
+"""Turn part name -> axis turned about."""
+TURNS_FRAME = "fixture frame: the axes of the six static positions"
+
+
+class TurnsCalibrationError(ValueError):
+    """The parts cannot support the known-angle calibration; the message says what is missing."""
+
+
+@dataclass(frozen=True)
+class Session:
+    """A recording cut into named parts: ``accel`` and ``gyro`` (n, 3) per part, raw units."""
+
+    parts: Mapping[str, tuple[FloatArray, FloatArray]]
+    rate_hz: float
+    source: str = ""
+
+
+def read_ferraris_session(csv_path: str | PathLike[str], sections: str | PathLike[str], *, rate_hz: float = 102.4) -> Session:
+    """Read imucal's continuous recording (``n_samples,gyr_x..,acc_x..``) and its section list."""
+    data = _read_table(Path(csv_path))
+    try:
+        sec = json.loads(Path(sections).read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"cannot read the section list {sections}: {exc}") from exc
+    acc = np.column_stack([data[f"acc_{c}"] for c in "xyz"])
+    gyr = np.column_stack([data[f"gyr_{c}"] for c in "xyz"])
+    parts = {}
+    for name, rng in sec.items():
+        s, e = int(rng["start"]), int(rng["end"])
+        if not 0 <= s < e <= len(acc):
+            raise ValueError(f"section {name} ({s}, {e}) is outside the {len(acc)} samples of {csv_path}")
+        parts[name] = (acc[s:e], gyr[s:e])
+    return Session(parts, rate_hz, str(csv_path))
+
+
+def read_annotated_session(csv_path: str | PathLike[str], *, rate_hz: float = 204.8) -> Session:
+    """Read imucal's pre-cut recording (``part,samples,acc_x..,gyr_x..``)."""
+    data = _read_table(Path(csv_path), text_columns=("part",))
+    labels = data["part"]
+    parts = {}
+    for name in dict.fromkeys(labels):
+        m = labels == name
+        parts[str(name)] = (
+            np.column_stack([data[f"acc_{c}"][m] for c in "xyz"]).astype(np.float64),
+            np.column_stack([data[f"gyr_{c}"][m] for c in "xyz"]).astype(np.float64),
+        )
+    return Session(parts, rate_hz, str(csv_path))
+
+
+def _read_table(path: Path, text_columns: tuple[str, ...] = ()) -> dict[str, Any]:
+    try:
+        with path.open(newline="") as f:
+            rows = list(csv.reader(f))
+    except OSError as exc:
+        raise ValueError(f"cannot read {path}: {exc}") from exc
+    if len(rows) < 2:
+        raise ValueError(f"{path} has no data rows")
+    header = [h.strip() for h in rows[0]]
+    out: dict[str, Any] = {}
+    body = [r for r in rows[1:] if r]
+    for i, name in enumerate(header):
+        col = [r[i] for r in body]
+        if name in text_columns:
+            out[name] = np.array(col)
+        else:
+            try:
+                out[name] = np.array(col, dtype=np.float64)
+            except ValueError as exc:
+                raise ValueError(f"{path}: column {name!r} is not numeric ({exc})") from exc
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class TurnsCalibration:
+    """Result of the known-angle protocol.
+
+    Attributes
+    ----------
+    accelerometer, gyroscope
+        :class:`~imukit.calibrate.Calibration` of each (fixture frame; gyro raw units per rad/s).
+    g_sensitivity
+        S_g with covariance, or None.
+    static_norms
+        Norm of each calibrated static-part mean, m/s^2 (should be g).
+    turn_angles
+        Angle (rad) each turn was taken to be (sign possibly corrected from the data).
+    messages
+        What was inferred or corrected, in words.
+    """
+
+    accelerometer: Calibration
+    gyroscope: Calibration
+    g_sensitivity: GSensitivity | None
+    static_norms: dict[str, float]
+    turn_angles: dict[str, float]
+    messages: tuple[str, ...]
+
+    def to_file(self) -> Any:
+        """The :class:`imukit.ImuCalibration` to save."""
+        from imukit.calibration_file import ImuCalibration
+
+        return ImuCalibration(
+            accelerometer=self.accelerometer,
+            gyroscope=self.gyroscope,
+            gyro_g_sensitivity=self.g_sensitivity,
+            body_frame={"convention": TURNS_FRAME},
+        )
+
+
+def calibrate_turns(
+    session: Session,
+    *,
+    g: float = 9.81,
+    angle_deg: float = -360.0,
+    angle_std_deg: float = 0.0,
+    gyro_unit: str | None = None,
+    g_sensitivity: bool = True,
+) -> TurnsCalibration:
+    """Calibrate from six static positions and three known-angle turns.
+
+    Parameters
+    ----------
+    session
+        Parts ``x_p, x_a, y_p, y_a, z_p, z_a`` (static) and ``x_rot, y_rot, z_rot`` (turns).
+    g
+        Local gravity, m/s^2.
+    angle_deg
+        Known turn angle, degrees (imucal's protocol turns clockwise: -360). When a
+        turn's integrated rate has the opposite sign, the sign is taken from the
+        data and a message says so.
+    angle_std_deg
+        Uncertainty of each turn angle (0: exact, e.g. a dividing head).
+    gyro_unit
+        Unit of the raw gyroscope if known (reported; the scale comes from the turns).
+    g_sensitivity
+        Estimate S_g from the six positions (they determine it).
+    """
+    missing = [p for p in (*STATIC_PARTS, *TURN_PARTS) if p not in session.parts]
+    if missing:
+        raise TurnsCalibrationError(
+            f"the session lacks the parts {', '.join(missing)}; the known-angle protocol needs "
+            "x_p, x_a, y_p, y_a, z_p, z_a (each axis up and down at rest) and x_rot, y_rot, z_rot"
+        )
+    if gyro_unit is not None and gyro_unit not in GYRO_UNITS:
+        raise ValueError(f"gyro_unit must be one of {sorted(GYRO_UNITS)} or None; got {gyro_unit!r}")
+    dt = 1.0 / session.rate_hz
+    z_in, z_out, labels = [], [], []
+    for name, (axis, sign) in STATIC_PARTS.items():
+        acc = as_rows(f"accel of part {name}", session.parts[name][0], 3)
+        up = np.zeros(3)
+        up[axis] = sign * g
+        z_in.append(np.broadcast_to(up, acc.shape))
+        z_out.append(acc)
+        labels += [name] * len(acc)
+    zi, zo = np.vstack(z_in), np.vstack(z_out)
+    sha = sha256_of_arrays(*[a for p in session.parts.values() for a in p])
+    norm0 = float(np.median([np.linalg.norm(o.mean(axis=0)) for o in z_out]))
+    a_unit, a_msg = infer_accel_unit(norm0 * STANDARD_GRAVITY / g)
+    accel = least_squares(
+        zi, zo, condition=np.array(labels), kind="accelerometer", input_unit="m/s^2",
+        output_unit=a_unit, frame=TURNS_FRAME, source=session.source,
+    )
+    messages = [a_msg]
+    means = {n: session.parts[n][0].mean(axis=0) for n in STATIC_PARTS}
+    a_means = {n: accel.compensate(m[None, :])[0] for n, m in means.items()}
+    norms = {n: float(np.linalg.norm(a)) for n, a in a_means.items()}
+    # Gyro bias (and S_g) from the six rests, with the known gravity of each.
+    wm = np.array([session.parts[n][1].mean(axis=0) for n in STATIC_PARTS])
+    wc = np.array([len(session.parts[n][1]) for n in STATIC_PARTS], dtype=np.int64)
+    am = np.array([a_means[n] for n in STATIC_PARTS])
+    b, cov_b, s_mat, cov_s, rres, s_msg, _ = _gyro_rest_fit(wm, wc, am, None, g_sensitivity)
+    messages.append(s_msg.replace("from 6 rests", "from the 6 static positions"))
+    # Per-sample gyro noise from the static parts.
+    scatter = [session.parts[n][1] - session.parts[n][1].mean(axis=0) for n in STATIC_PARTS]
+    sig_w = np.sqrt(np.sum([np.sum(s**2, axis=0) for s in scatter], axis=0) / (wc.sum() - len(wc)))
+    cols, col_std, angles, durations = np.zeros((3, 3)), np.zeros((3, 3)), {}, {}
+    for name, axis in TURN_PARTS.items():
+        acc_t, gyr_t = session.parts[name]
+        y = gyr_t - b
+        if s_mat is not None:
+            y = y - accel.compensate(acc_t) @ s_mat.T
+        v = np.trapezoid(y, dx=dt, axis=0)
+        theta = math.radians(angle_deg)
+        if np.sign(v[axis]) != np.sign(theta):
+            messages.append(
+                f"turn {name}: the {'xyz'[axis]} gyro integrates to {v[axis]:+.4g} raw unit-s, the "
+                f"opposite sign of the given {angle_deg:+g} deg; taking {-angle_deg:+g} deg (pass "
+                "the angle with the sign of the turn to silence this)"
+            )
+            theta = -theta
+        angles[name] = theta
+        durations[name] = (len(y) - 1) * dt
+        cols[:, axis] = v / theta
+        # Integrated white noise and the bias uncertainty over the turn, per output axis.
+        var = sig_w**2 * dt**2 * len(y) + np.diag(cov_b) * durations[name] ** 2
+        col_std[:, axis] = np.sqrt(var) / abs(theta)
+    m_g = cols
+    # Covariance over theta = [m_11, m_12, m_13, b_1, ...]: the bias enters every column.
+    cov = np.zeros((12, 12))
+    for i in range(3):
+        for j in range(3):
+            cov[4 * i + j, 4 * i + j] = col_std[i, j] ** 2 + (m_g[i, j] * math.radians(angle_std_deg) / (2 * math.pi)) ** 2
+        for j in range(3):
+            tj = durations[list(TURN_PARTS)[j]] / angles[list(TURN_PARTS)[j]]
+            cov[4 * i + j, 4 * i + 3] = cov[4 * i + 3, 4 * i + j] = -tj * cov_b[i, i]
+            for k in range(3):
+                if k != j:
+                    tk = durations[list(TURN_PARTS)[k]] / angles[list(TURN_PARTS)[k]]
+                    cov[4 * i + j, 4 * i + k] = tj * tk * cov_b[i, i]
+        cov[4 * i + 3, 4 * i + 3] = cov_b[i, i]
+    scale = float(np.mean(np.abs(np.diag(m_g))))
+    if gyro_unit is None:
+        g_unit, g_msg = infer_gyro_unit(1.0 / scale)
+    else:
+        g_unit, g_msg = gyro_unit, f"raw gyroscope in {gyro_unit} (given)"
+        guess, _ = infer_gyro_unit(1.0 / scale)
+        if guess != gyro_unit:
+            g_msg += f"; but the turns say about {scale * GYRO_UNITS[gyro_unit]:.4g} x that unit"
+    messages.append(g_msg)
+    gyro = Calibration(
+        M=m_g, b=b, covariance=cov, residuals=rres, sigma=sig_w, dof=0,
+        condition_number=float(np.linalg.cond(m_g)), kind="gyroscope", input_unit="rad/s",
+        output_unit=g_unit, frame=TURNS_FRAME, method="turns",
+        provenance=Provenance(
+            input_sha256=sha, source=session.source,
+            method_info={
+                "model": "raw_g = M_g w + S_g a + b_g",
+                "estimator": "bias (and S_g) from the six static positions; column j of M_g = "
+                "integral of the corrected rate over the turn about j / its angle",
+                "turn_angles_deg": {k: math.degrees(v) for k, v in angles.items()},
+                "angle_std_deg": angle_std_deg,
+                "g_m_s2": g,
+            },
+        ),
+    )
+    s_obj = None if s_mat is None else GSensitivity(S=s_mat, covariance=cov_s, output_unit=g_unit)
+    return TurnsCalibration(accel, gyro, s_obj, norms, angles, tuple(messages))

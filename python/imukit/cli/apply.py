@@ -1,0 +1,182 @@
+"""``imukit apply cal.json IN -o OUT``: compensate a recording of any readable format.
+
+Streams the input chunk by chunk (memory bounded by ``--chunk-rows``) with a
+progress bar on the terminal, writes CSV with units in the header and
+``# key: value`` lines stating which calibration was applied, to a temporary
+file renamed over OUT only when everything succeeded.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Iterator
+from enum import StrEnum
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from imukit.cli.app import EXIT_USAGE, app, fail
+from imukit.io import iter_chunks
+from imukit.io.apply import CalibrationMismatchError, apply_chunks, header
+from imukit.io.atomic import atomic_text
+from imukit.io.csv import DEFAULT_CHUNK_ROWS, CsvWriter
+from imukit.io.errors import ReadError
+from imukit.io.recording import Recording
+from imukit.io.streaming import FORMATS
+
+
+class Kind(StrEnum):
+    """Sensor kinds."""
+
+    accelerometer = "accelerometer"
+    gyroscope = "gyroscope"
+
+
+class ProgressBar:
+    """A rich progress bar over bytes (or messages), only on a terminal."""
+
+    def __init__(self, label: str, enabled: bool) -> None:
+        self._progress = None
+        self._task = None
+        if enabled and sys.stderr.isatty():
+            from rich.console import Console
+            from rich.progress import BarColumn, Progress, TimeRemainingColumn, TransferSpeedColumn
+
+            self._progress = Progress(
+                "[progress.description]{task.description}",
+                BarColumn(),
+                "[progress.percentage]{task.percentage:>3.0f}%",
+                TransferSpeedColumn(),
+                TimeRemainingColumn(),
+                console=Console(stderr=True),
+                transient=True,
+            )
+            self._task = self._progress.add_task(label, total=None)
+
+    def __enter__(self) -> ProgressBar:
+        if self._progress is not None:
+            self._progress.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._progress is not None:
+            self._progress.stop()
+
+    def update(self, done: int, total: int) -> None:
+        """Move the bar to ``done`` of ``total``."""
+        if self._progress is not None and self._task is not None:
+            self._progress.update(self._task, completed=done, total=total)
+
+
+def parse_format(value: str | None) -> str | None:
+    """Validate ``--format``."""
+    if value is None:
+        return None
+    if value not in FORMATS:
+        fail(f"--format must be one of {', '.join(FORMATS)}; got {value!r}")
+    return value
+
+
+@app.command("apply")
+def apply_command(
+    calibration: Annotated[
+        Path, typer.Argument(help="Calibration file (imukit.calibration JSON).")
+    ],
+    data: Annotated[
+        Path,
+        typer.Argument(
+            help="Recording to compensate (CSV, EuRoC, imu_tk, "
+            "imucal, ROS bag, ULog), or a pairs-style table."
+        ),
+    ],
+    output: Annotated[Path, typer.Option("-o", "--output", help="CSV to write (atomically).")],
+    fmt: Annotated[
+        str | None,
+        typer.Option("--format", help=f"Input format: {', '.join(FORMATS)} (default: detected)."),
+    ] = None,
+    kind: Annotated[
+        list[Kind] | None,
+        typer.Option(
+            "--kind",
+            help="Compensate only this kind (repeatable); for a pairs table "
+            "(out_1..out_N) the kind of its outputs. Default: every kind the file calibrates.",
+        ),
+    ] = None,
+    accel_unit: Annotated[
+        str | None,
+        typer.Option(
+            "--accel-unit", help="Unit of the accelerometer columns (m/s^2, g, mg, counts)."
+        ),
+    ] = None,
+    gyro_unit: Annotated[
+        str | None,
+        typer.Option("--gyro-unit", help="Unit of the gyro columns (rad/s, deg/s, counts)."),
+    ] = None,
+    time_unit: Annotated[str | None, typer.Option("--time-unit", help="s, ms, us or ns.")] = None,
+    columns: Annotated[
+        str | None,
+        typer.Option("--columns", help="One role per column, e.g. t,ax,ay,az,gx,gy,gz (_ skips)."),
+    ] = None,
+    delimiter: Annotated[str | None, typer.Option("--delimiter", help="Field delimiter.")] = None,
+    rate: Annotated[
+        float | None,
+        typer.Option("--rate", help="Sample rate in Hz, for files with only sample numbers."),
+    ] = None,
+    topic: Annotated[str | None, typer.Option("--topic", help="ROS bag topic.")] = None,
+    chunk_rows: Annotated[
+        int, typer.Option("--chunk-rows", min=1, help="Samples per chunk.")
+    ] = DEFAULT_CHUNK_ROWS,
+    progress: Annotated[
+        bool, typer.Option(" /--no-progress", help="Hide the progress bar.")
+    ] = True,
+) -> None:
+    """Compensate a recording with a calibration file: z_in = M^+ (z_out - b)."""
+    import imukit
+
+    try:
+        cal = imukit.load_calibration(calibration)
+    except (OSError, ValueError) as exc:
+        fail(f"{calibration}: {exc}" if str(calibration) not in str(exc) else str(exc))
+    kinds = [k.value for k in kind] if kind else None
+    options: dict[str, object] = {}
+    for name, value in (
+        ("accel_unit", accel_unit),
+        ("gyro_unit", gyro_unit),
+        ("time_unit", time_unit),
+        ("columns", columns),
+        ("delimiter", delimiter),
+        ("rate", rate),
+        ("topic", topic),
+    ):
+        if value is not None:
+            options[name] = value
+    pairs_kind = (
+        kinds[0] if kinds and len(kinds) == 1 else (cal.kinds[0] if len(cal.kinds) == 1 else None)
+    )
+    if pairs_kind is not None:
+        options["kind"] = pairs_kind
+    if output.resolve() == data.resolve():
+        fail("the output must not be the input file")
+    written = 0
+    with ProgressBar(f"apply {data.name}", progress) as bar:
+        try:
+            chunks: Iterator[Recording] = iter_chunks(
+                data, parse_format(fmt), chunk_rows=chunk_rows, progress=bar.update, **options
+            )
+            with atomic_text(output) as f:
+                writer: CsvWriter | None = None
+                for rec, p in apply_chunks(cal, chunks, kinds):
+                    if writer is None:
+                        for w in rec.warnings:
+                            typer.echo(f"imukit: warning: {w}", err=True)
+                        writer = CsvWriter(f, header(calibration, cal, p, rec.source))
+                    writer.write(rec)
+                if writer is None:
+                    raise ReadError(data, "holds no samples")
+                written = writer.rows
+        except (ReadError, CalibrationMismatchError) as exc:
+            fail(str(exc), EXIT_USAGE)
+        except TypeError as exc:  # a reader refused an option (e.g. --topic for a CSV)
+            fail(f"{data}: {exc}", EXIT_USAGE)
+    typer.echo(f"compensated {written} samples -> {output}")

@@ -1,0 +1,348 @@
+"""``imukit calibrate``: calibration commands.
+
+``imukit calibrate pairs PAIRS.csv --kind accelerometer -o cal.json`` fits
+``z_out = M z_in + b`` to known-input pairs (CSV columns ``in_x,in_y,in_z,
+out_1..out_N``, optional ``condition`` grouping raw samples of one condition)
+by least squares (or the Kalman filter with ``--method kalman``), prints the
+parameters with their std and the residual table, and writes the calibration
+file. Other calibration commands register on :data:`calibrate_app`.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import math
+import warnings
+from dataclasses import replace
+from enum import StrEnum
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import typer
+
+from imukit._arrays import FloatArray
+from imukit.calibrate.errors import CalibrationWarning, UnobservableError
+from imukit.calibrate.result import DEFAULT_UNITS, Calibration
+from imukit.cli.app import EXIT_DATA, EXIT_USAGE, app, fail
+from imukit.earth import STANDARD_GRAVITY
+
+calibrate_app = typer.Typer(
+    name="calibrate",
+    help="Calibrate a sensor cluster: z_out = M z_in + b (raw from true).",
+    no_args_is_help=True,
+)
+app.add_typer(calibrate_app, name="calibrate")
+
+UNIT_TO_SI: dict[str, tuple[str, float]] = {
+    "m/s^2": ("m/s^2", 1.0),
+    "g": ("m/s^2", STANDARD_GRAVITY),
+    "mg": ("m/s^2", STANDARD_GRAVITY * 1e-3),
+    "rad/s": ("rad/s", 1.0),
+    "deg/s": ("rad/s", math.pi / 180.0),
+    "mrad/s": ("rad/s", 1e-3),
+}
+"""Units the CLI converts to SI (factor to multiply by); others are kept as given."""
+
+
+class Kind(StrEnum):
+    """Sensor kind."""
+
+    accelerometer = "accelerometer"
+    gyroscope = "gyroscope"
+
+
+class Method(StrEnum):
+    """Estimator."""
+
+    least_squares = "least-squares"
+    kalman = "kalman"
+
+
+def read_pairs(path: Path) -> tuple[FloatArray, FloatArray, list[str] | None, bytes]:
+    """Read a pairs CSV: (z_in (K, 3), z_out (K, N), condition labels or None, file bytes).
+
+    Lines starting with ``#`` are comments. Raises ValueError with the line
+    number for anything malformed.
+    """
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ValueError(f"cannot read {path}: {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise ValueError(f"{path} is not a UTF-8 text CSV") from None
+    lines = [
+        (i + 1, ln)
+        for i, ln in enumerate(text.splitlines())
+        if ln.strip() and not ln.lstrip().startswith("#")
+    ]
+    if not lines:
+        raise ValueError(f"{path} is empty: expected a header in_x,in_y,in_z,out_1,...")
+    header = [h.strip() for h in next(csv.reader([lines[0][1]]))]
+    missing = [c for c in ("in_x", "in_y", "in_z", "out_1") if c not in header]
+    if missing:
+        raise ValueError(
+            f"{path}: missing column(s) {', '.join(missing)}; the header must be "
+            "in_x,in_y,in_z,out_1..out_N[,condition]"
+        )
+    outs: list[str] = []
+    while f"out_{len(outs) + 1}" in header:
+        outs.append(f"out_{len(outs) + 1}")
+    cols = ["in_x", "in_y", "in_z", *outs]
+    idx = [header.index(c) for c in cols]
+    cidx = header.index("condition") if "condition" in header else None
+    values = np.empty((len(lines) - 1, len(cols)))
+    labels: list[str] | None = [] if cidx is not None else None
+    for row_no, (line_no, line) in enumerate(lines[1:]):
+        fields = next(csv.reader([line]))
+        if len(fields) != len(header):
+            raise ValueError(
+                f"{path}, line {line_no}: {len(fields)} fields, the header has {len(header)}"
+            )
+        try:
+            values[row_no] = [float(fields[j]) for j in idx]
+        except ValueError:
+            raise ValueError(f"{path}, line {line_no}: a value is not a number") from None
+        if labels is not None and cidx is not None:
+            labels.append(fields[cidx].strip())
+    if values.shape[0] == 0:
+        raise ValueError(f"{path} has a header but no rows")
+    if not np.all(np.isfinite(values)):
+        bad = int(np.flatnonzero(~np.all(np.isfinite(values), axis=1))[0])
+        raise ValueError(f"{path}, data row {bad + 1}: NaN or inf values; drop that row")
+    return values[:, :3], values[:, 3:], labels, raw
+
+
+def _unit(flag: str, unit: str, *, must_know: bool) -> tuple[str, float]:
+    if unit in UNIT_TO_SI:
+        return UNIT_TO_SI[unit]
+    if must_know:
+        fail(f"{flag} {unit!r} is not one of {', '.join(UNIT_TO_SI)}", EXIT_USAGE)
+    return unit, 1.0
+
+
+def _check_input_units(kind: str, z_in: FloatArray, unit: str) -> None:
+    norms = np.linalg.norm(z_in, axis=1)
+    if kind == "accelerometer" and unit == "m/s^2":
+        static = norms[norms > 0]
+        if static.size and 0.8 < float(np.median(static)) < 1.2:
+            fail(
+                f"the known inputs have norms near {float(np.median(static)):.3g}: that "
+                "looks like g units, not m/s^2; pass --input-unit g",
+                EXIT_USAGE,
+            )
+    if kind == "gyroscope" and unit == "rad/s" and float(np.max(norms)) > 40.0:
+        fail(
+            f"known rates up to {float(np.max(norms)):.3g} rad/s look like deg/s; pass "
+            "--input-unit deg/s",
+            EXIT_USAGE,
+        )
+
+
+def _fmt(value: float, std: float) -> str:
+    if not math.isfinite(std):
+        return f"{value:.9g} +/- (unknown)"
+    return f"{value:.9g} +/- {std:.2g}"
+
+
+def print_calibration(cal: Calibration, labels: list[str] | None, z_in: FloatArray) -> None:
+    """Print parameters with std, quality figures and the residual table."""
+    echo = typer.echo
+    echo(f"{cal.kind} calibration, {cal.method}: z_out = M z_in + b (raw from true)")
+    echo(f"  input unit {cal.input_unit}, output unit {cal.output_unit}, frame {cal.frame}")
+    echo("parameters (std):")
+    for i in range(cal.n_sensors):
+        for j in range(3):
+            echo(f"  m_{i + 1}{j + 1} = {_fmt(cal.M[i, j], cal.std_M[i, j])}")
+        echo(f"  b_{i + 1}  = {_fmt(cal.b[i], cal.std_b[i])}")
+    if cal.sensor_terms is not None:
+        echo("sensor-level terms (std):")
+        for i, t in enumerate(cal.sensor_terms):
+            for name in t.fitted:
+                echo(f"  {name}_{i + 1} = {_fmt(getattr(t, name), getattr(t, name + '_std'))}")
+    sig = ", ".join(f"{s:.4g}" for s in cal.sigma)
+    echo(f"sigma ({'given' if cal.sigma_given else 'estimated'}): [{sig}] {cal.output_unit}")
+    echo(f"dof {cal.dof}, condition number {cal.condition_number:.4g}, rows {cal.n_rows}")
+    if cal.downweighted:
+        echo(f"down-weighted by the robust fit: {', '.join(cal.downweighted)}")
+    res = cal.residuals
+    heads = [f"{f'res_{i + 1}':>11s}" for i in range(cal.n_sensors)]
+    ins = [f"{c:>10s}" for c in ("in_x", "in_y", "in_z")]
+    if labels is not None:
+        echo("residuals per condition (mean, output units):")
+        echo("  " + " ".join(["condition".ljust(12), "n".rjust(7), *ins, *heads]))
+        order: dict[str, list[int]] = {}
+        for k, lab in enumerate(labels):
+            order.setdefault(lab, []).append(k)
+        for lab, rows in order.items():
+            mean = res[rows].mean(axis=0)
+            zin = z_in[rows[0]]
+            cells = [f"{v:10.5g}" for v in zin] + [f"{v:11.3e}" for v in mean]
+            echo("  " + " ".join([lab[:12].ljust(12), str(len(rows)).rjust(7), *cells]))
+    else:
+        shown = min(len(res), 50)
+        echo(f"residuals (output units){'' if shown == len(res) else f', first {shown} rows'}:")
+        echo("  " + " ".join(["row".rjust(6), *ins, *heads]))
+        for k in range(shown):
+            cells = [f"{v:10.5g}" for v in z_in[k]] + [f"{v:11.3e}" for v in res[k]]
+            echo("  " + " ".join([str(k + 1).rjust(6), *cells]))
+    rms = ", ".join(f"{v:.4g}" for v in cal.residual_rms)
+    echo(f"residual RMS: [{rms}] {cal.output_unit}")
+
+
+@calibrate_app.command("pairs")
+def pairs(
+    pairs_csv: Annotated[
+        Path,
+        typer.Argument(
+            metavar="PAIRS.csv",
+            help="CSV with columns in_x,in_y,in_z,out_1..out_N and optionally condition.",
+        ),
+    ],
+    kind: Annotated[Kind, typer.Option("--kind", help="Sensor kind.")] = Kind.accelerometer,
+    output: Annotated[
+        Path | None,
+        typer.Option("-o", "--output", help="Calibration file (JSON) to write.", dir_okay=False),
+    ] = None,
+    input_unit: Annotated[
+        str | None,
+        typer.Option(
+            "--input-unit",
+            help="Unit of in_x..in_z: m/s^2, g, mg, rad/s, deg/s, mrad/s (default SI of the "
+            "kind); converted to SI.",
+        ),
+    ] = None,
+    output_unit: Annotated[
+        str | None,
+        typer.Option(
+            "--output-unit",
+            help="Unit of out_1..out_N (default SI of the kind). Units listed for "
+            "--input-unit are converted to SI; anything else (counts, V) is kept as is.",
+        ),
+    ] = None,
+    method: Annotated[Method, typer.Option("--method", help="Estimator.")] = (Method.least_squares),
+    sigma: Annotated[
+        float | None,
+        typer.Option("--sigma", help="Known output noise std per row (output units)."),
+    ] = None,
+    robust: Annotated[
+        bool, typer.Option("--robust", help="Huber M-estimator (down-weights outliers).")
+    ] = False,
+    sensor_terms: Annotated[
+        str | None,
+        typer.Option(
+            "--sensor-terms",
+            help="Comma list of sensor-level terms to fit: asymmetry,k2,k3,dead_zone,quantum.",
+        ),
+    ] = None,
+    measurement_std: Annotated[
+        float | None,
+        typer.Option("--measurement-std", help="Kalman: output noise std (output units)."),
+    ] = None,
+    process_std: Annotated[
+        float | None,
+        typer.Option("--process-std", help="Kalman: parameter random-walk std per step."),
+    ] = None,
+) -> None:
+    """Fit z_out = M z_in + b to known-input pairs; print parameters, std and residuals."""
+    k = kind.value
+    in_unit, in_factor = _unit("--input-unit", input_unit or DEFAULT_UNITS[k], must_know=True)
+    if UNIT_TO_SI.get(input_unit or DEFAULT_UNITS[k], (DEFAULT_UNITS[k],))[0] != DEFAULT_UNITS[k]:
+        fail(f"--input-unit {input_unit} is not a {k} unit", EXIT_USAGE)
+    out_unit, out_factor = _unit("--output-unit", output_unit or DEFAULT_UNITS[k], must_know=False)
+    try:
+        z_in, z_out, labels, raw = read_pairs(pairs_csv)
+    except ValueError as exc:
+        fail(str(exc), EXIT_USAGE)
+    z_in = z_in * in_factor
+    z_out = z_out * out_factor
+    _check_input_units(k, z_in, in_unit)
+    terms = [t.strip() for t in sensor_terms.split(",") if t.strip()] if sensor_terms else None
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", CalibrationWarning)
+        try:
+            cal = _estimate(
+                method,
+                z_in,
+                z_out,
+                labels,
+                k,
+                in_unit,
+                out_unit,
+                sigma,
+                robust,
+                terms,
+                measurement_std,
+                process_std,
+            )
+        except UnobservableError as exc:
+            fail(f"the data cannot determine the parameters: {exc}", EXIT_DATA)
+        except ValueError as exc:
+            fail(str(exc), EXIT_USAGE)
+    for w in caught:
+        typer.echo(f"imukit: warning: {w.message}", err=True)
+    cal = replace(
+        cal,
+        provenance=replace(
+            cal.provenance,
+            input_sha256=hashlib.sha256(raw).hexdigest(),
+            source=pairs_csv.name,
+        ),
+    )
+    print_calibration(cal, labels, z_in)
+    if output is not None:
+        try:
+            cal.save(output)
+        except OSError as exc:
+            fail(f"cannot write {output}: {exc.strerror or exc}", EXIT_USAGE)
+        typer.echo(f"wrote {output}")
+
+
+def _estimate(
+    method: Method,
+    z_in: FloatArray,
+    z_out: FloatArray,
+    labels: list[str] | None,
+    kind: str,
+    in_unit: str,
+    out_unit: str,
+    sigma: float | None,
+    robust: bool,
+    terms: list[str] | None,
+    measurement_std: float | None,
+    process_std: float | None,
+) -> Calibration:
+    if method is Method.least_squares:
+        from imukit.calibrate.least_squares import least_squares
+
+        return least_squares(
+            z_in,
+            z_out,
+            sigma=sigma,
+            robust=robust,
+            condition=labels,
+            sensor_terms=terms,
+            kind=kind,
+            input_unit=in_unit,
+            output_unit=out_unit,
+        )
+    try:
+        from imukit.calibrate import kalman
+    except ImportError:
+        fail("the kalman method is not available in this build", EXIT_USAGE)
+    if robust or terms:
+        fail("--robust and --sensor-terms go with --method least-squares", EXIT_USAGE)
+    opts: dict[str, Any] = {}
+    if measurement_std is not None:
+        opts["measurement_std"] = measurement_std
+    elif sigma is not None:
+        opts["measurement_std"] = sigma
+    if process_std is not None:
+        opts["process_std"] = process_std
+    cal = kalman(z_in, z_out, kind=kind, input_unit=in_unit, output_unit=out_unit, **opts)
+    if not isinstance(cal, Calibration):
+        fail("the kalman method returned no Calibration", EXIT_USAGE)
+    return cal

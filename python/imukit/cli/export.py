@@ -1,0 +1,120 @@
+"""``imukit export cal.json --to FORMAT -o OUT``: a calibration for another tool.
+
+FORMAT is one of ``c``, ``kalibr``, ``openvins``, ``px4``, ``ardupilot``, ``imucal``,
+``imu_tk`` (:mod:`imukit.export`), or ``imukit`` to import an imucal calibration
+into the canonical file. A noise file (``imukit allan`` output) with ``--to kalibr``
+goes to :func:`imukit.noise.to_kalibr`. What a format cannot hold is printed as a
+warning with the error it leaves. Formats with one file per sensor kind (imu_tk)
+write ``OUT`` with ``.acc``/``.gyro`` before the suffix.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from imukit.cli.app import EXIT_USAGE, app, fail
+from imukit.io.atomic import atomic_text
+
+TARGETS = ("c", "kalibr", "openvins", "px4", "ardupilot", "imucal", "imu_tk", "imukit")
+
+
+def _out_name(out: Path, suffix: str) -> Path:
+    if not suffix:
+        return out
+    return out.with_name(f"{out.stem}.{suffix}{out.suffix}")
+
+
+def _read_json(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        fail(f"{path}: cannot be read: {exc.strerror or exc}")
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        fail(f"{path}: not a JSON file ({exc})")
+
+
+def _noise_to_kalibr(path: Path, output: Path, options: dict[str, Any]) -> None:
+    try:
+        from imukit import noise
+    except ImportError:
+        fail("imukit.noise is not available in this installation")
+    to_kalibr = getattr(noise, "to_kalibr", None)
+    if to_kalibr is None:
+        fail("this imukit has no imukit.noise.to_kalibr yet: export the noise file by hand")
+    try:
+        text = to_kalibr(path, **options)
+    except (ValueError, OSError) as exc:
+        fail(f"{path}: {exc}")
+    with atomic_text(output) as f:
+        f.write(text if isinstance(text, str) else str(text))
+    typer.echo(f"wrote {output}")
+
+
+@app.command("export")
+def export_command(
+    calibration: Annotated[
+        Path,
+        typer.Argument(
+            help="Calibration file (imukit.calibration "
+            "JSON; an imucal JSON with --to imukit; a "
+            "noise file with --to kalibr)."
+        ),
+    ],
+    to: Annotated[str, typer.Option("--to", help=f"Target: {', '.join(TARGETS)}.")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="File to write (atomically).")],
+    rostopic: Annotated[
+        str, typer.Option("--rostopic", help="IMU topic (kalibr, openvins).")
+    ] = "/imu0",
+    update_rate: Annotated[
+        float, typer.Option("--update-rate", help="IMU rate in Hz (kalibr, openvins).")
+    ] = 200.0,
+) -> None:
+    """Export a calibration to another tool's format (and say what it cannot hold)."""
+    import imukit
+    from imukit.export import export
+
+    if to not in TARGETS:
+        fail(f"--to must be one of {', '.join(TARGETS)}; got {to!r}")
+    data = _read_json(calibration)
+    if isinstance(data, dict) and data.get("format") != "imukit.calibration":
+        if to == "imukit" and "cal_type" in data:
+            from imukit.export.imucal import load
+
+            try:
+                cal = load(calibration)
+            except ValueError as exc:
+                fail(str(exc))
+            cal.save(output)
+            typer.echo(f"imported imucal {data['cal_type']} calibration -> {output}")
+            return
+        if to == "kalibr" and "noise" in str(data.get("format", "")):
+            _noise_to_kalibr(
+                calibration, output, {"rostopic": rostopic, "update_rate": update_rate}
+            )
+            return
+    if to == "imukit":
+        fail(
+            f"{calibration}: --to imukit imports an imucal calibration (with cal_type); "
+            "this file is not one"
+        )
+    try:
+        cal = imukit.load_calibration(calibration)
+    except (OSError, ValueError) as exc:
+        fail(f"{calibration}: {exc}" if str(calibration) not in str(exc) else str(exc))
+    try:
+        result = export(
+            cal, to, source=calibration.name, rostopic=rostopic, update_rate=update_rate
+        )
+    except ValueError as exc:
+        fail(str(exc), EXIT_USAGE)
+    for w in result.warnings:
+        typer.echo(f"imukit: warning: {w}", err=True)
+    for suffix, text in result.files.items():
+        target = _out_name(output, suffix)
+        with atomic_text(target) as f:
+            f.write(text)
+        typer.echo(f"wrote {target}")

@@ -1,0 +1,139 @@
+"""``imukit plan``: the predicted std of every parameter for a calibration plan.
+
+Before any data is taken: the known inputs of the plan (shorthand positions,
+a near-D-optimal set of K, or a CSV of ``in_x,in_y,in_z[,samples]``), the
+output noise and the samples per condition give the covariance of the
+least-squares calibration (:func:`imukit.conditions.predict`).
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+
+from imukit import conditions
+from imukit._arrays import FloatArray
+from imukit.calibrate.errors import UnobservableError
+from imukit.cli.app import EXIT_DATA, EXIT_USAGE, app, fail
+
+
+def _read_plan(path: Path) -> tuple[FloatArray, FloatArray | None]:
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ValueError(f"cannot read {path}: {exc}") from None
+    rows = [
+        r
+        for r in csv.reader(
+            ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")
+        )
+    ]
+    if not rows:
+        raise ValueError(f"{path} is empty: expected a header in_x,in_y,in_z[,samples]")
+    header = [h.strip() for h in rows[0]]
+    if not {"in_x", "in_y", "in_z"} <= set(header):
+        raise ValueError(f"{path}: the header must hold in_x,in_y,in_z (and optionally samples)")
+    cols = [header.index(c) for c in ("in_x", "in_y", "in_z")]
+    sidx = header.index("samples") if "samples" in header else None
+    try:
+        z = np.array([[float(r[j]) for j in cols] for r in rows[1:]])
+        n = np.array([float(r[sidx]) for r in rows[1:]]) if sidx is not None else None
+    except (ValueError, IndexError):
+        raise ValueError(f"{path}: every row needs numbers in in_x,in_y,in_z[,samples]") from None
+    if z.size == 0:
+        raise ValueError(f"{path} has no conditions")
+    return z.reshape(-1, 3), n
+
+
+@app.command("plan")
+def plan(
+    plan_csv: Annotated[
+        Path | None,
+        typer.Argument(metavar="[PLAN.csv]", help="Known inputs in_x,in_y,in_z[,samples]."),
+    ] = None,
+    positions: Annotated[
+        str | None,
+        typer.Option(
+            "--positions",
+            help="Comma list of static positions, e.g. '+x up,-x up,+y up,-y up,+z up,-z up' "
+            "(accelerometer, magnitude g).",
+        ),
+    ] = None,
+    d_optimal: Annotated[
+        int | None,
+        typer.Option("--d-optimal", help="Use a near-D-optimal set of this many orientations."),
+    ] = None,
+    sigma: Annotated[
+        float, typer.Option("--sigma", help="Output noise std of one raw sample (output units).")
+    ] = 0.01,
+    samples: Annotated[
+        float, typer.Option("--samples", help="Raw samples averaged per condition.")
+    ] = 1.0,
+    sensors: Annotated[int, typer.Option("--sensors", help="Number of sensors N.")] = 3,
+    g: Annotated[float | None, typer.Option("--g", help="Local gravity, m/s^2.")] = None,
+    latitude: Annotated[
+        float | None, typer.Option("--latitude", help="Latitude, deg (WGS-84 normal gravity).")
+    ] = None,
+    height: Annotated[float, typer.Option("--height", help="Ellipsoidal height, m.")] = 0.0,
+    magnitude: Annotated[
+        float | None,
+        typer.Option("--magnitude", help="Input magnitude for --d-optimal (default: gravity)."),
+    ] = None,
+) -> None:
+    """Print the predicted std of every parameter of a calibration plan."""
+    chosen = sum(x is not None for x in (plan_csv, positions, d_optimal))
+    if chosen != 1:
+        fail("give exactly one plan: PLAN.csv, --positions or --d-optimal K", EXIT_USAGE)
+    n_samples: FloatArray | float = samples
+    try:
+        if plan_csv is not None:
+            z, per = _read_plan(plan_csv)
+            if per is not None:
+                n_samples = per
+            source = str(plan_csv)
+        else:
+            if positions is not None:
+                names = [p.strip() for p in positions.split(",") if p.strip()]
+                gv = (
+                    conditions.local_gravity(
+                        g, latitude_deg=latitude if g is None else None, height_m=height
+                    )
+                    if (g is not None or latitude is not None)
+                    else 9.80665
+                )
+                z = conditions.static_positions(names, g=gv)
+                source = f"{len(names)} positions"
+            else:
+                assert d_optimal is not None
+                mag = (
+                    magnitude
+                    if magnitude is not None
+                    else (
+                        conditions.local_gravity(g, latitude_deg=latitude, height_m=height)
+                        if (g is not None or latitude is not None)
+                        else 9.80665
+                    )
+                )
+                z = conditions.d_optimal_directions(d_optimal, magnitude=mag)
+                source = f"near-D-optimal set of {d_optimal}"
+        pred = conditions.predict(z, sigma=sigma, samples=n_samples, n_sensors=sensors)
+    except UnobservableError as exc:
+        fail(f"this plan cannot determine the parameters: {exc}", EXIT_DATA)
+    except ValueError as exc:
+        fail(str(exc), EXIT_USAGE)
+    typer.echo(f"plan: {source}, {len(z)} conditions, sigma {sigma:g} per sample")
+    typer.echo("  condition      in_x        in_y        in_z   samples")
+    per_row = np.broadcast_to(np.asarray(n_samples, dtype=float), (len(z),))
+    for k, (row, n) in enumerate(zip(z, per_row, strict=True)):
+        typer.echo(f"  {k + 1:9d} {row[0]:11.5g} {row[1]:11.5g} {row[2]:11.5g} {n:9g}")
+    typer.echo("predicted std (output units; M per input unit):")
+    std = np.sqrt(np.diag(pred.covariance))
+    for name, s in zip(pred.parameter_names, std, strict=True):
+        typer.echo(f"  {name:6s} {s:.3e}")
+    typer.echo(
+        f"condition number {pred.condition_number:.4g}, D-efficiency {pred.d_efficiency:.4f}"
+    )

@@ -1,0 +1,68 @@
+"""``imukit report cal.json [--data RECORDING] -o report.html``: one self-contained page."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from imukit.cli.app import EXIT_USAGE, app, fail
+from imukit.earth import STANDARD_GRAVITY
+from imukit.io.atomic import atomic_text
+
+
+@app.command("report")
+def report_command(
+    calibration: Annotated[Path, typer.Argument(help="Calibration file (imukit.calibration).")],
+    output: Annotated[Path, typer.Option("-o", "--output", help="HTML file to write.")],
+    data: Annotated[
+        Path | None,
+        typer.Option(
+            "--data",
+            help="A recording (any readable format) for static intervals and the gravity "
+            "norms before and after compensation.",
+        ),
+    ] = None,
+    gravity: Annotated[
+        float, typer.Option("--gravity", help="Local gravity, m/s^2.")
+    ] = STANDARD_GRAVITY,
+    accel_unit: Annotated[
+        str | None,
+        typer.Option("--accel-unit", help="Unit of the recording's accelerometer columns."),
+    ] = None,
+    gyro_unit: Annotated[
+        str | None, typer.Option("--gyro-unit", help="Unit of the recording's gyro columns.")
+    ] = None,
+    rate: Annotated[
+        float | None,
+        typer.Option("--rate", help="Sample rate in Hz, for recordings with only sample numbers."),
+    ] = None,
+) -> None:
+    """Write an HTML report of a calibration (parameters, residuals, rests, Allan)."""
+    import imukit
+    from imukit.io import ReadError, read
+    from imukit.report import html_report
+
+    try:
+        cal = imukit.load_calibration(calibration)
+    except (OSError, ValueError) as exc:
+        fail(f"{calibration}: {exc}" if str(calibration) not in str(exc) else str(exc))
+    rec = None
+    if data is not None:
+        options: dict[str, Any] = {
+            k: v
+            for k, v in (("accel_unit", accel_unit), ("gyro_unit", gyro_unit), ("rate", rate))
+            if v is not None
+        }
+        try:
+            rec = read(data, **options)
+        except ReadError as exc:
+            fail(str(exc), EXIT_USAGE)
+    try:
+        text = html_report(cal, rec, title=f"imukit report: {calibration.name}", gravity=gravity)
+    except ValueError as exc:
+        fail(str(exc), EXIT_USAGE)
+    with atomic_text(output) as f:
+        f.write(text)
+    typer.echo(f"wrote {output}")

@@ -1,0 +1,62 @@
+"""``imukit validate cal.json RECORDING.csv``: held-out figures of a calibration.
+
+Prints the RMS of (norm of calibrated rest mean - g) and the RMS angle between the
+gravity direction predicted by integrating the calibrated gyroscope from one rest
+to the next and the one measured there, over the rests after ``--from-fraction``.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+
+from imukit.calibrate.field import local_gravity
+from imukit.calibration_file import load_calibration
+from imukit.cli.app import EXIT_DATA, EXIT_USAGE, app, fail
+from imukit.cli.calibrate_field import TIME_UNITS, read_recording
+from imukit.validate import ValidationError, validate
+
+
+@app.command("validate")
+def validate_command(
+    calibration: Annotated[Path, typer.Argument(metavar="CAL.json", help="Calibration file.")],
+    recording: Annotated[Path, typer.Argument(metavar="RECORDING.csv", help="CSV t,ax,ay,az,gx,gy,gz.")],
+    from_fraction: Annotated[float, typer.Option(help="Evaluate only rests after this fraction of the recording.")] = 0.0,
+    rate: Annotated[float | None, typer.Option(help="Sample rate, Hz (replaces the t column).")] = None,
+    time_unit: Annotated[str, typer.Option(help="Unit of the t column: s, ms, us, ns.")] = "s",
+    g: Annotated[float | None, typer.Option("--g", help="Local gravity, m/s^2.")] = None,
+    latitude: Annotated[float | None, typer.Option(help="Latitude, deg (for normal gravity).")] = None,
+    height: Annotated[float, typer.Option(help="Height, m.")] = 0.0,
+) -> None:
+    """Judge a calibration on (held-out) rests and the motions between them."""
+    if time_unit not in TIME_UNITS:
+        fail(f"--time-unit must be one of {', '.join(TIME_UNITS)}; got {time_unit!r}", EXIT_USAGE)
+    try:
+        cal = load_calibration(calibration)
+        t, accel, gyro = read_recording(recording, rate=rate, time_unit=time_unit)
+        gnorm = local_gravity(g, latitude, height)
+    except ValueError as exc:
+        fail(str(exc), EXIT_USAGE)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            v = validate(cal, t, accel, gyro, g=gnorm, start_fraction=from_fraction)
+    except ValidationError as exc:
+        fail(str(exc), EXIT_DATA)
+    except ValueError as exc:
+        fail(str(exc), EXIT_USAGE)
+    typer.echo(f"evaluated {len(v.norm_errors)} rests after {100 * from_fraction:.0f} % of the recording")
+    for k, (span, e) in enumerate(zip(v.rest_spans, v.norm_errors, strict=True)):
+        typer.echo(f"  rest {k:3d} samples {span[0]}-{span[1]}: |a| - g = {1e3 * e:+.3f} mm/s^2")
+    typer.echo(f"RMS(|a| - g) = {v.norm_rms:.6g} m/s^2")
+    if v.angle_errors.size:
+        for k, a in enumerate(np.degrees(v.angle_errors)):
+            typer.echo(f"  motion {k:3d}: gravity direction error {a:.4f} deg")
+        typer.echo(f"RMS gravity-direction angle = {v.angle_rms_deg:.6g} deg")
+    elif not math.isnan(v.angle_rms_deg):
+        typer.echo("no motions between the evaluated rests")

@@ -1,0 +1,115 @@
+"""What every exporter returns, and the decompositions several of them share."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from imukit._arrays import FloatArray
+from imukit.calibrate.result import Calibration
+
+
+@dataclass(frozen=True)
+class Export:
+    """The text of the exported file(s) and what the target format could not hold.
+
+    ``files`` maps a name suffix (``""`` for the single file of most formats,
+    ``"acc"``/``"gyro"`` for one file per sensor kind) to the text.
+    """
+
+    files: dict[str, str]
+    warnings: tuple[str, ...] = ()
+    notes: tuple[str, ...] = field(default=())
+
+
+def require_triad(cal: Calibration, target: str) -> None:
+    """Refuse redundant clusters for formats of three orthogonal axes."""
+    if cal.n_sensors != 3:
+        raise ValueError(
+            f"{target} holds three-axis sensors; the {cal.kind} calibration has N = "
+            f"{cal.n_sensors} sensors (compensate with imukit, or export to c)"
+        )
+
+
+def diagonal_error(cal: Calibration, magnitude: float) -> float:
+    """Worst compensation error (input units) at input norm ``magnitude`` when only
+    offsets and per-axis scales ``1 / M_ii`` are kept: ``||D^-1 M - I||_2 * magnitude``.
+    """
+    m = cal.M
+    d = np.diag(1.0 / np.diag(m))
+    return float(np.linalg.norm(d @ m - np.eye(3), 2) * magnitude)
+
+
+def offset_only_error(cal: Calibration, magnitude: float) -> float:
+    """Worst error at input norm ``magnitude`` when only the offset is kept (no scale,
+    no misalignment): ``raw - b = M z``, so ``||M - I||_2 * magnitude``.
+    """
+    return float(np.linalg.norm(cal.M - np.eye(3), 2) * magnitude)
+
+
+def lower_times_rotation(m: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``m = L R`` with L lower triangular (positive diagonal) and R a rotation.
+
+    From the QR factorisation of ``m^T``; exact up to rounding. A reflection
+    (det m < 0) cannot be written so and is refused.
+    """
+    q, r = np.linalg.qr(m.T)
+    s = np.diag(np.sign(np.diag(r)))
+    q, r = q @ s, s @ r
+    lower, rot = r.T, q.T
+    if np.linalg.det(rot) < 0:
+        raise ValueError(
+            "M has a negative determinant (a mirrored axis): not a rotation times "
+            "a triangular matrix; fix the axis signs first"
+        )
+    return lower, rot
+
+
+def flow(a: FloatArray | list[float] | float) -> str:
+    """YAML/JSON flow text of a number, vector or matrix (shortest round-trip floats)."""
+    arr = np.asarray(a, dtype=np.float64)
+    if arr.ndim == 0:
+        text = repr(float(arr))
+        mantissa, e, exp = text.partition("e")
+        if e and "." not in mantissa:
+            # YAML 1.1 (PyYAML, hence Kalibr) reads 2e-05 as a string; 2.0e-05 is a float
+            text = f"{mantissa}.0e{exp}"
+        return text
+    return "[" + ", ".join(flow(x) for x in arr) + "]"
+
+
+def require_si(cal: Calibration, target: str) -> None:
+    """Refuse calibrations whose outputs are raw counts for SI-only targets."""
+    from imukit.io.units import parse_unit
+
+    for unit, what in ((cal.output_unit, "output"), (cal.input_unit, "input")):
+        u = parse_unit(unit, "accel" if cal.kind == "accelerometer" else "gyro")
+        if u is None or not u.is_si:
+            raise ValueError(
+                f"{target} expects SI ({'m/s^2' if cal.kind == 'accelerometer' else 'rad/s'}) "
+                f"measurements; the {cal.kind} calibration's {what} unit is {unit!r}. "
+                "Calibrate data read in SI (the driver's nominal scale applied) for this target"
+            )
+
+
+def noise_terms(noise: object, kind: str) -> tuple[float | None, float | None]:
+    """(noise density, random walk) of ``kind`` from a file's noise block, worst axis.
+
+    Looks for ``noise[kind]["noise_density"]`` and ``["random_walk"]`` (one value or
+    one per axis, SI). Missing: None.
+    """
+    if not isinstance(noise, dict):
+        return None, None
+    block = noise.get(kind)
+    if not isinstance(block, dict):
+        return None, None
+    out: list[float | None] = []
+    for key in ("noise_density", "random_walk"):
+        v = block.get(key)
+        try:
+            arr = np.asarray(v, dtype=np.float64)
+            out.append(float(np.max(arr)) if v is not None and arr.size else None)
+        except (TypeError, ValueError):
+            out.append(None)
+    return out[0], out[1]

@@ -1,0 +1,93 @@
+"""Kalibr: the IMU yaml (noise block) and the scale-misalignment intrinsics block.
+
+Kalibr's scale-misalignment model (IMU frame ``i``)::
+
+    a_m = M_a a_i + b_a                 M_a lower triangular
+    w_m = M_w C_gyro_i w_i + A a_i + b_w    M_w lower triangular, C_gyro_i a rotation
+
+imukit's ``a_raw = M_a a + b_a`` with a full M_a is written exactly by choosing
+Kalibr's IMU frame as the accelerometer frame: ``M_a = L_a R_a`` (lower triangular
+times rotation), ``i = R_a`` body. Then, from ``raw_g = M_g w + S_g a + b_g`` with
+``M_g = L_g R_g``: ``M_w = L_g``, ``C_gyro_i = R_g R_a^T``, ``A = S_g R_a^T``. The
+rotation R_a between imukit's body frame and Kalibr's IMU frame is reported (it
+matters for extrinsics). Kalibr estimates biases on line: the static biases are
+not in its files and are reported as dropped. The noise block (white noise
+density, random walk: the worst axis) comes from the file's ``noise`` block; when
+absent it is left out with a warning rather than invented.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from imukit.calibration_file import ImuCalibration
+from imukit.export.base import (
+    Export,
+    flow,
+    lower_times_rotation,
+    noise_terms,
+    require_si,
+    require_triad,
+)
+
+
+def _angle_deg(r: np.ndarray) -> float:
+    return math.degrees(math.acos(max(-1.0, min(1.0, (float(np.trace(r)) - 1.0) / 2.0))))
+
+
+def export(
+    cal: ImuCalibration, *, rostopic: str = "/imu0", update_rate: float = 200.0, **_: Any
+) -> Export:
+    """Kalibr imu yaml with the scale-misalignment intrinsics."""
+    warnings: list[str] = []
+    for k in cal.kinds:
+        require_triad(cal[k], "kalibr")
+        require_si(cal[k], "kalibr")
+    lines = ["# Kalibr IMU configuration written by imukit (scale-misalignment model)"]
+    for kind, key in (("accelerometer", "accelerometer"), ("gyroscope", "gyroscope")):
+        nd, rw = noise_terms(cal.noise, kind)
+        unit = "m/s^2" if kind == "accelerometer" else "rad/s"
+        if nd is None or rw is None:
+            warnings.append(
+                f"no {kind} noise terms in the calibration file: {key}_noise_density / "
+                f"{key}_random_walk left out (run imukit allan and merge, or add them by hand)"
+            )
+        if nd is not None:
+            lines.append(f"{key}_noise_density: {flow(nd)}  # [{unit}/sqrt(Hz)]")
+        if rw is not None:
+            lines.append(f"{key}_random_walk: {flow(rw)}  # [{unit}/s/sqrt(Hz)]")
+    lines.append(f"rostopic: {rostopic}")
+    lines.append(f"update_rate: {flow(update_rate)}  # [Hz]")
+    lines.append("model: scale-misalignment")
+    r_a = np.eye(3)
+    if cal.accelerometer is not None:
+        l_a, r_a = lower_times_rotation(cal.accelerometer.M)
+        lines += ["accelerometers:", f"  M: {flow(l_a)}"]
+        ang = _angle_deg(r_a)
+        if ang > 1e-9:
+            warnings.append(
+                f"Kalibr's IMU frame is the accelerometer frame: it is imukit's body frame "
+                f"rotated by R_a ({ang:.4g} deg, R_a = {flow(r_a)}); apply R_a to extrinsics"
+            )
+        warnings.append(
+            f"accelerometer bias dropped (Kalibr estimates it): b_a = "
+            f"{flow(cal.accelerometer.b)} m/s^2"
+        )
+    if cal.gyroscope is not None:
+        l_g, r_g = lower_times_rotation(cal.gyroscope.M)
+        s_g = cal.gyro_g_sensitivity.S if cal.gyro_g_sensitivity is not None else np.zeros((3, 3))
+        lines += [
+            "gyroscopes:",
+            f"  M: {flow(l_g)}",
+            f"  C_gyro_i: {flow(r_g @ r_a.T)}",
+            f"  A: {flow(s_g @ r_a.T)}",
+        ]
+        if cal.gyro_g_sensitivity is None:
+            warnings.append("no gyro g-sensitivity in the file: A written as zero")
+        warnings.append(
+            f"gyroscope bias dropped (Kalibr estimates it): b_g = {flow(cal.gyroscope.b)} rad/s"
+        )
+    return Export({"": "\n".join(lines) + "\n"}, tuple(warnings))

@@ -1,0 +1,240 @@
+"""Apply a calibration file to recordings: chunk by chunk, units checked.
+
+Compensation is :meth:`imukit.calibrate.Calibration.compensate` (the core's
+``z_in = M^+ (z_out - b)``); with a gyro g-sensitivity ``S_g`` in the file
+(``raw_g = M_g w + S_g a + b_g``) the gyro outputs are first corrected with the
+compensated specific force: ``w = M_g^+ (raw_g - S_g a - b_g)``.
+
+Units: a calibration maps true inputs in its ``input_unit`` to outputs in its
+``output_unit``. The recording's samples of that kind must be in the same
+output unit family: raw ``counts`` for a calibration in counts, a physical unit
+(converted from the recording's SI) otherwise; anything else is refused, since
+applying it would silently give wrong numbers. The compensated samples are SI.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from imukit._arrays import FloatArray
+from imukit.io.recording import KIND_FIELD, Recording
+from imukit.io.units import COUNTS, Unit, parse_unit
+
+if TYPE_CHECKING:
+    from imukit.calibrate.result import Calibration
+    from imukit.calibration_file import ImuCalibration
+
+
+class CalibrationMismatchError(ValueError):
+    """The calibration does not fit the data (kind, number of sensors or units)."""
+
+
+@dataclass(frozen=True)
+class ApplyPlan:
+    """What will be compensated in each chunk, decided once from the first chunk."""
+
+    kinds: tuple[str, ...]
+    untouched: tuple[str, ...]
+    g_sensitivity: bool
+    notes: tuple[str, ...]
+
+
+def _unit(text: str, quantity: str, what: str) -> Unit:
+    u = parse_unit(text, quantity)
+    if u is None:
+        raise CalibrationMismatchError(
+            f"{what}: unit {text!r} is not a {quantity} unit imukit knows"
+        )
+    return u
+
+
+def _raw_in_cal_units(cal: Calibration, data: FloatArray, data_unit: str) -> FloatArray:
+    """The recording's outputs of one kind expressed in the calibration's output unit."""
+    q = KIND_FIELD[cal.kind]
+    want = _unit(cal.output_unit, q, f"the {cal.kind} calibration's output_unit")
+    if (want.name == COUNTS) != (data_unit == COUNTS):
+        raise CalibrationMismatchError(
+            f"the {cal.kind} calibration maps to outputs in {cal.output_unit!r} but the "
+            f"recording's {q} samples are in {data_unit!r}: read the data in the calibration's "
+            f"unit (--{q}-unit) or use a calibration made from data in {data_unit!r}"
+        )
+    if want.name == COUNTS or want.scale is None:
+        return data
+    # the recording holds SI; the calibration wants e.g. deg/s outputs
+    out: FloatArray = (data - want.offset) / want.scale
+    return out
+
+
+def _to_si(cal: Calibration, z: FloatArray) -> FloatArray:
+    q = KIND_FIELD[cal.kind]
+    u = _unit(cal.input_unit, q, f"the {cal.kind} calibration's input_unit")
+    if u.scale is None:
+        raise CalibrationMismatchError(
+            f"the {cal.kind} calibration's input_unit is {cal.input_unit!r}: the true input "
+            "must be a physical unit"
+        )
+    return u.to_si(z)
+
+
+def plan(cal: ImuCalibration, first: Recording, kinds: Sequence[str] | None = None) -> ApplyPlan:
+    """Decide which kinds to compensate from the calibration and the first chunk.
+
+    Raises CalibrationMismatchError when nothing fits (a calibration of the wrong
+    kind for the data, a different number of sensors).
+    """
+    wanted = tuple(kinds) if kinds else cal.kinds
+    for k in wanted:
+        if k not in cal.kinds:
+            raise CalibrationMismatchError(
+                f"the calibration has no {k} part (it holds {', '.join(cal.kinds)})"
+            )
+    present = [k for k in wanted if getattr(first, KIND_FIELD[k]) is not None]
+    if not present:
+        have = [k for k, f in KIND_FIELD.items() if getattr(first, f) is not None]
+        raise CalibrationMismatchError(
+            f"a calibration of the wrong kind for the data: it calibrates {', '.join(wanted)} "
+            f"but the recording has only {', '.join(have)} samples"
+        )
+    notes: list[str] = []
+    for k in present:
+        c = cal[k]
+        data = first.kind(k)
+        if data.shape[1] != c.n_sensors:
+            raise CalibrationMismatchError(
+                f"the {k} calibration is for N = {c.n_sensors} sensors but the recording has "
+                f"{data.shape[1]} {KIND_FIELD[k]} columns"
+            )
+        _raw_in_cal_units(c, data[:1], first.units.get(KIND_FIELD[k], "?"))
+    for k in wanted:
+        if k not in present:
+            notes.append(f"{k}: in the calibration but not in the recording")
+    untouched = tuple(
+        k for k, f in KIND_FIELD.items() if getattr(first, f) is not None and k not in present
+    )
+    for k in untouched:
+        notes.append(f"{k}: passed through uncompensated (not in the calibration)")
+    gs = cal.gyro_g_sensitivity is not None and "gyroscope" in present
+    if gs:
+        if first.accel is None:
+            raise CalibrationMismatchError(
+                "the calibration has a gyro g-sensitivity S_g, which needs the accelerometer "
+                "samples, and the recording has none"
+            )
+        if "accelerometer" not in present and first.units.get("accel") == COUNTS:
+            raise CalibrationMismatchError(
+                "the gyro g-sensitivity S_g needs specific force in m/s^2; the accelerometer "
+                "is in counts and the file has no accelerometer calibration to convert it"
+            )
+        if "accelerometer" not in present:
+            notes.append("gyroscope g-sensitivity: used the uncompensated accelerometer (SI)")
+    return ApplyPlan(tuple(present), untouched, gs, tuple(notes))
+
+
+def compensate(cal: ImuCalibration, rec: Recording, p: ApplyPlan) -> Recording:
+    """Compensate one chunk ``rec`` as ``p`` says; returns the chunk in SI."""
+    changes: dict[str, Any] = {}
+    units = dict(rec.units)
+    accel_si: FloatArray | None = rec.accel if units.get("accel") != COUNTS else None
+    if "accelerometer" in p.kinds:
+        c = cal["accelerometer"]
+        raw = _raw_in_cal_units(c, rec.kind("accelerometer"), units.get("accel", "?"))
+        accel_si = _to_si(c, c.compensate(raw))
+        changes["accel"] = accel_si
+        units["accel"] = "m/s^2"
+    if "gyroscope" in p.kinds:
+        c = cal["gyroscope"]
+        raw = _raw_in_cal_units(c, rec.kind("gyroscope"), units.get("gyro", "?"))
+        if p.g_sensitivity:
+            g = cal.gyro_g_sensitivity
+            assert g is not None and accel_si is not None
+            a = _unit(g.input_unit, "accel", "g-sensitivity input_unit")
+            if a.scale is None:
+                raise CalibrationMismatchError("g-sensitivity input_unit must be physical")
+            a_in = (accel_si - a.offset) / a.scale
+            raw = raw - a_in @ g.S.T
+        changes["gyro"] = _to_si(c, c.compensate(raw))
+        units["gyro"] = "rad/s"
+    changes["units"] = units
+    return rec.replace(**changes)
+
+
+def file_sha256(path: str | os.PathLike[str]) -> str:
+    """SHA-256 hex digest of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def header(
+    cal_path: str | os.PathLike[str],
+    cal: ImuCalibration,
+    p: ApplyPlan,
+    source: Mapping[str, Any],
+) -> dict[str, str]:
+    """The ``# key: value`` lines stating which calibration was applied, and how."""
+    from imukit import __version__
+
+    out = {
+        "compensated_by": f"imukit {__version__} apply",
+        "calibration": str(Path(cal_path).resolve()),
+        "calibration_sha256": file_sha256(cal_path),
+        "model": "z_out = M z_in + b (raw from true); applied z_in = M^+ (z_out - b)",
+        "compensated": ", ".join(p.kinds),
+        "g_sensitivity": (
+            "applied: w = M_g^+ (raw_g - S_g a - b_g)"
+            if p.g_sensitivity
+            else ("in the file, not applied" if cal.gyro_g_sensitivity is not None else "none")
+        ),
+        "input": str(source.get("path", "?")),
+        "input_format": str(source.get("format", "?")),
+    }
+    for k in p.kinds:
+        c = cal[k]
+        out[f"{k}_calibration"] = (
+            f"{c.method}, {c.provenance.time}, input sha256 {c.provenance.input_sha256 or '?'}"
+        )
+    if p.notes:
+        out["notes"] = "\n".join(p.notes)
+    return out
+
+
+def apply_chunks(
+    cal: ImuCalibration, chunks: Iterator[Recording], kinds: Sequence[str] | None = None
+) -> Iterator[tuple[Recording, ApplyPlan]]:
+    """Compensate a stream of chunks; the plan is decided on the first."""
+    p: ApplyPlan | None = None
+    for rec in chunks:
+        if p is None:
+            p = plan(cal, rec, kinds)
+        yield compensate(cal, rec, p), p
+
+
+def apply_calibration(
+    cal: ImuCalibration, recording: Recording, kinds: Sequence[str] | None = None
+) -> Recording:
+    """Compensate a whole recording with a calibration file's contents.
+
+    Parameters
+    ----------
+    cal
+        The loaded file (:func:`imukit.load_calibration`).
+    recording
+        Raw samples (:func:`imukit.io.read`).
+    kinds
+        Restrict to these kinds (default: every kind the file holds that the
+        recording has).
+
+    Returns
+    -------
+    Recording
+        The compensated kinds in SI (m/s^2, rad/s); everything else unchanged.
+    """
+    p = plan(cal, recording, kinds)
+    return compensate(cal, recording, p)

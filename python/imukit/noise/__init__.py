@@ -1,0 +1,53 @@
+"""Noise characterisation: Allan deviation with confidence intervals, fitted terms.
+
+- :func:`allan` / :class:`AllanStream`: overlapping, modified or total Allan
+  deviation of rate data (one-shot or streamed), with chi-square intervals;
+- :meth:`AllanResult.fit` -> :class:`NoiseTerms`: quantization, noise density,
+  bias instability, random walk, ramp (and an optional Gauss-Markov term), in SI
+  continuous-time units, each with its std;
+- :mod:`imukit.noise.units`: the units people use, both ways;
+- :func:`save_noise` / :func:`load_noise` (the ``imukit.noise`` JSON),
+  :func:`to_calibration_block`, :func:`to_kalibr`;
+- :func:`plot_allan` (matplotlib, imported on use).
+"""
+
+from __future__ import annotations
+
+from imukit.noise import units
+from imukit.noise.allan import (
+    AllanResult,
+    AllanStream,
+    allan,
+    allan_stream,
+    averaging_factors,
+    edf,
+)
+from imukit.noise.noise_file import (
+    NoiseFile,
+    load_noise,
+    save_noise,
+    to_calibration_block,
+    to_kalibr,
+)
+from imukit.noise.plot import plot_allan
+from imukit.noise.terms import NoiseTerms, SlopeReadoffs, fit, term_units
+
+__all__ = [
+    "AllanResult",
+    "AllanStream",
+    "NoiseFile",
+    "NoiseTerms",
+    "SlopeReadoffs",
+    "allan",
+    "allan_stream",
+    "averaging_factors",
+    "edf",
+    "fit",
+    "load_noise",
+    "plot_allan",
+    "save_noise",
+    "term_units",
+    "to_calibration_block",
+    "to_kalibr",
+    "units",
+]

@@ -1,0 +1,536 @@
+"""Allan deviation of rate data, with chi-square confidence intervals.
+
+``allan(x, rate)`` computes the overlapping (default), modified or total Allan
+deviation of gyroscope (rad/s) or accelerometer (m/s^2) samples at octave, decade,
+log-spaced, every-integer or explicit averaging times ``tau = m / rate``. The sums
+run in the Rust core (:mod:`imukit._core`); long recordings go through
+:class:`AllanStream`, whose memory is set by the longest tau, never by the number
+of samples, and which gives the same values as the one-shot call.
+
+Confidence intervals: at each tau the dominant noise type is taken from a quick
+non-negative fit of the five-term model (quantization -> white phase, noise density
+-> white rate, bias instability -> flicker rate, random walk and ramp -> random-walk
+rate), its equivalent degrees of freedom (EDF) from NIST SP 1065 (Table 5 for
+overlapping and, as an approximation, modified; Table 11 for total), and the
+interval from the chi-square law: ``sigma^2 edf / chi2_{(1+c)/2} <= sigma^2_true
+<= sigma^2 edf / chi2_{(1-c)/2}``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+import numpy.typing as npt
+from scipy import optimize, stats
+
+from imukit import _core
+from imukit._arrays import FloatArray, as_float_array, finite_scalar
+
+if TYPE_CHECKING:
+    from imukit.noise.terms import NoiseTerms
+
+Method = Literal["overlapping", "modified", "total"]
+TauSpec = Literal["octave", "decade", "log", "all"]
+IntArray = npt.NDArray[np.int64]
+
+METHODS: tuple[str, ...] = ("overlapping", "modified", "total")
+TAU_KEYWORDS: tuple[str, ...] = ("octave", "decade", "log", "all")
+LOG_TAUS_PER_DECADE = 10
+"""Points per decade of ``taus="log"``."""
+ONE_SIGMA = 0.682689492137086
+"""Default confidence level of ``lo``/``hi``: the probability within one sigma."""
+_MAX_WORK = 5e10
+"""Refuse tau sets whose sums would cost more terms than this (hours of run time)."""
+
+# Noise types by their frequency-noise exponent alpha (S_y ~ f^alpha).
+WHITE_PHASE, WHITE_RATE, FLICKER_RATE, RANDOM_WALK_RATE = 2, 0, -1, -2
+# Model columns (see terms.py) -> the alpha of the noise they stand for.
+_TERM_ALPHA = (WHITE_PHASE, WHITE_RATE, FLICKER_RATE, RANDOM_WALK_RATE, RANDOM_WALK_RATE)
+
+
+def max_factor(n_samples: int, method: str) -> int:
+    """Largest averaging factor m leaving at least two terms in ``method``'s sum."""
+    big_n = n_samples + 1
+    if method == "modified":
+        return max(big_n - 1, 0) // 3
+    return max(big_n - 2, 0) // 2
+
+
+def _samples_needed(m: int, method: str) -> int:
+    return 3 * m if method == "modified" else 2 * m + 1
+
+
+def _check_method(method: Any) -> str:
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(map(repr, METHODS))}; got {method!r}")
+    return str(method)
+
+
+def averaging_factors(
+    n_samples: int, rate: float, taus: Any = "octave", method: str = "overlapping"
+) -> IntArray:
+    """The averaging factors m (tau = m / rate) that ``taus`` selects.
+
+    Parameters
+    ----------
+    n_samples
+        Number of samples per axis of the record.
+    rate
+        Sample rate (Hz).
+    taus
+        ``"octave"`` (m = 1, 2, 4, ...), ``"decade"`` (1, 2, 4, 10, 20, 40, ...),
+        ``"log"`` (about 10 log-spaced per decade), ``"all"`` (every m), or an
+        array of averaging times in seconds (rounded to whole samples).
+    method
+        ``"overlapping"``, ``"modified"`` or ``"total"`` (sets the longest tau).
+
+    Returns
+    -------
+    (K,) int64 strictly increasing factors, each leaving >= 2 terms.
+    """
+    method = _check_method(method)
+    limit = max_factor(n_samples, method)
+    if limit < 1:
+        raise ValueError(
+            f"x has {n_samples} samples per axis: the {method} Allan deviation needs at least "
+            f"{_samples_needed(1, method)} (and many more for useful statistics)"
+        )
+    if isinstance(taus, str):
+        if taus == "octave":
+            ms = 2 ** np.arange(int(math.log2(limit)) + 1)
+        elif taus == "decade":
+            ms = np.array(
+                [k * 10**d for d in range(int(math.log10(limit)) + 1) for k in (1, 2, 4)]
+            )
+        elif taus == "log":
+            count = int(math.ceil(LOG_TAUS_PER_DECADE * math.log10(limit))) + 1
+            ms = np.unique(np.round(np.geomspace(1.0, limit, count)))
+        elif taus == "all":
+            ms = np.arange(1, limit + 1)
+        else:
+            raise ValueError(
+                f"taus must be one of {', '.join(map(repr, TAU_KEYWORDS))} or an array of "
+                f"averaging times in seconds; got {taus!r}"
+            )
+        ms = ms[ms <= limit].astype(np.int64)
+    else:
+        tau = as_float_array("taus", taus, allow_nan=False)
+        if tau.ndim != 1 or tau.size == 0:
+            raise ValueError(f"taus must be a non-empty 1-D array of seconds; got shape {tau.shape}")
+        m = np.round(tau * rate)
+        short = tau[m < 1]
+        if short.size:
+            raise ValueError(
+                f"taus must be >= one sample period (1/rate = {1 / rate:g} s); "
+                f"got {short.min():g} s"
+            )
+        long = m > limit
+        if np.any(long):
+            bad = int(m[long].max())
+            need = _samples_needed(bad, method)
+            raise ValueError(
+                f"tau = {bad / rate:g} s needs at least {need} samples per axis "
+                f"({need / rate:g} s at {rate:g} Hz) for the {method} Allan deviation; "
+                f"x has {n_samples} ({n_samples / rate:g} s): record longer or drop that tau"
+            )
+        ms = np.unique(m).astype(np.int64)
+    work = float(np.sum(n_samples - ms * (3 if method == "modified" else 2)))
+    if work > _MAX_WORK:
+        raise ValueError(
+            f"taus={taus!r} on {n_samples} samples needs ~{work:.1e} terms (hours of run time): "
+            "use taus='log' or an explicit array of taus"
+        )
+    return ms
+
+
+def edf(n_samples: int, m: IntArray, alpha: Any, method: str) -> FloatArray:
+    """Equivalent degrees of freedom of the Allan variance estimate.
+
+    Parameters
+    ----------
+    n_samples
+        Rate samples per axis (the phase has ``n_samples + 1`` points).
+    m
+        (K,) averaging factors.
+    alpha
+        (K,) or (K, axes) frequency-noise exponents: 2 white phase (quantization),
+        0 white rate (noise density), -1 flicker rate (bias instability),
+        -2 random-walk rate (random walk, ramp).
+    method
+        ``"overlapping"`` and ``"modified"`` use NIST SP 1065 Table 5 (exact for
+        overlapping, an approximation for modified, whose EDF is somewhat lower);
+        ``"total"`` uses SP 1065 Table 11 (``b T/tau - c``) for rate noises.
+
+    Returns
+    -------
+    EDF, shape of ``alpha`` broadcast against ``m[:, None]`` when 2-D, >= 1.
+    """
+    big_n = float(n_samples + 1)
+    a = np.asarray(alpha)
+    mm = np.asarray(m, dtype=np.float64)
+    if a.ndim == 2:
+        mm = mm[:, None] * np.ones(a.shape)
+    out = np.empty(a.shape, dtype=np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        white_phase = (big_n + 1) * (big_n - 2 * mm) / (2 * (big_n - mm))
+        white_rate = (3 * (big_n - 1) / (2 * mm) - 2 * (big_n - 2) / big_n) * (
+            4 * mm**2 / (4 * mm**2 + 5)
+        )
+        flicker_rate = np.where(
+            mm == 1,
+            2 * (big_n - 2) / (2.3 * big_n - 4.9),
+            5 * big_n**2 / (4 * mm * (big_n + 3 * mm)),
+        )
+        walk_rate = (
+            (big_n - 2)
+            / (mm * (big_n - 3) ** 2)
+            * ((big_n - 1) ** 2 - 3 * mm * (big_n - 1) + 4 * mm**2)
+        )
+        if method == "total":
+            ratio = big_n / mm  # T / tau, T = N tau0 as in allantools.ci.edf_totdev
+            white_rate = 1.50 * ratio
+            flicker_rate = 1.17 * ratio - 0.22
+            walk_rate = 0.93 * ratio - 0.36
+    out[a == WHITE_PHASE] = white_phase[a == WHITE_PHASE]
+    out[a == WHITE_RATE] = white_rate[a == WHITE_RATE]
+    out[a == FLICKER_RATE] = flicker_rate[a == FLICKER_RATE]
+    out[a == RANDOM_WALK_RATE] = walk_rate[a == RANDOM_WALK_RATE]
+    out = np.where(np.isfinite(out), out, 1.0)
+    return np.maximum(out, 1.0)
+
+
+def model_columns(tau: FloatArray) -> FloatArray:
+    """(K, 5) columns of the Allan variance model, in the order Q^2, N^2, B^2, K^2, R^2.
+
+    ``sigma^2(tau) = 3 Q^2/tau^2 + N^2/tau + (2 ln 2/pi) B^2 + K^2 tau/3 + R^2 tau^2/2``.
+    """
+    t = np.asarray(tau, dtype=np.float64)
+    return np.column_stack(
+        [3.0 / t**2, 1.0 / t, np.full_like(t, 2.0 * math.log(2.0) / math.pi), t / 3.0, t**2 / 2.0]
+    )
+
+
+def _dominant_alpha(tau: FloatArray, avar: FloatArray, m: IntArray, n_samples: int) -> IntArray:
+    """(K, axes) noise exponent of the term that dominates a quick five-term fit."""
+    cols = model_columns(tau)
+    crude_edf = np.maximum((n_samples - m) / m, 1.0)
+    alpha = np.full(avar.shape, WHITE_RATE, dtype=np.int64)
+    for a in range(avar.shape[1]):
+        v = avar[:, a]
+        if not np.all(v > 0):
+            continue
+        w = np.sqrt(crude_edf / 2.0) / v
+        theta = optimize.nnls(cols * w[:, None], v * w)[0]
+        contrib = cols * theta
+        alpha[:, a] = np.asarray(_TERM_ALPHA)[np.argmax(contrib, axis=1)]
+    return alpha
+
+
+@dataclass(frozen=True, eq=False)
+class AllanResult:
+    """Allan deviation of every axis at every tau, with its confidence interval.
+
+    Attributes
+    ----------
+    tau
+        (K,) averaging times (s), ``m / rate``.
+    adev
+        (K, axes) Allan deviation, in the unit of ``x`` (rad/s, m/s^2, ...).
+    lo, hi
+        (K, axes) bounds of the ``confidence`` interval of ``adev`` (same unit).
+    n_terms
+        (K,) number of terms in each tau's sum.
+    edf
+        (K, axes) equivalent degrees of freedom behind ``lo``/``hi``.
+    alpha
+        (K, axes) frequency-noise exponent taken as dominant (2, 0, -1, -2).
+    m
+        (K,) averaging factors.
+    rate
+        Sample rate (Hz).
+    samples
+        Samples per axis.
+    method
+        ``"overlapping"``, ``"modified"`` or ``"total"``.
+    confidence
+        Probability covered by ``[lo, hi]``.
+    unit
+        Unit of ``x`` said in full (``"rad/s"``, ``"m/s^2"``), or None if unknown.
+    """
+
+    tau: FloatArray
+    adev: FloatArray
+    lo: FloatArray
+    hi: FloatArray
+    n_terms: IntArray
+    edf: FloatArray
+    alpha: IntArray
+    m: IntArray
+    rate: float
+    samples: int
+    method: str
+    confidence: float
+    unit: str | None = None
+
+    @property
+    def avar(self) -> FloatArray:
+        """(K, axes) Allan variance (unit^2)."""
+        return self.adev**2
+
+    @property
+    def axes(self) -> int:
+        """Number of axes."""
+        return int(self.adev.shape[1])
+
+    def fit(self, *, gauss_markov: bool = False) -> NoiseTerms:
+        """Fit the noise terms (see :func:`imukit.noise.terms.fit`)."""
+        from imukit.noise.terms import fit
+
+        return fit(self, gauss_markov=gauss_markov)
+
+
+def _result(
+    avar: FloatArray,
+    n_terms: IntArray,
+    ms: IntArray,
+    *,
+    rate: float,
+    samples: int,
+    method: str,
+    confidence: float,
+    unit: str | None,
+) -> AllanResult:
+    if np.any(~np.isfinite(avar)):
+        raise ValueError("internal: Allan variance is not finite; report this with the data")
+    zero = np.all(avar == 0.0, axis=0)
+    if np.any(zero):
+        axes = ", ".join(str(int(a)) for a in np.flatnonzero(zero))
+        raise ValueError(
+            f"x is constant on axis {axes}: its Allan deviation is zero at every tau; "
+            "check the column selection and that the sensor was recording"
+        )
+    tau = ms / rate
+    alpha = _dominant_alpha(tau, avar, ms, samples)
+    dof = edf(samples, ms, alpha, method)
+    upper_q = stats.chi2.ppf(0.5 + confidence / 2.0, dof)
+    lower_q = stats.chi2.ppf(0.5 - confidence / 2.0, dof)
+    adev = np.sqrt(avar)
+    return AllanResult(
+        tau=tau,
+        adev=adev,
+        lo=adev * np.sqrt(dof / upper_q),
+        hi=adev * np.sqrt(dof / lower_q),
+        n_terms=np.asarray(n_terms, dtype=np.int64),
+        edf=dof,
+        alpha=alpha,
+        m=ms,
+        rate=rate,
+        samples=samples,
+        method=method,
+        confidence=confidence,
+        unit=unit,
+    )
+
+
+def _check_common(rate: Any, confidence: Any) -> tuple[float, float]:
+    r = finite_scalar("rate", rate)
+    if r <= 0:
+        raise ValueError(f"rate must be the sample rate in Hz (> 0); got {r}")
+    c = finite_scalar("confidence", confidence)
+    if not 0 < c < 1:
+        raise ValueError(f"confidence must be a probability in (0, 1); got {c}")
+    return r, c
+
+
+def _as_samples(name: str, x: Any) -> FloatArray:
+    arr = as_float_array(name, x)
+    if arr.ndim == 1:
+        arr = arr[:, None]
+    if arr.ndim != 2:
+        raise ValueError(f"{name} must be (n,) or (n, axes) rate samples; got shape {arr.shape}")
+    return arr
+
+
+def allan(
+    x: Any,
+    rate: float,
+    *,
+    taus: TauSpec | Any = "octave",
+    method: Method = "overlapping",
+    confidence: float = ONE_SIGMA,
+    unit: str | None = None,
+) -> AllanResult:
+    """Allan deviation of rate samples, with confidence intervals.
+
+    Parameters
+    ----------
+    x
+        (n,) or (n, axes) rate samples at ``rate`` Hz (gyroscope rad/s,
+        accelerometer m/s^2), uniformly sampled, no NaN.
+    rate
+        Sample rate (Hz).
+    taus
+        ``"octave"``, ``"decade"``, ``"log"``, ``"all"`` or an array of
+        averaging times (s); see :func:`averaging_factors`.
+    method
+        ``"overlapping"`` (NIST SP 1065 eq. 11), ``"modified"`` (eq. 14) or
+        ``"total"`` (eq. 25).
+    confidence
+        Probability covered by ``lo``/``hi`` (default one sigma, 0.683).
+    unit
+        Unit of ``x`` said in full, carried to the fit, files and plots.
+
+    Returns
+    -------
+    AllanResult
+        ``tau`` (K,), ``adev``, ``lo``, ``hi`` (K, axes), ``n_terms`` (K,).
+
+    Raises
+    ------
+    ValueError
+        Too short a record for the taus (says how long is needed), NaN samples
+        (names the first), constant data, bad arguments.
+    """
+    r, c = _check_common(rate, confidence)
+    method = _check_method(method)  # type: ignore[assignment]
+    arr = _as_samples("x", x)
+    n = arr.shape[0]
+    ms = averaging_factors(n, r, taus, method)
+    avar, n_terms, samples = _core.allan_variance(arr, [int(v) for v in ms], method)
+    return _result(
+        avar, n_terms, ms, rate=r, samples=samples, method=method, confidence=c, unit=unit
+    )
+
+
+class AllanStream:
+    """Allan deviation of a recording too long for memory, fed chunk by chunk.
+
+    Memory is ``(2 m_max + 65536)`` floats per axis (``3 m_max`` for modified),
+    set by the longest tau and never by the number of samples; the result equals
+    :func:`allan` on the concatenated chunks.
+
+    Parameters
+    ----------
+    rate
+        Sample rate (Hz).
+    taus
+        An array of averaging times (s), or a keyword as in :func:`allan`; a
+        keyword needs ``n_samples``, the expected number of samples per axis,
+        to place the taus (taus the record turns out too short for are dropped).
+    method, confidence, unit
+        As in :func:`allan`.
+    n_samples
+        Expected samples per axis (needed with a tau keyword).
+
+    Examples
+    --------
+    >>> s = AllanStream(100.0, taus="octave", n_samples=len(x))  # doctest: +SKIP
+    >>> for chunk in chunks:  # doctest: +SKIP
+    ...     s.update(chunk)
+    >>> res = s.result()  # doctest: +SKIP
+    """
+
+    def __init__(
+        self,
+        rate: float,
+        *,
+        taus: TauSpec | Any = "octave",
+        method: Method = "overlapping",
+        confidence: float = ONE_SIGMA,
+        unit: str | None = None,
+        n_samples: int | None = None,
+    ) -> None:
+        self._rate, self._confidence = _check_common(rate, confidence)
+        self._method = _check_method(method)
+        self._unit = unit
+        self._explicit = not isinstance(taus, str)
+        if self._explicit:
+            # Placed as if the record were long enough; result() checks the length.
+            tau = as_float_array("taus", taus, allow_nan=False)
+            big = int(np.max(np.round(tau * self._rate))) if tau.size else 1
+            self._ms = averaging_factors(
+                _samples_needed(big, self._method), self._rate, taus, self._method
+            )
+        else:
+            if n_samples is None:
+                raise ValueError(
+                    f"taus={taus!r} needs n_samples, the expected number of samples per axis, "
+                    "to place the taus; or give taus as an array of seconds"
+                )
+            self._ms = averaging_factors(int(n_samples), self._rate, taus, self._method)
+        self._core: _core.AllanAccumulatorCore | None = None
+        self._axes: int | None = None
+
+    @property
+    def samples(self) -> int:
+        """Samples per axis consumed so far."""
+        return 0 if self._core is None else self._core.samples
+
+    def update(self, chunk: Any) -> None:
+        """Feed the next (rows,) or (rows, axes) chunk of rate samples."""
+        arr = _as_samples("chunk", chunk)
+        if self._core is None:
+            self._axes = arr.shape[1]
+            self._core = _core.AllanAccumulatorCore(
+                [int(v) for v in self._ms], self._axes, self._method
+            )
+        elif arr.shape[1] != self._axes:
+            raise ValueError(
+                f"chunk must have {self._axes} axes like the first chunk; got shape {arr.shape}"
+            )
+        if arr.shape[0]:
+            self._core.update(arr)
+
+    def result(self) -> AllanResult:
+        """The Allan deviation of everything fed so far."""
+        if self._core is None:
+            raise ValueError("no samples fed: call update(chunk) first")
+        avar, n_terms, samples = self._core.result()
+        ok = n_terms >= 2
+        if self._explicit and not np.all(ok):
+            bad = int(self._ms[~ok].max())
+            need = _samples_needed(bad, self._method)
+            raise ValueError(
+                f"tau = {bad / self._rate:g} s needs at least {need} samples per axis "
+                f"({need / self._rate:g} s); the stream had {samples} "
+                f"({samples / self._rate:g} s)"
+            )
+        if not np.any(ok):
+            raise ValueError(
+                f"the stream had {samples} samples per axis: too short for any tau "
+                f"(the {self._method} Allan deviation needs at least "
+                f"{_samples_needed(1, self._method)})"
+            )
+        return _result(
+            avar[ok],
+            n_terms[ok],
+            self._ms[ok],
+            rate=self._rate,
+            samples=samples,
+            method=self._method,
+            confidence=self._confidence,
+            unit=self._unit,
+        )
+
+
+def allan_stream(
+    chunks: Iterable[Any],
+    rate: float,
+    *,
+    taus: TauSpec | Any = "octave",
+    method: Method = "overlapping",
+    confidence: float = ONE_SIGMA,
+    unit: str | None = None,
+    n_samples: int | None = None,
+) -> AllanResult:
+    """:func:`allan` over an iterable of (rows, axes) chunks (see :class:`AllanStream`)."""
+    s = AllanStream(
+        rate, taus=taus, method=method, confidence=confidence, unit=unit, n_samples=n_samples
+    )
+    for chunk in chunks:
+        s.update(chunk)
+    return s.result()

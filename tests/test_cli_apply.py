@@ -1,0 +1,197 @@
+"""``imukit apply``: streaming compensation with units checked and atomic output."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+import imukit
+import imukit.io as io
+from imukit.calibrate import Calibration, GSensitivity
+from imukit.calibration_file import ImuCalibration
+from imukit.cli import app
+from imukit.io.apply import CalibrationMismatchError, apply_calibration
+from imukit.io.recording import Recording
+
+runner = CliRunner()
+
+
+def _cal(kind: str, m: np.ndarray, b: np.ndarray, out_unit: str) -> Calibration:
+    n = m.shape[0]
+    return Calibration(
+        m,
+        b,
+        np.zeros((4 * n, 4 * n)),
+        np.zeros((5, n)),
+        np.full(n, 0.01),
+        10,
+        1.0,
+        kind=kind,
+        output_unit=out_unit,
+    )  # type: ignore[arg-type]
+
+
+def _truth(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    a = rng.normal(0, 5, (n, 3))
+    w = rng.normal(0, 1, (n, 3))
+    return a, w
+
+
+@pytest.fixture
+def counts_setup(tmp_path: Path) -> tuple[Path, Path, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(42)
+    m_a = 2048 / 9.80665 * (np.eye(3) + 0.01 * rng.standard_normal((3, 3)))
+    b_a = rng.normal(0, 20, 3)
+    m_g = 16.4 * 180 / np.pi * (np.eye(3) + 0.01 * rng.standard_normal((3, 3)))
+    b_g = rng.normal(0, 5, 3)
+    s_g = 0.5 * rng.standard_normal((3, 3))  # counts per m/s^2
+    cal = ImuCalibration(
+        accelerometer=_cal("accelerometer", m_a, b_a, "counts"),
+        gyroscope=_cal("gyroscope", m_g, b_g, "counts"),
+        gyro_g_sensitivity=GSensitivity(s_g, output_unit="counts"),
+    )
+    cal_path = tmp_path / "cal.json"
+    cal.save(cal_path)
+    a, w = _truth(5_000)
+    raw_a = a @ m_a.T + b_a
+    raw_g = w @ m_g.T + a @ s_g.T + b_g
+    t = np.arange(len(a)) / 200.0
+    rec = Recording(t=t, accel=raw_a, gyro=raw_g, units={"accel": "counts", "gyro": "counts"})
+    data = tmp_path / "raw.csv"
+    io.write_csv(data, rec)
+    return cal_path, data, a, w
+
+
+def test_apply_compensates_with_g_sensitivity(
+    counts_setup: tuple[Path, Path, np.ndarray, np.ndarray], tmp_path: Path
+) -> None:
+    cal_path, data, a, w = counts_setup
+    out = tmp_path / "out.csv"
+    res = runner.invoke(
+        app, ["apply", str(cal_path), str(data), "-o", str(out), "--chunk-rows", "700"]
+    )
+    assert res.exit_code == 0, res.output
+    back = io.read(out)
+    assert back.units["accel"] == "m/s^2" and back.units["gyro"] == "rad/s"
+    # the inverse of the forward model is the identity up to rounding: condition ~1, values
+    # of order 1e4 counts, so 1e-10 relative is a loose bound on float64 round-off
+    np.testing.assert_allclose(back.accel, a, rtol=0, atol=1e-10 * 50)
+    np.testing.assert_allclose(back.gyro, w, rtol=0, atol=1e-10 * 10)
+    meta = back.source["metadata"]
+    assert meta["calibration_sha256"] == io.apply.file_sha256(cal_path)
+    assert meta["compensated"] == "accelerometer, gyroscope"
+    assert meta["g_sensitivity"].startswith("applied")
+
+
+def test_python_apply_uses_calibration_compensate(
+    counts_setup: tuple[Path, Path, np.ndarray, np.ndarray],
+) -> None:
+    cal_path, data, _, _ = counts_setup
+    cal = imukit.load_calibration(cal_path)
+    rec = io.read(data)
+    out = apply_calibration(cal, rec, kinds=["accelerometer"])
+    np.testing.assert_array_equal(out.accel, cal["accelerometer"].compensate(rec.accel))
+    np.testing.assert_array_equal(out.gyro, rec.gyro)  # not asked: untouched
+
+
+def test_wrong_kind_and_wrong_units_exit_2_without_output(
+    counts_setup: tuple[Path, Path, np.ndarray, np.ndarray], tmp_path: Path
+) -> None:
+    cal_path, _, a, w = counts_setup
+    acc_only = tmp_path / "acc.json"
+    imukit.load_calibration(cal_path)["accelerometer"].save(acc_only)
+    gyro_data = tmp_path / "gyro.csv"
+    io.write_csv(gyro_data, Recording(t=np.arange(10.0), gyro=w[:10], units={"gyro": "counts"}))
+    out = tmp_path / "o.csv"
+    res = runner.invoke(app, ["apply", str(acc_only), str(gyro_data), "-o", str(out)])
+    assert res.exit_code == 2
+    assert "wrong kind" in res.output
+    assert not out.exists()
+    si_data = tmp_path / "si.csv"
+    io.write_csv(
+        si_data,
+        Recording(
+            t=np.arange(10.0), accel=a[:10], gyro=w[:10], units={"accel": "m/s^2", "gyro": "rad/s"}
+        ),
+    )
+    res = runner.invoke(app, ["apply", str(cal_path), str(si_data), "-o", str(out)])
+    assert res.exit_code == 2
+    assert "counts" in res.output
+    assert not out.exists()
+    assert list(tmp_path.glob(".o.csv.*")) == []
+
+
+def test_corrupt_input_leaves_no_partial_output(
+    counts_setup: tuple[Path, Path, np.ndarray, np.ndarray], tmp_path: Path
+) -> None:
+    cal_path, data, _, _ = counts_setup
+    lines = data.read_text().splitlines()
+    lines[4000] = "garbage"
+    bad = tmp_path / "bad.csv"
+    bad.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "out.csv"
+    out.write_text("previous content\n")
+    res = runner.invoke(
+        app, ["apply", str(cal_path), str(bad), "-o", str(out), "--chunk-rows", "500"]
+    )
+    assert res.exit_code == 2
+    assert "line 4001" in res.output
+    assert out.read_text() == "previous content\n"  # untouched, not half overwritten
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".out.csv")] == []
+
+
+def test_pairs_table_is_compensated(tmp_path: Path) -> None:
+    rng = np.random.default_rng(5)
+    m = np.eye(3) * 1.01 + 0.002 * rng.standard_normal((3, 3))
+    b = np.array([0.1, -0.05, 0.2])
+    cal_path = tmp_path / "acc.json"
+    _cal("accelerometer", m, b, "m/s^2").save(cal_path)
+    z_in = rng.normal(0, 9.8, (24, 3))
+    z_out = z_in @ m.T + b
+    pairs = tmp_path / "pairs.csv"
+    with open(pairs, "w") as f:
+        f.write("in_x,in_y,in_z,out_1,out_2,out_3,condition\n")
+        for k in range(24):
+            f.write(",".join(repr(float(v)) for v in [*z_in[k], *z_out[k]]) + f",c{k % 6}\n")
+    out = tmp_path / "out.csv"
+    res = runner.invoke(app, ["apply", str(cal_path), str(pairs), "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    back = io.read(out)
+    np.testing.assert_allclose(back.accel, z_in, rtol=0, atol=1e-12 * 50)
+    np.testing.assert_array_equal(back.extra["in_x"], z_in[:, 0])
+    assert list(back.extra["condition"][:2]) == ["c0", "c1"]
+
+
+def test_gyro_deg_per_s_calibration_is_converted(tmp_path: Path) -> None:
+    # a calibration made from deg/s data (input and output in deg/s) applied to a
+    # recording read in SI: the apply converts both ways, the result is rad/s
+    rng = np.random.default_rng(9)
+    m = np.eye(3) + 0.01 * rng.standard_normal((3, 3))
+    b = np.array([0.5, -0.3, 0.1])  # deg/s
+    n = 3
+    cal = Calibration(
+        m,
+        b,
+        np.zeros((4 * n, 4 * n)),
+        np.zeros((5, n)),
+        np.ones(n),
+        5,
+        1.0,
+        kind="gyroscope",
+        input_unit="deg/s",
+        output_unit="deg/s",
+    )
+    w = rng.normal(0, 0.5, (50, 3))  # rad/s
+    raw_deg = np.degrees(w) @ m.T + b
+    rec = Recording(t=np.arange(50.0), gyro=np.radians(raw_deg), units={"gyro": "rad/s"})
+    out = apply_calibration(ImuCalibration(gyroscope=cal), rec)
+    np.testing.assert_allclose(out.gyro, w, rtol=0, atol=1e-13)
+    with pytest.raises(CalibrationMismatchError, match="wrong kind"):
+        apply_calibration(
+            ImuCalibration(gyroscope=cal),
+            Recording(accel=np.zeros((3, 3)), units={"accel": "m/s^2"}),
+        )

@@ -1,0 +1,30 @@
+from __future__ import annotations
+
+import numpy as np
+from typer.testing import CliRunner
+
+from imukit.cli import app
+from imukit.cli.demo import run_demo
+
+
+def test_demo_runs_and_prints_both_kinds() -> None:
+    result = CliRunner().invoke(app, ["demo"])
+    assert result.exit_code == 0, result.output
+    for fragment in ("accelerometer", "gyroscope", "m_11", "b_3", "err/std", "done in"):
+        assert fragment in result.output
+
+
+def test_demo_calibration_recovers_the_truth() -> None:
+    r = run_demo(seed=3)
+    for kind in (r.accelerometer, r.gyroscope):
+        cal = kind.calibration
+        # The estimate is close to the truth in the units of the data (counts) ...
+        np.testing.assert_allclose(
+            cal.M, kind.true_M, rtol=0, atol=1e-3 * np.abs(kind.true_M).max()
+        )
+        # ... within a few reported std (time-correlated noise moves the biases,
+        # see the demo's note), and compensation removes most of the error.
+        assert np.max(np.abs(kind.z_scores)) < 6
+        before = np.sqrt(np.mean(kind.error_nominal**2))
+        after = np.sqrt(np.mean(kind.error_calibrated**2))
+        assert after < 0.5 * before

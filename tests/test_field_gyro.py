@@ -1,0 +1,124 @@
+"""Gyroscope from rotations between rests: accuracy, covariance by Monte Carlo, S_g, units."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from test_field_accel import convention_frame, white_only
+
+from imukit import _core, sim
+from imukit.calibrate.field import FieldCalibrationError, calibrate_field
+
+
+def _session(seed: int, poses: int = 24, units: str = "si", lat: float = 90.0) -> sim.HandheldResult:
+    truth = white_only(sim.ImuTruth.mems(seed=seed, units=units))  # type: ignore[arg-type]
+    return sim.handheld(truth, poses, seed=seed + 100, latitude_deg=lat)
+
+
+def _true_gyro_in_field_frame(run: sim.HandheldResult) -> np.ndarray:
+    _, q = convention_frame(run.truth.accelerometer.model.cluster.M)
+    return run.truth.gyroscope.model.cluster.M @ q.T
+
+
+def test_monte_carlo_spread_matches_reported_std_and_cramer_rao() -> None:
+    # At the pole all of the Earth rate is vertical, so the model is exact; white noise only.
+    zm, zb, zs = [], [], []
+    for seed in range(40):
+        run = _session(seed)
+        res = calibrate_field(run.t, run.accel, run.gyro, latitude=90.0, gyro_unit="rad/s")
+        gy = res.gyroscope
+        assert gy is not None and gy.g_sensitivity is not None and gy.g_sensitivity.std is not None
+        cal = gy.calibration
+        zm.append(((cal.M - _true_gyro_in_field_frame(run)) / cal.std_M).ravel())
+        zb.append((cal.b - run.truth.gyroscope.model.cluster.b) / cal.std_b)
+        zs.append((gy.g_sensitivity.S / gy.g_sensitivity.std).ravel())  # true S_g = 0
+    for z, tol in ((zm, 0.2), (zb, 0.3), (zs, 0.2)):
+        rms = float(np.sqrt(np.mean(np.square(z))))
+        # 40 sessions: pooled RMS of z known to ~4 % (M, S) and ~7 % (b).
+        assert abs(rms - 1.0) < tol, rms
+
+
+def test_earth_rate_at_mid_latitude_still_within_the_reported_std() -> None:
+    z = []
+    for seed in range(10):
+        run = _session(seed, lat=45.0)
+        cal = calibrate_field(run.t, run.accel, run.gyro, latitude=45.0).gyroscope.calibration
+        z.append(((cal.M - _true_gyro_in_field_frame(run)) / cal.std_M).ravel())
+    assert float(np.sqrt(np.mean(np.square(z)))) < 1.5
+
+
+def test_g_sensitivity_is_estimated_applied_and_can_be_turned_off() -> None:
+    run = _session(7, poses=30)
+    s_true = np.array([[2e-4, -1e-4, 0.5e-4], [0.0, 3e-4, -2e-4], [1e-4, 0.0, -1.5e-4]])  # rad/s per m/s^2
+    gyro = run.gyro + run.true_accel @ s_true.T
+    res = calibrate_field(run.t, run.accel, gyro, latitude=90.0, gyro_unit="rad/s")
+    gs = res.gyroscope.g_sensitivity
+    assert gs is not None and gs.std is not None
+    # S_g is in the accelerometer's (convention) frame: S_field = S_true Q^T.
+    _, q = convention_frame(run.truth.accelerometer.model.cluster.M)
+    err = (gs.S - s_true @ q.T) / gs.std
+    assert np.max(np.abs(err)) < 4.0
+    assert "S_g estimated" in res.gyroscope.g_sensitivity_message
+    off = calibrate_field(run.t, run.accel, gyro, latitude=90.0, gyro_unit="rad/s", g_sensitivity=False)
+    assert off.gyroscope.g_sensitivity is None and "turned off" in off.gyroscope.g_sensitivity_message
+    # Ignoring a real S_g of this size biases the rotation fit: the residuals grow.
+    rms_on = np.sqrt(np.mean(res.gyroscope.motion_residuals**2))
+    rms_off = np.sqrt(np.mean(off.gyroscope.motion_residuals**2))
+    assert rms_off > 1.5 * rms_on
+    # Compensation applies S_g: rest rates come back to the (vertical) Earth rate.
+    a = res.accelerometer.specific_force(run.accel)
+    w = res.gyroscope.rate(gyro, a)
+    u = res.accelerometer.directions
+    rest_w = np.array([w[s:e].mean(axis=0) for s, e in run.rests])
+    off_rest = rest_w - 7.292115e-5 * u  # at the pole the Earth rate is straight up
+    noise = 6.2e-4 / np.sqrt(300)  # per-sample rate noise over a 3 s rest, per axis
+    assert np.sqrt(np.mean(np.sum(off_rest**2, axis=1))) < 3 * np.sqrt(3) * noise
+    raw_rest = np.array([gyro[s:e].mean(axis=0) for s, e in run.rests]) - res.gyroscope.calibration.b
+    assert np.sqrt(np.mean(np.sum(raw_rest**2, axis=1))) > 10 * np.sqrt(3) * noise
+
+
+def test_raw_counts_without_a_unit_are_found_and_named() -> None:
+    run = _session(3, units="counts")
+    res = calibrate_field(run.t, run.accel, run.gyro)
+    gy = res.gyroscope
+    assert gy.raw_unit == "counts" and "LSB/(deg/s)" in gy.unit_message
+    lsb_per_dps = gy.calibration.M[0, 0] * math.pi / 180.0
+    assert lsb_per_dps == pytest.approx(16.4, rel=0.05)
+    assert res.accelerometer.raw_unit == "counts"
+
+
+def test_a_wrong_unit_is_flagged() -> None:
+    run = _session(4)
+    res = calibrate_field(run.t, run.accel, run.gyro, gyro_unit="deg/s")
+    assert "looks like rad/s" in res.gyroscope.unit_message
+    np.testing.assert_allclose(np.diag(res.gyroscope.calibration.M), 1.0, atol=0.05)
+
+
+def test_validation_rotations_use_the_same_exact_integrator() -> None:
+    # A calibrated rate integrated by rotations_over turns u_k into u_{k+1} to the residual level.
+    run = _session(5)
+    res = calibrate_field(run.t, run.accel, run.gyro, latitude=90.0, gyro_unit="rad/s")
+    gy = res.gyroscope
+    w = gy.rate(run.gyro, res.accelerometer.specific_force(run.accel))
+    rots = _core.rotations_over(run.t, w, gy.spans)
+    u = res.accelerometer.directions
+    pred = np.einsum("kji,kj->ki", rots, u[:-1])
+    ang = np.arccos(np.clip(np.sum(pred * u[1:], axis=1), -1, 1))
+    assert np.sqrt(np.mean(ang**2)) < 3 * np.sqrt(np.mean(gy.motion_residuals**2)) + 1e-4
+
+
+def test_too_few_motions_is_refused() -> None:
+    run = _session(6, poses=24)
+    # Keep the accelerometer rests but cut the gyro motions to 4 by excluding samples.
+    from imukit.statics import static_intervals
+
+    st = static_intervals(run.t, run.accel, run.gyro)
+    from dataclasses import replace
+
+    excl = st.excluded.copy()
+    for s, e in run.rotations[4:]:
+        excl[(s + e) // 2] = True
+    with pytest.raises(FieldCalibrationError, match="found 4 usable motions"):
+        calibrate_field(run.t, run.accel, run.gyro, statics=replace(st, excluded=excl))

@@ -1,0 +1,227 @@
+"""What the calibration covariance means: compensated-input covariance and the
+strapdown error budget, against Monte Carlo and closed forms."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from imukit.calibrate import Calibration, least_squares
+from imukit.calibrate.kalman import kalman
+from imukit.calibration_file import ImuCalibration
+from imukit.earth import earth_rate_enu, normal_gravity
+from imukit.performance import (
+    budget_table,
+    input_covariance,
+    monte_carlo_budget,
+    strapdown_budget,
+)
+
+G = 9.81
+SIX = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
+
+
+def accel_cal(rng: np.random.Generator, n: int = 3, samples: int = 30) -> Calibration:
+    axes = np.eye(3) if n == 3 else rng.normal(size=(n, 3))
+    m = axes + 0.01 * rng.normal(size=(n, 3))
+    b = 0.05 * rng.normal(size=n)
+    z = np.repeat(G * np.vstack([SIX, SIX @ np.diag([0.7, 0.7, 0.7]) + 0.3]), samples, axis=0)
+    y = z @ m.T + b + 0.02 * rng.normal(size=(len(z), n))
+    return least_squares(z, y, sigma=0.02)
+
+
+def gyro_cal(rng: np.random.Generator) -> Calibration:
+    m = np.eye(3) + 1e-3 * rng.normal(size=(3, 3))
+    b = 1e-4 * rng.normal(size=3)
+    z = np.repeat(math.radians(50) * SIX, 100, axis=0)
+    y = z @ m.T + b + 2e-4 * rng.normal(size=z.shape)
+    return least_squares(z, y, sigma=2e-4, kind="gyroscope")
+
+
+def draw_compensated(
+    cal: Calibration, y: np.ndarray, draws: int, rng: np.random.Generator
+) -> np.ndarray:
+    """Compensate y with parameters drawn from the calibration's covariance."""
+    n = cal.n_sensors
+    w, v = np.linalg.eigh(cal.covariance)
+    theta = cal.theta + rng.standard_normal((draws, 4 * n)) @ (v * np.sqrt(np.clip(w, 0, None))).T
+    th = theta.reshape(draws, n, 4)
+    out = np.empty((draws, 3))
+    for d in range(draws):
+        out[d] = np.linalg.pinv(th[d, :, :3]) @ (y - th[d, :, 3])
+    return out
+
+
+# Compensated-input covariance -------------------------------------------------------
+
+
+@pytest.mark.parametrize("n", [3, 5])
+def test_input_covariance_matches_monte_carlo_over_parameters(n: int) -> None:
+    rng = np.random.default_rng(20)
+    cal = accel_cal(rng, n=n, samples=3)
+    z_true = np.array([3.0, -4.0, 8.0])
+    y = cal.M @ z_true + cal.b + 0.05 * rng.normal(size=n)  # a noisy output
+    mc = np.cov(draw_compensated(cal, y, 20_000, rng), rowvar=False)
+    lin = input_covariance(cal, y)
+    # 20 000 draws: sample variances within ~1.4 % (1 sigma); 6 % is > 4 sigma.
+    np.testing.assert_allclose(np.diag(mc), np.diag(lin), rtol=0.06)
+    corr = lin / np.sqrt(np.outer(np.diag(lin), np.diag(lin)))
+    mc_corr = mc / np.sqrt(np.outer(np.diag(mc), np.diag(mc)))
+    np.testing.assert_allclose(mc_corr, corr, atol=0.04)
+
+
+def test_input_covariance_forms_agree_and_add_the_sensor_noise() -> None:
+    rng = np.random.default_rng(21)
+    cal = accel_cal(rng)
+    z = np.array([[0.0, 0.0, G], [G, 0.0, 0.0], [1.0, 2.0, 3.0]])
+    y = z @ cal.M.T + cal.b
+    by_out = input_covariance(cal, y)
+    np.testing.assert_allclose(input_covariance(cal, z_in=z), by_out, rtol=1e-12)
+    for k in range(3):
+        np.testing.assert_allclose(cal.input_covariance(y[k]), by_out[k], rtol=1e-12)
+    with_noise = input_covariance(cal, y[0], sensor_noise=True)
+    pinv = np.linalg.pinv(cal.M)
+    np.testing.assert_allclose(
+        with_noise - by_out[0], pinv @ np.diag(cal.sigma**2) @ pinv.T, rtol=1e-12
+    )
+    # Monte Carlo with the noise too: parameters and one output sample drawn.
+    draws = 20_000
+    noisy = y[0] + cal.sigma * rng.standard_normal((draws, 3))
+    w, v = np.linalg.eigh(cal.covariance)
+    theta = cal.theta + rng.standard_normal((draws, 12)) @ (v * np.sqrt(np.clip(w, 0, None))).T
+    th = theta.reshape(draws, 3, 4)
+    comp = np.linalg.solve(th[:, :, :3], (noisy - th[:, :, 3])[..., None])[..., 0]
+    np.testing.assert_allclose(np.diag(np.cov(comp, rowvar=False)), np.diag(with_noise), rtol=0.06)
+    with pytest.raises(ValueError, match="exactly one"):
+        input_covariance(cal)
+    with pytest.raises(ValueError, match="sensor_noise"):
+        input_covariance(cal, y[0], sensor_noise=np.ones(4))
+
+
+def test_kalman_covariance_feeds_the_same_propagation() -> None:
+    rng = np.random.default_rng(22)
+    m = np.eye(3) + 0.01 * rng.normal(size=(3, 3))
+    z = G * rng.uniform(-1, 1, size=(2000, 3))
+    y = z @ m.T + 0.1 + 0.01 * rng.normal(size=z.shape)
+    kf = kalman(z, y, measurement_std=0.01)
+    ls = least_squares(z, y, sigma=0.01)
+    np.testing.assert_allclose(
+        input_covariance(kf, z_in=[0, 0, G]), input_covariance(ls, z_in=[0, 0, G]), rtol=1e-6
+    )
+
+
+# Strapdown error budget --------------------------------------------------------------------
+
+
+def test_static_budget_matches_closed_forms() -> None:
+    rng = np.random.default_rng(23)
+    acc = accel_cal(rng)
+    lat = 45.0
+    g = normal_gravity(lat)
+    t_end = 30.0
+    only_acc = strapdown_budget(acc, duration=t_end, latitude_deg=lat)
+    # Level and static: velocity error = (compensated f error) t, position = .. t^2/2.
+    sf = np.sqrt(np.diag(input_covariance(acc, z_in=[0.0, 0.0, g])))
+    np.testing.assert_allclose(only_acc.velocity_std[-1], sf * t_end, rtol=1e-9)
+    np.testing.assert_allclose(only_acc.position_std[-1], sf * t_end**2 / 2, rtol=1e-9)
+    assert np.all(only_acc.attitude_std == 0)
+    gyr = gyro_cal(rng)
+    only_gyr = strapdown_budget(None, gyr, duration=t_end, latitude_deg=lat)
+    sw = np.sqrt(np.diag(input_covariance(gyr, z_in=earth_rate_enu(lat))))
+    np.testing.assert_allclose(only_gyr.attitude_std[-1], sw * t_end, rtol=1e-9)
+    # A tilt error psi(t) = e t gives dv = g e t^2 / 2 horizontally.
+    np.testing.assert_allclose(
+        only_gyr.velocity_std[-1, :2], g * sw[[1, 0]] * t_end**2 / 2, rtol=1e-9
+    )
+    noise = strapdown_budget(acc, duration=t_end, accel_noise_density=2e-3)
+    vrw = np.sqrt(noise.velocity_std[-1] ** 2 - only_acc.velocity_std[-1] ** 2)
+    np.testing.assert_allclose(vrw, 2e-3 * math.sqrt(t_end), rtol=1e-9)
+    assert set(noise.contributions) == {"accelerometer calibration", "accelerometer noise"}
+    total = sum(v[1] ** 2 for v in noise.contributions.values())
+    np.testing.assert_allclose(np.sqrt(total), noise.velocity_std[-1], rtol=1e-12)
+
+
+@pytest.mark.parametrize("rate", [(0.0, 0.0, 0.0), (5.0, -3.0, 20.0)])
+def test_budget_matches_monte_carlo_of_the_same_model(rate: tuple[float, float, float]) -> None:
+    rng = np.random.default_rng(24)
+    acc, gyr = accel_cal(rng), gyro_cal(rng)
+    opts = dict(
+        duration=40.0,
+        rate_dps=rate,
+        attitude_deg=(10.0, -5.0, 30.0),
+        accel_noise_density=1e-3,
+        gyro_noise_density=2e-5,
+    )
+    lin = strapdown_budget(acc, gyr, **opts)  # type: ignore[arg-type]
+    mc = monte_carlo_budget(acc, gyr, runs=4000, steps=1600, rng=rng, **opts)  # type: ignore[arg-type]
+    # 4000 runs: a sample std is within ~1.1 % (1 sigma); allow 6 % (> 5 sigma),
+    # and compare tiny components against the largest of their kind.
+    for a, b in (
+        (lin.attitude_std[-1], mc.attitude_std[-1]),
+        (lin.velocity_std[-1], mc.velocity_std[-1]),
+        (lin.position_std[-1], mc.position_std[-1]),
+    ):
+        np.testing.assert_allclose(b, a, rtol=0.06, atol=0.02 * float(np.max(a)))
+    mid = len(lin.time) // 2
+    np.testing.assert_allclose(mc.position_std[len(mc.time) // 2], lin.position_std[mid], rtol=0.07)
+    assert "constant rate" in lin.scenario or "static" in lin.scenario
+    assert "position" in budget_table(lin)
+
+
+def test_budget_refuses_bad_input() -> None:
+    rng = np.random.default_rng(25)
+    acc = accel_cal(rng)
+    with pytest.raises(ValueError, match="accelerometer or a gyroscope"):
+        strapdown_budget(None, None)
+    with pytest.raises(ValueError, match="duration"):
+        strapdown_budget(acc, duration=-1.0)
+    with pytest.raises(ValueError, match="rate_dps"):
+        strapdown_budget(acc, rate_dps=(1.0, 2.0))
+    four = G * np.vstack([SIX[[0, 2, 4]], np.ones((1, 3)) / math.sqrt(3)])
+    with pytest.warns(UserWarning, match="uncertainty cannot be estimated"):
+        unknown = least_squares(four, four + 0.01)
+    assert not unknown.uncertainty_known
+    with pytest.raises(ValueError, match="covariance is unknown"):
+        strapdown_budget(unknown)
+
+
+# CLI ---------------------------------------------------------------------------------------
+
+
+def test_cli_budget_prints_the_table_and_plots(tmp_path: Path) -> None:
+    from imukit.cli import app
+
+    rng = np.random.default_rng(26)
+    path = tmp_path / "cal.json"
+    ImuCalibration(accelerometer=accel_cal(rng), gyroscope=gyro_cal(rng)).save(path)
+    runner = CliRunner()
+    res = runner.invoke(app, ["budget", str(path), "--duration", "60"])
+    assert res.exit_code == 0, res.output
+    assert "position 1-sigma" in res.output and "gyroscope calibration" in res.output
+    png = tmp_path / "budget.png"
+    res = runner.invoke(
+        app,
+        [
+            "budget",
+            str(path),
+            "--duration",
+            "20",
+            "--rate",
+            "0,0,10",
+            "--sample-rate",
+            "100",
+            "--plot",
+            str(png),
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    assert png.stat().st_size > 1000 and "accelerometer noise" in res.output
+    assert not list(tmp_path.glob(".budget.png.*"))
+    missing = runner.invoke(app, ["budget", str(tmp_path / "nope.json")])
+    assert missing.exit_code == 2 and "Traceback" not in missing.output
+    bad = runner.invoke(app, ["budget", str(path), "--rate", "1,2"])
+    assert bad.exit_code == 2

@@ -1,0 +1,152 @@
+"""``imukit report``: one self-contained HTML page, checked in headless Chromium."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+import imukit.io as io
+from imukit.calibrate import Calibration, GSensitivity
+from imukit.calibration_file import ImuCalibration
+from imukit.cli import app
+from imukit.io.recording import Recording
+
+pytest.importorskip("matplotlib")
+runner = CliRunner()
+G = 9.80665
+
+
+def _chromium() -> str | None:
+    """Chromium on PATH, installed from Debian's packages when absent (root only)."""
+    for name in ("chromium", "chromium-browser"):
+        if path := shutil.which(name):
+            return path
+    if (
+        shutil.which("apt-get") is None
+        or not hasattr(__import__("os"), "geteuid")
+        or __import__("os").geteuid() != 0
+    ):
+        return None
+    try:
+        subprocess.run(
+            ["apt-get", "install", "-y", "-qq", "chromium"],
+            check=True,
+            capture_output=True,
+            timeout=900,
+        )
+    except (subprocess.SubprocessError, OSError):
+        return None
+    return shutil.which("chromium")
+
+
+@pytest.fixture
+def session(tmp_path: Path) -> tuple[Path, Path]:
+    rng = np.random.default_rng(4)
+    m = np.eye(3) + 0.01 * rng.standard_normal((3, 3))
+    b = np.array([0.2, -0.1, 0.3])
+    z_in = np.array([[G, 0, 0], [-G, 0, 0], [0, G, 0], [0, -G, 0], [0, 0, G], [0, 0, -G]])
+    res = 0.001 * rng.standard_normal((6, 3))
+    cov = 1e-8 * np.eye(12)
+    cal = ImuCalibration(
+        accelerometer=Calibration(m, b, cov, res, np.full(3, 1e-3), 2, 1.0, kind="accelerometer"),
+        gyroscope=Calibration(
+            np.eye(3), np.zeros(3), cov, res * 1e-3, np.full(3, 1e-6), 2, 1.0, kind="gyroscope"
+        ),
+        gyro_g_sensitivity=GSensitivity(1e-4 * np.ones((3, 3))),
+        noise={"allan": {"tau": [0.01, 0.1, 1.0, 10.0], "adev": [1e-2, 3e-3, 1e-3, 5e-4]}},
+    )
+    cal_path = tmp_path / "cal.json"
+    cal.save(cal_path)
+    # six rests of 3 s at 100 Hz separated by 1 s turns, raw from true through the model
+    parts, t0 = [], 0.0
+    for k in range(6):
+        n = 300
+        a = np.tile(z_in[k], (n, 1)) + 0.003 * rng.standard_normal((n, 3))
+        parts.append(a)
+        if k < 5:
+            s = np.linspace(0, 1, 100)[:, None]
+            parts.append((1 - s) * z_in[k] + s * z_in[k + 1] + 2.0 * np.sin(np.pi * s))
+    true_a = np.vstack(parts)
+    raw = true_a @ m.T + b
+    n = len(raw)
+    gyr = 0.001 * rng.standard_normal((n, 3))
+    data = tmp_path / "rec.csv"
+    io.write_csv(
+        data,
+        Recording(
+            t=np.arange(n) / 100.0 + t0,
+            accel=raw,
+            gyro=gyr,
+            units={"accel": "m/s^2", "gyro": "rad/s"},
+        ),
+    )
+    return cal_path, data
+
+
+def test_report_is_self_contained(session: tuple[Path, Path], tmp_path: Path) -> None:
+    cal_path, data = session
+    out = tmp_path / "report.html"
+    res = runner.invoke(app, ["report", str(cal_path), "--data", str(data), "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    text = out.read_text()
+    imgs = re.findall(r'<img[^>]*src="([^"]+)"', text)
+    assert len(imgs) >= 4  # residuals x2, Allan, norm over time, before/after
+    assert all(src.startswith("data:image/png;base64,") for src in imgs)
+    assert "http://" not in text and "https://" not in text  # nothing fetched from outside
+    assert "&plusmn;" in text and "Allan deviation" in text
+    # the six rests are found and compensated back onto g (noise 3e-3 over 300 samples)
+    rows = re.findall(
+        r"<tr><th>\d+</th><td>[\d.]+</td><td>\d+</td><td>[^<]+</td>"
+        r"<td>([^<]+)</td><td>([^<]+)</td></tr>",
+        text,
+    )
+    assert len(rows) == 6
+    assert all(abs(float(dev)) < 0.01 for _, dev in rows)
+
+
+def test_report_renders_in_headless_chromium(session: tuple[Path, Path], tmp_path: Path) -> None:
+    browser = _chromium()
+    if browser is None:
+        pytest.skip("chromium is not installed and could not be installed (apt-get chromium)")
+    cal_path, data = session
+    out = tmp_path / "report.html"
+    assert (
+        runner.invoke(app, ["report", str(cal_path), "--data", str(data), "-o", str(out)]).exit_code
+        == 0
+    )
+    n_img = len(re.findall(r"<img", out.read_text()))
+    res = subprocess.run(
+        [
+            browser,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-dev-shm-usage",
+            f"--user-data-dir={tmp_path / 'profile'}",
+            "--dump-dom",
+            out.as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    m = re.search(r'data-images-loaded="(\d+)/(\d+)"', res.stdout)
+    assert m is not None, res.stderr[-2000:]
+    assert int(m.group(2)) == n_img and int(m.group(1)) == n_img  # every image decoded
+
+
+def test_report_without_data_and_bad_data(session: tuple[Path, Path], tmp_path: Path) -> None:
+    cal_path, _ = session
+    out = tmp_path / "r.html"
+    assert runner.invoke(app, ["report", str(cal_path), "-o", str(out)]).exit_code == 0
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,ax,ay,az\n0,1,2\n")
+    out2 = tmp_path / "r2.html"
+    res = runner.invoke(app, ["report", str(cal_path), "--data", str(bad), "-o", str(out2)])
+    assert res.exit_code == 2 and "bad.csv" in res.output and not out2.exists()

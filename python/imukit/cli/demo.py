@@ -27,7 +27,8 @@ from imukit.cli.app import app
 @dataclass(frozen=True)
 class KindReport:
     """True and estimated parameters of one sensor kind, and the data's errors
-    before and after compensation."""
+    before and after compensation.
+    """
 
     kind: str
     unit: str

@@ -12,7 +12,11 @@ from imukit.noise import AllanStream, allan, allan_stream, averaging_factors, ed
 from imukit.noise.allan import max_factor
 
 RATE = 50.0
-REFERENCE = {"overlapping": allantools.oadev, "modified": allantools.mdev, "total": allantools.totdev}
+REFERENCE = {
+    "overlapping": allantools.oadev,
+    "modified": allantools.mdev,
+    "total": allantools.totdev,
+}
 
 
 def _signal(n: int, seed: int, axes: int = 1) -> np.ndarray:
@@ -80,6 +84,24 @@ def test_streaming_equals_one_shot(method: str) -> None:
     np.testing.assert_array_equal(streamed.lo, one.lo)
 
 
+@pytest.mark.parametrize("method", ["overlapping", "modified", "total"])
+def test_stream_over_its_memory_budget_spills_long_taus_to_a_file(method: str, tmp_path) -> None:
+    x = _signal(300_000, 9, axes=2)
+    one = allan(x, RATE, method=method)
+    # Room for taus up to m = 64 in the ring; the longer ones go through a file.
+    budget = 8 * 2 * ((3 if method == "modified" else 2) * 64 + 65_537)
+    s = AllanStream(RATE, method=method, n_samples=len(x), memory=budget, spill_dir=str(tmp_path))
+    for chunk in np.array_split(x, 7):
+        s.update(chunk)
+    assert len(list(tmp_path.iterdir())) == 0  # an anonymous file, gone when closed
+    r = s.result()
+    assert r.m[r.m > 64].size == (10 if method == "modified" else 11)
+    assert list(s._file_ms) == list(r.m[r.m > 64])
+    np.testing.assert_array_equal(r.n_terms, one.n_terms)
+    np.testing.assert_array_equal(r.adev[r.m <= 64], one.adev[one.m <= 64])
+    np.testing.assert_allclose(r.adev, one.adev, rtol=1e-13, atol=0)
+
+
 def test_stream_with_explicit_taus_and_too_short_a_stream() -> None:
     x = _signal(10_000, 5)
     s = AllanStream(RATE, taus=[0.02, 1.0, 10.0])
@@ -133,6 +155,37 @@ def test_confidence_interval_covers_the_truth() -> None:
     assert 0.60 < hits / total < 0.77, hits / total
 
 
+@pytest.mark.parametrize("method", ["modified", "total"])
+def test_confidence_interval_of_modified_and_total(method: str) -> None:
+    # The truth: the mean variance over many records (white noise, same length).
+    mean = np.mean(
+        [
+            allan(np.random.default_rng(500 + s).standard_normal(4096), 1.0, method=method).avar
+            for s in range(200)
+        ],
+        axis=0,
+    )
+    truth = np.sqrt(mean[:, 0])
+    hits, total = 0, 0
+    for seed in range(60):
+        r = allan(np.random.default_rng(seed).standard_normal(4096), 1.0, method=method)
+        inside = (r.lo[:, 0] <= truth) & (truth <= r.hi[:, 0])
+        hits += int(inside.sum())
+        total += inside.size
+    assert 0.60 < hits / total < 0.78, hits / total
+
+
+def test_edf_of_modified_matches_greenhall_of_allantools() -> None:
+    n = 10_000
+    m = np.array([1, 2, 5, 33, 100, 1000, 3000])
+    for alpha in (2, 1, 0, -1, -2):
+        ours = edf(n, m, np.full(len(m), alpha), "modified")
+        ref = [
+            at_ci.edf_greenhall(alpha, 2, int(k), n + 1, overlapping=True, modified=True) for k in m
+        ]
+        np.testing.assert_allclose(ours, np.maximum(ref, 1.0), rtol=1e-12)
+
+
 def test_edf_matches_sp1065_formulas_of_allantools() -> None:
     n = 10_000
     m = np.array([1, 2, 8, 64, 512, 2048])
@@ -160,7 +213,7 @@ def test_bad_input_is_refused_with_a_message() -> None:
         allan(y, RATE, taus=[10.0])
     with pytest.raises(ValueError, match="needs at least 3"):
         allan(np.ones(2), RATE)
-    with pytest.raises(ValueError, match="shorter than|one sample period"):
+    with pytest.raises(ValueError, match="one sample period"):
         allan(y, RATE, taus=[0.001])
     bad = y.copy()
     bad[17, 0] = np.nan

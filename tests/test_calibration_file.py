@@ -256,3 +256,23 @@ def test_loaded_calibration_compensates_like_the_original(tmp_path: Path) -> Non
     probe = np.random.default_rng(0).normal(0, 9, (10, 3))
     assert np.array_equal(back.compensate(probe), cal.compensate(probe))
     assert isinstance(back.cluster, imukit.ClusterModel)
+
+
+def test_calibration_without_residuals_round_trips(tmp_path: Path) -> None:
+    # E.g. imported from another tool: no residual table, only the quality figures.
+    cal = Calibration(
+        np.eye(3) * 1.02,
+        [0.1, 0.2, 0.3],
+        np.eye(12) * 1e-8,
+        np.zeros((0, 3)),
+        [0.01] * 3,
+        10,
+        2.5,
+        residual_rms=[0.011, 0.012, 0.013],
+        n_rows=14,
+    )
+    cal.save(tmp_path / "c.json")
+    back = load_calibration(tmp_path / "c.json").accelerometer
+    assert back is not None
+    _same(cal, back)
+    assert back.residuals.shape == (0, 3) and back.n_rows == 14

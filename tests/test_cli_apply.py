@@ -195,3 +195,62 @@ def test_gyro_deg_per_s_calibration_is_converted(tmp_path: Path) -> None:
             ImuCalibration(gyroscope=cal),
             Recording(accel=np.zeros((3, 3)), units={"accel": "m/s^2"}),
         )
+
+
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "imucal"
+
+
+@pytest.mark.skipif(not DATA.is_dir(), reason="../shared/data/imucal not present")
+def test_real_ferraris_session_end_to_end(tmp_path: Path) -> None:
+    """Calibrate the real six-position + three-turn session, apply it with the CLI."""
+    from imukit.calibrate import least_squares
+
+    session = DATA / "example_ferraris_session.csv"
+    rate, g = 102.4, 9.81
+    rec = io.read(session, rate=rate)
+    secs = rec.source["sections"]
+    assert rec.accel is not None and rec.gyro is not None
+    ups = {
+        "x_p": (g, 0, 0),
+        "x_a": (-g, 0, 0),
+        "y_p": (0, g, 0),
+        "y_a": (0, -g, 0),
+        "z_p": (0, 0, g),
+        "z_a": (0, 0, -g),
+    }
+    means = np.array([rec.accel[slice(*secs[k])].mean(axis=0) for k in ups])
+    acc = least_squares(np.array(list(ups.values()), dtype=float), means)
+    # gyro: bias from the rests; column j of M_g from the turn about axis j (-360 deg):
+    # the integral of raw - b over the turn is M_g times the turn vector
+    b_g = np.mean([rec.gyro[slice(*secs[k])].mean(axis=0) for k in ups], axis=0)
+    cols = [
+        (rec.gyro[slice(*secs[k])] - b_g).sum(axis=0) / rate / (-2 * np.pi)
+        for k in ("x_rot", "y_rot", "z_rot")
+    ]
+    m_g = np.column_stack(cols)
+    gyro = Calibration(
+        m_g,
+        b_g,
+        np.full((12, 12), np.nan),
+        np.zeros((3, 3)),
+        np.full(3, np.nan),
+        0,
+        float(np.linalg.cond(m_g)),
+        kind="gyroscope",
+    )
+    cal_path = tmp_path / "cal.json"
+    ImuCalibration(accelerometer=acc, gyroscope=gyro).save(cal_path)
+    out = tmp_path / "out.csv"
+    res = runner.invoke(
+        app, ["apply", str(cal_path), str(session), "-o", str(out), "--rate", "102.4"]
+    )
+    assert res.exit_code == 0, res.output
+    assert "read as deg/s" in res.output  # the README's deg/s, detected and said
+    back = io.read(out)
+    np.testing.assert_array_equal(back.extra["n_samples"], rec.extra["n_samples"])
+    for k in ups:  # issue 3's figure: static norms within 0.02 m/s^2 of g
+        norm = np.linalg.norm(back.accel[slice(*secs[k])].mean(axis=0))
+        assert abs(norm - g) < 0.02, (k, norm)
+    for j, k in enumerate(("x_rot", "y_rot", "z_rot")):
+        turn = np.degrees(back.gyro[slice(*secs[k])].sum(axis=0) / rate)
+        assert abs(turn[j] + 360.0) < 1e-6  # by construction, through units and the file

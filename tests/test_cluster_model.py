@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
@@ -21,6 +21,8 @@ def clusters(draw: st.DrawFn) -> ClusterModel:
     s = np.linalg.svd(m, compute_uv=False)
     if s[-1] < 0.05 * s[0] or s[-1] < 1e-3:
         m = m + np.vstack([np.eye(3), np.zeros((n - 3, 3))])
+        s = np.linalg.svd(m, compute_uv=False)
+    assume(s[-1] >= 0.05 * s[0] and s[-1] >= 1e-3)
     b = draw(arrays(np.float64, (n,), elements=st.floats(-100, 100)))
     return ClusterModel(m, b)
 

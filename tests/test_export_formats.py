@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import sys
-import types
 from pathlib import Path
 
 import numpy as np
@@ -162,8 +160,7 @@ def test_imucal_round_trip_without_the_package(si_cal: ImuCalibration, tmp_path:
 def test_imucal_package_calibrates_exactly_as_imukit(
     si_cal: ImuCalibration, tmp_path: Path
 ) -> None:
-    if "imucal" not in sys.modules:
-        pytest.importorskip("imucal", reason="the imucal package is not installed")
+    pytest.importorskip("imucal", reason="the imucal package is not installed")
     from imucal import FerrarisCalibrationInfo
     from imucal.management import load_calibration_info
 
@@ -190,4 +187,95 @@ def test_counts_calibration_refused_by_si_targets() -> None:
             export(cal, target)
 
 
-_ = types  # keep the import used (modules are probed lazily above)
+def _noise_file(tmp_path: Path) -> tuple[object, Path]:
+    noise = pytest.importorskip("imukit.noise")
+    rng = np.random.default_rng(8)
+    rate = 100.0
+    n = 200_000
+    sensors = {}
+    for kind, unit, dens, rw in (
+        ("gyroscope", "rad/s", 2e-3, 2e-3),
+        ("accelerometer", "m/s^2", 4e-3, 4e-3),
+    ):
+        white = dens * np.sqrt(rate) * rng.standard_normal((n, 3))
+        walk = np.cumsum(rw / np.sqrt(rate) * rng.standard_normal((n, 3)), axis=0)
+        res = noise.allan(white + walk, rate, unit=unit)
+        sensors[kind] = noise.noise_file.SensorNoise(res.fit(), ("x", "y", "z"), res)
+    nf = noise.NoiseFile(sensors=sensors)
+    p = tmp_path / "noise.json"
+    noise.save_noise(nf, p)
+    return nf, p
+
+
+def test_kalibr_noise_block_agrees_with_noise_to_kalibr(tmp_path: Path) -> None:
+    pytest.importorskip("yaml")
+    noise = pytest.importorskip("imukit.noise")
+    nf, _ = _noise_file(tmp_path)
+    rng = np.random.default_rng(3)
+    cal = ImuCalibration(
+        accelerometer=_cal(
+            "accelerometer", np.eye(3) + 0.01 * rng.standard_normal((3, 3)), np.zeros(3)
+        ),
+        gyroscope=_cal("gyroscope", np.eye(3), np.zeros(3)),
+        noise=noise.to_calibration_block(nf),
+    )
+    y = _yaml(export(cal, "kalibr").files[""])
+    ref = noise.to_kalibr(nf)
+    for key in (
+        "accelerometer_noise_density",
+        "accelerometer_random_walk",
+        "gyroscope_noise_density",
+        "gyroscope_random_walk",
+    ):
+        assert y[key] == ref[key]
+
+
+def test_cli_noise_file_to_kalibr(tmp_path: Path) -> None:
+    pytest.importorskip("yaml")
+    noise = pytest.importorskip("imukit.noise")
+    from typer.testing import CliRunner
+
+    from imukit.cli import app
+
+    nf, p = _noise_file(tmp_path)
+    out = tmp_path / "imu.yaml"
+    res = CliRunner().invoke(
+        app,
+        [
+            "export",
+            str(p),
+            "--to",
+            "kalibr",
+            "-o",
+            str(out),
+            "--rostopic",
+            "/imu",
+            "--update-rate",
+            "100",
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    y = _yaml(out.read_text())
+    ref = noise.to_kalibr(nf)
+    assert y["gyroscope_noise_density"] == ref["gyroscope_noise_density"]
+    assert y["rostopic"] == "/imu" and y["update_rate"] == 100.0
+
+
+def test_sensor_level_terms_are_reported_as_dropped() -> None:
+    from imukit.calibrate import SensorTerms
+
+    terms = tuple(SensorTerms(k2=1e-3, k2_std=1e-4) for _ in range(3))
+    c = Calibration(
+        np.eye(3),
+        np.zeros(3),
+        np.zeros((12, 12)),
+        np.zeros((5, 3)),
+        np.ones(3),
+        1,
+        1.0,
+        kind="accelerometer",
+        sensor_terms=terms,
+    )
+    for target in ("c", "kalibr", "imucal"):
+        w = export(ImuCalibration(accelerometer=c), target).warnings
+        assert sum("k2 dropped" in x for x in w) == 3

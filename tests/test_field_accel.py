@@ -33,12 +33,16 @@ def white_only(truth: sim.ImuTruth) -> sim.ImuTruth:
     out = truth
     for kind in ("accelerometer", "gyroscope"):
         s = getattr(out, kind)
-        s = dataclasses.replace(s, noise=NoiseModel(white_noise_density=s.noise.white_noise_density))
+        s = dataclasses.replace(
+            s, noise=NoiseModel(white_noise_density=s.noise.white_noise_density)
+        )
         out = dataclasses.replace(out, **{kind: s})
     return out
 
 
-def fisher_at(m: np.ndarray, b: np.ndarray, u: np.ndarray, g: float, mean_cov: np.ndarray) -> np.ndarray:
+def fisher_at(
+    m: np.ndarray, b: np.ndarray, u: np.ndarray, g: float, mean_cov: np.ndarray
+) -> np.ndarray:
     """Independent Fisher information of the 9 parameters at the truth (the Cramer-Rao bound)."""
     minv = np.linalg.inv(m)
     rows = []
@@ -47,7 +51,9 @@ def fisher_at(m: np.ndarray, b: np.ndarray, u: np.ndarray, g: float, mean_cov: n
         v = minv.T @ u[k]
         s = np.sqrt(v @ mean_cov[k] @ v)
         dm = -np.outer(v, a)
-        rows.append(np.array([dm[0, 0], dm[1, 0], dm[1, 1], dm[2, 0], dm[2, 1], dm[2, 2], *(-v)]) / s)
+        rows.append(
+            np.array([dm[0, 0], dm[1, 0], dm[1, 1], dm[2, 0], dm[2, 1], dm[2, 2], *(-v)]) / s
+        )
     j = np.array(rows)
     return np.linalg.inv(j.T @ j)
 
@@ -57,13 +63,18 @@ def sphere(k: int, rng: np.random.Generator) -> np.ndarray:
     return u / np.linalg.norm(u, axis=1, keepdims=True)
 
 
-M_COUNTS = np.array([[1670.0, 0.0, 0.0], [12.0, 1655.0, 0.0], [-8.0, 20.0, 1690.0]]) / STANDARD_GRAVITY
+M_COUNTS = (
+    np.array([[1670.0, 0.0, 0.0], [12.0, 1655.0, 0.0], [-8.0, 20.0, 1690.0]]) / STANDARD_GRAVITY
+)
 
 
 @pytest.mark.parametrize(
     ("gain", "offset", "unit"),
-    [(M_COUNTS * 1.2, [35.0, -60.0, 110.0], "counts"), (np.eye(3) / STANDARD_GRAVITY, [0.01, 0, 0], "g"),
-     (np.eye(3) * 1.003, [0.05, -0.02, 0.03], "m/s^2")],
+    [
+        (M_COUNTS * 1.2, [35.0, -60.0, 110.0], "counts"),
+        (np.eye(3) / STANDARD_GRAVITY, [0.01, 0, 0], "g"),
+        (np.eye(3) * 1.003, [0.05, -0.02, 0.03], "m/s^2"),
+    ],
 )
 def test_noise_free_rests_give_the_exact_parameters_in_any_unit(gain, offset, unit) -> None:
     rng = np.random.default_rng(1)
@@ -71,9 +82,13 @@ def test_noise_free_rests_give_the_exact_parameters_in_any_unit(gain, offset, un
     g = 9.81
     means = (gain @ (g * u).T).T + offset
     cov = np.eye(3) * (1e-6 * np.mean(np.diag(gain)) ** 2)
-    fit = fit_accelerometer(RestSummary(means, np.broadcast_to(cov, (15, 3, 3)).copy(), np.full(15, 100), cov), g=g)
+    fit = fit_accelerometer(
+        RestSummary(means, np.broadcast_to(cov, (15, 3, 3)).copy(), np.full(15, 100), cov), g=g
+    )
     np.testing.assert_allclose(fit.calibration.M, gain, rtol=0, atol=1e-9 * np.max(gain))
-    np.testing.assert_allclose(fit.calibration.b, offset, rtol=0, atol=1e-7 * max(1.0, np.max(np.abs(offset))))
+    np.testing.assert_allclose(
+        fit.calibration.b, offset, rtol=0, atol=1e-7 * max(1.0, np.max(np.abs(offset)))
+    )
     assert fit.raw_unit == unit
     assert fit.calibration.M[0, 1] == fit.calibration.M[0, 2] == fit.calibration.M[1, 2] == 0.0
 
@@ -81,7 +96,7 @@ def test_noise_free_rests_give_the_exact_parameters_in_any_unit(gain, offset, un
 def test_ellipsoid_guess_is_close_without_any_hint() -> None:
     rng = np.random.default_rng(2)
     u = sphere(12, rng)
-    means = (M_COUNTS @ (9.81 * u).T).T + [35.0, -60.0, 110.0]
+    means = (M_COUNTS @ (9.81 * u).T).T + np.array([35.0, -60.0, 110.0])
     theta = ellipsoid_guess(means, 9.81)
     np.testing.assert_allclose(theta[[0, 2, 5]], np.diag(M_COUNTS), rtol=1e-6)
 
@@ -115,23 +130,46 @@ def test_fisher_covariance_matches_monte_carlo_spread_and_the_cramer_rao_bound()
 
 
 def test_simulated_sessions_errors_within_cramer_rao_and_reported_std() -> None:
-    z, ratio = [], []
-    for seed in range(12):
+    z, crb_ratio = [], []
+    for seed in range(40):
         truth = white_only(sim.ImuTruth.mems(seed=seed))
-        run = sim.handheld(truth, 24, seed=seed)
+        run = sim.handheld(truth, 24, seed=seed + 200)
         res = calibrate_field(run.t, run.accel, latitude=45.0)
         cal = res.accelerometer.calibration
-        lower, _ = convention_frame(truth.accelerometer.model.cluster.M)
-        true_theta = np.column_stack([lower, truth.accelerometer.model.cluster.b]).ravel()[FREE]
+        m_true = truth.accelerometer.model.cluster.M
+        b_true = truth.accelerometer.model.cluster.b
+        lower, _ = convention_frame(m_true)
+        true_theta = np.column_stack([lower, b_true]).ravel()[FREE]
         err = cal.theta[FREE] - true_theta
         z.append(err / cal.std[FREE])
         assert res.accelerometer.g == pytest.approx(normal_gravity(45.0, 0.0))
-        ratio.append(np.abs(err) / cal.std[FREE])
-    z = np.array(z)
-    # Pooled over 12 sessions x 9 parameters: RMS z within 20 % of 1 would be the
-    # Fisher std being right; the issue allows errors up to 1.5x the bound.
-    rms = float(np.sqrt(np.mean(z**2)))
-    assert 0.7 < rms < 1.5, rms
+        # The Cramer-Rao bound of the orientation-free model at the truth, from the
+        # simulated rests' true directions and the noise of their means.
+        u = np.array([run.true_accel[s:e].mean(axis=0) for s, e in res.statics.intervals])
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        rests = res.statics
+        counts = np.array([e - s for s, e in rests.intervals])
+        cov = np.diag(
+            np.diag(
+                np.cov(
+                    np.vstack(
+                        [run.accel[s:e] - run.accel[s:e].mean(0) for s, e in rests.intervals]
+                    ).T
+                )
+            )
+        )
+        crb = np.sqrt(
+            np.diag(
+                fisher_at(lower, b_true, u, res.accelerometer.g, cov[None] / counts[:, None, None])
+            )
+        )
+        crb_ratio.append(err / crb)
+    z, crb_ratio = np.array(z), np.array(crb_ratio)
+    # Pooled over 40 sessions x 9 parameters (RMS known to ~4 %): the reported std
+    # matches the spread within 20 %, and the errors are within 1.5x the bound.
+    assert abs(float(np.sqrt(np.mean(z**2))) - 1.0) < 0.2
+    assert float(np.sqrt(np.mean(crb_ratio**2))) < 1.5
+    assert np.all(np.sqrt(np.mean(crb_ratio**2, axis=0)) < 1.5)
 
 
 def test_counts_session_reports_the_unit_and_g_from_latitude() -> None:

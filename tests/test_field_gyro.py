@@ -6,13 +6,15 @@ import math
 
 import numpy as np
 import pytest
-from test_field_accel import convention_frame, white_only
 
 from imukit import _core, sim
 from imukit.calibrate.field import FieldCalibrationError, calibrate_field
+from test_field_accel import convention_frame, white_only
 
 
-def _session(seed: int, poses: int = 24, units: str = "si", lat: float = 90.0) -> sim.HandheldResult:
+def _session(
+    seed: int, poses: int = 24, units: str = "si", lat: float = 90.0
+) -> sim.HandheldResult:
     truth = white_only(sim.ImuTruth.mems(seed=seed, units=units))  # type: ignore[arg-type]
     return sim.handheld(truth, poses, seed=seed + 100, latitude_deg=lat)
 
@@ -51,7 +53,9 @@ def test_earth_rate_at_mid_latitude_still_within_the_reported_std() -> None:
 
 def test_g_sensitivity_is_estimated_applied_and_can_be_turned_off() -> None:
     run = _session(7, poses=30)
-    s_true = np.array([[2e-4, -1e-4, 0.5e-4], [0.0, 3e-4, -2e-4], [1e-4, 0.0, -1.5e-4]])  # rad/s per m/s^2
+    s_true = np.array(
+        [[2e-4, -1e-4, 0.5e-4], [0.0, 3e-4, -2e-4], [1e-4, 0.0, -1.5e-4]]
+    )  # rad/s per m/s^2
     gyro = run.gyro + run.true_accel @ s_true.T
     res = calibrate_field(run.t, run.accel, gyro, latitude=90.0, gyro_unit="rad/s")
     gs = res.gyroscope.g_sensitivity
@@ -61,8 +65,12 @@ def test_g_sensitivity_is_estimated_applied_and_can_be_turned_off() -> None:
     err = (gs.S - s_true @ q.T) / gs.std
     assert np.max(np.abs(err)) < 4.0
     assert "S_g estimated" in res.gyroscope.g_sensitivity_message
-    off = calibrate_field(run.t, run.accel, gyro, latitude=90.0, gyro_unit="rad/s", g_sensitivity=False)
-    assert off.gyroscope.g_sensitivity is None and "turned off" in off.gyroscope.g_sensitivity_message
+    off = calibrate_field(
+        run.t, run.accel, gyro, latitude=90.0, gyro_unit="rad/s", g_sensitivity=False
+    )
+    assert (
+        off.gyroscope.g_sensitivity is None and "turned off" in off.gyroscope.g_sensitivity_message
+    )
     # Ignoring a real S_g of this size biases the rotation fit: the residuals grow.
     rms_on = np.sqrt(np.mean(res.gyroscope.motion_residuals**2))
     rms_off = np.sqrt(np.mean(off.gyroscope.motion_residuals**2))
@@ -75,7 +83,9 @@ def test_g_sensitivity_is_estimated_applied_and_can_be_turned_off() -> None:
     off_rest = rest_w - 7.292115e-5 * u  # at the pole the Earth rate is straight up
     noise = 6.2e-4 / np.sqrt(300)  # per-sample rate noise over a 3 s rest, per axis
     assert np.sqrt(np.mean(np.sum(off_rest**2, axis=1))) < 3 * np.sqrt(3) * noise
-    raw_rest = np.array([gyro[s:e].mean(axis=0) for s, e in run.rests]) - res.gyroscope.calibration.b
+    raw_rest = (
+        np.array([gyro[s:e].mean(axis=0) for s, e in run.rests]) - res.gyroscope.calibration.b
+    )
     assert np.sqrt(np.mean(np.sum(raw_rest**2, axis=1))) > 10 * np.sqrt(3) * noise
 
 
@@ -122,3 +132,24 @@ def test_too_few_motions_is_refused() -> None:
         excl[(s + e) // 2] = True
     with pytest.raises(FieldCalibrationError, match="found 4 usable motions"):
         calibrate_field(run.t, run.accel, run.gyro, statics=replace(st, excluded=excl))
+
+
+def test_diagnostics_name_the_missing_turn_and_the_remedy() -> None:
+    from dataclasses import replace
+
+    from imukit.calibrate.diagnostics import diagnose, sphere_coverage
+
+    run = _session(8)
+    res = calibrate_field(run.t, run.accel, run.gyro, latitude=90.0, gyro_unit="rad/s")
+    codes = {d.code for d in res.diagnostics}
+    assert {"rests", "units", "gyro-units", "g-sensitivity", "turns", "gyro-residuals"} <= codes
+    assert "no-turn" not in codes
+    # The same session as if it had never been turned about x.
+    gy = replace(res.gyroscope, turned=np.array([0.2, 30.0, 30.0]))
+    found = [d for d in diagnose(replace(res, gyroscope=gy)) if d.code == "no-turn"]
+    assert len(found) == 1 and "about x" in found[0].message and "x gyro" in found[0].message
+    # Coverage: well spread rests score near 1/3, rests in one plane score 0.
+    lam, _ = sphere_coverage(res.accelerometer.directions)
+    assert lam > 0.15
+    ring = np.column_stack([np.cos(np.arange(12)), np.sin(np.arange(12)), np.zeros(12)])
+    assert sphere_coverage(ring)[0] < 1e-12

@@ -205,3 +205,34 @@ def test_pairs_table_needs_kind(tmp_path: Path) -> None:
     np.testing.assert_array_equal(r.gyro, out)
     np.testing.assert_array_equal(r.extra["in_x"], z_in[:, 0])
     assert r.accel is None
+
+
+def test_quoted_header_and_pandas_index(tmp_path: Path) -> None:
+    t, acc, gyr = _static(20)
+    p = tmp_path / "pd.csv"
+    with open(p, "w") as f:
+        f.write('"",' + ",".join(f'"{c}"' for c in ["t", "ax", "ay", "az", "gx", "gy", "gz"]))
+        f.write("\n")
+        for k in range(20):
+            f.write(f"{k}," + ",".join(repr(float(v)) for v in [t[k], *acc[k], *gyr[k]]) + "\n")
+    r = io.read(p)
+    np.testing.assert_array_equal(r.accel, acc)
+    np.testing.assert_array_equal(r.extra[""], np.arange(20.0))
+
+
+def test_declared_unit_contradicted_by_values_is_flagged(tmp_path: Path) -> None:
+    t, acc, gyr = _static(200)
+    p = _write(
+        tmp_path / "lie.csv",
+        "t,ax [m/s^2],ay [m/s^2],az [m/s^2],gx,gy,gz",
+        np.column_stack([t, acc / STANDARD_GRAVITY, gyr]),
+    )
+    r = io.read(p)
+    assert r.units["accel"] == "m/s^2"  # the file's word is kept ...
+    assert any("declared in m/s^2 but the values look like g" in w for w in r.warnings)  # ... but
+    ok = _write(
+        tmp_path / "ok.csv",
+        "t,ax [g],ay [g],az [g],gx,gy,gz",
+        np.column_stack([t, acc / STANDARD_GRAVITY, gyr]),
+    )
+    assert not any("declared" in w for w in io.read(ok).warnings)

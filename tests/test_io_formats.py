@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -132,4 +130,3 @@ def test_detects_by_content(tmp_path: Path) -> None:
     assert io.detect_format(tmp_path / "z.bag") == "rosbag"
     with pytest.raises(io.ReadError, match="does not exist"):
         io.detect_format(tmp_path / "nope.csv")
-    _ = json, math

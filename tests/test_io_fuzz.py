@@ -112,3 +112,15 @@ def test_random_ulog_bytes(tmp_path: Path, data: bytes) -> None:
     with pytest.raises(io.ReadError) as e:
         io.read(p)
     assert str(p) in str(e.value)
+
+
+@SETTINGS
+@given(a=st.binary(max_size=300), g=st.binary(max_size=300))
+def test_random_imu_tk_pair(tmp_path: Path, a: bytes, g: bytes) -> None:
+    pa, pg = tmp_path / "acc.txt", tmp_path / "gyro.txt"
+    pa.write_bytes(a)
+    pg.write_bytes(g)
+    try:
+        io.read((pa, pg), format="imu_tk")
+    except io.ReadError as exc:
+        assert str(pa) in str(exc) or str(pg) in str(exc)

@@ -89,3 +89,27 @@ def test_missing_topic_lists_the_topics(tmp_path: Path) -> None:
         io.read(p, topic="/nope")
     with pytest.raises(io.ReadError, match="not sensor_msgs/Imu"):
         io.read(p, topic="/other")
+
+
+def test_cli_apply_on_a_bag_keeps_ns_stamps(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from imukit.calibrate import Calibration
+    from imukit.cli import app
+
+    p = tmp_path / "bag2"
+    vals = _ros2(p, "MCAP")
+    m = np.diag([1.01, 0.99, 1.02])
+    b = np.array([0.1, -0.2, 0.05])
+    cal = tmp_path / "acc.json"
+    Calibration(
+        m, b, np.zeros((12, 12)), np.zeros((5, 3)), np.ones(3), 1, 1.0, kind="accelerometer"
+    ).save(cal)
+    out = tmp_path / "out.csv"
+    res = CliRunner().invoke(app, ["apply", str(cal), str(p), "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    back = io.read(out)
+    assert back.t_ns is not None and back.t_ns[0] == 1_700_000_000_123_456_789
+    np.testing.assert_allclose(back.accel, (vals[:, :3] - b) / np.diag(m), rtol=1e-14, atol=1e-15)
+    np.testing.assert_array_equal(back.gyro, vals[:, 3:])
+    assert back.source["metadata"]["input_format"] == "rosbag"

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -41,7 +42,7 @@ def simulate(
 
 @pytest.mark.parametrize(
     ("in_scale", "gain", "sig"),
-    [(G, 1.0, [0.01, 0.02, 0.015]), (1e-4, 1e4, [3.0, 2.0, 5.0]), (1.0, 6258.0, [1.0, 1.0, 1.0])],
+    [(G, 1.0, [0.01, 0.02, 0.015]), (1e-4, 1e4, [3.0, 2.0, 5.0]), (2.0, 6258.0, [1.0, 1.0, 1.0])],
 )
 def test_zero_process_noise_diffuse_prior_equals_least_squares(
     in_scale: float, gain: float, sig: list[float]
@@ -238,7 +239,7 @@ def test_chunked_updates_equal_one_call_and_resume_equals_uninterrupted() -> Non
     assert a.rejected == c.rejected and 1234 in a.rejected
     first = KalmanCalibrator(**opts)  # type: ignore[arg-type]
     first.update(z[:1700], y[:1700])
-    saved = json.dumps(first.state())
+    saved = json.dumps(first.state(), allow_nan=False)
     resumed = KalmanCalibrator.from_state(json.loads(saved))
     resumed.update(z[1700:], y[1700:])
     r = resumed.result()
@@ -304,8 +305,17 @@ def test_sensor_terms_are_estimated_within_their_std() -> None:
         assert abs(t.k2 - k2[i]) < 4 * t.k2_std
         assert abs(t.asymmetry - asym[i]) < 4 * t.asymmetry_std
     assert np.all(np.abs(cal.M - m) < 4 * cal.std_M)
+    # Without nominal_M, M0 comes from the data and the result is least
+    # squares' (its nonlinear model) to a small fraction of the std.
+    auto = kalman(z, y, measurement_std=sigma, sensor_terms=("asymmetry", "k2"))
+    ls = least_squares(z, y, sigma=sigma, sensor_terms=("asymmetry", "k2"))
+    assert np.max(np.abs(auto.M - ls.M) / ls.std_M) < 0.2
+    assert auto.sensor_terms is not None and ls.sensor_terms is not None
+    for a, c in zip(auto.sensor_terms, ls.sensor_terms, strict=True):
+        assert abs(a.k2 - c.k2) < 0.1 * c.k2_std  # type: ignore[operator]
+        assert abs(a.asymmetry - c.asymmetry) < 0.1 * c.asymmetry_std  # type: ignore[operator]
     with pytest.raises(ValueError, match="nominal_M"):
-        kalman(z, y, measurement_std=sigma, sensor_terms=("k2",))
+        KalmanCalibrator(measurement_std=sigma, sensor_terms=("k2",))
 
 
 # Bad input ----------------------------------------------------------------------------------
@@ -348,13 +358,24 @@ def test_planar_inputs_raise_unobservable_naming_the_parameters() -> None:
 
 
 def test_a_diverging_filter_stops_with_an_error() -> None:
+    # The first row overflows the information square root (1e160 squared).
     z = np.array([[1e160, 0.0, 0.0], [0.0, 1.0, 0.0]])
     y = np.array([[1.0, 1.0, 1.0], [1.0, 1.0, 1.0]])
     cal = KalmanCalibrator(measurement_std=1e-3, n_sensors=3)
-    with pytest.raises(ValueError, match="lost positive definiteness"):
+    with np.errstate(over="ignore"), pytest.raises(ValueError, match="lost positive definiteness"):
         cal.update(z, y)
     with pytest.raises(ValueError, match="diverged"):
         cal.update(z, y)
+
+
+def test_unit_mistakes_are_flagged() -> None:
+    from imukit.calibrate.errors import UnitWarning
+
+    rng = np.random.default_rng(18)
+    z = np.repeat(SIX / G, 20, axis=0)  # gravity in g, not m/s^2
+    y = z + 1e-3 * rng.normal(size=z.shape)
+    with pytest.warns(UnitWarning, match="g units"):
+        kalman(z, y, measurement_std=1e-3)
 
 
 def test_fortran_ordered_and_float32_inputs_are_read_correctly() -> None:
@@ -368,3 +389,72 @@ def test_fortran_ordered_and_float32_inputs_are_read_correctly() -> None:
     f32 = kalman(z.astype(np.float32), y.astype(np.float32), measurement_std=0.01)
     assert np.all(np.abs(f32.theta - ref.theta) < 1e-3)
     assert math.isfinite(ref.nis_mean) and 0.8 < ref.nis_mean < 1.2
+
+
+def test_kalman_calibration_saves_and_loads_like_least_squares(tmp_path: Path) -> None:
+    from imukit import load_calibration
+
+    rng = np.random.default_rng(16)
+    m, b = cluster(rng)
+    z = random_inputs(rng, 400)
+    y = simulate(rng, z, m, b, np.full(3, 0.01))
+    cal = kalman(z, y, measurement_std=0.01, gate_probability=0.9999)
+    path = tmp_path / "cal.json"
+    cal.save(path)
+    back = load_calibration(path).accelerometer
+    assert back is not None and back.method == "kalman"
+    np.testing.assert_array_equal(back.M, cal.M)
+    np.testing.assert_array_equal(back.covariance, cal.covariance)
+    assert back.provenance.method_info["n_used"] == cal.provenance.method_info["n_used"]
+
+
+def test_state_of_an_undetermined_start_is_strict_json_and_resumes() -> None:
+    rng = np.random.default_rng(17)
+    m, b = cluster(rng)
+    z = random_inputs(rng, 300)
+    y = simulate(rng, z, m, b, np.full(3, 0.01))
+    early = KalmanCalibrator(measurement_std=0.01, history_length=400)
+    early.update(z[:2], y[:2])  # two rows: nothing is determined yet
+    with pytest.raises(UnobservableError):
+        early.result()
+    text = json.dumps(early.state(), allow_nan=False)
+    resumed = KalmanCalibrator.from_state(json.loads(text))
+    resumed.update(z[2:], y[2:])
+    whole = KalmanCalibrator(measurement_std=0.01, history_length=400)
+    whole.update(z, y)
+    a, c = whole.result(), resumed.result()
+    np.testing.assert_array_equal(a.theta, c.theta)
+    assert a.history is not None and c.history is not None
+    np.testing.assert_array_equal(a.history.std, c.history.std)
+    assert np.isinf(c.history.std[0]).all() and np.isnan(c.history.estimate[0]).all()
+
+
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "imucal"
+
+
+@pytest.mark.skipif(
+    not (DATA / "example_ferraris_session.csv").exists(), reason="../shared/data/imucal is absent"
+)
+def test_real_six_position_session_streamed_equals_least_squares() -> None:
+    from imukit import conditions
+
+    data = np.genfromtxt(DATA / "example_ferraris_session.csv", delimiter=",", names=True)
+    sections = json.loads((DATA / "example_ferraris_session_list.json").read_text())
+    acc = np.column_stack([data["acc_x"], data["acc_y"], data["acc_z"]])
+    names = {"x_p": "+x up", "x_a": "-x up", "y_p": "+y up", "y_a": "-y up"}
+    names |= {"z_p": "+z up", "z_a": "-z up"}
+    rows = np.concatenate([np.arange(sections[k]["start"], sections[k]["end"]) for k in names])
+    labels = np.concatenate([[k] * (sections[k]["end"] - sections[k]["start"]) for k in names])
+    z = conditions.static_positions([names[k] for k in labels], g=G)
+    y = acc[rows]
+    ls = least_squares(z, y)  # sigma estimated from the residuals
+    stream = KalmanCalibrator(measurement_std=ls.sigma)
+    for lo in range(0, len(rows), 500):  # in time order, as a recording arrives
+        stream.update(z[lo : lo + 500], y[lo : lo + 500])
+    kf = stream.result()
+    np.testing.assert_allclose(kf.theta, ls.theta, rtol=1e-8, atol=1e-12)
+    np.testing.assert_allclose(kf.covariance, ls.covariance, rtol=1e-6, atol=1e-18)
+    # The innovations of new positions, predicted from the earlier ones, exceed
+    # what white noise of that sigma explains (about 1.7 here, not 1): real static
+    # samples carry time-correlated noise. Only the statistic's presence is checked.
+    assert math.isfinite(kf.nis_mean) and kf.nis_mean > 0

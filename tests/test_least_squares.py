@@ -8,12 +8,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from imukit import ClusterModel, CompositeModel, SensorModel, conditions
 from imukit.calibrate import (
     ConditioningWarning,
     RobustWarning,
     UncertaintyWarning,
+    UnitWarning,
     UnobservableError,
     least_squares,
     quantization_step,
@@ -449,3 +452,76 @@ def test_quantization_step_of_real_recordings() -> None:
     for col in ("acc_y", "gyr_x"):
         q, q_std = quantization_step(raw[col].astype(float))
         assert abs(q - 1.0) <= 5 * q_std and q_std < 1e-12
+
+
+def test_unit_mistakes_are_reported() -> None:
+    with pytest.warns(UnitWarning, match="looks like g units"):
+        least_squares(SIX / G, SIX / G * 1.01)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        least_squares(SIX / G, SIX / G * 1.01, input_unit="g")
+    rates = 90.0 * np.vstack([np.eye(3), -np.eye(3)])  # deg/s passed as rad/s
+    with pytest.warns(UnitWarning, match="look like deg/s"):
+        least_squares(rates, rates, kind="gyroscope")
+
+
+def test_sensor_term_std_matches_monte_carlo_spread() -> None:
+    # All four regression terms at once, with the dead zone: the reported std of every
+    # term (and of the cluster parameters) must match the spread over noise draws.
+    rng = np.random.default_rng(14)
+    cluster = ClusterModel.from_errors(
+        [1e-3, -2e-3, 5e-4], 1e-3 * (1 - np.eye(3)), [0.01, -0.02, 0.005]
+    )
+    truth = SensorModel(asymmetry=2e-3, k2=1e-3, k3=-5e-4, dead_zone=0.02)
+    comp = CompositeModel(cluster, [truth] * 3)
+    dirs = rng.normal(size=(30, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    z = np.vstack(
+        [
+            _rate_sweep(np.linspace(-0.3, 0.3, 13)),
+            dirs * rng.uniform(0.5, 2.0, (30, 1)),
+            _rate_sweep(np.linspace(-3, 3, 7)),
+        ]
+    )
+    z = np.repeat(z, 5, axis=0)
+    lab = np.repeat(np.arange(len(z) // 5), 5)
+    clean = comp.output(z)
+    names = ("asymmetry", "k2", "k3", "dead_zone")
+    trials = 200
+    est = np.empty((trials, 3, 4))
+    var = np.empty((trials, 3, 4))
+    for t in range(trials):
+        y = clean + rng.normal(0, 1e-3, clean.shape)
+        cal = least_squares(z, y, condition=lab, sensor_terms=names, kind="gyroscope")
+        assert cal.sensor_terms is not None
+        est[t] = [[getattr(s, n) for n in names] for s in cal.sensor_terms]
+        var[t] = [[getattr(s, n + "_std") ** 2 for n in names] for s in cal.sensor_terms]
+    ratio = est.std(axis=0, ddof=1) / np.sqrt(var.mean(axis=0))
+    # 200 trials: the spread is known to ~5 %; 20 % is 4 standard errors.
+    assert np.all(np.abs(ratio - 1) < 0.2), ratio
+    bias = est.mean(axis=0) - [truth.asymmetry, truth.k2, truth.k3, truth.dead_zone]
+    assert np.all(np.abs(bias) < 4 * est.std(axis=0) / np.sqrt(trials))
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n=st.integers(1, 6),
+    k=st.integers(5, 40),
+    in_exp=st.integers(-5, 3),
+    out_exp=st.integers(-3, 5),
+)
+def test_noiseless_fit_is_the_inverse_of_the_forward_model(
+    seed: int, n: int, k: int, in_exp: int, out_exp: int
+) -> None:
+    # Any scale of inputs (1e-5 .. 1e3) and outputs (gain 1e-3 .. 1e5): exact to rounding.
+    rng = np.random.default_rng(seed)
+    z = 10.0**in_exp * rng.normal(size=(k, 3))
+    m = 10.0**out_exp * rng.normal(size=(n, 3))
+    b = 10.0 ** (out_exp + in_exp) * rng.normal(size=n)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a random design may be poorly conditioned
+        cal = least_squares(z, z @ m.T + b)
+    tol = 1e-8 * max(1.0, cal.condition_number / 1e3)
+    assert np.allclose(cal.M, m, rtol=0, atol=tol * np.max(np.abs(m)))
+    assert np.allclose(cal.b, b, rtol=0, atol=tol * np.max(np.abs(z @ m.T)))

@@ -225,3 +225,9 @@ def test_cli_budget_prints_the_table_and_plots(tmp_path: Path) -> None:
     assert missing.exit_code == 2 and "Traceback" not in missing.output
     bad = runner.invoke(app, ["budget", str(path), "--rate", "1,2"])
     assert bad.exit_code == 2
+    four = G * np.vstack([SIX[[0, 2, 4]], np.ones((1, 3)) / math.sqrt(3)])
+    with pytest.warns(UserWarning, match="uncertainty cannot be estimated"):
+        unknown = least_squares(four, four + 0.01)
+    ImuCalibration(accelerometer=unknown).save(tmp_path / "unknown.json")
+    res = runner.invoke(app, ["budget", str(tmp_path / "unknown.json")])
+    assert res.exit_code == 1 and "covariance is unknown" in res.output

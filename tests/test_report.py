@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import subprocess
@@ -27,18 +28,16 @@ def _chromium() -> str | None:
     for name in ("chromium", "chromium-browser"):
         if path := shutil.which(name):
             return path
-    if (
-        shutil.which("apt-get") is None
-        or not hasattr(__import__("os"), "geteuid")
-        or __import__("os").geteuid() != 0
-    ):
+    if shutil.which("apt-get") is None or not hasattr(os, "geteuid") or os.geteuid() != 0:
         return None
     try:
+        # Debian's package (the test setup the issue asks for); bounded so CI cannot hang
         subprocess.run(
             ["apt-get", "install", "-y", "-qq", "chromium"],
             check=True,
             capture_output=True,
-            timeout=900,
+            timeout=300,
+            env={**os.environ, "DEBIAN_FRONTEND": "noninteractive"},
         )
     except (subprocess.SubprocessError, OSError):
         return None
@@ -139,6 +138,32 @@ def test_report_renders_in_headless_chromium(session: tuple[Path, Path], tmp_pat
     m = re.search(r'data-images-loaded="(\d+)/(\d+)"', res.stdout)
     assert m is not None, res.stderr[-2000:]
     assert int(m.group(2)) == n_img and int(m.group(1)) == n_img  # every image decoded
+
+
+def test_report_draws_a_noise_file(tmp_path: Path) -> None:
+    cov = 1e-8 * np.eye(12)
+    cal = Calibration(
+        np.eye(3), np.zeros(3), cov, np.zeros((6, 3)), np.ones(3), 2, 1.0, kind="gyroscope"
+    )
+    cal_path = tmp_path / "g.json"
+    cal.save(cal_path)
+    noise = tmp_path / "noise.json"
+    noise.write_text(
+        '{"format": "imukit.noise", "sensors": {"gyroscope": {"allan": '
+        '{"tau_s": [0.1, 1, 10], "adev": [[1e-3, 1e-3, 1e-3], [3e-4, 3e-4, 3e-4], '
+        "[1e-4, 2e-4, 1e-4]]}}}}"
+    )
+
+    def allan_images(extra: list[str]) -> int:
+        out = tmp_path / "r.html"
+        res = runner.invoke(app, ["report", str(cal_path), *extra, "-o", str(out)])
+        assert res.exit_code == 0, res.output
+        html = out.read_text()
+        section = html[html.index("<h2>Allan deviation</h2>") :].split("<h2>", 2)[1]
+        return section.count("<img")
+
+    assert allan_images([]) == 0
+    assert allan_images(["--noise", str(noise)]) == 1
 
 
 def test_report_without_data_and_bad_data(session: tuple[Path, Path], tmp_path: Path) -> None:

@@ -31,7 +31,8 @@ def test_every_rest_found_and_no_moving_sample_called_static(run: sim.HandheldRe
     # The statistic is ~1 at rest and far above the threshold in motion.
     mid = [(s + e) // 2 for s, e in run.rotations]
     assert np.all(st.statistic[mid] > 100 * st.threshold)
-    assert np.median(st.statistic[st.intervals[0, 0] : st.intervals[0, 1]]) == pytest.approx(1.0, rel=0.3)
+    first = st.statistic[st.intervals[0, 0] : st.intervals[0, 1]]
+    assert np.median(first) == pytest.approx(1.0, rel=0.3)
 
 
 def test_accelerometer_alone_finds_the_same_rests(run: sim.HandheldResult) -> None:
@@ -50,7 +51,7 @@ def test_bump_inside_a_rest_splits_it_into_one_group(run: sim.HandheldResult) ->
     assert st.count == len(run.rests)
     parts = st.intervals[(st.intervals[:, 0] >= s) & (st.intervals[:, 1] <= e)]
     assert len(parts) == 2
-    assert not np.any((np.arange(len(run.t)) >= mid) & (np.arange(len(run.t)) < mid + 3) & _mask(st))
+    assert not _mask(st)[mid : mid + 3].any()
 
 
 def _mask(st: imukit.StaticIntervals) -> np.ndarray:

@@ -12,6 +12,7 @@ Sensor-level errors of one axis live in :class:`SensorModel`, the cluster in
 
 from __future__ import annotations
 
+from imukit import io
 from imukit._core import __version__
 from imukit.calibration_file import ImuCalibration, load_calibration
 from imukit.models import ClusterModel, CompositeModel, SensorModel
@@ -24,6 +25,7 @@ __all__ = [
     "SensorModel",
     "StaticIntervals",
     "__version__",
+    "io",
     "load_calibration",
     "static_intervals",
 ]

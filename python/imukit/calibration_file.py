@@ -280,7 +280,9 @@ def _kind_to_dict(cal: Calibration) -> dict[str, Any]:
             {k: (v if math.isfinite(v) else None) for k, v in t.to_dict().items()}
             for t in cal.sensor_terms
         ]
-    store_res = cal.residuals.size <= MAX_STORED_RESIDUALS and np.all(np.isfinite(cal.residuals))
+    store_res = 0 < cal.residuals.size <= MAX_STORED_RESIDUALS and np.all(
+        np.isfinite(cal.residuals)
+    )
     unc = cal.uncertainty_known
     return {
         "M": cal.M.tolist(),
@@ -508,7 +510,7 @@ def _kind_from_dict(block: Any, kind: str) -> Calibration:
         raise CalibrationFileError(f"'{w}.quality.condition_number' must be a number")
     rms = _array(quality.get("residual_rms"), f"{w}.quality.residual_rms", (n,), nullable=True)
     res = _array(block.get("residuals"), f"{w}.residuals", None, nullable=True)
-    if res is None:
+    if res is None or res.size == 0:
         res = np.zeros((0, n))
     elif res.ndim != 2 or res.shape[1] != n:
         raise CalibrationFileError(f"'{w}.residuals' must be (K, {n}); got {res.shape}")

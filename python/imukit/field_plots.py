@@ -67,7 +67,7 @@ def plot_static_intervals(
 
 
 def plot_field_residuals(result: FieldCalibration, path: str | PathLike[str]) -> None:
-    """PNG: ``|a| - g`` per rest with its 1-sigma band, and the gravity-direction error per motion."""
+    """PNG: ``|a| - g`` per rest with its 1-sigma band, and the direction error per motion."""
     rows = 2 if result.gyroscope is not None else 1
     fig, axes = _figure(rows)
     acc = result.accelerometer

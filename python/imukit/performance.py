@@ -238,7 +238,7 @@ class _Scenario:
 def _kind_parts(
     cal: Calibration | None, noise_density: Any, name: str
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """(M, b, covariance, noise PSD (3, 3)) of one kind, zeros when absent."""
+    """(M^+, b, covariance, noise PSD (3, 3)) of one kind, zeros when absent."""
     if cal is None:
         return np.eye(3), np.zeros(3), np.zeros((12, 12)), np.zeros((3, 3))
     if not cal.uncertainty_known:
@@ -264,19 +264,15 @@ def _kind_parts(
             )
         if np.any(d < 0):
             raise ValueError(f"{name} noise density must be >= 0")
-    return m, np.asarray(cal.b), np.asarray(cal.covariance), psd
+    return np.asarray(pinv, dtype=np.float64), np.asarray(cal.b), np.asarray(cal.covariance), psd
 
 
-def _jacobian_at(m: FloatArray, b: FloatArray, z: FloatArray) -> FloatArray:
+def _jacobian_at(pinv: FloatArray, z: FloatArray) -> FloatArray:
     """(3, 4N) d z_hat / d theta at the true input z (outputs exactly M z + b)."""
-    pinv = np.linalg.pinv(m)
-    aug = np.append(z, 1.0)
-    n = m.shape[0]
-    jac = np.zeros((3, 4 * n))
-    for i in range(n):
-        jac[:, 4 * i : 4 * i + 4] = -np.outer(pinv[:, i], aug)
-    del b
-    return jac
+    n = pinv.shape[1]
+    # Sensor i's block is -M^+[:, i] (z^T, 1).
+    out: FloatArray = -(pinv[:, :, np.newaxis] * np.append(z, 1.0)).reshape(3, 4 * n)
+    return out
 
 
 @dataclass(frozen=True)
@@ -298,8 +294,8 @@ class _Model:
         na, ng = self.na, self.ng
         s = self.scenario
         c = s.c(t)
-        ja = _jacobian_at(self.acc[0], self.acc[1], s.f_b(t))
-        jg = _jacobian_at(self.gyr[0], self.gyr[1], s.w_b(t))
+        ja = _jacobian_at(self.acc[0], s.f_b(t))
+        jg = _jacobian_at(self.gyr[0], s.w_b(t))
         f = np.zeros((9 + na + ng, 9 + na + ng))
         f[0:3, 9 + na :] = -c @ jg
         f[3:6, 0:3] = _skew(s.f_n)
@@ -564,8 +560,8 @@ def monte_carlo_budget(
 
     def rates(t: float) -> tuple[FloatArray, FloatArray]:
         c = sc.c(t)
-        ja = _jacobian_at(model.acc[0], model.acc[1], sc.f_b(t))
-        jg = _jacobian_at(model.gyr[0], model.gyr[1], sc.w_b(t))
+        ja = _jacobian_at(model.acc[0], sc.f_b(t))
+        jg = _jacobian_at(model.gyr[0], sc.w_b(t))
         return (-(tg @ jg.T) @ c.T, (ta @ ja.T) @ c.T)
 
     time = np.arange(steps + 1, dtype=np.float64) * dt

@@ -119,7 +119,8 @@ def _kind_section(cal: ImuCalibration, kind: str, plt: Any) -> list[str]:
 def _find_allan(block: Any) -> Iterator[tuple[str, FloatArray, FloatArray]]:
     """(label, tau, adev) arrays found anywhere in a noise block."""
     if isinstance(block, Mapping):
-        tau, adev = block.get("tau"), block.get("adev")
+        tau = block.get("tau", block.get("tau_s"))
+        adev = block.get("adev")
         if tau is not None and adev is not None:
             try:
                 t = np.asarray(tau, dtype=np.float64)
@@ -134,8 +135,10 @@ def _find_allan(block: Any) -> Iterator[tuple[str, FloatArray, FloatArray]]:
                 yield (label or str(k)), t, a
 
 
-def _allan_section(cal: ImuCalibration, plt: Any) -> list[str]:
+def _allan_section(cal: ImuCalibration, plt: Any, noise: Mapping[str, Any] | None) -> list[str]:
     found = list(_find_allan(cal.noise)) if cal.noise is not None else []
+    if noise is not None:
+        found += list(_find_allan(noise))
     if not found:
         return ["<h2>Allan deviation</h2><p>No Allan analysis in this file.</p>"]
     fig, ax = plt.subplots(figsize=(7, 3.5))
@@ -228,6 +231,7 @@ def html_report(
     *,
     title: str = "imukit calibration report",
     gravity: float = STANDARD_GRAVITY,
+    noise: Mapping[str, Any] | None = None,
 ) -> str:
     """The report as one self-contained HTML string.
 
@@ -242,6 +246,9 @@ def html_report(
         Page title.
     gravity
         Local gravity in m/s^2 the norms are compared with.
+    noise
+        Optional noise file object (``imukit allan`` output, parsed JSON) whose
+        Allan curves are drawn beside any in the calibration's noise block.
     """
     plt = _pyplot()
     warnings: list[str] = []
@@ -271,7 +278,7 @@ def html_report(
             f"{html.escape(g.input_unit)}]</h2>",
             f"<table>{rows}</table>",
         ]
-    body += _allan_section(cal, plt)
+    body += _allan_section(cal, plt, noise)
     if recording is not None:
         body += _data_section(cal, recording, plt, warnings, gravity)
     body.append("<h2>Warnings</h2>")

@@ -67,7 +67,7 @@ class StaticIntervals:
     @property
     def count(self) -> int:
         """Number of distinct rests (groups)."""
-        return int(len(np.unique(self.groups)))
+        return len(np.unique(self.groups))
 
     def group_samples(self) -> list[IntArray]:
         """Sample indices of each rest group (the parts of a split rest joined)."""
@@ -80,7 +80,10 @@ class StaticIntervals:
     def group_spans(self) -> IntArray:
         """(G, 2) first and one-past-last sample of each rest group."""
         rows = [
-            (int(self.intervals[self.groups == g][0, 0]), int(self.intervals[self.groups == g][-1, 1]))
+            (
+                int(self.intervals[self.groups == g][0, 0]),
+                int(self.intervals[self.groups == g][-1, 1]),
+            )
             for g in np.unique(self.groups)
         ]
         return np.array(rows, dtype=np.int64).reshape(-1, 2)
@@ -99,7 +102,7 @@ def check_time(t: Any) -> FloatArray:
         raise ValueError(f"t must be (n,) timestamps with n >= 2; got shape {arr.shape}")
     if np.issubdtype(arr.dtype, np.integer):
         # Integer timestamps are nanoseconds (the project's convention).
-        tf = (arr - arr[0]).astype(np.float64) * 1e-9
+        tf: FloatArray = (arr - arr[0]).astype(np.float64) * 1e-9
     else:
         tf = np.asarray(arr, dtype=np.float64)
     if not np.all(np.isfinite(tf)):
@@ -128,7 +131,8 @@ def saturated_samples(x: FloatArray, limit: float | None = None, *, run: int = 3
     Without it, a channel's extreme value (its maximum or minimum) is a rail when
     the signal sits there for ``run`` or more consecutive samples *and* arrives and
     leaves steeply: the slopes on both sides, carried over the flat run, would
-    have overshot the extreme by more than 5 typical sample-to-sample steps. A
+    have overshot the extreme by more than 5 typical sample-to-sample steps and
+    1 % of the extreme. A
     smooth peak (zero slope at the top) or a quiet rest that happens to hold the
     extreme is therefore not taken for clipping.
     """
@@ -152,7 +156,7 @@ def saturated_samples(x: FloatArray, limit: float | None = None, *, run: int = 3
                 if step < 0:
                     step = float(np.median(np.abs(np.diff(col)))) or 1e-300
                 slope = min(abs(col[s - 1] - col[s - 2]), abs(col[e + 1] - col[e]))
-                if slope * length / 2.0 > 5.0 * step:
+                if slope * length / 2.0 > max(5.0 * step, 0.01 * abs(rail)):
                     mask[s:e] = True
     return mask
 

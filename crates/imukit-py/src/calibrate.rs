@@ -11,6 +11,9 @@ use pyo3::types::PyDict;
 
 use crate::convert::value_error;
 
+/// theta and its covariance, as numpy arrays.
+type Pair<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>);
+
 /// The calibration Kalman filter (square-root information form) over
 /// theta = [m_i1, m_i2, m_i3, b_i, (terms)] sensor by sensor.
 #[pyclass(module = "imukit._core", name = "KalmanFilter")]
@@ -137,10 +140,7 @@ impl PyKalmanFilter {
     }
 
     /// (theta (N p,), covariance (N p, N p)).
-    fn estimate<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray2<f64>>)> {
+    fn estimate<'py>(&self, py: Python<'py>) -> PyResult<Pair<'py>> {
         let e = self.inner.estimate().map_err(value_error)?;
         Ok((e.theta.into_pyarray(py), e.cov.into_pyarray(py)))
     }

@@ -8,7 +8,9 @@ use imukit_core::field::gyro::{
 use imukit_core::statics::{static_intervals as core_static_intervals, StaticOptions};
 use imukit_core::CoreError;
 use ndarray::{Array1, Array2, Array3, ArrayView2};
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
+};
 use pyo3::prelude::*;
 
 use crate::convert::value_error;
@@ -19,13 +21,18 @@ type Arr3<'py> = Bound<'py, PyArray3<f64>>;
 
 fn spans_of(s: ArrayView2<'_, i64>) -> Result<Vec<(usize, usize)>, CoreError> {
     if s.ncols() != 2 {
-        return Err(CoreError::Shape(format!("spans must be (K, 2); got {:?}", s.dim())));
+        return Err(CoreError::Shape(format!(
+            "spans must be (K, 2); got {:?}",
+            s.dim()
+        )));
     }
     s.rows()
         .into_iter()
         .map(|r| {
             if r[0] < 0 || r[1] < 0 {
-                Err(CoreError::Parameter("spans must be non-negative sample indices".to_string()))
+                Err(CoreError::Parameter(
+                    "spans must be non-negative sample indices".to_string(),
+                ))
             } else {
                 Ok((r[0] as usize, r[1] as usize))
             }
@@ -63,7 +70,14 @@ fn static_intervals<'py>(
     f64,
     Option<f64>,
 )> {
-    let opts = StaticOptions { window, threshold_factor, min_rest, min_gap, initial_rest, merge_angle };
+    let opts = StaticOptions {
+        window,
+        threshold_factor,
+        min_rest,
+        min_gap,
+        initial_rest,
+        merge_angle,
+    };
     let (t, accel, valid) = (t.as_array(), accel.as_array(), valid.as_array());
     let gyro = gyro.as_ref().map(|g| g.as_array());
     let r = py
@@ -97,7 +111,14 @@ fn field_fit_accelerometer<'py>(
     g: f64,
     theta0: PyReadonlyArray1<'py, f64>,
     max_iterations: usize,
-) -> PyResult<(Arr1<'py>, Option<Arr2<'py>>, Arr1<'py>, Arr1<'py>, f64, usize)> {
+) -> PyResult<(
+    Arr1<'py>,
+    Option<Arr2<'py>>,
+    Arr1<'py>,
+    Arr1<'py>,
+    f64,
+    usize,
+)> {
     let (means, mean_cov) = (means.as_array(), mean_cov.as_array());
     let theta0: Vec<f64> = theta0.as_array().to_vec();
     let fit = py
@@ -129,7 +150,16 @@ fn field_fit_gyroscope<'py>(
     sigma: PyReadonlyArray1<'py, f64>,
     theta0: PyReadonlyArray1<'py, f64>,
     max_iterations: usize,
-) -> PyResult<(Arr1<'py>, Option<Arr2<'py>>, Arr2<'py>, Arr3<'py>, Arr3<'py>, Arr2<'py>, f64, usize)> {
+) -> PyResult<(
+    Arr1<'py>,
+    Option<Arr2<'py>>,
+    Arr2<'py>,
+    Arr3<'py>,
+    Arr3<'py>,
+    Arr2<'py>,
+    f64,
+    usize,
+)> {
     let spans = spans_of(spans.as_array()).map_err(value_error)?;
     let motions = Motions {
         t: t.as_array(),
@@ -185,7 +215,9 @@ fn field_gyro_cost(
     };
     let theta: Vec<f64> = theta.as_array().to_vec();
     if theta.len() != 9 {
-        return Err(value_error(CoreError::Shape("theta must be (9,)".to_string())));
+        return Err(value_error(CoreError::Shape(
+            "theta must be (9,)".to_string(),
+        )));
     }
     let (r, _) = py
         .detach(|| motions.residuals_and_jacobian(&theta))
@@ -237,7 +269,9 @@ fn rotations_over<'py>(
 ) -> PyResult<Arr3<'py>> {
     let spans = spans_of(spans.as_array()).map_err(value_error)?;
     let (t, w) = (t.as_array(), w.as_array());
-    let rots = py.detach(|| core_rotations_over(t, w, &spans)).map_err(value_error)?;
+    let rots = py
+        .detach(|| core_rotations_over(t, w, &spans))
+        .map_err(value_error)?;
     let out = Array3::from_shape_fn((rots.len(), 3, 3), |(i, a, b)| rots[i][(a, b)]);
     Ok(out.into_pyarray(py))
 }

@@ -11,6 +11,7 @@ from imukit.calibrate.errors import (
     ConditioningWarning,
     RobustWarning,
     UncertaintyWarning,
+    UnitWarning,
     UnobservableError,
 )
 from imukit.calibrate.kalman import KalmanCalibrator as KalmanCalibrator
@@ -29,6 +30,7 @@ __all__ = [
     "RobustWarning",
     "SensorTerms",
     "UncertaintyWarning",
+    "UnitWarning",
     "UnobservableError",
     "least_squares",
     "quantization_step",

@@ -42,7 +42,13 @@ def sphere_coverage(u: np.ndarray) -> tuple[float, float]:
     scatter = u.T @ u / max(len(u), 1)
     lam = float(np.linalg.eigvalsh(scatter)[0])
     dirs = np.array(
-        [(i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1) if (i, j, k) != (0, 0, 0)],
+        [
+            (i, j, k)
+            for i in (-1, 0, 1)
+            for j in (-1, 0, 1)
+            for k in (-1, 0, 1)
+            if (i, j, k) != (0, 0, 0)
+        ],
         dtype=float,
     )
     dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
@@ -65,7 +71,8 @@ def diagnose(result: FieldCalibration) -> list[Diagnostic]:
             Diagnostic(
                 "warning",
                 "saturated",
-                f"{st.n_saturated} saturated samples excluded; keep motions gentler or use a larger range",
+                f"{st.n_saturated} saturated samples excluded; keep motions gentler or use a "
+                "larger range",
             )
         )
     if len(st.gaps):
@@ -92,7 +99,8 @@ def diagnose(result: FieldCalibration) -> list[Diagnostic]:
             Diagnostic(
                 "info",
                 "coverage",
-                f"largest gap in gravity directions {hole:.0f} deg; a few more poses there would help",
+                f"largest gap in gravity directions {hole:.0f} deg; a few more poses there "
+                "would help",
             )
         )
     out.append(Diagnostic("info", "units", acc.unit_message))
@@ -102,8 +110,9 @@ def diagnose(result: FieldCalibration) -> list[Diagnostic]:
         Diagnostic(
             "info",
             "accel-residuals",
-            f"accelerometer: RMS of |a| - g over the rests {1e3 * math.sqrt(np.mean(res**2)):.3g} mm/s^2; "
-            f"worst rest {worst} ({1e3 * res[worst]:.3g} mm/s^2, {res[worst] / acc.norm_std[worst]:.1f} sigma)",
+            f"accelerometer: RMS of |a| - g over the rests "
+            f"{1e3 * math.sqrt(np.mean(res**2)):.3g} mm/s^2; worst rest {worst} "
+            f"({1e3 * res[worst]:.3g} mm/s^2, {res[worst] / acc.norm_std[worst]:.1f} sigma)",
         )
     )
     if acc.covariance_scale > 1.0:
@@ -139,7 +148,8 @@ def diagnose(result: FieldCalibration) -> list[Diagnostic]:
                     "warning",
                     "no-turn",
                     f"turned only {deg[i]:.0f} deg in total about {names[i]}: the {names[i]} gyro "
-                    f"scale is poorly determined; turn about {names[i]} (with {names[i]} horizontal) between rests",
+                    f"scale is poorly determined; turn about {names[i]} (with {names[i]} "
+                    "horizontal) between rests",
                 )
             )
     out.append(
@@ -154,7 +164,8 @@ def diagnose(result: FieldCalibration) -> list[Diagnostic]:
         Diagnostic(
             "info",
             "gyro-residuals",
-            f"gyroscope: RMS gravity-direction error over {len(ang)} motions {math.sqrt(np.mean(ang**2)):.3g} deg; "
+            f"gyroscope: RMS gravity-direction error over {len(ang)} motions "
+            f"{math.sqrt(np.mean(ang**2)):.3g} deg; "
             f"worst motion {int(np.argmax(ang))} ({np.max(ang):.3g} deg)",
         )
     )
@@ -163,7 +174,8 @@ def diagnose(result: FieldCalibration) -> list[Diagnostic]:
             Diagnostic(
                 "warning",
                 "dropped-motions",
-                f"{len(gy.dropped_motions)} motions not used (a gap or saturated sample inside)",
+                f"{len(gy.dropped_motions)} motions not used (a gap or saturated sample "
+                "inside, or a residual far beyond the others)",
             )
         )
     if gy.covariance_scale > 1.0:

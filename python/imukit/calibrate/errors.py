@@ -5,8 +5,9 @@
   conditions). The message names the parameters and the conditions to add.
 - :class:`CalibrationWarning` and its subclasses: a solution exists but its
   uncertainty is unknown (:class:`UncertaintyWarning`), the design is poorly
-  conditioned (:class:`ConditioningWarning`), or a robust fit down-weighted
-  conditions (:class:`RobustWarning`).
+  conditioned (:class:`ConditioningWarning`), a robust fit down-weighted
+  conditions (:class:`RobustWarning`), or the inputs look like another unit
+  (:class:`UnitWarning`).
 """
 
 from __future__ import annotations
@@ -41,6 +42,12 @@ class ConditioningWarning(CalibrationWarning):
     """
 
 
+class UnitWarning(CalibrationWarning):
+    """The known inputs look like another unit than the stated one (g for m/s^2,
+    deg/s for rad/s).
+    """
+
+
 class RobustWarning(CalibrationWarning):
     """A robust fit down-weighted some conditions as outliers."""
 
@@ -50,5 +57,6 @@ __all__ = [
     "ConditioningWarning",
     "RobustWarning",
     "UncertaintyWarning",
+    "UnitWarning",
     "UnobservableError",
 ]

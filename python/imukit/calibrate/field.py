@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
 from imukit import _core
 from imukit._arrays import FloatArray, as_rows
 from imukit.calibrate.errors import UnobservableError
@@ -114,7 +115,9 @@ def ellipsoid_guess(means: FloatArray, g: float) -> FloatArray:
     z = (r - centre) / scale  # conditioned coordinates
     x, y, w = z[:, 0], z[:, 1], z[:, 2]
     designs = [
-        np.column_stack([x * x, y * y, w * w, 2 * x * y, 2 * x * w, 2 * y * w, x, y, w, np.ones_like(x)]),
+        np.column_stack(
+            [x * x, y * y, w * w, 2 * x * y, 2 * x * w, 2 * y * w, x, y, w, np.ones_like(x)]
+        ),
         np.column_stack([x * x, y * y, w * w, x, y, w, np.ones_like(x)]),
         np.column_stack([x * x + y * y + w * w, x, y, w, np.ones_like(x)]),
     ]
@@ -175,7 +178,11 @@ def infer_gyro_unit(scale: float) -> tuple[str, str]:
         if 0.96 < scale / size < 1.04:
             return name, f"fitted scale {scale:.4g} rad/s per raw unit: raw gyroscope in {name}"
     lsb = (math.pi / 180.0) / scale
-    return "counts", f"fitted scale {scale:.4g} rad/s per raw unit: raw gyroscope in counts, about {lsb:.4g} LSB/(deg/s)"
+    return (
+        "counts",
+        f"fitted scale {scale:.4g} rad/s per raw unit: raw gyroscope in counts, "
+        f"about {lsb:.4g} LSB/(deg/s)",
+    )
 
 
 def _covariance_scale(chi2: float, dof: int) -> float:
@@ -241,7 +248,9 @@ class AccelFieldFit:
 
     def specific_force(self, raw: FloatArray) -> FloatArray:
         """Calibrated specific force (n, 3) m/s^2 from raw (n, 3)."""
-        out: FloatArray = np.linalg.solve(self.calibration.M, (raw - self.calibration.b).T).T
+        out = np.asarray(
+            (raw - self.calibration.b) @ np.linalg.inv(self.calibration.M).T, dtype=np.float64
+        )
         return out
 
 
@@ -274,7 +283,8 @@ def fit_accelerometer(
     if k < 9:
         raise FieldCalibrationError(
             f"found {k} rests; the 9 accelerometer parameters need at least 9, 15 or more "
-            "recommended: rest longer or in more poses"
+            "recommended: rest longer or in more poses (if the IMU was held by hand during the "
+            "rests, a higher static threshold, e.g. --threshold-factor 30, may find them)"
         )
     theta0 = ellipsoid_guess(rests.means, g)
     theta, fcov, res, rstd, chi2, _ = _core.field_fit_accelerometer(
@@ -318,7 +328,9 @@ def fit_accelerometer(
             source=source,
             method_info={
                 "model": "raw = M a + b, M lower triangular (9 parameters)",
-                "estimator": "maximum likelihood on every rest mean (gravity norm), Fisher covariance",
+                "estimator": (
+                    "maximum likelihood on every rest mean (gravity norm), Fisher covariance"
+                ),
                 "unobservable": UNOBSERVABLE_NOTE,
                 "g_m_s2": float(g),
                 "rests": int(k),
@@ -382,7 +394,7 @@ class GyroFieldFit:
         y = raw - self.calibration.b
         if self.g_sensitivity is not None and specific_force is not None:
             y = y - specific_force @ self.g_sensitivity.S.T
-        out: FloatArray = np.linalg.solve(self.calibration.M, y.T).T
+        out = np.asarray(y @ np.linalg.inv(self.calibration.M).T, dtype=np.float64)
         return out
 
 
@@ -392,7 +404,9 @@ def _gyro_rest_fit(
     accel_means: FloatArray,
     earth_vertical: FloatArray | None,
     estimate_s: bool,
-) -> tuple[FloatArray, FloatArray, FloatArray | None, FloatArray | None, FloatArray, str, FloatArray]:
+) -> tuple[
+    FloatArray, FloatArray, FloatArray | None, FloatArray | None, FloatArray, str, FloatArray
+]:
     """Bias (and S_g) from the rest means: w_k = b + S a_k, weighted by samples.
 
     The weights are the sample counts; the variance of one sample-weight is
@@ -420,7 +434,9 @@ def _gyro_rest_fit(
                 cov_s[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = s2[i] * inv[:3, :3]
                 idx = [3 + 3 * i, 4 + 3 * i, 5 + 3 * i, i]
                 joint[np.ix_(idx, idx)] = s2[i] * inv
-            msg = f"g-sensitivity S_g estimated from {k} rests (turn it off with --no-g-sensitivity)"
+            msg = (
+                f"g-sensitivity S_g estimated from {k} rests (turn it off with --no-g-sensitivity)"
+            )
             return coef[3], np.diag(s2 * inv[3, 3]), coef[:3].T, cov_s, res, msg, joint
         msg = (
             f"g-sensitivity S_g not estimated: the {k} rests do not span enough gravity "
@@ -473,18 +489,24 @@ def fit_gyroscope(
     """
     cal_a = accel_fit.calibration
     a_cal = accel_fit.specific_force(accel_raw)
-    a_means = np.linalg.solve(cal_a.M, (accel_rests.means - cal_a.b).T).T
+    a_means = np.asarray(
+        np.linalg.solve(cal_a.M, (accel_rests.means - cal_a.b).T).T, dtype=np.float64
+    )
     u_rest = a_means / np.linalg.norm(a_means, axis=1, keepdims=True)
     g_rests = rest_summary(gyro, statics)
     if gyro_unit is not None and gyro_unit not in GYRO_UNITS:
-        raise ValueError(f"gyro_unit must be one of {sorted(GYRO_UNITS)} or None; got {gyro_unit!r}")
+        raise ValueError(
+            f"gyro_unit must be one of {sorted(GYRO_UNITS)} or None; got {gyro_unit!r}"
+        )
     scale0 = GYRO_UNITS[gyro_unit] if gyro_unit is not None else None
 
     # Motions between consecutive rest groups, unless a gap or saturation lies inside.
     gspans = statics.group_spans()
     spans_all = np.column_stack([gspans[:-1, 1] - 1, gspans[1:, 0]]).astype(np.int64)
     ok = np.array([not statics.excluded[s : e + 1].any() for s, e in spans_all], dtype=bool)
-    dropped = tuple((int(s), int(e)) for (s, e), good in zip(spans_all, ok, strict=True) if not good)
+    dropped = tuple(
+        (int(s), int(e)) for (s, e), good in zip(spans_all, ok, strict=True) if not good
+    )
     spans = spans_all[ok]
     u_from, u_to = u_rest[:-1][ok], u_rest[1:][ok]
     if spans.shape[0] < 5:
@@ -496,7 +518,9 @@ def fit_gyroscope(
     # The vertical Earth rate Omega sin(lat) along "up" is (Omega sin(lat) / g) a in body axes
     # (at rest, and during a motion up to the hand's linear acceleration): it is removed with
     # the nominal M_g wherever a latitude is given; the horizontal part needs the heading.
-    e_gain = 0.0 if latitude is None else EARTH_RATE * math.sin(math.radians(latitude)) / accel_fit.g
+    e_gain = (
+        0.0 if latitude is None else EARTH_RATE * math.sin(math.radians(latitude)) / accel_fit.g
+    )
 
     def rest_fit(m_g: FloatArray) -> tuple[Any, ...]:
         ev = None if latitude is None else (m_g @ (a_means * e_gain).T).T
@@ -519,18 +543,16 @@ def fit_gyroscope(
         w_cov = t0 @ g_rests.sample_cov @ t0.T
         w_var = float(np.trace(w_cov)) / 3.0
         b_var = float(np.trace(t0 @ cov_b @ t0.T)) / 3.0
-        steps = spans[:, 1] - spans[:, 0]
         dur = t[spans[:, 1]] - t[spans[:, 0]]
         dt2 = np.array([np.sum(dts[s:e] ** 2) for s, e in spans])
         # The bias term is a floor for the chi-square test only; its common effect on all
         # motions is propagated into the covariance below.
         sig = np.sqrt(var_u[:-1][ok] + var_u[1:][ok] + w_var * dt2 + b_var * dur**2)
-        del steps
         return b, cov_b, s_mat, cov_s, rres, msg, y, sig, joint
 
     def scale_search() -> float:
         # The best isotropic scale from a coarse log search on the first rotations.
-        b, cov_b, s_mat, cov_s, rres, msg, y, sig, joint = fit_with(np.eye(3))
+        y = fit_with(np.eye(3))[6]
         grid = np.logspace(-7, 1, 81)
         few = slice(0, min(10, spans.shape[0]))
         unit_sigma = np.full(spans[few].shape[0], 1e-2)
@@ -549,6 +571,20 @@ def fit_gyroscope(
     theta, tcov, mres, rots, bases, jac, chi2, _ = _core.field_fit_gyroscope(
         t, y, spans, u_from, u_to, sig, (np.eye(3) * scale0).ravel(), 200
     )
+    # One bad motion (a bump, an unflagged clipped peak) must not drag the others: motions
+    # far outside the robust spread of the rest are dropped and the fit repeated once.
+    norm2 = np.sum((mres / sig[:, None]) ** 2, axis=1)
+    robust = max(float(np.median(norm2)) / 1.386, 1e-300)  # median of chi-square(2) is 1.386
+    outlier = norm2 / robust > 18.4  # chi-square(2) at 1e-4
+    if outlier.any() and (~outlier).sum() >= 5 and outlier.sum() <= 0.2 * len(outlier):
+        dropped = dropped + tuple((int(a), int(b)) for a, b in spans[outlier])
+        where = np.flatnonzero(ok)[outlier]
+        ok[where] = False
+        spans, u_from, u_to = spans[~outlier], u_from[~outlier], u_to[~outlier]
+        b, cov_b, s_mat, cov_s, rres, msg, y, sig, joint = fit_with(np.eye(3) / scale0)
+        theta, tcov, mres, rots, bases, jac, chi2, _ = _core.field_fit_gyroscope(
+            t, y, spans, u_from, u_to, sig, theta, 200
+        )
     if gyro_unit is not None and chi2 > 100.0 * (2 * spans.shape[0]):
         # The given unit does not fit the rotations at all: start again from the data.
         found = scale_search()
@@ -556,15 +592,17 @@ def fit_gyroscope(
         theta, tcov, mres, rots, bases, jac, chi2, _ = _core.field_fit_gyroscope(
             t, y, spans, u_from, u_to, sig, (np.eye(3) * found).ravel(), 200
         )
-        unit_mismatch = f"; it does not fit the rotations (scale search found {found:.4g} rad/s per raw unit)"
-    m_g = np.linalg.inv(theta.reshape(3, 3))
+        unit_mismatch = (
+            f"; it does not fit the rotations (scale search found {found:.4g} rad/s per raw unit)"
+        )
+    m_g = np.asarray(np.linalg.inv(theta.reshape(3, 3)), dtype=np.float64)
     if latitude is not None:
         # Earth rate removal used the nominal M_g; redo the rests and the rotations once.
         b, cov_b, s_mat, cov_s, rres, msg, y, sig, joint = fit_with(m_g)
         theta, tcov, mres, rots, bases, jac, chi2, _ = _core.field_fit_gyroscope(
             t, y, spans, u_from, u_to, sig, theta, 200
         )
-        m_g = np.linalg.inv(theta.reshape(3, 3))
+        m_g = np.asarray(np.linalg.inv(theta.reshape(3, 3)), dtype=np.float64)
     k = spans.shape[0]
     dof = 2 * k - 9
     scale = _covariance_scale(chi2, dof)
@@ -718,8 +756,8 @@ def _direction_jacobian(
         du[k, :, 6:9] = p
     idx = np.flatnonzero(used)
     out = np.zeros((2 * len(idx), 9))
-    for row, k in enumerate(idx):
-        d = np.swapaxes(rots[row], 0, 1) @ du[k] - du[k + 1]
+    for row, kk in enumerate(idx):
+        d = np.swapaxes(rots[row], 0, 1) @ du[kk] - du[kk + 1]
         out[2 * row : 2 * row + 2] = bases[row] @ d / sig[row]
     return out
 
@@ -747,18 +785,24 @@ class FieldCalibration:
 
     def to_file(self) -> Any:
         """The :class:`imukit.ImuCalibration` to save (both kinds, S_g, the frame note)."""
-        from imukit.calibration_file import ImuCalibration
+        from imukit.calibration_file import UNKNOWN_ORIENTATION_NOTE, ImuCalibration
 
         return ImuCalibration(
             accelerometer=self.accelerometer.calibration,
             gyroscope=None if self.gyroscope is None else self.gyroscope.calibration,
             gyro_g_sensitivity=None if self.gyroscope is None else self.gyroscope.g_sensitivity,
-            body_frame={"convention": FIELD_FRAME, "note": UNOBSERVABLE_NOTE},
+            body_frame={
+                "convention": FIELD_FRAME,
+                "note": UNKNOWN_ORIENTATION_NOTE,
+                "gyroscope": "expressed in the accelerometer's body frame",
+            },
         )
 
 
-def local_gravity(g: float | None = None, latitude: float | None = None, height: float = 0.0) -> float:
-    """Gravity norm, m/s^2: ``g`` if given, else WGS-84 normal gravity at the site, else standard."""
+def local_gravity(
+    g: float | None = None, latitude: float | None = None, height: float = 0.0
+) -> float:
+    """Gravity norm, m/s^2: ``g``, else WGS-84 normal gravity at the site, else standard."""
     if g is not None:
         if not (math.isfinite(g) and 9.7 < g < 9.9):
             raise ValueError(f"g must be the local gravity in m/s^2 (about 9.78-9.83); got {g}")
@@ -871,4 +915,53 @@ def calibrate_field(
         except UnobservableError as exc:  # pragma: no cover - the rest fit handles rank itself
             raise FieldCalibrationError(str(exc)) from exc
     result = FieldCalibration(afit, gfit, st)
-    return FieldCalibration(afit, gfit, st, tuple(diagnose(result)))
+    diagnostics = tuple(diagnose(result))
+    _refuse_unsupported(result, diagnostics)
+    return FieldCalibration(afit, gfit, st, diagnostics)
+
+
+def distinct_poses(u: FloatArray, angle_deg: float = 10.0) -> int:
+    """Number of clearly different gravity directions among unit vectors (K, 3)."""
+    centres: list[FloatArray] = []
+    cos = math.cos(math.radians(angle_deg))
+    for v in u:
+        if all(float(v @ c) < cos for c in centres):
+            centres.append(v)
+    return len(centres)
+
+
+MAX_RELATIVE_STD = 0.05
+"""A scale factor known worse than this (1 sigma) is no calibration: refuse it."""
+
+
+def _refuse_unsupported(result: FieldCalibration, diagnostics: tuple[Any, ...]) -> None:
+    """Raise FieldCalibrationError when the fit exists but the data do not support it."""
+    acc = result.accelerometer
+    why = []
+    poses = distinct_poses(acc.directions)
+    if poses < 9:
+        why.append(
+            f"found {len(acc.directions)} rests but only {poses} clearly different poses; the 9 "
+            "accelerometer parameters need at least 9 different poses, 15 or more recommended"
+        )
+    cal = acc.calibration
+    if (
+        not np.all(np.isfinite(cal.std_M))
+        or np.max(np.diag(cal.std_M) / np.abs(np.diag(cal.M))) > MAX_RELATIVE_STD
+    ):
+        why.append("the accelerometer scale factors are not determined by these rests")
+    gy = result.gyroscope
+    if gy is not None:
+        gcal = gy.calibration
+        rel = np.diag(gcal.std_M) / np.abs(np.diag(gcal.M))
+        if not np.all(np.isfinite(rel)) or np.max(rel) > MAX_RELATIVE_STD:
+            why.append("the gyroscope scale factors are not determined by these motions")
+        if gy.covariance_scale > 100.0:
+            why.append(
+                f"the motions disagree with the gyro model {math.sqrt(gy.covariance_scale):.0f}x "
+                "beyond the noise (wrong time stamps or units, rests not at rest, or a 360 deg "
+                "turn between rests, which gravity cannot see)"
+            )
+    if why:
+        details = "; ".join(str(d) for d in diagnostics if getattr(d, "level", "") == "warning")
+        raise FieldCalibrationError("; ".join(why) + (f" [{details}]" if details else ""))

@@ -39,6 +39,7 @@ import numpy.typing as npt
 from imukit import _core
 from imukit._arrays import FloatArray, as_float_array, as_rows
 from imukit.calibrate.errors import UnobservableError
+from imukit.calibrate.least_squares import check_input_units
 from imukit.calibrate.observability import SINGULAR_RTOL, count_distinct, unobservable_error
 from imukit.calibrate.result import (
     KINDS,
@@ -195,8 +196,10 @@ def _prior_arg(prior: Any, n: int, p: int) -> tuple[FloatArray, FloatArray] | No
             f"prior must be a mean ({n * p},) and a covariance ({n * p}, {n * p}) over "
             f"theta; got {mean.shape} and {cov.shape}"
         )
-    if not np.allclose(cov, cov.T, rtol=1e-12, atol=0.0):
+    d = np.sqrt(np.abs(np.diag(cov)))
+    if np.any(np.abs(cov - cov.T) > 1e-10 * np.outer(d, d)):
         raise ValueError("prior covariance must be symmetric")
+    cov = 0.5 * (cov + cov.T)  # rounding-level asymmetry (e.g. from a product) removed
     try:
         np.linalg.cholesky(cov)
     except np.linalg.LinAlgError:
@@ -397,6 +400,11 @@ class KalmanCalibrator:
             raise ValueError(
                 f"z_out_chunk must be (K, N) with K = len(z_in_chunk) = {z.shape[0]}; got {y.shape}"
             )
+        if self._filter is None or self.n_samples == 0:
+            # Unit mistakes (g for m/s^2, deg/s for rad/s) show in the first chunk.
+            check_input_units(
+                z[np.all(np.isfinite(z), axis=1)], self._meta["kind"], self._meta["input_unit"]
+            )
         if self._filter is None:
             self._build(y.shape[1])
         assert self._filter is not None
@@ -569,12 +577,18 @@ class KalmanCalibrator:
     def state(self) -> dict[str, Any]:
         """Everything needed to resume: configuration and filter state.
 
-        The dict holds only JSON-compatible values (numbers, strings, lists), so
-        ``json.dump(cal.state(), f)`` saves it; :meth:`from_state` resumes.
+        The dict holds only JSON-compatible values (finite numbers, strings,
+        lists, null), so ``json.dump(cal.state(), f, allow_nan=False)`` saves it;
+        :meth:`from_state` resumes.
         """
         f = self._core_filter()
         snap = f.snapshot()
-        plain = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in snap.items()}
+        plain: dict[str, Any] = {
+            k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in snap.items()
+        }
+        # Strict JSON has no NaN/inf: undetermined history entries become null.
+        for key in ("history_estimate", "history_std"):
+            plain[key] = [x if math.isfinite(x) else None for x in plain[key]]
         return {
             "format": STATE_FORMAT,
             "version": STATE_VERSION,
@@ -621,6 +635,9 @@ class KalmanCalibrator:
                 "history_index": np.uint64,
                 "rejected_index": np.uint64,
             }
+            fill = {"history_estimate": math.nan, "history_std": math.inf}
+            for key, missing in fill.items():
+                snap[key] = [missing if x is None else x for x in snap[key]]
             for key, dtype in arrays.items():
                 snap[key] = np.asarray(snap[key], dtype=dtype).ravel()
         except (KeyError, TypeError) as exc:
@@ -677,7 +694,9 @@ def kalman(
         ``"skip"`` rows holding NaN/inf (counted in ``n_nan_skipped``) or ``"raise"``.
     sensor_terms, nominal_M
         Sensor-level terms (``"asymmetry"``, ``"k2"``, ``"k3"``) and the nominal
-        M they are regressed about (see :class:`KalmanCalibrator`).
+        M they are regressed about (see :class:`KalmanCalibrator`). Without
+        ``nominal_M`` (and without a prior) M0 is estimated from the data: a
+        pass without the terms, refined by one with them (three filter passes).
     kind, input_unit, output_unit, frame, source
         Recorded in the result.
 
@@ -707,18 +726,35 @@ def kalman(
     length = int(history_length) if history else 0
     if history and length < 1:
         raise ValueError(f"history_length must be >= 1; got {history_length}")
+    common: dict[str, Any] = {
+        "measurement_std": measurement_std,
+        "n_sensors": y.shape[1],
+        "gate_probability": gate_probability,
+        "nan_policy": nan_policy,
+        "kind": kind,
+    }
+    m0 = nominal_M
+    terms = _terms_arg(sensor_terms)
+    if terms and m0 is None and prior is None:
+        # No nominal response given: take it from a pass without the terms,
+        # refined by one pass with them, so that the regressors sit on the
+        # estimated linear response (least squares' model, to first order).
+        first = KalmanCalibrator(**common)
+        first.update(z, y)
+        m0 = first.result().M
+        second = KalmanCalibrator(
+            **common, process_std=process_std, sensor_terms=terms, nominal_M=m0
+        )
+        second.update(z, y)
+        m0 = second.result().M
     cal = KalmanCalibrator(
-        measurement_std=measurement_std,
+        **common,
         process_std=process_std,
         prior=prior,
-        n_sensors=y.shape[1],
         history_length=length,
         history_stride=max(1, math.ceil(k_rows / length)) if length else 1,
-        gate_probability=gate_probability,
-        nan_policy=nan_policy,
-        sensor_terms=sensor_terms,
-        nominal_M=nominal_M,
-        kind=kind,
+        sensor_terms=terms,
+        nominal_M=m0,
         input_unit=input_unit,
         output_unit=output_unit,
         frame=frame,

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 import scipy.linalg
+import scipy.linalg.lapack
 
 from imukit import _core
 from imukit._arrays import FloatArray, as_float_array, as_rows
@@ -34,6 +35,7 @@ from imukit.calibrate.errors import (
     ConditioningWarning,
     RobustWarning,
     UncertaintyWarning,
+    UnitWarning,
 )
 from imukit.calibrate.observability import SINGULAR_RTOL, count_distinct, unobservable_error
 from imukit.calibrate.result import (
@@ -176,14 +178,19 @@ def least_squares(
         )
     if max_iterations < 1:
         raise ValueError(f"max_iterations must be >= 1; got {max_iterations}")
+    check_input_units(z, kind, input_unit)
 
     # The input's SHA-256 (provenance) is computed beside the fit: hashlib
     # releases the GIL, and on 1e6 samples it costs as much as the fit.
+    # Small inputs are hashed inline: a thread's start-up (GIL hand-over) costs more.
     digest: list[str] = []
-    # On an exception the thread just finishes on its own (it only reads).
     hasher = threading.Thread(target=lambda: digest.append(sha256_of_arrays(z, y)), daemon=True)
-    hasher.start()
-    design = _design(z, y, w, condition, auto=not robust)
+    threaded = y.size + z.size > 200_000
+    if threaded:
+        hasher.start()  # on an exception it just finishes on its own (it only reads)
+    else:
+        digest.append(sha256_of_arrays(z, y))
+    design = _design(z, y, w, condition, auto=not robust, unit_weights=weights is None)
     method_info: dict[str, Any] = {}
 
     fit = _solve(design.z, design.y, design.w, n, kind)
@@ -206,12 +213,12 @@ def least_squares(
     unit_cov = fit.unit_cov
     sensor_terms_out: tuple[SensorTerms, ...] | None = None
     n_params = np.full(n, 4)
-    if terms:
-        coef, unit_cov_full, term_vals, n_params = _fit_terms(
-            design, coef, terms, kind, max_iterations, y
+    if set(terms) - {"quantum"}:
+        coef, unit_cov, sensor_terms_out, n_params = _fit_terms(
+            design, coef, terms, kind, max_iterations
         )
-        unit_cov = unit_cov_full
-        sensor_terms_out = term_vals
+    elif terms:
+        sensor_terms_out = tuple(SensorTerms() for _ in range(n))  # quantum only, below
 
     pred_rows = _predict(design.z, coef, sensor_terms_out)
     r = design.y - pred_rows
@@ -257,6 +264,7 @@ def least_squares(
         residuals = y - _predict(z, coef, sensor_terms_out)
     else:
         residuals = r
+    residuals.flags.writeable = False  # handed to the result without a copy
 
     downweighted: tuple[str, ...] = ()
     if robust:
@@ -276,7 +284,8 @@ def least_squares(
             )
     if weights is not None:
         method_info["weighted"] = True
-    hasher.join()
+    if threaded:
+        hasher.join()
     return Calibration(
         M=coef[:, :3],
         b=coef[:, 3],
@@ -298,6 +307,30 @@ def least_squares(
 
 
 # Arguments ----------------------------------------------------------------
+
+
+def check_input_units(z: FloatArray, kind: str, input_unit: str) -> None:
+    """Warn when SI inputs look like g (norms near 1) or deg/s (rates above 40)."""
+    # A subsample is enough to recognise a unit (and keeps this cheap on 1e6 rows).
+    sub = z[:: max(1, len(z) // 4096)]
+    norms = np.sqrt(np.einsum("ij,ij->i", sub, sub))
+    if kind == "accelerometer" and input_unit in ("", "m/s^2"):
+        nonzero = norms[norms > 0]
+        med = float(np.median(nonzero)) if nonzero.size else 0.0
+        if 0.8 < med < 1.2:
+            warnings.warn(
+                f"the known inputs have norms near {med:.3g}: that looks like g units, not "
+                "m/s^2; multiply by 9.80665 (or pass input_unit='g' if that is intended)",
+                UnitWarning,
+                stacklevel=3,
+            )
+    if kind == "gyroscope" and input_unit in ("", "rad/s") and float(np.max(norms)) > 40.0:
+        warnings.warn(
+            f"known rates up to {float(np.max(norms)):.3g} rad/s look like deg/s; convert "
+            "with numpy.radians (or pass input_unit='deg/s' if that is intended)",
+            UnitWarning,
+            stacklevel=3,
+        )
 
 
 def _sigma_arg(sigma: Any, n: int) -> FloatArray | None:
@@ -343,7 +376,15 @@ def _terms_arg(sensor_terms: Sequence[str] | None) -> tuple[str, ...]:
 # Design and solve -----------------------------------------------------------
 
 
-def _design(z: FloatArray, y: FloatArray, w: FloatArray, condition: Any, *, auto: bool) -> _Design:
+def _design(
+    z: FloatArray,
+    y: FloatArray,
+    w: FloatArray,
+    condition: Any,
+    *,
+    auto: bool,
+    unit_weights: bool = False,
+) -> _Design:
     """The rows to fit: raw rows, or sufficient statistics of conditions.
 
     With ``condition`` labels the rows of each label are reduced to weighted
@@ -355,10 +396,11 @@ def _design(z: FloatArray, y: FloatArray, w: FloatArray, condition: Any, *, auto
     k, n = y.shape
     if condition is None:
         if auto and k >= 64:
-            change = np.flatnonzero(np.any(z[1:] != z[:-1], axis=1)) + 1
+            ne = z[1:] != z[:-1]
+            change = np.flatnonzero(ne[:, 0] | ne[:, 1] | ne[:, 2]) + 1
             if len(change) + 1 <= k // 8:
                 starts = np.concatenate([[0], change])
-                return _merge(*_segments(z, y, w, starts), None, None)
+                return _merge(*_segments(z, y, w, starts, unit_weights), None, None)
         return _Design(z, y, w, np.zeros((1, n)), None, None)
     lab = np.asarray(condition)
     if lab.shape != (k,):
@@ -366,7 +408,7 @@ def _design(z: FloatArray, y: FloatArray, w: FloatArray, condition: Any, *, auto
     # Samples of one condition usually come in runs: reduce the runs first.
     change = np.flatnonzero(lab[1:] != lab[:-1]) + 1
     starts = np.concatenate([[0], change]).astype(np.intp)
-    seg = _segments(z, y, w, starts)
+    seg = _segments(z, y, w, starts, unit_weights)
     seg_labels = lab[starts]
     if seg_labels.dtype.kind in "iu" and seg_labels.min() >= 0 and seg_labels.max() < 4 * k + 1024:
         present = np.bincount(seg_labels) > 0
@@ -380,11 +422,11 @@ def _design(z: FloatArray, y: FloatArray, w: FloatArray, condition: Any, *, auto
 _Seg = tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]
 
 
-def _segments(z: FloatArray, y: FloatArray, w: FloatArray, starts: Any) -> _Seg:
+def _segments(z: FloatArray, y: FloatArray, w: FloatArray, starts: Any, unit_weights: bool) -> _Seg:
     """Per run of rows: input, spread of the input, weight, mean, within-SS, count."""
     lengths = np.diff(np.append(starts, len(z)))
     # Usually every row of a run holds the very same input: one comparison pass.
-    differs = np.any(z[1:] != z[:-1], axis=1)
+    differs = z[1:] != z[:-1]
     differs[starts[1:] - 1] = False  # run boundaries may differ
     if not np.any(differs):
         zbar = z[starts]
@@ -394,7 +436,7 @@ def _segments(z: FloatArray, y: FloatArray, w: FloatArray, starts: Any) -> _Seg:
         spread = np.max(
             np.maximum.reduceat(z, starts, axis=0) - np.minimum.reduceat(z, starts, axis=0), axis=1
         )
-    if np.all(w == 1.0):
+    if unit_weights:
         wsum = np.repeat(lengths[:, None].astype(np.float64), y.shape[1], axis=1)
         ybar = np.add.reduceat(y, starts, axis=0) / wsum
         dy = y - np.repeat(ybar, lengths, axis=0)
@@ -508,13 +550,18 @@ def _solve(
         aug[:, :4] /= scale
         if rows < 4:
             _raise_singular(aug[:, :4], zk, scale, n_names or n, kind)
-        r_aug: FloatArray = np.linalg.qr(aug, mode="r")  # type: ignore[assignment]
+        # In place on the Fortran-ordered buffer: no copy of the 1e6-row matrix.
+        (r_qr,) = scipy.linalg.qr(aug, mode="r", overwrite_a=True, check_finite=False)
+        r_aug: FloatArray = np.asarray(r_qr, dtype=np.float64)
         r = r_aug[:4, :4]
         s = np.linalg.svd(r, compute_uv=False)
         if s[-1] <= SINGULAR_RTOL * s[0]:
             _raise_singular(r, zk, scale, n_names or n, kind)
         cond = max(cond, float(s[0] / s[-1]))
-        rinv = scipy.linalg.solve_triangular(r, np.eye(4))
+        # LAPACK's triangular inverse: exact back-substitution, no solver overhead.
+        rinv, info = scipy.linalg.lapack.dtrtri(np.array(r, order="F"), lower=0)
+        if info != 0:
+            _raise_singular(r, zk, scale, n_names or n, kind)
         sol = rinv @ r_aug[:4, 4:]
         ucov = (rinv @ rinv.T) / np.outer(scale, scale)
         for jj, i in enumerate(sensors):
@@ -662,7 +709,6 @@ def _fit_terms(
     terms: tuple[str, ...],
     kind: str,
     max_iterations: int,
-    y_raw: FloatArray,
 ) -> tuple[FloatArray, FloatArray, tuple[SensorTerms, ...], FloatArray]:
     """Gauss-Newton per sensor over [m_i, b_i, terms] on the (grouped) rows."""
     fitted = [t for t in _TERM_ORDER if t in terms]
@@ -722,7 +768,6 @@ def _fit_terms(
         results.append(
             SensorTerms(**{k: v for k, v in vals.items()}, **{k + "_std": 0.0 for k in vals})
         )
-    del y_raw
     return coef, unit_cov, tuple(results), np.full(n, p)
 
 

@@ -33,6 +33,8 @@ DEFAULT_UNITS: dict[str, str] = {"accelerometer": "m/s^2", "gyroscope": "rad/s"}
 
 
 def _readonly(a: FloatArray) -> FloatArray:
+    if isinstance(a, np.ndarray) and a.dtype == np.float64 and not a.flags.writeable:
+        return a  # already frozen (e.g. 1e6 residuals from an estimator): no copy
     a = np.array(a, dtype=np.float64, copy=True)
     a.flags.writeable = False
     return a
@@ -104,7 +106,8 @@ def sha256_of_arrays(*arrays: Any) -> str:
     for a in arrays:
         arr = np.ascontiguousarray(np.asarray(a, dtype=np.float64))
         h.update(repr(arr.shape).encode())
-        h.update(memoryview(arr).cast("B"))  # type: ignore[arg-type]  # no copy; GIL released
+        if arr.size:
+            h.update(memoryview(arr.reshape(-1)))  # type: ignore[arg-type]  # no copy
     return h.hexdigest()
 
 
@@ -150,7 +153,8 @@ class Calibration:
     sigma_given
         True when ``sigma`` came from the caller.
     downweighted
-        Labels of the conditions (or row indices) a robust fit down-weighted.
+        Labels of the conditions (or 0-based row indices, as strings) a robust
+        fit down-weighted, most down-weighted first.
     residual_rms
         (N,) RMS of the residuals; computed from ``residuals`` when not given.
     n_rows
@@ -328,25 +332,21 @@ class Calibration:
             return self.composite.compensate(arr)
         return self.cluster.compensate(z_out)
 
-    def input_covariance(self, z_out: Any) -> FloatArray:
-        """Covariance (3, 3) of the compensated input due to calibration uncertainty.
+    def input_covariance(
+        self, z_out: Any = None, *, z_in: Any = None, sensor_noise: Any = None
+    ) -> FloatArray:
+        """Covariance of the compensated input due to calibration uncertainty.
 
         First-order propagation of :attr:`covariance` through
-        ``z_in = M^+ (z_out - b)`` at one output vector ``z_out`` (N,) (the
-        sensor noise of that sample is not included).
+        ``z_in = M^+ (z_out - b)``, at raw outputs ``z_out`` (N,) or (K, N), or at
+        true inputs ``z_in`` (3,) or (K, 3); ``sensor_noise`` adds the noise of
+        one sample (True: this calibration's ``sigma``; or a std (N,) or
+        covariance (N, N) in output units). Returns (3, 3) or (K, 3, 3) in input
+        units squared. See :func:`imukit.performance.input_covariance`.
         """
-        y = as_float_array("z_out", z_out, allow_nan=False)
-        if y.shape != (self.n_sensors,):
-            raise ValueError(f"z_out must be ({self.n_sensors},); got {y.shape}")
-        pinv = self.cluster.pinv
-        z = pinv @ (y - self.b)
-        # d z / d theta_i: z = P (y - M z - b) linearised (exact for square M).
-        aug = np.append(z, 1.0)
-        jac = np.zeros((3, 4 * self.n_sensors))
-        for i in range(self.n_sensors):
-            jac[:, 4 * i : 4 * i + 4] = -np.outer(pinv[:, i], aug)
-        out: FloatArray = jac @ self.covariance @ jac.T
-        return out
+        from imukit.performance import input_covariance
+
+        return input_covariance(self, z_out, z_in=z_in, sensor_noise=sensor_noise)
 
     # Persistence ------------------------------------------------------------
 

@@ -37,7 +37,12 @@ from imukit.calibrate.result import Calibration, GSensitivity, Provenance, sha25
 from imukit.earth import STANDARD_GRAVITY
 
 STATIC_PARTS: dict[str, tuple[int, float]] = {
-    "x_p": (0, 1.0), "x_a": (0, -1.0), "y_p": (1, 1.0), "y_a": (1, -1.0), "z_p": (2, 1.0), "z_a": (2, -1.0),
+    "x_p": (0, 1.0),
+    "x_a": (0, -1.0),
+    "y_p": (1, 1.0),
+    "y_a": (1, -1.0),
+    "z_p": (2, 1.0),
+    "z_a": (2, -1.0),
 }
 """Static part name -> (axis pointing up or down, +1 up / -1 down)."""
 TURN_PARTS: dict[str, int] = {"x_rot": 0, "y_rot": 1, "z_rot": 2}
@@ -58,7 +63,9 @@ class Session:
     source: str = ""
 
 
-def read_ferraris_session(csv_path: str | PathLike[str], sections: str | PathLike[str], *, rate_hz: float = 102.4) -> Session:
+def read_ferraris_session(
+    csv_path: str | PathLike[str], sections: str | PathLike[str], *, rate_hz: float = 102.4
+) -> Session:
     """Read imucal's continuous recording (``n_samples,gyr_x..,acc_x..``) and its section list."""
     data = _read_table(Path(csv_path))
     try:
@@ -71,7 +78,9 @@ def read_ferraris_session(csv_path: str | PathLike[str], sections: str | PathLik
     for name, rng in sec.items():
         s, e = int(rng["start"]), int(rng["end"])
         if not 0 <= s < e <= len(acc):
-            raise ValueError(f"section {name} ({s}, {e}) is outside the {len(acc)} samples of {csv_path}")
+            raise ValueError(
+                f"section {name} ({s}, {e}) is outside the {len(acc)} samples of {csv_path}"
+            )
         parts[name] = (acc[s:e], gyr[s:e])
     return Session(parts, rate_hz, str(csv_path))
 
@@ -185,23 +194,31 @@ def calibrate_turns(
             "x_p, x_a, y_p, y_a, z_p, z_a (each axis up and down at rest) and x_rot, y_rot, z_rot"
         )
     if gyro_unit is not None and gyro_unit not in GYRO_UNITS:
-        raise ValueError(f"gyro_unit must be one of {sorted(GYRO_UNITS)} or None; got {gyro_unit!r}")
+        raise ValueError(
+            f"gyro_unit must be one of {sorted(GYRO_UNITS)} or None; got {gyro_unit!r}"
+        )
     dt = 1.0 / session.rate_hz
-    z_in, z_out, labels = [], [], []
+    z_in, z_out = [], []
     for name, (axis, sign) in STATIC_PARTS.items():
         acc = as_rows(f"accel of part {name}", session.parts[name][0], 3)
         up = np.zeros(3)
         up[axis] = sign * g
-        z_in.append(np.broadcast_to(up, acc.shape))
-        z_out.append(acc)
-        labels += [name] * len(acc)
-    zi, zo = np.vstack(z_in), np.vstack(z_out)
+        z_in.append(up)
+        z_out.append(acc.mean(axis=0))
+    zi, zo = np.array(z_in), np.array(z_out)
     sha = sha256_of_arrays(*[a for p in session.parts.values() for a in p])
-    norm0 = float(np.median([np.linalg.norm(o.mean(axis=0)) for o in z_out]))
+    norm0 = float(np.median(np.linalg.norm(zo, axis=1)))
     a_unit, a_msg = infer_accel_unit(norm0 * STANDARD_GRAVITY / g)
+    # One row per position, equally weighted: with the six-position design this is the
+    # closed form M[:, j] = (U+_j - U-_j) / 2g, b = mean of the six.
     accel = least_squares(
-        zi, zo, condition=np.array(labels), kind="accelerometer", input_unit="m/s^2",
-        output_unit=a_unit, frame=TURNS_FRAME, source=session.source,
+        zi,
+        zo,
+        kind="accelerometer",
+        input_unit="m/s^2",
+        output_unit=a_unit,
+        frame=TURNS_FRAME,
+        source=session.source,
     )
     messages = [a_msg]
     means = {n: session.parts[n][0].mean(axis=0) for n in STATIC_PARTS}
@@ -222,7 +239,7 @@ def calibrate_turns(
         y = gyr_t - b
         if s_mat is not None:
             y = y - accel.compensate(acc_t) @ s_mat.T
-        v = np.trapezoid(y, dx=dt, axis=0)
+        v = np.asarray(np.trapezoid(y, dx=dt, axis=0), dtype=np.float64)
         theta = math.radians(angle_deg)
         if np.sign(v[axis]) != np.sign(theta):
             messages.append(
@@ -242,7 +259,9 @@ def calibrate_turns(
     cov = np.zeros((12, 12))
     for i in range(3):
         for j in range(3):
-            cov[4 * i + j, 4 * i + j] = col_std[i, j] ** 2 + (m_g[i, j] * math.radians(angle_std_deg) / (2 * math.pi)) ** 2
+            cov[4 * i + j, 4 * i + j] = (
+                col_std[i, j] ** 2 + (m_g[i, j] * math.radians(angle_std_deg) / (2 * math.pi)) ** 2
+            )
         for j in range(3):
             tj = durations[list(TURN_PARTS)[j]] / angles[list(TURN_PARTS)[j]]
             cov[4 * i + j, 4 * i + 3] = cov[4 * i + 3, 4 * i + j] = -tj * cov_b[i, i]
@@ -261,11 +280,21 @@ def calibrate_turns(
             g_msg += f"; but the turns say about {scale * GYRO_UNITS[gyro_unit]:.4g} x that unit"
     messages.append(g_msg)
     gyro = Calibration(
-        M=m_g, b=b, covariance=cov, residuals=rres, sigma=sig_w, dof=0,
-        condition_number=float(np.linalg.cond(m_g)), kind="gyroscope", input_unit="rad/s",
-        output_unit=g_unit, frame=TURNS_FRAME, method="turns",
+        M=m_g,
+        b=b,
+        covariance=cov,
+        residuals=rres,
+        sigma=sig_w,
+        dof=len(STATIC_PARTS) - (4 if s_mat is not None else 1),
+        condition_number=float(np.linalg.cond(m_g)),
+        kind="gyroscope",
+        input_unit="rad/s",
+        output_unit=g_unit,
+        frame=TURNS_FRAME,
+        method="turns",
         provenance=Provenance(
-            input_sha256=sha, source=session.source,
+            input_sha256=sha,
+            source=session.source,
             method_info={
                 "model": "raw_g = M_g w + S_g a + b_g",
                 "estimator": "bias (and S_g) from the six static positions; column j of M_g = "

@@ -8,7 +8,19 @@ Exit codes: 0 success, 1 the data cannot support the requested result,
 
 from __future__ import annotations
 
-from imukit.cli import allan, apply, budget, calibrate, calibrate_field, demo, export, plan, report, simulate, validate  # noqa: F401  (they register their commands)
+from imukit.cli import (  # noqa: F401  (they register their commands)
+    allan,
+    apply,
+    budget,
+    calibrate,
+    calibrate_field,
+    demo,
+    export,
+    plan,
+    report,
+    simulate,
+    validate,
+)
 from imukit.cli.app import app
 
 

@@ -19,7 +19,7 @@ import sys
 from collections.abc import Iterator
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, cast
 
 import numpy as np
 import typer
@@ -27,7 +27,8 @@ import typer
 from imukit.cli.app import EXIT_DATA, EXIT_USAGE, app, fail
 from imukit.earth import STANDARD_GRAVITY
 from imukit.noise import units
-from imukit.noise.allan import AllanStream
+from imukit.noise.allan import DEFAULT_MEMORY, ONE_SIGMA, AllanStream
+from imukit.noise.allan import Method as AllanMethod
 from imukit.noise.csv_stream import CsvError, CsvTable, iter_chunks, open_table
 from imukit.noise.noise_file import NoiseFile, SensorNoise
 from imukit.noise.plot import plot_allan
@@ -39,6 +40,8 @@ _COUNTER_NAMES = re.compile(r"^(n_?samples?|samples?|index|idx|part|seq|counter)
 _GYRO_NAMES = re.compile(r"(gyr|gyro|omega|^w_|^w[xyz]\b|^g[xyz]$)", re.I)
 _ACCEL_NAMES = re.compile(r"(acc|^a_|^a[xyz]\b|^f[xyz]$)", re.I)
 _TIME_SCALE = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+POOR_FIT_CHI2 = 5.0
+"""Reduced chi-square above which the fit is reported as poor."""
 UNEVEN_TOLERANCE = 0.05
 """Largest relative deviation of a sample interval from 1/rate accepted as even."""
 
@@ -81,9 +84,7 @@ def _classify(table: CsvTable, columns: str | None) -> tuple[int | None, dict[st
         chosen = [table.index(c.strip()) for c in columns.split(",") if c.strip()]
     else:
         chosen = [
-            i
-            for i, n in enumerate(names)
-            if i != time_col and not _COUNTER_NAMES.match(n.strip())
+            i for i, n in enumerate(names) if i != time_col and not _COUNTER_NAMES.match(n.strip())
         ]
     groups: dict[str, list[int]] = {"gyroscope": [], "accelerometer": [], "sensor": []}
     for i in chosen:
@@ -117,7 +118,7 @@ def _resampled(
         if prev_t is not None:
             t = np.concatenate([[prev_t], t])
             v = np.vstack([prev_v, v])
-        end = int(math.floor(t[-1] * rate + 1e-9))
+        end = math.floor(t[-1] * rate + 1e-9)
         grid = np.arange(k, end + 1) / rate
         out = np.column_stack([np.interp(grid, t, v[:, j]) for j in range(v.shape[1])])
         k = end + 1
@@ -132,11 +133,17 @@ class _NoBar:
 
 def _summary(name: str, terms: Any, axes: tuple[str, ...]) -> str:
     if terms.unit == "rad/s":
-        show = {"noise_density": "deg/sqrt(h)", "bias_instability": "deg/h",
-                "random_walk": "deg/h/sqrt(h)"}
+        show = {
+            "noise_density": "deg/sqrt(h)",
+            "bias_instability": "deg/h",
+            "random_walk": "deg/h/sqrt(h)",
+        }
     elif terms.unit == "m/s^2":
-        show = {"noise_density": "m/s/sqrt(h)", "bias_instability": "ug",
-                "random_walk": "m/s^2/sqrt(h)"}
+        show = {
+            "noise_density": "m/s/sqrt(h)",
+            "bias_instability": "ug",
+            "random_walk": "m/s^2/sqrt(h)",
+        }
     else:
         show = {k: terms.units()[k] for k in ("noise_density", "bias_instability", "random_walk")}
     lines = [f"{name} ({terms.unit or 'unit unknown'}):"]
@@ -160,20 +167,27 @@ def allan_command(
     ],
     output: Annotated[
         Path,
-        typer.Option("-o", "--output", help="Noise file to write (imukit.noise JSON).",
-                     dir_okay=False),
+        typer.Option(
+            "-o", "--output", help="Noise file to write (imukit.noise JSON).", dir_okay=False
+        ),
     ],
     plot: Annotated[
         Path | None,
-        typer.Option("--plot", help="PNG of the Allan deviation (one per sensor: "
-                     "NAME.gyroscope.png, NAME.accelerometer.png when there are two).",
-                     dir_okay=False),
+        typer.Option(
+            "--plot",
+            help="PNG of the Allan deviation (one per sensor: "
+            "NAME.gyroscope.png, NAME.accelerometer.png when there are two).",
+            dir_okay=False,
+        ),
     ] = None,
     columns: Annotated[
         str | None,
-        typer.Option("--columns", help="Comma-separated column names (or 0-based numbers) to "
-                     "analyse; default all but time and counters. Gyroscope columns are "
-                     "recognised by name (gyr*, gyro*, w*), accelerometer by acc*, a*."),
+        typer.Option(
+            "--columns",
+            help="Comma-separated column names (or 0-based numbers) to "
+            "analyse; default all but time and counters. Gyroscope columns are "
+            "recognised by name (gyr*, gyro*, w*), accelerometer by acc*, a*.",
+        ),
     ] = None,
     rate: Annotated[
         float | None,
@@ -181,18 +195,27 @@ def allan_command(
     ] = None,
     gyro_unit: Annotated[
         str | None,
-        typer.Option("--gyro-unit", help="Unit of the gyroscope columns: rad/s or deg/s "
-                     "(default: the file's '# units:' line, else rad/s)."),
+        typer.Option(
+            "--gyro-unit",
+            help="Unit of the gyroscope columns: rad/s or deg/s "
+            "(default: the file's '# units:' line, else rad/s).",
+        ),
     ] = None,
     accel_unit: Annotated[
         str | None,
-        typer.Option("--accel-unit", help="Unit of the accelerometer columns: m/s^2 or g "
-                     "(default: the file's '# units:' line, else m/s^2)."),
+        typer.Option(
+            "--accel-unit",
+            help="Unit of the accelerometer columns: m/s^2 or g "
+            "(default: the file's '# units:' line, else m/s^2).",
+        ),
     ] = None,
     unit: Annotated[
         str | None,
-        typer.Option("--unit", help="Unit of columns that are neither gyroscope nor "
-                     "accelerometer by name (e.g. rad/s); they form the sensor 'sensor'."),
+        typer.Option(
+            "--unit",
+            help="Unit of columns that are neither gyroscope nor "
+            "accelerometer by name (e.g. rad/s); they form the sensor 'sensor'.",
+        ),
     ] = None,
     taus: Annotated[Taus, typer.Option("--taus", help="Averaging times.")] = Taus.octave,
     method: Annotated[Method, typer.Option("--method", help="Allan variance kind.")] = (
@@ -203,13 +226,36 @@ def allan_command(
     ] = False,
     uneven: Annotated[
         Uneven,
-        typer.Option("--uneven", help="Uneven timestamps: refuse (exit 1), resample "
-                     "(linear interpolation onto 1/rate), or ignore (treat as even)."),
+        typer.Option(
+            "--uneven",
+            help="Uneven timestamps: refuse (exit 1), resample "
+            "(linear interpolation onto 1/rate), or ignore (treat as even).",
+        ),
     ] = Uneven.refuse,
+    confidence: Annotated[
+        float,
+        typer.Option(
+            "--confidence",
+            min=0.01,
+            max=0.999,
+            help="Probability covered by the Allan deviation's band (default 1 sigma).",
+        ),
+    ] = ONE_SIGMA,
+    memory_mib: Annotated[
+        float,
+        typer.Option(
+            "--memory-mib",
+            min=1.0,
+            help="Memory (MiB) per sensor for the streaming sums; longer taus go "
+            "through a temporary file.",
+        ),
+    ] = DEFAULT_MEMORY / 2**20,
     time_unit: Annotated[
         str | None,
-        typer.Option("--time-unit", help="Unit of the time column: s, ms, us or ns "
-                     "(default: from its name, else s)."),
+        typer.Option(
+            "--time-unit",
+            help="Unit of the time column: s, ms, us or ns (default: from its name, else s).",
+        ),
     ] = None,
 ) -> None:
     """Allan deviation of a static recording, fitted noise terms -> noise JSON."""
@@ -229,6 +275,12 @@ def allan_command(
         fail(f"--gyro-unit must be rad/s or deg/s; got {gu!r}")
     if au not in ("m/s^2", "g"):
         fail(f"--accel-unit must be m/s^2 or g; got {au!r}")
+    if method is Method.modified:
+        fail(
+            "--method modified: the noise terms are fitted to the Allan variance, which the "
+            "modified variance is not; use --method overlapping or total (the modified "
+            "curve is available from imukit.noise.allan(..., method='modified'))"
+        )
     if "sensor" in groups and unit is None:
         names = ", ".join(table.names[i] for i in groups["sensor"])
         fail(
@@ -277,11 +329,21 @@ def allan_command(
             fail("--uneven resample needs a time column")
         stream = _resampled(stream, rate, scale_t)
 
-    streams = {
-        g: AllanStream(rate, taus=taus.value, method=method.value, unit=group_unit[g],
-                       n_samples=table.rows)
-        for g in groups
-    }
+    try:
+        streams = {
+            g: AllanStream(
+                rate,
+                taus=taus.value,
+                method=cast(AllanMethod, method.value),
+                unit=group_unit[g],
+                n_samples=table.rows,
+                confidence=confidence,
+                memory=memory_mib * 2**20,
+            )
+            for g in groups
+        }
+    except ValueError as exc:
+        fail(f"{recording}: {exc}", EXIT_DATA)
     sums = {g: np.zeros(len(cols)) for g, cols in groups.items()}
     count = 0
     prev_t: Any = None
@@ -321,6 +383,14 @@ def allan_command(
             fail(f"{recording} ({g}): {exc}", EXIT_DATA)
         axes = tuple(table.names[i] for i in groups[g])
         sensors[g] = SensorNoise(terms=terms, axes=axes, allan=res)
+        worst = float(np.max(terms.chi2_reduced))
+        if worst > POOR_FIT_CHI2:
+            typer.echo(
+                f"imukit: warning: {g}: the noise model fits poorly (reduced chi-square up "
+                f"to {worst:.3g}): the recording may not be static (motion, temperature "
+                "drift); the terms are not trustworthy",
+                err=True,
+            )
     noise = NoiseFile(sensors=sensors, source=recording.name)
     try:
         noise.save(output)
@@ -331,13 +401,18 @@ def allan_command(
     typer.echo(f"wrote {output}")
     if plot is not None:
         for g, sn in sensors.items():
-            target = plot if len(sensors) == 1 else plot.with_name(
-                f"{plot.stem}.{g}{plot.suffix}")
+            target = plot if len(sensors) == 1 else plot.with_name(f"{plot.stem}.{g}{plot.suffix}")
             display = {"gyroscope": "deg/h", "accelerometer": "ug"}.get(g)
             assert sn.allan is not None
             try:
-                plot_allan(sn.allan, target, terms=sn.terms, unit=display, axis_names=sn.axes,
-                           title=f"{recording.name}: {g}")
+                plot_allan(
+                    sn.allan,
+                    target,
+                    terms=sn.terms,
+                    unit=display,
+                    axis_names=sn.axes,
+                    title=f"{recording.name}: {g}",
+                )
             except ImportError:
                 fail("--plot needs matplotlib: pip install 'imukit[plot]'")
             except OSError as exc:

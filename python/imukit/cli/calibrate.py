@@ -167,7 +167,13 @@ def print_calibration(cal: Calibration, labels: list[str] | None, z_in: FloatArr
     echo(f"sigma ({'given' if cal.sigma_given else 'estimated'}): [{sig}] {cal.output_unit}")
     echo(f"dof {cal.dof}, condition number {cal.condition_number:.4g}, rows {cal.n_rows}")
     if cal.downweighted:
-        echo(f"down-weighted by the robust fit: {', '.join(cal.downweighted)}")
+        # Without a condition column the labels are 0-based row indices; the table is 1-based.
+        flagged = (
+            list(cal.downweighted)
+            if labels is not None
+            else [f"row {int(x) + 1}" for x in cal.downweighted]
+        )
+        echo(f"down-weighted by the robust fit: {', '.join(flagged)}")
     res = cal.residuals
     heads = [f"{f'res_{i + 1}':>11s}" for i in range(cal.n_sensors)]
     ins = [f"{c:>10s}" for c in ("in_x", "in_y", "in_z")]

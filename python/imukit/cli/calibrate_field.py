@@ -41,7 +41,9 @@ from imukit.cli.calibrate import calibrate_app
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 
 
-def read_recording(path: Path, *, rate: float | None = None, time_unit: str = "s") -> tuple[FloatArray, FloatArray, FloatArray | None]:
+def read_recording(
+    path: Path, *, rate: float | None = None, time_unit: str = "s"
+) -> tuple[FloatArray, FloatArray, FloatArray | None]:
     """Read ``t,ax,ay,az[,gx,gy,gz]`` (header required, ``#`` comments): (t s, accel, gyro or None).
 
     ``rate`` (Hz) replaces the time column (or stands in for a missing one).
@@ -57,11 +59,11 @@ def read_recording(path: Path, *, rate: float | None = None, time_unit: str = "s
     header = [h.strip().lower() for h in next(csv.reader([lines[0]]))]
     need = ["ax", "ay", "az"]
     missing = [c for c in need if c not in header]
-    if missing or ("t" not in header and rate is None):
-        raise ValueError(
-            f"{path}: the header must be t,ax,ay,az,gx,gy,gz (got {','.join(header)}); "
-            "without a t column pass --rate"
-        )
+    if missing:
+        # Not the plain layout: let the format readers (EuRoC, imu_tk, imucal, ...) try.
+        return _read_other(path, header, rate)
+    if "t" not in header and rate is None:
+        raise ValueError(f"{path}: no t column; pass --rate (Hz)")
     try:
         values = np.loadtxt(lines[1:], delimiter=",", ndmin=2)
     except ValueError as exc:
@@ -70,14 +72,57 @@ def read_recording(path: Path, *, rate: float | None = None, time_unit: str = "s
         raise ValueError(f"{path}: rows have {values.shape[1]} fields, the header {len(header)}")
     col = {name: i for i, name in enumerate(header)}
     accel = values[:, [col[c] for c in need]]
-    gyro = values[:, [col[c] for c in ("gx", "gy", "gz")]] if all(c in col for c in ("gx", "gy", "gz")) else None
+    gyro = (
+        values[:, [col[c] for c in ("gx", "gy", "gz")]]
+        if all(c in col for c in ("gx", "gy", "gz"))
+        else None
+    )
     if rate is not None:
         if not (math.isfinite(rate) and rate > 0):
             raise ValueError(f"--rate must be a positive sample rate in Hz; got {rate}")
         t = np.arange(len(values)) / rate
+    elif time_unit in ("ns", "us"):
+        # Integer stamps of 1e18 ns do not fit a float64 exactly: parse them as int64 and
+        # keep only the offsets from the first (the project never holds float64 ns).
+        i = col["t"]
+        try:
+            stamps = np.array(
+                [next(csv.reader([ln]))[i].strip() for ln in lines[1:]], dtype=np.int64
+            )
+        except ValueError:
+            stamps = np.round(values[:, i]).astype(np.int64)
+        t = (stamps - stamps[0]).astype(np.float64) * TIME_UNITS[time_unit]
     else:
         t = values[:, col["t"]] * TIME_UNITS[time_unit]
     return t, accel, gyro
+
+
+def _read_other(
+    path: Path, header: list[str], rate: float | None
+) -> tuple[FloatArray, FloatArray, FloatArray | None]:
+    from imukit.io import read
+
+    try:
+        rec = read(path) if rate is None else read(path, None, rate=rate)
+    except (ValueError, TypeError) as exc:
+        raise ValueError(
+            f"{path}: the header must be t,ax,ay,az,gx,gy,gz (got {','.join(header)}), "
+            f"and no other reader understood it ({exc})"
+        ) from None
+    if rec.accel is None or rec.accel.shape[1] != 3:
+        raise ValueError(f"{path}: no 3-axis accelerometer found")
+    if rec.t_ns is not None:
+        t = (rec.t_ns - rec.t_ns[0]).astype(np.float64) * 1e-9
+    elif rec.t is not None:
+        t = np.asarray(rec.t, dtype=np.float64)
+    elif rate is not None:
+        t = np.arange(len(rec.accel)) / rate
+    else:
+        raise ValueError(f"{path}: no time stamps; pass --rate (Hz)")
+    for w in rec.warnings:
+        typer.echo(f"note: {w}", err=True)
+    gyro = rec.gyro if rec.gyro is not None and rec.gyro.shape[1] == 3 else None
+    return t, np.asarray(rec.accel, dtype=np.float64), gyro
 
 
 def _fmt(v: float, s: float) -> str:
@@ -86,7 +131,10 @@ def _fmt(v: float, s: float) -> str:
 
 def print_matrix(cal: Calibration, name: str, free: list[tuple[int, int]] | None = None) -> None:
     """Print M and b of ``cal`` with their std (entries not in ``free`` are fixed by convention)."""
-    typer.echo(f"{name}: raw = M z + b, M in {cal.output_unit} per {cal.input_unit}, b in {cal.output_unit}")
+    typer.echo(
+        f"{name}: raw = M z + b, M in {cal.output_unit} per {cal.input_unit}, "
+        f"b in {cal.output_unit}"
+    )
     for i in range(3):
         cells = []
         for j in range(3):
@@ -94,56 +142,129 @@ def print_matrix(cal: Calibration, name: str, free: list[tuple[int, int]] | None
                 cells.append("0 (convention)")
             else:
                 cells.append(_fmt(cal.M[i, j], cal.std_M[i, j]))
-        typer.echo(f"  m_{i + 1}* = [{'; '.join(cells)}]   b_{i + 1} = {_fmt(cal.b[i], cal.std_b[i])}")
+        typer.echo(
+            f"  m_{i + 1}* = [{'; '.join(cells)}]   b_{i + 1} = {_fmt(cal.b[i], cal.std_b[i])}"
+        )
 
 
 def _print_field(res: FieldCalibration) -> None:
     st = res.statics
-    typer.echo(f"rests: {st.count} (threshold {st.threshold:g} x initial-rest level); "
-               f"saturated samples excluded: {st.n_saturated}; gaps: {len(st.gaps)}")
+    typer.echo(
+        f"rests: {st.count} (threshold {st.threshold:g} x initial-rest level); "
+        f"saturated samples excluded: {st.n_saturated}; gaps: {len(st.gaps)}"
+    )
     lower = [(0, 0), (1, 0), (1, 1), (2, 0), (2, 1), (2, 2)]
     print_matrix(res.accelerometer.calibration, "accelerometer", lower)
-    typer.echo(f"  gravity norm {res.accelerometer.g:.6g} m/s^2; 3 rotations unobservable, fixed by "
-               "convention (x along accel x, y in its xy plane)")
+    typer.echo(
+        f"  gravity norm {res.accelerometer.g:.6g} m/s^2; 3 rotations unobservable, fixed by "
+        "convention (x along accel x, y in its xy plane)"
+    )
     if res.gyroscope is not None:
         print_matrix(res.gyroscope.calibration, "gyroscope")
         gs = res.gyroscope.g_sensitivity
         if gs is not None and gs.std is not None:
             typer.echo(f"  g-sensitivity S_g ({gs.output_unit} per m/s^2):")
             for i in range(3):
-                typer.echo("    [" + "; ".join(_fmt(gs.S[i, j], gs.std[i, j]) for j in range(3)) + "]")
+                typer.echo(
+                    "    [" + "; ".join(_fmt(gs.S[i, j], gs.std[i, j]) for j in range(3)) + "]"
+                )
+    _print_residuals(res)
     typer.echo("diagnostics:")
     for d in res.diagnostics:
         typer.echo(f"  {d}")
 
 
+def _print_residuals(res: FieldCalibration) -> None:
+    """Per rest: span, samples, |a| - g with its std; per motion: the direction error."""
+    st, acc = res.statics, res.accelerometer
+    typer.echo("residuals per rest (|a| - g, mm/s^2, and its std from the noise):")
+    for k, (span, e, s) in enumerate(
+        zip(st.group_spans(), acc.norm_residuals, acc.norm_std, strict=True)
+    ):
+        typer.echo(
+            f"  rest {k:3d}  samples {span[0]:7d}-{span[1]:7d}  {1e3 * e:+8.3f} +/- {1e3 * s:.3f}"
+        )
+    if res.gyroscope is not None:
+        gy = res.gyroscope
+        typer.echo("residuals per motion (gravity direction error, deg; angle turned, deg):")
+        ang = np.degrees(np.linalg.norm(gy.motion_residuals, axis=1))
+        for k, (span, a, turn) in enumerate(
+            zip(gy.spans, ang, np.degrees(gy.motion_angles), strict=True)
+        ):
+            typer.echo(f"  motion {k:3d}  samples {span[0]:7d}-{span[1]:7d}  {a:8.4f}  {turn:6.1f}")
+
+
 @calibrate_app.command("field")
 def field(
-    recording: Annotated[Path, typer.Argument(metavar="RECORDING.csv", help="CSV t,ax,ay,az,gx,gy,gz.")],
-    output: Annotated[Path, typer.Option("-o", "--output", help="Calibration file to write (JSON).")],
-    accel_unit: Annotated[str | None, typer.Option(help="Raw accelerometer unit (m/s^2, g, mg, counts); default: inferred.")] = None,
-    gyro_unit: Annotated[str | None, typer.Option(help="Raw gyroscope unit (rad/s, deg/s, mrad/s, counts); default: inferred.")] = None,
-    rate: Annotated[float | None, typer.Option(help="Sample rate, Hz (replaces the t column).")] = None,
+    recording: Annotated[
+        Path, typer.Argument(metavar="RECORDING.csv", help="CSV t,ax,ay,az,gx,gy,gz.")
+    ],
+    output: Annotated[
+        Path, typer.Option("-o", "--output", help="Calibration file to write (JSON).")
+    ],
+    accel_unit: Annotated[
+        str | None,
+        typer.Option(help="Raw accelerometer unit (m/s^2, g, mg, counts); default: inferred."),
+    ] = None,
+    gyro_unit: Annotated[
+        str | None,
+        typer.Option(help="Raw gyroscope unit (rad/s, deg/s, mrad/s, counts); default: inferred."),
+    ] = None,
+    rate: Annotated[
+        float | None, typer.Option(help="Sample rate, Hz (replaces the t column).")
+    ] = None,
     time_unit: Annotated[str, typer.Option(help="Unit of the t column: s, ms, us, ns.")] = "s",
     g: Annotated[float | None, typer.Option("--g", help="Local gravity, m/s^2.")] = None,
-    latitude: Annotated[float | None, typer.Option(help="Latitude, deg (normal gravity; vertical Earth rate removed).")] = None,
+    latitude: Annotated[
+        float | None,
+        typer.Option(help="Latitude, deg (normal gravity; vertical Earth rate removed)."),
+    ] = None,
     height: Annotated[float, typer.Option(help="Height above the ellipsoid, m.")] = 0.0,
-    g_sensitivity: Annotated[bool, typer.Option("--g-sensitivity/--no-g-sensitivity", help="Estimate the gyro g-sensitivity S_g when the rests determine it.")] = True,
-    initial_rest: Annotated[bool, typer.Option("--initial-rest/--no-initial-rest", help="Require the recording to start at rest.")] = True,
-    use_fraction: Annotated[float, typer.Option(help="Calibrate on this leading fraction of the recording (hold out the rest for validate).")] = 1.0,
+    g_sensitivity: Annotated[
+        bool,
+        typer.Option(
+            "--g-sensitivity/--no-g-sensitivity",
+            help="Estimate the gyro g-sensitivity S_g when the rests determine it.",
+        ),
+    ] = True,
+    initial_rest: Annotated[
+        bool,
+        typer.Option(
+            "--initial-rest/--no-initial-rest", help="Require the recording to start at rest."
+        ),
+    ] = True,
+    use_fraction: Annotated[
+        float,
+        typer.Option(
+            help="Calibrate on this leading fraction of the recording (the rest is held out)."
+        ),
+    ] = 1.0,
     window: Annotated[float, typer.Option(help="Static-detection window, s.")] = 0.5,
-    threshold_factor: Annotated[float, typer.Option(help="Static threshold, multiples of the initial-rest level.")] = 10.0,
+    threshold_factor: Annotated[
+        float, typer.Option(help="Static threshold, multiples of the initial-rest level.")
+    ] = 10.0,
     min_rest: Annotated[float, typer.Option(help="Shortest rest, s.")] = 1.0,
-    plot_statics: Annotated[Path | None, typer.Option(help="Write the static-interval plot (PNG).")] = None,
-    plot_residuals: Annotated[Path | None, typer.Option(help="Write the residual plot (PNG).")] = None,
+    plot_statics: Annotated[
+        Path | None, typer.Option(help="Write the static-interval plot (PNG).")
+    ] = None,
+    plot_residuals: Annotated[
+        Path | None, typer.Option(help="Write the residual plot (PNG).")
+    ] = None,
 ) -> None:
     """Calibrate accelerometer and gyroscope from a hand-held session (no known orientations)."""
     if time_unit not in TIME_UNITS:
         fail(f"--time-unit must be one of {', '.join(TIME_UNITS)}; got {time_unit!r}", EXIT_USAGE)
     if accel_unit is not None and accel_unit not in (*ACCEL_UNITS, "counts"):
-        fail(f"--accel-unit must be one of {', '.join((*ACCEL_UNITS, 'counts'))}; got {accel_unit!r}", EXIT_USAGE)
+        fail(
+            f"--accel-unit must be one of {', '.join((*ACCEL_UNITS, 'counts'))}; "
+            f"got {accel_unit!r}",
+            EXIT_USAGE,
+        )
     if gyro_unit is not None and gyro_unit not in (*GYRO_UNITS, "counts"):
-        fail(f"--gyro-unit must be one of {', '.join((*GYRO_UNITS, 'counts'))}; got {gyro_unit!r}", EXIT_USAGE)
+        fail(
+            f"--gyro-unit must be one of {', '.join((*GYRO_UNITS, 'counts'))}; got {gyro_unit!r}",
+            EXIT_USAGE,
+        )
     if not 0.1 <= use_fraction <= 1.0:
         fail(f"--use-fraction must be in [0.1, 1]; got {use_fraction}", EXIT_USAGE)
     try:
@@ -151,25 +272,40 @@ def field(
         gnorm = local_gravity(g, latitude, height)
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
-    n = max(int(round(use_fraction * len(t))), 2)
+    n = max(round(use_fraction * len(t)), 2)
     t, accel = t[:n], accel[:n]
     gyro = None if gyro is None else gyro[:n]
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             res = calibrate_field(
-                t, accel, gyro, g=gnorm, latitude=latitude, height=height,
+                t,
+                accel,
+                gyro,
+                g=gnorm,
+                latitude=latitude,
+                height=height,
                 gyro_unit=None if gyro_unit in (None, "counts") else gyro_unit,
-                g_sensitivity=g_sensitivity, require_initial_rest=initial_rest, source=str(recording),
-                static_options={"window": window, "threshold_factor": threshold_factor, "min_rest": min_rest},
+                g_sensitivity=g_sensitivity,
+                require_initial_rest=initial_rest,
+                source=str(recording),
+                static_options={
+                    "window": window,
+                    "threshold_factor": threshold_factor,
+                    "min_rest": min_rest,
+                },
             )
     except FieldCalibrationError as exc:
         fail(str(exc), EXIT_DATA)
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
     if accel_unit is not None and accel_unit != res.accelerometer.raw_unit:
-        typer.echo(f"warning: --accel-unit {accel_unit} but the data look like {res.accelerometer.raw_unit} "
-                   f"({res.accelerometer.unit_message})", err=True)
+        typer.echo(
+            f"warning: --accel-unit {accel_unit} but the data look like "
+            f"{res.accelerometer.raw_unit} "
+            f"({res.accelerometer.unit_message})",
+            err=True,
+        )
     _print_field(res)
     _plots(t, accel, res, plot_statics, plot_residuals)
     try:
@@ -179,7 +315,13 @@ def field(
     typer.echo(f"wrote {output}")
 
 
-def _plots(t: FloatArray, accel: FloatArray, res: FieldCalibration, statics_png: Path | None, resid_png: Path | None) -> None:
+def _plots(
+    t: FloatArray,
+    accel: FloatArray,
+    res: FieldCalibration,
+    statics_png: Path | None,
+    resid_png: Path | None,
+) -> None:
     if statics_png is None and resid_png is None:
         return
     from imukit.field_plots import plot_field_residuals, plot_static_intervals
@@ -197,15 +339,39 @@ def _plots(t: FloatArray, accel: FloatArray, res: FieldCalibration, statics_png:
 
 @calibrate_app.command("turns")
 def turns(
-    recording: Annotated[Path, typer.Argument(metavar="RECORDING.csv", help="imucal recording: continuous (with --sections) or annotated (a part column).")],
-    output: Annotated[Path, typer.Option("-o", "--output", help="Calibration file to write (JSON).")],
-    sections: Annotated[Path | None, typer.Option(help="JSON section list {part: {start, end}} for a continuous recording.")] = None,
-    rate: Annotated[float | None, typer.Option(help="Sample rate, Hz (default 102.4 with --sections, 204.8 annotated).")] = None,
+    recording: Annotated[
+        Path,
+        typer.Argument(
+            metavar="RECORDING.csv",
+            help="imucal recording: continuous (with --sections) or annotated (a part column).",
+        ),
+    ],
+    output: Annotated[
+        Path, typer.Option("-o", "--output", help="Calibration file to write (JSON).")
+    ],
+    sections: Annotated[
+        Path | None,
+        typer.Option(help="JSON section list {part: {start, end}} for a continuous recording."),
+    ] = None,
+    rate: Annotated[
+        float | None,
+        typer.Option(help="Sample rate, Hz (default 102.4 with --sections, 204.8 annotated)."),
+    ] = None,
     g: Annotated[float, typer.Option("--g", help="Local gravity, m/s^2.")] = 9.81,
-    angle: Annotated[float, typer.Option(help="Known turn angle, deg (the imucal protocol turns clockwise: -360).")] = -360.0,
+    angle: Annotated[
+        float,
+        typer.Option(help="Known turn angle, deg (the imucal protocol turns clockwise: -360)."),
+    ] = -360.0,
     angle_std: Annotated[float, typer.Option(help="Uncertainty of each turn angle, deg.")] = 0.0,
-    gyro_unit: Annotated[str | None, typer.Option(help="Raw gyroscope unit if known (rad/s, deg/s, mrad/s).")] = None,
-    g_sensitivity: Annotated[bool, typer.Option("--g-sensitivity/--no-g-sensitivity", help="Estimate S_g from the six positions.")] = True,
+    gyro_unit: Annotated[
+        str | None, typer.Option(help="Raw gyroscope unit if known (rad/s, deg/s, mrad/s).")
+    ] = None,
+    g_sensitivity: Annotated[
+        bool,
+        typer.Option(
+            "--g-sensitivity/--no-g-sensitivity", help="Estimate S_g from the six positions."
+        ),
+    ] = True,
 ) -> None:
     """Known-angle protocol: six static positions and a turn about each axis."""
     try:
@@ -215,14 +381,23 @@ def turns(
             session = read_annotated_session(recording, rate_hz=rate or 204.8)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            res = calibrate_turns(session, g=g, angle_deg=angle, angle_std_deg=angle_std,
-                                  gyro_unit=gyro_unit, g_sensitivity=g_sensitivity)
+            res = calibrate_turns(
+                session,
+                g=g,
+                angle_deg=angle,
+                angle_std_deg=angle_std,
+                gyro_unit=gyro_unit,
+                g_sensitivity=g_sensitivity,
+            )
     except TurnsCalibrationError as exc:
         fail(str(exc), EXIT_DATA)
     except (ValueError, KeyError) as exc:
         fail(str(exc), EXIT_USAGE)
     print_matrix(res.accelerometer, "accelerometer")
-    typer.echo("  calibrated static norms: " + ", ".join(f"{k} {v:.4f}" for k, v in res.static_norms.items()))
+    typer.echo(
+        "  calibrated static norms: "
+        + ", ".join(f"{k} {v:.4f}" for k, v in res.static_norms.items())
+    )
     print_matrix(res.gyroscope, "gyroscope")
     for m in res.messages:
         typer.echo(f"  {m}")

@@ -19,6 +19,7 @@ from imukit import conditions
 from imukit._arrays import FloatArray
 from imukit.calibrate.errors import UnobservableError
 from imukit.cli.app import EXIT_DATA, EXIT_USAGE, app, fail
+from imukit.cli.calibrate import Kind
 
 
 def _read_plan(path: Path) -> tuple[FloatArray, FloatArray | None]:
@@ -74,6 +75,9 @@ def plan(
         float, typer.Option("--samples", help="Raw samples averaged per condition.")
     ] = 1.0,
     sensors: Annotated[int, typer.Option("--sensors", help="Number of sensors N.")] = 3,
+    kind: Annotated[
+        Kind, typer.Option("--kind", help="Sensor kind (for the advice when a plan falls short).")
+    ] = Kind.accelerometer,
     g: Annotated[float | None, typer.Option("--g", help="Local gravity, m/s^2.")] = None,
     latitude: Annotated[
         float | None, typer.Option("--latitude", help="Latitude, deg (WGS-84 normal gravity).")
@@ -120,7 +124,9 @@ def plan(
                 )
                 z = conditions.d_optimal_directions(d_optimal, magnitude=mag)
                 source = f"near-D-optimal set of {d_optimal}"
-        pred = conditions.predict(z, sigma=sigma, samples=n_samples, n_sensors=sensors)
+        pred = conditions.predict(
+            z, sigma=sigma, samples=n_samples, n_sensors=sensors, kind=kind.value
+        )
     except UnobservableError as exc:
         fail(f"this plan cannot determine the parameters: {exc}", EXIT_DATA)
     except ValueError as exc:

@@ -38,6 +38,10 @@ def report_command(
         float | None,
         typer.Option("--rate", help="Sample rate in Hz, for recordings with only sample numbers."),
     ] = None,
+    noise: Annotated[
+        Path | None,
+        typer.Option("--noise", help="A noise file (imukit allan) whose Allan deviation to draw."),
+    ] = None,
 ) -> None:
     """Write an HTML report of a calibration (parameters, residuals, rests, Allan)."""
     import imukit
@@ -59,8 +63,18 @@ def report_command(
             rec = read(data, **options)
         except ReadError as exc:
             fail(str(exc), EXIT_USAGE)
+    noise_data = None
+    if noise is not None:
+        import json
+
+        try:
+            noise_data = json.loads(noise.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            fail(f"{noise}: cannot be read as JSON: {exc}")
     try:
-        text = html_report(cal, rec, title=f"imukit report: {calibration.name}", gravity=gravity)
+        text = html_report(
+            cal, rec, title=f"imukit report: {calibration.name}", gravity=gravity, noise=noise_data
+        )
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
     with atomic_text(output) as f:

@@ -25,12 +25,20 @@ from imukit.validate import ValidationError, validate
 @app.command("validate")
 def validate_command(
     calibration: Annotated[Path, typer.Argument(metavar="CAL.json", help="Calibration file.")],
-    recording: Annotated[Path, typer.Argument(metavar="RECORDING.csv", help="CSV t,ax,ay,az,gx,gy,gz.")],
-    from_fraction: Annotated[float, typer.Option(help="Evaluate only rests after this fraction of the recording.")] = 0.0,
-    rate: Annotated[float | None, typer.Option(help="Sample rate, Hz (replaces the t column).")] = None,
+    recording: Annotated[
+        Path, typer.Argument(metavar="RECORDING.csv", help="CSV t,ax,ay,az,gx,gy,gz.")
+    ],
+    from_fraction: Annotated[
+        float, typer.Option(help="Evaluate only rests after this fraction of the recording.")
+    ] = 0.0,
+    rate: Annotated[
+        float | None, typer.Option(help="Sample rate, Hz (replaces the t column).")
+    ] = None,
     time_unit: Annotated[str, typer.Option(help="Unit of the t column: s, ms, us, ns.")] = "s",
     g: Annotated[float | None, typer.Option("--g", help="Local gravity, m/s^2.")] = None,
-    latitude: Annotated[float | None, typer.Option(help="Latitude, deg (for normal gravity).")] = None,
+    latitude: Annotated[
+        float | None, typer.Option(help="Latitude, deg (for normal gravity).")
+    ] = None,
     height: Annotated[float, typer.Option(help="Height, m.")] = 0.0,
 ) -> None:
     """Judge a calibration on (held-out) rests and the motions between them."""
@@ -50,7 +58,9 @@ def validate_command(
         fail(str(exc), EXIT_DATA)
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
-    typer.echo(f"evaluated {len(v.norm_errors)} rests after {100 * from_fraction:.0f} % of the recording")
+    typer.echo(
+        f"evaluated {len(v.norm_errors)} rests after {100 * from_fraction:.0f} % of the recording"
+    )
     for k, (span, e) in enumerate(zip(v.rest_spans, v.norm_errors, strict=True)):
         typer.echo(f"  rest {k:3d} samples {span[0]}-{span[1]}: |a| - g = {1e3 * e:+.3f} mm/s^2")
     typer.echo(f"RMS(|a| - g) = {v.norm_rms:.6g} m/s^2")

@@ -14,7 +14,7 @@ from collections.abc import Callable
 from typing import Any
 
 from imukit.calibration_file import ImuCalibration
-from imukit.export.base import Export
+from imukit.export.base import Export, dropped_sensor_terms
 
 TARGETS: tuple[str, ...] = ("c", "kalibr", "openvins", "px4", "ardupilot", "imucal", "imu_tk")
 
@@ -48,7 +48,11 @@ def export(cal: ImuCalibration, target: str, **options: Any) -> Export:
         ``files``: name suffix -> text (one entry for single-file formats),
         ``warnings``: what the format cannot hold and the error that leaves.
     """
-    return _exporter(target)(cal, **options)
+    result = _exporter(target)(cal, **options)
+    dropped = dropped_sensor_terms(cal, target)
+    if not dropped:
+        return result
+    return Export(result.files, result.warnings + tuple(dropped), result.notes)
 
 
 __all__ = ["TARGETS", "Export", "export"]

@@ -8,6 +8,7 @@ import numpy as np
 
 from imukit._arrays import FloatArray
 from imukit.calibrate.result import Calibration
+from imukit.calibration_file import ImuCalibration
 
 
 @dataclass(frozen=True)
@@ -96,20 +97,51 @@ def require_si(cal: Calibration, target: str) -> None:
 def noise_terms(noise: object, kind: str) -> tuple[float | None, float | None]:
     """(noise density, random walk) of ``kind`` from a file's noise block, worst axis.
 
-    Looks for ``noise[kind]["noise_density"]`` and ``["random_walk"]`` (one value or
-    one per axis, SI). Missing: None.
+    Reads the noise analysis' layout (``imukit.noise``: ``noise["sensors"][kind]
+    ["terms"]["noise_density"]["value"]``, data in SI) or a plain one
+    (``noise[kind]["noise_density"]``, one value or one per axis). Continuous-time
+    SI values; the largest over the axes, as Kalibr takes one number per triad.
+    Missing (or a sensor analysed in other units): None.
     """
     if not isinstance(noise, dict):
         return None, None
-    block = noise.get(kind)
+    sensors = noise.get("sensors")
+    block = sensors.get(kind) if isinstance(sensors, dict) else noise.get(kind)
     if not isinstance(block, dict):
         return None, None
+    si_unit = "m/s^2" if kind == "accelerometer" else "rad/s"
+    if "unit" in block and block["unit"] != si_unit:
+        return None, None
+    terms = block.get("terms", block)
     out: list[float | None] = []
     for key in ("noise_density", "random_walk"):
-        v = block.get(key)
+        v = terms.get(key) if isinstance(terms, dict) else None
+        if isinstance(v, dict):
+            v = v.get("value")
         try:
             arr = np.asarray(v, dtype=np.float64)
-            out.append(float(np.max(arr)) if v is not None and arr.size else None)
         except (TypeError, ValueError):
             out.append(None)
+            continue
+        ok = v is not None and arr.size > 0 and bool(np.all(np.isfinite(arr) & (arr > 0)))
+        out.append(float(np.max(arr)) if ok else None)
     return out[0], out[1]
+
+
+def dropped_sensor_terms(cal: ImuCalibration, target: str) -> list[str]:
+    """Warnings for fitted sensor-level terms (asymmetry, k2, k3, dead zone), which no
+    export target represents: exports carry the linear cluster model only.
+    """
+    out: list[str] = []
+    for kind in cal.kinds:
+        terms = cal[kind].sensor_terms
+        if not terms:
+            continue
+        for i, t in enumerate(terms):
+            names = [n for n in t.fitted if n != "quantum"]
+            if names:
+                out.append(
+                    f"{kind} sensor {i + 1}: sensor-level terms {', '.join(names)} dropped "
+                    f"({target} holds the linear model M, b only)"
+                )
+    return out

@@ -44,7 +44,9 @@ from imukit._arrays import FloatArray
 from imukit.io.errors import ReadError
 from imukit.io.recording import KIND_FIELD, Recording
 from imukit.io.units import (
+    ACCEL_SI,
     COUNTS,
+    GYRO_SI,
     Unit,
     guess_accel_unit,
     guess_gyro_unit,
@@ -170,7 +172,7 @@ def _columns_from_roles(path: Path, roles: Sequence[str], names: Sequence[str]) 
         if c.role == "extra" and w not in ("extra",):
             raise ReadError(
                 path,
-                f"columns=: unknown role {word!r}; use t, sample, ax, ay, az, gx, gy, gz, "
+                f"columns=: unknown role {word!r}; use t, sample, ax, ay, az, gx, gy, gz, extra, "
                 "a1..aN, g1..gN, temp, out_1..out_N, or _ to skip a column",
             )
         c.name = name
@@ -198,6 +200,11 @@ class CsvLayout:
 
 def _split(line: str, delimiter: str | None) -> list[str]:
     return line.split(delimiter) if delimiter is not None else line.split()
+
+
+def _names(line: str, delimiter: str | None) -> list[str]:
+    """Header fields without surrounding spaces and quotes (pandas and spreadsheets quote)."""
+    return [f.strip().strip("\"'").strip() for f in _split(line, delimiter)]
 
 
 def _is_number(s: str) -> bool:
@@ -273,7 +280,7 @@ def sniff(
         _parse_metadata(lines[c], metadata)
     sample = [ln for ln in lines[i : i + SNIFF_LINES] if ln.strip() and not ln.startswith("#")]
     probe_delim = delimiter if delimiter is not None else _detect_delimiter(sample)
-    fields = [f.strip() for f in _split(first, probe_delim)]
+    fields = _names(first, probe_delim)
     header: list[str] | None = None
     if not all(_is_number(f) for f in fields):
         # the first line names the columns when the lines after it are data
@@ -282,10 +289,10 @@ def sniff(
         body = [ln for ln in lines[i + 1 : i + 1 + SNIFF_LINES] if ln.strip()]
         if delimiter is None:
             probe_delim = _detect_delimiter([first, *body]) if body else _detect_delimiter([first])
-            header = [f.strip() for f in _split(first, probe_delim)]
+            header = _names(first, probe_delim)
     elif comments:
         last = lines[comments[-1]].lstrip("#% ").rstrip()
-        cand = [f.strip() for f in _split(last, probe_delim)]
+        cand = _names(last, probe_delim)
         if len(cand) == len(fields) and sum(not _is_number(c) for c in cand) >= 2:
             header = cand
     if data_start >= len(lines) or not any(
@@ -783,6 +790,32 @@ def iter_csv(
         raise ReadError(p, "holds a header but no data rows", line=layout.data_line)
 
 
+def _doubt(q: str, declared: Unit, data: FloatArray, accel_unit: Unit | None) -> str | None:
+    """A warning when the values contradict the unit the file or the flags declare.
+
+    Only the clear cases: an accelerometer said to be in m/s^2 whose median norm is
+    about 1 (g?) or said to be in g with a norm about 9.8, and a gyro in rad/s whose
+    rates are large for rad/s (deg/s?).
+    """
+    if q == "accel":
+        guess, why = guess_accel_unit(data)
+        clear = guess.name in ("g", ACCEL_SI) and "assumed" not in why
+    else:
+        # only the clear case: sustained rates above 10 rad/s (573 deg/s); a moving rad/s
+        # gyro may well have a median rate above the resting threshold of the guess
+        guess, why = guess_gyro_unit(data, accel_unit)
+        norms = np.linalg.norm(data[:, :3], axis=1)
+        norms = norms[np.isfinite(norms)]
+        p99 = float(np.percentile(norms, 99)) if norms.size else 0.0
+        clear = guess.name == "deg/s" and declared.name == GYRO_SI and p99 > 10.0
+    if not clear or guess.name == declared.name or declared.name == COUNTS:
+        return None
+    return (
+        f"{q} is declared in {declared.name} but the values look like {guess.name} ({why}); "
+        "check the unit"
+    )
+
+
 def _chunk(
     p: Path,
     layout: CsvLayout,
@@ -826,6 +859,9 @@ def _chunk(
                 found[q] = f"guessed {u.name}"
             else:
                 found[q] = u.name
+                doubt = _doubt(q, u, data, units_final.get("accel"))
+                if doubt:
+                    warnings.append(doubt)
             units_final[q] = u
         if plan.temperature is not None:
             u = plan.units.get("temperature")

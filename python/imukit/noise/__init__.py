@@ -6,8 +6,10 @@
   bias instability, random walk, ramp (and an optional Gauss-Markov term), in SI
   continuous-time units, each with its std;
 - :mod:`imukit.noise.units`: the units people use, both ways;
-- :func:`save_noise` / :func:`load_noise` (the ``imukit.noise`` JSON),
-  :func:`to_calibration_block`, :func:`to_kalibr`;
+- :func:`save_noise` / :func:`load_noise` (the ``imukit.noise`` JSON, one
+  :class:`SensorNoise` per sensor), :func:`to_calibration_block` (the noise
+  block of the calibration file), :func:`to_kalibr` (the four noise fields of
+  Kalibr's ``imu.yaml``; ``imukit export noise.json --to kalibr`` calls it);
 - :func:`plot_allan` (matplotlib, imported on use).
 """
 
@@ -23,8 +25,12 @@ from imukit.noise.allan import (
     edf,
 )
 from imukit.noise.noise_file import (
+    KalibrNoise,
     NoiseFile,
+    NoiseFileError,
+    SensorNoise,
     load_noise,
+    noise_from_dict,
     save_noise,
     to_calibration_block,
     to_kalibr,
@@ -35,8 +41,11 @@ from imukit.noise.terms import NoiseTerms, SlopeReadoffs, fit, term_units
 __all__ = [
     "AllanResult",
     "AllanStream",
+    "KalibrNoise",
     "NoiseFile",
+    "NoiseFileError",
     "NoiseTerms",
+    "SensorNoise",
     "SlopeReadoffs",
     "allan",
     "allan_stream",
@@ -44,6 +53,7 @@ __all__ = [
     "edf",
     "fit",
     "load_noise",
+    "noise_from_dict",
     "plot_allan",
     "save_noise",
     "term_units",

@@ -11,7 +11,7 @@ Confidence intervals: at each tau the dominant noise type is taken from a quick
 non-negative fit of the five-term model (quantization -> white phase, noise density
 -> white rate, bias instability -> flicker rate, random walk and ramp -> random-walk
 rate), its equivalent degrees of freedom (EDF) from NIST SP 1065 (Table 5 for
-overlapping and, as an approximation, modified; Table 11 for total), and the
+overlapping, Table 11 for total) or Greenhall (2004) for modified, and the
 interval from the chi-square law: ``sigma^2 edf / chi2_{(1+c)/2} <= sigma^2_true
 <= sigma^2 edf / chi2_{(1-c)/2}``.
 """
@@ -19,6 +19,8 @@ interval from the chi-square law: ``sigma^2 edf / chi2_{(1+c)/2} <= sigma^2_true
 from __future__ import annotations
 
 import math
+import os
+import tempfile
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal
@@ -43,6 +45,8 @@ LOG_TAUS_PER_DECADE = 10
 """Points per decade of ``taus="log"``."""
 ONE_SIGMA = 0.682689492137086
 """Default confidence level of ``lo``/``hi``: the probability within one sigma."""
+DEFAULT_MEMORY = float(64 << 20)
+"""Bytes the streaming ring may take before long taus go through a file."""
 _MAX_WORK = 5e10
 """Refuse tau sets whose sums would cost more terms than this (hours of run time)."""
 
@@ -103,11 +107,9 @@ def averaging_factors(
         if taus == "octave":
             ms = 2 ** np.arange(int(math.log2(limit)) + 1)
         elif taus == "decade":
-            ms = np.array(
-                [k * 10**d for d in range(int(math.log10(limit)) + 1) for k in (1, 2, 4)]
-            )
+            ms = np.array([k * 10**d for d in range(int(math.log10(limit)) + 1) for k in (1, 2, 4)])
         elif taus == "log":
-            count = int(math.ceil(LOG_TAUS_PER_DECADE * math.log10(limit))) + 1
+            count = math.ceil(LOG_TAUS_PER_DECADE * math.log10(limit)) + 1
             ms = np.unique(np.round(np.geomspace(1.0, limit, count)))
         elif taus == "all":
             ms = np.arange(1, limit + 1)
@@ -120,7 +122,9 @@ def averaging_factors(
     else:
         tau = as_float_array("taus", taus, allow_nan=False)
         if tau.ndim != 1 or tau.size == 0:
-            raise ValueError(f"taus must be a non-empty 1-D array of seconds; got shape {tau.shape}")
+            raise ValueError(
+                f"taus must be a non-empty 1-D array of seconds; got shape {tau.shape}"
+            )
         m = np.round(tau * rate)
         short = tau[m < 1]
         if short.size:
@@ -161,9 +165,9 @@ def edf(n_samples: int, m: IntArray, alpha: Any, method: str) -> FloatArray:
         0 white rate (noise density), -1 flicker rate (bias instability),
         -2 random-walk rate (random walk, ramp).
     method
-        ``"overlapping"`` and ``"modified"`` use NIST SP 1065 Table 5 (exact for
-        overlapping, an approximation for modified, whose EDF is somewhat lower);
-        ``"total"`` uses SP 1065 Table 11 (``b T/tau - c``) for rate noises.
+        ``"overlapping"`` uses NIST SP 1065 Table 5, ``"modified"`` Greenhall's
+        (2004) algorithm, ``"total"`` SP 1065 Table 11 (``b T/tau - c``) for rate
+        noises and Table 5 for white phase.
 
     Returns
     -------
@@ -195,12 +199,88 @@ def edf(n_samples: int, m: IntArray, alpha: Any, method: str) -> FloatArray:
             white_rate = 1.50 * ratio
             flicker_rate = 1.17 * ratio - 0.22
             walk_rate = 0.93 * ratio - 0.36
+    if method == "modified":
+        flat_m = mm.ravel()
+        flat_a = a.ravel()
+        cache: dict[tuple[int, int], float] = {}
+        for i, (mi, ai) in enumerate(zip(flat_m, flat_a, strict=True)):
+            key = (int(mi), int(ai))
+            if key not in cache:
+                cache[key] = edf_modified(n_samples, *key)
+            out.ravel()[i] = cache[key]
+        return np.maximum(np.where(np.isfinite(out), out, 1.0), 1.0)
     out[a == WHITE_PHASE] = white_phase[a == WHITE_PHASE]
     out[a == WHITE_RATE] = white_rate[a == WHITE_RATE]
     out[a == FLICKER_RATE] = flicker_rate[a == FLICKER_RATE]
     out[a == RANDOM_WALK_RATE] = walk_rate[a == RANDOM_WALK_RATE]
     out = np.where(np.isfinite(out), out, 1.0)
     return np.maximum(out, 1.0)
+
+
+# Greenhall (2004), "Uncertainty of stability variances based on finite
+# differences", Table 1: (a0, a1) of the large-r EDF of the modified Allan
+# variance (d = 2) by alpha, for 1/edf = (a0 - a1/r)/r.
+_GREENHALL_TABLE1_D2 = {
+    2: (7.0 / 9.0, 0.5),
+    1: (0.997, 0.616),
+    0: (1.033, 0.607),
+    -1: (1.048, 0.534),
+    -2: (1.302, 0.535),
+}
+_GREENHALL_J_MAX = 100
+
+
+def _greenhall_sw(t: float, alpha: int) -> float:
+    """Greenhall eq. (7): the generalised autocovariance kernel of f^alpha noise."""
+    if alpha in (1, -1, -3):
+        return 0.0 if t == 0 else t ** (3 - alpha) * math.log(abs(t))
+    return -abs(t) if alpha == 2 else abs(t) ** (3 - alpha)
+
+
+def _greenhall_sz(t: float, alpha: int) -> float:
+    """Greenhall eqs. (8)-(9) for the modified Allan variance (F = 1, d = 2)."""
+
+    def sx(u: float) -> float:
+        return (
+            2.0 * _greenhall_sw(u, alpha)
+            - _greenhall_sw(u - 1.0, alpha)
+            - _greenhall_sw(u + 1.0, alpha)
+        )
+
+    return 6 * sx(t) - 4 * sx(t - 1) - 4 * sx(t + 1) + sx(t - 2) + sx(t + 2)
+
+
+def _greenhall_basic_sum(big_j: float, big_m: float, stride: float, alpha: int) -> float:
+    """Greenhall eq. (10)."""
+    total = _greenhall_sz(0.0, alpha) ** 2
+    total += (1 - big_j / big_m) * _greenhall_sz(big_j / stride, alpha) ** 2
+    for j in range(1, int(big_j)):
+        total += 2 * (1 - j / big_m) * _greenhall_sz(j / stride, alpha) ** 2
+    return total
+
+
+def edf_modified(n_samples: int, m: int, alpha: int) -> float:
+    """EDF of the overlapping modified Allan variance (Greenhall 2004, case 1).
+
+    ``n_samples`` rate samples (``n_samples + 1`` phase points), factor ``m``,
+    frequency-noise exponent ``alpha`` in 2..-2.
+    """
+    big_n = n_samples + 1
+    big_m = 1.0 + math.floor(big_n - 3 * m)  # M = 1 + floor(S (N - L) / m), S = m, L = 3m
+    if big_m < 1:
+        return 1.0
+    big_j = min(big_m, 3.0 * m)
+    r = big_m / m
+    sz0 = _greenhall_sz(0.0, alpha)
+    if big_j <= _GREENHALL_J_MAX:
+        inv = _greenhall_basic_sum(big_j, big_m, m, alpha) / (sz0**2 * big_m)
+    elif r > 3:
+        a0, a1 = _GREENHALL_TABLE1_D2[alpha]
+        inv = (a0 - a1 / r) / r
+    else:
+        j_max = float(_GREENHALL_J_MAX)
+        inv = _greenhall_basic_sum(j_max, j_max, j_max / r, alpha) / (sz0**2 * j_max)
+    return 1.0 / inv
 
 
 def model_columns(tau: FloatArray) -> FloatArray:
@@ -409,9 +489,13 @@ def allan(
 class AllanStream:
     """Allan deviation of a recording too long for memory, fed chunk by chunk.
 
-    Memory is ``(2 m_max + 65536)`` floats per axis (``3 m_max`` for modified),
-    set by the longest tau and never by the number of samples; the result equals
-    :func:`allan` on the concatenated chunks.
+    Memory is bounded by ``memory`` bytes whatever the length of the recording.
+    The core keeps a ring of ``2 m + 65536`` cumulative sums per axis
+    (``3 m`` for modified) for every tau whose ring fits in ``memory``; the
+    cumulative sums of longer taus go to a temporary file in ``spill_dir`` and
+    are summed from it, block by block, in :meth:`result`. The values equal
+    :func:`allan` on the concatenated chunks (bit for bit for the ring's taus, to
+    ~1e-14 relative for the file's).
 
     Parameters
     ----------
@@ -425,6 +509,10 @@ class AllanStream:
         As in :func:`allan`.
     n_samples
         Expected samples per axis (needed with a tau keyword).
+    memory
+        Bytes the ring may take (default 64 MiB).
+    spill_dir
+        Directory of the temporary file (default the system's temporary directory).
 
     Examples
     --------
@@ -443,8 +531,12 @@ class AllanStream:
         confidence: float = ONE_SIGMA,
         unit: str | None = None,
         n_samples: int | None = None,
+        memory: float = DEFAULT_MEMORY,
+        spill_dir: str | None = None,
     ) -> None:
         self._rate, self._confidence = _check_common(rate, confidence)
+        self._memory = finite_scalar("memory", memory, minimum=0.0)
+        self._spill_dir = spill_dir
         self._method = _check_method(method)
         self._unit = unit
         self._explicit = not isinstance(taus, str)
@@ -464,6 +556,9 @@ class AllanStream:
             self._ms = averaging_factors(int(n_samples), self._rate, taus, self._method)
         self._core: _core.AllanAccumulatorCore | None = None
         self._axes: int | None = None
+        self._ring_ms = self._ms
+        self._file_ms = self._ms[:0]
+        self._spill: _CumulativeFile | None = None
 
     @property
     def samples(self) -> int:
@@ -475,21 +570,44 @@ class AllanStream:
         arr = _as_samples("chunk", chunk)
         if self._core is None:
             self._axes = arr.shape[1]
-            self._core = _core.AllanAccumulatorCore(
-                [int(v) for v in self._ms], self._axes, self._method
-            )
+            self._start(self._axes)
         elif arr.shape[1] != self._axes:
             raise ValueError(
                 f"chunk must have {self._axes} axes like the first chunk; got shape {arr.shape}"
             )
+        assert self._core is not None
         if arr.shape[0]:
             self._core.update(arr)
+            self._drain()
+
+    def _start(self, axes: int) -> None:
+        # Ring floats per axis: span (2m, or 3m for modified) + one processing step.
+        span = 3.0 if self._method == "modified" else 2.0
+        ring_bytes = 8.0 * axes * (span * self._ms + 65_537)
+        fits = ring_bytes <= self._memory
+        fits[0] = True  # the shortest tau always runs in the core
+        self._ring_ms, self._file_ms = self._ms[fits], self._ms[~fits]
+        self._core = _core.AllanAccumulatorCore([int(v) for v in self._ring_ms], axes, self._method)
+        if self._file_ms.size:
+            self._core.keep_cumulative(True)
+            self._spill = _CumulativeFile(axes, self._spill_dir)
+
+    def _drain(self) -> None:
+        if self._spill is not None and self._core is not None:
+            block = self._core.take_cumulative()
+            if block.size:
+                self._spill.append(block)
 
     def result(self) -> AllanResult:
         """The Allan deviation of everything fed so far."""
         if self._core is None:
             raise ValueError("no samples fed: call update(chunk) first")
         avar, n_terms, samples = self._core.result()
+        self._drain()
+        if self._spill is not None:
+            file_avar, file_terms = self._spill.allan_variance(self._file_ms, self._method)
+            avar = np.vstack([avar, file_avar])
+            n_terms = np.concatenate([n_terms, file_terms])
         ok = n_terms >= 2
         if self._explicit and not np.all(ok):
             bad = int(self._ms[~ok].max())
@@ -515,6 +633,135 @@ class AllanStream:
             confidence=self._confidence,
             unit=self._unit,
         )
+
+
+class _CumulativeFile:
+    """Cumulative sums S (rows, axes) in a temporary file (deleted on close), read
+    back a block at a time for the taus too long for the core's ring.
+    """
+
+    BLOCK = 1 << 18
+
+    def __init__(self, axes: int, directory: str | None) -> None:
+        self._f = tempfile.TemporaryFile(dir=directory)
+        self.axes = axes
+        self.rows = 0
+
+    def append(self, block: FloatArray) -> None:
+        self._f.seek(0, os.SEEK_END)
+        np.ascontiguousarray(block, dtype=np.float64).tofile(self._f)
+        self.rows += block.shape[0]
+
+    def read(self, start: int, count: int) -> FloatArray:
+        self._f.seek(8 * self.axes * start)
+        out = np.fromfile(self._f, dtype=np.float64, count=count * self.axes)
+        return out.reshape(count, self.axes)
+
+    def _sum(self, lo: int, hi: int, blocks: Any) -> FloatArray:
+        """Compensated total over [lo, hi) of the core's block sums."""
+        parts: list[FloatArray] = []
+        for i0 in range(lo, hi, self.BLOCK):
+            i1 = min(i0 + self.BLOCK, hi)
+            parts.append(_core.second_difference_squares(*blocks(i0, i1)))
+        if not parts:
+            return np.zeros(self.axes)
+        stack = np.array(parts)
+        return np.array([math.fsum(stack[:, a]) for a in range(self.axes)])
+
+    def allan_variance(self, ms: IntArray, method: str) -> tuple[FloatArray, IntArray]:
+        """(len(ms), axes) variance and term counts, as the core computes them."""
+        n = self.rows  # N = samples + 1 cumulative values
+        avar = np.full((len(ms), self.axes), np.nan)
+        terms = np.zeros(len(ms), dtype=np.int64)
+        last = self.read(n - 1, 1)[0] if n else np.zeros(self.axes)
+        for k, m in enumerate(int(v) for v in ms):
+            if method == "modified":
+                if n + 1 - 3 * m >= 2:
+                    avar[k], terms[k] = self._modified(m)
+                continue
+            if n - 2 * m < 2:
+                continue
+            total = self._sum(
+                2 * m,
+                n,
+                lambda i0, i1, m=m: (
+                    self.read(i0, i1 - i0),
+                    self.read(i0 - m, i1 - i0),
+                    self.read(i0 - 2 * m, i1 - i0),
+                ),
+            )
+            if method == "total":
+                # Reflected terms, centre i: at the start -S_{m-i} - 2 S_i + S_{i+m}
+                # (i in [1, m-1]); at the end S_{i-m} - 2 S_i + 2 S_{N-1} - S_{2N-2-i-m}.
+                left = self._sum(
+                    1,
+                    m,
+                    lambda i0, i1, m=m: (
+                        self.read(i0 + m, i1 - i0),
+                        self.read(i0, i1 - i0),
+                        -self.read(m - i1 + 1, i1 - i0)[::-1],
+                    ),
+                )
+                right = self._sum(
+                    n - m,
+                    n - 1,
+                    lambda i0, i1, m=m: (
+                        self.read(i0 - m, i1 - i0),
+                        self.read(i0, i1 - i0),
+                        2.0 * last - self.read(2 * n - 1 - m - i1, i1 - i0)[::-1],
+                    ),
+                )
+                count = n - 2
+                avar[k] = (total + left + right) / (2.0 * m * m * count)
+            else:
+                count = n - 2 * m
+                avar[k] = total / (2.0 * m * m * count)
+            terms[k] = count
+        return avar, terms
+
+    def _window(self, j: int, m: int) -> FloatArray:
+        """v_j = sum_{i=j}^{j+m-1} (S_{i+2m} - 2 S_{i+m} + S_i), per axis."""
+        parts = [
+            _core.second_difference_sums(
+                self.read(i0 + 2 * m, i1 - i0), self.read(i0 + m, i1 - i0), self.read(i0, i1 - i0)
+            )
+            for i0 in range(j, j + m, self.BLOCK)
+            for i1 in (min(i0 + self.BLOCK, j + m),)
+        ]
+        stack = np.array(parts)
+        return np.array([math.fsum(stack[:, a]) for a in range(self.axes)])
+
+    def _modified(self, m: int) -> tuple[FloatArray, int]:
+        """Modified variance at factor m by the core's recursion.
+
+        v is recomputed directly at the same indices as in the ring (every
+        max(4096, 8m) terms), so rounding cannot accumulate.
+        """
+        n = self.rows
+        last = n - 3 * m  # last term index j
+        resync = max(4096, 8 * m)
+        parts: list[FloatArray] = []
+        j = 0
+        while j <= last:
+            v = self._window(j, m)
+            parts.append(v * v)
+            j_end = min(j + resync, last + 1)
+            for k0 in range(j + 1, j_end, self.BLOCK):
+                k1 = min(k0 + self.BLOCK, j_end)
+                t0, length = k0 + 3 * m - 1, k1 - k0
+                sums, v = _core.modified_recursion(
+                    self.read(t0, length),
+                    self.read(t0 - m, length),
+                    self.read(t0 - 2 * m, length),
+                    self.read(t0 - 3 * m, length),
+                    [float(x) for x in v],
+                )
+                parts.append(sums)
+            j = j_end
+        stack = np.array(parts)
+        total = np.array([math.fsum(stack[:, a]) for a in range(self.axes)])
+        count = last + 1
+        return total / (2.0 * float(m) ** 4 * count), count
 
 
 def allan_stream(

@@ -16,6 +16,8 @@ import re
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
+
 import numpy as np
 import numpy.typing as npt
 
@@ -62,9 +64,7 @@ class CsvTable:
             return self.names.index(name)
         if name.isdigit() and int(name) < len(self.names):
             return int(name)
-        raise CsvError(
-            f"{self.path}: no column {name!r}; the columns are {', '.join(self.names)}"
-        )
+        raise CsvError(f"{self.path}: no column {name!r}; the columns are {', '.join(self.names)}")
 
 
 def _split(line: str, delimiter: str | None) -> list[str]:
@@ -135,9 +135,7 @@ def open_table(path: str | Path) -> CsvTable:
             raise CsvError(f"{p}: a header but no data rows")
         ncols = len(_split(head[i], delim))
         if ncols != len(names):
-            raise CsvError(
-                f"{p}: the header has {len(names)} columns, line {i + 1} has {ncols}"
-            )
+            raise CsvError(f"{p}: the header has {len(names)} columns, line {i + 1} has {ncols}")
     else:
         names = tuple(f"col{k}" for k in range(len(fields)))
         if comments and len(_split(comments[-1], delim)) == len(fields):
@@ -187,7 +185,7 @@ def _parse(
     table: CsvTable, lines: list[str], columns: Sequence[int], dtype: type, line_no: int
 ) -> npt.NDArray[np.float64]:
     try:
-        out = np.loadtxt(
+        out: npt.NDArray[Any] = np.loadtxt(
             lines, delimiter=table.delimiter, usecols=list(columns), ndmin=2, dtype=dtype
         )
     except ValueError as exc:

@@ -16,7 +16,8 @@ by imukit; ``null`` for a value that could not be estimated; never NaN)::
           "terms": {"noise_density": {"value": [...], "std": [...], "unit": "rad/s/sqrt(Hz)"},
                     "quantization", "bias_instability", "random_walk", "ramp",
                     "gauss_markov_sigma", "correlation_time": same form},
-          "readoff": {"noise_density": {"value": [...], "unit": ...}, "bias_instability", "random_walk"},
+          "readoff": {"noise_density": {"value": [...], "unit": ...},
+                      "bias_instability", "random_walk"},
           "discrete": {"rate_hz": 200.0,
                        "white_noise_std": {"value": [...], "unit": "rad/s"},
                        "random_walk_step_std": {"value": [...], "unit": "rad/s"}},
@@ -53,9 +54,7 @@ from imukit.noise.terms import TERMS, NoiseTerms, SlopeReadoffs, term_units
 
 FORMAT = "imukit.noise"
 VERSION = 1
-MODEL = (
-    "sigma^2(tau) = 3 Q^2/tau^2 + N^2/tau + (2 ln2/pi) B^2 + K^2 tau/3 + R^2 tau^2/2"
-)
+MODEL = "sigma^2(tau) = 3 Q^2/tau^2 + N^2/tau + (2 ln2/pi) B^2 + K^2 tau/3 + R^2 tau^2/2"
 _ALL_TERMS = (*TERMS, "gauss_markov_sigma", "correlation_time")
 KALIBR_FIELDS = (
     "accelerometer_noise_density",
@@ -313,7 +312,8 @@ def to_calibration_block(noise: NoiseFile) -> dict[str, Any]:
     """The ``"noise"`` block of the calibration file (``imukit.calibration_file``).
 
     The same object as the noise file without the Allan curves (terms, units,
-    read-offs and discrete-time values), JSON-ready, no NaN.
+    read-offs and discrete-time values), JSON-ready, no NaN; read it back with
+    :func:`noise_from_dict`.
     """
     return noise.to_dict(curves=False)
 
@@ -337,7 +337,7 @@ def _kalibr_value(noise: NoiseFile, sensor: str, term: str) -> float:
     bad = [i for i, v in enumerate(values) if not (math.isfinite(v) and v > 0)]
     if bad:
         names = ", ".join(s.axes[i] if i < len(s.axes) else str(i) for i in bad)
-        lo, hi = s.terms.tau_range
+        hi = s.terms.tau_range[1]
         why = (
             "the record is too short to see a random walk (longest tau "
             f"{hi:g} s): record longer (hours) or set it from the datasheet"
@@ -351,7 +351,8 @@ def _kalibr_value(noise: NoiseFile, sensor: str, term: str) -> float:
 
 class KalibrNoise(dict[str, float]):
     """The four Kalibr noise fields (a dict); ``str()`` / :meth:`to_yaml` give the
-    ``imu.yaml`` text, with ``rostopic`` and ``update_rate`` when they were given."""
+    ``imu.yaml`` text, with ``rostopic`` and ``update_rate`` when they were given.
+    """
 
     rostopic: str | None = None
     update_rate: float | None = None

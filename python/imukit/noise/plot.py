@@ -143,16 +143,22 @@ def plot_allan(
             if theta[j] <= 0:
                 continue
             ax.loglog(fine, k * np.sqrt(cols[:, j] * theta[j]), ":", color=c, lw=1.0)
-            value = float(units.convert(getattr(terms, name)[a], terms.units()[name],
-                                        legend_units[name]))
+            value = float(
+                units.convert(getattr(terms, name)[a], terms.units()[name], legend_units[name])
+            )
             parts.append(f"{_SYMBOL[name]}={value:.3g} {legend_units[name]}")
         if math.isfinite(terms.correlation_time[a]) and terms.gauss_markov_sigma[a] > 0:
             gm = terms.gauss_markov_sigma[a] ** 2 * gauss_markov_column(
                 fine, float(terms.correlation_time[a])
             )
             ax.loglog(fine, k * np.sqrt(gm), "-.", color=c, lw=1.0)
-            sig = float(units.convert(terms.gauss_markov_sigma[a], terms.units()[
-                "gauss_markov_sigma"], legend_units["gauss_markov_sigma"]))
+            sig = float(
+                units.convert(
+                    terms.gauss_markov_sigma[a],
+                    terms.units()["gauss_markov_sigma"],
+                    legend_units["gauss_markov_sigma"],
+                )
+            )
             parts.append(
                 f"GM sigma={sig:.3g} {legend_units['gauss_markov_sigma']}, "
                 f"T={terms.correlation_time[a]:.3g} s"

@@ -27,16 +27,33 @@ Gauss-Markov term of steady-state std ``sigma`` and correlation time ``T``::
 (white-like N^2 = 2 sigma^2 T beyond T, random-walk-like K^2 = 2 sigma^2/T below),
 profiled over log T.
 
-Allan variances at neighbouring taus share samples and are strongly correlated
-(adjacent octaves ~0.5 for white noise, ~0.9 for random walk), so the fit is a
-generalised least squares with covariance ``D R D``: ``D`` the model-based std of
-each point, ``R_ij = (tau_i/tau_j)^p`` with ``p`` by dominant noise type (1 white,
-0.6 flicker, 0.3 random walk; from Monte Carlo). Uncertainty: the covariance of
-``theta`` is ``(A^T C^-1 A)^-1`` on the terms the fit leaves free, scaled up by
-the reduced chi-square when it exceeds one. A term ``X = sqrt(theta)``
-gets ``std = sqrt(theta + s) - sqrt(theta)`` with ``s`` the std of ``theta``: the
-delta-method ``s / 2X`` for a well-determined term, and the one-sided bound
-``sqrt(s)`` for a term fitted at zero.
+Model selection: noise density and random walk are always fitted; quantization,
+bias instability and ramp (and nothing else) are dropped, one at a time, when
+removing them raises chi-square by less than ``SIGNIFICANCE^2 = 4``: on a
+record of a few thousand seconds a random walk, a ramp and a flicker floor look
+alike over the last taus, and a term the data does not need would bias the others
+at the non-negativity bound.
+
+Uncertainty: Allan variances at neighbouring taus share samples and are strongly
+correlated (adjacent octaves ~0.5 for white noise, ~0.9 for random walk), which a
+weighted fit ignores. The covariance of ``theta`` is therefore the sandwich
+``(A^T W A)^-1 A^T W C W A (A^T W A)^-1`` with the point covariance ``C = D R D``:
+``D`` the model-based std of each point, ``R_ij = (tau_i/tau_j)^p`` (tau_i < tau_j),
+``p`` by dominant noise type (1 white, 0.6 flicker, 0.3 random walk; measured by
+Monte Carlo), scaled up by the reduced chi-square when it exceeds one. (A
+generalised least squares with that ``C`` would be the efficient estimator, but
+with relative errors on strongly correlated points it lands below the data:
+Peelle's puzzle.) A term ``X = sqrt(theta)`` gets ``std = sqrt(theta + s) -
+sqrt(theta)`` with ``s`` the std of ``theta``: the delta-method ``s / 2X`` for a
+well-determined term, the one-sided bound ``sqrt(s)`` for a term fitted at zero.
+The correlation time of the Gauss-Markov term gets its std from the curvature of
+chi-square in log T (the other terms' std are conditional on T).
+
+Monte Carlo (tests/test_noise_terms.py and 40-seed runs): noise density within
+its std as a Gaussian should be (rms z ~1.05); random walk rms z ~1.2 with a
+-0.4 std bias when it is seen over several octaves, worse (rms z ~1.5-1.9) when
+only the last two or three taus show it, as the chi-square of those points has
+a few degrees of freedom.
 """
 
 from __future__ import annotations
@@ -65,7 +82,6 @@ TERMS: tuple[str, ...] = (
 
 BIAS_INSTABILITY_FACTOR = math.sqrt(2.0 * math.log(2.0) / math.pi)
 """0.664: the Allan deviation floor of flicker noise is 0.664 B."""
-
 
 
 def term_units(unit: str | None) -> dict[str, str]:
@@ -227,11 +243,12 @@ def gauss_markov_column(tau: FloatArray, corr_time: float) -> FloatArray:
 def correlation_exponent(alpha: IntArray) -> FloatArray:
     """Exponent p of the correlation ``(tau_i/tau_j)^p`` (tau_i < tau_j) between
     overlapping Allan variances, by dominant noise type (Monte Carlo on white and
-    random-walk rate noise: adjacent octaves correlate ~0.5 and ~0.88)."""
+    random-walk rate noise: adjacent octaves correlate ~0.5 and ~0.88).
+    """
     a = np.asarray(alpha)
-    return np.select(
-        [a >= WHITE_RATE, a == FLICKER_RATE], [1.0, 0.6], default=0.3
-    ).astype(np.float64)
+    return np.select([a >= WHITE_RATE, a == FLICKER_RATE], [1.0, 0.6], default=0.3).astype(
+        np.float64
+    )
 
 
 def _correlation(tau: FloatArray, p: FloatArray) -> FloatArray:
@@ -241,14 +258,22 @@ def _correlation(tau: FloatArray, p: FloatArray) -> FloatArray:
     # Mixed exponents need not give a positive definite matrix: clip its spectrum.
     w, v = np.linalg.eigh(r)
     w = np.maximum(w, 1e-6 * float(w.max()))
-    return (v * w) @ v.T
+    return np.asarray((v * w) @ v.T, dtype=np.float64)
 
 
 SIGNIFICANCE = 2.0
-"""A term whose square is below this many of its std is dropped from the model
-(one at a time, least significant first) and the rest refitted: a term the data
-cannot see would otherwise take a share of its neighbours' slope at the
-non-negativity bound and bias them."""
+"""A term whose removal raises the fit's chi-square by less than SIGNIFICANCE^2 is
+dropped from the model (the one that costs least first) and the rest refitted: a
+term the data cannot see would otherwise take a share of its neighbours' slope
+at the non-negativity bound and bias them (a bias instability floor eating a
+short record's random walk, a quantization term eating the noise density)."""
+
+
+ALWAYS_FITTED = (1, 3)
+"""Columns never eliminated: noise density and random walk, present in every
+inertial sensor (and the two values filters need). Quantization, bias
+instability and ramp enter only when the data asks for them: on a short record a
+random walk, a ramp and a flicker floor look alike over the last few taus."""
 
 
 def _fit_terms(
@@ -259,27 +284,48 @@ def _fit_terms(
     p: FloatArray,
     keep: tuple[int, ...] = (),
 ) -> tuple[FloatArray, FloatArray, float]:
-    """:func:`_weighted_nnls` with backward elimination of insignificant terms."""
+    """:func:`_weighted_nnls` with backward elimination of terms the data does not need."""
+    corr = _correlation(tau, p)
     active = np.ones(cols.shape[1], dtype=bool)
+
+    def solve(mask: FloatArray) -> tuple[FloatArray, FloatArray, float, float]:
+        theta_m, cov_m, chi2_red = _weighted_nnls(cols[:, mask], tau, avar, dof, p, corr)
+        free = int(np.sum(theta_m > 0))
+        return theta_m, cov_m, chi2_red, chi2_red * max(len(avar) - free, 1)
+
+    theta_a, cov_a, chi2_red, chi2 = solve(active)
     while True:
-        theta_a, cov_a, chi2_red = _weighted_nnls(cols[:, active], tau, avar, dof, p)
         theta = np.zeros(cols.shape[1])
         theta[active] = theta_a
-        z = np.full(cols.shape[1], np.inf)
-        sd = np.sqrt(np.diag(cov_a))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            z[active] = np.where(sd > 0, theta_a / sd, np.inf)
-        z[list(keep)] = np.inf
-        j = int(np.argmin(z))
-        if z[j] >= SIGNIFICANCE or active.sum() <= 1:
+        # Terms at zero cost nothing to drop; then the cheapest of the others.
+        candidates = [j for j in np.flatnonzero(active) if j not in keep]
+        if len(candidates) == 0 or active.sum() <= 1:
+            break
+        at_zero = [j for j in candidates if theta[j] == 0.0]
+        if at_zero:
+            active[at_zero] = False
+            theta_a, cov_a, chi2_red, chi2 = solve(active)
+            continue
+        best = None
+        for j in candidates:
+            trial = active.copy()
+            trial[j] = False
+            result = solve(trial)
+            if best is None or result[3] < best[1][3]:
+                best = (j, result)
+        assert best is not None
+        j, result = best
+        if result[3] - chi2 >= SIGNIFICANCE**2:
             break
         active[j] = False
-    # Dropped terms: their one-sided std against the final model.
+        theta_a, cov_a, chi2_red, chi2 = result
+    theta = np.zeros(cols.shape[1])
+    theta[active] = theta_a
     cov = np.zeros((cols.shape[1], cols.shape[1]))
     cov[np.ix_(active, active)] = cov_a
+    # Dropped terms: their one-sided std against the final model.
     model = np.maximum(cols @ theta, 1e-300)
     sdp = model * np.sqrt(2.0 / dof)
-    corr = _correlation(tau, p)
     for j in np.flatnonzero(~active):
         col = cols[:, j] / sdp
         cc = float(col @ col)
@@ -293,9 +339,10 @@ def _weighted_nnls(
     avar: FloatArray,
     dof: FloatArray,
     p: FloatArray,
+    corr: FloatArray | None = None,
     iterations: int = 4,
 ) -> tuple[FloatArray, FloatArray, float]:
-    """theta >= 0, its covariance and the reduced chi-square of the weighted fit.
+    """Fit theta >= 0; return it, its covariance and the fit's reduced chi-square.
 
     The fit weights each point by its own model-based std (a diagonal weighted
     least squares: a generalised least squares on strongly correlated points with
@@ -307,7 +354,20 @@ def _weighted_nnls(
     theta = np.zeros(cols.shape[1])
     for _ in range(iterations):
         sd = np.maximum(model, 1e-300) * np.sqrt(2.0 / dof)
-        theta = optimize.nnls(cols / sd[:, None], avar / sd, maxiter=50 * cols.shape[1])[0]
+        aw = cols / sd[:, None]
+        # Unit-norm columns: the raw ones span ~20 orders of magnitude.
+        norms = np.linalg.norm(aw, axis=0)
+        norms[norms == 0] = 1.0
+        scaled = aw / norms
+        beta = optimize.nnls(scaled, avar / sd, maxiter=50 * cols.shape[1])[0]
+        # Polish the free set with an orthogonal least squares (nnls works on the
+        # normal equations and loses digits on these ill-conditioned columns).
+        free = beta > 0
+        if np.any(free):
+            polished = np.linalg.lstsq(scaled[:, free], avar / sd, rcond=None)[0]
+            if np.all(polished > 0):
+                beta[free] = polished
+        theta = beta / norms
         new_model = cols @ theta
         if not np.all(new_model > 0):
             break
@@ -315,7 +375,8 @@ def _weighted_nnls(
     sd = np.maximum(model, 1e-300) * np.sqrt(2.0 / dof)
     aw = cols / sd[:, None]
     resid = (avar - cols @ theta) / sd
-    corr = _correlation(tau, p)
+    if corr is None:
+        corr = _correlation(tau, p)
     free = theta > 0
     k = int(free.sum())
     # Effective number of independent points: the trace-based count of a
@@ -350,7 +411,7 @@ def _fit_gauss_markov(
         return np.column_stack([base, gauss_markov_column(tau, math.exp(log_t))])
 
     def solve(log_t: float) -> tuple[FloatArray, FloatArray, float]:
-        return _fit_terms(columns(log_t), tau, avar, dof, p, keep=(5,))
+        return _fit_terms(columns(log_t), tau, avar, dof, p, keep=(*ALWAYS_FITTED, 5))
 
     def cost(log_t: float) -> float:
         # The profile runs on the full model (no elimination): smooth in log T.
@@ -408,9 +469,9 @@ def fit(result: AllanResult, *, gauss_markov: bool = False) -> NoiseTerms:
     Parameters
     ----------
     result
-        An :class:`~imukit.noise.allan.AllanResult` (any method; the model is
-        that of the Allan variance, which the modified and total variances only
-        approximate).
+        An overlapping or total :class:`~imukit.noise.allan.AllanResult` (the
+        model is that of the Allan variance; the total variance estimates the
+        same quantity, the modified variance does not).
     gauss_markov
         Also fit a first-order Gauss-Markov term (steady-state std and correlation
         time) for the hump some MEMS sensors show.
@@ -423,8 +484,14 @@ def fit(result: AllanResult, *, gauss_markov: bool = False) -> NoiseTerms:
     Raises
     ------
     ValueError
-        Fewer taus than the model needs.
+        Fewer taus than the model needs, or a modified Allan deviation.
     """
+    if result.method == "modified":
+        raise ValueError(
+            "the noise model is that of the Allan variance, and the modified variance "
+            "differs from it (about half for white noise): fit the overlapping or total "
+            "Allan deviation (method='overlapping')"
+        )
     tau, avar, dof = result.tau, result.adev**2, result.edf
     p = correlation_exponent(result.alpha)
     need = 5 + (2 if gauss_markov else 0)
@@ -453,7 +520,7 @@ def fit(result: AllanResult, *, gauss_markov: bool = False) -> NoiseTerms:
             out["correlation_time_std"][a] = corr_t * s_log_t
         else:
             theta, cov, chi2[a] = _fit_terms(
-                model_columns(tau), tau, avar[:, a], dof[:, a], p[:, a]
+                model_columns(tau), tau, avar[:, a], dof[:, a], p[:, a], keep=ALWAYS_FITTED
             )
         for j, name in enumerate(TERMS):
             out[name][a], out[f"{name}_std"][a] = _root_std(theta[j], cov[j, j])

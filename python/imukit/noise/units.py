@@ -95,9 +95,7 @@ def _unit(unit: str) -> tuple[str, float, float]:
     try:
         return UNITS[unit]
     except KeyError:
-        raise ValueError(
-            f"unknown unit {unit!r}; known units: {', '.join(UNITS)}"
-        ) from None
+        raise ValueError(f"unknown unit {unit!r}; known units: {', '.join(UNITS)}") from None
 
 
 def si_unit(unit: str) -> str:

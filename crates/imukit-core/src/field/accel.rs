@@ -48,12 +48,15 @@ pub struct AccelFit {
     pub iterations: usize,
 }
 
+/// Whitened residuals, their Jacobian, the raw norm residuals and their std.
+type Evaluation = (DVector<f64>, DMatrix<f64>, Vec<f64>, Vec<f64>);
+
 fn residuals_and_jacobian(
     theta: &DVector<f64>,
     means: &[Vector3<f64>],
     covs: &[Matrix3<f64>],
     g: f64,
-) -> Result<(DVector<f64>, DMatrix<f64>, Vec<f64>, Vec<f64>), CoreError> {
+) -> Result<Evaluation, CoreError> {
     let (m, b) = unpack(theta.as_slice());
     let Some(minv) = m.try_inverse() else {
         return Err(CoreError::Parameter("M became singular".to_string()));

@@ -491,7 +491,11 @@ mod tests {
             };
             let dm = r.transpose() * (shift(1.0) - shift(-1.0)) / (2.0 * h);
             let fd = Vector3::new(dm[(2, 1)], dm[(0, 2)], dm[(1, 0)]);
-            assert!((fd - g.column(p)).abs().max() < 1e-6, "param {p}: {fd} vs {}", g.column(p));
+            assert!(
+                (fd - g.column(p)).abs().max() < 1e-6,
+                "param {p}: {fd} vs {}",
+                g.column(p)
+            );
         }
     }
 

@@ -63,7 +63,7 @@ fn terms(method: Method, count: usize, m: usize) -> usize {
         Method::Overlapping => count.saturating_sub(2 * m),
         Method::Modified => (count + 1).saturating_sub(3 * m),
         Method::Total => {
-            if count >= 2 * m + 1 {
+            if count > 2 * m {
                 count - 2
             } else {
                 0
@@ -124,6 +124,9 @@ pub struct AllanAccumulator {
     states: Vec<PairState>,
     samples: usize,
     threads: usize,
+    /// When set, every new cumulative value is also appended here (row-major), for
+    /// a caller that keeps them elsewhere (see [`second_difference_squares`]).
+    emitted: Option<Vec<f64>>,
 }
 
 impl AllanAccumulator {
@@ -142,7 +145,9 @@ impl AllanAccumulator {
         exact_samples: Option<usize>,
     ) -> Result<Self, CoreError> {
         if axes == 0 {
-            return Err(CoreError::Shape("x must have at least one axis (column)".into()));
+            return Err(CoreError::Shape(
+                "x must have at least one axis (column)".into(),
+            ));
         }
         if ms.is_empty() {
             return Err(CoreError::Parameter(
@@ -155,10 +160,9 @@ impl AllanAccumulator {
             ));
         }
         let m_max = *ms.last().expect("non-empty");
-        let span = method
-            .span_factor()
-            .checked_mul(m_max)
-            .ok_or_else(|| CoreError::Parameter(format!("averaging factor {m_max} is too large")))?;
+        let span = method.span_factor().checked_mul(m_max).ok_or_else(|| {
+            CoreError::Parameter(format!("averaging factor {m_max} is too large"))
+        })?;
         let mut cap = span + STEP + 1;
         if let Some(n) = exact_samples {
             cap = cap.min(n + 1).max(span + 1);
@@ -178,7 +182,25 @@ impl AllanAccumulator {
             states: vec![PairState::default(); ms.len() * axes],
             samples: 0,
             threads,
+            emitted: None,
         })
+    }
+
+    /// Start (or stop) keeping a copy of every new cumulative value S_k; see
+    /// [`take_cumulative`](Self::take_cumulative). Call it before the first
+    /// update to get them all.
+    pub fn keep_cumulative(&mut self, keep: bool) {
+        self.emitted = keep.then(Vec::new);
+    }
+
+    /// The cumulative values S_k (row-major, axes per row) added since the last
+    /// call, S_0 = 0 first: with them a caller can compute the sums of factors
+    /// too long for the ring from storage (e.g. a file), with the same S.
+    pub fn take_cumulative(&mut self) -> Vec<f64> {
+        self.emitted
+            .as_mut()
+            .map(std::mem::take)
+            .unwrap_or_default()
     }
 
     /// Rate samples consumed so far.
@@ -198,7 +220,11 @@ impl AllanAccumulator {
                 chunk.ncols()
             )));
         }
-        if let Some(((r, a), v)) = chunk.indexed_iter().find(|(_, v)| !v.is_finite()) {
+        let all_finite = chunk.iter().all(|v| v.is_finite());
+        if let Some(((r, a), v)) = (!all_finite)
+            .then(|| chunk.indexed_iter().find(|(_, v)| !v.is_finite()))
+            .flatten()
+        {
             return Err(CoreError::Parameter(format!(
                 "sample {} of axis {a} is {v}: fill or cut NaN gaps before computing the Allan deviation",
                 self.samples + r
@@ -242,11 +268,18 @@ impl AllanAccumulator {
             for r in 0..rows {
                 s.add(self.pending[r * self.axes + a]);
             }
-            *o = if rows > 0 { s.value() / rows as f64 } else { 0.0 };
+            *o = if rows > 0 {
+                s.value() / rows as f64
+            } else {
+                0.0
+            };
         }
         self.offset = Some(offset);
         for ring in &mut self.rings {
             ring[0] = 0.0;
+        }
+        if let Some(e) = self.emitted.as_mut() {
+            e.extend(std::iter::repeat_n(0.0, self.axes));
         }
         self.count = 1;
         let pending = std::mem::take(&mut self.pending);
@@ -265,15 +298,31 @@ impl AllanAccumulator {
             let ring = &mut self.rings[a];
             let run = &mut self.running[a];
             let c = offset[a];
+            let mut slot = k0 % self.cap;
             for r in 0..len {
                 run.add(rows_major[r * self.axes + a] - c);
-                ring[(k0 + r) % self.cap] = run.value();
+                ring[slot] = run.value();
+                slot += 1;
+                if slot == self.cap {
+                    slot = 0;
+                }
             }
         }
         self.count = k1;
+        if let Some(e) = self.emitted.as_mut() {
+            for r in 0..len {
+                for ring in &self.rings {
+                    e.push(ring[(k0 + r) % self.cap]);
+                }
+            }
+        }
 
         let work = len * self.states.len();
-        let threads = if work >= PARALLEL_WORK { self.threads.min(self.states.len()) } else { 1 };
+        let threads = if work >= PARALLEL_WORK {
+            self.threads.min(self.states.len())
+        } else {
+            1
+        };
         let ctx = StepContext {
             method: self.method,
             ms: &self.ms,
@@ -284,13 +333,19 @@ impl AllanAccumulator {
             k1,
         };
         if threads <= 1 {
-            ctx.process(0, &mut self.states);
+            ctx.process(self.states.iter_mut().enumerate());
         } else {
-            let per = self.states.len().div_ceil(threads);
+            // Pair i goes to thread i % threads: short taus (their lagged values
+            // still in cache) and long ones (fetched from memory) spread evenly.
+            let mut parts: Vec<Vec<(usize, &mut PairState)>> =
+                (0..threads).map(|_| Vec::new()).collect();
+            for (i, st) in self.states.iter_mut().enumerate() {
+                parts[i % threads].push((i, st));
+            }
             std::thread::scope(|scope| {
-                for (i, part) in self.states.chunks_mut(per).enumerate() {
+                for part in parts {
                     let ctx = &ctx;
-                    scope.spawn(move || ctx.process(i * per, part));
+                    scope.spawn(move || ctx.process(part.into_iter()));
                 }
             });
         }
@@ -328,7 +383,11 @@ impl AllanAccumulator {
                 };
             }
         }
-        AllanVariance { avar, n_terms, samples: self.samples }
+        AllanVariance {
+            avar,
+            n_terms,
+            samples: self.samples,
+        }
     }
 
     /// Total variance: sum of the reflected terms at the end, i in [N-m, N-2].
@@ -358,12 +417,11 @@ struct StepContext<'a> {
 }
 
 impl StepContext<'_> {
-    /// Process the terms of the new cumulative values [k0, k1) for the pairs
-    /// `states`, whose first one is pair number `first` (factor-major).
-    fn process(&self, first: usize, states: &mut [PairState]) {
+    /// Process the terms of the new cumulative values [k0, k1) for the given
+    /// (pair number, state) items; pairs are numbered factor-major.
+    fn process<'s>(&self, states: impl Iterator<Item = (usize, &'s mut PairState)>) {
         let mut scratch = Vec::new();
-        for (p, st) in states.iter_mut().enumerate() {
-            let idx = first + p;
+        for (idx, st) in states {
             let m = self.ms[idx / self.axes];
             let ring = &self.rings[idx % self.axes];
             match self.method {
@@ -380,10 +438,20 @@ impl StepContext<'_> {
     /// Regular terms: newest index t in [max(k0, 2m), k1).
     fn overlapping(&self, ring: &[f64], m: usize, st: &mut PairState) {
         let t0 = self.k0.max(2 * m);
-        for_segments(self.cap, t0, self.k1, [0, m, 2 * m], |t, len, [s0, s1, s2]| {
-            let (a, b, c) = (&ring[s0..s0 + len], &ring[s1..s1 + len], &ring[s2..s2 + len]);
-            st.sum.add_squares(t, len, |i| a[i] - 2.0 * b[i] + c[i]);
-        });
+        for_segments(
+            self.cap,
+            t0,
+            self.k1,
+            [0, m, 2 * m],
+            |t, len, [s0, s1, s2]| {
+                let (a, b, c) = (
+                    &ring[s0..s0 + len],
+                    &ring[s1..s1 + len],
+                    &ring[s2..s2 + len],
+                );
+                st.sum.add_second_differences(t, a, b, c);
+            },
+        );
     }
 
     /// Total variance, reflected terms at the start: centre i in [1, m-1], newest
@@ -413,11 +481,17 @@ impl StepContext<'_> {
             let j = t + 1 - 3 * m;
             if j % resync == 0 {
                 let mut w = Neumaier::default();
-                for_segments(self.cap, j + 2 * m, j + 3 * m, [0, m, 2 * m], |_, len, [a, b, c]| {
-                    for i in 0..len {
-                        w.add(ring[a + i] - 2.0 * ring[b + i] + ring[c + i]);
-                    }
-                });
+                for_segments(
+                    self.cap,
+                    j + 2 * m,
+                    j + 3 * m,
+                    [0, m, 2 * m],
+                    |_, len, [a, b, c]| {
+                        for i in 0..len {
+                            w.add(ring[a + i] - 2.0 * ring[b + i] + ring[c + i]);
+                        }
+                    },
+                );
                 v = w.value();
             } else {
                 v += (s(t) - s(t - 3 * m)) - 3.0 * (s(t - m) - s(t - 2 * m));
@@ -446,6 +520,101 @@ fn for_segments<const K: usize>(
         f(t, len, slots);
         t += len;
     }
+}
+
+/// Per column, the sum of `(a - 2 b + c)^2` over the rows of three (rows, axes)
+/// blocks: the overlapping terms `S_t - 2 S_{t-m} + S_{t-2m}` (or the reflected
+/// ones of the total variance) computed from cumulative values kept outside the
+/// ring. Blocked and compensated like the ring's sums.
+pub fn second_difference_squares(
+    a: ArrayView2<'_, f64>,
+    b: ArrayView2<'_, f64>,
+    c: ArrayView2<'_, f64>,
+) -> Result<Vec<f64>, CoreError> {
+    same_shape(&a, &b, &c)?;
+    let mut out = Vec::with_capacity(a.ncols());
+    for j in 0..a.ncols() {
+        let (ca, cb, cc) = (a.column(j), b.column(j), c.column(j));
+        let mut sum = BlockSum::default();
+        match (ca.as_slice(), cb.as_slice(), cc.as_slice()) {
+            (Some(x), Some(y), Some(z)) => sum.add_second_differences(0, x, y, z),
+            _ => sum.add_squares(0, a.nrows(), |i| ca[i] - 2.0 * cb[i] + cc[i]),
+        }
+        out.push(sum.value());
+    }
+    Ok(out)
+}
+
+/// Per column, the compensated sum of `a - 2 b + c` over the rows of three
+/// (rows, axes) blocks: a piece of the modified variance's inner sum
+/// `v_j = sum_{i=j}^{j+m-1} (S_{i+2m} - 2 S_{i+m} + S_i)` from stored cumulative values.
+pub fn second_difference_sums(
+    a: ArrayView2<'_, f64>,
+    b: ArrayView2<'_, f64>,
+    c: ArrayView2<'_, f64>,
+) -> Result<Vec<f64>, CoreError> {
+    same_shape(&a, &b, &c)?;
+    Ok((0..a.ncols())
+        .map(|j| {
+            let mut w = Neumaier::default();
+            for ((x, y), z) in a.column(j).iter().zip(b.column(j)).zip(c.column(j)) {
+                w.add(x - 2.0 * y + z);
+            }
+            w.value()
+        })
+        .collect())
+}
+
+/// The modified variance's recursion on stored cumulative values: for each row
+/// k of four (rows, axes) blocks `S_t, S_{t-m}, S_{t-2m}, S_{t-3m}` (t the newest
+/// index of term j), `v += (S_t - S_{t-3m}) - 3 (S_{t-m} - S_{t-2m})`, as the ring
+/// does between recomputations. `v` (axes,) is the state before the first row
+/// and is updated; returns per column the sum of the squared `v`.
+pub fn modified_recursion(
+    s0: ArrayView2<'_, f64>,
+    s1: ArrayView2<'_, f64>,
+    s2: ArrayView2<'_, f64>,
+    s3: ArrayView2<'_, f64>,
+    v: &mut [f64],
+) -> Result<Vec<f64>, CoreError> {
+    same_shape(&s0, &s1, &s2)?;
+    same_shape(&s0, &s1, &s3)?;
+    if v.len() != s0.ncols() {
+        return Err(CoreError::Shape(format!(
+            "v must have one value per column ({}); got {}",
+            s0.ncols(),
+            v.len()
+        )));
+    }
+    let mut out = Vec::with_capacity(v.len());
+    for (j, vj) in v.iter_mut().enumerate() {
+        let (c0, c1, c2, c3) = (s0.column(j), s1.column(j), s2.column(j), s3.column(j));
+        let mut sum = BlockSum::default();
+        let mut values = Vec::with_capacity(s0.nrows());
+        for k in 0..s0.nrows() {
+            *vj += (c0[k] - c3[k]) - 3.0 * (c1[k] - c2[k]);
+            values.push(*vj);
+        }
+        sum.add_squares(0, values.len(), |i| values[i]);
+        out.push(sum.value());
+    }
+    Ok(out)
+}
+
+fn same_shape(
+    a: &ArrayView2<'_, f64>,
+    b: &ArrayView2<'_, f64>,
+    c: &ArrayView2<'_, f64>,
+) -> Result<(), CoreError> {
+    if a.dim() != b.dim() || a.dim() != c.dim() {
+        return Err(CoreError::Shape(format!(
+            "the blocks must have one shape; got {:?}, {:?}, {:?}",
+            a.dim(),
+            b.dim(),
+            c.dim()
+        )));
+    }
+    Ok(())
 }
 
 /// One-shot Allan-family variance of `x` (n, axes) at the averaging factors `ms`
@@ -599,9 +768,76 @@ mod tests {
             let r = acc.result();
             for (mi, &m) in ms.iter().enumerate() {
                 let want = reference(&col, m, method);
-                assert!((r.avar[[mi, 0]] - want).abs() <= 1e-10 * want, "{method:?} m={m}");
+                assert!(
+                    (r.avar[[mi, 0]] - want).abs() <= 1e-10 * want,
+                    "{method:?} m={m}"
+                );
             }
         }
+    }
+
+    #[test]
+    fn kept_cumulative_values_rebuild_the_sums() {
+        let n = 100_000;
+        let x = noise(n, 2);
+        let mut acc = AllanAccumulator::new(&[1, 500], 2, Method::Overlapping).unwrap();
+        acc.keep_cumulative(true);
+        let mut s = Vec::new();
+        for start in (0..n).step_by(30_000) {
+            acc.update(x.slice(ndarray::s![start..(start + 30_000).min(n), ..]))
+                .unwrap();
+            s.extend(acc.take_cumulative());
+        }
+        let r = acc.result();
+        s.extend(acc.take_cumulative());
+        let s = Array2::from_shape_vec((n + 1, 2), s).unwrap();
+        for (mi, m) in [1usize, 500].into_iter().enumerate() {
+            let a = s.slice(ndarray::s![2 * m.., ..]);
+            let b = s.slice(ndarray::s![m..n + 1 - m, ..]);
+            let c = s.slice(ndarray::s![..n + 1 - 2 * m, ..]);
+            let sums = second_difference_squares(a, b, c).unwrap();
+            for (ax, sum) in sums.iter().enumerate() {
+                let v = sum / (2.0 * (m * m) as f64 * (n + 1 - 2 * m) as f64);
+                assert!((v - r.avar[[mi, ax]]).abs() <= 1e-13 * v);
+            }
+        }
+    }
+
+    #[test]
+    fn modified_from_stored_cumulative_values() {
+        let n = 50_000;
+        let m = 300;
+        let x = noise(n, 1);
+        let mut acc = AllanAccumulator::new(&[m], 1, Method::Modified).unwrap();
+        acc.keep_cumulative(true);
+        acc.update(x.view()).unwrap();
+        let r = acc.result();
+        let s = Array2::from_shape_vec((n + 1, 1), acc.take_cumulative()).unwrap();
+        let last = n + 1 - 3 * m;
+        // v_0 directly, then the recursion for j = 1..=last (newest index t = j + 3m - 1).
+        let v0 = second_difference_sums(
+            s.slice(ndarray::s![2 * m..3 * m, ..]),
+            s.slice(ndarray::s![m..2 * m, ..]),
+            s.slice(ndarray::s![..m, ..]),
+        )
+        .unwrap();
+        let mut v = v0.clone();
+        let (t0, t1) = (3 * m, last + 3 * m);
+        let sums = modified_recursion(
+            s.slice(ndarray::s![t0..t1, ..]),
+            s.slice(ndarray::s![t0 - m..t1 - m, ..]),
+            s.slice(ndarray::s![t0 - 2 * m..t1 - 2 * m, ..]),
+            s.slice(ndarray::s![t0 - 3 * m..t1 - 3 * m, ..]),
+            &mut v,
+        )
+        .unwrap();
+        let mvar = (sums[0] + v0[0] * v0[0]) / (2.0 * (m as f64).powi(4) * (last + 1) as f64);
+        // Without the recomputations the recursion drifts a little: 1e-10 is plenty.
+        assert!(
+            (mvar - r.avar[[0, 0]]).abs() <= 1e-10 * mvar,
+            "{mvar} {}",
+            r.avar[[0, 0]]
+        );
     }
 
     #[test]

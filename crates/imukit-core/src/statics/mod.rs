@@ -149,7 +149,10 @@ pub fn static_intervals(
         opts.min_rest,
         opts.initial_rest,
     ];
-    if positive.iter().any(|v| !(v.is_finite() && *v > 0.0)) || !(opts.min_gap >= 0.0) {
+    if positive.iter().any(|v| !(v.is_finite() && *v > 0.0))
+        || opts.min_gap.is_nan()
+        || opts.min_gap < 0.0
+    {
         return Err(CoreError::Parameter(
             "window, threshold_factor, min_rest and initial_rest must be positive, min_gap >= 0"
                 .to_string(),
@@ -263,9 +266,9 @@ pub fn static_intervals(
 
     let mean_accel = |(s, e): (usize, usize)| {
         let mut m = [0.0; 3];
-        for i in s..e {
-            for (c, v) in m.iter_mut().enumerate() {
-                *v += ma[i][c];
+        for row in &ma[s..e] {
+            for (v, x) in m.iter_mut().zip(row) {
+                *v += x;
             }
         }
         m.map(|v| v / (e - s) as f64)

@@ -1,0 +1,199 @@
+"""``imukit allan`` end to end on small files: output, plot, refusals, exit codes."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from imukit.cli import app
+from imukit.noise import load_noise, to_kalibr
+
+RATE = 100.0
+N_GYRO, K_GYRO = 1e-3, 1e-4
+N_ACC, K_ACC = 2e-3, 3e-4
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+
+runner = CliRunner()
+
+
+def _write(
+    path: Path,
+    n: int = 100_000,
+    *,
+    seed: int = 0,
+    header: str = "t,ax,ay,az,gx,gy,gz",
+    units_line: str | None = "# units: t=s, accel=m/s^2, gyro=rad/s",
+    accel_scale: float = 1.0,
+    t: np.ndarray | None = None,
+) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    if t is None:
+        t = np.arange(n) / RATE
+    g = N_GYRO * math.sqrt(RATE) * rng.standard_normal((n, 3))
+    g += np.cumsum(K_GYRO / math.sqrt(RATE) * rng.standard_normal((n, 3)), axis=0)
+    a = np.array([0.1, -0.2, 9.81]) + N_ACC * math.sqrt(RATE) * rng.standard_normal((n, 3))
+    a += np.cumsum(K_ACC / math.sqrt(RATE) * rng.standard_normal((n, 3)), axis=0)
+    table = np.column_stack([t, a * accel_scale, g])
+    with path.open("w") as f:
+        if units_line:
+            f.write(units_line + "\n")
+        if header:
+            f.write(header + "\n")
+        np.savetxt(f, table, delimiter=",", fmt="%.10g")
+    return table
+
+
+def test_end_to_end(tmp_path: Path) -> None:
+    rec = tmp_path / "rec.csv"
+    _write(rec)
+    out, png = tmp_path / "noise.json", tmp_path / "allan.png"
+    r = runner.invoke(app, ["allan", str(rec), "-o", str(out), "--plot", str(png)])
+    assert r.exit_code == 0, r.output
+    assert "deg/sqrt(h)" in r.output and "wrote" in r.output
+    noise = load_noise(out)
+    gyro, acc = noise.sensors["gyroscope"], noise.sensors["accelerometer"]
+    assert gyro.axes == ("gx", "gy", "gz") and acc.axes == ("ax", "ay", "az")
+    assert gyro.terms.unit == "rad/s" and acc.terms.unit == "m/s^2"
+    assert gyro.terms.rate == pytest.approx(RATE)
+    # Within 3 reported std of the simulated truth.
+    assert np.all(np.abs(gyro.terms.noise_density - N_GYRO) <= 3 * gyro.terms.noise_density_std)
+    assert np.all(np.abs(acc.terms.noise_density - N_ACC) <= 3 * acc.terms.noise_density_std)
+    for sensor in ("gyroscope", "accelerometer"):
+        assert (tmp_path / f"allan.{sensor}.png").read_bytes()[:4] == b"\x89PNG"
+    k = to_kalibr(noise)
+    assert k["gyroscope_noise_density"] == pytest.approx(N_GYRO, rel=0.01)
+    # The file itself is plain JSON with explicit units.
+    data = json.loads(out.read_text())
+    assert data["format"] == "imukit.noise"
+    assert data["sensors"]["gyroscope"]["terms"]["random_walk"]["unit"] == "rad/s^2/sqrt(Hz)"
+
+
+def test_columns_rate_and_units(tmp_path: Path) -> None:
+    rec = tmp_path / "rec.csv"
+    table = _write(rec, 30_000, header="", units_line=None)
+    out = tmp_path / "n.json"
+    # No header, no time column named: columns by number, --rate and --unit.
+    r = runner.invoke(
+        app,
+        ["allan", str(rec), "-o", str(out), "--columns", "4,5", "--rate", "100", "--unit", "rad/s"],
+    )
+    assert r.exit_code == 0, r.output
+    s = load_noise(out).sensors["sensor"]
+    assert s.axes == ("col4", "col5") and s.allan is not None
+    # Same numbers as the library on the same columns.
+    from imukit.noise import allan
+
+    from_file = np.loadtxt(rec, delimiter=",", usecols=(4, 5))
+    np.testing.assert_array_equal(s.allan.adev, allan(from_file, RATE).adev)
+    assert np.allclose(from_file, table[:, 4:6], rtol=1e-9)
+    # Gyro in deg/s declared: values scaled to rad/s.
+    rec2 = tmp_path / "deg.csv"
+    deg = table.copy()
+    deg[:, 4:] = np.degrees(deg[:, 4:])
+    with rec2.open("w") as f:
+        f.write("t,ax,ay,az,gx,gy,gz\n")
+        np.savetxt(f, deg, delimiter=",", fmt="%.12g")
+    r = runner.invoke(app, ["allan", str(rec2), "-o", str(out), "--gyro-unit", "deg/s"])
+    assert r.exit_code == 0, r.output
+    nd = load_noise(out).sensors["gyroscope"].terms.noise_density
+    assert np.all(np.abs(nd - N_GYRO) < 0.01 * N_GYRO)
+
+
+def test_refusals_and_exit_codes(tmp_path: Path) -> None:
+    out = tmp_path / "n.json"
+    # Unreadable input: exit 2.
+    r = runner.invoke(app, ["allan", str(tmp_path / "missing.csv"), "-o", str(out)])
+    assert r.exit_code == 2 and "cannot read" in r.output
+    # No time column and no --rate: exit 2.
+    rec = tmp_path / "norate.csv"
+    _write(rec, 2000, header="ax,ay,az,gx,gy,gz,gz2", units_line=None)
+    r = runner.invoke(app, ["allan", str(rec), "-o", str(out), "--columns", "gx,gy"])
+    assert r.exit_code == 2 and "--rate" in r.output
+    # Accelerometer in g read as m/s^2: the unit mistake is named.
+    rec = tmp_path / "g.csv"
+    _write(rec, 5000, accel_scale=1 / 9.80665, units_line=None)
+    r = runner.invoke(app, ["allan", str(rec), "-o", str(out)])
+    assert r.exit_code == 2 and "--accel-unit g" in r.output
+    # The noise terms need the Allan variance, not the modified one: exit 2.
+    rec = tmp_path / "mod.csv"
+    _write(rec, 2000)
+    r = runner.invoke(app, ["allan", str(rec), "-o", str(out), "--method", "modified"])
+    assert r.exit_code == 2 and "--method overlapping" in r.output
+    # Too short for any tau: exit 1, says how long is needed.
+    rec = tmp_path / "short.csv"
+    _write(rec, 2)
+    r = runner.invoke(app, ["allan", str(rec), "-o", str(out), "--rate", "100"])
+    assert r.exit_code == 1 and "needs at least 3" in r.output
+    # NaN gap: exit 1 naming the sample.
+    rec = tmp_path / "nan.csv"
+    _write(rec, 3000)
+    lines = rec.read_text().splitlines()
+    lines[500] = ",".join(["nan" if i == 5 else v for i, v in enumerate(lines[500].split(","))])
+    rec.write_text("\n".join(lines) + "\n")
+    r = runner.invoke(app, ["allan", str(rec), "-o", str(out)])
+    assert r.exit_code == 1 and "sample 498" in r.output and "NaN" in r.output
+    # A row that is not numbers: exit 2 with its line.
+    rec = tmp_path / "text.csv"
+    _write(rec, 100)
+    lines = rec.read_text().splitlines()
+    lines[40] = "1,2,oops,4,5,6,7"
+    rec.write_text("\n".join(lines) + "\n")
+    r = runner.invoke(app, ["allan", str(rec), "-o", str(out)])
+    assert r.exit_code == 2 and "line 41" in r.output
+    assert not out.exists()  # never a half-written output
+
+
+def test_uneven_timestamps(tmp_path: Path) -> None:
+    n = 20_000
+    rng = np.random.default_rng(3)
+    t = np.arange(n) / RATE
+    t[1000:] += 0.5 / RATE  # one late sample
+    t += 1e-5 * rng.standard_normal(n) / RATE * 0
+    rec = tmp_path / "uneven.csv"
+    _write(rec, n, t=t)
+    out = tmp_path / "n.json"
+    r = runner.invoke(app, ["allan", str(rec), "-o", str(out)])
+    assert r.exit_code == 1, r.output
+    assert "uneven" in r.output and "data row 1001" in r.output and "--uneven resample" in r.output
+    assert not out.exists()
+    r = runner.invoke(app, ["allan", str(rec), "-o", str(out), "--uneven", "resample"])
+    assert r.exit_code == 0, r.output
+    assert load_noise(out).sensors["gyroscope"].allan is not None
+    r = runner.invoke(app, ["allan", str(rec), "-o", str(out), "--uneven", "ignore"])
+    assert r.exit_code == 0, r.output
+
+
+def test_nanosecond_timestamps_give_the_rate(tmp_path: Path) -> None:
+    n = 20_000
+    t_ns = 1_600_000_000_000_000_000 + np.arange(n, dtype=np.int64) * 10_000_000
+    rec = tmp_path / "euroc.csv"
+    rng = np.random.default_rng(1)
+    g = N_GYRO * math.sqrt(RATE) * rng.standard_normal((n, 3))
+    with rec.open("w") as f:
+        f.write("#timestamp [ns],w_RS_S_x [rad s^-1],w_RS_S_y [rad s^-1],w_RS_S_z [rad s^-1]\n")
+        for k in range(n):
+            f.write(f"{t_ns[k]},{g[k, 0]:.9g},{g[k, 1]:.9g},{g[k, 2]:.9g}\n")
+    out = tmp_path / "n.json"
+    r = runner.invoke(app, ["allan", str(rec), "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    gyro = load_noise(out).sensors["gyroscope"]
+    assert gyro.terms.rate == pytest.approx(RATE, rel=1e-12)
+
+
+@pytest.mark.skipif(not (DATA / "imucal").is_dir(), reason="shared data not present")
+def test_real_recording_runs(tmp_path: Path) -> None:
+    rec = DATA / "imucal" / "example_ferraris_session.csv"
+    out = tmp_path / "n.json"
+    r = runner.invoke(
+        app, ["allan", str(rec), "-o", str(out), "--rate", "102.4", "--gyro-unit", "deg/s"]
+    )
+    assert r.exit_code == 0, r.output
+    noise = load_noise(out)
+    assert set(noise.sensors) == {"gyroscope", "accelerometer"}
+    # The session turns the sensor: the noise model cannot fit, and the user is told.
+    assert "may not be static" in r.output

@@ -77,20 +77,34 @@ def test_columns_rate_and_units(tmp_path: Path) -> None:
     rec = tmp_path / "rec.csv"
     table = _write(rec, 30_000, header="", units_line=None)
     out = tmp_path / "n.json"
-    # No header, no time column named: columns by number, --rate and --unit.
-    r = runner.invoke(
-        app,
-        ["allan", str(rec), "-o", str(out), "--columns", "4,5", "--rate", "100", "--unit", "rad/s"],
-    )
+    # No header: the reader takes 7 columns as t,ax..gz (and says so); columns by
+    # number, --rate instead of the time column.
+    r = runner.invoke(app, ["allan", str(rec), "-o", str(out), "--columns", "4,5", "--rate", "100"])
     assert r.exit_code == 0, r.output
-    s = load_noise(out).sensors["sensor"]
-    assert s.axes == ("col4", "col5") and s.allan is not None
+    assert "no header" in r.output
+    s = load_noise(out).sensors["gyroscope"]
+    assert s.axes == ("gx", "gy") and s.allan is not None
     # Same numbers as the library on the same columns.
     from imukit.noise import allan
 
     from_file = np.loadtxt(rec, delimiter=",", usecols=(4, 5))
     np.testing.assert_array_equal(s.allan.adev, allan(from_file, RATE).adev)
     assert np.allclose(from_file, table[:, 4:6], rtol=1e-9)
+    # Columns that are neither gyroscope nor accelerometer by name need --unit and
+    # form the sensor "sensor".
+    rec3 = tmp_path / "other.csv"
+    with rec3.open("w") as f:
+        f.write("t,ax,ay,az,gx,gy,gz,u,v\n")
+        np.savetxt(f, np.column_stack([table, table[:, 4:6]]), delimiter=",", fmt="%.10g")
+    r = runner.invoke(app, ["allan", str(rec3), "-o", str(out), "--columns", "u,v"])
+    assert r.exit_code == 2 and "--unit" in r.output
+    r = runner.invoke(
+        app, ["allan", str(rec3), "-o", str(out), "--columns", "u,8", "--unit", "rad/s"]
+    )
+    assert r.exit_code == 0, r.output
+    s = load_noise(out).sensors["sensor"]
+    assert s.axes == ("u", "v") and s.allan is not None
+    np.testing.assert_array_equal(s.allan.adev, allan(from_file, RATE).adev)
     # Gyro in deg/s declared: values scaled to rad/s.
     rec2 = tmp_path / "deg.csv"
     deg = table.copy()
@@ -197,3 +211,101 @@ def test_real_recording_runs(tmp_path: Path) -> None:
     assert set(noise.sensors) == {"gyroscope", "accelerometer"}
     # The session turns the sensor: the noise model cannot fit, and the user is told.
     assert "may not be static" in r.output
+
+
+def test_any_format_and_declared_units(tmp_path: Path) -> None:
+    # A EuRoC imu0/data.csv (gyro first, int64 ns stamps) goes through the same reader.
+    n = 20_000
+    rng = np.random.default_rng(5)
+    t_ns = 1_400_000_000_000_000_000 + np.arange(n, dtype=np.int64) * 10_000_000
+    g = N_GYRO * math.sqrt(RATE) * rng.standard_normal((n, 3))
+    a = np.array([0.0, 0.0, 9.81]) + N_ACC * math.sqrt(RATE) * rng.standard_normal((n, 3))
+    folder = tmp_path / "mav0" / "imu0"
+    folder.mkdir(parents=True)
+    with (folder / "data.csv").open("w") as f:
+        f.write(
+            "#timestamp [ns],w_RS_S_x [rad s^-1],w_RS_S_y [rad s^-1],w_RS_S_z [rad s^-1],"
+            "a_RS_S_x [m s^-2],a_RS_S_y [m s^-2],a_RS_S_z [m s^-2]\n"
+        )
+        for k in range(n):
+            f.write(f"{t_ns[k]}," + ",".join(f"{x:.9g}" for x in (*g[k], *a[k])) + "\n")
+    out = tmp_path / "n.json"
+    r = runner.invoke(app, ["allan", str(tmp_path), "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    noise = load_noise(out)
+    assert set(noise.sensors) == {"gyroscope", "accelerometer"}
+    gyro = noise.sensors["gyroscope"].terms
+    assert gyro.rate == pytest.approx(RATE, rel=1e-12)
+    assert np.all(np.abs(gyro.noise_density - N_GYRO) <= 3 * gyro.noise_density_std)
+    # Units stated in the header are used (here g), not the m/s^2 default.
+    rec = tmp_path / "g.csv"
+    _write(
+        rec,
+        5000,
+        accel_scale=1 / 9.80665,
+        units_line=None,
+        header="t,ax [g],ay [g],az [g],gx,gy,gz",
+    )
+    r = runner.invoke(app, ["allan", str(rec), "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    acc = load_noise(out).sensors["accelerometer"].terms
+    assert acc.unit == "m/s^2"
+    assert np.all(np.abs(acc.noise_density - N_ACC) <= 3 * acc.noise_density_std)
+    # m/s^2 data declared as g: named, exit 2.
+    rec = tmp_path / "ms2.csv"
+    _write(rec, 5000, units_line=None)
+    r = runner.invoke(app, ["allan", str(rec), "-o", str(out), "--accel-unit", "g"])
+    assert r.exit_code == 2 and "--accel-unit m/s^2" in r.output
+    # deg/s data read as rad/s (the default): warned, not refused.
+    rec = tmp_path / "deg.csv"
+    table = _write(rec, 5000, units_line=None)
+    table[:, 4:] = np.degrees(table[:, 4:]) + 2.0  # a 2 deg/s bias
+    with rec.open("w") as f:
+        f.write("t,ax,ay,az,gx,gy,gz\n")
+        np.savetxt(f, table, delimiter=",", fmt="%.10g")
+    r = runner.invoke(app, ["allan", str(rec), "-o", str(out)])
+    assert r.exit_code == 0 and "--gyro-unit deg/s" in r.output
+
+
+@pytest.mark.parametrize("taus", ["octave", "log"])
+def test_chunked_reading_equals_the_library(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, taus: str
+) -> None:
+    # Small chunks: the row count known up front (from the first chunk and the
+    # remaining lines) places the taus as the library does on the whole record.
+    import functools
+
+    import imukit.cli.allan as allan_cli
+    from imukit.io import iter_chunks
+    from imukit.noise import allan
+
+    monkeypatch.setattr(allan_cli, "iter_chunks", functools.partial(iter_chunks, chunk_rows=7_000))
+    rec = tmp_path / "rec.csv"
+    _write(rec, 30_001)
+    out = tmp_path / "n.json"
+    r = runner.invoke(app, ["allan", str(rec), "-o", str(out), "--taus", taus, "--rate", "100"])
+    assert r.exit_code == 0, r.output
+    got = load_noise(out).sensors["gyroscope"].allan
+    assert got is not None
+    ref = allan(np.loadtxt(rec, delimiter=",", skiprows=2, usecols=(4, 5, 6)), RATE, taus=taus)
+    np.testing.assert_array_equal(got.tau, ref.tau)
+    np.testing.assert_allclose(got.adev, ref.adev, rtol=1e-12)
+
+
+def test_single_axis_sensor(tmp_path: Path) -> None:
+    # A file of time and one rate column (a single-axis gyro): the sensor "sensor".
+    n = 20_000
+    rng = np.random.default_rng(7)
+    w = N_GYRO * math.sqrt(RATE) * rng.standard_normal(n)
+    rec = tmp_path / "fog.csv"
+    with rec.open("w") as f:
+        f.write("t [s],rate\n")
+        np.savetxt(f, np.column_stack([np.arange(n) / RATE, w]), delimiter=",", fmt="%.10g")
+    out = tmp_path / "n.json"
+    r = runner.invoke(app, ["allan", str(rec), "-o", str(out)])
+    assert r.exit_code == 2 and "--unit" in r.output
+    r = runner.invoke(app, ["allan", str(rec), "-o", str(out), "--unit", "rad/s"])
+    assert r.exit_code == 0, r.output
+    s = load_noise(out).sensors["sensor"]
+    assert s.axes == ("rate",) and s.terms.unit == "rad/s"
+    assert abs(s.terms.noise_density[0] - N_GYRO) <= 3 * s.terms.noise_density_std[0]

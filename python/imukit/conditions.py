@@ -29,6 +29,7 @@ from imukit._arrays import FloatArray, as_float_array, as_rows, finite_scalar
 from imukit.calibrate.least_squares import design_covariance
 from imukit.calibrate.result import parameter_names
 from imukit.earth import earth_rate_enu, normal_gravity
+from imukit.units import likely_accel_unit, likely_gyro_unit
 
 _AXIS = {"x": 0, "y": 1, "z": 2}
 _SHORTHAND = re.compile(r"^\s*([+-]?)\s*([xyz])\s*(up|down)\s*$", re.IGNORECASE)
@@ -54,7 +55,7 @@ def local_gravity(
         if latitude_deg is not None:
             raise ValueError("give g= or latitude_deg= (with height_m=), not both")
         value = finite_scalar("g", g, minimum=0.0)
-        if 0.9 < value < 1.1:
+        if likely_accel_unit([value])[0] == "g":
             raise ValueError(
                 f"g = {value} looks like g units; known inputs are in m/s^2: pass g in "
                 "m/s^2 (local gravity on Earth is 9.78 to 9.83 m/s^2)"
@@ -240,7 +241,7 @@ def rate_table(
         raise ValueError(f"rates must be (K,) signed table rates; got shape {w.shape}")
     if degrees:
         w = np.radians(w)
-    elif np.max(np.abs(w)) > 40.0:
+    elif likely_gyro_unit(np.abs(w), context="table")[0] == "deg/s":
         raise ValueError(
             f"rates up to {np.max(np.abs(w)):.3g} rad/s look like deg/s: pass degrees=True"
         )

@@ -45,6 +45,7 @@ from imukit.calibrate.result import (
     sha256_of_arrays,
 )
 from imukit.calibrate.sensor_terms import TERM_NAMES, SensorTerms
+from imukit.units import likely_accel_unit, likely_gyro_unit
 
 CONDITION_WARN = 1e4
 """Condition number of the scaled design above which a ConditioningWarning is issued."""
@@ -310,27 +311,32 @@ def least_squares(
 
 
 def check_input_units(z: FloatArray, kind: str, input_unit: str) -> None:
-    """Warn when SI inputs look like g (norms near 1) or deg/s (rates above 40)."""
+    """Warn (:class:`UnitWarning`) when SI known inputs look like g or deg/s.
+
+    The judgement is :mod:`imukit.units`: accelerometer inputs whose median norm
+    is about 1, gyroscope inputs faster than any rate table (known rates).
+    """
     # A subsample is enough to recognise a unit (and keeps this cheap on 1e6 rows).
     sub = z[:: max(1, len(z) // 4096)]
     norms = np.sqrt(np.einsum("ij,ij->i", sub, sub))
     if kind == "accelerometer" and input_unit in ("", "m/s^2"):
-        nonzero = norms[norms > 0]
-        med = float(np.median(nonzero)) if nonzero.size else 0.0
-        if 0.8 < med < 1.2:
+        unit, why = likely_accel_unit(norms)
+        if unit == "g":
             warnings.warn(
-                f"the known inputs have norms near {med:.3g}: that looks like g units, not "
+                f"the known inputs have norms near 1 ({why}): that looks like g units, not "
                 "m/s^2; multiply by 9.80665 (or pass input_unit='g' if that is intended)",
                 UnitWarning,
                 stacklevel=3,
             )
-    if kind == "gyroscope" and input_unit in ("", "rad/s") and float(np.max(norms)) > 40.0:
-        warnings.warn(
-            f"known rates up to {float(np.max(norms)):.3g} rad/s look like deg/s; convert "
-            "with numpy.radians (or pass input_unit='deg/s' if that is intended)",
-            UnitWarning,
-            stacklevel=3,
-        )
+    if kind == "gyroscope" and input_unit in ("", "rad/s"):
+        unit, why = likely_gyro_unit(norms, context="table")
+        if unit == "deg/s":
+            warnings.warn(
+                f"known rates that look like deg/s ({why}); convert with numpy.radians "
+                "(or pass input_unit='deg/s' if that is intended)",
+                UnitWarning,
+                stacklevel=3,
+            )
 
 
 def _sigma_arg(sigma: Any, n: int) -> FloatArray | None:

@@ -1,22 +1,26 @@
-"""``imukit allan RECORDING.csv -o noise.json``: Allan deviation and noise terms.
+"""``imukit allan RECORDING -o noise.json``: Allan deviation and noise terms.
 
-Reads the recording in chunks (memory set by the longest tau, not by the file),
-streams each sensor's columns through :class:`imukit.noise.AllanStream`, fits the
-noise terms and writes the noise file (:mod:`imukit.noise.noise_file`), and
-optionally a plot per sensor. Columns are found by name (``gyr*``/``gyro*``/
-``w*``/``omega*`` for the gyroscope, ``acc*``/``a*`` for the accelerometer) or
-chosen with ``--columns``; the time column (``t``, ``time``, ``timestamp``, with
-an ``_ns``/``_us``/``_ms``/``_s`` suffix or ``[ns]``) gives the rate when
-``--rate`` is not given, and is checked for even sampling.
+Reads the recording in chunks through :func:`imukit.io.iter_chunks` (any format
+imukit reads: CSV, EuRoC, imucal, ROS bags, ULog; memory set by the longest tau,
+not by the file), streams each sensor's axes through
+:class:`imukit.noise.AllanStream`, fits the noise terms and writes the noise file
+(:mod:`imukit.noise.noise_file`), and optionally a plot per sensor. The reader
+finds the gyroscope, accelerometer, time and counter columns; other numeric
+columns form the sensor ``sensor`` (its unit given with ``--unit``). ``--columns``
+picks the columns to analyse by file name (or 0-based number); the time stamps
+give the rate when ``--rate`` is not given, and are checked for even sampling.
+Units the file does not state are rad/s and m/s^2 (not guessed: a static
+recording is where a wrong unit must be named, see :mod:`imukit.units`).
 """
 
 from __future__ import annotations
 
 import contextlib
+import itertools
 import math
-import re
 import sys
-from collections.abc import Iterator
+from collections.abc import Generator, Iterator
+from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any, cast
@@ -24,26 +28,28 @@ from typing import Annotated, Any, cast
 import numpy as np
 import typer
 
+from imukit._arrays import FloatArray
 from imukit.cli.app import EXIT_DATA, EXIT_USAGE, app, fail
-from imukit.earth import STANDARD_GRAVITY
+from imukit.io import ReadError, Recording, iter_chunks
+from imukit.io.units import parse_unit
 from imukit.noise import units
 from imukit.noise.allan import DEFAULT_MEMORY, ONE_SIGMA, AllanStream
 from imukit.noise.allan import Method as AllanMethod
-from imukit.noise.csv_stream import CsvError, CsvTable, iter_chunks, open_table
 from imukit.noise.noise_file import NoiseFile, SensorNoise
 from imukit.noise.plot import plot_allan
+from imukit.units import likely_accel_unit, likely_gyro_unit
 
-_TIME_NAMES = re.compile(
-    r"^(t|time|timestamp|stamp|time_?stamp)(_?(s|ms|us|ns))?(\s*\[(s|ms|us|ns)\])?$", re.I
-)
-_COUNTER_NAMES = re.compile(r"^(n_?samples?|samples?|index|idx|part|seq|counter)$", re.I)
-_GYRO_NAMES = re.compile(r"(gyr|gyro|omega|^w_|^w[xyz]\b|^g[xyz]$)", re.I)
-_ACCEL_NAMES = re.compile(r"(acc|^a_|^a[xyz]\b|^f[xyz]$)", re.I)
-_TIME_SCALE = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 POOR_FIT_CHI2 = 5.0
 """Reduced chi-square above which the fit is reported as poor."""
 UNEVEN_TOLERANCE = 0.05
 """Largest relative deviation of a sample interval from 1/rate accepted as even."""
+ROWS_MARGIN = 1.02
+"""Margin on a row count extrapolated from the reader's progress (formats other than
+text files): taus the record turns out too short for are dropped, so an estimate a
+little long only costs a tau slot."""
+
+_GROUP_FIELD = {"gyroscope": "gyro", "accelerometer": "accel"}
+_DEFAULT_UNIT = {"gyro": "rad/s", "accel": "m/s^2"}
 
 
 class Taus(StrEnum):
@@ -71,50 +77,164 @@ class Uneven(StrEnum):
     ignore = "ignore"
 
 
-def _time_unit(name: str) -> str:
-    n = name.strip().lower()
-    m = re.search(r"\[(ns|us|ms|s)\]$", n) or re.search(r"_(ns|us|ms|s)$", n)
-    return m.group(1) if m else "s"
+@dataclass(frozen=True)
+class _Channel:
+    """One analysable column: its name in the file, sensor group and place in a Recording."""
+
+    name: str
+    group: str  # "gyroscope", "accelerometer" or "sensor"
+    field: str  # "gyro", "accel" or "extra"
+    key: int | str  # axis number, or the extra column's name
+    number: int | None  # 0-based column number in the file, when the format has columns
 
 
-def _classify(table: CsvTable, columns: str | None) -> tuple[int | None, dict[str, list[int]]]:
-    names = table.names
-    time_col = next((i for i, n in enumerate(names) if _TIME_NAMES.match(n.strip())), None)
+def _channels(rec: Recording) -> list[_Channel]:
+    """The columns of ``rec`` that can be analysed, in file order where known."""
+    file_cols = [str(c) for c in rec.source.get("columns", [])]
+    axes = rec.source.get("axes", {})
+
+    def number(name: str) -> int | None:
+        return file_cols.index(name) if name in file_cols else None
+
+    out: list[_Channel] = []
+    for group, fld in _GROUP_FIELD.items():
+        data = getattr(rec, fld)
+        if data is None:
+            continue
+        names = list(axes.get(fld, []))
+        for j in range(data.shape[1]):
+            if j < len(names):
+                name = str(names[j])
+            else:
+                name = f"{fld[0]}{'xyz'[j]}" if data.shape[1] == 3 else f"{fld[0]}{j + 1}"
+            out.append(_Channel(name, group, fld, j, number(name)))
+    counter = rec.source.get("sample_column")
+    for key, v in rec.extra.items():
+        if key != counter and v.dtype.kind in "fiu":
+            out.append(_Channel(key, "sensor", "extra", key, number(key)))
+    return out
+
+
+def _select(rec: Recording, recording: Path, columns: str | None) -> dict[str, list[_Channel]]:
+    """The channels to analyse by group: ``--columns`` (names or numbers) or all."""
+    available = _channels(rec)
     if columns:
-        chosen = [table.index(c.strip()) for c in columns.split(",") if c.strip()]
+        chosen: list[_Channel] = []
+        for word in (c.strip() for c in columns.split(",")):
+            if not word:
+                continue
+            hit = next((c for c in available if c.name.strip() == word), None)
+            if hit is None and word.isdigit():
+                hit = next((c for c in available if c.number == int(word)), None)
+            if hit is None:
+                names = ", ".join(str(c) for c in rec.source.get("columns", [])) or ", ".join(
+                    c.name for c in available
+                )
+                fail(
+                    f"{recording}: no column {word!r} to analyse; the columns are {names} "
+                    "(time and sample counters cannot be analysed)"
+                )
+            chosen.append(hit)
     else:
-        chosen = [
-            i for i, n in enumerate(names) if i != time_col and not _COUNTER_NAMES.match(n.strip())
-        ]
-    groups: dict[str, list[int]] = {"gyroscope": [], "accelerometer": [], "sensor": []}
-    for i in chosen:
-        n = names[i].strip()
-        if _GYRO_NAMES.search(n):
-            groups["gyroscope"].append(i)
-        elif _ACCEL_NAMES.search(n):
-            groups["accelerometer"].append(i)
+        chosen = available
+    groups: dict[str, list[_Channel]] = {"gyroscope": [], "accelerometer": [], "sensor": []}
+    for c in chosen:
+        groups[c.group].append(c)
+    return {k: v for k, v in groups.items() if v}
+
+
+def _values(rec: Recording, order: list[_Channel]) -> FloatArray:
+    """(K, len(order)) samples of the chosen channels, SI as the reader gives them."""
+    cols = []
+    for c in order:
+        if c.field == "extra":
+            cols.append(np.asarray(rec.extra[cast(str, c.key)], dtype=np.float64))
         else:
-            groups["sensor"].append(i)
-    return time_col, {k: v for k, v in groups.items() if v}
+            data = getattr(rec, c.field)
+            cols.append(data[:, cast(int, c.key)])
+    return np.column_stack(cols) if cols else np.empty((len(rec), 0))
 
 
-def _scale(unit: str, si: str) -> float:
-    return float(units.convert(1.0, unit, si)) if unit != si else 1.0
+class _Progress:
+    """What the reader reports as it goes: (done, total) bytes, messages or rows."""
+
+    def __init__(self) -> None:
+        self.done = 0
+        self.total = 0
+
+    def __call__(self, done: int, total: int) -> None:
+        self.done, self.total = done, total
 
 
-def _resampled(
-    chunks: Iterator[tuple[Any, Any]], rate: float, scale_t: float
-) -> Iterator[tuple[Any, Any]]:
-    """Linear interpolation of (t, values) chunks onto t_first + k / rate."""
-    t_first: Any = None
+def _rows(
+    first: Recording, chunks: Iterator[Recording], state: _Progress
+) -> tuple[int, list[Recording]]:
+    """Samples per axis in the recording, and the chunks read ahead to know it.
+
+    Exact when the recording ends within the first chunk; for a text file, the
+    remaining lines; for bags and ULog (which report samples done and total after
+    each chunk, so are read one chunk ahead), from that count; else extrapolated
+    from the reader's progress with :data:`ROWS_MARGIN`.
+    """
+    ahead: list[Recording] = []
+    if state.total <= 0:
+        # bags and ULog report (samples done, samples total) after each chunk
+        nxt = next(chunks, None)
+        if nxt is None:
+            return len(first), ahead
+        ahead.append(nxt)
+        if state.total <= 0:
+            return len(first) + len(nxt), ahead
+        return math.ceil(len(first) * state.total / max(state.done, 1)), ahead
+    if state.done >= state.total:
+        return len(first), ahead
+    path = Path(str(first.source.get("path", "")))
+    if path.is_file() and path.stat().st_size == state.total:
+        # a text file read by bytes: one row per remaining line (the count is cheap)
+        return len(first) + _lines_after(path, state.done), ahead
+    return math.ceil(len(first) * state.total / max(state.done, 1) * ROWS_MARGIN), ahead
+
+
+def _lines_after(path: Path, offset: int) -> int:
+    """Lines from byte ``offset`` to the end (a last line without newline counts)."""
+    n = 0
+    last = b"\n"
+    with path.open("rb") as f:
+        f.seek(offset)
+        while block := f.read(1 << 22):
+            n += block.count(b"\n")
+            last = block[-1:]
+    return n + (0 if last == b"\n" else 1)
+
+
+def _open(
+    recording: Path, progress: _Progress, options: dict[str, Any]
+) -> tuple[Recording, Iterator[Recording]]:
+    try:
+        chunks = iter_chunks(recording, progress=progress, **options)
+        first = next(chunks)
+    except ReadError as exc:
+        fail(str(exc), EXIT_USAGE)
+    except StopIteration:
+        fail(f"{recording}: no data rows")
+    return first, chunks
+
+
+def _seconds(rec: Recording, t0: Any) -> FloatArray | None:
+    """Time since the first sample, s (integer nanoseconds subtracted exactly first)."""
+    if rec.t_ns is not None:
+        return np.asarray((rec.t_ns - t0).astype(np.float64) * 1e-9)
+    if rec.t is not None:
+        return np.asarray(rec.t - t0)
+    return None
+
+
+def _resampled(chunks: Iterator[tuple[Any, Any]], rate: float) -> Iterator[tuple[Any, Any]]:
+    """Linear interpolation of (t since start, values) chunks onto k / rate."""
     k = 0
     prev_t: Any = None
     prev_v: Any = None
-    for t_raw, v in chunks:
-        if t_first is None:
-            t_first = t_raw[0]
-        # Subtract in the file's own type first: int64 nanoseconds stay exact.
-        t = (t_raw - t_first).astype(np.float64) * scale_t
+    for t, v in chunks:
         if prev_t is not None:
             t = np.concatenate([[prev_t], t])
             v = np.vstack([prev_v, v])
@@ -163,7 +283,11 @@ def _summary(name: str, terms: Any, axes: tuple[str, ...]) -> str:
 @app.command("allan")
 def allan_command(
     recording: Annotated[
-        Path, typer.Argument(help="CSV recording of a static sensor (one row per sample).")
+        Path,
+        typer.Argument(
+            help="Recording of a static sensor: CSV (one row per sample), EuRoC, imucal, "
+            "ROS bag or ULog (see imukit.io)."
+        ),
     ],
     output: Annotated[
         Path,
@@ -185,8 +309,8 @@ def allan_command(
         typer.Option(
             "--columns",
             help="Comma-separated column names (or 0-based numbers) to "
-            "analyse; default all but time and counters. Gyroscope columns are "
-            "recognised by name (gyr*, gyro*, w*), accelerometer by acc*, a*.",
+            "analyse; default all but time and counters. Gyroscope and accelerometer "
+            "columns are recognised by name (gx, gyr_x, w_RS_S_x; ax, acc_x, ...).",
         ),
     ] = None,
     rate: Annotated[
@@ -198,7 +322,7 @@ def allan_command(
         typer.Option(
             "--gyro-unit",
             help="Unit of the gyroscope columns: rad/s or deg/s "
-            "(default: the file's '# units:' line, else rad/s).",
+            "(default: the unit the file states, else rad/s).",
         ),
     ] = None,
     accel_unit: Annotated[
@@ -206,7 +330,7 @@ def allan_command(
         typer.Option(
             "--accel-unit",
             help="Unit of the accelerometer columns: m/s^2 or g "
-            "(default: the file's '# units:' line, else m/s^2).",
+            "(default: the unit the file states, else m/s^2).",
         ),
     ] = None,
     unit: Annotated[
@@ -254,80 +378,100 @@ def allan_command(
         str | None,
         typer.Option(
             "--time-unit",
-            help="Unit of the time column: s, ms, us or ns (default: from its name, else s).",
+            help="Unit of the time column: s, ms, us or ns (default: from its name or the "
+            "file, else s; integer stamps by their step).",
         ),
     ] = None,
 ) -> None:
     """Allan deviation of a static recording, fitted noise terms -> noise JSON."""
-    try:
-        table = open_table(recording)
-    except CsvError as exc:
-        fail(str(exc), EXIT_USAGE)
-    try:
-        time_col, groups = _classify(table, columns)
-    except CsvError as exc:
-        fail(str(exc), EXIT_USAGE)
-    if not groups:
-        fail(f"{recording}: no data columns to analyse (columns: {', '.join(table.names)})")
-    gu = gyro_unit or table.units.get("gyro") or "rad/s"
-    au = accel_unit or table.units.get("accel") or "m/s^2"
-    if gu not in ("rad/s", "deg/s"):
-        fail(f"--gyro-unit must be rad/s or deg/s; got {gu!r}")
-    if au not in ("m/s^2", "g"):
-        fail(f"--accel-unit must be m/s^2 or g; got {au!r}")
+    if not recording.exists():
+        fail(f"cannot read {recording}: no such file or folder", EXIT_USAGE)
+    if gyro_unit is not None and gyro_unit not in ("rad/s", "deg/s"):
+        fail(f"--gyro-unit must be rad/s or deg/s; got {gyro_unit!r}")
+    if accel_unit is not None and accel_unit not in ("m/s^2", "g"):
+        fail(f"--accel-unit must be m/s^2 or g; got {accel_unit!r}")
+    if time_unit is not None and time_unit not in ("s", "ms", "us", "ns"):
+        fail(f"--time-unit must be s, ms, us or ns; got {time_unit!r}")
     if method is Method.modified:
         fail(
             "--method modified: the noise terms are fitted to the Allan variance, which the "
             "modified variance is not; use --method overlapping or total (the modified "
             "curve is available from imukit.noise.allan(..., method='modified'))"
         )
+    flags = {"accel_unit": accel_unit, "gyro_unit": gyro_unit, "time_unit": time_unit}
+    options: dict[str, Any] = {k: v for k, v in flags.items() if v is not None}
+    # a single-axis sensor (t, rate) is a recording too: its columns form "sensor"
+    options["require_imu"] = False
+    state = _Progress()
+    first, chunks = _open(recording, state, options)
+    # Units the file does not state are rad/s and m/s^2, not the reader's guess: the
+    # check after reading names the mistake and the flag that fixes it.
+    decided = first.source.get("units_decided", {})
+    defaults = {
+        f"{q}_unit": _DEFAULT_UNIT[q]
+        for q in ("accel", "gyro")
+        if f"{q}_unit" not in options and str(decided.get(q, "")).startswith("guessed")
+    }
+    if defaults:
+        if isinstance(chunks, Generator):
+            chunks.close()  # the file of the first pass
+        options.update(defaults)
+        state = _Progress()
+        first, chunks = _open(recording, state, options)
+        decided = first.source.get("units_decided", {})
+    for w in first.warnings:
+        typer.echo(f"imukit: warning: {w}", err=True)
+    declared = {q: str(decided.get(q, first.units.get(q, ""))) for q in ("accel", "gyro")}
+    groups = _select(first, recording, columns)
+    if not groups:
+        fail(f"{recording}: no data columns to analyse ({first!r})")
+    for g in ("gyroscope", "accelerometer"):
+        if g in groups and first.units.get(_GROUP_FIELD[g]) == "counts":
+            fail(
+                f"{recording}: the {g} is in raw counts; the noise terms need physical units: "
+                "convert the recording first (imukit apply) or pick other --columns"
+            )
     if "sensor" in groups and unit is None:
-        names = ", ".join(table.names[i] for i in groups["sensor"])
+        names = ", ".join(c.name for c in groups["sensor"])
         fail(
             f"columns {names} are neither gyroscope nor accelerometer by name: give --unit "
             "(e.g. rad/s or m/s^2), or rename them (gyr_x, acc_x, ...), or pick --columns"
         )
     group_unit = {"gyroscope": "rad/s", "accelerometer": "m/s^2", "sensor": unit}
-    group_scale = {
-        "gyroscope": _scale(gu, "rad/s"),
-        "accelerometer": _scale(au, "m/s^2"),
-        "sensor": 1.0,
-    }
-
-    t_unit = time_unit or (_time_unit(table.names[time_col]) if time_col is not None else "s")
-    if t_unit not in _TIME_SCALE:
-        fail(f"--time-unit must be s, ms, us or ns; got {t_unit!r}")
-    scale_t = _TIME_SCALE[t_unit]
-    integer_time = t_unit in ("us", "ns")
-    order = [i for g in groups.values() for i in g]
-    try:
-        chunks = iter_chunks(table, order, time_column=time_col, integer_time=integer_time)
-        first_t, first_v = next(chunks)
-    except CsvError as exc:
-        fail(str(exc), EXIT_USAGE)
-    except StopIteration:
-        fail(f"{recording}: no data rows")
+    order = [c for cs in groups.values() for c in cs]
+    t0: Any = None
+    if first.t_ns is not None:
+        t0 = first.t_ns[0]
+    elif first.t is not None:
+        t0 = first.t[0]
+    has_time = t0 is not None
+    first_t = _seconds(first, t0) if has_time else None
 
     if rate is None:
         if first_t is None or len(first_t) < 3:
             fail("give --rate (Hz): the file has no time column to take it from")
-        dt = np.diff(first_t).astype(np.float64) * scale_t
-        med = float(np.median(dt))
+        med = float(np.median(np.diff(first_t)))
         if not med > 0:
             fail(f"{recording}: the time column does not increase (median step {med} s)")
         rate = 1.0 / med
     if not (math.isfinite(rate) and rate > 0):
         fail(f"--rate must be a positive sample rate in Hz; got {rate}")
 
+    if uneven is Uneven.resample and not has_time:
+        fail("--uneven resample needs a time column")
+    try:
+        n_rows, ahead = _rows(first, chunks, state)
+    except ReadError as exc:
+        fail(str(exc), EXIT_USAGE)
+
     def all_chunks() -> Iterator[tuple[Any, Any]]:
-        yield first_t, first_v
-        yield from chunks
+        yield first_t, _values(first, order)
+        for rec in itertools.chain(ahead, chunks):
+            yield (_seconds(rec, t0) if has_time else None), _values(rec, order)
 
     stream: Iterator[tuple[Any, Any]] = all_chunks()
     if uneven is Uneven.resample:
-        if time_col is None:
-            fail("--uneven resample needs a time column")
-        stream = _resampled(stream, rate, scale_t)
+        stream = _resampled(stream, rate)
 
     try:
         streams = {
@@ -336,7 +480,7 @@ def allan_command(
                 taus=taus.value,
                 method=cast(AllanMethod, method.value),
                 unit=group_unit[g],
-                n_samples=table.rows,
+                n_samples=n_rows,
                 confidence=confidence,
                 memory=memory_mib * 2**20,
             )
@@ -348,32 +492,34 @@ def allan_command(
     count = 0
     prev_t: Any = None
     nominal = 1.0 / rate
-    show = table.rows >= 1_000_000 or sys.stderr.isatty()
+    show = n_rows >= 1_000_000 or sys.stderr.isatty()
     bar: Any = (
-        typer.progressbar(length=table.rows, label="allan", file=sys.stderr)
+        typer.progressbar(length=max(state.total, 1), label="allan", file=sys.stderr)
         if show
         else contextlib.nullcontext(_NoBar())
     )
+    shown = 0
     try:
         with bar as progress:
             for t, v in stream:
                 if t is not None and uneven is Uneven.refuse:
-                    _check_even(t, prev_t, scale_t, nominal, count, recording)
+                    _check_even(t, prev_t, nominal, count, recording)
                     prev_t = t[-1]
                 pos = 0
                 for g, cols in groups.items():
-                    block = v[:, pos : pos + len(cols)] * group_scale[g]
+                    block = v[:, pos : pos + len(cols)]
                     pos += len(cols)
                     streams[g].update(block)
                     sums[g] += np.sum(block, axis=0)
                 count += len(v)
-                progress.update(len(v))
-    except CsvError as exc:
+                progress.update(state.done - shown)
+                shown = state.done
+    except ReadError as exc:
         fail(str(exc), EXIT_USAGE)
     except ValueError as exc:
         fail(f"{recording}: {exc}", EXIT_DATA)
 
-    _check_units(groups, sums, count, au, gu)
+    _check_units(groups, sums, count, declared)
     sensors: dict[str, SensorNoise] = {}
     for g, s in streams.items():
         try:
@@ -381,7 +527,7 @@ def allan_command(
             terms = res.fit(gauss_markov=gauss_markov)
         except ValueError as exc:
             fail(f"{recording} ({g}): {exc}", EXIT_DATA)
-        axes = tuple(table.names[i] for i in groups[g])
+        axes = tuple(c.name for c in groups[g])
         sensors[g] = SensorNoise(terms=terms, axes=axes, allan=res)
         worst = float(np.max(terms.chi2_reduced))
         if worst > POOR_FIT_CHI2:
@@ -420,11 +566,9 @@ def allan_command(
             typer.echo(f"wrote {target}")
 
 
-def _check_even(
-    t: Any, prev_t: Any, scale_t: float, nominal: float, count: int, recording: Path
-) -> None:
+def _check_even(t: Any, prev_t: Any, nominal: float, count: int, recording: Path) -> None:
     tt = t if prev_t is None else np.concatenate([[prev_t], t])
-    dt = np.diff(tt).astype(np.float64) * scale_t
+    dt = np.diff(tt)
     off = np.abs(dt - nominal) > UNEVEN_TOLERANCE * nominal
     if np.any(off):
         bad = int(np.argmax(off))
@@ -440,28 +584,38 @@ def _check_even(
         )
 
 
+def _in_unit(si_value: float, quantity: str, unit: str) -> float:
+    """``si_value`` expressed in the unit the data was read in (the reader converted it)."""
+    u = parse_unit(unit, quantity)
+    return si_value / u.scale if u is not None and u.scale else si_value
+
+
 def _check_units(
-    groups: dict[str, list[int]], sums: dict[str, Any], count: int, au: str, gu: str
+    groups: dict[str, list[_Channel]], sums: dict[str, Any], count: int, declared: dict[str, str]
 ) -> None:
+    """Name a unit mistake (:mod:`imukit.units`) on the mean of the static recording."""
     if count == 0:
         return
-    if "accelerometer" in groups and len(groups["accelerometer"]) == 3:
-        norm = float(np.linalg.norm(sums["accelerometer"] / count))
-        if au == "m/s^2" and 0.5 < norm < 1.5:
+    acc = groups.get("accelerometer", [])
+    au = declared["accel"]
+    if len(acc) == 3 and au in ("m/s^2", "g"):
+        norm = _in_unit(float(np.linalg.norm(sums["accelerometer"] / count)), "accel", au)
+        likely, _ = likely_accel_unit([norm])
+        if au == "m/s^2" and likely == "g":
             fail(
                 f"the accelerometer's mean norm is {norm:.3g} m/s^2, about 1: the data looks "
                 "like g, not m/s^2; pass --accel-unit g"
             )
-        if au == "g" and 5.0 < norm / STANDARD_GRAVITY < 15.0:
+        if au == "g" and likely == "m/s^2":
             fail(
-                f"the accelerometer's mean norm is {norm / STANDARD_GRAVITY:.3g} g, about 9.8: "
+                f"the accelerometer's mean norm is {norm:.3g} g, about 9.8: "
                 "the data looks like m/s^2, not g; pass --accel-unit m/s^2"
             )
-    if "gyroscope" in groups:
-        mean = np.abs(sums["gyroscope"] / count)
-        if gu == "rad/s" and float(mean.max()) > 0.5:
+    if "gyroscope" in groups and declared["gyro"] == "rad/s":
+        mean = float(np.linalg.norm(sums["gyroscope"] / count))
+        if likely_gyro_unit([mean], context="resting")[0] == "deg/s":
             typer.echo(
-                f"imukit: warning: the gyroscope's mean rate reaches {mean.max():.3g} rad/s: "
+                f"imukit: warning: the gyroscope's mean rate reaches {mean:.3g} rad/s: "
                 "a static recording reads ~0; if the data is in deg/s pass --gyro-unit deg/s, "
                 "and the Allan deviation assumes the sensor did not move",
                 err=True,

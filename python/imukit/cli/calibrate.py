@@ -27,6 +27,7 @@ from imukit.calibrate.errors import CalibrationWarning, UnobservableError
 from imukit.calibrate.result import DEFAULT_UNITS, Calibration
 from imukit.cli.app import EXIT_DATA, EXIT_USAGE, app, fail
 from imukit.earth import STANDARD_GRAVITY
+from imukit.units import likely_accel_unit, likely_gyro_unit
 
 calibrate_app = typer.Typer(
     name="calibrate",
@@ -125,21 +126,20 @@ def _unit(flag: str, unit: str, *, must_know: bool) -> tuple[str, float]:
 
 
 def _check_input_units(kind: str, z_in: FloatArray, unit: str) -> None:
+    """Refuse known inputs that look like g or deg/s (the judgement: :mod:`imukit.units`)."""
     norms = np.linalg.norm(z_in, axis=1)
     if kind == "accelerometer" and unit == "m/s^2":
-        static = norms[norms > 0]
-        if static.size and 0.8 < float(np.median(static)) < 1.2:
+        likely, why = likely_accel_unit(norms)
+        if likely == "g":
             fail(
-                f"the known inputs have norms near {float(np.median(static)):.3g}: that "
-                "looks like g units, not m/s^2; pass --input-unit g",
+                f"the known inputs have norms near 1 ({why}): that looks like g units, not "
+                "m/s^2; pass --input-unit g",
                 EXIT_USAGE,
             )
-    if kind == "gyroscope" and unit == "rad/s" and float(np.max(norms)) > 40.0:
-        fail(
-            f"known rates up to {float(np.max(norms)):.3g} rad/s look like deg/s; pass "
-            "--input-unit deg/s",
-            EXIT_USAGE,
-        )
+    if kind == "gyroscope" and unit == "rad/s":
+        likely, why = likely_gyro_unit(norms, context="table")
+        if likely == "deg/s":
+            fail(f"known rates look like deg/s ({why}); pass --input-unit deg/s", EXIT_USAGE)
 
 
 def _fmt(value: float, std: float) -> str:

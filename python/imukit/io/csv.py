@@ -44,7 +44,6 @@ from imukit._arrays import FloatArray
 from imukit.io.errors import ReadError
 from imukit.io.recording import KIND_FIELD, Recording
 from imukit.io.units import (
-    ACCEL_SI,
     COUNTS,
     GYRO_SI,
     Unit,
@@ -54,6 +53,7 @@ from imukit.io.units import (
     require_unit,
     si,
 )
+from imukit.units import likely_accel_unit, likely_gyro_unit
 
 DEFAULT_CHUNK_ROWS = 200_000
 """Rows per chunk: about 30 MB of float64 for 7 columns plus the text it came from."""
@@ -498,7 +498,9 @@ def _units_line(path: Path, layout: CsvLayout) -> None:
         c.unit = parse_unit(c.unit_text, _quantity(c.role))
 
 
-def _plan(path: Path, layout: CsvLayout, overrides: Mapping[str, str | None]) -> _Plan:
+def _plan(
+    path: Path, layout: CsvLayout, overrides: Mapping[str, str | None], *, require_imu: bool = True
+) -> _Plan:
     _units_line(path, layout)
     cols = layout.columns
     p = _Plan(
@@ -510,7 +512,7 @@ def _plan(path: Path, layout: CsvLayout, overrides: Mapping[str, str | None]) ->
         temperature=_single(path, cols, "temperature"),
         extra=[k for k, c in enumerate(cols) if c.role == "extra"],
     )
-    if not p.accel and not p.gyro and not p.out:
+    if not p.accel and not p.gyro and not p.out and (require_imu or not p.extra):
         names = ", ".join(c.name for c in cols)
         raise ReadError(
             path,
@@ -666,6 +668,7 @@ def iter_csv(
     temperature_unit: str | None = None,
     rate: float | None = None,
     kind: str | None = None,
+    require_imu: bool = True,
     progress: Progress | None = None,
     format_name: str = "csv",
     extra_source: Mapping[str, Any] | None = None,
@@ -686,6 +689,10 @@ def iter_csv(
     kind
         ``"accelerometer"`` or ``"gyroscope"``: what the ``out_1..out_N`` columns of a
         pairs table are (required for such a table).
+    require_imu
+        False reads a file without accelerometer or gyroscope columns as its other
+        columns (:attr:`Recording.extra`), e.g. a single-axis gyro for ``imukit
+        allan``; True (the default) refuses it, naming the columns found.
     progress
         Called with (bytes done, bytes total) after each chunk.
 
@@ -693,6 +700,9 @@ def iter_csv(
     ------
     Recording
         Consecutive chunks; units are decided on the first chunk and kept.
+        ``source`` names the file's ``columns``, which of them are the ``axes``
+        (``{"accel": [...], "gyro": [...]}`` in axis order) and the
+        ``sample_column``, and how the units were decided (``units_decided``).
     """
     p = Path(path)
     if chunk_rows < 1:
@@ -704,6 +714,7 @@ def iter_csv(
         p,
         layout,
         {"accel": accel_unit, "gyro": gyro_unit, "t": time_unit, "temperature": temperature_unit},
+        require_imu=require_imu,
     )
     out_field: str | None = None
     if plan.out:
@@ -736,6 +747,16 @@ def iter_csv(
         "format": format_name,
         "delimiter": layout.delimiter if layout.delimiter is not None else "whitespace",
         "columns": [c.name for c in layout.columns],
+        # which file columns are the axes, in axis order, and the sample counter
+        "axes": {
+            q: [layout.columns[k].name for k in ks]
+            for q, ks in (
+                ("accel", plan.out if out_field == "accel" else plan.accel),
+                ("gyro", plan.out if out_field == "gyro" else plan.gyro),
+            )
+            if ks
+        },
+        "sample_column": layout.columns[plan.sample].name if plan.sample is not None else None,
         "metadata": dict(layout.metadata),
         **(extra_source or {}),
     }
@@ -786,32 +807,31 @@ def iter_csv(
             if progress is not None:
                 progress(offset, total)
             yield rec
-    if not units_final:
+    if sample_base == 0:
         raise ReadError(p, "holds a header but no data rows", line=layout.data_line)
 
 
-def _doubt(q: str, declared: Unit, data: FloatArray, accel_unit: Unit | None) -> str | None:
+def _doubt(q: str, declared: Unit, data: FloatArray) -> str | None:
     """A warning when the values contradict the unit the file or the flags declare.
 
-    Only the clear cases: an accelerometer said to be in m/s^2 whose median norm is
-    about 1 (g?) or said to be in g with a norm about 9.8, and a gyro in rad/s whose
-    rates are large for rad/s (deg/s?).
+    Only the clear cases (:mod:`imukit.units`): an accelerometer said to be in
+    m/s^2 whose median norm is about 1 (g?) or said to be in g with a norm about
+    9.8, and a gyro in rad/s with sustained rates above 10 rad/s (deg/s?); a moving
+    rad/s gyro may well have a median rate above the resting threshold.
     """
+    if declared.name == COUNTS:
+        return None
+    norms = np.linalg.norm(data[:, :3], axis=1)
     if q == "accel":
-        guess, why = guess_accel_unit(data)
-        clear = guess.name in ("g", ACCEL_SI) and "assumed" not in why
+        likely, why = likely_accel_unit(norms)
     else:
-        # only the clear case: sustained rates above 10 rad/s (573 deg/s); a moving rad/s
-        # gyro may well have a median rate above the resting threshold of the guess
-        guess, why = guess_gyro_unit(data, accel_unit)
-        norms = np.linalg.norm(data[:, :3], axis=1)
-        norms = norms[np.isfinite(norms)]
-        p99 = float(np.percentile(norms, 99)) if norms.size else 0.0
-        clear = guess.name == "deg/s" and declared.name == GYRO_SI and p99 > 10.0
-    if not clear or guess.name == declared.name or declared.name == COUNTS:
+        likely, why = likely_gyro_unit(norms, context="moving")
+        if declared.name != GYRO_SI:
+            return None
+    if likely is None or likely == declared.name:
         return None
     return (
-        f"{q} is declared in {declared.name} but the values look like {guess.name} ({why}); "
+        f"{q} is declared in {declared.name} but the values look like {likely} ({why}); "
         "check the unit"
     )
 
@@ -859,7 +879,7 @@ def _chunk(
                 found[q] = f"guessed {u.name}"
             else:
                 found[q] = u.name
-                doubt = _doubt(q, u, data, units_final.get("accel"))
+                doubt = _doubt(q, u, data)
                 if doubt:
                     warnings.append(doubt)
             units_final[q] = u

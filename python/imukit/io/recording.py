@@ -32,7 +32,9 @@ class Recording:
         (K,) float64 time in s, or None when the source has only sample numbers
         and no rate was given.
     accel
-        (K, N) accelerometer outputs (N = 3, or more for a redundant cluster), or None.
+        (K, N) accelerometer outputs (N = 3, or more for a redundant cluster), or None
+        (``accel`` or ``gyro`` is present, except in a recording of other columns
+        only, read with ``require_imu=False``).
     gyro
         (K, N) gyroscope outputs, or None.
     temperature
@@ -65,8 +67,10 @@ class Recording:
     warnings: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
-        if self.accel is None and self.gyro is None:
-            raise ValueError("a Recording needs accel or gyro samples (both are None)")
+        if self.accel is None and self.gyro is None and not self.extra:
+            raise ValueError(
+                "a Recording needs accel or gyro samples, or extra columns (all are empty)"
+            )
         n = len(self)
         for name in ("t", "temperature", "t_ns"):
             v = getattr(self, name)
@@ -89,7 +93,8 @@ class Recording:
     def __len__(self) -> int:
         """Number of samples K."""
         data = self.accel if self.accel is not None else self.gyro
-        assert data is not None
+        if data is None:  # only extra columns (a file read with require_imu=False)
+            return len(next(iter(self.extra.values())))
         return int(data.shape[0])
 
     def __repr__(self) -> str:

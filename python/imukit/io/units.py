@@ -7,7 +7,8 @@ SI factor: they stay as they are and only a calibration in counts applies to the
 
 :func:`guess_accel_unit` and :func:`guess_gyro_unit` are the auto-detection used
 when a file does not say: a static accelerometer norm near 1 means g, near 9.8
-means m/s^2; gyro rates that are large for rad/s mean deg/s.
+means m/s^2; gyro rates that are large for rad/s mean deg/s. The judgement and its
+thresholds are :mod:`imukit.units`; this module adds raw counts.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import numpy as np
 
 from imukit._arrays import FloatArray
 from imukit.earth import STANDARD_GRAVITY
+from imukit.units import likely_accel_unit, likely_gyro_unit
 
 ACCEL_SI = "m/s^2"
 GYRO_SI = "rad/s"
@@ -155,52 +157,37 @@ def _is_integral(x: FloatArray) -> bool:
 def guess_accel_unit(accel: FloatArray) -> tuple[Unit, str]:
     """Guess the unit of accelerometer samples (K, 3) from their norm.
 
-    Returns the unit and the reason in words. The median norm over the samples is
-    the static norm for a recording that rests most of the time and stays within a
-    factor of a few of it for a moving one: near 1 it is g, near 9.8 m/s^2;
-    integer samples with a much larger norm are raw counts.
+    Returns the unit and the reason in words. The judgement g / m/s^2 is
+    :func:`imukit.units.likely_accel_unit` on the median norm over the samples
+    (the static norm for a recording that rests most of the time, and within a
+    factor of a few of it for a moving one); integer samples, or a median norm
+    above 50 that is neither, are raw counts.
     """
     norms = np.linalg.norm(accel[:, :3], axis=1)
-    norms = norms[np.isfinite(norms)]
-    med = float(np.median(norms)) if norms.size else math.nan
-    if 0.5 <= med <= 1.5:
-        return Unit("g", "accel", STANDARD_GRAVITY), (
-            f"median accelerometer norm {med:.3g}, about 1: read as g"
-        )
-    if 5.0 <= med <= 15.0:
-        return si("accel"), f"median accelerometer norm {med:.3g}, about 9.8: read as m/s^2"
+    likely, why = likely_accel_unit(norms)
+    if likely == "g":
+        return Unit("g", "accel", STANDARD_GRAVITY), f"{why}: read as g"
+    if likely == ACCEL_SI:
+        return si("accel"), f"{why}: read as m/s^2"
+    finite = norms[np.isfinite(norms)]
+    med = float(np.median(finite)) if finite.size else math.nan
     if _is_integral(accel) or med > 50.0:
-        return Unit(COUNTS, "accel", None), (
-            f"median accelerometer norm {med:.3g} is neither about 1 (g) nor about 9.8 (m/s^2): "
-            "read as raw counts"
-        )
-    return si("accel"), (
-        f"median accelerometer norm {med:.3g} is neither about 1 (g) nor about 9.8 (m/s^2): "
-        "assumed m/s^2; give the unit if that is wrong"
-    )
+        return Unit(COUNTS, "accel", None), f"{why}: read as raw counts"
+    return si("accel"), f"{why}: assumed m/s^2; give the unit if that is wrong"
 
 
 def guess_gyro_unit(gyro: FloatArray, accel_unit: Unit | None) -> tuple[Unit, str]:
     """Guess the unit of gyro samples (K, 3).
 
     Raw counts when the accelerometer is in counts and the rates are integers.
-    Otherwise deg/s when the rates are large for rad/s: a 99th-percentile norm
-    above 10 (rad/s would be 570 deg/s) or a median norm above 0.2 (a rad/s
-    gyro resting with an 11 deg/s bias is implausible); rad/s else.
+    Otherwise :func:`imukit.units.likely_gyro_unit` for a recording that may or
+    may not move: deg/s when the rates are large for rad/s (a 99th-percentile
+    norm above 10 rad/s, or a median norm above 0.2 rad/s), rad/s else.
     """
-    norms = np.linalg.norm(gyro[:, :3], axis=1)
-    norms = norms[np.isfinite(norms)]
     if accel_unit is not None and accel_unit.name == COUNTS and _is_integral(gyro):
         return Unit(COUNTS, "gyro", None), "integer rates beside an accelerometer in counts: counts"
-    if norms.size == 0:
-        return si("gyro"), "no finite gyro samples: assumed rad/s"
-    p99 = float(np.percentile(norms, 99))
-    med = float(np.median(norms))
-    if p99 > 10.0 or med > 0.2:
-        return parse_unit("deg/s", "gyro") or si("gyro"), (
-            f"gyro norms (median {med:.3g}, 99th percentile {p99:.3g}) are large for rad/s: "
-            "read as deg/s"
-        )
-    return si("gyro"), (
-        f"gyro norms (median {med:.3g}, 99th percentile {p99:.3g}) fit rad/s: read as rad/s"
-    )
+    norms = np.linalg.norm(gyro[:, :3], axis=1)
+    likely, why = likely_gyro_unit(norms, context="recording")
+    if likely == "deg/s":
+        return parse_unit("deg/s", "gyro") or si("gyro"), f"{why}: read as deg/s"
+    return si("gyro"), f"{why}: read as rad/s"

@@ -31,6 +31,7 @@ from imukit._arrays import FloatArray, as_float_array, finite_scalar
 from imukit.earth import earth_rate_enu, normal_gravity
 from imukit.sim import orientations as _orient
 from imukit.sim.truth import TRUTH_FORMAT, TRUTH_VERSION, ImuTruth
+from imukit.units import TABLE_RATE, likely_gyro_unit
 
 IntArray = np.ndarray[Any, np.dtype[np.int64]]
 
@@ -442,9 +443,9 @@ def tumble(
     )
 
 
-LIKELY_DEG_S = 50.0
-"""Table rates above this many rad/s (2865 deg/s, beyond rate tables and MEMS ranges)
-are most likely deg/s passed by mistake: :func:`rate_table` warns."""
+LIKELY_DEG_S = TABLE_RATE
+"""Table rates above this many rad/s (2292 deg/s, beyond rate tables and MEMS ranges)
+are most likely deg/s passed by mistake: :func:`rate_table` warns (:mod:`imukit.units`)."""
 
 DEFAULT_TABLE_RATES_RAD_S = tuple(math.radians(r) for r in (-200.0, -50.0, 50.0, 200.0))
 """Default table rates, rad/s: +/-50 and +/-200 deg/s (well inside +/-2000 deg/s,
@@ -495,7 +496,7 @@ def rate_table(
     rates = np.atleast_1d(as_float_array("rates_rad_s", rates_rad_s, allow_nan=False))
     if rates.ndim != 1 or rates.size == 0:
         raise ValueError(f"rates_rad_s must be a non-empty (R,) list of rad/s; got {rates.shape}")
-    if np.max(np.abs(rates)) > LIKELY_DEG_S:
+    if likely_gyro_unit(np.abs(rates), context="table")[0] == "deg/s":
         fastest = float(np.max(np.abs(rates)))
         warnings.warn(
             f"rates_rad_s holds {fastest:g} rad/s ({math.degrees(fastest):.0f} deg/s), beyond "

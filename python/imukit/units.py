@@ -1,0 +1,158 @@
+"""Likely unit mistakes: whether data looks like g or m/s^2, deg/s or rad/s.
+
+The one place where imukit judges the unit values were most likely recorded in;
+the thresholds are defined here once. Each caller reports the judgement its own
+way: the file readers (:mod:`imukit.io.units`) guess a unit the file does not
+state and warn when the data contradicts the stated one, the calibrations warn
+(:class:`imukit.calibrate.UnitWarning`), the CLI commands refuse or warn.
+
+This module judges; it does not convert. Unit spellings and SI factors are in
+:mod:`imukit.io.units`, the units of noise terms in :mod:`imukit.noise.units`.
+
+Accelerometer: the norm of specific force at rest is gravity, 9.78 to 9.83 m/s^2,
+that is 1 g. A median norm within :data:`G_NORM_BAND` of the values means g, within
+:data:`MS2_NORM_BAND` m/s^2; the bands are wide (a factor of about 1.5 either side)
+so that a moving recording, a biased sensor or a centrifuge input still reads
+right, and far apart (a factor of 3.3) so that the two never overlap.
+
+Gyroscope: rates have no natural scale, so the judgement depends on what the
+rates are (``context``):
+
+- ``"resting"``: a sensor at rest reads its bias and the Earth rate, well under
+  0.05 rad/s for any MEMS part; a median norm above :data:`RESTING_RATE` rad/s
+  (11.5 deg/s) is deg/s read as rad/s.
+- ``"moving"``: hand-held or vehicle motion stays under a few rad/s, rarely
+  10; a 99th-percentile norm above :data:`MOVING_RATE` rad/s (573 deg/s) is deg/s.
+- ``"recording"``: not known whether the sensor moves: deg/s when either of
+  the two above says so (what a reader guesses for a file that does not state
+  its unit).
+- ``"table"``: known input rates of a rate table or simulation, where fast rates
+  are the point: only a largest norm above :data:`TABLE_RATE` rad/s (2292 deg/s,
+  beyond rate tables and the +/-2000 deg/s range of MEMS parts) is deg/s.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Literal
+
+import numpy as np
+
+from imukit._arrays import FloatArray, as_float_array
+
+G_NORM_BAND = (0.5, 1.5)
+"""Median accelerometer norms (in the data's own unit) read as g: 1 g within a factor 1.5-2."""
+
+MS2_NORM_BAND = (5.0, 15.0)
+"""Median accelerometer norms (in the data's own unit) read as m/s^2: 9.8 within about 1.5-2."""
+
+RESTING_RATE = 0.2
+"""rad/s: a resting gyro's median rate norm above this (11.5 deg/s) is deg/s read as rad/s."""
+
+MOVING_RATE = 10.0
+"""rad/s: a moving gyro's 99th-percentile rate norm above this (573 deg/s) is deg/s."""
+
+TABLE_RATE = 40.0
+"""rad/s: a known table rate above this (2292 deg/s) is deg/s passed as rad/s."""
+
+GyroContext = Literal["recording", "resting", "moving", "table"]
+GYRO_CONTEXTS: tuple[str, ...] = ("recording", "resting", "moving", "table")
+
+
+def _norms(name: str, norms: Any) -> FloatArray:
+    x = np.atleast_1d(as_float_array(name, norms))
+    if x.ndim != 1:
+        raise ValueError(f"{name} must be (K,) vector norms; got shape {x.shape}")
+    out: FloatArray = np.abs(x[np.isfinite(x)])
+    return out
+
+
+def likely_accel_unit(norms: Any) -> tuple[str | None, str]:
+    """The unit accelerometer data most likely is in, judged from its norms.
+
+    Parameters
+    ----------
+    norms
+        (K,) norms of accelerometer samples (or of their mean, or known input
+        specific forces), in the data's own unit. Non-finite and zero norms (a
+        missing sample, a zero known input) are ignored.
+
+    Returns
+    -------
+    unit, reason
+        ``"g"`` when the median norm is within :data:`G_NORM_BAND`, ``"m/s^2"``
+        within :data:`MS2_NORM_BAND`, None when it is neither (counts, mg, or
+        not a specific force); ``reason`` quotes the median, without a verdict,
+        for the caller's own message ("...: read as g", "...: pass --accel-unit g").
+    """
+    x = _norms("norms", norms)
+    x = x[x > 0]
+    if x.size == 0:
+        return None, "no finite nonzero accelerometer norm to judge the unit by"
+    med = float(np.median(x))
+    if G_NORM_BAND[0] <= med <= G_NORM_BAND[1]:
+        return "g", f"median accelerometer norm {med:.3g}, about 1 (g)"
+    if MS2_NORM_BAND[0] <= med <= MS2_NORM_BAND[1]:
+        return "m/s^2", f"median accelerometer norm {med:.3g}, about 9.8 (m/s^2)"
+    return None, (
+        f"median accelerometer norm {med:.3g} is neither about 1 (g) nor about 9.8 (m/s^2)"
+    )
+
+
+def likely_gyro_unit(norms: Any, *, context: GyroContext = "recording") -> tuple[str, str]:
+    """The unit gyro data (or known rates) most likely is in: ``"deg/s"`` or ``"rad/s"``.
+
+    Parameters
+    ----------
+    norms
+        (K,) norms of rate samples (or of their mean, or known input rates), in
+        the data's own unit. Non-finite norms are ignored.
+    context
+        What the rates are: ``"resting"``, ``"moving"``, ``"recording"`` (either)
+        or ``"table"`` (known input rates); see the module docstring for the
+        thresholds :data:`RESTING_RATE`, :data:`MOVING_RATE`, :data:`TABLE_RATE`.
+
+    Returns
+    -------
+    unit, reason
+        ``"deg/s"`` when the rates are too large for rad/s in that context, else
+        ``"rad/s"``; ``reason`` quotes the statistic that decided.
+    """
+    if context not in GYRO_CONTEXTS:
+        raise ValueError(f"context must be one of {', '.join(GYRO_CONTEXTS)}; got {context!r}")
+    x = _norms("norms", norms)
+    if x.size == 0:
+        return "rad/s", "no finite gyro rates to judge the unit by"
+    if context == "table":
+        top = float(np.max(x))
+        if top > TABLE_RATE:
+            return "deg/s", (
+                f"rates up to {top:.3g} are beyond {TABLE_RATE:g} rad/s "
+                f"({math.degrees(TABLE_RATE):.0f} deg/s), faster than any rate table"
+            )
+        return "rad/s", f"rates up to {top:.3g} fit rad/s"
+    med = float(np.median(x))
+    p99 = float(np.percentile(x, 99))
+    resting = context in ("resting", "recording") and med > RESTING_RATE
+    moving = context in ("moving", "recording") and p99 > MOVING_RATE
+    stats = {
+        "resting": f"median {med:.3g}",
+        "moving": f"99th percentile {p99:.3g}",
+        "recording": f"median {med:.3g}, 99th percentile {p99:.3g}",
+    }[context]
+    if resting or moving:
+        return "deg/s", f"gyro norms ({stats}) are large for rad/s"
+    return "rad/s", f"gyro norms ({stats}) fit rad/s"
+
+
+__all__ = [
+    "GYRO_CONTEXTS",
+    "G_NORM_BAND",
+    "MOVING_RATE",
+    "MS2_NORM_BAND",
+    "RESTING_RATE",
+    "TABLE_RATE",
+    "GyroContext",
+    "likely_accel_unit",
+    "likely_gyro_unit",
+]

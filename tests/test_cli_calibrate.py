@@ -260,3 +260,20 @@ def test_plan_from_csv(tmp_path: Path) -> None:
 def test_help(flag: str) -> None:
     assert runner.invoke(app, ["calibrate", "pairs", flag]).exit_code == 0
     assert runner.invoke(app, ["plan", flag]).exit_code == 0
+
+
+def test_raw_counts_without_an_output_unit_are_labelled_counts(tmp_path: Path) -> None:
+    z, y, labels, _ = _session(np.random.default_rng(11))
+    pairs = tmp_path / "pairs.csv"
+    _write_pairs(pairs, z, np.round(y), labels)
+    out = tmp_path / "cal.json"
+    result = runner.invoke(app, ["calibrate", "pairs", str(pairs), "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "taken as raw counts" in result.output
+    assert imukit.load_calibration(out).accelerometer.output_unit == "counts"
+    # Values that are not whole numbers keep the default SI label.
+    _write_pairs(pairs, z, y / 1000.0, labels)
+    result = runner.invoke(app, ["calibrate", "pairs", str(pairs), "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    assert "raw counts" not in result.output
+    assert imukit.load_calibration(out).accelerometer.output_unit == "m/s^2"

@@ -47,11 +47,12 @@ from imukit.calibrate.result import (
     Provenance,
     sha256_of_arrays,
 )
-from imukit.calibrate.sensor_terms import SensorTerms
+from imukit.calibrate.sensor_terms import SensorTerms, sensor_terms_arg
 
 NanPolicy = Literal["skip", "raise"]
 KALMAN_TERMS = ("asymmetry", "k2", "k3")
 """Sensor-level terms the filter can estimate."""
+_OTHER_TERMS = "the Kalman filter estimates these; dead zone and quantization: use least_squares"
 STATE_FORMAT = "imukit.kalman_state"
 STATE_VERSION = 1
 MAX_REPORTED = 10_000
@@ -149,20 +150,6 @@ def _process_std(value: Any, n: int, p: int) -> FloatArray:
     if np.any(q < 0):
         raise ValueError("process_std must be >= 0 (std of the parameter random walk per step)")
     return q
-
-
-def _terms_arg(sensor_terms: Sequence[str] | None) -> tuple[str, ...]:
-    if sensor_terms is None:
-        return ()
-    if isinstance(sensor_terms, str):
-        sensor_terms = [sensor_terms]
-    for t in sensor_terms:
-        if t not in KALMAN_TERMS:
-            raise ValueError(
-                f"sensor_terms: the Kalman filter estimates {KALMAN_TERMS}; got {t!r} "
-                "(dead zone and quantization: use least_squares)"
-            )
-    return tuple(t for t in KALMAN_TERMS if t in sensor_terms)
 
 
 def _prior_arg(prior: Any, n: int, p: int) -> tuple[FloatArray, FloatArray] | None:
@@ -310,7 +297,7 @@ class KalmanCalibrator:
         self._history_stride = int(history_stride)
         self._gate_probability = gate_probability
         self._nan_policy: NanPolicy = nan_policy
-        self._terms = _terms_arg(sensor_terms)
+        self._terms = sensor_terms_arg(sensor_terms, allowed=KALMAN_TERMS, advice=_OTHER_TERMS)
         self._nominal_M_arg = nominal_M
         self._meta: dict[str, str] = {
             "kind": kind,
@@ -734,7 +721,7 @@ def kalman(
         "kind": kind,
     }
     m0 = nominal_M
-    terms = _terms_arg(sensor_terms)
+    terms = sensor_terms_arg(sensor_terms, allowed=KALMAN_TERMS, advice=_OTHER_TERMS)
     if terms and m0 is None and prior is None:
         # No nominal response given: take it from a pass without the terms,
         # refined by one pass with them, so that the regressors sit on the

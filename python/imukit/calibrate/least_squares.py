@@ -44,7 +44,7 @@ from imukit.calibrate.result import (
     Provenance,
     sha256_of_arrays,
 )
-from imukit.calibrate.sensor_terms import TERM_NAMES, SensorTerms
+from imukit.calibrate.sensor_terms import SensorTerms, sensor_terms_arg
 from imukit.units import likely_accel_unit, likely_gyro_unit
 
 CONDITION_WARN = 1e4
@@ -171,7 +171,7 @@ def least_squares(
     k_rows, n = y.shape
     sig = _sigma_arg(sigma, n)
     w = _weights_arg(weights, k_rows, n)
-    terms = _terms_arg(sensor_terms)
+    terms = sensor_terms_arg(sensor_terms)
     if robust and terms:
         raise ValueError(
             "robust=True cannot be combined with sensor_terms: fit the robust cluster "
@@ -363,20 +363,6 @@ def _weights_arg(weights: Any, k: int, n: int) -> FloatArray:
     if np.any(w < 0):
         raise ValueError("weights must be >= 0 (relative inverse variances)")
     return w
-
-
-def _terms_arg(sensor_terms: Sequence[str] | None) -> tuple[str, ...]:
-    if sensor_terms is None:
-        return ()
-    if isinstance(sensor_terms, str):
-        sensor_terms = [sensor_terms]
-    out = []
-    for t in sensor_terms:
-        if t not in TERM_NAMES:
-            raise ValueError(f"sensor_terms: unknown term {t!r}; choose from {TERM_NAMES}")
-        if t not in out:
-            out.append(t)
-    return tuple(x for x in TERM_NAMES if x in out)
 
 
 # Design and solve -----------------------------------------------------------

@@ -16,6 +16,7 @@ from the output codes alone.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -23,6 +24,41 @@ from imukit.models.sensor import SensorModel
 
 TERM_NAMES = ("asymmetry", "k2", "k3", "dead_zone", "quantum")
 """Terms that :func:`imukit.calibrate.least_squares` can fit (``sensor_terms=``)."""
+
+
+def sensor_terms_arg(
+    sensor_terms: Sequence[str] | str | None,
+    *,
+    allowed: tuple[str, ...] = TERM_NAMES,
+    advice: str = "",
+) -> tuple[str, ...]:
+    """Validate a ``sensor_terms=`` argument: the named terms, once each, in ``allowed`` order.
+
+    Parameters
+    ----------
+    sensor_terms
+        None (no terms), one term name or a sequence of them.
+    allowed
+        The terms the estimator can fit (a subset of :data:`TERM_NAMES`, in that order).
+    advice
+        Appended to the error message, e.g. where the other terms can be fitted.
+
+    Raises
+    ------
+    ValueError
+        A name not in ``allowed``, naming it and the choices.
+    """
+    if sensor_terms is None:
+        return ()
+    if isinstance(sensor_terms, str):
+        sensor_terms = [sensor_terms]
+    for t in sensor_terms:
+        if t not in allowed:
+            raise ValueError(
+                f"sensor_terms: unknown term {t!r}; choose from {allowed}"
+                + (f" ({advice})" if advice else "")
+            )
+    return tuple(t for t in allowed if t in sensor_terms)
 
 
 @dataclass(frozen=True)

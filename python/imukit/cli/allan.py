@@ -29,7 +29,7 @@ import numpy as np
 import typer
 
 from imukit._arrays import FloatArray
-from imukit.cli.app import EXIT_DATA, EXIT_USAGE, app, fail
+from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail
 from imukit.io import ReadError, Recording, iter_chunks
 from imukit.io.units import parse_unit
 from imukit.noise import units

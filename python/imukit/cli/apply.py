@@ -16,7 +16,7 @@ from typing import Annotated
 
 import typer
 
-from imukit.cli.app import EXIT_USAGE, app, fail
+from imukit.cli.root import EXIT_USAGE, app, fail
 from imukit.io import iter_chunks
 from imukit.io.apply import CalibrationMismatchError, apply_chunks, header
 from imukit.io.atomic import atomic_text

@@ -19,7 +19,7 @@ from typing import Annotated, Any
 import typer
 
 from imukit.calibrate.result import DEFAULT_UNITS
-from imukit.cli.app import EXIT_DATA, EXIT_USAGE, app, fail
+from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail
 
 
 def _triple(flag: str, text: str) -> tuple[float, float, float]:

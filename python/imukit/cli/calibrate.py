@@ -25,7 +25,7 @@ import typer
 from imukit._arrays import FloatArray
 from imukit.calibrate.errors import CalibrationWarning, UnobservableError
 from imukit.calibrate.result import DEFAULT_UNITS, Calibration
-from imukit.cli.app import EXIT_DATA, EXIT_USAGE, app, fail
+from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail
 from imukit.earth import STANDARD_GRAVITY
 from imukit.units import likely_accel_unit, likely_gyro_unit
 
@@ -123,6 +123,14 @@ def _unit(flag: str, unit: str, *, must_know: bool) -> tuple[str, float]:
     if must_know:
         fail(f"{flag} {unit!r} is not one of {', '.join(UNIT_TO_SI)}", EXIT_USAGE)
     return unit, 1.0
+
+
+def _look_like_counts(z_out: FloatArray) -> bool:
+    """Whole numbers reaching beyond 100: raw ADC codes, not SI values."""
+    finite = z_out[np.isfinite(z_out)]
+    return bool(finite.size) and bool(np.all(finite == np.round(finite))) and bool(
+        np.max(np.abs(finite)) > 100
+    )
 
 
 def _check_input_units(kind: str, z_in: FloatArray, unit: str) -> None:
@@ -263,6 +271,16 @@ def pairs(
         z_in, z_out, labels, raw = read_pairs(pairs_csv)
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
+    if output_unit is None and _look_like_counts(z_out):
+        # Raw ADC codes labelled m/s^2 would make a calibration file that lies
+        # about its units; the values are used as they are either way.
+        out_unit, out_factor = "counts", 1.0
+        typer.echo(
+            f"imukit: note: --output-unit not given and out_1..out_{z_out.shape[1]} are whole "
+            f"numbers up to {np.nanmax(np.abs(z_out)):.0f}: taken as raw counts (pass "
+            f"--output-unit {DEFAULT_UNITS[k]} if they are not)",
+            err=True,
+        )
     z_in = z_in * in_factor
     z_out = z_out * out_factor
     _check_input_units(k, z_in, in_unit)

@@ -35,8 +35,8 @@ from imukit.calibrate.turns import (
     read_annotated_session,
     read_ferraris_session,
 )
-from imukit.cli.app import EXIT_DATA, EXIT_USAGE, fail
 from imukit.cli.calibrate import calibrate_app
+from imukit.cli.root import EXIT_DATA, EXIT_USAGE, fail
 
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 

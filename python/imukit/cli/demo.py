@@ -21,7 +21,7 @@ import typer
 from imukit import sim
 from imukit._arrays import FloatArray
 from imukit.calibrate import Calibration, least_squares
-from imukit.cli.app import app
+from imukit.cli.root import app
 
 
 @dataclass(frozen=True)

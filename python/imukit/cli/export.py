@@ -16,7 +16,7 @@ from typing import Annotated, Any
 
 import typer
 
-from imukit.cli.app import EXIT_USAGE, app, fail
+from imukit.cli.root import EXIT_USAGE, app, fail
 from imukit.io.atomic import atomic_text
 
 TARGETS = ("c", "kalibr", "openvins", "px4", "ardupilot", "imucal", "imu_tk", "imukit")

@@ -18,8 +18,8 @@ import typer
 from imukit import conditions
 from imukit._arrays import FloatArray
 from imukit.calibrate.errors import UnobservableError
-from imukit.cli.app import EXIT_DATA, EXIT_USAGE, app, fail
 from imukit.cli.calibrate import Kind
+from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail
 
 
 def _read_plan(path: Path) -> tuple[FloatArray, FloatArray | None]:

@@ -7,7 +7,7 @@ from typing import Annotated, Any
 
 import typer
 
-from imukit.cli.app import EXIT_USAGE, app, fail
+from imukit.cli.root import EXIT_USAGE, app, fail
 from imukit.earth import STANDARD_GRAVITY
 from imukit.io.atomic import atomic_text
 

@@ -17,7 +17,7 @@ import numpy as np
 import typer
 
 from imukit import sim
-from imukit.cli.app import EXIT_USAGE, app, fail
+from imukit.cli.root import EXIT_USAGE, app, fail
 from imukit.sim.scenarios import DEFAULT_LATITUDE_DEG, DEFAULT_RATE_HZ, Simulation
 
 

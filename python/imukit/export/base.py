@@ -33,22 +33,6 @@ def require_triad(cal: Calibration, target: str) -> None:
         )
 
 
-def diagonal_error(cal: Calibration, magnitude: float) -> float:
-    """Worst compensation error (input units) at input norm ``magnitude`` when only
-    offsets and per-axis scales ``1 / M_ii`` are kept: ``||D^-1 M - I||_2 * magnitude``.
-    """
-    m = cal.M
-    d = np.diag(1.0 / np.diag(m))
-    return float(np.linalg.norm(d @ m - np.eye(3), 2) * magnitude)
-
-
-def offset_only_error(cal: Calibration, magnitude: float) -> float:
-    """Worst error at input norm ``magnitude`` when only the offset is kept (no scale,
-    no misalignment): ``raw - b = M z``, so ``||M - I||_2 * magnitude``.
-    """
-    return float(np.linalg.norm(cal.M - np.eye(3), 2) * magnitude)
-
-
 def lower_times_rotation(m: FloatArray) -> tuple[FloatArray, FloatArray]:
     """``m = L R`` with L lower triangular (positive diagonal) and R a rotation.
 
@@ -126,6 +110,48 @@ def noise_terms(noise: object, kind: str) -> tuple[float | None, float | None]:
         ok = v is not None and arr.size > 0 and bool(np.all(np.isfinite(arr) & (arr > 0)))
         out.append(float(np.max(arr)) if ok else None)
     return out[0], out[1]
+
+
+def noise_lines(
+    noise: object, *, indent: str = "", unit_comments: bool = False, advice: str = ""
+) -> tuple[list[str], list[str]]:
+    """YAML lines ``<kind>_noise_density`` / ``<kind>_random_walk`` of both sensor kinds.
+
+    The values are :func:`noise_terms` (worst axis, SI, continuous time), as
+    Kalibr's IMU yaml and OpenVINS' chain yaml take them. A missing term is left
+    out, never invented, with a warning (``advice`` appended in parentheses).
+
+    Parameters
+    ----------
+    noise
+        The calibration file's ``noise`` block (or None).
+    indent
+        Prefix of every line (the yaml nesting).
+    unit_comments
+        Append ``# [m/s^2/sqrt(Hz)]``-style unit comments.
+
+    Returns
+    -------
+    lines, warnings
+    """
+    lines: list[str] = []
+    warnings: list[str] = []
+    for kind in ("accelerometer", "gyroscope"):
+        nd, rw = noise_terms(noise, kind)
+        unit = "m/s^2" if kind == "accelerometer" else "rad/s"
+        if nd is None or rw is None:
+            warnings.append(
+                f"no {kind} noise terms in the calibration file: {kind}_noise_density / "
+                f"{kind}_random_walk left out" + (f" ({advice})" if advice else "")
+            )
+        for key, value, per in (
+            ("noise_density", nd, "/sqrt(Hz)"),
+            ("random_walk", rw, "/s/sqrt(Hz)"),
+        ):
+            if value is not None:
+                comment = f"  # [{unit}{per}]" if unit_comments else ""
+                lines.append(f"{indent}{kind}_{key}: {flow(value)}{comment}")
+    return lines, warnings
 
 
 def dropped_sensor_terms(cal: ImuCalibration, target: str) -> list[str]:

@@ -28,7 +28,7 @@ from imukit.export.base import (
     Export,
     flow,
     lower_times_rotation,
-    noise_terms,
+    noise_lines,
     require_si,
     require_triad,
 )
@@ -47,18 +47,11 @@ def export(
         require_triad(cal[k], "kalibr")
         require_si(cal[k], "kalibr")
     lines = ["# Kalibr IMU configuration written by imukit (scale-misalignment model)"]
-    for kind, key in (("accelerometer", "accelerometer"), ("gyroscope", "gyroscope")):
-        nd, rw = noise_terms(cal.noise, kind)
-        unit = "m/s^2" if kind == "accelerometer" else "rad/s"
-        if nd is None or rw is None:
-            warnings.append(
-                f"no {kind} noise terms in the calibration file: {key}_noise_density / "
-                f"{key}_random_walk left out (run imukit allan and merge, or add them by hand)"
-            )
-        if nd is not None:
-            lines.append(f"{key}_noise_density: {flow(nd)}  # [{unit}/sqrt(Hz)]")
-        if rw is not None:
-            lines.append(f"{key}_random_walk: {flow(rw)}  # [{unit}/s/sqrt(Hz)]")
+    noise, noise_warnings = noise_lines(
+        cal.noise, unit_comments=True, advice="run imukit allan and merge, or add them by hand"
+    )
+    lines += noise
+    warnings += noise_warnings
     lines.append(f"rostopic: {rostopic}")
     lines.append(f"update_rate: {flow(update_rate)}  # [Hz]")
     lines.append("model: scale-misalignment")

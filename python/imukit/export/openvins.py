@@ -24,7 +24,7 @@ from imukit.export.base import (
     Export,
     flow,
     lower_times_rotation,
-    noise_terms,
+    noise_lines,
     require_si,
     require_triad,
 )
@@ -44,17 +44,9 @@ def export(
         require_si(cal[k], "openvins")
     lines = ["%YAML:1.0 # OpenCV FileStorage YAML, written by imukit", "", "imu0:"]
     lines += _matrix("T_i_b", np.eye(4))
-    for kind in ("accelerometer", "gyroscope"):
-        nd, rw = noise_terms(cal.noise, kind)
-        if nd is None or rw is None:
-            warnings.append(
-                f"no {kind} noise terms in the calibration file: "
-                f"{kind}_noise_density / {kind}_random_walk left out"
-            )
-        if nd is not None:
-            lines.append(f"  {kind}_noise_density: {flow(nd)}")
-        if rw is not None:
-            lines.append(f"  {kind}_random_walk: {flow(rw)}")
+    noise, noise_warnings = noise_lines(cal.noise, indent="  ")
+    lines += noise
+    warnings += noise_warnings
     lines += [
         f"  rostopic: {rostopic}",
         "  time_offset: 0.0",

@@ -42,8 +42,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from os import PathLike
@@ -61,6 +59,8 @@ from imukit.calibrate.result import (
     now_utc,
 )
 from imukit.calibrate.sensor_terms import TERM_NAMES, SensorTerms
+from imukit.io.atomic import atomic_text
+from imukit.io.json_file import find_nonfinite, read_json
 
 FORMAT = "imukit.calibration"
 VERSION = 1
@@ -213,21 +213,9 @@ def dumps(value: Any, indent: str = "") -> str:
 
 
 def write_text_atomic(path: str | PathLike[str], text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and ``os.replace``."""
-    target = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=target.parent or ".", prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, target)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    """Write ``text`` to ``path`` atomically (:func:`imukit.io.atomic.atomic_text`)."""
+    with atomic_text(path) as fh:
+        fh.write(text)
 
 
 def load_calibration(path: str | PathLike[str]) -> ImuCalibration:
@@ -253,11 +241,7 @@ def load_calibration(path: str | PathLike[str]) -> ImuCalibration:
         cannot be read.
     """
     p = Path(path)
-    text = p.read_text(encoding="utf-8")
-    try:
-        data = json.loads(text, parse_constant=_NonFinite)
-    except json.JSONDecodeError as exc:
-        raise CalibrationFileError(f"{p}: not a JSON calibration file ({exc})") from None
+    data = read_json(p, what="calibration file", error=CalibrationFileError)
     try:
         return _from_dict(data)
     except CalibrationFileError as exc:
@@ -343,26 +327,6 @@ def _check_json(value: Any, where: str) -> None:
 # Reading ------------------------------------------------------------------
 
 
-class _NonFinite:
-    """Stand-in for a JSON NaN/Infinity literal, reported with its field name."""
-
-    def __init__(self, literal: str) -> None:
-        self.literal = literal
-
-
-def _find_nonfinite(value: Any, where: str) -> None:
-    if isinstance(value, _NonFinite):
-        raise CalibrationFileError(f"{where} is {value.literal}: only finite numbers are allowed")
-    if isinstance(value, float) and not math.isfinite(value):
-        raise CalibrationFileError(f"{where} is {value}: only finite numbers are allowed")
-    if isinstance(value, dict):
-        for k, v in value.items():
-            _find_nonfinite(v, f"{where}.{k}" if where else str(k))
-    elif isinstance(value, list):
-        for i, v in enumerate(value):
-            _find_nonfinite(v, f"{where}[{i}]")
-
-
 def _get(block: Mapping[str, Any], key: str, where: str) -> Any:
     if key not in block:
         raise CalibrationFileError(
@@ -414,7 +378,7 @@ def _from_dict(data: Any) -> ImuCalibration:
         )
     if version < 1:
         raise CalibrationFileError(f"unknown calibration file version {version} (expected 1)")
-    _find_nonfinite(data, "")
+    find_nonfinite(data, error=CalibrationFileError)
     model = _get(data, "model", "")
     if not isinstance(model, dict):
         raise CalibrationFileError("'model' must be a JSON object")

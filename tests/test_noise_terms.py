@@ -265,7 +265,7 @@ def test_noise_file_units_versions_and_format(tmp_path) -> None:
         noise_from_dict({**data, "format": "imukit.calibration"})
     p = tmp_path / "broken.json"
     p.write_text("{")
-    with pytest.raises(NoiseFileError, match="not JSON"):
+    with pytest.raises(NoiseFileError, match="not a JSON noise file"):
         load_noise(p)
 
 

@@ -118,12 +118,14 @@ def test_quantized_outputs_map_to_the_cell_centre(
     x_hat = m.input(y[ok])
     # The cell centre's preimage maps back onto the same code, exactly.
     np.testing.assert_allclose(m.output(x_hat), y[ok], rtol=0, atol=1e-9 * q)
-    # And the input error is the input-equivalent of at most q/2: q/2 divided by
-    # the local slope (where the slope is >= 0.1, so it barely changes in a cell).
+    # And the input error is the input-equivalent of at most q/2: by the mean
+    # value theorem |x_hat - x| = |f(x_hat) - f(x)| / f'(xi) <= (q/2) / min f'
+    # between them (f' is checked at both ends and the middle; f'' changes sign
+    # at most once, so the minimum over the interval is at an end or near it).
     x = np.array(xs)[ok]
-    u = x - m.dead_zone * np.sign(x)
-    s = slope(m, u)
-    well = (s > 0.1) & (np.abs(x) > m.dead_zone + q)
+    u, u_hat = (v - m.dead_zone * np.sign(v) for v in (x, x_hat))
+    s = np.minimum.reduce([slope(m, u), slope(m, u_hat), slope(m, (u + u_hat) / 2)])
+    well = (s > 0.1) & (np.abs(x) > m.dead_zone + q) & (np.sign(u) == np.sign(u_hat))
     bound = m.max_quantization_error / s[well] * 1.01 + 1e-9
     assert np.all(np.abs(x_hat[well] - x[well]) <= bound)
 

@@ -15,6 +15,16 @@ that is 1 g. A median norm within :data:`G_NORM_BAND` of the values means g, wit
 so that a moving recording, a biased sensor or a centrifuge input still reads
 right, and far apart (a factor of 3.3) so that the two never overlap.
 
+Raw accelerometer output (:func:`likely_raw_accel_unit`, for the field and
+known-angle calibrations, which fit a sensor's own output): the norm is taken
+after the fit (bias removed, scaled to standard gravity), so it is the sensor's
+scale to within its scale-factor error, a few per cent. Besides g and m/s^2 (the
+bands above) it may be mg, within :data:`MG_NORM_BAND`, or counts (anything
+else, e.g. 16384 LSB/g). The mg band is kept narrow (10 %) because counts
+scales of that size exist: 1024 LSB/g (+/-32 g parts, 16 bits) lies inside it and
+reads as mg, a label only (the fit is the same); the g and m/s^2 bands meet no
+counts scale (no part has 0.5 to 15 LSB/g).
+
 Gyroscope: rates have no natural scale, so the judgement depends on what the
 rates are (``context``):
 
@@ -29,6 +39,12 @@ rates are (``context``):
 - ``"table"``: known input rates of a rate table or simulation, where fast rates
   are the point: only a largest norm above :data:`TABLE_RATE` rad/s (2292 deg/s,
   beyond rate tables and the +/-2000 deg/s range of MEMS parts) is deg/s.
+
+A gyroscope scale factor fitted from known rotations (field calibration, turns
+of a known angle), in rad/s per raw unit, is a different statistic: it names a
+unit when within :data:`GYRO_SCALE_TOLERANCE` of the unit's size (the caller
+has the sizes), else the raw output is counts. MEMS scale-factor errors are
+1 to 3 %; the units named (rad/s, deg/s, mrad/s) differ by factors of 17 or more.
 """
 
 from __future__ import annotations
@@ -45,6 +61,12 @@ G_NORM_BAND = (0.5, 1.5)
 
 MS2_NORM_BAND = (5.0, 15.0)
 """Median accelerometer norms (in the data's own unit) read as m/s^2: 9.8 within about 1.5-2."""
+
+MG_NORM_BAND = (900.0, 1100.0)
+"""Raw accelerometer norms (fitted, per 1 g) read as mg: 1000 within 10 %."""
+
+GYRO_SCALE_TOLERANCE = 0.04
+"""A fitted gyro scale (rad/s per raw unit) within this fraction of a unit's size is that unit."""
 
 RESTING_RATE = 0.2
 """rad/s: a resting gyro's median rate norm above this (11.5 deg/s) is deg/s read as rad/s."""
@@ -99,6 +121,32 @@ def likely_accel_unit(norms: Any) -> tuple[str | None, str]:
     )
 
 
+def likely_raw_accel_unit(norm: float) -> tuple[str, str]:
+    """The unit of raw accelerometer output, judged from its fitted norm at rest.
+
+    Parameters
+    ----------
+    norm
+        Median norm of the bias-free rest means, in raw units, scaled to standard
+        gravity (``raw_norm * STANDARD_GRAVITY / g``): the sensor's raw units per g.
+
+    Returns
+    -------
+    unit, message
+        ``"g"`` or ``"m/s^2"`` as :func:`likely_accel_unit` judges, ``"mg"`` within
+        :data:`MG_NORM_BAND`, else ``"counts"``; ``message`` is the sentence that
+        says so (for counts with the LSB/g).
+    """
+    unit, _ = likely_accel_unit([norm])
+    if unit == "g":
+        return unit, f"static norm {norm:.4g}: raw accelerometer in g (standard gravity units)"
+    if unit is not None:
+        return unit, f"static norm {norm:.4g}: raw accelerometer in {unit}"
+    if MG_NORM_BAND[0] <= norm <= MG_NORM_BAND[1]:
+        return "mg", f"static norm {norm:.4g}: raw accelerometer in mg"
+    return "counts", f"static norm {norm:.4g}: raw accelerometer in counts, about {norm:.5g} LSB/g"
+
+
 def likely_gyro_unit(norms: Any, *, context: GyroContext = "recording") -> tuple[str, str]:
     """The unit gyro data (or known rates) most likely is in: ``"deg/s"`` or ``"rad/s"``.
 
@@ -147,7 +195,9 @@ def likely_gyro_unit(norms: Any, *, context: GyroContext = "recording") -> tuple
 
 __all__ = [
     "GYRO_CONTEXTS",
+    "GYRO_SCALE_TOLERANCE",
     "G_NORM_BAND",
+    "MG_NORM_BAND",
     "MOVING_RATE",
     "MS2_NORM_BAND",
     "RESTING_RATE",
@@ -155,4 +205,5 @@ __all__ = [
     "GyroContext",
     "likely_accel_unit",
     "likely_gyro_unit",
+    "likely_raw_accel_unit",
 ]

@@ -33,6 +33,7 @@ from imukit.calibrate.errors import UnobservableError
 from imukit.calibrate.result import Calibration, GSensitivity, Provenance, sha256_of_arrays
 from imukit.earth import EARTH_RATE, STANDARD_GRAVITY, normal_gravity
 from imukit.statics import IntArray, StaticIntervals, static_intervals
+from imukit.units import GYRO_SCALE_TOLERANCE, likely_raw_accel_unit
 
 FIELD_FRAME = (
     "accelerometer frame: x along the accelerometer x axis, y in the plane of its x and y "
@@ -161,21 +162,13 @@ def ellipsoid_guess(means: FloatArray, g: float) -> FloatArray:
     )
 
 
-def infer_accel_unit(norm: float) -> tuple[str, str]:
-    """Name the raw accelerometer unit from the median static norm (raw units)."""
-    if 0.9 < norm / STANDARD_GRAVITY < 1.1:
-        return "m/s^2", f"static norm {norm:.4g}: raw accelerometer in m/s^2"
-    if 0.9 < norm < 1.1:
-        return "g", f"static norm {norm:.4g}: raw accelerometer in g (standard gravity units)"
-    if 900 < norm < 1100:
-        return "mg", f"static norm {norm:.4g}: raw accelerometer in mg"
-    return "counts", f"static norm {norm:.4g}: raw accelerometer in counts, about {norm:.5g} LSB/g"
-
-
 def infer_gyro_unit(scale: float) -> tuple[str, str]:
-    """Name the raw gyroscope unit from the fitted rad/s per raw unit."""
+    """Name the raw gyroscope unit from the fitted rad/s per raw unit.
+
+    The tolerance and why: :data:`imukit.units.GYRO_SCALE_TOLERANCE`.
+    """
     for name, size in GYRO_UNITS.items():
-        if 0.96 < scale / size < 1.04:
+        if abs(scale / size - 1.0) < GYRO_SCALE_TOLERANCE:
             return name, f"fitted scale {scale:.4g} rad/s per raw unit: raw gyroscope in {name}"
     lsb = (math.pi / 180.0) / scale
     return (
@@ -183,6 +176,26 @@ def infer_gyro_unit(scale: float) -> tuple[str, str]:
         f"fitted scale {scale:.4g} rad/s per raw unit: raw gyroscope in counts, "
         f"about {lsb:.4g} LSB/(deg/s)",
     )
+
+
+def gyro_unit_message(fitted: float, given: str | None, *, note: str = "") -> tuple[str, str]:
+    """The raw gyroscope unit and the sentence that says so, given or inferred.
+
+    ``fitted`` is the fitted scale, rad/s per raw unit. With a ``given`` unit
+    (one of :data:`GYRO_UNITS`) that unit stands, and the message says when the
+    fitted scale contradicts it; ``note`` is appended to the "given" sentence.
+    Without one the unit is :func:`infer_gyro_unit`'s.
+    """
+    if given is None:
+        return infer_gyro_unit(fitted)
+    msg = f"raw gyroscope in {given} (given){note}"
+    guess, _ = infer_gyro_unit(fitted)
+    if guess != given:
+        per = f"about {GYRO_UNITS[given] / fitted:.4g} raw units per {given}"
+        msg += f"; but the fitted scale {fitted:.4g} rad/s per raw unit ({per})" + (
+            f" looks like {guess}" if guess in GYRO_UNITS else ""
+        )
+    return given, msg
 
 
 def _covariance_scale(chi2: float, dof: int) -> float:
@@ -305,7 +318,7 @@ def fit_accelerometer(
     u = a / np.linalg.norm(a, axis=1, keepdims=True)
     resid = (m @ (u * res[:, None]).T).T  # raw-unit residual of each rest mean
     raw_norm = float(np.median(np.linalg.norm(rests.means - b, axis=1)))
-    unit, msg = infer_accel_unit(raw_norm * STANDARD_GRAVITY / g)
+    unit, msg = likely_raw_accel_unit(raw_norm * STANDARD_GRAVITY / g)
     with np.errstate(invalid="ignore"):
         jac = np.sqrt(np.clip(np.diag(fcov), 0, None))
     cond = float(np.linalg.cond(fcov / np.outer(jac, jac))) if np.all(jac > 0) else math.inf
@@ -640,16 +653,9 @@ def fit_gyroscope(
     for s, e in spans:
         turned += np.abs(np.sum(w_cal[s:e] * dts[s:e, None], axis=0))
     angles = np.arccos(np.clip(np.sum(u_from * u_to, axis=1), -1.0, 1.0))
-    unit, umsg = (
-        (gyro_unit, f"raw gyroscope in {gyro_unit} (given){unit_mismatch}")
-        if gyro_unit is not None
-        else infer_gyro_unit(float(np.mean(np.diag(theta.reshape(3, 3)))))
+    unit, umsg = gyro_unit_message(
+        float(np.mean(np.diag(theta.reshape(3, 3)))), gyro_unit, note=unit_mismatch
     )
-    if gyro_unit is not None:
-        fitted = float(np.mean(np.diag(theta.reshape(3, 3))))
-        guess, _ = infer_gyro_unit(fitted)
-        if guess != gyro_unit and guess in GYRO_UNITS:
-            umsg += f"; but the fitted scale {fitted:.4g} rad/s per raw unit looks like {guess}"
     s_obj = (
         None
         if s_mat is None

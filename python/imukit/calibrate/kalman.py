@@ -39,7 +39,7 @@ import numpy.typing as npt
 from imukit import _core
 from imukit._arrays import FloatArray, as_float_array, as_rows
 from imukit.calibrate.errors import UnobservableError
-from imukit.calibrate.least_squares import check_input_units
+from imukit.calibrate.least_squares import check_input_units, known_input_rows
 from imukit.calibrate.observability import SINGULAR_RTOL, count_distinct, unobservable_error
 from imukit.calibrate.result import (
     KINDS,
@@ -703,12 +703,7 @@ def kalman(
         not positive definite, NaN rows with ``nan_policy="raise"``, or a filter
         that lost positive definiteness.
     """
-    z = as_rows("z_in", z_in, 3)
-    y = as_float_array("z_out", z_out)
-    if y.ndim == 1 and y.shape[0] == z.shape[0]:
-        y = y[:, np.newaxis]
-    if y.ndim != 2 or y.shape[0] != z.shape[0] or y.shape[1] < 1:
-        raise ValueError(f"z_out must be (K, N) with K = len(z_in) = {z.shape[0]}; got {y.shape}")
+    z, y = known_input_rows(z_in, z_out)
     k_rows = z.shape[0]
     length = int(history_length) if history else 0
     if history and length < 1:

@@ -154,12 +154,7 @@ def least_squares(
     ConditioningWarning
         Condition number of the scaled design above 1e4.
     """
-    z = as_rows("z_in", z_in, 3)
-    y = as_float_array("z_out", z_out)
-    if y.ndim == 1 and y.shape[0] == z.shape[0]:
-        y = y[:, np.newaxis]
-    if y.ndim != 2 or y.shape[0] != z.shape[0] or y.shape[1] < 1:
-        raise ValueError(f"z_out must be (K, N) with K = len(z_in) = {z.shape[0]}; got {y.shape}")
+    z, y = known_input_rows(z_in, z_out)
     for name, arr in (("z_in", z), ("z_out", y)):
         if not np.all(np.isfinite(arr)):
             bad = int(np.flatnonzero(~np.all(np.isfinite(arr.reshape(arr.shape[0], -1)), 1))[0])
@@ -308,6 +303,20 @@ def least_squares(
 
 
 # Arguments ----------------------------------------------------------------
+
+
+def known_input_rows(z_in: Any, z_out: Any) -> tuple[FloatArray, FloatArray]:
+    """``z_in`` as (K, 3) and ``z_out`` as (K, N) float64; a (K,) ``z_out`` is one sensor.
+
+    Raises ValueError naming the argument when the shapes do not match.
+    """
+    z = as_rows("z_in", z_in, 3)
+    y = as_float_array("z_out", z_out)
+    if y.ndim == 1 and y.shape[0] == z.shape[0]:
+        y = y[:, np.newaxis]
+    if y.ndim != 2 or y.shape[0] != z.shape[0] or y.shape[1] < 1:
+        raise ValueError(f"z_out must be (K, N) with K = len(z_in) = {z.shape[0]}; got {y.shape}")
+    return z, y
 
 
 def check_input_units(z: FloatArray, kind: str, input_unit: str) -> None:

@@ -14,13 +14,10 @@ Parts are named as imucal does: ``x_p``/``x_a`` (x up / x down), ``y_p``, ``y_a`
 
 from __future__ import annotations
 
-import csv
-import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from os import PathLike
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -29,12 +26,15 @@ from imukit._arrays import FloatArray, as_rows
 from imukit.calibrate.field import (
     GYRO_UNITS,
     _gyro_rest_fit,
-    infer_accel_unit,
-    infer_gyro_unit,
+    gyro_unit_message,
 )
 from imukit.calibrate.least_squares import least_squares
 from imukit.calibrate.result import Calibration, GSensitivity, Provenance, sha256_of_arrays
 from imukit.earth import STANDARD_GRAVITY
+from imukit.io import imucal, read
+from imukit.io.recording import Recording
+from imukit.io.units import COUNTS
+from imukit.units import likely_raw_accel_unit
 
 STATIC_PARTS: dict[str, tuple[int, float]] = {
     "x_p": (0, 1.0),
@@ -66,17 +66,17 @@ class Session:
 def read_ferraris_session(
     csv_path: str | PathLike[str], sections: str | PathLike[str], *, rate_hz: float = 102.4
 ) -> Session:
-    """Read imucal's continuous recording (``n_samples,gyr_x..,acc_x..``) and its section list."""
-    data = _read_table(Path(csv_path))
-    try:
-        sec = json.loads(Path(sections).read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ValueError(f"cannot read the section list {sections}: {exc}") from exc
-    acc = np.column_stack([data[f"acc_{c}"] for c in "xyz"])
-    gyr = np.column_stack([data[f"gyr_{c}"] for c in "xyz"])
+    """Read imucal's continuous recording (``n_samples,gyr_x..,acc_x..``) and its section list.
+
+    The file is read by :func:`imukit.io.read` (format ``imucal``) in its own
+    numbers (raw, no unit conversion); ``sections`` is the ``{name: {"start": s,
+    "end": e}}`` list (:func:`imukit.io.imucal.read_sections`).
+    ReadError (a ValueError) names the file that cannot be read.
+    """
+    rec = _read_raw(csv_path)
+    acc, gyr = _triads(rec, csv_path)
     parts = {}
-    for name, rng in sec.items():
-        s, e = int(rng["start"]), int(rng["end"])
+    for name, (s, e) in imucal.read_sections(sections).items():
         if not 0 <= s < e <= len(acc):
             raise ValueError(
                 f"section {name} ({s}, {e}) is outside the {len(acc)} samples of {csv_path}"
@@ -86,40 +86,31 @@ def read_ferraris_session(
 
 
 def read_annotated_session(csv_path: str | PathLike[str], *, rate_hz: float = 204.8) -> Session:
-    """Read imucal's pre-cut recording (``part,samples,acc_x..,gyr_x..``)."""
-    data = _read_table(Path(csv_path), text_columns=("part",))
-    labels = data["part"]
+    """Read imucal's pre-cut recording (``part,samples,acc_x..,gyr_x..``), raw numbers."""
+    rec = _read_raw(csv_path)
+    acc, gyr = _triads(rec, csv_path)
+    if "part" not in rec.extra:
+        raise ValueError(
+            f"{csv_path} has no 'part' column naming the section of each row; for a "
+            "continuous recording give its section list"
+        )
+    labels = rec.extra["part"]
     parts = {}
     for name in dict.fromkeys(labels):
         m = labels == name
-        parts[str(name)] = (
-            np.column_stack([data[f"acc_{c}"][m] for c in "xyz"]).astype(np.float64),
-            np.column_stack([data[f"gyr_{c}"][m] for c in "xyz"]).astype(np.float64),
-        )
+        parts[str(name)] = (acc[m], gyr[m])
     return Session(parts, rate_hz, str(csv_path))
 
 
-def _read_table(path: Path, text_columns: tuple[str, ...] = ()) -> dict[str, Any]:
-    try:
-        with path.open(newline="") as f:
-            rows = list(csv.reader(f))
-    except OSError as exc:
-        raise ValueError(f"cannot read {path}: {exc}") from exc
-    if len(rows) < 2:
-        raise ValueError(f"{path} has no data rows")
-    header = [h.strip() for h in rows[0]]
-    out: dict[str, Any] = {}
-    body = [r for r in rows[1:] if r]
-    for i, name in enumerate(header):
-        col = [r[i] for r in body]
-        if name in text_columns:
-            out[name] = np.array(col)
-        else:
-            try:
-                out[name] = np.array(col, dtype=np.float64)
-            except ValueError as exc:
-                raise ValueError(f"{path}: column {name!r} is not numeric ({exc})") from exc
-    return out
+def _read_raw(path: str | PathLike[str]) -> Recording:
+    # The sensor's own numbers: read as counts, so no unit is guessed or converted.
+    return read(path, "imucal", accel_unit=COUNTS, gyro_unit=COUNTS)
+
+
+def _triads(rec: Recording, path: str | PathLike[str]) -> tuple[FloatArray, FloatArray]:
+    if rec.accel is None or rec.gyro is None or rec.accel.shape[1] != 3 or rec.gyro.shape[1] != 3:
+        raise ValueError(f"{path}: the protocol needs acc_x..acc_z and gyr_x..gyr_z columns")
+    return rec.accel, rec.gyro
 
 
 @dataclass(frozen=True, eq=False)
@@ -208,7 +199,7 @@ def calibrate_turns(
     zi, zo = np.array(z_in), np.array(z_out)
     sha = sha256_of_arrays(*[a for p in session.parts.values() for a in p])
     norm0 = float(np.median(np.linalg.norm(zo, axis=1)))
-    a_unit, a_msg = infer_accel_unit(norm0 * STANDARD_GRAVITY / g)
+    a_unit, a_msg = likely_raw_accel_unit(norm0 * STANDARD_GRAVITY / g)
     # One row per position, equally weighted: with the six-position design this is the
     # closed form M[:, j] = (U+_j - U-_j) / 2g, b = mean of the six.
     accel = least_squares(
@@ -271,13 +262,7 @@ def calibrate_turns(
                     cov[4 * i + j, 4 * i + k] = tj * tk * cov_b[i, i]
         cov[4 * i + 3, 4 * i + 3] = cov_b[i, i]
     scale = float(np.mean(np.abs(np.diag(m_g))))
-    if gyro_unit is None:
-        g_unit, g_msg = infer_gyro_unit(1.0 / scale)
-    else:
-        g_unit, g_msg = gyro_unit, f"raw gyroscope in {gyro_unit} (given)"
-        guess, _ = infer_gyro_unit(1.0 / scale)
-        if guess != gyro_unit:
-            g_msg += f"; but the turns say about {scale * GYRO_UNITS[gyro_unit]:.4g} x that unit"
+    g_unit, g_msg = gyro_unit_message(1.0 / scale, gyro_unit)
     messages.append(g_msg)
     gyro = Calibration(
         M=m_g,

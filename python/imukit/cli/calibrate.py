@@ -128,8 +128,10 @@ def _unit(flag: str, unit: str, *, must_know: bool) -> tuple[str, float]:
 def _look_like_counts(z_out: FloatArray) -> bool:
     """Whole numbers reaching beyond 100: raw ADC codes, not SI values."""
     finite = z_out[np.isfinite(z_out)]
-    return bool(finite.size) and bool(np.all(finite == np.round(finite))) and bool(
-        np.max(np.abs(finite)) > 100
+    return (
+        bool(finite.size)
+        and bool(np.all(finite == np.round(finite)))
+        and bool(np.max(np.abs(finite)) > 100)
     )
 
 

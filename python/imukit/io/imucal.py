@@ -23,16 +23,30 @@ from imukit.io.errors import ReadError
 from imukit.io.recording import Recording
 
 
+def read_sections(path: str | os.PathLike[str]) -> dict[str, tuple[int, int]]:
+    """An imucal section list: name -> (start, end) sample range, end exclusive.
+
+    Raises
+    ------
+    ReadError
+        The file cannot be read or is not ``{name: {"start": s, "end": e}, ...}``.
+    """
+    p = Path(path)
+    try:
+        raw = json.loads(p.read_text(encoding="utf-8"))
+        return {str(k): (int(v["start"]), int(v["end"])) for k, v in raw.items()}
+    except OSError as exc:
+        raise ReadError(p, f"cannot be read: {exc.strerror or exc}") from None
+    except (ValueError, KeyError, TypeError, AttributeError) as exc:
+        raise ReadError(p, f"is not a section list {{name: {{start, end}}}}: {exc}") from None
+
+
 def sections(csv: Path) -> dict[str, tuple[int, int]] | None:
     """The section list beside ``csv`` (``<stem>_list.json``), or None."""
     cand = csv.with_name(f"{csv.stem}_list.json")
     if not cand.is_file():
         return None
-    try:
-        raw = json.loads(cand.read_text(encoding="utf-8"))
-        return {str(k): (int(v["start"]), int(v["end"])) for k, v in raw.items()}
-    except (ValueError, KeyError, TypeError, AttributeError) as exc:
-        raise ReadError(cand, f"is not a section list {{name: {{start, end}}}}: {exc}") from None
+    return read_sections(cand)
 
 
 def looks_like(header: str) -> bool:

@@ -48,6 +48,7 @@ import numpy as np
 import imukit
 from imukit._arrays import FloatArray
 from imukit.io.atomic import atomic_text
+from imukit.io.json_file import read_json
 from imukit.noise import units
 from imukit.noise.allan import AllanResult
 from imukit.noise.terms import TERMS, NoiseTerms, SlopeReadoffs, term_units
@@ -297,11 +298,9 @@ def load_noise(path: str | PathLike[str]) -> NoiseFile:
     """Read a noise file written by :func:`save_noise` (or by hand, in known units)."""
     p = Path(path)
     try:
-        data = json.loads(p.read_text(encoding="utf-8"))
+        data = read_json(p, what="noise file", error=NoiseFileError)
     except OSError as exc:
         raise NoiseFileError(f"cannot read {p}: {exc.strerror}") from exc
-    except json.JSONDecodeError as exc:
-        raise NoiseFileError(f"{p} is not JSON: {exc}") from exc
     try:
         return noise_from_dict(data)
     except NoiseFileError as exc:

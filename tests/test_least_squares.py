@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from imukit import ClusterModel, CompositeModel, SensorModel, conditions
 from imukit.calibrate import (
     ConditioningWarning,
+    LackOfFitWarning,
     RobustWarning,
     UncertaintyWarning,
     UnitWarning,
@@ -525,3 +526,73 @@ def test_noiseless_fit_is_the_inverse_of_the_forward_model(
     tol = 1e-8 * max(1.0, cal.condition_number / 1e3)
     assert np.allclose(cal.M, m, rtol=0, atol=tol * np.max(np.abs(m)))
     assert np.allclose(cal.b, b, rtol=0, atol=tol * np.max(np.abs(z @ m.T)))
+
+
+def _correlated_session(
+    rng: np.random.Generator, truth: ClusterModel, offset_std: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """24 static conditions of 50 samples: white noise (std 1) plus a constant
+    offset per condition and sensor (std ``offset_std``), as bias instability
+    makes over a static position."""
+    z = np.repeat(conditions.static_positions(conditions.SIX_POSITIONS * 4, g=G), 50, axis=0)
+    labels = np.repeat(np.arange(24), 50)
+    offsets = rng.normal(0.0, offset_std, (24, truth.n_sensors))
+    y = truth.output(z) + rng.normal(0.0, 1.0, (len(z), truth.n_sensors)) + offsets[labels]
+    return z, y, labels
+
+
+def test_white_noise_passes_the_lack_of_fit_test() -> None:
+    rng = np.random.default_rng(31)
+    truth = _truth(rng, gain=100.0)
+    p_values = []
+    for _ in range(20):
+        z, y, labels = _correlated_session(rng, truth, 0.0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", LackOfFitWarning)
+            cal = least_squares(z, y, condition=labels)
+        p_values += cal.provenance.method_info["lack_of_fit"]["p_value"]
+    # Under white noise the p-values are uniform on (0, 1).
+    assert 0.35 < np.mean(p_values) < 0.65
+
+
+def test_correlated_noise_is_flagged_and_sigma_from_conditions_is_honest() -> None:
+    rng = np.random.default_rng(32)
+    truth = _truth(rng, gain=100.0)
+    true = np.column_stack([truth.M, truth.b]).ravel()
+    trials = 300
+    err = np.empty((trials, 12))
+    std = {"samples": np.empty((trials, 12)), "conditions": np.empty((trials, 12))}
+    covered = {"samples": 0, "conditions": 0}
+    for k in range(trials):
+        z, y, labels = _correlated_session(rng, truth, 0.5)
+        with pytest.warns(LackOfFitWarning, match="sigma_from='conditions'"):
+            white = least_squares(z, y, condition=labels)
+        honest = least_squares(z, y, condition=labels, sigma_from="conditions")
+        np.testing.assert_array_equal(white.theta, honest.theta)  # only the std differs
+        assert honest.dof == 24 - 4
+        err[k] = honest.theta - true
+        for name, cal in (("samples", white), ("conditions", honest)):
+            std[name][k] = cal.std
+            lo, hi = cal.interval(0.95)
+            covered[name] += int(np.sum((lo <= true) & (true <= hi)))
+    spread = err.std(axis=0)
+    # Per-condition offsets of 0.5 on top of a 50-sample mean of unit noise make
+    # the condition means scatter sqrt(1/50 + 0.25) / sqrt(1/50) = 3.7 times more
+    # than white noise: the samples' std is far too small, the conditions' right.
+    ratio_conditions = spread / np.sqrt(np.mean(std["conditions"] ** 2, axis=0))
+    ratio_samples = spread / np.sqrt(np.mean(std["samples"] ** 2, axis=0))
+    assert np.all(np.abs(ratio_conditions - 1) < 0.12)  # 300 trials: ~4 % std each
+    assert np.all(ratio_samples > 3)
+    n = trials * 12
+    assert 0.93 < covered["conditions"] / n < 0.97
+    assert covered["samples"] / n < 0.5
+
+
+def test_sigma_from_conditions_needs_grouped_rows() -> None:
+    rng = np.random.default_rng(33)
+    truth = _truth(rng)
+    z = conditions.static_positions(conditions.SIX_POSITIONS * 2, g=G)
+    with pytest.raises(ValueError, match="sigma_from='conditions' needs rows grouped"):
+        least_squares(z, truth.output(z) + rng.normal(0, 0.01, (12, 3)), sigma_from="conditions")
+    with pytest.raises(ValueError, match="sigma_from must be"):
+        least_squares(z, truth.output(z), sigma_from="residuals")

@@ -14,6 +14,7 @@
 from imukit.calibrate.errors import (
     CalibrationWarning,
     ConditioningWarning,
+    LackOfFitWarning,
     RobustWarning,
     UncertaintyWarning,
     UnitWarning,
@@ -33,6 +34,7 @@ __all__ = [
     "ConditioningWarning",
     "GSensitivity",
     "KalmanCalibrator",
+    "LackOfFitWarning",
     "Provenance",
     "RobustWarning",
     "SensorTerms",

@@ -52,9 +52,18 @@ class RobustWarning(CalibrationWarning):
     """A robust fit down-weighted some conditions as outliers."""
 
 
+class LackOfFitWarning(CalibrationWarning):
+    """The condition means scatter about the fit more than the noise of the
+    samples predicts (an F test of lack of fit against pure error): the noise is
+    correlated within a condition (bias instability, random walk) or the model
+    misses a term, and a std taken from the sample noise is optimistic.
+    """
+
+
 __all__ = [
     "CalibrationWarning",
     "ConditioningWarning",
+    "LackOfFitWarning",
     "RobustWarning",
     "UncertaintyWarning",
     "UnitWarning",

@@ -33,6 +33,7 @@ from imukit import _core
 from imukit._arrays import FloatArray, as_float_array, as_rows
 from imukit.calibrate.errors import (
     ConditioningWarning,
+    LackOfFitWarning,
     RobustWarning,
     UncertaintyWarning,
     UnitWarning,
@@ -93,6 +94,7 @@ def least_squares(
     frame: str = "body",
     source: str = "",
     max_iterations: int = 50,
+    sigma_from: str = "samples",
 ) -> Calibration:
     """Estimate ``z_out = M z_in + b`` from known inputs, with its covariance.
 
@@ -130,6 +132,16 @@ def least_squares(
         Recorded in the result (default units: SI of the kind).
     max_iterations
         Iteration limit of the robust and sensor-term fits.
+    sigma_from
+        Where an estimated ``sigma`` comes from when the rows fall into
+        conditions (labelled, or runs of one known input): ``"samples"`` (every
+        residual, the Cramer-Rao bound for white noise; a :class:`LackOfFitWarning`
+        says when the condition means scatter more than that noise predicts) or
+        ``"conditions"`` (the scatter of the condition means about the fit, with
+        R - 4 degrees of freedom for R conditions: honest when the noise is
+        correlated within a condition, as the bias instability of a MEMS sensor
+        makes it over a static position). The F test behind both is recorded in
+        ``provenance.method_info["lack_of_fit"]``.
 
     Returns
     -------
@@ -221,6 +233,42 @@ def least_squares(
     rss = np.sum(weff * r**2, axis=0) + np.sum(robust_w * design.ss_within, axis=0)
     dof_per = n_rows_used - n_params
     dof = int(np.min(dof_per))
+    lack = _lack_of_fit(design, weff, robust_w, r, n_rows_used, n_params)
+    if lack is not None:
+        method_info["lack_of_fit"] = {
+            "F": lack.f.tolist(),
+            "p_value": lack.p_value.tolist(),
+            "dof": [lack.dof_between.tolist(), lack.dof_within.tolist()],
+            "sigma_from": sigma_from,
+        }
+    if sigma_from not in ("samples", "conditions"):
+        raise ValueError(f"sigma_from must be 'samples' or 'conditions'; got {sigma_from!r}")
+    if sigma_from == "conditions" and sig is None:
+        if lack is None:
+            raise ValueError(
+                "sigma_from='conditions' needs rows grouped into more conditions than "
+                "parameters (pass condition= labels, or runs of one known input), with "
+                "several samples in each"
+            )
+        # The means' scatter, in the variance of one sample (the means are
+        # weighted by their counts): correlated noise within a condition, which
+        # the pure-error part cannot see, counts in full.
+        rss = np.sum(weff * r**2, axis=0)
+        dof_per = lack.dof_between
+        dof = int(np.min(dof_per))
+    elif sig is None and lack is not None and np.any(lack.p_value < LACK_OF_FIT_P):
+        worst = int(np.argmax(lack.f))
+        warnings.warn(
+            f"the condition means scatter {math.sqrt(lack.f[worst]):.2g} times more than "
+            f"the sample noise predicts (sensor {worst + 1}: F = {lack.f[worst]:.3g} on "
+            f"{int(lack.dof_between[worst])} and {int(lack.dof_within[worst])} dof, "
+            f"p = {lack.p_value[worst]:.2g}): the noise is correlated within a condition "
+            "or the model misses a term, so the std from the samples is optimistic; "
+            "pass sigma_from='conditions' (--sigma-from conditions) to take it from the "
+            "scatter between conditions",
+            LackOfFitWarning,
+            stacklevel=2,
+        )
     if sig is None:
         with np.errstate(invalid="ignore", divide="ignore"):
             sig_est = np.where(dof_per > 0, np.sqrt(rss / np.maximum(dof_per, 1)), math.nan)
@@ -346,6 +394,48 @@ def check_input_units(z: FloatArray, kind: str, input_unit: str) -> None:
                 UnitWarning,
                 stacklevel=3,
             )
+
+
+LACK_OF_FIT_P = 1e-3
+"""p-value of the lack-of-fit F test below which a LackOfFitWarning is issued."""
+
+
+@dataclass(frozen=True)
+class _LackOfFit:
+    f: FloatArray  # (N,) F statistic: between-condition over within-condition variance
+    p_value: FloatArray  # (N,)
+    dof_between: FloatArray  # (N,) R - parameters
+    dof_within: FloatArray  # (N,) samples - R
+
+
+def _lack_of_fit(
+    design: _Design,
+    weff: FloatArray,
+    robust_w: FloatArray,
+    r: FloatArray,
+    n_rows_used: FloatArray,
+    n_params: FloatArray,
+) -> _LackOfFit | None:
+    """F test of the condition means' residuals against the within-condition noise.
+
+    Under white noise both variances estimate sigma^2 and their ratio follows
+    F(R - p, K - R). None when the rows are not grouped or either side has no
+    degrees of freedom.
+    """
+    if design.counts is None:
+        return None
+    r_used = np.sum(weff > 0, axis=0).astype(np.float64)
+    dof_between = r_used - n_params
+    dof_within = n_rows_used - r_used
+    ss_within = np.sum(robust_w * design.ss_within, axis=0)
+    if np.any(dof_between <= 0) or np.any(dof_within <= 0) or np.any(ss_within <= 0):
+        return None
+    within = ss_within / dof_within
+    between = np.sum(weff * r**2, axis=0) / dof_between
+    f = between / within
+    from scipy.special import fdtrc  # the F distribution's upper tail
+
+    return _LackOfFit(f, fdtrc(dof_between, dof_within, f), dof_between, dof_within)
 
 
 def _sigma_arg(sigma: Any, n: int) -> FloatArray | None:

@@ -61,6 +61,13 @@ class Method(StrEnum):
     kalman = "kalman"
 
 
+class SigmaFrom(StrEnum):
+    """Where the least-squares noise estimate comes from."""
+
+    samples = "samples"
+    conditions = "conditions"
+
+
 def read_pairs(path: Path) -> tuple[FloatArray, FloatArray, list[str] | None, bytes]:
     """Read a pairs CSV: (z_in (K, 3), z_out (K, N), condition labels or None, file bytes).
 
@@ -254,6 +261,15 @@ def pairs(
             help="Comma list of sensor-level terms to fit: asymmetry,k2,k3,dead_zone,quantum.",
         ),
     ] = None,
+    sigma_from: Annotated[
+        SigmaFrom,
+        typer.Option(
+            "--sigma-from",
+            help="Estimate the noise from every sample (white noise) or from the scatter "
+            "of the condition means (honest when the noise is correlated within a "
+            "condition, e.g. MEMS bias instability over a static position).",
+        ),
+    ] = SigmaFrom.samples,
     measurement_std: Annotated[
         float | None,
         typer.Option("--measurement-std", help="Kalman: output noise std (output units)."),
@@ -303,6 +319,7 @@ def pairs(
                 terms,
                 measurement_std,
                 process_std,
+                sigma_from.value,
             )
         except UnobservableError as exc:
             fail(f"the data cannot determine the parameters: {exc}", EXIT_DATA)
@@ -340,6 +357,7 @@ def _estimate(
     terms: list[str] | None,
     measurement_std: float | None,
     process_std: float | None,
+    sigma_from: str = "samples",
 ) -> Calibration:
     if method is Method.least_squares:
         from imukit.calibrate.least_squares import least_squares
@@ -354,6 +372,7 @@ def _estimate(
             kind=kind,
             input_unit=in_unit,
             output_unit=out_unit,
+            sigma_from=sigma_from,
         )
     try:
         from imukit.calibrate import kalman

@@ -220,3 +220,53 @@ def test_rates_beyond_the_range_are_noted(tmp_path: Path) -> None:
     )
     assert code == 0
     assert "saturation" in out and "gyroscope" in out
+
+
+@pytest.mark.parametrize(
+    ("scenario", "kind"), [("tumble", "accelerometer"), ("rate-table", "gyroscope")]
+)
+def test_pairs_feed_calibrate_pairs_and_recover_the_truth(
+    tmp_path: Path, scenario: str, kind: str
+) -> None:
+    from imukit import load_calibration
+
+    csv, pairs, cal = tmp_path / "s.csv", tmp_path / "p.csv", tmp_path / "cal.json"
+    extra = ["--positions", "24"] if scenario == "tumble" else []
+    out = runner.invoke(
+        app,
+        [
+            "simulate",
+            scenario,
+            "-o",
+            str(csv),
+            "--pairs",
+            str(pairs),
+            "--units",
+            "counts",
+            "--seed",
+            "5",
+            *extra,
+        ],
+    )
+    assert out.exit_code == 0, out.output
+    head = pairs.read_text().splitlines()[1].split(",")
+    assert head[:6] == ["in_x", "in_y", "in_z", "out_1", "out_2", "out_3"]
+    assert ("condition" in head) == (scenario == "tumble")  # rate-table inputs vary in a segment
+    out = runner.invoke(app, ["calibrate", "pairs", str(pairs), "--kind", kind, "-o", str(cal)])
+    assert out.exit_code == 0, out.output
+    est = getattr(load_calibration(cal), kind)
+    assert est.output_unit == "counts"
+    truth, _ = sim.read_truth(csv.with_suffix(".truth.json"))
+    true = getattr(truth, kind).model.cluster
+    # Errors within a few std (the simulated bias instability drifts within the run).
+    z = (np.column_stack([est.M, est.b]) - np.column_stack([true.M, true.b])) / np.column_stack(
+        [est.std_M, est.std_b]
+    )
+    assert np.max(np.abs(z)) < 8
+
+
+def test_pairs_refused_for_a_handheld_session(tmp_path: Path) -> None:
+    run = sim.handheld(sim.ImuTruth.ideal(), 3, seed=1)
+    with pytest.raises(ValueError, match="no known conditions"):
+        sim.write_pairs(tmp_path / "p.csv", run, "accelerometer")
+    assert not (tmp_path / "p.csv").exists()

@@ -25,3 +25,23 @@ def test_readme_opens_with_the_two_commands() -> None:
     assert "cargo test --workspace && python -m pytest" in first
     ci = (README.parent / ".ci" / "run").read_text()
     assert "pip install -e '.[dev]' && cargo test --workspace && python -m pytest" in ci
+
+
+def test_readme_command_line_flow_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import shlex
+
+    from typer.testing import CliRunner
+
+    from imukit.cli import app
+
+    text = README.read_text()
+    section = text.split("## From the command line", 1)[1]
+    block = section.split("```bash\n", 1)[1].split("```", 1)[0]
+    monkeypatch.chdir(tmp_path)
+    runner = CliRunner()
+    for line in block.splitlines():
+        args = shlex.split(line, comments=True)
+        assert args[0] == "imukit", line
+        result = runner.invoke(app, args[1:])
+        assert result.exit_code == 0, f"{line}\n{result.output}"
+    assert (tmp_path / "report.html").exists() and (tmp_path / "imu_calibration.h").exists()

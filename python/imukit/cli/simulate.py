@@ -135,6 +135,27 @@ def _saturation_notes(run: Simulation) -> None:
             )
 
 
+PairsOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--pairs",
+        help="Also write the known-input pairs (in_x,in_y,in_z,out_1..out_3,condition) "
+        "for imukit calibrate pairs: accelerometer for a tumble, gyroscope for a rate table.",
+        dir_okay=False,
+    ),
+]
+
+
+def _write_pairs(run: Simulation, pairs: Path | None, kind: str) -> None:
+    if pairs is None:
+        return
+    try:
+        sim.write_pairs(pairs, run, kind)
+    except OSError as exc:
+        fail(f"cannot write {pairs}: {exc.strerror or exc}")
+    typer.echo(f"wrote {pairs} ({kind} pairs: imukit calibrate pairs {pairs} --kind {kind})")
+
+
 def _write(run: Simulation, output: Path, truth: Path | None) -> None:
     truth_path = truth if truth is not None else output.with_suffix(".truth.json")
     if truth_path.resolve() == output.resolve():
@@ -221,6 +242,7 @@ def tumble(
     rate_hz: RateOpt = DEFAULT_RATE_HZ,
     latitude_deg: LatOpt = DEFAULT_LATITUDE_DEG,
     height_m: HeightOpt = 0.0,
+    pairs: PairsOpt = None,
 ) -> None:
     """Static multi-position tumble test at known orientations."""
     t = _imu(imu, imu_from, units, seed if imu_seed is None else imu_seed)
@@ -237,6 +259,7 @@ def tumble(
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
     _write(run, output, truth)
+    _write_pairs(run, pairs, "accelerometer")
 
 
 _AXES = {
@@ -295,6 +318,7 @@ def rate_table(
     rate_hz: RateOpt = DEFAULT_RATE_HZ,
     latitude_deg: LatOpt = DEFAULT_LATITUDE_DEG,
     height_m: HeightOpt = 0.0,
+    pairs: PairsOpt = None,
 ) -> None:
     """Rate-table run: known rates about known body axes (table axis vertical)."""
     rates = np.radians(_parse_rates(rates_deg_s))
@@ -314,3 +338,4 @@ def rate_table(
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
     _write(run, output, truth)
+    _write_pairs(run, pairs, "gyroscope")

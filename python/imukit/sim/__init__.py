@@ -20,7 +20,14 @@ Example::
 """
 
 from imukit.sim import noise, orientations
-from imukit.sim.files import read_csv, read_truth, write_csv, write_outputs, write_truth
+from imukit.sim.files import (
+    read_csv,
+    read_truth,
+    write_csv,
+    write_outputs,
+    write_pairs,
+    write_truth,
+)
 from imukit.sim.scenarios import (
     Environment,
     HandheldResult,
@@ -53,5 +60,6 @@ __all__ = [
     "tumble",
     "write_csv",
     "write_outputs",
+    "write_pairs",
     "write_truth",
 ]

@@ -96,6 +96,48 @@ def write_truth(path: str | os.PathLike[str], sim: Simulation) -> Path:
     return _atomic_write(path, _truth_writer(sim))
 
 
+def write_pairs(path: str | os.PathLike[str], sim: Simulation, kind: str) -> Path:
+    """Write the known-input pairs of one sensor kind, for ``imukit calibrate pairs``.
+
+    Columns ``in_x,in_y,in_z,out_1..out_N,condition``: the known input of every
+    sample (specific force in m/s^2 or angular rate in rad/s, body axes), the
+    simulated outputs (the truth's output unit) and the index of the position
+    (tumble) or segment (rate table) it belongs to, when the known input is
+    constant over it (on a rate table the Earth rate's horizontal part turns with
+    the table, so its rows carry no condition). A first comment line states the
+    units.
+    """
+    if kind not in ("accelerometer", "gyroscope"):
+        raise ValueError(f"kind must be 'accelerometer' or 'gyroscope'; got {kind!r}")
+    group = getattr(sim, "position", None)
+    if group is None:
+        group = getattr(sim, "segment", None)
+    if group is None:
+        raise ValueError(
+            f"a {sim.scenario} simulation has no known conditions to pair: write pairs from "
+            "a tumble (accelerometer) or rate-table (gyroscope) run"
+        )
+    st = sim.truth.accelerometer if kind == "accelerometer" else sim.truth.gyroscope
+    known = sim.true_accel if kind == "accelerometer" else sim.true_gyro
+    out = sim.accel if kind == "accelerometer" else sim.gyro
+    whole = st.units == "counts" and bool(np.all(out == np.round(out)))
+    out_cols = [(c.astype(np.int64) if whole else c).tolist() for c in out.T]
+    si = "m/s^2" if kind == "accelerometer" else "rad/s"
+    names = ["in_x", "in_y", "in_z", *(f"out_{i + 1}" for i in range(out.shape[1]))]
+    columns = [*(c.tolist() for c in known.T), *out_cols]
+    labels = np.asarray(group)
+    if all(np.ptp(known[labels == g], axis=0).max() == 0.0 for g in np.unique(labels)):
+        names.append("condition")
+        columns.append(labels.tolist())
+
+    def write(f: IO[str]) -> None:
+        f.write(f"# {kind} pairs: in_* in {si} (known input), out_* in {st.unit}\n")
+        f.write(",".join(names) + "\n")
+        f.writelines(",".join(map(repr, row)) + "\n" for row in zip(*columns, strict=True))
+
+    return _atomic_write(path, write)
+
+
 def write_outputs(
     csv_path: str | os.PathLike[str], truth_path: str | os.PathLike[str], sim: Simulation
 ) -> tuple[Path, Path]:

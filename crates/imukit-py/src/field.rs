@@ -40,6 +40,25 @@ fn spans_of(s: ArrayView2<'_, i64>) -> Result<Vec<(usize, usize)>, CoreError> {
         .collect()
 }
 
+/// The motions between rests, as views of the caller's arrays (any layout).
+fn motions<'a>(
+    t: &'a PyReadonlyArray1<'_, f64>,
+    y: &'a PyReadonlyArray2<'_, f64>,
+    spans: &PyReadonlyArray2<'_, i64>,
+    u_from: &'a PyReadonlyArray2<'_, f64>,
+    u_to: &'a PyReadonlyArray2<'_, f64>,
+    sigma: &'a PyReadonlyArray1<'_, f64>,
+) -> PyResult<Motions<'a>> {
+    Ok(Motions {
+        t: t.as_array(),
+        y: y.as_array(),
+        spans: spans_of(spans.as_array()).map_err(value_error)?,
+        u_from: u_from.as_array(),
+        u_to: u_to.as_array(),
+        sigma: sigma.as_array(),
+    })
+}
+
 fn square(v: Option<Vec<f64>>, p: usize) -> Option<Array2<f64>> {
     v.map(|c| Array2::from_shape_vec((p, p), c).expect("p x p covariance"))
 }
@@ -160,15 +179,7 @@ fn field_fit_gyroscope<'py>(
     f64,
     usize,
 )> {
-    let spans = spans_of(spans.as_array()).map_err(value_error)?;
-    let motions = Motions {
-        t: t.as_array(),
-        y: y.as_array(),
-        spans,
-        u_from: u_from.as_array(),
-        u_to: u_to.as_array(),
-        sigma: sigma.as_array(),
-    };
+    let motions = motions(&t, &y, &spans, &u_from, &u_to, &sigma)?;
     let theta0: Vec<f64> = theta0.as_array().to_vec();
     let fit = py
         .detach(|| fit_gyroscope(&motions, &theta0, max_iterations))
@@ -204,15 +215,7 @@ fn field_gyro_cost(
     sigma: PyReadonlyArray1<'_, f64>,
     theta: PyReadonlyArray1<'_, f64>,
 ) -> PyResult<f64> {
-    let spans = spans_of(spans.as_array()).map_err(value_error)?;
-    let motions = Motions {
-        t: t.as_array(),
-        y: y.as_array(),
-        spans,
-        u_from: u_from.as_array(),
-        u_to: u_to.as_array(),
-        sigma: sigma.as_array(),
-    };
+    let motions = motions(&t, &y, &spans, &u_from, &u_to, &sigma)?;
     let theta: Vec<f64> = theta.as_array().to_vec();
     if theta.len() != 9 {
         return Err(value_error(CoreError::Shape(
@@ -241,15 +244,7 @@ fn field_gyro_rest_jacobian<'py>(
     sigma: PyReadonlyArray1<'py, f64>,
     theta: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<Arr2<'py>> {
-    let spans = spans_of(spans.as_array()).map_err(value_error)?;
-    let motions = Motions {
-        t: t.as_array(),
-        y: y.as_array(),
-        spans,
-        u_from: u_from.as_array(),
-        u_to: u_to.as_array(),
-        sigma: sigma.as_array(),
-    };
+    let motions = motions(&t, &y, &spans, &u_from, &u_to, &sigma)?;
     let a = a.as_array();
     let theta: Vec<f64> = theta.as_array().to_vec();
     let j = py

@@ -17,6 +17,24 @@ def sensor_monotonic_range(params: _Params) -> tuple[float, float]: ...
 def cluster_pinv(m: _F) -> tuple[_F, _F, float]: ...
 def affine_rows(x: _F, a: _F, c: _F) -> _F: ...
 def gauss_markov(w: _F, phi: _F, x0: _F) -> _F: ...
+
+_Strapdown = tuple[_F, _F, _F, _F, _F, _F]  # c0, rate_b, f_n, w_in, pinv_a, pinv_g
+
+def strapdown_covariance(
+    scenario_arrays: _Strapdown, cov_a: _F, cov_g: _F, psd_a: _F, psd_g: _F, dt: float, steps: int
+) -> tuple[_F, _F]: ...
+def strapdown_monte_carlo(
+    scenario_arrays: _Strapdown,
+    theta_a: _F,
+    theta_g: _F,
+    root_a: _F,
+    root_g: _F,
+    dt: float,
+    first: int,
+    steps: int,
+    noise: _F | None,
+    state: _F,
+) -> tuple[_F, _F]: ...
 def static_intervals(
     t: _F,
     accel: _F,

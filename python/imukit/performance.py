@@ -23,6 +23,11 @@ Schuler period; the attitude error psi is defined by ``C_hat = (I - [psi x]) C``
 where ``J(z) = d z_hat / d theta = -[M^+_i (z^T, 1)]`` sensor by sensor, the
 calibration errors ``dtheta ~ N(0, covariance)`` are constant over the run, and
 ``n`` is the compensated white noise (density ``M^+ diag(sigma^2) M^+T / f_s``).
+
+The model (scenario, compensation, covariances, noise densities) is set up here;
+the time stepping, with F(t) evaluated in closed form at every step, runs in the
+Rust core (``imukit_core::navigation``, ``_core.strapdown_covariance`` and
+``_core.strapdown_monte_carlo``).
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from imukit import _core
 from imukit._arrays import FloatArray, as_float_array, finite_scalar
 from imukit.calibrate.result import Calibration
 from imukit.earth import earth_rate_enu, normal_gravity
@@ -220,19 +226,12 @@ def _euler(roll_pitch_yaw_deg: Any) -> FloatArray:
 
 @dataclass(frozen=True)
 class _Scenario:
+    """Constant-rate scenario; the core evaluates C(t) = c0 exp([rate_b t x]) and F(t)."""
+
     c0: FloatArray  # body to nav at t = 0
     rate_b: FloatArray  # body rate relative to nav (rad/s)
     f_n: FloatArray  # specific force in nav (m/s^2)
     w_in: FloatArray  # Earth rate in nav (rad/s), sensed by the gyros
-
-    def c(self, t: float) -> FloatArray:
-        return self.c0 @ _rotation(self.rate_b * t)
-
-    def f_b(self, t: float) -> FloatArray:
-        return self.c(t).T @ self.f_n
-
-    def w_b(self, t: float) -> FloatArray:
-        return self.rate_b + self.c(t).T @ self.w_in
 
 
 def _kind_parts(
@@ -267,51 +266,31 @@ def _kind_parts(
     return np.asarray(pinv, dtype=np.float64), np.asarray(cal.b), np.asarray(cal.covariance), psd
 
 
-def _jacobian_at(pinv: FloatArray, z: FloatArray) -> FloatArray:
-    """(3, 4N) d z_hat / d theta at the true input z (outputs exactly M z + b)."""
-    n = pinv.shape[1]
-    # Sensor i's block is -M^+[:, i] (z^T, 1).
-    out: FloatArray = -(pinv[:, :, np.newaxis] * np.append(z, 1.0)).reshape(3, 4 * n)
-    return out
-
-
 @dataclass(frozen=True)
 class _Model:
     scenario: _Scenario
     acc: tuple[FloatArray, FloatArray, FloatArray, FloatArray]
     gyr: tuple[FloatArray, FloatArray, FloatArray, FloatArray]
 
-    @property
-    def na(self) -> int:
-        return int(self.acc[2].shape[0])
-
-    @property
-    def ng(self) -> int:
-        return int(self.gyr[2].shape[0])
-
-    def f_matrix(self, t: float) -> FloatArray:
-        """Error dynamics F(t) over x = [psi, dv, dp, dtheta_a, dtheta_g]."""
-        na, ng = self.na, self.ng
+    def core_scenario(
+        self,
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """(c0, rate_b, f_n, w_in, M^+ accelerometer, M^+ gyroscope) for the core kernels."""
         s = self.scenario
-        c = s.c(t)
-        ja = _jacobian_at(self.acc[0], s.f_b(t))
-        jg = _jacobian_at(self.gyr[0], s.w_b(t))
-        f = np.zeros((9 + na + ng, 9 + na + ng))
-        f[0:3, 9 + na :] = -c @ jg
-        f[3:6, 0:3] = _skew(s.f_n)
-        f[3:6, 9 : 9 + na] = c @ ja
-        f[6:9, 3:6] = np.eye(3)
-        return f
+        parts = (s.c0, s.rate_b, s.f_n, s.w_in, self.acc[0], self.gyr[0])
+        c0, rate_b, f_n, w_in, pinv_a, pinv_g = (np.asarray(x, dtype=np.float64) for x in parts)
+        return c0, rate_b, f_n, w_in, pinv_a, pinv_g
 
-    def q_matrix(self, t: float, use_acc: bool, use_gyr: bool) -> FloatArray:
-        """White-noise intensity of x at time t (nav-frame noise)."""
-        c = self.scenario.c(t)
-        q = np.zeros((9 + self.na + self.ng,) * 2)
-        if use_gyr:
-            q[0:3, 0:3] = c @ self.gyr[3] @ c.T
-        if use_acc:
-            q[3:6, 3:6] = c @ self.acc[3] @ c.T
-        return q
+
+# The independent sources, in the order of the core's covariance kernel.
+_SOURCES = (
+    "accelerometer calibration",
+    "gyroscope calibration",
+    "accelerometer noise",
+    "gyroscope noise",
+)
+# Pre-drawn Monte Carlo noise is passed to the core in blocks of about this many numbers.
+_NOISE_BLOCK = 2_000_000
 
 
 def _build_model(
@@ -352,21 +331,6 @@ def _build_model(
         _kind_parts(gyroscope, gyro_noise_density, "gyroscope"),
     )
     return model, words
-
-
-def _van_loan(f: FloatArray, q: FloatArray, dt: float) -> tuple[FloatArray, FloatArray]:
-    """Exact discretisation (Phi, Q_d) of dx = F x dt + dW, E[dW dW^T] = Q dt."""
-    from scipy.linalg import expm
-
-    n = f.shape[0]
-    a = np.zeros((2 * n, 2 * n))
-    a[:n, :n] = -f
-    a[:n, n:] = q
-    a[n:, n:] = f.T
-    e = expm(a * dt)
-    phi = e[n:, n:].T
-    qd = phi @ e[:n, n:]
-    return phi, 0.5 * (qd + qd.T)
 
 
 def _steps(duration: float, rate: FloatArray, steps: int | None) -> int:
@@ -438,55 +402,26 @@ def strapdown_budget(
     )
     k = _steps(dur, model.scenario.rate_b, steps)
     dt = dur / k
-    na, ng = model.na, model.ng
-    size = 9 + na + ng
-    # Four independent sources, propagated separately (their variances add):
-    # the calibration errors enter through the initial covariance of dtheta,
-    # the noise through Q_d (Van Loan's discretisation is linear in Q).
-    init = {
-        "accelerometer calibration": (slice(9, 9 + na), model.acc[2]),
-        "gyroscope calibration": (slice(9 + na, size), model.gyr[2]),
-    }
-    states: dict[str, FloatArray] = {}
-    for name, (blk, cov) in init.items():
-        p0 = np.zeros((size, size))
-        p0[blk, blk] = cov
-        states[name] = p0
-    states["accelerometer noise"] = np.zeros((size, size))
-    states["gyroscope noise"] = np.zeros((size, size))
+    # Four independent sources, propagated separately by the core (their
+    # variances add): the calibration errors enter through the initial
+    # covariance of dtheta, the noise through the exact discretisation Q_d.
+    f64 = np.float64
+    variance, covariance = _core.strapdown_covariance(
+        model.core_scenario(),
+        np.asarray(model.acc[2], dtype=f64),
+        np.asarray(model.gyr[2], dtype=f64),
+        np.asarray(model.acc[3], dtype=f64),
+        np.asarray(model.gyr[3], dtype=f64),
+        dt,
+        k,
+    )
     time = np.arange(k + 1, dtype=np.float64) * dt
-    var = np.zeros((k + 1, 9))
-    rotating = bool(np.any(model.scenario.rate_b))
-    step_model: tuple[FloatArray, FloatArray, FloatArray] | None = None
-    for step in range(k):
-        if rotating or step_model is None:
-            tm = (step + 0.5) * dt
-            f = model.f_matrix(tm)
-            # F is nilpotent (dtheta -> psi -> dv -> dp: F^4 = 0), so the series
-            # of exp(F dt) ends at the cubic term; the noise only drives the
-            # nine navigation states, discretised on their own block.
-            fdt = f * dt
-            f2 = fdt @ fdt
-            phi = np.eye(size) + fdt + f2 / 2.0 + (f2 @ fdt) / 6.0
-            qa = np.zeros((size, size))
-            qg = np.zeros((size, size))
-            _, qa[:9, :9] = _van_loan(f[:9, :9], model.q_matrix(tm, True, False)[:9, :9], dt)
-            _, qg[:9, :9] = _van_loan(f[:9, :9], model.q_matrix(tm, False, True)[:9, :9], dt)
-            step_model = (phi, qa, qg)
-        phi, qa, qg = step_model
-        for name in states:
-            nxt = phi @ states[name] @ phi.T
-            if name == "accelerometer noise":
-                nxt = nxt + qa
-            elif name == "gyroscope noise":
-                nxt = nxt + qg
-            states[name] = nxt
-        var[step + 1] = sum(np.diag(s)[:9] for s in states.values())
-    final = sum(states.values())
+    var = variance[0] + variance[1] + variance[2] + variance[3]
+    final = covariance[0] + covariance[1] + covariance[2] + covariance[3]
     std = np.sqrt(np.clip(var, 0.0, None))
     contributions = {}
-    for name, s in states.items():
-        d = np.sqrt(np.clip(np.diag(s)[:9], 0.0, None))
+    for i, name in enumerate(_SOURCES):
+        d = np.sqrt(np.clip(variance[i, -1], 0.0, None))
         if np.any(d > 0):
             contributions[name] = (d[0:3], d[3:6], d[6:9])
     return Budget(
@@ -496,7 +431,7 @@ def strapdown_budget(
         position_std=std[:, 6:9],
         contributions=contributions,
         scenario=words + f", {dur:.6g} s",
-        covariance=np.asarray(final)[:9, :9],
+        covariance=final,
     )
 
 
@@ -552,34 +487,21 @@ def monte_carlo_budget(
     tg = draw(model.gyr[2])
     sa, sg = root(model.acc[3]), root(model.gyr[3])
     dt = dur / steps
-    sc = model.scenario
-    fx = _skew(sc.f_n)
-    psi = np.zeros((runs, 3))
-    dv = np.zeros((runs, 3))
-    dp = np.zeros((runs, 3))
-
-    def rates(t: float) -> tuple[FloatArray, FloatArray]:
-        c = sc.c(t)
-        ja = _jacobian_at(model.acc[0], sc.f_b(t))
-        jg = _jacobian_at(model.gyr[0], sc.w_b(t))
-        return (-(tg @ jg.T) @ c.T, (ta @ ja.T) @ c.T)
-
+    arrays = model.core_scenario()
+    # The noise stays drawn here (the seed of rng reproduces the run), step by
+    # step in the order gyroscope then accelerometer, and goes to the core in
+    # blocks so that its memory stays bounded.
+    noisy = bool(np.any(sa) or np.any(sg))
+    block = max(1, _NOISE_BLOCK // (6 * runs))
     time = np.arange(steps + 1, dtype=np.float64) * dt
     out = np.zeros((steps + 1, 9))
-    dpsi0, dfa0 = rates(0.0)
-    for k in range(steps):
-        t1 = (k + 1) * dt
-        dpsi1, dfa1 = rates(t1)
-        c = sc.c(t1 - 0.5 * dt)
-        wg = (gen.standard_normal((runs, 3)) @ sg.T) @ c.T * math.sqrt(dt)
-        wa = (gen.standard_normal((runs, 3)) @ sa.T) @ c.T * math.sqrt(dt)
-        psi_new = psi + 0.5 * (dpsi0 + dpsi1) * dt - wg
-        dv_new = dv + 0.5 * ((psi + psi_new) @ fx.T + dfa0 + dfa1) * dt + wa
-        dp = dp + 0.5 * (dv + dv_new) * dt
-        psi, dv = psi_new, dv_new
-        dpsi0, dfa0 = dpsi1, dfa1
-        out[k + 1] = np.concatenate([psi.std(axis=0), dv.std(axis=0), dp.std(axis=0)])
-    x = np.column_stack([psi, dv, dp])
+    x = np.zeros((runs, 9))
+    for first in range(0, steps, block):
+        n = min(block, steps - first)
+        noise = gen.standard_normal((n, 2, runs, 3)) if noisy else None
+        out[first + 1 : first + 1 + n], x = _core.strapdown_monte_carlo(
+            arrays, ta, tg, sa, sg, dt, first, n, noise, x
+        )
     return Budget(
         time=time,
         attitude_std=out[:, 0:3],

@@ -11,6 +11,7 @@ pub mod calibrate;
 pub mod error;
 pub mod field;
 pub mod models;
+pub mod navigation;
 pub mod noise;
 pub mod sim;
 pub mod statics;

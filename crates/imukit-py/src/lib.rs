@@ -11,6 +11,7 @@ mod calibrate;
 mod convert;
 mod field;
 mod models;
+mod navigation;
 mod noise;
 mod sim;
 
@@ -20,6 +21,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     field::register(m)?;
     calibrate::register(m)?;
     models::register(m)?;
+    navigation::register(m)?;
     noise::register(m)?;
     sim::register(m)?;
     Ok(())

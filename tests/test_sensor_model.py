@@ -40,6 +40,10 @@ def test_inverse_of_forward_is_identity(m: SensorModel, fractions: list[float]) 
     lo, hi = m.monotonic_range
     u = np.array(fractions) * min(100.0, 0.5 * hi, -0.5 * lo)
     u = u[slope(m, u) > 0.1]
+    # Leave out inputs so close to the dead zone's edge that adding the bias
+    # rounds them away: their output equals the dead zone's, and the inverse
+    # rightly answers 0 (and flags them ambiguous).
+    u = u[np.abs(u) > 1e3 * np.finfo(float).eps * (abs(m.bias) + 1.0)]
     x = u + m.dead_zone * np.sign(u)
     x = x[np.abs(x) > m.dead_zone]
     back = m.input(m.output(x))

@@ -43,14 +43,12 @@ pub fn pseudo_inverse(m: ArrayView2<'_, f64>) -> Result<PseudoInverse, CoreError
         ));
     }
     let mat = DMatrix::from_fn(n, 3, |i, j| m[[i, j]]);
-    let svd = mat.svd(true, true);
-    let (u, v_t) = match (svd.u, svd.v_t) {
-        (Some(u), Some(v_t)) => (u, v_t),
-        _ => {
-            return Err(CoreError::Parameter(
-                "the SVD of M did not converge".to_string(),
-            ))
-        }
+    // The SVD gives the rank, the blind directions and the conditioning.
+    let svd = mat.clone().svd(false, true);
+    let Some(v_t) = svd.v_t else {
+        return Err(CoreError::Parameter(
+            "the SVD of M did not converge".to_string(),
+        ));
     };
     // nalgebra does not promise an order: sort singular triplets, largest first.
     let mut order = [0usize, 1, 2];
@@ -82,17 +80,15 @@ pub fn pseudo_inverse(m: ArrayView2<'_, f64>) -> Result<PseudoInverse, CoreError
             singular_values: s.to_vec(),
         });
     }
-    // M^+ = V S^-1 U^T.
-    let mut pinv = Array2::<f64>::zeros((3, n));
-    for &k in &order {
-        let inv_s = 1.0 / svd.singular_values[k];
-        for r in 0..3 {
-            let vr = v_t[(k, r)] * inv_s;
-            for c in 0..n {
-                pinv[[r, c]] += vr * u[(c, k)];
-            }
-        }
-    }
+    // With full column rank, M^+ = R^-1 Q^T from a Householder QR: backward
+    // stable, and unlike an SVD that stops its iteration early it keeps
+    // M^+ M = I to rounding even for a nearly diagonal M.
+    let qr = mat.qr();
+    let (q, r) = (qr.q(), qr.r());
+    let x = r
+        .solve_upper_triangular(&q.transpose())
+        .ok_or_else(|| CoreError::Parameter("M is singular to working precision".to_string()))?;
+    let pinv = Array2::from_shape_fn((3, n), |(i, j)| x[(i, j)]);
     Ok(PseudoInverse {
         pinv,
         singular_values: s,
@@ -218,6 +214,25 @@ mod tests {
             }
         }
         assert!(p.condition_number >= 1.0);
+    }
+
+    #[test]
+    fn pinv_is_a_left_inverse_to_rounding_for_a_nearly_diagonal_m() {
+        // Found by hypothesis: an SVD-based M^+ was off by 3e-10 here.
+        let e = -1.469_301_66e-9;
+        let m = array![
+            [-0.835_937_5, e, e],
+            [e, 0.999_999_999, e],
+            [e, e, 0.999_999_999]
+        ];
+        let p = pseudo_inverse(m.view()).unwrap();
+        let eye = p.pinv.dot(&m);
+        for i in 0..3 {
+            for j in 0..3 {
+                let want = if i == j { 1.0 } else { 0.0 };
+                assert!((eye[[i, j]] - want).abs() < 1e-15, "{eye}");
+            }
+        }
     }
 
     #[test]

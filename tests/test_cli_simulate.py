@@ -270,3 +270,36 @@ def test_pairs_refused_for_a_handheld_session(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="no known conditions"):
         sim.write_pairs(tmp_path / "p.csv", run, "accelerometer")
     assert not (tmp_path / "p.csv").exists()
+
+
+def test_gyro_g_sensitivity_flag_reaches_the_truth(tmp_path: Path) -> None:
+    out = runner.invoke(
+        app,
+        [
+            "simulate",
+            "handheld",
+            "-o",
+            str(tmp_path / "h.csv"),
+            "--poses",
+            "3",
+            "--gyro-g-sensitivity",
+            "1e-4",
+        ],
+    )
+    assert out.exit_code == 0, out.output
+    truth, _ = sim.read_truth(tmp_path / "h.truth.json")
+    assert truth.gyroscope.g_sensitivity is not None
+    bad = runner.invoke(
+        app,
+        [
+            "simulate",
+            "handheld",
+            "-o",
+            str(tmp_path / "i.csv"),
+            "--imu",
+            "ideal",
+            "--gyro-g-sensitivity",
+            "1e-4",
+        ],
+    )
+    assert bad.exit_code == 2 and "goes with --imu mems" in bad.output

@@ -153,3 +153,19 @@ def test_diagnostics_name_the_missing_turn_and_the_remedy() -> None:
     assert lam > 0.15
     ring = np.column_stack([np.cos(np.arange(12)), np.sin(np.arange(12)), np.zeros(12)])
     assert sphere_coverage(ring)[0] < 1e-12
+
+
+def test_simulators_g_sensitivity_is_recovered() -> None:
+    # The simulator's own S_g (imukit.sim, raw_g = M_g w + S_g a + b_g), in raw
+    # counts. The field result is in the accelerometer's convention frame, so
+    # compare what a rotation leaves alone: the singular values of S_g.
+    truth = sim.ImuTruth.mems(seed=3, units="counts", gyro_g_sensitivity=1e-4)
+    run = sim.handheld(truth, 30, seed=3)
+    res = calibrate_field(run.t, run.accel, run.gyro, latitude=run.environment.latitude_deg)
+    gs = res.gyroscope.g_sensitivity
+    assert gs is not None and gs.std is not None
+    true_sv = np.linalg.svd(truth.gyroscope.g_sensitivity, compute_uv=False)
+    est_sv = np.linalg.svd(gs.S, compute_uv=False)
+    # A singular value moves by at most the spectral norm of the error, whose
+    # elements have the reported std: allow 4 std times sqrt(9) for the norm.
+    assert np.all(np.abs(est_sv - true_sv) < 4 * 3 * float(np.max(gs.std)))

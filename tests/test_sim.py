@@ -520,3 +520,32 @@ def test_allan_deviation_of_each_noise_term_matches_its_parameter(
             + _gm_avar(noise_model.bias_instability_std, noise_model.bias_instability_time_s, tau)
         )
         assert a == pytest.approx(math.sqrt(avar), rel=rtol), tau
+
+
+def test_gyro_g_sensitivity_adds_s_g_times_the_specific_force() -> None:
+    plain = ImuTruth.mems(seed=4, units="counts")
+    with_sg = ImuTruth.mems(seed=4, units="counts", gyro_g_sensitivity=1e-4)
+    sg = with_sg.gyroscope.g_sensitivity
+    assert sg is not None and plain.gyroscope.g_sensitivity is None
+    # Drawn last: every other parameter of the unit is the same.
+    assert with_sg.accelerometer == plain.accelerometer
+    assert with_sg.gyroscope.model == plain.gyroscope.model
+    a = sim.tumble(with_sg, 24, duration_s=4.0, seed=6)
+    b = sim.tumble(plain, 24, duration_s=4.0, seed=6)
+    # Same seed, same noise: the per-position gyro means differ by S_g a, up to
+    # the rounding to 1 LSB, which the 0.8 LSB of noise dithers: over 400
+    # samples it averages far below the 0.5 LSB allowed.
+    diff = a.gyro_mean - b.gyro_mean
+    np.testing.assert_allclose(diff, a.specific_force @ sg.T, rtol=0, atol=0.5)
+    # And S_g survives the truth JSON.
+    back = ImuTruth.from_dict(with_sg.to_dict())
+    assert back == with_sg and back != plain
+    np.testing.assert_array_equal(back.gyroscope.g_sensitivity, sg)
+
+
+def test_g_sensitivity_needs_the_specific_force() -> None:
+    truth = ImuTruth.mems(seed=1, gyro_g_sensitivity=1e-4)
+    with pytest.raises(ValueError, match="pass specific_force"):
+        truth.gyroscope.output(np.zeros((5, 3)), rate_hz=100.0, rng=np.random.default_rng(0))
+    with pytest.raises(ValueError, match="gyro_g_sensitivity must be"):
+        ImuTruth.mems(gyro_g_sensitivity=-1.0)

@@ -98,7 +98,22 @@ LatOpt = Annotated[
 HeightOpt = Annotated[float, typer.Option("--height-m", help="Site ellipsoidal height, m.")]
 
 
-def _imu(imu: Imu, imu_from: Path | None, units: Units | None, seed: int) -> sim.ImuTruth:
+GyroSgOpt = Annotated[
+    float,
+    typer.Option(
+        "--gyro-g-sensitivity",
+        min=0.0,
+        help="With --imu mems: 1-sigma of each element of the gyro g-sensitivity S_g, "
+        "(rad/s)/(m/s^2) (raw_g = M_g w + S_g a + b_g; consumer parts ~1e-4).",
+    ),
+]
+
+
+def _imu(
+    imu: Imu, imu_from: Path | None, units: Units | None, seed: int, gyro_g_sensitivity: float
+) -> sim.ImuTruth:
+    if gyro_g_sensitivity and (imu_from is not None or imu is Imu.ideal):
+        fail("--gyro-g-sensitivity goes with --imu mems (a truth file states its own S_g)")
     if imu_from is not None:
         try:
             truth, _ = sim.read_truth(imu_from)
@@ -116,7 +131,9 @@ def _imu(imu: Imu, imu_from: Path | None, units: Units | None, seed: int) -> sim
         if units is Units.counts:
             fail("--units counts needs a sensor with a nominal LSB size: use --imu mems")
         return sim.ImuTruth.ideal()
-    return sim.ImuTruth.mems(seed, units=(units or Units.si).value)
+    return sim.ImuTruth.mems(
+        seed, units=(units or Units.si).value, gyro_g_sensitivity=gyro_g_sensitivity
+    )
 
 
 def _saturation_notes(run: Simulation) -> None:
@@ -185,6 +202,7 @@ def handheld(
     imu: ImuOpt = Imu.mems,
     imu_seed: ImuSeedOpt = None,
     imu_from: ImuTruthOpt = None,
+    gyro_g_sensitivity: GyroSgOpt = 0.0,
     poses: Annotated[
         int, typer.Option("--poses", min=1, help="Rest poses after the initial rest.")
     ] = 12,
@@ -200,7 +218,7 @@ def handheld(
     height_m: HeightOpt = 0.0,
 ) -> None:
     """Hand-held session: initial rest, then rests in many poses joined by smooth rotations."""
-    t = _imu(imu, imu_from, units, seed if imu_seed is None else imu_seed)
+    t = _imu(imu, imu_from, units, seed if imu_seed is None else imu_seed, gyro_g_sensitivity)
     try:
         run = sim.handheld(
             t,
@@ -227,6 +245,7 @@ def tumble(
     imu: ImuOpt = Imu.mems,
     imu_seed: ImuSeedOpt = None,
     imu_from: ImuTruthOpt = None,
+    gyro_g_sensitivity: GyroSgOpt = 0.0,
     positions: Annotated[
         int,
         typer.Option(
@@ -245,7 +264,7 @@ def tumble(
     pairs: PairsOpt = None,
 ) -> None:
     """Static multi-position tumble test at known orientations."""
-    t = _imu(imu, imu_from, units, seed if imu_seed is None else imu_seed)
+    t = _imu(imu, imu_from, units, seed if imu_seed is None else imu_seed, gyro_g_sensitivity)
     try:
         run = sim.tumble(
             t,
@@ -300,6 +319,7 @@ def rate_table(
     imu: ImuOpt = Imu.mems,
     imu_seed: ImuSeedOpt = None,
     imu_from: ImuTruthOpt = None,
+    gyro_g_sensitivity: GyroSgOpt = 0.0,
     rates_deg_s: Annotated[
         str,
         typer.Option(
@@ -323,7 +343,7 @@ def rate_table(
     """Rate-table run: known rates about known body axes (table axis vertical)."""
     rates = np.radians(_parse_rates(rates_deg_s))
     ax = _parse_axes(axes)
-    t = _imu(imu, imu_from, units, seed if imu_seed is None else imu_seed)
+    t = _imu(imu, imu_from, units, seed if imu_seed is None else imu_seed, gyro_g_sensitivity)
     try:
         run = sim.rate_table(
             t,

@@ -342,7 +342,7 @@ def _measure(
     rng: np.random.Generator,
 ) -> tuple[FloatArray, FloatArray]:
     accel = truth.accelerometer.output(true_accel, rate_hz=rate_hz, rng=rng)
-    gyro = truth.gyroscope.output(true_gyro, rate_hz=rate_hz, rng=rng)
+    gyro = truth.gyroscope.output(true_gyro, rate_hz=rate_hz, rng=rng, specific_force=true_accel)
     return accel, gyro
 
 

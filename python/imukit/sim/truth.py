@@ -24,12 +24,12 @@ nominal scale gives) or ``"counts"`` (raw LSB: ``M`` carries the nominal gain).
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from typing import Any, Literal
 
 import numpy as np
 
-from imukit._arrays import FloatArray, as_rows, finite_scalar
+from imukit._arrays import FloatArray, as_float_array, as_rows, finite_scalar
 from imukit.earth import STANDARD_GRAVITY
 from imukit.models import ClusterModel, CompositeModel, SensorModel
 from imukit.sim import noise as _noise
@@ -118,7 +118,7 @@ class NoiseModel:
         return cls(**{f.name: d[f.name] for f in fields(cls)})
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SensorTruth:
     """True errors of the sensors of one kind.
 
@@ -136,6 +136,10 @@ class SensorTruth:
     nominal_gain
         Nominal output units per SI input unit (1 for ``"si"``; LSB per m/s^2
         or per rad/s for ``"counts"``): what a user divides counts by.
+    g_sensitivity
+        Gyroscopes only: (N, 3) ``S_g``, output units per m/s^2, so that
+        ``raw_g = M_g w + S_g a + b_g`` (the bias that follows the specific
+        force ``a``, as real MEMS gyros show); None for none.
     """
 
     kind: SensorKind
@@ -143,6 +147,7 @@ class SensorTruth:
     noise: NoiseModel = NoiseModel()
     units: OutputUnits = "si"
     nominal_gain: float = 1.0
+    g_sensitivity: FloatArray | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in SI_UNIT:
@@ -153,6 +158,31 @@ class SensorTruth:
         if g <= 0:
             raise ValueError(f"nominal_gain must be > 0 (output units per SI unit); got {g}")
         object.__setattr__(self, "nominal_gain", g)
+        if self.g_sensitivity is not None:
+            if self.kind != "gyroscope":
+                raise ValueError("g_sensitivity belongs to a gyroscope truth (raw_g = ... + S_g a)")
+            sg = as_float_array("g_sensitivity", self.g_sensitivity, allow_nan=False)
+            if sg.shape != (self.n_sensors, 3):
+                raise ValueError(f"g_sensitivity must be ({self.n_sensors}, 3); got {sg.shape}")
+            object.__setattr__(self, "g_sensitivity", sg)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, SensorTruth):
+            return NotImplemented
+        same_sg = (self.g_sensitivity is None and other.g_sensitivity is None) or (
+            self.g_sensitivity is not None
+            and other.g_sensitivity is not None
+            and bool(np.array_equal(self.g_sensitivity, other.g_sensitivity))
+        )
+        return same_sg and (self.kind, self.model, self.noise, self.units, self.nominal_gain) == (
+            other.kind,
+            other.model,
+            other.noise,
+            other.units,
+            other.nominal_gain,
+        )
+
+    __hash__ = None  # type: ignore[assignment]
 
     @property
     def unit(self) -> str:
@@ -165,14 +195,28 @@ class SensorTruth:
         return self.model.cluster.n_sensors
 
     def output(
-        self, z_in: Any, *, rate_hz: float, rng: np.random.Generator | None = None
+        self,
+        z_in: Any,
+        *,
+        rate_hz: float,
+        rng: np.random.Generator | None = None,
+        specific_force: Any = None,
     ) -> FloatArray:
         """Simulated outputs (K, N) for true inputs ``z_in`` (K, 3, SI, body axes)
         sampled at ``rate_hz``; time along axis 0. ``rng`` is required unless the
-        noise is zero. See the module docstring for the order of the steps.
+        noise is zero; ``specific_force`` (K, 3) m/s^2 is required when the truth
+        has a ``g_sensitivity``. See the module docstring for the order of the steps.
         """
         z = as_rows("z_in", z_in, 3)
         m = self.model.cluster.M
+        offset = None
+        if self.g_sensitivity is not None:
+            if specific_force is None:
+                raise ValueError("this gyroscope truth has a g_sensitivity: pass specific_force=")
+            a = as_rows("specific_force", specific_force, 3)
+            if a.shape != z.shape:
+                raise ValueError(f"specific_force must be {z.shape}; got {a.shape}")
+            offset = a @ self.g_sensitivity.T
         noise = None
         if not self.noise.is_zero:
             if rng is None:
@@ -180,6 +224,10 @@ class SensorTruth:
             # Input-referred noise enters along each sensor's axis, at its gain.
             gains = np.linalg.norm(m, axis=1)
             noise = self.noise.sample(rate_hz, z.shape[0], m.shape[0], rng) * gains
+        if offset is not None:
+            # S_g a joins the linear response, as the noise does (before the
+            # sensors' dead zone, saturation and quantization).
+            noise = offset if noise is None else noise + offset
         return self.model.output(z, noise=noise)
 
     def to_dict(self) -> dict[str, Any]:
@@ -208,6 +256,8 @@ class SensorTruth:
             "sensors": sensors,
             "sensors_note": f"bias, quantum, saturation (null = none), dead_zone in {u}",
             "noise": self.noise.to_dict(self.kind),
+            "g_sensitivity": None if self.g_sensitivity is None else self.g_sensitivity.tolist(),
+            "g_sensitivity_unit": f"{u} per m/s^2 (raw_g = M_g w + S_g a + b_g)",
         }
 
     @classmethod
@@ -226,6 +276,7 @@ class SensorTruth:
             noise=NoiseModel.from_dict(d["noise"]),
             units=d["units"],
             nominal_gain=d["nominal_gain"],
+            g_sensitivity=None if d.get("g_sensitivity") is None else np.array(d["g_sensitivity"]),
         )
 
 
@@ -305,7 +356,9 @@ class ImuTruth:
             raise ValueError("accelerometer and gyroscope must be SensorTruth of those kinds")
 
     @classmethod
-    def mems(cls, seed: int = 0, *, units: OutputUnits = "si") -> ImuTruth:
+    def mems(
+        cls, seed: int = 0, *, units: OutputUnits = "si", gyro_g_sensitivity: float = 0.0
+    ) -> ImuTruth:
         """A realistic consumer-MEMS IMU, its errors drawn with ``seed``.
 
         +/-16 g accelerometer at 2048 LSB/g, +/-2000 deg/s gyroscope at 16.4
@@ -314,7 +367,10 @@ class ImuTruth:
         0.005 deg/s/sqrt(Hz), bias instability and random walk (see the module
         constants for where each number comes from). ``units="counts"`` makes the
         outputs raw LSB; ``"si"`` gives the same sensor after the nominal scale
-        (outputs still on the LSB grid).
+        (outputs still on the LSB grid). ``gyro_g_sensitivity`` > 0 draws a gyro
+        g-sensitivity ``S_g`` with that 1-sigma per element, (rad/s)/(m/s^2)
+        (consumer parts: ~1e-4, i.e. ~0.06 deg/s per g); drawn after every other
+        parameter, so the rest of the unit is the same with and without it.
         """
         if units not in ("si", "counts"):
             raise ValueError(f"units must be 'si' or 'counts'; got {units!r}")
@@ -344,6 +400,14 @@ class ImuTruth:
             MEMS_GYRO_BIAS_STD,
             gyro_noise,
         )
+        if gyro_g_sensitivity < 0 or not math.isfinite(gyro_g_sensitivity):
+            raise ValueError(
+                f"gyro_g_sensitivity must be a finite std >= 0, (rad/s)/(m/s^2); got "
+                f"{gyro_g_sensitivity}"
+            )
+        if gyro_g_sensitivity > 0:
+            sg = rng.normal(0.0, gyro_g_sensitivity, (3, 3)) * gyro.nominal_gain
+            gyro = replace(gyro, g_sensitivity=sg)
         return cls(accel, gyro, name=f"mems-{units}", seed=seed)
 
     @classmethod

@@ -16,7 +16,7 @@ from typing import Annotated
 
 import typer
 
-from imukit.cli.root import EXIT_USAGE, app, fail
+from imukit.cli.root import EXIT_USAGE, app, fail, read_calibration
 from imukit.io import iter_chunks
 from imukit.io.apply import CalibrationMismatchError, apply_chunks, header
 from imukit.io.atomic import atomic_text
@@ -132,12 +132,7 @@ def apply_command(
     ] = True,
 ) -> None:
     """Compensate a recording with a calibration file: z_in = M^+ (z_out - b)."""
-    import imukit
-
-    try:
-        cal = imukit.load_calibration(calibration)
-    except (OSError, ValueError) as exc:
-        fail(f"{calibration}: {exc}" if str(calibration) not in str(exc) else str(exc))
+    cal = read_calibration(calibration)
     kinds = [k.value for k in kind] if kind else None
     options: dict[str, object] = {}
     for name, value in (

@@ -16,7 +16,7 @@ from typing import Annotated, Any
 
 import typer
 
-from imukit.cli.root import EXIT_USAGE, app, fail
+from imukit.cli.root import EXIT_USAGE, app, fail, read_calibration
 from imukit.io.atomic import atomic_text
 
 TARGETS = ("c", "kalibr", "openvins", "px4", "ardupilot", "imucal", "imu_tk", "imukit")
@@ -74,7 +74,6 @@ def export_command(
     ] = 200.0,
 ) -> None:
     """Export a calibration to another tool's format (and say what it cannot hold)."""
-    import imukit
     from imukit.export import export
 
     if to not in TARGETS:
@@ -101,10 +100,7 @@ def export_command(
             f"{calibration}: --to imukit imports an imucal calibration (with cal_type); "
             "this file is not one"
         )
-    try:
-        cal = imukit.load_calibration(calibration)
-    except (OSError, ValueError) as exc:
-        fail(f"{calibration}: {exc}" if str(calibration) not in str(exc) else str(exc))
+    cal = read_calibration(calibration)
     try:
         result = export(
             cal, to, source=calibration.name, rostopic=rostopic, update_rate=update_rate

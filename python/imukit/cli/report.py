@@ -7,7 +7,7 @@ from typing import Annotated, Any
 
 import typer
 
-from imukit.cli.root import EXIT_USAGE, app, fail
+from imukit.cli.root import EXIT_USAGE, app, fail, read_calibration
 from imukit.earth import STANDARD_GRAVITY
 from imukit.io.atomic import atomic_text
 
@@ -44,14 +44,10 @@ def report_command(
     ] = None,
 ) -> None:
     """Write an HTML report of a calibration (parameters, residuals, rests, Allan)."""
-    import imukit
     from imukit.io import ReadError, read
     from imukit.report import html_report
 
-    try:
-        cal = imukit.load_calibration(calibration)
-    except (OSError, ValueError) as exc:
-        fail(f"{calibration}: {exc}" if str(calibration) not in str(exc) else str(exc))
+    cal = read_calibration(calibration)
     rec = None
     if data is not None:
         options: dict[str, Any] = {

@@ -77,6 +77,10 @@ MOVING_RATE = 10.0
 TABLE_RATE = 40.0
 """rad/s: a known table rate above this (2292 deg/s) is deg/s passed as rad/s."""
 
+RAW_NORM = 50.0
+"""Values whose norm passes this are neither g (~1) nor m/s^2 (~9.8) nor any
+rate in rad/s a sensor reports: raw counts (ADC codes)."""
+
 GyroContext = Literal["recording", "resting", "moving", "table"]
 GYRO_CONTEXTS: tuple[str, ...] = ("recording", "resting", "moving", "table")
 
@@ -87,6 +91,13 @@ def _norms(name: str, norms: Any) -> FloatArray:
         raise ValueError(f"{name} must be (K,) vector norms; got shape {x.shape}")
     out: FloatArray = np.abs(x[np.isfinite(x)])
     return out
+
+
+def are_whole_numbers(values: Any) -> bool:
+    """True when every finite value is an integer (and there is one): raw ADC codes."""
+    x = as_float_array("values", values)
+    finite = x[np.isfinite(x)]
+    return bool(finite.size) and bool(np.all(finite == np.round(finite)))
 
 
 def likely_accel_unit(norms: Any) -> tuple[str | None, str]:

@@ -27,7 +27,7 @@ from imukit.calibrate.errors import CalibrationWarning, UnobservableError
 from imukit.calibrate.result import DEFAULT_UNITS, Calibration
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail
 from imukit.earth import STANDARD_GRAVITY
-from imukit.units import likely_accel_unit, likely_gyro_unit
+from imukit.units import RAW_NORM, are_whole_numbers, likely_accel_unit, likely_gyro_unit
 
 calibrate_app = typer.Typer(
     name="calibrate",
@@ -130,16 +130,6 @@ def _unit(flag: str, unit: str, *, must_know: bool) -> tuple[str, float]:
     if must_know:
         fail(f"{flag} {unit!r} is not one of {', '.join(UNIT_TO_SI)}", EXIT_USAGE)
     return unit, 1.0
-
-
-def _look_like_counts(z_out: FloatArray) -> bool:
-    """Whole numbers reaching beyond 100: raw ADC codes, not SI values."""
-    finite = z_out[np.isfinite(z_out)]
-    return (
-        bool(finite.size)
-        and bool(np.all(finite == np.round(finite)))
-        and bool(np.max(np.abs(finite)) > 100)
-    )
 
 
 def _check_input_units(kind: str, z_in: FloatArray, unit: str) -> None:
@@ -289,7 +279,11 @@ def pairs(
         z_in, z_out, labels, raw = read_pairs(pairs_csv)
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
-    if output_unit is None and _look_like_counts(z_out):
+    if (
+        output_unit is None
+        and are_whole_numbers(z_out)
+        and float(np.nanmax(np.abs(z_out))) > RAW_NORM
+    ):
         # Raw ADC codes labelled m/s^2 would make a calibration file that lies
         # about its units; the values are used as they are either way.
         out_unit, out_factor = "counts", 1.0

@@ -21,7 +21,7 @@ import numpy as np
 
 from imukit._arrays import FloatArray
 from imukit.earth import STANDARD_GRAVITY
-from imukit.units import likely_accel_unit, likely_gyro_unit
+from imukit.units import RAW_NORM, are_whole_numbers, likely_accel_unit, likely_gyro_unit
 
 ACCEL_SI = "m/s^2"
 GYRO_SI = "rad/s"
@@ -149,11 +149,6 @@ def si(quantity: str) -> Unit:
     return unit
 
 
-def _is_integral(x: FloatArray) -> bool:
-    finite = x[np.isfinite(x)]
-    return finite.size > 0 and bool(np.all(finite == np.round(finite)))
-
-
 def guess_accel_unit(accel: FloatArray) -> tuple[Unit, str]:
     """Guess the unit of accelerometer samples (K, 3) from their norm.
 
@@ -171,7 +166,7 @@ def guess_accel_unit(accel: FloatArray) -> tuple[Unit, str]:
         return si("accel"), f"{why}: read as m/s^2"
     finite = norms[np.isfinite(norms)]
     med = float(np.median(finite)) if finite.size else math.nan
-    if _is_integral(accel) or med > 50.0:
+    if are_whole_numbers(accel) or med > RAW_NORM:
         return Unit(COUNTS, "accel", None), f"{why}: read as raw counts"
     return si("accel"), f"{why}: assumed m/s^2; give the unit if that is wrong"
 
@@ -184,7 +179,7 @@ def guess_gyro_unit(gyro: FloatArray, accel_unit: Unit | None) -> tuple[Unit, st
     may not move: deg/s when the rates are large for rad/s (a 99th-percentile
     norm above 10 rad/s, or a median norm above 0.2 rad/s), rad/s else.
     """
-    if accel_unit is not None and accel_unit.name == COUNTS and _is_integral(gyro):
+    if accel_unit is not None and accel_unit.name == COUNTS and are_whole_numbers(gyro):
         return Unit(COUNTS, "gyro", None), "integer rates beside an accelerometer in counts: counts"
     norms = np.linalg.norm(gyro[:, :3], axis=1)
     likely, why = likely_gyro_unit(norms, context="recording")

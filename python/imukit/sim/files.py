@@ -37,7 +37,8 @@ import numpy as np
 from imukit._arrays import FloatArray
 from imukit.io.atomic import atomic_text
 from imukit.sim.scenarios import Simulation
-from imukit.sim.truth import TRUTH_FORMAT, TRUTH_VERSION, ImuTruth
+from imukit.sim.truth import TRUTH_FORMAT, TRUTH_VERSION, ImuTruth, SensorTruth
+from imukit.units import are_whole_numbers
 
 CSV_COLUMNS = ("t", "ax", "ay", "az", "gx", "gy", "gz")
 UNITS_PREFIX = "# units:"
@@ -55,6 +56,14 @@ def _units_line(accel_unit: str, gyro_unit: str) -> str:
     return f"{UNITS_PREFIX} t=s, accel={accel_unit}, gyro={gyro_unit}"
 
 
+def _output_columns(st: SensorTruth, y: FloatArray) -> list[list[Any]]:
+    """The columns of outputs ``y`` (K, N); raw counts as integers, as a
+    sensor's registers give them.
+    """
+    whole = st.units == "counts" and are_whole_numbers(y)
+    return [(c.astype(np.int64) if whole else c).tolist() for c in y.T]
+
+
 def _csv_writer(sim: Simulation) -> Callable[[IO[str]], None]:
     if sim.accel.shape[1] != 3 or sim.gyro.shape[1] != 3:
         raise ValueError(
@@ -64,9 +73,7 @@ def _csv_writer(sim: Simulation) -> Callable[[IO[str]], None]:
         )
     columns: list[list[Any]] = [sim.t.tolist()]
     for st, y in ((sim.truth.accelerometer, sim.accel), (sim.truth.gyroscope, sim.gyro)):
-        whole = st.units == "counts" and bool(np.all(y == np.round(y)))
-        # raw counts as integers, as a sensor's registers give them
-        columns += [(c.astype(np.int64) if whole else c).tolist() for c in y.T]
+        columns += _output_columns(st, y)
     header = _units_line(sim.truth.accelerometer.unit, sim.truth.gyroscope.unit)
 
     def write(f: IO[str]) -> None:
@@ -120,8 +127,7 @@ def write_pairs(path: str | os.PathLike[str], sim: Simulation, kind: str) -> Pat
     st = sim.truth.accelerometer if kind == "accelerometer" else sim.truth.gyroscope
     known = sim.true_accel if kind == "accelerometer" else sim.true_gyro
     out = sim.accel if kind == "accelerometer" else sim.gyro
-    whole = st.units == "counts" and bool(np.all(out == np.round(out)))
-    out_cols = [(c.astype(np.int64) if whole else c).tolist() for c in out.T]
+    out_cols = _output_columns(st, out)
     si = "m/s^2" if kind == "accelerometer" else "rad/s"
     names = ["in_x", "in_y", "in_z", *(f"out_{i + 1}" for i in range(out.shape[1]))]
     columns = [*(c.tolist() for c in known.T), *out_cols]

@@ -1,4 +1,4 @@
-"""Benchmark rows of the strapdown error budget (issue 4, imukit.performance):
+"""Benchmark rows of the strapdown error budget (issue 4, imukit.budget):
 the linear covariance analysis against the Monte Carlo of the same model, the
 check it is tested with, in the same run."""
 
@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 
 from imukit import sim
+from imukit.budget import monte_carlo_budget, strapdown_budget
 from imukit.calibrate import least_squares
-from imukit.performance import monte_carlo_budget, strapdown_budget
 from timing import best_of
 
 

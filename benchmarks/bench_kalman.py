@@ -62,7 +62,9 @@ def _core_rate(z: np.ndarray, y: np.ndarray, q: float, mode: str) -> float:
     qs = np.repeat(q * SIGMA / SIGMA[0], 4) if mode == "shared" else np.full(4 * N, q)
 
     def run() -> None:
-        f = _core.KalmanFilter(SIGMA, qs, (False, False, False), np.zeros((0, 3)), mode=mode)
+        f = _core.KalmanFilter(
+            SIGMA, qs, [], np.zeros((0, 3)), options=_core.KalmanOptions(mode=mode)
+        )
         assert f.mode() == mode
         f.update(z, y)
 
@@ -79,7 +81,7 @@ def _stream(total: int, chunk: int) -> tuple[float, float, float, float]:
     """(RSS after 1e6 samples, after ``total``, peak, seconds), fed in chunks."""
     rng = np.random.default_rng(1)
     m = np.eye(3) + 0.01 * rng.normal(size=(3, 3))
-    cal = KalmanCalibrator(measurement_std=SIGMA, history_length=1000)
+    cal = KalmanCalibrator(sigma=SIGMA, history_length=1000)
     early = peak = 0.0
     start = time.perf_counter()
     for c in range(total // chunk):
@@ -99,7 +101,7 @@ def _stream(total: int, chunk: int) -> tuple[float, float, float, float]:
 def rows() -> list[dict[str, object]]:
     z, y = _data(2_000_000)
     zs, ys = z[:20_000], y[:20_000]
-    f = _core.KalmanFilter(SIGMA, np.zeros(4 * N), (False, False, False), np.zeros((0, 3)))
+    f = _core.KalmanFilter(SIGMA, np.zeros(4 * N), [], np.zeros((0, 3)))
     f.update(zs, ys)
     ref_x = numpy_filter(zs, ys, SIGMA, 0.0)
     assert np.allclose(f.estimate()[0], ref_x, rtol=1e-6, atol=1e-8)

@@ -52,7 +52,7 @@ def test_zero_process_noise_diffuse_prior_equals_least_squares(
     sigma = np.array(sig)
     z = random_inputs(rng, 3000, in_scale)
     y = simulate(rng, z, m, b, sigma)
-    kf = kalman(z, y, measurement_std=sigma)
+    kf = kalman(z, y, sigma=sigma)
     ls = least_squares(z, y, sigma=sigma)
     assert isinstance(kf, Calibration) and kf.method == "kalman"
     np.testing.assert_allclose(kf.theta, ls.theta, rtol=1e-8, atol=0)
@@ -70,7 +70,7 @@ def test_static_positions_with_raw_samples_equal_least_squares() -> None:
     sigma = np.array([0.01, 0.03, 0.02, 0.05, 0.01])
     z = np.repeat(SIX, 400, axis=0)
     y = simulate(rng, z, m, b, sigma)
-    kf = kalman(z, y, measurement_std=sigma)
+    kf = kalman(z, y, sigma=sigma)
     ls = least_squares(z, y, sigma=sigma)
     np.testing.assert_allclose(kf.theta, ls.theta, rtol=1e-8)
     scale = np.sqrt(np.outer(np.diag(ls.covariance), np.diag(ls.covariance)))
@@ -86,7 +86,9 @@ def test_every_layout_gives_the_same_answer() -> None:
     q = np.tile([1e-6, 1e-6, 1e-6, 1e-4], 3) * np.repeat(sigma / 0.01, 4)
     out = {}
     for mode in ("shared", "independent", "joint"):
-        f = _core.KalmanFilter(sigma, q, (False, False, False), np.zeros((0, 3)), mode=mode)
+        f = _core.KalmanFilter(
+            sigma, q, [], np.zeros((0, 3)), options=_core.KalmanOptions(mode=mode)
+        )
         f.update(z, y)
         out[mode] = f.estimate()
     for mode in ("independent", "joint"):
@@ -100,8 +102,8 @@ def test_prior_fuses_like_least_squares_on_both_data_sets() -> None:
     sigma = np.full(3, 0.02)
     z1, z2 = random_inputs(rng, 500), random_inputs(rng, 700)
     y1, y2 = simulate(rng, z1, m, b, sigma), simulate(rng, z2, m, b, sigma)
-    first = kalman(z1, y1, measurement_std=sigma)
-    fused = kalman(z2, y2, measurement_std=sigma, prior=first)
+    first = kalman(z1, y1, sigma=sigma)
+    fused = kalman(z2, y2, sigma=sigma, prior=first)
     both = least_squares(np.vstack([z1, z2]), np.vstack([y1, y2]), sigma=sigma)
     np.testing.assert_allclose(fused.theta, both.theta, rtol=1e-8)
     np.testing.assert_allclose(fused.covariance, both.covariance, rtol=1e-6, atol=1e-22)
@@ -131,7 +133,7 @@ def test_nees_over_monte_carlo_runs_is_chi_square() -> None:
     nees = []
     for _ in range(runs):
         z, y, theta = drifting_run(rng, k, q, sigma)
-        cal = kalman(z, y, measurement_std=sigma, process_std=q)
+        cal = kalman(z, y, sigma=sigma, process_std=q)
         err = cal.theta - theta[-1]
         nees.append(float(err @ np.linalg.solve(cal.covariance, err)))
     # Sum of independent NEES ~ chi-square with runs * 12 dof: two-sided 99 %.
@@ -158,7 +160,7 @@ def test_tracks_bias_random_walk_and_ageing_scale_factor_within_its_std() -> Non
     # q = (a r^(1/4))^(2/3) ~ 1.2e-5 (r the per-step variance of m_11 alone).
     q[0] = 2e-5
     q[7] = 2e-4  # b_2 random walk
-    cal = kalman(z, y, measurement_std=sigma, process_std=q, history=True, history_length=200)
+    cal = kalman(z, y, sigma=sigma, process_std=q, history=True, history_length=200)
     h = cal.history
     assert h is not None and 100 <= len(h.index) <= 200
     true = np.tile(np.column_stack([m, b]).ravel(), (len(h.index), 1))
@@ -171,7 +173,7 @@ def test_tracks_bias_random_walk_and_ageing_scale_factor_within_its_std() -> Non
         assert np.sqrt(np.mean(ratio**2)) < 2.0, (j, np.sqrt(np.mean(ratio**2)))
         assert np.max(np.abs(ratio)) < 5.0
     # Without process noise the filter cannot follow: the final scale factor lags.
-    frozen = kalman(z, y, measurement_std=sigma)
+    frozen = kalman(z, y, sigma=sigma)
     assert abs(frozen.M[0, 0] - (m[0, 0] + ageing[-1])) > 10 * frozen.std_M[0, 0]
     assert abs(cal.M[0, 0] - (m[0, 0] + ageing[-1])) < 4 * cal.std_M[0, 0]
 
@@ -187,7 +189,7 @@ def test_gate_rejects_injected_outliers_and_reports_them() -> None:
     y = simulate(rng, z, m, b, sigma)
     bad = np.sort(rng.choice(np.arange(100, 5000), 25, replace=False))
     y[bad, rng.integers(0, 3, 25)] += rng.choice([-1, 1], 25) * rng.uniform(0.5, 2.0, 25)
-    gated = kalman(z, y, measurement_std=sigma, gate_probability=0.99999)
+    gated = kalman(z, y, sigma=sigma, gate_probability=0.99999)
     assert set(bad) <= set(gated.rejected)
     # False alarms at 1e-5 per sample over 5000 samples: at most a few.
     assert gated.n_rejected == len(gated.rejected) <= len(bad) + 3
@@ -196,7 +198,7 @@ def test_gate_rejects_injected_outliers_and_reports_them() -> None:
     clean = np.setdiff1d(np.arange(5000), gated.rejected)
     ls = least_squares(z[clean], y[clean], sigma=sigma)
     np.testing.assert_allclose(gated.theta, ls.theta, rtol=1e-8)
-    plain = kalman(z, y, measurement_std=sigma)
+    plain = kalman(z, y, sigma=sigma)
     assert np.max(np.abs(plain.theta - truth) / plain.std) > 5
 
 
@@ -208,14 +210,14 @@ def test_nan_rows_are_skipped_and_counted_or_refused() -> None:
     y = simulate(rng, z, m, b, sigma)
     y[[10, 200], 1] = np.nan
     z[300, 2] = np.inf
-    cal = kalman(z, y, measurement_std=sigma)
+    cal = kalman(z, y, sigma=sigma)
     assert cal.n_nan_skipped == 3 and cal.provenance.method_info["n_used"] == 397
     keep = np.setdiff1d(np.arange(400), [10, 200, 300])
     np.testing.assert_allclose(
         cal.theta, least_squares(z[keep], y[keep], sigma=sigma).theta, rtol=1e-8
     )
     with pytest.raises(ValueError, match="row 10"):
-        kalman(z, y, measurement_std=sigma, nan_policy="raise")
+        kalman(z, y, sigma=sigma, nan_policy="raise")
 
 
 # Streaming, stop and resume -----------------------------------------------------------
@@ -227,7 +229,7 @@ def test_chunked_updates_equal_one_call_and_resume_equals_uninterrupted() -> Non
     q = np.tile([1e-6, 1e-6, 1e-6, 1e-4], 3)
     z, y, _ = drifting_run(rng, 3000, q, sigma)
     y[1234, 0] += 5.0
-    opts = dict(measurement_std=sigma, process_std=q, history_length=50, gate_probability=0.9999)
+    opts = dict(sigma=sigma, process_std=q, history_length=50, gate_probability=0.9999)
     one = KalmanCalibrator(**opts)  # type: ignore[arg-type]
     one.update(z, y)
     chunked = KalmanCalibrator(**opts)  # type: ignore[arg-type]
@@ -258,7 +260,7 @@ def test_one_call_history_is_decimated_and_ends_at_the_final_estimate() -> None:
     sigma = np.full(3, 0.01)
     z = random_inputs(rng, 10_000)
     y = simulate(rng, z, m, b, sigma)
-    cal = kalman(z, y, measurement_std=sigma, history=True, history_length=64)
+    cal = kalman(z, y, sigma=sigma, history=True, history_length=64)
     h = cal.history
     assert h is not None and len(h.index) <= 64 and h.estimate.shape == (len(h.index), 12)
     assert len(set(np.diff(h.index))) == 1
@@ -276,7 +278,7 @@ def test_streaming_scalar_noise_infers_the_number_of_sensors() -> None:
     m, b = cluster(rng, n=4)
     z = random_inputs(rng, 500)
     y = simulate(rng, z, m, b, np.full(4, 0.01))
-    cal = KalmanCalibrator(measurement_std=0.01)
+    cal = KalmanCalibrator(sigma=0.01)
     with pytest.raises(ValueError, match="no data yet"):
         cal.result()
     cal.update(z, y)
@@ -297,7 +299,7 @@ def test_sensor_terms_are_estimated_within_their_std() -> None:
     k2 = np.array([1e-3, -2e-3, 5e-4])
     asym = np.array([2e-3, 0.0, -1e-3])
     y = u + 0.5 * asym * np.abs(u) + k2 * u**2 + b + sigma * rng.normal(size=u.shape)
-    cal = kalman(z, y, measurement_std=sigma, sensor_terms=("asymmetry", "k2"), nominal_M=m)
+    cal = kalman(z, y, sigma=sigma, sensor_terms=("asymmetry", "k2"), nominal_M=m)
     assert cal.sensor_terms is not None
     for i, t in enumerate(cal.sensor_terms):
         assert t.k2 is not None and t.k2_std is not None
@@ -307,7 +309,7 @@ def test_sensor_terms_are_estimated_within_their_std() -> None:
     assert np.all(np.abs(cal.M - m) < 4 * cal.std_M)
     # Without nominal_M, M0 comes from the data and the result is least
     # squares' (its nonlinear model) to a small fraction of the std.
-    auto = kalman(z, y, measurement_std=sigma, sensor_terms=("asymmetry", "k2"))
+    auto = kalman(z, y, sigma=sigma, sensor_terms=("asymmetry", "k2"))
     ls = least_squares(z, y, sigma=sigma, sensor_terms=("asymmetry", "k2"))
     assert np.max(np.abs(auto.M - ls.M) / ls.std_M) < 0.2
     assert auto.sensor_terms is not None and ls.sensor_terms is not None
@@ -315,7 +317,7 @@ def test_sensor_terms_are_estimated_within_their_std() -> None:
         assert abs(a.k2 - c.k2) < 0.1 * c.k2_std  # type: ignore[operator]
         assert abs(a.asymmetry - c.asymmetry) < 0.1 * c.asymmetry_std  # type: ignore[operator]
     with pytest.raises(ValueError, match="nominal_M"):
-        KalmanCalibrator(measurement_std=sigma, sensor_terms=("k2",))
+        KalmanCalibrator(sigma=sigma, sensor_terms=("k2",))
 
 
 # Bad input ----------------------------------------------------------------------------------
@@ -326,23 +328,23 @@ def test_bad_input_is_refused_with_clear_messages() -> None:
     z = random_inputs(rng, 20)
     y = z.copy()
     with pytest.raises(ValueError, match="K = len"):
-        kalman(z, y[:19], measurement_std=0.01)
-    with pytest.raises(ValueError, match="measurement_std is required"):
+        kalman(z, y[:19], sigma=0.01)
+    with pytest.raises(ValueError, match="sigma is required"):
         kalman(z, y)
-    with pytest.raises(ValueError, match="measurement_std must be > 0"):
-        kalman(z, y, measurement_std=[0.01, 0.0, 0.01])
+    with pytest.raises(ValueError, match="sigma must be > 0"):
+        kalman(z, y, sigma=[0.01, 0.0, 0.01])
     with pytest.raises(ValueError, match="process_std must be >= 0"):
-        kalman(z, y, measurement_std=0.01, process_std=-1.0)
+        kalman(z, y, sigma=0.01, process_std=-1.0)
     cov = np.eye(12)
     cov[3, 3] = -1.0
     with pytest.raises(ValueError, match="not positive definite"):
-        kalman(z, y, measurement_std=0.01, prior=(np.zeros(12), cov))
+        kalman(z, y, sigma=0.01, prior=(np.zeros(12), cov))
     with pytest.raises(ValueError, match="prior must be a mean"):
-        kalman(z, y, measurement_std=0.01, prior=(np.zeros(8), np.eye(8)))
+        kalman(z, y, sigma=0.01, prior=(np.zeros(8), np.eye(8)))
     with pytest.raises(ValueError, match="gate_probability"):
-        kalman(z, y, measurement_std=0.01, gate_probability=1.5)
+        kalman(z, y, sigma=0.01, gate_probability=1.5)
     with pytest.raises(ValueError, match="nan_policy"):
-        kalman(z, y, measurement_std=0.01, nan_policy="drop")  # type: ignore[arg-type]
+        kalman(z, y, sigma=0.01, nan_policy="drop")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="format"):
         KalmanCalibrator.from_state({"format": "something else"})
 
@@ -353,7 +355,7 @@ def test_planar_inputs_raise_unobservable_naming_the_parameters() -> None:
     z[:, 2] = G  # every position has z at +1 g: z never tilts
     y = z + 0.01 * rng.normal(size=z.shape)
     with pytest.raises(UnobservableError) as info:
-        kalman(z, y, measurement_std=0.01)
+        kalman(z, y, sigma=0.01)
     assert "m_13" in info.value.parameters and "b_1" in info.value.parameters
 
 
@@ -361,7 +363,7 @@ def test_a_diverging_filter_stops_with_an_error() -> None:
     # The first row overflows the information square root (1e160 squared).
     z = np.array([[1e160, 0.0, 0.0], [0.0, 1.0, 0.0]])
     y = np.array([[1.0, 1.0, 1.0], [1.0, 1.0, 1.0]])
-    cal = KalmanCalibrator(measurement_std=1e-3, n_sensors=3)
+    cal = KalmanCalibrator(sigma=1e-3, n_sensors=3)
     with np.errstate(over="ignore"), pytest.raises(ValueError, match="lost positive definiteness"):
         cal.update(z, y)
     with pytest.raises(ValueError, match="diverged"):
@@ -375,7 +377,7 @@ def test_unit_mistakes_are_flagged() -> None:
     z = np.repeat(SIX / G, 20, axis=0)  # gravity in g, not m/s^2
     y = z + 1e-3 * rng.normal(size=z.shape)
     with pytest.warns(UnitWarning, match="g units"):
-        kalman(z, y, measurement_std=1e-3)
+        kalman(z, y, sigma=1e-3)
 
 
 def test_fortran_ordered_and_float32_inputs_are_read_correctly() -> None:
@@ -383,10 +385,10 @@ def test_fortran_ordered_and_float32_inputs_are_read_correctly() -> None:
     m, b = cluster(rng)
     z = random_inputs(rng, 300)
     y = simulate(rng, z, m, b, np.full(3, 0.01))
-    ref = kalman(z, y, measurement_std=0.01)
-    alt = kalman(np.asfortranarray(z), np.asfortranarray(y), measurement_std=0.01)
+    ref = kalman(z, y, sigma=0.01)
+    alt = kalman(np.asfortranarray(z), np.asfortranarray(y), sigma=0.01)
     np.testing.assert_array_equal(ref.theta, alt.theta)
-    f32 = kalman(z.astype(np.float32), y.astype(np.float32), measurement_std=0.01)
+    f32 = kalman(z.astype(np.float32), y.astype(np.float32), sigma=0.01)
     assert np.all(np.abs(f32.theta - ref.theta) < 1e-3)
     assert math.isfinite(ref.nis_mean) and 0.8 < ref.nis_mean < 1.2
 
@@ -398,7 +400,7 @@ def test_kalman_calibration_saves_and_loads_like_least_squares(tmp_path: Path) -
     m, b = cluster(rng)
     z = random_inputs(rng, 400)
     y = simulate(rng, z, m, b, np.full(3, 0.01))
-    cal = kalman(z, y, measurement_std=0.01, gate_probability=0.9999)
+    cal = kalman(z, y, sigma=0.01, gate_probability=0.9999)
     path = tmp_path / "cal.json"
     cal.save(path)
     back = load_calibration(path).accelerometer
@@ -413,14 +415,14 @@ def test_state_of_an_undetermined_start_is_strict_json_and_resumes() -> None:
     m, b = cluster(rng)
     z = random_inputs(rng, 300)
     y = simulate(rng, z, m, b, np.full(3, 0.01))
-    early = KalmanCalibrator(measurement_std=0.01, history_length=400)
+    early = KalmanCalibrator(sigma=0.01, history_length=400)
     early.update(z[:2], y[:2])  # two rows: nothing is determined yet
     with pytest.raises(UnobservableError):
         early.result()
     text = json.dumps(early.state(), allow_nan=False)
     resumed = KalmanCalibrator.from_state(json.loads(text))
     resumed.update(z[2:], y[2:])
-    whole = KalmanCalibrator(measurement_std=0.01, history_length=400)
+    whole = KalmanCalibrator(sigma=0.01, history_length=400)
     whole.update(z, y)
     a, c = whole.result(), resumed.result()
     np.testing.assert_array_equal(a.theta, c.theta)
@@ -448,7 +450,7 @@ def test_real_six_position_session_streamed_equals_least_squares() -> None:
     z = conditions.static_positions([names[k] for k in labels], g=G)
     y = acc[rows]
     ls = least_squares(z, y)  # sigma estimated from the residuals
-    stream = KalmanCalibrator(measurement_std=ls.sigma)
+    stream = KalmanCalibrator(sigma=ls.sigma)
     for lo in range(0, len(rows), 500):  # in time order, as a recording arrives
         stream.update(z[lo : lo + 500], y[lo : lo + 500])
     kf = stream.result()
@@ -458,3 +460,53 @@ def test_real_six_position_session_streamed_equals_least_squares() -> None:
     # what white noise of that sigma explains (about 1.7 here, not 1): real static
     # samples carry time-correlated noise. Only the statistic's presence is checked.
     assert math.isfinite(kf.nis_mean) and kf.nis_mean > 0
+
+
+def test_measurement_std_is_a_deprecated_name_of_sigma() -> None:
+    rng = np.random.default_rng(31)
+    m, b = cluster(rng)
+    sigma = np.array([0.01, 0.02, 0.03])
+    z = random_inputs(rng, 300)
+    y = simulate(rng, z, m, b, sigma)
+    new = kalman(z, y, sigma=sigma)
+    with pytest.warns(DeprecationWarning, match="measurement_std"):
+        old = kalman(z, y, measurement_std=sigma)
+    np.testing.assert_array_equal(old.theta, new.theta)
+    np.testing.assert_array_equal(old.covariance, new.covariance)
+    with pytest.warns(DeprecationWarning, match="measurement_std"):
+        streamed = KalmanCalibrator(measurement_std=sigma)
+    streamed.update(z, y)
+    np.testing.assert_array_equal(streamed.result().theta, new.theta)
+    with pytest.warns(DeprecationWarning), pytest.raises(ValueError, match="give sigma only"):
+        kalman(z, y, sigma=sigma, measurement_std=2 * sigma)
+    # The file says sigma too; a state saved under the former word still resumes.
+    assert new.provenance.method_info["sigma"] == sigma.tolist()
+    first = KalmanCalibrator(sigma=sigma)
+    first.update(z[:150], y[:150])
+    state = first.state()
+    config = dict(state["config"])
+    config["measurement_std"] = config.pop("sigma")
+    resumed = KalmanCalibrator.from_state({**state, "config": config})
+    resumed.update(z[150:], y[150:])
+    np.testing.assert_array_equal(resumed.result().theta, new.theta)
+
+
+def test_core_results_are_named() -> None:
+    rng = np.random.default_rng(32)
+    m, b = cluster(rng)
+    sigma = np.array([0.01, 0.02, 0.03])
+    z = random_inputs(rng, 200)
+    y = simulate(rng, z, m, b, sigma)
+    options = _core.KalmanOptions(history_len=10, gate_threshold=50.0)
+    assert options.history_len == 10 and options.gate_threshold == 50.0 and options.skip_nan
+    f = _core.KalmanFilter(sigma, np.zeros(12), [], np.zeros((0, 3)), options=options)
+    f.update(z, y)
+    stats = f.stats()
+    assert (stats.samples, stats.used, stats.rejected, stats.nan_skipped) == (200, 200, 0, 0)
+    h = f.history()
+    assert h.index.dtype == np.uint64 and h.estimate.shape == h.std.shape == (len(h.index), 12)
+    assert 1 <= len(h.index) <= 10 and np.all(np.diff(h.index.astype(np.int64)) > 0)
+    with pytest.raises(ValueError, match="mode must be"):
+        _core.KalmanOptions(mode="diagonal")
+    with pytest.raises(ValueError, match="terms must be among"):
+        _core.KalmanFilter(sigma, np.zeros(12), ["k4"], np.zeros((0, 3)))

@@ -1,4 +1,4 @@
-"""The project's own promises of cleanliness: ruff, mypy, rustfmt and clippy.
+"""The project's own promises of cleanliness: ruff, mypy, stubtest, rustfmt and clippy.
 
 They run in the test suite so that CI (a fresh clone) holds every change to
 them. A tool that is not installed skips its check with the reason.
@@ -28,6 +28,9 @@ CHECKS = {
         "benchmarks",
     ],
     "mypy": [sys.executable, "-m", "mypy"],
+    # The stub of the compiled core against the built module, with no allow-list:
+    # every function, class, argument and default of imukit._core is in the stub.
+    "stubtest": [sys.executable, "-m", "mypy.stubtest", "imukit._core"],
     "cargo fmt": ["cargo", "fmt", "--all", "--check"],
     "cargo clippy": [
         "cargo",
@@ -48,7 +51,7 @@ def test_clean(name: str) -> None:
     if cmd[0] == "cargo" and shutil.which("cargo") is None:
         pytest.skip("cargo is not installed")
     if cmd[0] == sys.executable:
-        module = cmd[2]
+        module = cmd[2].split(".")[0]
         if (
             subprocess.run(
                 [sys.executable, "-c", f"import {module}"], capture_output=True

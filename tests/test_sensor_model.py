@@ -233,3 +233,25 @@ def test_constant_input_without_dither_gives_a_constant_bias_up_to_half_a_step()
     # std of a 100-sample mean of (dither + rounding) is ~ 1.04 q / 10.
     assert np.max(np.abs(dithered_bias)) < 0.5 * q
     assert np.sqrt(np.mean(dithered_bias**2)) < 0.15 * q
+
+
+def test_the_core_map_is_built_once_and_survives_pickling_and_copies() -> None:
+    import copy
+    import dataclasses
+    import pickle
+
+    from imukit import _core
+
+    model = SensorModel(bias=0.1, scale_factor=0.02, k2=1e-3, quantum=0.01, saturation=50.0)
+    # The parameter layout is the core's: the names come from SensorMap.
+    assert model.params == tuple(getattr(model, n) for n in _core.SensorMap.PARAMETERS)
+    x = np.linspace(-40.0, 40.0, 101)
+    y = model.output(x)
+    for other in (pickle.loads(pickle.dumps(model)), copy.deepcopy(model), copy.copy(model)):
+        assert other == model
+        np.testing.assert_array_equal(other.output(x), y)
+        np.testing.assert_array_equal(other.input(y), model.input(y))
+    # The map is derived state: not a field, not in asdict, not in equality.
+    assert "_map" not in dataclasses.asdict(model)
+    moved = dataclasses.replace(model, bias=0.2)
+    np.testing.assert_allclose(moved.output(x) - y, 0.1, atol=0.01 + 1e-12)

@@ -233,26 +233,24 @@ def static_intervals(
     if g is not None:
         sat |= saturated_samples(g, gyro_limit)
     excluded |= sat
-    iv, groups, stat, thr, init, la, lg = _core.static_intervals(
-        tf,
-        a,
-        g,
-        ~excluded,
-        finite_scalar("window", window),
-        finite_scalar("threshold_factor", threshold_factor),
-        finite_scalar("min_rest", min_rest),
-        finite_scalar("min_gap", min_gap),
-        finite_scalar("initial_rest", initial_rest),
-        math.radians(finite_scalar("merge_angle_deg", merge_angle_deg)),
+    options = _core.StaticOptions(
+        window=finite_scalar("window", window),
+        threshold_factor=finite_scalar("threshold_factor", threshold_factor),
+        min_rest=finite_scalar("min_rest", min_rest),
+        min_gap=finite_scalar("min_gap", min_gap),
+        initial_rest=finite_scalar("initial_rest", initial_rest),
+        merge_angle=math.radians(finite_scalar("merge_angle_deg", merge_angle_deg)),
     )
+    found = _core.static_intervals(tf, a, g, ~excluded, options)
+    init = found.initial_rest
     return StaticIntervals(
-        intervals=iv,
-        groups=groups,
-        statistic=stat,
-        threshold=thr,
+        intervals=found.intervals,
+        groups=found.groups,
+        statistic=found.statistic,
+        threshold=found.threshold,
         initial_rest=None if init is None else (int(init[0]), int(init[1])),
-        accel_level=la,
-        gyro_level=lg,
+        accel_level=found.accel_level,
+        gyro_level=found.gyro_level,
         excluded=excluded,
         n_saturated=int(sat.sum()),
         gaps=np.column_stack([gap_at, gap_at + 1]).astype(np.int64),

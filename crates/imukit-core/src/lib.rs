@@ -7,11 +7,11 @@
 //!
 //! Conventions: SI units, arrays are (samples, axes), time runs along axis 0.
 
+pub mod budget;
 pub mod calibrate;
 pub mod error;
 pub mod field;
 pub mod models;
-pub mod navigation;
 pub mod noise;
 pub mod sim;
 pub mod statics;

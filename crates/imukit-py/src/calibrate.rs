@@ -21,6 +21,93 @@ pub struct PyKalmanFilter {
     inner: CoreFilter,
 }
 
+/// How a run is conducted: gating, NaN rows, history, reporting, layout.
+#[pyclass(module = "imukit._core", name = "KalmanOptions", frozen, get_all)]
+pub struct PyKalmanOptions {
+    /// Reject a sample whose normalised innovation squared exceeds this; None: no gate.
+    gate_threshold: Option<f64>,
+    /// Skip (and count) rows with NaN/inf; False refuses them.
+    skip_nan: bool,
+    /// Keep at most this many history records (0: no history).
+    history_len: usize,
+    /// Initial spacing of the history records, in samples (>= 1).
+    history_stride: u64,
+    /// Keep the indices of at most this many rejected samples.
+    max_reported: usize,
+    /// Force a layout ('shared', 'independent', 'joint'); None picks the fastest exact one.
+    mode: Option<String>,
+}
+
+#[pymethods]
+impl PyKalmanOptions {
+    #[new]
+    #[pyo3(signature = (*, gate_threshold=None, skip_nan=true, history_len=0, history_stride=1,
+                        max_reported=10000, mode=None))]
+    fn new(
+        gate_threshold: Option<f64>,
+        skip_nan: bool,
+        history_len: usize,
+        history_stride: u64,
+        max_reported: usize,
+        mode: Option<String>,
+    ) -> PyResult<Self> {
+        mode_arg(mode.as_deref())?;
+        Ok(PyKalmanOptions {
+            gate_threshold,
+            skip_nan,
+            history_len,
+            history_stride,
+            max_reported,
+            mode,
+        })
+    }
+}
+
+/// Counters kept over the whole run.
+#[pyclass(module = "imukit._core", name = "KalmanStats", frozen, get_all)]
+pub struct PyKalmanStats {
+    /// Rows seen (used, rejected and skipped).
+    samples: u64,
+    /// Rows folded into the estimate.
+    used: u64,
+    /// Rows rejected by the innovation gate.
+    rejected: u64,
+    /// Rows skipped for NaN/inf.
+    nan_skipped: u64,
+    /// Sum of the normalised innovations squared.
+    nis_sum: f64,
+    /// Number of terms in nis_sum.
+    nis_count: u64,
+}
+
+/// The decimated record of the estimate and its std.
+#[pyclass(module = "imukit._core", name = "KalmanHistory", frozen, get_all)]
+pub struct PyKalmanHistory {
+    /// (L,) uint64 sample index after which each record was taken.
+    index: Py<PyArray1<u64>>,
+    /// (L, N p) estimate of theta; NaN while undetermined.
+    estimate: Py<PyArray2<f64>>,
+    /// (L, N p) standard deviation of theta; inf while undetermined.
+    std: Py<PyArray2<f64>>,
+}
+
+fn terms_arg(terms: &[String]) -> PyResult<Terms> {
+    let mut t = Terms::default();
+    for name in terms {
+        match name.as_str() {
+            "asymmetry" => t.asymmetry = true,
+            "k2" => t.k2 = true,
+            "k3" => t.k3 = true,
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "terms must be among 'asymmetry', 'k2', 'k3'; got {other:?}"
+                )))
+            }
+        }
+    }
+    Ok(t)
+}
+
 fn mode_arg(mode: Option<&str>) -> PyResult<Option<Mode>> {
     match mode {
         None => Ok(None),
@@ -58,27 +145,22 @@ fn u64_vec(d: &Bound<'_, PyDict>, key: &str) -> PyResult<Vec<u64>> {
 
 #[pymethods]
 impl PyKalmanFilter {
-    /// measurement_std (N,), process_std (N p,), terms = (asymmetry, k2, k3),
-    /// axes (N, 3) or (0, 3): the linear response used by the sensor-level
-    /// regressors; prior_mean (N p,) and prior_cov (N p, N p) or None (diffuse).
+    /// sigma (N,) measurement-noise std, process_std (N p,), terms: names among
+    /// 'asymmetry', 'k2', 'k3'; axes (N, 3) or (0, 3): the linear response used by
+    /// the sensor-level regressors; prior_mean (N p,) and prior_cov (N p, N p) or
+    /// None (diffuse); options: KalmanOptions (default: no gate, NaN rows skipped,
+    /// no history).
     #[new]
-    #[pyo3(signature = (measurement_std, process_std, terms, axes, prior_mean=None, prior_cov=None,
-                        gate_threshold=None, skip_nan=true, history_len=0, history_stride=1,
-                        max_reported=10000, mode=None))]
-    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (sigma, process_std, terms, axes, prior_mean=None, prior_cov=None,
+                        options=None))]
     fn new(
-        measurement_std: PyReadonlyArray1<'_, f64>,
+        sigma: PyReadonlyArray1<'_, f64>,
         process_std: PyReadonlyArray1<'_, f64>,
-        terms: (bool, bool, bool),
+        terms: Vec<String>,
         axes: PyReadonlyArray2<'_, f64>,
         prior_mean: Option<PyReadonlyArray1<'_, f64>>,
         prior_cov: Option<PyReadonlyArray2<'_, f64>>,
-        gate_threshold: Option<f64>,
-        skip_nan: bool,
-        history_len: usize,
-        history_stride: u64,
-        max_reported: usize,
-        mode: Option<&str>,
+        options: Option<&PyKalmanOptions>,
     ) -> PyResult<Self> {
         let axes = axes.as_array();
         if axes.ncols() != 3 {
@@ -87,27 +169,22 @@ impl PyKalmanFilter {
                 axes.dim()
             ))));
         }
-        let cfg = KalmanConfig {
-            n_sensors: measurement_std.as_array().len(),
-            terms: Terms {
-                asymmetry: terms.0,
-                k2: terms.1,
-                k3: terms.2,
-            },
-            axes: axes
-                .rows()
-                .into_iter()
-                .map(|r| [r[0], r[1], r[2]])
-                .collect(),
-            measurement_std: measurement_std.as_array().to_vec(),
-            process_std: process_std.as_array().to_vec(),
-            gate_threshold,
-            skip_nan,
-            history_len,
-            history_stride,
-            max_reported,
-            force_mode: mode_arg(mode)?,
-        };
+        let mut cfg = KalmanConfig::new(sigma.as_array().to_vec());
+        cfg.terms = terms_arg(&terms)?;
+        cfg.axes = axes
+            .rows()
+            .into_iter()
+            .map(|r| [r[0], r[1], r[2]])
+            .collect();
+        cfg.process_std = process_std.as_array().to_vec();
+        if let Some(o) = options {
+            cfg.gate_threshold = o.gate_threshold;
+            cfg.skip_nan = o.skip_nan;
+            cfg.history_len = o.history_len;
+            cfg.history_stride = o.history_stride;
+            cfg.max_reported = o.max_reported;
+            cfg.force_mode = mode_arg(o.mode.as_deref())?;
+        }
         let inner = match (&prior_mean, &prior_cov) {
             (Some(m), Some(c)) => CoreFilter::new(
                 cfg,
@@ -155,17 +232,17 @@ impl PyKalmanFilter {
         self.inner.information().into_pyarray(py)
     }
 
-    /// Counters: samples, used, rejected, nan_skipped, nis_sum, nis_count.
-    fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    /// Counters of the run so far.
+    fn stats(&self) -> PyKalmanStats {
         let s = self.inner.stats();
-        let d = PyDict::new(py);
-        d.set_item("samples", s.samples)?;
-        d.set_item("used", s.used)?;
-        d.set_item("rejected", s.rejected)?;
-        d.set_item("nan_skipped", s.nan_skipped)?;
-        d.set_item("nis_sum", s.nis_sum)?;
-        d.set_item("nis_count", s.nis_count)?;
-        Ok(d)
+        PyKalmanStats {
+            samples: s.samples,
+            used: s.used,
+            rejected: s.rejected,
+            nan_skipped: s.nan_skipped,
+            nis_sum: s.nis_sum,
+            nis_count: s.nis_count,
+        }
     }
 
     /// The layout in use: 'shared', 'independent' or 'joint'.
@@ -173,16 +250,8 @@ impl PyKalmanFilter {
         mode_name(self.inner.mode())
     }
 
-    /// (index uint64 (L,), estimate (L, N p), std (L, N p)).
-    #[allow(clippy::type_complexity)]
-    fn history<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> PyResult<(
-        Bound<'py, PyArray1<u64>>,
-        Bound<'py, PyArray2<f64>>,
-        Bound<'py, PyArray2<f64>>,
-    )> {
+    /// The decimated history of the estimate and its std.
+    fn history(&self, py: Python<'_>) -> PyResult<PyKalmanHistory> {
         let h = self.inner.history();
         let total = self.inner.config().n_sensors * self.inner.config().states_per_sensor();
         let rows = h.index.len();
@@ -190,11 +259,11 @@ impl PyKalmanFilter {
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
         let std = ndarray::Array2::from_shape_vec((rows, total), h.std.clone())
             .map_err(|e| PyValueError::new_err(e.to_string()))?;
-        Ok((
-            h.index.clone().into_pyarray(py),
-            est.into_pyarray(py),
-            std.into_pyarray(py),
-        ))
+        Ok(PyKalmanHistory {
+            index: h.index.clone().into_pyarray(py).unbind(),
+            estimate: est.into_pyarray(py).unbind(),
+            std: std.into_pyarray(py).unbind(),
+        })
     }
 
     /// Indices (uint64) of the rejected samples, at most max_reported of them.
@@ -255,5 +324,8 @@ impl PyKalmanFilter {
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyKalmanFilter>()?;
+    m.add_class::<PyKalmanOptions>()?;
+    m.add_class::<PyKalmanStats>()?;
+    m.add_class::<PyKalmanHistory>()?;
     Ok(())
 }

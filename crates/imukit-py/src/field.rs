@@ -1,11 +1,10 @@
-//! Bindings of `imukit_core::statics` and `imukit_core::field`: static detection,
-//! the orientation-free accelerometer fit and the gyroscope fit from rotations.
+//! Bindings of `imukit_core::field`: the orientation-free accelerometer fit and
+//! the gyroscope fit from rotations.
 
 use imukit_core::field::accel::fit_accelerometer;
 use imukit_core::field::gyro::{
     fit_gyroscope, rest_parameter_jacobian, rotations_over as core_rotations_over, Motions,
 };
-use imukit_core::statics::{static_intervals as core_static_intervals, StaticOptions};
 use imukit_core::CoreError;
 use ndarray::{Array1, Array2, Array3, ArrayView2};
 use numpy::{
@@ -61,62 +60,6 @@ fn motions<'a>(
 
 fn square(v: Option<Vec<f64>>, p: usize) -> Option<Array2<f64>> {
     v.map(|c| Array2::from_shape_vec((p, p), c).expect("p x p covariance"))
-}
-
-/// Rests of a recording: returns (intervals (K, 2) int64 half-open, groups (K,) int64,
-/// statistic (n,), threshold, initial_rest (start, end) or None, accel_level, gyro_level).
-#[pyfunction]
-#[pyo3(signature = (t, accel, gyro, valid, window, threshold_factor, min_rest, min_gap, initial_rest, merge_angle))]
-#[allow(clippy::too_many_arguments, clippy::type_complexity)]
-fn static_intervals<'py>(
-    py: Python<'py>,
-    t: PyReadonlyArray1<'py, f64>,
-    accel: PyReadonlyArray2<'py, f64>,
-    gyro: Option<PyReadonlyArray2<'py, f64>>,
-    valid: PyReadonlyArray1<'py, bool>,
-    window: f64,
-    threshold_factor: f64,
-    min_rest: f64,
-    min_gap: f64,
-    initial_rest: f64,
-    merge_angle: f64,
-) -> PyResult<(
-    Bound<'py, PyArray2<i64>>,
-    Bound<'py, PyArray1<i64>>,
-    Arr1<'py>,
-    f64,
-    Option<(usize, usize)>,
-    f64,
-    Option<f64>,
-)> {
-    let opts = StaticOptions {
-        window,
-        threshold_factor,
-        min_rest,
-        min_gap,
-        initial_rest,
-        merge_angle,
-    };
-    let (t, accel, valid) = (t.as_array(), accel.as_array(), valid.as_array());
-    let gyro = gyro.as_ref().map(|g| g.as_array());
-    let r = py
-        .detach(|| core_static_intervals(t, accel, gyro, valid, &opts))
-        .map_err(value_error)?;
-    let k = r.intervals.len();
-    let iv = Array2::from_shape_fn((k, 2), |(i, c)| {
-        let (s, e) = r.intervals[i];
-        (if c == 0 { s } else { e }) as i64
-    });
-    let groups = Array1::from_iter(r.groups.iter().map(|&g| g as i64));
-    Ok((
-        iv.into_pyarray(py),
-        groups.into_pyarray(py),
-        Array1::from_vec(r.statistic).into_pyarray(py),
-        r.threshold,
-        r.initial_rest,
-        r.accel_level,
-        r.gyro_level,
-    ))
 }
 
 /// Orientation-free accelerometer fit: returns (theta (9,), covariance (9, 9) or None,
@@ -272,7 +215,6 @@ fn rotations_over<'py>(
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(static_intervals, m)?)?;
     m.add_function(wrap_pyfunction!(field_fit_accelerometer, m)?)?;
     m.add_function(wrap_pyfunction!(field_fit_gyroscope, m)?)?;
     m.add_function(wrap_pyfunction!(field_gyro_cost, m)?)?;

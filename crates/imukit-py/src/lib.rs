@@ -7,13 +7,14 @@
 
 use pyo3::prelude::*;
 
+mod budget;
 mod calibrate;
 mod convert;
 mod field;
 mod models;
-mod navigation;
 mod noise;
 mod sim;
+mod statics;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -21,8 +22,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     field::register(m)?;
     calibrate::register(m)?;
     models::register(m)?;
-    navigation::register(m)?;
+    budget::register(m)?;
     noise::register(m)?;
     sim::register(m)?;
+    statics::register(m)?;
     Ok(())
 }

@@ -22,22 +22,35 @@ fn method(name: &str) -> PyResult<Method> {
     }
 }
 
-type Output<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<i64>>, usize);
+/// Allan-family variances at a set of averaging factors.
+#[pyclass(module = "imukit._core", name = "AllanVariance", frozen, get_all)]
+pub struct PyAllanVariance {
+    /// (len(ms), axes) variance per factor and axis (units of x squared).
+    avar: Py<PyArray2<f64>>,
+    /// (len(ms),) int64 number of terms averaged at each factor.
+    n_terms: Py<PyArray1<i64>>,
+    /// Rate samples consumed.
+    samples: usize,
+}
 
-fn output<'py>(py: Python<'py>, r: imukit_core::noise::AllanVariance) -> Output<'py> {
+fn output(py: Python<'_>, r: imukit_core::noise::AllanVariance) -> PyAllanVariance {
     let n_terms: Vec<i64> = r.n_terms.iter().map(|&n| n as i64).collect();
-    (r.avar.into_pyarray(py), n_terms.into_pyarray(py), r.samples)
+    PyAllanVariance {
+        avar: r.avar.into_pyarray(py).unbind(),
+        n_terms: n_terms.into_pyarray(py).unbind(),
+        samples: r.samples,
+    }
 }
 
 /// Allan-family variance of x (n, axes) at averaging factors ms (increasing):
-/// -> (avar (len(ms), axes), n_terms (len(ms),), samples).
+/// -> AllanVariance.
 #[pyfunction]
 fn allan_variance<'py>(
     py: Python<'py>,
     x: PyReadonlyArray2<'py, f64>,
     ms: Vec<usize>,
     method_name: &str,
-) -> PyResult<Output<'py>> {
+) -> PyResult<PyAllanVariance> {
     let m = method(method_name)?;
     let x = x.as_array();
     let r = py
@@ -69,8 +82,8 @@ impl AllanAccumulatorCore {
         py.detach(|| inner.update(chunk)).map_err(value_error)
     }
 
-    /// (avar, n_terms, samples) so far.
-    fn result<'py>(&mut self, py: Python<'py>) -> Output<'py> {
+    /// The variances of the samples so far.
+    fn result(&mut self, py: Python<'_>) -> PyAllanVariance {
         let inner = &mut self.inner;
         let r = py.detach(|| inner.result());
         output(py, r)
@@ -151,5 +164,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(second_difference_sums, m)?)?;
     m.add_function(wrap_pyfunction!(modified_recursion, m)?)?;
     m.add_class::<AllanAccumulatorCore>()?;
+    m.add_class::<PyAllanVariance>()?;
     Ok(())
 }

@@ -3,10 +3,10 @@
 The filter estimates the same parameters as :func:`imukit.calibrate.least_squares`,
 sensor by sensor, ``theta_i = [m_i1, m_i2, m_i3, b_i]``, one sample at a time::
 
-    z_out,k,i = [z_in,k ; 1] . theta_i + v,    v ~ N(0, measurement_std_i^2)
+    z_out,k,i = [z_in,k ; 1] . theta_i + v,    v ~ N(0, sigma_i^2)
     theta_k   = theta_{k-1} + w_k,             w ~ N(0, process_std^2) per step
 
-Its by-product is the covariance of theta, the input of :mod:`imukit.performance`.
+Its by-product is the covariance of theta, the input of :mod:`imukit.budget`.
 With ``process_std = 0`` and no prior it is the least-squares solution (it is a
 QR update of the same problem: the Rust core keeps the filter in
 square-root information form); with process noise it tracks drifting parameters
@@ -38,7 +38,16 @@ import numpy.typing as npt
 
 from imukit import _core
 from imukit._arrays import FloatArray, as_float_array, as_rows
+from imukit._deprecation import renamed
 from imukit.calibrate.errors import UnobservableError
+from imukit.calibrate.kalman_settings import (
+    gate_threshold,
+    new_core_filter,
+    parameter_names,
+    prior_arg,
+    process_std_arg,
+    sigma_arg,
+)
 from imukit.calibrate.least_squares import check_input_units, known_input_rows
 from imukit.calibrate.observability import SINGULAR_RTOL, count_distinct, unobservable_error
 from imukit.calibrate.result import (
@@ -97,7 +106,7 @@ class KalmanCalibration(Calibration):
         Number of rows skipped because they held NaN or inf.
     nis_mean
         Mean normalised innovation squared per sensor over the run (about 1 when
-        ``measurement_std`` and ``process_std`` describe the data; NaN if unknown).
+        ``sigma`` and ``process_std`` describe the data; NaN if unknown).
     full_covariance
         (P, P) covariance of every estimated parameter, sensor-level terms included.
     """
@@ -111,113 +120,6 @@ class KalmanCalibration(Calibration):
     full_covariance: FloatArray | None = None
 
 
-# Arguments ----------------------------------------------------------------------
-
-
-def _measurement_std(value: Any, n: int) -> FloatArray:
-    if value is None:
-        raise ValueError(
-            "measurement_std is required: the output noise standard deviation of one "
-            "sample of each sensor (output units), one number or one per sensor"
-        )
-    s = as_float_array("measurement_std", value, allow_nan=False)
-    if s.ndim == 0:
-        s = np.full(n, float(s))
-    if s.shape != (n,):
-        raise ValueError(
-            f"measurement_std must be one number or ({n},), one per sensor; got {s.shape}"
-        )
-    if np.any(s <= 0):
-        raise ValueError(
-            f"measurement_std must be > 0 for every sensor (the output noise std); got {s.tolist()}"
-        )
-    return s
-
-
-def _process_std(value: Any, n: int, p: int) -> FloatArray:
-    q = as_float_array("process_std", value, allow_nan=False)
-    if q.ndim == 0:
-        q = np.full(n * p, float(q))
-    elif q.shape == (p,):
-        q = np.tile(q, n)
-    elif q.shape == (n, p):
-        q = q.ravel()
-    if q.shape != (n * p,):
-        raise ValueError(
-            f"process_std must be one number, ({p},) per parameter of a sensor, ({n}, {p}) or "
-            f"({n * p},); got {q.shape}"
-        )
-    if np.any(q < 0):
-        raise ValueError("process_std must be >= 0 (std of the parameter random walk per step)")
-    return q
-
-
-def _prior_arg(prior: Any, n: int, p: int) -> tuple[FloatArray, FloatArray] | None:
-    """(mean (N p,), cov (N p, N p)) from a Calibration or a (mean, cov) pair."""
-    if prior is None:
-        return None
-    if isinstance(prior, Calibration):
-        if prior.n_sensors != n:
-            raise ValueError(
-                f"prior: the calibration has {prior.n_sensors} sensors but z_out has {n}"
-            )
-        if p != 4:
-            raise ValueError(
-                "prior: a Calibration gives no prior for sensor-level terms; pass "
-                f"(mean ({n * p},), covariance ({n * p}, {n * p})) instead"
-            )
-        if not prior.uncertainty_known:
-            raise ValueError("prior: the calibration's covariance is unknown (NaN)")
-        mean, cov = prior.theta, np.asarray(prior.covariance)
-    else:
-        try:
-            mean_in, cov_in = prior
-        except (TypeError, ValueError):
-            raise ValueError(
-                "prior must be None (diffuse), a Calibration, or a pair (mean, covariance)"
-            ) from None
-        mean = as_float_array("prior mean", mean_in, allow_nan=False).ravel()
-        cov = as_float_array("prior covariance", cov_in, allow_nan=False)
-    if mean.shape != (n * p,) or cov.shape != (n * p, n * p):
-        raise ValueError(
-            f"prior must be a mean ({n * p},) and a covariance ({n * p}, {n * p}) over "
-            f"theta; got {mean.shape} and {cov.shape}"
-        )
-    d = np.sqrt(np.abs(np.diag(cov)))
-    if np.any(np.abs(cov - cov.T) > 1e-10 * np.outer(d, d)):
-        raise ValueError("prior covariance must be symmetric")
-    cov = 0.5 * (cov + cov.T)  # rounding-level asymmetry (e.g. from a product) removed
-    try:
-        np.linalg.cholesky(cov)
-    except np.linalg.LinAlgError:
-        raise ValueError(
-            "prior covariance is not positive definite: give a symmetric positive-definite "
-            "matrix (every parameter with a positive variance), or prior=None (diffuse)"
-        ) from None
-    return np.ascontiguousarray(mean), np.ascontiguousarray(cov)
-
-
-def _gate_threshold(gate_probability: float | None, n: int) -> float | None:
-    if gate_probability is None:
-        return None
-    g = float(gate_probability)
-    if not 0.0 < g < 1.0:
-        raise ValueError(
-            f"gate_probability must be in (0, 1) (e.g. 0.9999: reject innovations beyond that "
-            f"chi-square quantile); got {gate_probability}"
-        )
-    from scipy.stats import chi2
-
-    return float(chi2.ppf(g, n))
-
-
-def _names(n: int, terms: tuple[str, ...]) -> tuple[str, ...]:
-    out: list[str] = []
-    for i in range(1, n + 1):
-        out += [f"m_{i}1", f"m_{i}2", f"m_{i}3", f"b_{i}"] + [f"{t}_{i}" for t in terms]
-    return tuple(out)
-
-
 # The calibrator ------------------------------------------------------------------
 
 
@@ -226,8 +128,9 @@ class KalmanCalibrator:
 
     Parameters
     ----------
-    measurement_std
-        Output noise std of one sample, one number or (N,) per sensor (output units, > 0).
+    sigma
+        Measurement-noise std: output noise of one sample, one number or (N,) per
+        sensor (output units, > 0). ``measurement_std`` is its deprecated name.
     process_std
         Random-walk std per step of the parameters: one number, (p,) for every
         sensor's ``[m_i1, m_i2, m_i3, b_i, terms...]``, (N, p) or (N p,). 0: constant
@@ -236,7 +139,7 @@ class KalmanCalibrator:
         None (diffuse: no knowledge), a :class:`Calibration`, or a pair
         ``(mean (N p,), covariance (N p, N p))`` over theta.
     n_sensors
-        N; needed only when ``measurement_std`` is one number and no chunk was
+        N; needed only when ``sigma`` is one number and no chunk was
         given yet (otherwise taken from it or from the first chunk).
     history_length
         Keep a decimated history of at most this many records (0: none); the
@@ -262,7 +165,7 @@ class KalmanCalibrator:
     def __init__(
         self,
         *,
-        measurement_std: Any = None,
+        sigma: Any = None,
         process_std: Any = 0.0,
         prior: Any = None,
         n_sensors: int | None = None,
@@ -277,9 +180,18 @@ class KalmanCalibrator:
         output_unit: str = "",
         frame: str = "body",
         source: str = "",
+        measurement_std: Any = None,
     ) -> None:
-        if measurement_std is None:
-            _measurement_std(None, 1)
+        sigma = renamed(
+            "measurement_std",
+            measurement_std,
+            "sigma",
+            sigma,
+            default=None,
+            where="KalmanCalibrator",
+        )
+        if sigma is None:
+            sigma_arg(None, 1)
         if nan_policy not in ("skip", "raise"):
             raise ValueError(f"nan_policy must be 'skip' or 'raise'; got {nan_policy!r}")
         if kind not in KINDS:
@@ -289,7 +201,7 @@ class KalmanCalibrator:
                 f"history_length must be >= 0 and history_stride >= 1; got "
                 f"{history_length} and {history_stride}"
             )
-        self._measurement_std_arg = measurement_std
+        self._sigma_arg = sigma
         self._process_std_arg = process_std
         self._prior_arg = prior
         self._prior_kind = "diffuse" if prior is None else "gaussian"
@@ -310,7 +222,7 @@ class KalmanCalibrator:
         self._config: dict[str, Any] = {}
         self._condition_inputs: list[FloatArray] = []
         self._input_max_abs = np.zeros(3)
-        std = np.asarray(measurement_std, dtype=object)
+        std = np.asarray(sigma, dtype=object)
         n = n_sensors if n_sensors is not None else (std.size if std.ndim == 1 else None)
         if n is not None:
             self._build(int(n))
@@ -321,9 +233,9 @@ class KalmanCalibrator:
         if n < 1:
             raise ValueError(f"n_sensors must be >= 1; got {n}")
         p = 4 + len(self._terms)
-        sig = _measurement_std(self._measurement_std_arg, n)
-        q = _process_std(self._process_std_arg, n, p)
-        prior = _prior_arg(self._prior_arg, n, p)
+        sig = sigma_arg(self._sigma_arg, n)
+        q = process_std_arg(self._process_std_arg, n, p)
+        prior = prior_arg(self._prior_arg, n, p)
         axes = np.zeros((0, 3))
         if self._terms:
             m0 = self._nominal_M_arg
@@ -339,11 +251,11 @@ class KalmanCalibrator:
             axes = as_rows("nominal_M", m0, 3)
             if axes.shape[0] != n or not np.all(np.isfinite(axes)):
                 raise ValueError(f"nominal_M must be finite ({n}, 3); got {axes.shape}")
-        gate = _gate_threshold(self._gate_probability, n)
+        gate = gate_threshold(self._gate_probability, n)
         self._config = {
             "n_sensors": n,
             "terms": list(self._terms),
-            "measurement_std": sig.tolist(),
+            "sigma": sig.tolist(),
             "process_std": q.tolist(),
             "axes": axes.tolist(),
             "gate_probability": self._gate_probability,
@@ -353,27 +265,7 @@ class KalmanCalibrator:
             "history_stride": self._history_stride,
             **self._meta,
         }
-        self._filter = self._new_core(self._config, prior)
-
-    @staticmethod
-    def _new_core(
-        config: Mapping[str, Any], prior: tuple[FloatArray, FloatArray] | None
-    ) -> _core.KalmanFilter:
-        terms = tuple(config["terms"])
-        axes = np.asarray(config["axes"], dtype=np.float64).reshape(-1, 3)
-        return _core.KalmanFilter(
-            np.asarray(config["measurement_std"], dtype=np.float64),
-            np.asarray(config["process_std"], dtype=np.float64),
-            ("asymmetry" in terms, "k2" in terms, "k3" in terms),
-            axes,
-            prior_mean=None if prior is None else prior[0],
-            prior_cov=None if prior is None else prior[1],
-            gate_threshold=config["gate_threshold"],
-            skip_nan=config["nan_policy"] == "skip",
-            history_len=int(config["history_length"]),
-            history_stride=int(config["history_stride"]),
-            max_reported=MAX_REPORTED,
-        )
+        self._filter = new_core_filter(self._config, prior, max_reported=MAX_REPORTED)
 
     # Feeding ------------------------------------------------------------------------
 
@@ -416,7 +308,7 @@ class KalmanCalibrator:
     @property
     def n_samples(self) -> int:
         """Rows seen so far (used, rejected and skipped)."""
-        return 0 if self._filter is None else int(self._filter.stats()["samples"])
+        return 0 if self._filter is None else int(self._filter.stats().samples)
 
     def _core_filter(self) -> _core.KalmanFilter:
         if self._filter is None:
@@ -461,18 +353,18 @@ class KalmanCalibrator:
                 )
                 for i in range(n)
             )
-        used = int(stats["used"])
-        nis_count = int(stats["nis_count"])
-        nis_mean = float(stats["nis_sum"]) / (nis_count * n) if nis_count else math.nan
+        used = int(stats.used)
+        nis_count = int(stats.nis_count)
+        nis_mean = float(stats.nis_sum) / (nis_count * n) if nis_count else math.nan
         rejected = tuple(int(k) for k in f.rejected())
         history = None
         if int(cfg["history_length"]) > 0:
-            idx, est, sd = f.history()
+            record = f.history()
             history = KalmanHistory(
-                index=idx.astype(np.int64),
-                estimate=est,
-                std=sd,
-                parameter_names=_names(n, terms),
+                index=record.index.astype(np.int64),
+                estimate=record.estimate,
+                std=record.std,
+                parameter_names=parameter_names(n, terms),
             )
         if residuals is None:
             res, rms = np.zeros((0, n)), np.full(n, math.nan)
@@ -481,14 +373,14 @@ class KalmanCalibrator:
             with np.errstate(invalid="ignore"):
                 rms = np.sqrt(np.nanmean(res**2, axis=0))
         method_info: dict[str, Any] = {
-            "measurement_std": list(cfg["measurement_std"]),
+            "sigma": list(cfg["sigma"]),
             "process_std": list(cfg["process_std"]),
             "prior": self._prior_kind,
             "gate_probability": cfg["gate_probability"],
-            "n_samples": int(stats["samples"]),
+            "n_samples": int(stats.samples),
             "n_used": used,
-            "n_rejected": int(stats["rejected"]),
-            "n_nan_skipped": int(stats["nan_skipped"]),
+            "n_rejected": int(stats.rejected),
+            "n_nan_skipped": int(stats.nan_skipped),
             "nis_mean": nis_mean if math.isfinite(nis_mean) else None,
             "layout": f.mode(),
         }
@@ -500,7 +392,7 @@ class KalmanCalibrator:
             b=th[:, 3],
             covariance=cov4,
             residuals=res,
-            sigma=np.asarray(cfg["measurement_std"], dtype=np.float64),
+            sigma=np.asarray(cfg["sigma"], dtype=np.float64),
             dof=used - p,
             condition_number=cond,
             kind=meta["kind"],  # type: ignore[arg-type]
@@ -517,8 +409,8 @@ class KalmanCalibrator:
             n_rows=used,
             history=history,
             rejected=rejected,
-            n_rejected=int(stats["rejected"]),
-            n_nan_skipped=int(stats["nan_skipped"]),
+            n_rejected=int(stats.rejected),
+            n_nan_skipped=int(stats.nan_skipped),
             nis_mean=nis_mean,
             full_covariance=cov,
         )
@@ -536,7 +428,7 @@ class KalmanCalibrator:
     def _unobservable(
         self, f: _core.KalmanFilter, weak: list[int], n: int, p: int, terms: tuple[str, ...]
     ) -> UnobservableError:
-        names = _names(n, terms)
+        names = parameter_names(n, terms)
         kind = str(self._config.get("kind", "accelerometer"))
         info = f.information()[:4, :4]
         scale = np.sqrt(np.diag(info))
@@ -602,7 +494,8 @@ class KalmanCalibrator:
             snap = dict(state["snapshot"])
             terms = config["terms"]
             out = cls(
-                measurement_std=config["measurement_std"],
+                # Saved states before the word sigma was used say measurement_std.
+                sigma=config["sigma"] if "sigma" in config else config["measurement_std"],
                 process_std=config["process_std"],
                 history_length=config["history_length"],
                 history_stride=config["history_stride"],
@@ -638,7 +531,7 @@ def kalman(
     z_in: Any,
     z_out: Any,
     *,
-    measurement_std: Any = None,
+    sigma: Any = None,
     process_std: Any = 0.0,
     prior: Any = None,
     history: bool = False,
@@ -652,6 +545,7 @@ def kalman(
     output_unit: str = "",
     frame: str = "body",
     source: str = "",
+    measurement_std: Any = None,
 ) -> KalmanCalibration:
     """Estimate ``z_out = M z_in + b`` by Kalman filtering, with the parameter covariance.
 
@@ -661,12 +555,13 @@ def kalman(
         (K, 3) known inputs (m/s^2 or rad/s, or ``input_unit``), in time order.
     z_out
         (K, N) measured outputs (output units).
-    measurement_std
-        Output noise std of one sample, one number or (N,) (output units, > 0). Required.
+    sigma
+        Measurement-noise std: output noise of one sample, one number or (N,)
+        (output units, > 0). Required. ``measurement_std`` is its deprecated name.
     process_std
         Random-walk std per step of the parameters (one number, (p,), (N, p) or
         (N p,), p = 4 + number of sensor terms); 0 (default): constant
-        parameters, and the result equals :func:`least_squares` with ``sigma = measurement_std``.
+        parameters, and the result equals :func:`least_squares` with the same ``sigma``.
     prior
         None (diffuse), a :class:`Calibration`, or ``(mean, covariance)`` over theta.
     history
@@ -691,7 +586,7 @@ def kalman(
     -------
     KalmanCalibration
         A :class:`Calibration` (``M``, ``b``, ``covariance`` (4N, 4N), ``residuals``
-        (K, N) of the final estimate, ``sigma`` = measurement_std, ``dof``,
+        (K, N) of the final estimate, ``sigma``, ``dof``,
         ``condition_number``, ``method = "kalman"``) with the run's figures.
 
     Raises
@@ -703,13 +598,16 @@ def kalman(
         not positive definite, NaN rows with ``nan_policy="raise"``, or a filter
         that lost positive definiteness.
     """
+    sigma = renamed(
+        "measurement_std", measurement_std, "sigma", sigma, default=None, where="kalman"
+    )
     z, y = known_input_rows(z_in, z_out)
     k_rows = z.shape[0]
     length = int(history_length) if history else 0
     if history and length < 1:
         raise ValueError(f"history_length must be >= 1; got {history_length}")
     common: dict[str, Any] = {
-        "measurement_std": measurement_std,
+        "sigma": sigma,
         "n_sensors": y.shape[1],
         "gate_probability": gate_probability,
         "nan_policy": nan_policy,

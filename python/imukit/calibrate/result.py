@@ -342,9 +342,9 @@ class Calibration:
         true inputs ``z_in`` (3,) or (K, 3); ``sensor_noise`` adds the noise of
         one sample (True: this calibration's ``sigma``; or a std (N,) or
         covariance (N, N) in output units). Returns (3, 3) or (K, 3, 3) in input
-        units squared. See :func:`imukit.performance.input_covariance`.
+        units squared. See :func:`imukit.budget.input_covariance`.
         """
-        from imukit.performance import input_covariance
+        from imukit.budget import input_covariance
 
         return input_covariance(self, z_out, z_in=z_in, sensor_noise=sensor_noise)
 

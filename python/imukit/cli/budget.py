@@ -3,7 +3,7 @@
 ``imukit budget cal.json --duration 60`` propagates the parameter covariance of
 the file's accelerometer and gyroscope calibrations (and the noise, when
 ``--sample-rate`` or a noise density is given) through the strapdown error
-model of :mod:`imukit.performance` and prints the 1-sigma attitude, velocity and
+model of :mod:`imukit.budget` and prints the 1-sigma attitude, velocity and
 position errors over time, with the contribution of every source;
 ``--plot budget.png`` also draws the curves.
 """
@@ -43,6 +43,10 @@ def budget(
         str, typer.Option("--attitude", help="Initial roll,pitch,yaw [deg] in ENU.")
     ] = "0,0,0",
     latitude: Annotated[float, typer.Option("--latitude", help="Latitude [deg].")] = 45.0,
+    g: Annotated[
+        float | None,
+        typer.Option("--g", help="Gravity [m/s^2] (default: normal gravity at --latitude)."),
+    ] = None,
     sample_rate: Annotated[
         float | None,
         typer.Option(
@@ -69,13 +73,15 @@ def budget(
     ] = None,
 ) -> None:
     """Print the 1-sigma attitude, velocity and position error growth (and plot it)."""
+    from imukit.budget import budget_table, plot_budget, strapdown_budget
     from imukit.calibration_file import load_calibration
-    from imukit.performance import budget_table, plot_budget, strapdown_budget
 
     if not (math.isfinite(duration) and duration > 0):
         fail(f"--duration must be > 0 s; got {duration}", EXIT_USAGE)
     if sample_rate is not None and not (math.isfinite(sample_rate) and sample_rate > 0):
         fail(f"--sample-rate must be > 0 Hz; got {sample_rate}", EXIT_USAGE)
+    if g is not None and not (math.isfinite(g) and g > 0):
+        fail(f"--g must be > 0 m/s^2; got {g}", EXIT_USAGE)
     rate_dps = _triple("--rate", rate)
     attitude_deg = _triple("--attitude", attitude)
     row_times: Any = None
@@ -118,7 +124,8 @@ def budget(
             duration=duration,
             rate_dps=rate_dps,
             attitude_deg=attitude_deg,
-            latitude_deg=latitude,
+            latitude=latitude,
+            g=g,
             **densities,
         )
     except ValueError as exc:

@@ -262,7 +262,11 @@ def pairs(
     ] = SigmaFrom.samples,
     measurement_std: Annotated[
         float | None,
-        typer.Option("--measurement-std", help="Kalman: output noise std (output units)."),
+        typer.Option(
+            "--measurement-std",
+            hidden=True,
+            help="Former name of --sigma for the kalman method (output units).",
+        ),
     ] = None,
     process_std: Annotated[
         float | None,
@@ -376,9 +380,9 @@ def _estimate(
         fail("--robust and --sensor-terms go with --method least-squares", EXIT_USAGE)
     opts: dict[str, Any] = {}
     if measurement_std is not None:
-        opts["measurement_std"] = measurement_std
+        opts["sigma"] = measurement_std
     elif sigma is not None:
-        opts["measurement_std"] = sigma
+        opts["sigma"] = sigma
     if process_std is not None:
         opts["process_std"] = process_std
     cal = kalman(z_in, z_out, kind=kind, input_unit=in_unit, output_unit=out_unit, **opts)

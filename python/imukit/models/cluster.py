@@ -52,7 +52,7 @@ class ClusterModel:
         n = m.shape[0]
         bias = np.zeros(n) if b is None else as_vector("b", b, n)
         try:
-            pinv, s, cond = _core.cluster_pinv(np.ascontiguousarray(m))
+            inverse = _core.cluster_pinv(m)
         except ValueError as exc:
             raise ValueError(
                 f"{exc}. Compensation needs every direction sensed: add or re-orient a "
@@ -60,9 +60,9 @@ class ClusterModel:
             ) from None
         object.__setattr__(self, "M", _readonly(m))
         object.__setattr__(self, "b", _readonly(bias))
-        object.__setattr__(self, "pinv", _readonly(pinv))
-        object.__setattr__(self, "singular_values", _readonly(s))
-        object.__setattr__(self, "condition_number", float(cond))
+        object.__setattr__(self, "pinv", _readonly(inverse.pinv))
+        object.__setattr__(self, "singular_values", _readonly(inverse.singular_values))
+        object.__setattr__(self, "condition_number", float(inverse.condition_number))
 
     def __repr__(self) -> str:
         return f"ClusterModel(M={self.M.tolist()!r}, b={self.b.tolist()!r})"

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from functools import cached_property
 from typing import Any, Literal
 
 import numpy as np
@@ -87,30 +88,30 @@ class SensorModel:
                 f"got {self.quantizer!r}"
             )
         # The core validates the numbers (finite, widths >= 0, positive gains).
-        _core.sensor_monotonic_range(self.params)
+        _ = self._map
+
+    @cached_property
+    def _map(self) -> _core.SensorMap:
+        """The core's model of this axis: it reads the parameters by name, once."""
+        return _core.SensorMap(self)
+
+    # The core's map is derived state: pickles and copies carry the fields only.
+    def __getstate__(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
 
     @property
-    def params(self) -> tuple[float, float, float, float, float, float, float, float]:
-        """The parameter vector in the core's order (bias, scale_factor, asymmetry,
-        k2, k3, dead_zone, quantum, saturation).
+    def params(self) -> tuple[float, ...]:
+        """The parameter values in the core's order (``_core.SensorMap.PARAMETERS``:
+        bias, scale_factor, asymmetry, k2, k3, dead_zone, quantum, saturation).
         """
-        return (
-            self.bias,
-            self.scale_factor,
-            self.asymmetry,
-            self.k2,
-            self.k3,
-            self.dead_zone,
-            self.quantum,
-            self.saturation,
-        )
+        return tuple(getattr(self._map, name) for name in _core.SensorMap.PARAMETERS)
 
     @property
     def monotonic_range(self) -> tuple[float, float]:
         """Interval ``(u_min, u_max)`` of ``u`` (the input past the dead zone) on
         which the nonlinearity is one-to-one; infinite ends mean unbounded.
         """
-        return _core.sensor_monotonic_range(self.params)
+        return self._map.monotonic_range
 
     @property
     def max_quantization_error(self) -> float:
@@ -166,7 +167,7 @@ class SensorModel:
                 xa = xa + rng.uniform(-half, half, size=xa.shape)
             else:
                 raise ValueError(f"dither must be 'gaussian' or 'uniform'; got {dither!r}")
-        return _core.sensor_output(xa, self.params, self.quantizer)
+        return self._map.output(xa)
 
     def input(self, y: Any) -> FloatArray:
         """True input recovered from output ``y`` (array of any shape).
@@ -178,7 +179,7 @@ class SensorModel:
         NaN. At saturation it is the input that reaches the clip (a bound, not the
         input). :meth:`ambiguous` flags all these samples.
         """
-        return _core.sensor_input(as_float_array("y", y), self.params)
+        return self._map.input(as_float_array("y", y))
 
     def ambiguous(self, y: Any) -> BoolArray:
         """Boolean mask of the outputs ``y`` whose input cannot be recovered.
@@ -188,7 +189,7 @@ class SensorModel:
         the image of the monotonic range, and where it is NaN or inf. Elsewhere
         the only loss is quantization, bounded by q/2 in output units.
         """
-        return _core.sensor_ambiguous(as_float_array("y", y), self.params)
+        return self._map.ambiguous(as_float_array("y", y))
 
     def with_bias(self, bias: float) -> SensorModel:
         """A copy with another bias (used by :class:`CompositeModel`)."""

@@ -480,9 +480,9 @@ def allan(
     arr = _as_samples("x", x)
     n = arr.shape[0]
     ms = averaging_factors(n, r, taus, method)
-    avar, n_terms, samples = _core.allan_variance(arr, [int(v) for v in ms], method)
+    v = _core.allan_variance(arr, [int(m) for m in ms], method)
     return _result(
-        avar, n_terms, ms, rate=r, samples=samples, method=method, confidence=c, unit=unit
+        v.avar, v.n_terms, ms, rate=r, samples=v.samples, method=method, confidence=c, unit=unit
     )
 
 
@@ -602,7 +602,8 @@ class AllanStream:
         """The Allan deviation of everything fed so far."""
         if self._core is None:
             raise ValueError("no samples fed: call update(chunk) first")
-        avar, n_terms, samples = self._core.result()
+        v = self._core.result()
+        avar, n_terms, samples = v.avar, v.n_terms, v.samples
         self._drain()
         if self._spill is not None:
             file_avar, file_terms = self._spill.allan_variance(self._file_ms, self._method)

@@ -10,16 +10,16 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from imukit.calibrate import Calibration, least_squares
-from imukit.calibrate.kalman import kalman
-from imukit.calibration_file import ImuCalibration
-from imukit.earth import earth_rate_enu, normal_gravity
-from imukit.performance import (
+from imukit.budget import (
     budget_table,
     input_covariance,
     monte_carlo_budget,
     strapdown_budget,
 )
+from imukit.calibrate import Calibration, least_squares
+from imukit.calibrate.kalman import kalman
+from imukit.calibration_file import ImuCalibration
+from imukit.earth import earth_rate_enu, normal_gravity
 
 G = 9.81
 SIX = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
@@ -107,7 +107,7 @@ def test_kalman_covariance_feeds_the_same_propagation() -> None:
     m = np.eye(3) + 0.01 * rng.normal(size=(3, 3))
     z = G * rng.uniform(-1, 1, size=(2000, 3))
     y = z @ m.T + 0.1 + 0.01 * rng.normal(size=z.shape)
-    kf = kalman(z, y, measurement_std=0.01)
+    kf = kalman(z, y, sigma=0.01)
     ls = least_squares(z, y, sigma=0.01)
     np.testing.assert_allclose(
         input_covariance(kf, z_in=[0, 0, G]), input_covariance(ls, z_in=[0, 0, G]), rtol=1e-6
@@ -123,14 +123,14 @@ def test_static_budget_matches_closed_forms() -> None:
     lat = 45.0
     g = normal_gravity(lat)
     t_end = 30.0
-    only_acc = strapdown_budget(acc, duration=t_end, latitude_deg=lat)
+    only_acc = strapdown_budget(acc, duration=t_end, latitude=lat)
     # Level and static: velocity error = (compensated f error) t, position = .. t^2/2.
     sf = np.sqrt(np.diag(input_covariance(acc, z_in=[0.0, 0.0, g])))
     np.testing.assert_allclose(only_acc.velocity_std[-1], sf * t_end, rtol=1e-9)
     np.testing.assert_allclose(only_acc.position_std[-1], sf * t_end**2 / 2, rtol=1e-9)
     assert np.all(only_acc.attitude_std == 0)
     gyr = gyro_cal(rng)
-    only_gyr = strapdown_budget(None, gyr, duration=t_end, latitude_deg=lat)
+    only_gyr = strapdown_budget(None, gyr, duration=t_end, latitude=lat)
     sw = np.sqrt(np.diag(input_covariance(gyr, z_in=earth_rate_enu(lat))))
     np.testing.assert_allclose(only_gyr.attitude_std[-1], sw * t_end, rtol=1e-9)
     # A tilt error psi(t) = e t gives dv = g e t^2 / 2 horizontally.
@@ -231,3 +231,39 @@ def test_cli_budget_prints_the_table_and_plots(tmp_path: Path) -> None:
     ImuCalibration(accelerometer=unknown).save(tmp_path / "unknown.json")
     res = runner.invoke(app, ["budget", str(tmp_path / "unknown.json")])
     assert res.exit_code == 1 and "covariance is unknown" in res.output
+
+
+def test_former_names_still_work_and_warn() -> None:
+    import importlib
+    import sys
+
+    rng = np.random.default_rng(27)
+    acc = accel_cal(rng)
+    new = strapdown_budget(acc, duration=10.0, latitude=30.0, g=9.79)
+    with pytest.warns(DeprecationWarning, match="latitude_deg"):
+        old = strapdown_budget(acc, duration=10.0, latitude_deg=30.0, g=9.79)
+    np.testing.assert_array_equal(old.velocity_std, new.velocity_std)
+    with pytest.warns(DeprecationWarning, match="gravity"):
+        old = strapdown_budget(acc, duration=10.0, latitude=30.0, gravity=9.79)
+    np.testing.assert_array_equal(old.velocity_std, new.velocity_std)
+    assert "g = 9.79 m/s^2" in new.scenario
+    # g defaults to normal gravity at the latitude.
+    at_site = strapdown_budget(acc, duration=10.0, latitude=30.0)
+    assert f"g = {normal_gravity(30.0):.6g} m/s^2" in at_site.scenario
+    sys.modules.pop("imukit.performance", None)
+    with pytest.warns(DeprecationWarning, match="imukit.budget"):
+        performance = importlib.import_module("imukit.performance")
+    assert performance.strapdown_budget is strapdown_budget
+
+
+def test_cli_budget_takes_g(tmp_path: Path) -> None:
+    from imukit.cli import app
+
+    rng = np.random.default_rng(28)
+    path = tmp_path / "cal.json"
+    ImuCalibration(accelerometer=accel_cal(rng)).save(path)
+    runner = CliRunner()
+    res = runner.invoke(app, ["budget", str(path), "--g", "9.7"])
+    assert res.exit_code == 0, res.output
+    bad = runner.invoke(app, ["budget", str(path), "--g", "-1"])
+    assert bad.exit_code == 2 and "--g must be > 0" in bad.output

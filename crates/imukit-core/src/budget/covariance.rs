@@ -72,25 +72,40 @@ fn transition(f: &DMatrix<f64>, dt: f64) -> DMatrix<f64> {
     DMatrix::identity(n, n) + &fdt + f2 / 2.0 + f3 / 6.0
 }
 
+/// The error sources of a budget: calibration covariances and white-noise PSDs.
+#[derive(Debug, Clone, Copy)]
+pub struct ErrorSources<'a> {
+    /// (na, na) covariance of the accelerometer calibration error (na = 4 Na).
+    pub cov_a: ArrayView2<'a, f64>,
+    /// (ng, ng) covariance of the gyroscope calibration error.
+    pub cov_g: ArrayView2<'a, f64>,
+    /// (3, 3) PSD of the accelerometer white noise, body frame ((m/s^2)^2/Hz).
+    pub psd_a: ArrayView2<'a, f64>,
+    /// (3, 3) PSD of the gyroscope white noise, body frame ((rad/s)^2/Hz).
+    pub psd_g: ArrayView2<'a, f64>,
+}
+
 /// Variance growth of the navigation errors, source by source.
 ///
-/// The calibration errors `dtheta_a ~ N(0, cov_a)` (na = 4 Na) and
+/// The calibration errors `dtheta_a ~ N(0, sources.cov_a)` (na = 4 Na) and
 /// `dtheta_g ~ N(0, cov_g)` are constant over the run; the white noise of each
 /// kind has the (3, 3) power spectral density `psd_a`, `psd_g` on the
 /// compensated input axes (body frame). The navigation errors start at zero.
 /// Each of the four sources ([`SOURCES`]) is propagated on its own (they are
 /// independent, so their variances add) with F(t) evaluated at mid-step
 /// (`(step + 1/2) dt`), over `steps` steps of `dt` seconds.
-#[allow(clippy::too_many_arguments)]
 pub fn covariance_budget(
     model: &Strapdown,
-    cov_a: ArrayView2<'_, f64>,
-    cov_g: ArrayView2<'_, f64>,
-    psd_a: ArrayView2<'_, f64>,
-    psd_g: ArrayView2<'_, f64>,
+    sources: &ErrorSources<'_>,
     dt: f64,
     steps: usize,
 ) -> Result<CovarianceBudget, CoreError> {
+    let ErrorSources {
+        cov_a,
+        cov_g,
+        psd_a,
+        psd_g,
+    } = *sources;
     let (na, ng) = (model.na(), model.ng());
     let cov_a = dmatrix("cov_a", cov_a, (Some(na), Some(na)))?;
     let cov_g = dmatrix("cov_g", cov_g, (Some(ng), Some(ng)))?;

@@ -1,4 +1,4 @@
-//! Navigation error propagation: how calibration errors and sensor noise grow
+//! The navigation error budget: how calibration errors and sensor noise grow
 //! into attitude, velocity and position errors of a strapdown system.
 //!
 //! Short-term error model in the local-level ENU frame (no Schuler loop, no
@@ -21,13 +21,13 @@
 //! - [`monte_carlo_steps`]: the same model integrated run by run from sampled
 //!   calibration errors and caller-drawn white noise, a block of steps at a time.
 
-mod budget;
+mod covariance;
 mod model;
 mod monte_carlo;
 
-pub use budget::{covariance_budget, CovarianceBudget, SOURCES};
+pub use covariance::{covariance_budget, CovarianceBudget, ErrorSources, SOURCES};
 pub use model::{rotation, Strapdown};
-pub use monte_carlo::{monte_carlo_steps, MonteCarloBlock};
+pub use monte_carlo::{monte_carlo_steps, Block, Ensemble, MonteCarloBlock};
 
 #[cfg(test)]
 mod tests;

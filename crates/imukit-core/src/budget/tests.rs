@@ -44,20 +44,24 @@ fn static_bias_and_noise_follow_the_closed_forms() {
     let psd_g = Array2::eye(3) * qg;
     let acc = covariance_budget(
         &model,
-        bias_cov(sa).view(),
-        z12.view(),
-        psd_a.view(),
-        Array2::zeros((3, 3)).view(),
+        &ErrorSources {
+            cov_a: bias_cov(sa).view(),
+            cov_g: z12.view(),
+            psd_a: psd_a.view(),
+            psd_g: Array2::zeros((3, 3)).view(),
+        },
         dt,
         steps,
     )
     .unwrap();
     let gyr = covariance_budget(
         &model,
-        z12.view(),
-        bias_cov(sg).view(),
-        Array2::zeros((3, 3)).view(),
-        psd_g.view(),
+        &ErrorSources {
+            cov_a: z12.view(),
+            cov_g: bias_cov(sg).view(),
+            psd_a: Array2::zeros((3, 3)).view(),
+            psd_g: psd_g.view(),
+        },
         dt,
         steps,
     )
@@ -123,10 +127,12 @@ fn rotating_covariance_is_symmetric_psd_and_isotropic_noise_ignores_the_turn() {
     let run = |m: &Strapdown| {
         covariance_budget(
             m,
-            cov.view(),
-            cov.view(),
-            psd.view(),
-            psd.view(),
+            &ErrorSources {
+                cov_a: cov.view(),
+                cov_g: cov.view(),
+                psd_a: psd.view(),
+                psd_g: psd.view(),
+            },
             0.03,
             1000,
         )
@@ -180,13 +186,17 @@ fn monte_carlo_static_bias_is_exact_and_blocks_chain() {
     let (dt, steps) = (0.1, 40);
     let one = monte_carlo_steps(
         &model,
-        ta.view(),
-        tg.view(),
-        z3.view(),
-        z3.view(),
-        dt,
-        0,
-        steps,
+        &Ensemble {
+            theta_a: ta.view(),
+            theta_g: tg.view(),
+            root_a: z3.view(),
+            root_g: z3.view(),
+        },
+        Block {
+            dt,
+            first: 0,
+            steps,
+        },
         None,
         x0.view(),
     )
@@ -221,13 +231,17 @@ fn monte_carlo_static_bias_is_exact_and_blocks_chain() {
         let w = noise.slice(ndarray::s![first..first + n, .., .., ..]);
         monte_carlo_steps(
             &turning,
-            ta.view(),
-            tg.view(),
-            root.view(),
-            root.view(),
-            dt,
-            first,
-            n,
+            &Ensemble {
+                theta_a: ta.view(),
+                theta_g: tg.view(),
+                root_a: root.view(),
+                root_g: root.view(),
+            },
+            Block {
+                dt,
+                first,
+                steps: n,
+            },
             Some(w),
             x.view(),
         )

@@ -51,10 +51,35 @@ fn rows(
         .collect())
 }
 
+/// What stays fixed over the runs of a Monte Carlo: the sampled calibration
+/// errors and the roots of the noise PSDs.
+#[derive(Debug, Clone, Copy)]
+pub struct Ensemble<'a> {
+    /// (runs, na) sampled accelerometer calibration errors.
+    pub theta_a: ArrayView2<'a, f64>,
+    /// (runs, ng) sampled gyroscope calibration errors.
+    pub theta_g: ArrayView2<'a, f64>,
+    /// (3, 3) root of the accelerometer noise PSD, body frame (`Q = R R^T`).
+    pub root_a: ArrayView2<'a, f64>,
+    /// (3, 3) root of the gyroscope noise PSD.
+    pub root_g: ArrayView2<'a, f64>,
+}
+
+/// A block of time steps: `steps` steps of `dt` s starting at step `first`.
+#[derive(Debug, Clone, Copy)]
+pub struct Block {
+    /// Step length, s.
+    pub dt: f64,
+    /// Index of the first step of the block.
+    pub first: usize,
+    /// Number of steps in the block.
+    pub steps: usize,
+}
+
 /// Integrate `steps` steps of `dt` seconds, from step index `first` (time
 /// `first dt`), of every run of the error model (module docs).
 ///
-/// `theta_a` (runs, na) and `theta_g` (runs, ng) are the sampled calibration
+/// `runs.theta_a` (runs, na) and `runs.theta_g` (runs, ng) are the sampled calibration
 /// errors, `state` (runs, 9) the `[psi, dv, dp]` at the block start. The
 /// deterministic parts advance by the trapezoidal rule, the white noise by
 /// Euler-Maruyama: `noise` (steps, 2, runs, 3) holds standard normal draws,
@@ -62,19 +87,20 @@ fn rows(
 /// scaled by the PSD roots `root_g`, `root_a` (3, 3, body frame; `Q = R R^T`),
 /// rotated by C at mid-step and multiplied by `sqrt(dt)`. `noise = None` means
 /// no noise. Calling this block by block gives exactly the result of one call.
-#[allow(clippy::too_many_arguments)]
 pub fn monte_carlo_steps(
     model: &Strapdown,
-    theta_a: ArrayView2<'_, f64>,
-    theta_g: ArrayView2<'_, f64>,
-    root_a: ArrayView2<'_, f64>,
-    root_g: ArrayView2<'_, f64>,
-    dt: f64,
-    first: usize,
-    steps: usize,
+    runs: &Ensemble<'_>,
+    block: Block,
     noise: Option<ArrayView4<'_, f64>>,
     state: ArrayView2<'_, f64>,
 ) -> Result<MonteCarloBlock, CoreError> {
+    let Ensemble {
+        theta_a,
+        theta_g,
+        root_a,
+        root_g,
+    } = *runs;
+    let Block { dt, first, steps } = block;
     let (na, ng) = (model.na(), model.ng());
     let runs = state.nrows();
     if runs == 0 || state.ncols() != 9 {

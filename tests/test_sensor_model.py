@@ -3,6 +3,7 @@ quantizers' statements from MODEL.md section 1."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -255,3 +256,19 @@ def test_the_core_map_is_built_once_and_survives_pickling_and_copies() -> None:
     assert "_map" not in dataclasses.asdict(model)
     moved = dataclasses.replace(model, bias=0.2)
     np.testing.assert_allclose(moved.output(x) - y, 0.1, atol=0.01 + 1e-12)
+
+
+@settings(max_examples=100, deadline=None)
+@given(invertible_models())
+def test_the_core_reads_every_parameter_by_its_name(model: SensorModel) -> None:
+    # One layout: the core's map holds exactly the model's values, name by name
+    # (a swapped or dropped parameter shows here, whatever the order).
+    from imukit import _core
+
+    core = model._map
+    for name in _core.SensorMap.PARAMETERS:
+        assert getattr(core, name) == getattr(model, name)
+    assert core.quantizer == model.quantizer
+    assert set(_core.SensorMap.PARAMETERS) | {"quantizer"} == {
+        f.name for f in dataclasses.fields(model)
+    }

@@ -380,6 +380,7 @@ def _estimate(
         fail("--robust and --sensor-terms go with --method least-squares", EXIT_USAGE)
     opts: dict[str, Any] = {}
     if measurement_std is not None:
+        typer.echo("note: --measurement-std is deprecated; use --sigma (same meaning)", err=True)
         opts["sigma"] = measurement_std
     elif sigma is not None:
         opts["sigma"] = sigma

@@ -267,3 +267,38 @@ def test_cli_budget_takes_g(tmp_path: Path) -> None:
     assert res.exit_code == 0, res.output
     bad = runner.invoke(app, ["budget", str(path), "--g", "-1"])
     assert bad.exit_code == 2 and "--g must be > 0" in bad.output
+
+
+def test_core_budget_reads_any_layout_and_float32_alike() -> None:
+    from imukit import _core
+
+    rng = np.random.default_rng(29)
+    pinv = np.linalg.pinv(np.eye(3) + 0.01 * rng.normal(size=(3, 3)))
+    c0 = np.eye(3)
+    rate, f_n, w_in = np.array([0.1, -0.2, 0.3]), np.array([0.0, 0.0, G]), np.zeros(3)
+    a = rng.normal(size=(12, 12))
+    cov = 1e-6 * (a @ a.T)
+    psd = 1e-8 * np.eye(3) + 1e-9
+    scenario = _core.Strapdown(c0, rate, f_n, w_in, pinv, pinv, 0.05)
+    c_order = scenario.covariance(_core.ErrorSources(cov, cov, psd, psd), 100)
+    fortran = np.asfortranarray(cov)
+    strided = np.zeros((24, 24))[::2, ::2]
+    strided[...] = cov
+    for other in (fortran, strided):
+        got = scenario.covariance(_core.ErrorSources(other, other, psd.T.copy().T, psd), 100)
+        np.testing.assert_array_equal(got.variance, c_order.variance)
+        np.testing.assert_array_equal(got.covariance, c_order.covariance)
+    theta = rng.normal(size=(5, 12)) * 1e-3
+    runs = _core.Ensemble(theta, theta, np.eye(3), np.eye(3))
+    ref = scenario.monte_carlo(runs, 0, 10, None, np.zeros((5, 9)))
+    flipped = _core.Ensemble(np.asfortranarray(theta), theta, np.eye(3), np.eye(3))
+    got = scenario.monte_carlo(flipped, 0, 10, None, np.asfortranarray(np.zeros((5, 9))))
+    np.testing.assert_array_equal(got.std, ref.std)
+    np.testing.assert_array_equal(got.state, ref.state)
+    # The Python face converts float32 before the core (which takes float64 only).
+    acc = accel_cal(rng)
+    b64 = strapdown_budget(acc, duration=5.0, accel_noise_density=np.float32(1e-3))
+    b32 = strapdown_budget(acc, duration=5.0, accel_noise_density=1e-3)
+    np.testing.assert_allclose(b32.velocity_std, b64.velocity_std, rtol=1e-6)
+    with pytest.raises(ValueError, match="dt must be finite"):
+        _core.Strapdown(c0, rate, f_n, w_in, pinv, pinv, 0.0)

@@ -28,16 +28,15 @@ from typing import Annotated, Any, cast
 import numpy as np
 import typer
 
+from imukit import units
 from imukit._arrays import FloatArray
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail
 from imukit.io import ReadError, Recording, iter_chunks
-from imukit.io.units import parse_unit
-from imukit.noise import units
 from imukit.noise.allan import DEFAULT_MEMORY, ONE_SIGMA, AllanStream
 from imukit.noise.allan import Method as AllanMethod
 from imukit.noise.noise_file import NoiseFile, SensorNoise
 from imukit.noise.plot import plot_allan
-from imukit.units import likely_accel_unit, likely_gyro_unit
+from imukit.units import likely_accel_unit, likely_gyro_unit, parse_unit
 
 POOR_FIT_CHI2 = 5.0
 """Reduced chi-square above which the fit is reported as poor."""

@@ -26,8 +26,16 @@ from imukit._arrays import FloatArray
 from imukit.calibrate.errors import CalibrationWarning, UnobservableError
 from imukit.calibrate.result import DEFAULT_UNITS, Calibration
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail
-from imukit.earth import STANDARD_GRAVITY
-from imukit.units import RAW_NORM, are_whole_numbers, likely_accel_unit, likely_gyro_unit
+from imukit.units import (
+    ACCEL_SI,
+    ACCEL_UNITS,
+    GYRO_SI,
+    GYRO_UNITS,
+    RAW_NORM,
+    are_whole_numbers,
+    likely_accel_unit,
+    likely_gyro_unit,
+)
 
 calibrate_app = typer.Typer(
     name="calibrate",
@@ -35,16 +43,6 @@ calibrate_app = typer.Typer(
     no_args_is_help=True,
 )
 app.add_typer(calibrate_app, name="calibrate")
-
-UNIT_TO_SI: dict[str, tuple[str, float]] = {
-    "m/s^2": ("m/s^2", 1.0),
-    "g": ("m/s^2", STANDARD_GRAVITY),
-    "mg": ("m/s^2", STANDARD_GRAVITY * 1e-3),
-    "rad/s": ("rad/s", 1.0),
-    "deg/s": ("rad/s", math.pi / 180.0),
-    "mrad/s": ("rad/s", 1e-3),
-}
-"""Units the CLI converts to SI (factor to multiply by); others are kept as given."""
 
 
 class Kind(StrEnum):
@@ -125,10 +123,12 @@ def read_pairs(path: Path) -> tuple[FloatArray, FloatArray, list[str] | None, by
 
 
 def _unit(flag: str, unit: str, *, must_know: bool) -> tuple[str, float]:
-    if unit in UNIT_TO_SI:
-        return UNIT_TO_SI[unit]
+    """(SI unit, factor to it) of an accelerometer or gyro unit; others are kept as given."""
+    for si_name, factors in ((ACCEL_SI, ACCEL_UNITS), (GYRO_SI, GYRO_UNITS)):
+        if unit in factors:
+            return si_name, factors[unit]
     if must_know:
-        fail(f"{flag} {unit!r} is not one of {', '.join(UNIT_TO_SI)}", EXIT_USAGE)
+        fail(f"{flag} {unit!r} is not one of {', '.join((*ACCEL_UNITS, *GYRO_UNITS))}", EXIT_USAGE)
     return unit, 1.0
 
 
@@ -276,7 +276,7 @@ def pairs(
     """Fit z_out = M z_in + b to known-input pairs; print parameters, std and residuals."""
     k = kind.value
     in_unit, in_factor = _unit("--input-unit", input_unit or DEFAULT_UNITS[k], must_know=True)
-    if UNIT_TO_SI.get(input_unit or DEFAULT_UNITS[k], (DEFAULT_UNITS[k],))[0] != DEFAULT_UNITS[k]:
+    if in_unit != DEFAULT_UNITS[k]:
         fail(f"--input-unit {input_unit} is not a {k} unit", EXIT_USAGE)
     out_unit, out_factor = _unit("--output-unit", output_unit or DEFAULT_UNITS[k], must_know=False)
     try:

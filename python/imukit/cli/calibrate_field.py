@@ -37,8 +37,7 @@ from imukit.calibrate.turns import (
 )
 from imukit.cli.calibrate import calibrate_app
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, fail
-
-TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+from imukit.units import TIME_UNITS
 
 
 def read_recording(

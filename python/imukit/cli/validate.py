@@ -17,8 +17,9 @@ import typer
 
 from imukit.calibrate.field import local_gravity
 from imukit.calibration_file import load_calibration
-from imukit.cli.calibrate_field import TIME_UNITS, read_recording
+from imukit.cli.calibrate_field import read_recording
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail
+from imukit.units import TIME_UNITS
 from imukit.validate import ValidationError, validate
 
 

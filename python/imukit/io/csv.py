@@ -18,7 +18,7 @@ Detection, from the first lines of the file:
   is carried along in :attr:`Recording.extra`;
 - **units**: from the name (``ax [g]``, ``gx (deg/s)``, ``t_ns``, ``acc_x_mps2``),
   else from ``# accel_unit: g``-style metadata, else guessed from the first chunk
-  (:mod:`imukit.io.units`) with a warning that says how to override.
+  (:mod:`imukit.units`) with a warning that says how to override.
 
 Every detection can be overridden: ``delimiter``, ``columns`` (one role per file
 column, e.g. ``"t,ax,ay,az,gx,gy,gz"``, ``_`` to skip), ``accel_unit``,
@@ -43,17 +43,18 @@ import numpy.typing as npt
 from imukit._arrays import FloatArray
 from imukit.io.errors import ReadError
 from imukit.io.recording import KIND_FIELD, Recording
-from imukit.io.units import (
+from imukit.units import (
     COUNTS,
     GYRO_SI,
     Unit,
     guess_accel_unit,
     guess_gyro_unit,
+    likely_accel_unit,
+    likely_gyro_unit,
     parse_unit,
     require_unit,
     si,
 )
-from imukit.units import likely_accel_unit, likely_gyro_unit
 
 DEFAULT_CHUNK_ROWS = 200_000
 """Rows per chunk: about 30 MB of float64 for 7 columns plus the text it came from."""

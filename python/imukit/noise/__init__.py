@@ -5,7 +5,7 @@
 - :meth:`AllanResult.fit` -> :class:`NoiseTerms`: quantization, noise density,
   bias instability, random walk, ramp (and an optional Gauss-Markov term), in SI
   continuous-time units, each with its std;
-- :mod:`imukit.noise.units`: the units people use, both ways;
+- ``imukit.noise.units`` (:mod:`imukit.units`): the units people use, both ways;
 - :func:`save_noise` / :func:`load_noise` (the ``imukit.noise`` JSON, one
   :class:`SensorNoise` per sensor), :func:`to_calibration_block` (the noise
   block of the calibration file), :func:`to_kalibr` (the four noise fields of
@@ -15,7 +15,7 @@
 
 from __future__ import annotations
 
-from imukit.noise import units
+from imukit import units
 from imukit.noise.allan import (
     AllanResult,
     AllanStream,

@@ -46,10 +46,10 @@ from typing import Any
 import numpy as np
 
 import imukit
+from imukit import units
 from imukit._arrays import FloatArray
 from imukit.io.atomic import atomic_text
 from imukit.io.json_file import read_json
-from imukit.noise import units
 from imukit.noise.allan import AllanResult
 from imukit.noise.terms import TERMS, NoiseTerms, SlopeReadoffs, term_units
 

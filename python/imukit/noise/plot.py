@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from imukit.noise import units
+from imukit import units
 from imukit.noise.allan import AllanResult, model_columns
 from imukit.noise.terms import TERMS, NoiseTerms, gauss_markov_column, term_units
 

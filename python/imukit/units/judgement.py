@@ -2,12 +2,13 @@
 
 The one place where imukit judges the unit values were most likely recorded in;
 the thresholds are defined here once. Each caller reports the judgement its own
-way: the file readers (:mod:`imukit.io.units`) guess a unit the file does not
-state and warn when the data contradicts the stated one, the calibrations warn
+way: the file readers guess a unit the file does not state
+(:func:`guess_accel_unit`, :func:`guess_gyro_unit`) and warn when the data
+contradicts the stated one, the calibrations warn
 (:class:`imukit.calibrate.UnitWarning`), the CLI commands refuse or warn.
 
-This module judges; it does not convert. Unit spellings and SI factors are in
-:mod:`imukit.io.units`, the units of noise terms in :mod:`imukit.noise.units`.
+This module judges; it does not convert. Unit names, spellings and SI factors,
+those of noise terms included, are :mod:`imukit.units.registry`.
 
 Accelerometer: the norm of specific force at rest is gravity, 9.78 to 9.83 m/s^2,
 that is 1 g. A median norm within :data:`G_NORM_BAND` of the values means g, within
@@ -55,6 +56,8 @@ from typing import Any, Literal
 import numpy as np
 
 from imukit._arrays import FloatArray, as_float_array
+from imukit.earth import STANDARD_GRAVITY
+from imukit.units.registry import ACCEL_SI, COUNTS, Unit, parse_unit, si
 
 G_NORM_BAND = (0.5, 1.5)
 """Median accelerometer norms (in the data's own unit) read as g: 1 g within a factor 1.5-2."""
@@ -204,17 +207,40 @@ def likely_gyro_unit(norms: Any, *, context: GyroContext = "recording") -> tuple
     return "rad/s", f"gyro norms ({stats}) fit rad/s"
 
 
-__all__ = [
-    "GYRO_CONTEXTS",
-    "GYRO_SCALE_TOLERANCE",
-    "G_NORM_BAND",
-    "MG_NORM_BAND",
-    "MOVING_RATE",
-    "MS2_NORM_BAND",
-    "RESTING_RATE",
-    "TABLE_RATE",
-    "GyroContext",
-    "likely_accel_unit",
-    "likely_gyro_unit",
-    "likely_raw_accel_unit",
-]
+def guess_accel_unit(accel: FloatArray) -> tuple[Unit, str]:
+    """Guess the unit of accelerometer samples (K, 3) from their norm.
+
+    Returns the unit and the reason in words. The judgement g / m/s^2 is
+    :func:`imukit.units.likely_accel_unit` on the median norm over the samples
+    (the static norm for a recording that rests most of the time, and within a
+    factor of a few of it for a moving one); integer samples, or a median norm
+    above 50 that is neither, are raw counts.
+    """
+    norms = np.linalg.norm(accel[:, :3], axis=1)
+    likely, why = likely_accel_unit(norms)
+    if likely == "g":
+        return Unit("g", "accel", STANDARD_GRAVITY), f"{why}: read as g"
+    if likely == ACCEL_SI:
+        return si("accel"), f"{why}: read as m/s^2"
+    finite = norms[np.isfinite(norms)]
+    med = float(np.median(finite)) if finite.size else math.nan
+    if are_whole_numbers(accel) or med > RAW_NORM:
+        return Unit(COUNTS, "accel", None), f"{why}: read as raw counts"
+    return si("accel"), f"{why}: assumed m/s^2; give the unit if that is wrong"
+
+
+def guess_gyro_unit(gyro: FloatArray, accel_unit: Unit | None) -> tuple[Unit, str]:
+    """Guess the unit of gyro samples (K, 3).
+
+    Raw counts when the accelerometer is in counts and the rates are integers.
+    Otherwise :func:`imukit.units.likely_gyro_unit` for a recording that may or
+    may not move: deg/s when the rates are large for rad/s (a 99th-percentile
+    norm above 10 rad/s, or a median norm above 0.2 rad/s), rad/s else.
+    """
+    if accel_unit is not None and accel_unit.name == COUNTS and are_whole_numbers(gyro):
+        return Unit(COUNTS, "gyro", None), "integer rates beside an accelerometer in counts: counts"
+    norms = np.linalg.norm(gyro[:, :3], axis=1)
+    likely, why = likely_gyro_unit(norms, context="recording")
+    if likely == "deg/s":
+        return parse_unit("deg/s", "gyro") or si("gyro"), f"{why}: read as deg/s"
+    return si("gyro"), f"{why}: read as rad/s"

@@ -1,30 +1,4 @@
-"""Delimited text recordings (CSV, TSV, whitespace): layout detection, chunked reading, writing.
-
-Detection, from the first lines of the file:
-
-- **delimiter**: ``,``, ``;``, tab or ``|`` when every sampled line splits into the
-  same number of fields, else whitespace;
-- **header**: the first non-comment line when it holds names; else the last
-  ``#`` comment line above the data when it splits like the data (EuRoC's
-  ``#timestamp [ns],w_RS_S_x [rad s^-1],...``); ``# key: value`` comment lines
-  above the header are kept as metadata;
-- **columns** by name (case, ``_``, ``.`` and spaces ignored): time (``t``, ``time``,
-  ``timestamp``, ``stamp``), sample number (``n_samples``, ``sample``, ``index``),
-  accelerometer (``ax``, ``acc_x``, ``accel_x``, ``a_RS_S_x``,
-  ``linear_acceleration.x``; ``a1..aN`` for redundant clusters), gyroscope
-  (``gx``, ``gyr_x``, ``gyro_x``, ``w_RS_S_x``, ``angular_velocity.x``;
-  ``g1..gN``), temperature (``temp``, ``temperature``), pairs tables
-  (``in_x, in_y, in_z, out_1..out_N``, optional ``condition``); any other column
-  is carried along in :attr:`Recording.extra`;
-- **units**: from the name (``ax [g]``, ``gx (deg/s)``, ``t_ns``, ``acc_x_mps2``),
-  else from ``# accel_unit: g``-style metadata, else guessed from the first chunk
-  (:mod:`imukit.units`) with a warning that says how to override.
-
-Every detection can be overridden: ``delimiter``, ``columns`` (one role per file
-column, e.g. ``"t,ax,ay,az,gx,gy,gz"``, ``_`` to skip), ``accel_unit``,
-``gyro_unit``, ``time_unit``, ``temperature_unit``, ``rate`` (Hz, for files that
-have only sample numbers).
-"""
+"""Chunked reading of delimited text into :class:`~imukit.io.recording.Recording` s."""
 
 from __future__ import annotations
 
@@ -35,12 +9,13 @@ import re
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from imukit._arrays import FloatArray
+from imukit.io.csv.sniff import Column, CsvLayout, quantity_of, sniff, split_fields, squash
 from imukit.io.errors import ReadError
 from imukit.io.recording import KIND_FIELD, Recording
 from imukit.units import (
@@ -59,335 +34,8 @@ from imukit.units import (
 DEFAULT_CHUNK_ROWS = 200_000
 """Rows per chunk: about 30 MB of float64 for 7 columns plus the text it came from."""
 
-SNIFF_LINES = 64
-_DELIMITERS = (",", ";", "\t", "|")
-
 Progress = Callable[[int, int], None]
 """Called with (bytes done, bytes total) after each chunk."""
-
-# Column roles ---------------------------------------------------------------
-
-_TIME = re.compile(r"^(t|time|timestamp|stamp|ts|sampletime|fieldheaderstamp|%time|headerstamp)$")
-_SAMPLE = re.compile(r"^(n|nsamples|samples|sample|samplenumber|index|idx|counter|seq)$")
-_ACC = re.compile(
-    r"^(a|acc|accel|accelerometer|acceleration|linearacceleration|fieldlinearacceleration"
-    r"|arss|f|sf)([xyz])$"
-)
-_GYR = re.compile(
-    r"^(g|gyr|gyro|gyroscope|w|omega|angularvelocity|fieldangularvelocity|wrss|angvel|rate)"
-    r"([xyz])$"
-)
-_ACC_N = re.compile(r"^(a|acc|accel)(\d+)$")
-_GYR_N = re.compile(r"^(g|gyr|gyro)(\d+)$")
-_OUT_N = re.compile(r"^out(\d+)$")
-_TEMP = re.compile(r"^(temp|temperature|imutemp|tempc|tempk|temperaturec|temperaturek)$")
-_UNIT_IN_NAME = re.compile(r"^(.*?)\s*[\[(]([^\])]*)[\])]\s*$")
-_AXIS = {"x": 0, "y": 1, "z": 2}
-
-
-def _squash(name: str) -> str:
-    return re.sub(r"[\s_.\-#/]", "", name.strip().lower())
-
-
-@dataclass
-class _Column:
-    name: str
-    role: str  # "t", "sample", "accel", "gyro", "temperature", "out", "extra", "skip"
-    index: int = 0  # axis or sensor number within its role
-    unit: Unit | None = None
-    unit_text: str | None = None
-
-
-def _classify(name: str) -> _Column:
-    """Role and unit of one header name."""
-    base, unit_text = name.strip(), None
-    m = _UNIT_IN_NAME.match(base)
-    if m:
-        base, unit_text = m.group(1), m.group(2).strip()
-    col = _role_of(base)
-    if col.role == "extra" and unit_text is None and "_" in base:
-        # a trailing unit token: acc_x_mps2, t_ns, temp_c
-        head, _, tail = base.rpartition("_")
-        trial = _role_of(head)
-        if trial.role != "extra" and parse_unit(tail, _quantity(trial.role)) is not None:
-            col, unit_text = trial, tail
-    col.name = name
-    if unit_text is not None:
-        col.unit_text = unit_text
-        col.unit = parse_unit(unit_text, _quantity(col.role))
-    return col
-
-
-def _quantity(role: str) -> str | None:
-    return {"t": "t", "accel": "accel", "gyro": "gyro", "temperature": "temperature"}.get(role)
-
-
-def _role_of(base: str) -> _Column:
-    s = _squash(base)
-    if _TIME.match(s):
-        return _Column(base, "t")
-    if _SAMPLE.match(s):
-        return _Column(base, "sample")
-    if m := _ACC.match(s):
-        return _Column(base, "accel", _AXIS[m.group(2)])
-    if m := _GYR.match(s):
-        return _Column(base, "gyro", _AXIS[m.group(2)])
-    if m := _ACC_N.match(s):
-        return _Column(base, "accel", int(m.group(2)) - 1)
-    if m := _GYR_N.match(s):
-        return _Column(base, "gyro", int(m.group(2)) - 1)
-    if m := _OUT_N.match(s):
-        return _Column(base, "out", int(m.group(1)) - 1)
-    if _TEMP.match(s):
-        return _Column(base, "temperature")
-    return _Column(base, "extra")
-
-
-_ROLE_WORDS = {
-    "t": ("t", 0),
-    "time": ("t", 0),
-    "sample": ("sample", 0),
-    "n": ("sample", 0),
-    "ax": ("accel", 0),
-    "ay": ("accel", 1),
-    "az": ("accel", 2),
-    "gx": ("gyro", 0),
-    "gy": ("gyro", 1),
-    "gz": ("gyro", 2),
-    "temp": ("temperature", 0),
-    "temperature": ("temperature", 0),
-    "_": ("skip", 0),
-}
-
-
-def _columns_from_roles(path: Path, roles: Sequence[str], names: Sequence[str]) -> list[_Column]:
-    out: list[_Column] = []
-    for i, word in enumerate(roles):
-        w = word.strip().lower()
-        name = names[i] if i < len(names) else w
-        if w in _ROLE_WORDS:
-            role, idx = _ROLE_WORDS[w]
-            out.append(_Column(name, role, idx))
-            continue
-        c = _role_of(w)
-        if c.role == "extra" and w not in ("extra",):
-            raise ReadError(
-                path,
-                f"columns=: unknown role {word!r}; use t, sample, ax, ay, az, gx, gy, gz, extra, "
-                "a1..aN, g1..gN, temp, out_1..out_N, or _ to skip a column",
-            )
-        c.name = name
-        out.append(c)
-    return out
-
-
-# Layout detection --------------------------------------------------------------
-
-
-@dataclass
-class CsvLayout:
-    """What :func:`sniff` found in a file's first lines."""
-
-    delimiter: str | None
-    columns: list[_Column]
-    data_line: int  # 1-based line of the first data row
-    data_offset: int  # byte offset of the first data row
-    metadata: dict[str, str] = field(default_factory=dict)
-    has_header: bool = True
-    string_columns: frozenset[int] = frozenset()
-    int_time: bool = False
-    warnings: list[str] = field(default_factory=list)
-
-
-def _split(line: str, delimiter: str | None) -> list[str]:
-    return line.split(delimiter) if delimiter is not None else line.split()
-
-
-def _names(line: str, delimiter: str | None) -> list[str]:
-    """Header fields without surrounding spaces and quotes (pandas and spreadsheets quote)."""
-    return [f.strip().strip("\"'").strip() for f in _split(line, delimiter)]
-
-
-def _is_number(s: str) -> bool:
-    try:
-        float(s)
-    except ValueError:
-        return False
-    return True
-
-
-def _detect_delimiter(lines: Sequence[str]) -> str | None:
-    """The delimiter most lines split by into the same number (>= 2) of fields.
-
-    A majority rather than all lines, so that one malformed or truncated line is
-    reported with its number when parsing, instead of defeating the detection.
-    """
-    if not lines:
-        return None
-    for d in _DELIMITERS:
-        counts = [len(ln.split(d)) for ln in lines]
-        mode = max(set(counts), key=counts.count)
-        if mode >= 2 and counts.count(mode) >= 0.8 * len(counts):
-            return d
-    return None
-
-
-def _read_head(path: Path, f: IO[bytes]) -> tuple[list[str], list[int]]:
-    """The first lines (decoded) and their byte offsets."""
-    lines: list[str] = []
-    offsets: list[int] = []
-    pos = 0
-    for i, raw in enumerate(itertools.islice(f, 4 * SNIFF_LINES)):
-        try:
-            text = raw.decode("utf-8-sig" if i == 0 else "utf-8")
-        except UnicodeDecodeError as exc:
-            raise ReadError(
-                path, "is not UTF-8 text (a binary file?)", line=i + 1, offset=pos + exc.start
-            ) from None
-        lines.append(text.rstrip("\r\n"))
-        offsets.append(pos)
-        pos += len(raw)
-    return lines, offsets
-
-
-def _parse_metadata(comment: str, into: dict[str, str]) -> None:
-    body = comment.lstrip("#%").strip()
-    m = re.match(r"^([A-Za-z][\w .\-/]*?)\s*[:=]\s*(.+)$", body)
-    if m:
-        into[m.group(1).strip().lower().replace(" ", "_")] = m.group(2).strip()
-
-
-def sniff(
-    path: Path,
-    *,
-    delimiter: str | None = None,
-    columns: Sequence[str] | None = None,
-) -> CsvLayout:
-    """Detect the layout of the delimited text file ``path`` (see the module docstring)."""
-    with open(path, "rb") as f:
-        lines, offsets = _read_head(path, f)
-    i = 0
-    comments: list[int] = []
-    while i < len(lines) and (not lines[i].strip() or lines[i].lstrip().startswith("#")):
-        if lines[i].strip():
-            comments.append(i)
-        i += 1
-    if i >= len(lines):
-        raise ReadError(path, "holds no data rows (empty, or only comments)", line=len(lines) or 1)
-    first = lines[i]
-    data_start = i
-    metadata: dict[str, str] = {}
-    for c in comments:
-        _parse_metadata(lines[c], metadata)
-    sample = [ln for ln in lines[i : i + SNIFF_LINES] if ln.strip() and not ln.startswith("#")]
-    probe_delim = delimiter if delimiter is not None else _detect_delimiter(sample)
-    fields = _names(first, probe_delim)
-    header: list[str] | None = None
-    if not all(_is_number(f) for f in fields):
-        # the first line names the columns when the lines after it are data
-        header = fields
-        data_start = i + 1
-        body = [ln for ln in lines[i + 1 : i + 1 + SNIFF_LINES] if ln.strip()]
-        if delimiter is None:
-            probe_delim = _detect_delimiter([first, *body]) if body else _detect_delimiter([first])
-            header = _names(first, probe_delim)
-    elif comments:
-        last = lines[comments[-1]].lstrip("#% ").rstrip()
-        cand = _names(last, probe_delim)
-        if len(cand) == len(fields) and sum(not _is_number(c) for c in cand) >= 2:
-            header = cand
-    if data_start >= len(lines) or not any(
-        ln.strip() and not ln.startswith("#") for ln in lines[data_start:]
-    ):
-        raise ReadError(path, "has a header but no data rows", line=data_start + 1)
-    first_data = next(
-        k
-        for k in range(data_start, len(lines))
-        if lines[k].strip() and not lines[k].startswith("#")
-    )
-    data_fields = [f.strip() for f in _split(lines[first_data], probe_delim)]
-    if header is not None and len(header) != len(data_fields):
-        raise ReadError(
-            path,
-            f"the header has {len(header)} columns but the data has {len(data_fields)} "
-            f"(delimiter {probe_delim!r}); give the delimiter or fix the header",
-            line=first_data + 1,
-        )
-    warnings: list[str] = []
-    names = header or [f"column_{k + 1}" for k in range(len(data_fields))]
-    if columns is not None:
-        if len(columns) != len(data_fields):
-            raise ReadError(
-                path,
-                f"columns= names {len(columns)} roles but the file has {len(data_fields)} columns",
-            )
-        cols = _columns_from_roles(path, columns, names)
-        if header is not None:
-            for col, h in zip(cols, header, strict=True):
-                hc = _classify(h)
-                if hc.unit is not None and _quantity(hc.role) == _quantity(col.role):
-                    col.unit, col.unit_text = hc.unit, hc.unit_text
-    elif header is not None:
-        cols = [_classify(h) for h in header]
-    else:
-        defaults = {7: "t,ax,ay,az,gx,gy,gz", 6: "ax,ay,az,gx,gy,gz", 8: "t,ax,ay,az,gx,gy,gz,temp"}
-        if len(data_fields) not in defaults:
-            raise ReadError(
-                path,
-                f"has no header and {len(data_fields)} columns; name them with columns= "
-                "(e.g. 't,ax,ay,az,gx,gy,gz') or --columns",
-                line=first_data + 1,
-            )
-        roles = defaults[len(data_fields)].split(",")
-        cols = _columns_from_roles(path, roles, roles)
-        warnings.append(
-            f"no header: the {len(data_fields)} columns were read as {defaults[len(data_fields)]} "
-            "(give columns= if that is wrong)"
-        )
-    strings = frozenset(
-        k for k, v in enumerate(data_fields) if not _is_number(v) and cols[k].role != "skip"
-    )
-    for k in strings:
-        if cols[k].role not in ("extra",):
-            raise ReadError(
-                path,
-                f"column {cols[k].name!r} ({cols[k].role}) holds text {data_fields[k]!r}, "
-                "not a number",
-                line=first_data + 1,
-            )
-    t_cols = [k for k, c in enumerate(cols) if c.role == "t"]
-    int_time = False
-    if t_cols:
-        # integer stamps (ns, us) are parsed as int64 so that none is rounded; seconds
-        # that happen to be whole on the first row ("0") are not integer stamps
-        k = t_cols[0]
-        rows = [
-            _split(ln, probe_delim)
-            for ln in lines[first_data:]
-            if ln.strip() and not ln.startswith("#")
-        ][:SNIFF_LINES]
-        stamps = [r[k].strip() for r in rows if len(r) == len(cols)]
-        t_unit = cols[k].unit
-        unit = t_unit.name if t_unit is not None else None
-        int_time = (
-            unit != "s"
-            and bool(stamps)
-            and all(re.fullmatch(r"[+-]?\d+", v) is not None for v in stamps)
-        )
-    return CsvLayout(
-        delimiter=probe_delim,
-        columns=cols,
-        data_line=first_data + 1,
-        data_offset=offsets[first_data],
-        metadata=metadata,
-        has_header=header is not None,
-        string_columns=strings,
-        int_time=int_time,
-        warnings=warnings,
-    )
-
-
-# Reading -----------------------------------------------------------------------
 
 
 @dataclass
@@ -404,7 +52,7 @@ class _Plan:
     units: dict[str, Unit | None] = field(default_factory=dict)
 
 
-def _ordered(path: Path, cols: list[_Column], role: str) -> list[int]:
+def _ordered(path: Path, cols: list[Column], role: str) -> list[int]:
     found = {c.index: k for k, c in enumerate(cols) if c.role == role}
     if not found:
         return []
@@ -423,14 +71,14 @@ def _ordered(path: Path, cols: list[_Column], role: str) -> list[int]:
     return [found[i] for i in range(n)]
 
 
-def _single(path: Path, cols: list[_Column], role: str) -> int | None:
+def _single(path: Path, cols: list[Column], role: str) -> int | None:
     ks = [k for k, c in enumerate(cols) if c.role == role]
     if len(ks) > 1:
         raise ReadError(path, f"more than one {role} column: {[cols[k].name for k in ks]}")
     return ks[0] if ks else None
 
 
-def _group_unit(path: Path, cols: list[_Column], ks: list[int], quantity: str) -> Unit | None:
+def _group_unit(path: Path, cols: list[Column], ks: list[int], quantity: str) -> Unit | None:
     """The one unit the header gives a column group; mixed units are refused."""
     named = {u.name if (u := cols[k].unit) is not None else None for k in ks if cols[k].unit_text}
     for k in ks:
@@ -490,13 +138,13 @@ def _units_line(path: Path, layout: CsvLayout) -> None:
     units = layout.metadata.get("units")
     if not units:
         return
-    by_name = {_squash(c.name): c for c in layout.columns}
+    by_name = {squash(c.name): c for c in layout.columns}
     for m in re.finditer(r"([\w.\[\]]+)\s*=\s*([^\s,;]+)", units):
-        c = by_name.get(_squash(m.group(1)))
+        c = by_name.get(squash(m.group(1)))
         if c is None or c.unit_text is not None:
             continue
         c.unit_text = m.group(2)
-        c.unit = parse_unit(c.unit_text, _quantity(c.role))
+        c.unit = parse_unit(c.unit_text, quantity_of(c.role))
 
 
 def _plan(
@@ -553,7 +201,7 @@ def _locate(
     for j, ln in enumerate(lines):
         if not ln.strip() or ln.lstrip().startswith("#"):
             continue
-        parts = _split(ln.rstrip("\r"), delimiter)
+        parts = split_fields(ln.rstrip("\r"), delimiter)
         if len(parts) != n:
             more = " (truncated?)" if len(parts) < n else ""
             return ReadError(
@@ -949,99 +597,3 @@ def _chunk(
         extra=extra,
         warnings=tuple(warnings),
     )
-
-
-# Writing -------------------------------------------------------------------------
-
-
-def _axis_names(prefix: str, n: int) -> list[str]:
-    return [f"{prefix}{a}" for a in "xyz"] if n == 3 else [f"{prefix}{i + 1}" for i in range(n)]
-
-
-class CsvWriter:
-    """Write recordings chunk by chunk as CSV with units in the header.
-
-    The header is ``# key: value`` comment lines (``comments``), then
-    ``t [s]`` (or ``t [ns]`` when the chunks have int64 stamps), the extra
-    columns, ``ax [m/s^2], ay, az, gx [rad/s], ...`` and ``temperature [K]``;
-    :func:`iter_csv` reads it back with its units. Floats are written with 17
-    significant digits (``precision``), which round-trips float64 exactly.
-    """
-
-    def __init__(
-        self, f: IO[str], comments: Mapping[str, str] | None = None, *, precision: int = 17
-    ) -> None:
-        self._f = f
-        self._comments = dict(comments or {})
-        self._precision = precision
-        self._names: list[str] | None = None
-        self._fmt = ""
-        self.rows = 0
-
-    def _start(self, rec: Recording) -> None:
-        names: list[str] = []
-        fmts: list[str] = []
-        g = f"%.{self._precision}g"
-        if rec.t_ns is not None:
-            names.append("t [ns]")
-            fmts.append("%d")
-        elif rec.t is not None:
-            names.append("t [s]")
-            fmts.append(g)
-        for k, v in rec.extra.items():
-            names.append(k)
-            fmts.append("%s" if v.dtype.kind in "USO" else ("%d" if v.dtype.kind in "iu" else g))
-        for q, prefix in (("accel", "a"), ("gyro", "g")):
-            v = getattr(rec, q)
-            if v is not None:
-                axes = _axis_names(prefix, v.shape[1])
-                unit = rec.units.get(q, si(q).name)
-                names += [f"{a} [{unit}]" for a in axes]
-                fmts += [g] * len(axes)
-        if rec.temperature is not None:
-            names.append("temperature [K]")
-            fmts.append(g)
-        for key, value in self._comments.items():
-            for line in str(value).splitlines() or [""]:
-                self._f.write(f"# {key}: {line}\n")
-        self._f.write(",".join(names) + "\n")
-        self._names = names
-        self._fmt = ",".join(fmts) + "\n"
-
-    def write(self, rec: Recording) -> None:
-        """Append the rows of ``rec`` (the first call writes the header)."""
-        if self._names is None:
-            self._start(rec)
-        cols: list[list[Any]] = []
-        if rec.t_ns is not None:
-            cols.append(rec.t_ns.tolist())
-        elif rec.t is not None:
-            cols.append(rec.t.tolist())
-        for v in rec.extra.values():
-            cols.append(v.tolist())
-        for q in ("accel", "gyro"):
-            v = getattr(rec, q)
-            if v is not None:
-                cols += [list(c) for c in v.T.tolist()]
-        if rec.temperature is not None:
-            cols.append(rec.temperature.tolist())
-        if len(rec) == 0:
-            return
-        flat = tuple(itertools.chain.from_iterable(zip(*cols, strict=True)))
-        self._f.write((self._fmt * len(rec)) % flat)
-        self.rows += len(rec)
-
-
-def write_csv(
-    path: str | os.PathLike[str],
-    recording: Recording | Sequence[Recording],
-    comments: Mapping[str, str] | None = None,
-) -> None:
-    """Write ``recording`` (or consecutive chunks) to ``path`` atomically (temp + rename)."""
-    from imukit.io.atomic import atomic_text
-
-    chunks = [recording] if isinstance(recording, Recording) else list(recording)
-    with atomic_text(path) as f:
-        w = CsvWriter(f, comments)
-        for c in chunks:
-            w.write(c)

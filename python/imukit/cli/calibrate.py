@@ -10,7 +10,6 @@ file. Other calibration commands register on :data:`calibrate_app`.
 
 from __future__ import annotations
 
-import csv
 import hashlib
 import math
 import warnings
@@ -26,6 +25,7 @@ from imukit._arrays import FloatArray
 from imukit.calibrate.errors import CalibrationWarning, UnobservableError
 from imukit.calibrate.result import DEFAULT_UNITS, Calibration
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail
+from imukit.io.csv import read_pairs
 from imukit.units import (
     ACCEL_SI,
     ACCEL_UNITS,
@@ -64,62 +64,6 @@ class SigmaFrom(StrEnum):
 
     samples = "samples"
     conditions = "conditions"
-
-
-def read_pairs(path: Path) -> tuple[FloatArray, FloatArray, list[str] | None, bytes]:
-    """Read a pairs CSV: (z_in (K, 3), z_out (K, N), condition labels or None, file bytes).
-
-    Lines starting with ``#`` are comments. Raises ValueError with the line
-    number for anything malformed.
-    """
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise ValueError(f"cannot read {path}: {exc.strerror or exc}") from None
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        raise ValueError(f"{path} is not a UTF-8 text CSV") from None
-    lines = [
-        (i + 1, ln)
-        for i, ln in enumerate(text.splitlines())
-        if ln.strip() and not ln.lstrip().startswith("#")
-    ]
-    if not lines:
-        raise ValueError(f"{path} is empty: expected a header in_x,in_y,in_z,out_1,...")
-    header = [h.strip() for h in next(csv.reader([lines[0][1]]))]
-    missing = [c for c in ("in_x", "in_y", "in_z", "out_1") if c not in header]
-    if missing:
-        raise ValueError(
-            f"{path}: missing column(s) {', '.join(missing)}; the header must be "
-            "in_x,in_y,in_z,out_1..out_N[,condition]"
-        )
-    outs: list[str] = []
-    while f"out_{len(outs) + 1}" in header:
-        outs.append(f"out_{len(outs) + 1}")
-    cols = ["in_x", "in_y", "in_z", *outs]
-    idx = [header.index(c) for c in cols]
-    cidx = header.index("condition") if "condition" in header else None
-    values = np.empty((len(lines) - 1, len(cols)))
-    labels: list[str] | None = [] if cidx is not None else None
-    for row_no, (line_no, line) in enumerate(lines[1:]):
-        fields = next(csv.reader([line]))
-        if len(fields) != len(header):
-            raise ValueError(
-                f"{path}, line {line_no}: {len(fields)} fields, the header has {len(header)}"
-            )
-        try:
-            values[row_no] = [float(fields[j]) for j in idx]
-        except ValueError:
-            raise ValueError(f"{path}, line {line_no}: a value is not a number") from None
-        if labels is not None and cidx is not None:
-            labels.append(fields[cidx].strip())
-    if values.shape[0] == 0:
-        raise ValueError(f"{path} has a header but no rows")
-    if not np.all(np.isfinite(values)):
-        bad = int(np.flatnonzero(~np.all(np.isfinite(values), axis=1))[0])
-        raise ValueError(f"{path}, data row {bad + 1}: NaN or inf values; drop that row")
-    return values[:, :3], values[:, 3:], labels, raw
 
 
 def _unit(flag: str, unit: str, *, must_know: bool) -> tuple[str, float]:
@@ -280,9 +224,10 @@ def pairs(
         fail(f"--input-unit {input_unit} is not a {k} unit", EXIT_USAGE)
     out_unit, out_factor = _unit("--output-unit", output_unit or DEFAULT_UNITS[k], must_know=False)
     try:
-        z_in, z_out, labels, raw = read_pairs(pairs_csv)
+        pairs = read_pairs(pairs_csv)
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
+    z_in, z_out, labels, raw = pairs.z_in, pairs.z_out, pairs.condition, pairs.raw
     if (
         output_unit is None
         and are_whole_numbers(z_out)

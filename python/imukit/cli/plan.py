@@ -8,7 +8,6 @@ least-squares calibration (:func:`imukit.conditions.predict`).
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 from typing import Annotated
 
@@ -20,34 +19,7 @@ from imukit._arrays import FloatArray
 from imukit.calibrate.errors import UnobservableError
 from imukit.cli.calibrate import Kind
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail
-
-
-def _read_plan(path: Path) -> tuple[FloatArray, FloatArray | None]:
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"cannot read {path}: {exc}") from None
-    rows = [
-        r
-        for r in csv.reader(
-            ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")
-        )
-    ]
-    if not rows:
-        raise ValueError(f"{path} is empty: expected a header in_x,in_y,in_z[,samples]")
-    header = [h.strip() for h in rows[0]]
-    if not {"in_x", "in_y", "in_z"} <= set(header):
-        raise ValueError(f"{path}: the header must hold in_x,in_y,in_z (and optionally samples)")
-    cols = [header.index(c) for c in ("in_x", "in_y", "in_z")]
-    sidx = header.index("samples") if "samples" in header else None
-    try:
-        z = np.array([[float(r[j]) for j in cols] for r in rows[1:]])
-        n = np.array([float(r[sidx]) for r in rows[1:]]) if sidx is not None else None
-    except (ValueError, IndexError):
-        raise ValueError(f"{path}: every row needs numbers in in_x,in_y,in_z[,samples]") from None
-    if z.size == 0:
-        raise ValueError(f"{path} has no conditions")
-    return z.reshape(-1, 3), n
+from imukit.io.csv import read_plan
 
 
 @app.command("plan")
@@ -95,7 +67,8 @@ def plan(
     n_samples: FloatArray | float = samples
     try:
         if plan_csv is not None:
-            z, per = _read_plan(plan_csv)
+            table = read_plan(plan_csv)
+            z, per = table.z_in, table.samples
             if per is not None:
                 n_samples = per
             source = str(plan_csv)

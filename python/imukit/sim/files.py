@@ -36,6 +36,7 @@ import numpy as np
 
 from imukit._arrays import FloatArray
 from imukit.io.atomic import atomic_text
+from imukit.io.csv import pairs as io_pairs
 from imukit.sim.scenarios import Simulation
 from imukit.sim.truth import TRUTH_FORMAT, TRUTH_VERSION, ImuTruth, SensorTruth
 from imukit.units import are_whole_numbers
@@ -127,21 +128,17 @@ def write_pairs(path: str | os.PathLike[str], sim: Simulation, kind: str) -> Pat
     st = sim.truth.accelerometer if kind == "accelerometer" else sim.truth.gyroscope
     known = sim.true_accel if kind == "accelerometer" else sim.true_gyro
     out = sim.accel if kind == "accelerometer" else sim.gyro
-    out_cols = _output_columns(st, out)
     si = "m/s^2" if kind == "accelerometer" else "rad/s"
-    names = ["in_x", "in_y", "in_z", *(f"out_{i + 1}" for i in range(out.shape[1]))]
-    columns = [*(c.tolist() for c in known.T), *out_cols]
     labels = np.asarray(group)
-    if all(np.ptp(known[labels == g], axis=0).max() == 0.0 for g in np.unique(labels)):
-        names.append("condition")
-        columns.append(labels.tolist())
-
-    def write(f: IO[str]) -> None:
-        f.write(f"# {kind} pairs: in_* in {si} (known input), out_* in {st.unit}\n")
-        f.write(",".join(names) + "\n")
-        f.writelines(",".join(map(repr, row)) + "\n" for row in zip(*columns, strict=True))
-
-    return _atomic_write(path, write)
+    constant = all(np.ptp(known[labels == g], axis=0).max() == 0.0 for g in np.unique(labels))
+    whole = st.units == "counts" and are_whole_numbers(out)
+    return io_pairs.write_pairs(
+        path,
+        known,
+        out.astype(np.int64) if whole else out,
+        labels if constant else None,
+        comment=f"{kind} pairs: in_* in {si} (known input), out_* in {st.unit}",
+    )
 
 
 def write_outputs(

@@ -32,6 +32,7 @@ have only sample numbers).
 
 from __future__ import annotations
 
+from imukit.io.csv.pairs import Pairs, Plan, read_pairs, read_plan, write_pairs
 from imukit.io.csv.read import DEFAULT_CHUNK_ROWS, Progress, iter_csv
 from imukit.io.csv.sniff import SNIFF_LINES, CsvLayout, sniff
 from imukit.io.csv.write import CsvWriter, write_csv
@@ -41,8 +42,13 @@ __all__ = [
     "SNIFF_LINES",
     "CsvLayout",
     "CsvWriter",
+    "Pairs",
+    "Plan",
     "Progress",
     "iter_csv",
+    "read_pairs",
+    "read_plan",
     "sniff",
     "write_csv",
+    "write_pairs",
 ]

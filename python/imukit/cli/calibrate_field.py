@@ -10,7 +10,6 @@ an imucal-style recording.
 
 from __future__ import annotations
 
-import csv
 import math
 import warnings
 from pathlib import Path
@@ -37,91 +36,18 @@ from imukit.calibrate.turns import (
 )
 from imukit.cli.calibrate import calibrate_app
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, fail
+from imukit.io.field import read_field_recording
 from imukit.units import TIME_UNITS
 
 
 def read_recording(
     path: Path, *, rate: float | None = None, time_unit: str = "s"
 ) -> tuple[FloatArray, FloatArray, FloatArray | None]:
-    """Read ``t,ax,ay,az[,gx,gy,gz]`` (header required, ``#`` comments): (t s, accel, gyro or None).
-
-    ``rate`` (Hz) replaces the time column (or stands in for a missing one).
-    Raises ValueError naming the line for anything malformed.
-    """
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"cannot read {path}: {exc}") from None
-    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-    if len(lines) < 2:
-        raise ValueError(f"{path} has no data: expected a header t,ax,ay,az,gx,gy,gz and rows")
-    header = [h.strip().lower() for h in next(csv.reader([lines[0]]))]
-    need = ["ax", "ay", "az"]
-    missing = [c for c in need if c not in header]
-    if missing:
-        # Not the plain layout: let the format readers (EuRoC, imu_tk, imucal, ...) try.
-        return _read_other(path, header, rate)
-    if "t" not in header and rate is None:
-        raise ValueError(f"{path}: no t column; pass --rate (Hz)")
-    try:
-        values = np.loadtxt(lines[1:], delimiter=",", ndmin=2)
-    except ValueError as exc:
-        raise ValueError(f"{path}: a row is not numbers ({exc})") from None
-    if values.shape[1] != len(header):
-        raise ValueError(f"{path}: rows have {values.shape[1]} fields, the header {len(header)}")
-    col = {name: i for i, name in enumerate(header)}
-    accel = values[:, [col[c] for c in need]]
-    gyro = (
-        values[:, [col[c] for c in ("gx", "gy", "gz")]]
-        if all(c in col for c in ("gx", "gy", "gz"))
-        else None
-    )
-    if rate is not None:
-        if not (math.isfinite(rate) and rate > 0):
-            raise ValueError(f"--rate must be a positive sample rate in Hz; got {rate}")
-        t = np.arange(len(values)) / rate
-    elif time_unit in ("ns", "us"):
-        # Integer stamps of 1e18 ns do not fit a float64 exactly: parse them as int64 and
-        # keep only the offsets from the first (the project never holds float64 ns).
-        i = col["t"]
-        try:
-            stamps = np.array(
-                [next(csv.reader([ln]))[i].strip() for ln in lines[1:]], dtype=np.int64
-            )
-        except ValueError:
-            stamps = np.round(values[:, i]).astype(np.int64)
-        t = (stamps - stamps[0]).astype(np.float64) * TIME_UNITS[time_unit]
-    else:
-        t = values[:, col["t"]] * TIME_UNITS[time_unit]
-    return t, accel, gyro
-
-
-def _read_other(
-    path: Path, header: list[str], rate: float | None
-) -> tuple[FloatArray, FloatArray, FloatArray | None]:
-    from imukit.io import read
-
-    try:
-        rec = read(path) if rate is None else read(path, None, rate=rate)
-    except (ValueError, TypeError) as exc:
-        raise ValueError(
-            f"{path}: the header must be t,ax,ay,az,gx,gy,gz (got {','.join(header)}), "
-            f"and no other reader understood it ({exc})"
-        ) from None
-    if rec.accel is None or rec.accel.shape[1] != 3:
-        raise ValueError(f"{path}: no 3-axis accelerometer found")
-    if rec.t_ns is not None:
-        t = (rec.t_ns - rec.t_ns[0]).astype(np.float64) * 1e-9
-    elif rec.t is not None:
-        t = np.asarray(rec.t, dtype=np.float64)
-    elif rate is not None:
-        t = np.arange(len(rec.accel)) / rate
-    else:
-        raise ValueError(f"{path}: no time stamps; pass --rate (Hz)")
-    for w in rec.warnings:
-        typer.echo(f"note: {w}", err=True)
-    gyro = rec.gyro if rec.gyro is not None and rec.gyro.shape[1] == 3 else None
-    return t, np.asarray(rec.accel, dtype=np.float64), gyro
+    """:func:`imukit.io.field.read_field_recording`, its notes printed: (t s, accel, gyro)."""
+    rec = read_field_recording(path, rate=rate, time_unit=time_unit)
+    for note in rec.notes:
+        typer.echo(f"note: {note}", err=True)
+    return rec.t, rec.accel, rec.gyro
 
 
 def _fmt(v: float, s: float) -> str:

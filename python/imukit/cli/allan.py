@@ -36,16 +36,17 @@ from imukit.noise.allan import DEFAULT_MEMORY, ONE_SIGMA, AllanStream
 from imukit.noise.allan import Method as AllanMethod
 from imukit.noise.noise_file import NoiseFile, SensorNoise
 from imukit.noise.plot import plot_allan
+from imukit.noise.sampling import (
+    ReaderProgress,
+    check_even,
+    count_rows,
+    resample_even,
+    seconds_since,
+)
 from imukit.units import likely_accel_unit, likely_gyro_unit, parse_unit
 
 POOR_FIT_CHI2 = 5.0
 """Reduced chi-square above which the fit is reported as poor."""
-UNEVEN_TOLERANCE = 0.05
-"""Largest relative deviation of a sample interval from 1/rate accepted as even."""
-ROWS_MARGIN = 1.02
-"""Margin on a row count extrapolated from the reader's progress (formats other than
-text files): taus the record turns out too short for are dropped, so an estimate a
-little long only costs a tau slot."""
 
 _GROUP_FIELD = {"gyroscope": "gyro", "accelerometer": "accel"}
 _DEFAULT_UNIT = {"gyro": "rad/s", "accel": "m/s^2"}
@@ -154,60 +155,8 @@ def _values(rec: Recording, order: list[_Channel]) -> FloatArray:
     return np.column_stack(cols) if cols else np.empty((len(rec), 0))
 
 
-class _Progress:
-    """What the reader reports as it goes: (done, total) bytes, messages or rows."""
-
-    def __init__(self) -> None:
-        self.done = 0
-        self.total = 0
-
-    def __call__(self, done: int, total: int) -> None:
-        self.done, self.total = done, total
-
-
-def _rows(
-    first: Recording, chunks: Iterator[Recording], state: _Progress
-) -> tuple[int, list[Recording]]:
-    """Samples per axis in the recording, and the chunks read ahead to know it.
-
-    Exact when the recording ends within the first chunk; for a text file, the
-    remaining lines; for bags and ULog (which report samples done and total after
-    each chunk, so are read one chunk ahead), from that count; else extrapolated
-    from the reader's progress with :data:`ROWS_MARGIN`.
-    """
-    ahead: list[Recording] = []
-    if state.total <= 0:
-        # bags and ULog report (samples done, samples total) after each chunk
-        nxt = next(chunks, None)
-        if nxt is None:
-            return len(first), ahead
-        ahead.append(nxt)
-        if state.total <= 0:
-            return len(first) + len(nxt), ahead
-        return math.ceil(len(first) * state.total / max(state.done, 1)), ahead
-    if state.done >= state.total:
-        return len(first), ahead
-    path = Path(str(first.source.get("path", "")))
-    if path.is_file() and path.stat().st_size == state.total:
-        # a text file read by bytes: one row per remaining line (the count is cheap)
-        return len(first) + _lines_after(path, state.done), ahead
-    return math.ceil(len(first) * state.total / max(state.done, 1) * ROWS_MARGIN), ahead
-
-
-def _lines_after(path: Path, offset: int) -> int:
-    """Lines from byte ``offset`` to the end (a last line without newline counts)."""
-    n = 0
-    last = b"\n"
-    with path.open("rb") as f:
-        f.seek(offset)
-        while block := f.read(1 << 22):
-            n += block.count(b"\n")
-            last = block[-1:]
-    return n + (0 if last == b"\n" else 1)
-
-
 def _open(
-    recording: Path, progress: _Progress, options: dict[str, Any]
+    recording: Path, progress: ReaderProgress, options: dict[str, Any]
 ) -> tuple[Recording, Iterator[Recording]]:
     try:
         chunks = iter_chunks(recording, progress=progress, **options)
@@ -217,32 +166,6 @@ def _open(
     except StopIteration:
         fail(f"{recording}: no data rows")
     return first, chunks
-
-
-def _seconds(rec: Recording, t0: Any) -> FloatArray | None:
-    """Time since the first sample, s (integer nanoseconds subtracted exactly first)."""
-    if rec.t_ns is not None:
-        return np.asarray((rec.t_ns - t0).astype(np.float64) * 1e-9)
-    if rec.t is not None:
-        return np.asarray(rec.t - t0)
-    return None
-
-
-def _resampled(chunks: Iterator[tuple[Any, Any]], rate: float) -> Iterator[tuple[Any, Any]]:
-    """Linear interpolation of (t since start, values) chunks onto k / rate."""
-    k = 0
-    prev_t: Any = None
-    prev_v: Any = None
-    for t, v in chunks:
-        if prev_t is not None:
-            t = np.concatenate([[prev_t], t])
-            v = np.vstack([prev_v, v])
-        end = math.floor(t[-1] * rate + 1e-9)
-        grid = np.arange(k, end + 1) / rate
-        out = np.column_stack([np.interp(grid, t, v[:, j]) for j in range(v.shape[1])])
-        k = end + 1
-        prev_t, prev_v = float(t[-1]), v[-1:]
-        yield None, out
 
 
 class _NoBar:
@@ -401,7 +324,7 @@ def allan_command(
     options: dict[str, Any] = {k: v for k, v in flags.items() if v is not None}
     # a single-axis sensor (t, rate) is a recording too: its columns form "sensor"
     options["require_imu"] = False
-    state = _Progress()
+    state = ReaderProgress()
     first, chunks = _open(recording, state, options)
     # Units the file does not state are rad/s and m/s^2, not the reader's guess: the
     # check after reading names the mistake and the flag that fixes it.
@@ -415,7 +338,7 @@ def allan_command(
         if isinstance(chunks, Generator):
             chunks.close()  # the file of the first pass
         options.update(defaults)
-        state = _Progress()
+        state = ReaderProgress()
         first, chunks = _open(recording, state, options)
         decided = first.source.get("units_decided", {})
     for w in first.warnings:
@@ -444,7 +367,7 @@ def allan_command(
     elif first.t is not None:
         t0 = first.t[0]
     has_time = t0 is not None
-    first_t = _seconds(first, t0) if has_time else None
+    first_t = seconds_since(first, t0) if has_time else None
 
     if rate is None:
         if first_t is None or len(first_t) < 3:
@@ -459,18 +382,18 @@ def allan_command(
     if uneven is Uneven.resample and not has_time:
         fail("--uneven resample needs a time column")
     try:
-        n_rows, ahead = _rows(first, chunks, state)
+        n_rows, ahead = count_rows(first, chunks, state)
     except ReadError as exc:
         fail(str(exc), EXIT_USAGE)
 
     def all_chunks() -> Iterator[tuple[Any, Any]]:
         yield first_t, _values(first, order)
         for rec in itertools.chain(ahead, chunks):
-            yield (_seconds(rec, t0) if has_time else None), _values(rec, order)
+            yield (seconds_since(rec, t0) if has_time else None), _values(rec, order)
 
     stream: Iterator[tuple[Any, Any]] = all_chunks()
     if uneven is Uneven.resample:
-        stream = _resampled(stream, rate)
+        stream = resample_even(stream, rate)
 
     try:
         streams = {
@@ -502,7 +425,7 @@ def allan_command(
         with bar as progress:
             for t, v in stream:
                 if t is not None and uneven is Uneven.refuse:
-                    _check_even(t, prev_t, nominal, count, recording)
+                    check_even(t, prev_t, nominal, count)
                     prev_t = t[-1]
                 pos = 0
                 for g, cols in groups.items():
@@ -563,24 +486,6 @@ def allan_command(
             except OSError as exc:
                 fail(f"cannot write {target}: {exc.strerror or exc}")
             typer.echo(f"wrote {target}")
-
-
-def _check_even(t: Any, prev_t: Any, nominal: float, count: int, recording: Path) -> None:
-    tt = t if prev_t is None else np.concatenate([[prev_t], t])
-    dt = np.diff(tt)
-    off = np.abs(dt - nominal) > UNEVEN_TOLERANCE * nominal
-    if np.any(off):
-        bad = int(np.argmax(off))
-        # 1-based data row of the sample that ends the bad step.
-        row = count + bad + (2 if prev_t is None else 1)
-        fail(
-            f"{recording}: timestamps are uneven: the step before data row {row} is "
-            f"{dt[bad]:.6g} s against 1/rate = {nominal:.6g} s ({int(off.sum())} of {len(dt)} "
-            f"steps in this block off by more than {UNEVEN_TOLERANCE:.0%}; steps range "
-            f"{dt.min():.6g} to {dt.max():.6g} s). Use --uneven resample to interpolate onto "
-            "an even grid, or --uneven ignore to treat the samples as even",
-            EXIT_DATA,
-        )
 
 
 def _in_unit(si_value: float, quantity: str, unit: str) -> float:

@@ -63,8 +63,3 @@ def earth_rate_enu(latitude_deg: float) -> FloatArray:
     """Earth rotation rate in the local ENU frame, (3,) rad/s."""
     lat = math.radians(finite_scalar("latitude_deg", latitude_deg))
     return np.array([0.0, EARTH_RATE * math.cos(lat), EARTH_RATE * math.sin(lat)])
-
-
-def specific_force_at_rest_enu(g: float) -> FloatArray:
-    """Specific force sensed at rest in ENU, (3,) m/s^2: ``[0, 0, g]``."""
-    return np.array([0.0, 0.0, finite_scalar("g", g, minimum=0.0)])

@@ -14,7 +14,7 @@ Parameter vector, sensor by sensor (the order of ``covariance``)::
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import KW_ONLY, dataclass, field
 from datetime import UTC, datetime
 from os import PathLike
@@ -402,10 +402,3 @@ class GSensitivity:
         if self.covariance is None:
             return None
         return np.sqrt(np.clip(np.diag(self.covariance), 0.0, None)).reshape(self.S.shape)
-
-
-def stack_theta(M: Sequence[Sequence[float]] | FloatArray, b: Any) -> FloatArray:
-    """(4N,) theta from M (N, 3) and b (N,)."""
-    return np.column_stack(
-        [np.asarray(M, dtype=np.float64), np.asarray(b, dtype=np.float64)]
-    ).ravel()

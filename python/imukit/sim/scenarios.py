@@ -31,7 +31,7 @@ from imukit._arrays import FloatArray, as_float_array, finite_scalar
 from imukit.earth import earth_rate_enu, normal_gravity
 from imukit.sim import orientations as _orient
 from imukit.sim.truth import TRUTH_FORMAT, TRUTH_VERSION, ImuTruth
-from imukit.units import TABLE_RATE, likely_gyro_unit
+from imukit.units import likely_gyro_unit
 
 IntArray = np.ndarray[Any, np.dtype[np.int64]]
 
@@ -442,10 +442,6 @@ def tumble(
         gyro_mean=_means(gyro, ranges),
     )
 
-
-LIKELY_DEG_S = TABLE_RATE
-"""Table rates above this many rad/s (2292 deg/s, beyond rate tables and MEMS ranges)
-are most likely deg/s passed by mistake: :func:`rate_table` warns (:mod:`imukit.units`)."""
 
 DEFAULT_TABLE_RATES_RAD_S = tuple(math.radians(r) for r in (-200.0, -50.0, 50.0, 200.0))
 """Default table rates, rad/s: +/-50 and +/-200 deg/s (well inside +/-2000 deg/s,

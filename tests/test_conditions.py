@@ -10,7 +10,7 @@ import pytest
 
 from imukit import conditions as c
 from imukit.calibrate import UnobservableError, least_squares
-from imukit.earth import EARTH_RATE, normal_gravity
+from imukit.earth import EARTH_RATE, STANDARD_GRAVITY, normal_gravity
 
 
 def test_six_positions_shorthands() -> None:
@@ -64,8 +64,9 @@ def test_local_gravity_uses_wgs84_normal_gravity() -> None:
     assert c.local_gravity(9.81) == 9.81
     with pytest.raises(ValueError, match="g units"):
         c.local_gravity(1.0)
-    with pytest.raises(ValueError, match=r"give g= \(m/s\^2\) or latitude_deg="):
-        c.static_positions(c.SIX_POSITIONS)
+    # Without g or latitude: standard gravity, the one default of every function.
+    f6 = c.static_positions(c.SIX_POSITIONS)
+    np.testing.assert_allclose(np.linalg.norm(f6, axis=1), STANDARD_GRAVITY, rtol=1e-15)
 
 
 def test_earth_rate_in_static_positions() -> None:

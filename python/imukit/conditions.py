@@ -26,9 +26,10 @@ from typing import Any
 import numpy as np
 
 from imukit._arrays import FloatArray, as_float_array, as_rows, finite_scalar
+from imukit._renamed import renamed_keywords
 from imukit.calibrate.least_squares import design_covariance
 from imukit.calibrate.result import parameter_names
-from imukit.earth import earth_rate_enu, normal_gravity
+from imukit.earth import STANDARD_GRAVITY, earth_rate_enu, normal_gravity
 from imukit.units import likely_accel_unit, likely_gyro_unit
 
 _AXIS = {"x": 0, "y": 1, "z": 2}
@@ -38,22 +39,31 @@ _SHORTHAND = re.compile(r"^\s*([+-]?)\s*([xyz])\s*(up|down)\s*$", re.IGNORECASE)
 # Gravity --------------------------------------------------------------------
 
 
+@renamed_keywords(latitude_deg="latitude", height_m="height")
 def local_gravity(
-    g: float | None = None, *, latitude_deg: float | None = None, height_m: float = 0.0
+    g: float | None = None, *, latitude: float | None = None, height: float = 0.0
 ) -> float:
-    """Magnitude of local gravity, m/s^2: ``g`` as given, or WGS-84 normal gravity.
+    """Magnitude of local gravity, m/s^2: ``g``, else normal gravity at ``latitude``, else standard.
 
     Parameters
     ----------
     g
-        Known local gravity (m/s^2), e.g. from a gravity survey; wins if given.
-    latitude_deg, height_m
+        Known local gravity (m/s^2), e.g. from a gravity survey.
+    latitude, height
         Geodetic latitude (degrees) and ellipsoidal height (m) for
         :func:`imukit.earth.normal_gravity` (Somigliana + free-air correction).
+        ``latitude_deg`` and ``height_m`` are their deprecated names.
+
+    Returns
+    -------
+    float
+        ``g`` when given; WGS-84 normal gravity when ``latitude`` is; else standard
+        gravity, 9.80665 m/s^2 (within 0.3 % of gravity anywhere on Earth: give
+        ``g`` or ``latitude`` for known inputs that must be better than that).
     """
     if g is not None:
-        if latitude_deg is not None:
-            raise ValueError("give g= or latitude_deg= (with height_m=), not both")
+        if latitude is not None:
+            raise ValueError("give g= or latitude= (with height=), not both")
         value = finite_scalar("g", g, minimum=0.0)
         if likely_accel_unit([value])[0] == "g":
             raise ValueError(
@@ -61,11 +71,9 @@ def local_gravity(
                 "m/s^2 (local gravity on Earth is 9.78 to 9.83 m/s^2)"
             )
         return value
-    if latitude_deg is None:
-        raise ValueError(
-            "local gravity is unknown: give g= (m/s^2) or latitude_deg= (and height_m=)"
-        )
-    return normal_gravity(latitude_deg, height_m)
+    if latitude is None:
+        return STANDARD_GRAVITY
+    return normal_gravity(latitude, height)
 
 
 def orientation(shorthand: str) -> FloatArray:
@@ -160,12 +168,13 @@ def _rotations(name: str, orientations: Any) -> FloatArray:
     return r
 
 
+@renamed_keywords(latitude_deg="latitude", height_m="height")
 def static_positions(
     orientations: Any,
     *,
     g: float | None = None,
-    latitude_deg: float | None = None,
-    height_m: float = 0.0,
+    latitude: float | None = None,
+    height: float = 0.0,
 ) -> FloatArray:
     """Specific force (K, 3), m/s^2 in body axes, sensed at rest in each orientation.
 
@@ -174,16 +183,16 @@ def static_positions(
     orientations
         Rotation matrices ``C_b^n`` (K, 3, 3) (or one (3, 3)), or shorthands
         like ``["+x up", "-x up", "+y up", "-y up", "+z up", "-z up"]``.
-    g, latitude_deg, height_m
-        Local gravity, see :func:`local_gravity` (one of ``g`` or
-        ``latitude_deg`` is required).
+    g, latitude, height
+        Local gravity, see :func:`local_gravity`: ``g`` (m/s^2), else normal
+        gravity at ``latitude`` (deg) and ``height`` (m), else 9.80665 m/s^2.
 
     Returns
     -------
     numpy.ndarray
         (K, 3): ``R^T [0, 0, g]`` for every orientation R.
     """
-    gv = local_gravity(g, latitude_deg=latitude_deg, height_m=height_m)
+    gv = local_gravity(g, latitude=latitude, height=height)
     r = _rotations("orientations", orientations)
     out: FloatArray = gv * r[:, 2, :]
     return out
@@ -254,8 +263,9 @@ def rate_table(
     return out
 
 
+@renamed_keywords(latitude_deg="latitude")
 def earth_rate_static(
-    orientations: Any, *, latitude_deg: float, heading_deg: float | Sequence[float] = 0.0
+    orientations: Any, *, latitude: float, heading_deg: float | Sequence[float] = 0.0
 ) -> FloatArray:
     """Earth rotation rate (K, 3), rad/s in body axes, sensed at rest.
 
@@ -263,21 +273,22 @@ def earth_rate_static(
     ----------
     orientations
         Rotation matrices ``C_b^n`` (K, 3, 3) or shorthands (see :func:`orientation`).
-    latitude_deg
-        Geodetic latitude, degrees.
+    latitude
+        Geodetic latitude, degrees (``latitude_deg``: its deprecated name).
     heading_deg
         Turn of the fixture about the vertical, clockwise from the orientation's
         convention (one number or one per orientation), degrees.
     """
     r = _rotations("orientations", orientations)
     h = np.broadcast_to(as_float_array("heading_deg", heading_deg, allow_nan=False), (len(r),))
-    w_enu = earth_rate_enu(latitude_deg)
+    w_enu = earth_rate_enu(latitude)
     return np.stack([with_heading(ri, float(hi)).T @ w_enu for ri, hi in zip(r, h, strict=True)])
 
 
 # Centrifuge -------------------------------------------------------------------
 
 
+@renamed_keywords(latitude_deg="latitude", height_m="height")
 def centrifuge(
     omega: Any,
     radius: float,
@@ -285,8 +296,8 @@ def centrifuge(
     center_axis: Any = "+x",
     up_axis: Any = "+z",
     g: float | None = None,
-    latitude_deg: float | None = None,
-    height_m: float = 0.0,
+    latitude: float | None = None,
+    height: float = 0.0,
     include_gravity: bool = True,
 ) -> FloatArray:
     """Specific force (K, 3), m/s^2 in body axes, on a centrifuge arm.
@@ -304,8 +315,8 @@ def centrifuge(
         Distance of the sensor's proof masses from the spin axis, m.
     center_axis, up_axis
         Body axes (``"+x"`` ... or 3-vectors), perpendicular to each other.
-    g, latitude_deg, height_m
-        Local gravity (see :func:`local_gravity`), needed when ``include_gravity``.
+    g, latitude, height
+        Local gravity (see :func:`local_gravity`) when ``include_gravity``.
     include_gravity
         False for the horizontal component alone.
     """
@@ -322,7 +333,7 @@ def centrifuge(
         )
     out: FloatArray = (w**2 * r)[:, np.newaxis] * c
     if include_gravity:
-        out = out + local_gravity(g, latitude_deg=latitude_deg, height_m=height_m) * u
+        out = out + local_gravity(g, latitude=latitude, height=height) * u
     return out
 
 

@@ -17,6 +17,7 @@ import typer
 from imukit import conditions
 from imukit._arrays import FloatArray
 from imukit.calibrate.errors import UnobservableError
+from imukit.cli.aliases import renamed_flag
 from imukit.cli.calibrate import Kind
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail
 from imukit.io.csv import read_plan
@@ -52,8 +53,13 @@ def plan(
     ] = Kind.accelerometer,
     g: Annotated[float | None, typer.Option("--g", help="Local gravity, m/s^2.")] = None,
     latitude: Annotated[
-        float | None, typer.Option("--latitude", help="Latitude, deg (WGS-84 normal gravity).")
+        float | None,
+        typer.Option(
+            "--latitude",
+            help="Latitude, deg (WGS-84 normal gravity; without --g and --latitude: 9.80665).",
+        ),
     ] = None,
+    latitude_deg: Annotated[float | None, typer.Option("--latitude-deg", hidden=True)] = None,
     height: Annotated[float, typer.Option("--height", help="Ellipsoidal height, m.")] = 0.0,
     magnitude: Annotated[
         float | None,
@@ -61,6 +67,7 @@ def plan(
     ] = None,
 ) -> None:
     """Print the predicted std of every parameter of a calibration plan."""
+    latitude = renamed_flag("--latitude", latitude, "--latitude-deg", latitude_deg)
     chosen = sum(x is not None for x in (plan_csv, positions, d_optimal))
     if chosen != 1:
         fail("give exactly one plan: PLAN.csv, --positions or --d-optimal K", EXIT_USAGE)
@@ -75,12 +82,8 @@ def plan(
         else:
             if positions is not None:
                 names = [p.strip() for p in positions.split(",") if p.strip()]
-                gv = (
-                    conditions.local_gravity(
-                        g, latitude_deg=latitude if g is None else None, height_m=height
-                    )
-                    if (g is not None or latitude is not None)
-                    else 9.80665
+                gv = conditions.local_gravity(
+                    g, latitude=latitude if g is None else None, height=height
                 )
                 z = conditions.static_positions(names, g=gv)
                 source = f"{len(names)} positions"
@@ -89,10 +92,8 @@ def plan(
                 mag = (
                     magnitude
                     if magnitude is not None
-                    else (
-                        conditions.local_gravity(g, latitude_deg=latitude, height_m=height)
-                        if (g is not None or latitude is not None)
-                        else 9.80665
+                    else conditions.local_gravity(
+                        g, latitude=latitude if g is None else None, height=height
                     )
                 )
                 z = conditions.d_optimal_directions(d_optimal, magnitude=mag)

@@ -17,6 +17,7 @@ import numpy as np
 import typer
 
 from imukit import sim
+from imukit.cli.aliases import renamed_flag
 from imukit.cli.root import EXIT_USAGE, app, fail
 from imukit.sim.scenarios import DEFAULT_LATITUDE_DEG, DEFAULT_RATE_HZ, Simulation
 
@@ -93,9 +94,30 @@ ImuTruthOpt = Annotated[
 ]
 RateOpt = Annotated[float, typer.Option("--rate-hz", help="Sample rate, Hz.")]
 LatOpt = Annotated[
-    float, typer.Option("--latitude-deg", help="Site latitude, deg (gravity, Earth rate).")
+    float | None,
+    typer.Option(
+        "--latitude",
+        help=f"Site latitude, deg (gravity, Earth rate) [default: {DEFAULT_LATITUDE_DEG:g}].",
+    ),
 ]
-HeightOpt = Annotated[float, typer.Option("--height-m", help="Site ellipsoidal height, m.")]
+LatDegOpt = Annotated[float | None, typer.Option("--latitude-deg", hidden=True)]
+HeightOpt = Annotated[
+    float | None, typer.Option("--height", help="Site ellipsoidal height, m [default: 0].")
+]
+HeightMOpt = Annotated[float | None, typer.Option("--height-m", hidden=True)]
+GOpt = Annotated[
+    float | None,
+    typer.Option("--g", help="Local gravity, m/s^2 [default: normal gravity at --latitude]."),
+]
+
+
+def _site(
+    latitude: float | None, latitude_deg: float | None, height: float | None, height_m: float | None
+) -> tuple[float, float]:
+    """(latitude, height) from the flags and their hidden old names, defaults filled in."""
+    lat = renamed_flag("--latitude", latitude, "--latitude-deg", latitude_deg)
+    h = renamed_flag("--height", height, "--height-m", height_m)
+    return (DEFAULT_LATITUDE_DEG if lat is None else lat), (0.0 if h is None else h)
 
 
 GyroSgOpt = Annotated[
@@ -214,10 +236,14 @@ def handheld(
         float, typer.Option("--rotation-s", help="Each rotation between rests, s.")
     ] = 2.0,
     rate_hz: RateOpt = DEFAULT_RATE_HZ,
-    latitude_deg: LatOpt = DEFAULT_LATITUDE_DEG,
-    height_m: HeightOpt = 0.0,
+    latitude: LatOpt = None,
+    height: HeightOpt = None,
+    g: GOpt = None,
+    latitude_deg: LatDegOpt = None,
+    height_m: HeightMOpt = None,
 ) -> None:
     """Hand-held session: initial rest, then rests in many poses joined by smooth rotations."""
+    lat, h = _site(latitude, latitude_deg, height, height_m)
     t = _imu(imu, imu_from, units, seed if imu_seed is None else imu_seed, gyro_g_sensitivity)
     try:
         run = sim.handheld(
@@ -227,8 +253,9 @@ def handheld(
             rest_s=rest_s,
             rotation_s=rotation_s,
             rate_hz=rate_hz,
-            latitude_deg=latitude_deg,
-            height_m=height_m,
+            latitude=lat,
+            height=h,
+            g=g,
             seed=seed,
         )
     except ValueError as exc:
@@ -259,11 +286,15 @@ def tumble(
         float, typer.Option("--duration-s", help="Time at each position, s.")
     ] = 2.0,
     rate_hz: RateOpt = DEFAULT_RATE_HZ,
-    latitude_deg: LatOpt = DEFAULT_LATITUDE_DEG,
-    height_m: HeightOpt = 0.0,
+    latitude: LatOpt = None,
+    height: HeightOpt = None,
+    g: GOpt = None,
+    latitude_deg: LatDegOpt = None,
+    height_m: HeightMOpt = None,
     pairs: PairsOpt = None,
 ) -> None:
     """Static multi-position tumble test at known orientations."""
+    lat, h = _site(latitude, latitude_deg, height, height_m)
     t = _imu(imu, imu_from, units, seed if imu_seed is None else imu_seed, gyro_g_sensitivity)
     try:
         run = sim.tumble(
@@ -271,8 +302,9 @@ def tumble(
             positions,
             duration_s=duration_s,
             rate_hz=rate_hz,
-            latitude_deg=latitude_deg,
-            height_m=height_m,
+            latitude=lat,
+            height=h,
+            g=g,
             seed=seed,
         )
     except ValueError as exc:
@@ -336,13 +368,17 @@ def rate_table(
         float, typer.Option("--duration-s", help="Time at each (axis, rate), s.")
     ] = 5.0,
     rate_hz: RateOpt = DEFAULT_RATE_HZ,
-    latitude_deg: LatOpt = DEFAULT_LATITUDE_DEG,
-    height_m: HeightOpt = 0.0,
+    latitude: LatOpt = None,
+    height: HeightOpt = None,
+    g: GOpt = None,
+    latitude_deg: LatDegOpt = None,
+    height_m: HeightMOpt = None,
     pairs: PairsOpt = None,
 ) -> None:
     """Rate-table run: known rates about known body axes (table axis vertical)."""
     rates = np.radians(_parse_rates(rates_deg_s))
     ax = _parse_axes(axes)
+    lat, h = _site(latitude, latitude_deg, height, height_m)
     t = _imu(imu, imu_from, units, seed if imu_seed is None else imu_seed, gyro_g_sensitivity)
     try:
         run = sim.rate_table(
@@ -351,8 +387,9 @@ def rate_table(
             ax,
             duration_s=duration_s,
             rate_hz=rate_hz,
-            latitude_deg=latitude_deg,
-            height_m=height_m,
+            latitude=lat,
+            height=h,
+            g=g,
             seed=seed,
         )
     except ValueError as exc:

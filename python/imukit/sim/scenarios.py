@@ -28,10 +28,11 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from imukit._arrays import FloatArray, as_float_array, finite_scalar
+from imukit._renamed import renamed_keywords, warn_renamed
 from imukit.earth import earth_rate_enu, normal_gravity
 from imukit.sim import orientations as _orient
 from imukit.sim.truth import TRUTH_FORMAT, TRUTH_VERSION, ImuTruth
-from imukit.units import likely_gyro_unit
+from imukit.units import likely_accel_unit, likely_gyro_unit
 
 IntArray = np.ndarray[Any, np.dtype[np.int64]]
 
@@ -43,37 +44,58 @@ DEFAULT_RATE_HZ = 100.0
 
 @dataclass(frozen=True)
 class Environment:
-    """The site: latitude (deg), height (m), normal gravity (m/s^2) and Earth
+    """The site: ``latitude`` (deg), ``height`` (m), gravity ``g`` (m/s^2) and Earth
     rate in ENU ((3,) rad/s).
     """
 
-    latitude_deg: float
-    height_m: float
-    gravity: float
+    latitude: float
+    height: float
+    g: float
     earth_rate_enu: FloatArray
 
     @classmethod
-    def at(cls, latitude_deg: float, height_m: float) -> Environment:
-        """The environment at a site (WGS-84 normal gravity, Earth rate)."""
-        return cls(
-            float(latitude_deg),
-            float(height_m),
-            normal_gravity(latitude_deg, height_m),
-            earth_rate_enu(latitude_deg),
-        )
+    @renamed_keywords(latitude_deg="latitude", height_m="height")
+    def at(cls, latitude: float, height: float = 0.0, g: float | None = None) -> Environment:
+        """The environment at a site: ``g`` if given, else WGS-84 normal gravity; Earth rate."""
+        if g is None:
+            gravity = normal_gravity(latitude, height)
+        else:
+            gravity = finite_scalar("g", g, minimum=0.0)
+            if likely_accel_unit([gravity])[0] != "m/s^2":
+                raise ValueError(f"g must be the local gravity in m/s^2 (about 9.8); got {g}")
+        return cls(float(latitude), float(height), gravity, earth_rate_enu(latitude))
+
+    @property
+    def latitude_deg(self) -> float:
+        """Deprecated name of :attr:`latitude`."""
+        warn_renamed("Environment.latitude_deg", "Environment.latitude")
+        return self.latitude
+
+    @property
+    def height_m(self) -> float:
+        """Deprecated name of :attr:`height`."""
+        warn_renamed("Environment.height_m", "Environment.height")
+        return self.height
+
+    @property
+    def gravity(self) -> float:
+        """Deprecated name of :attr:`g`."""
+        warn_renamed("Environment.gravity", "Environment.g")
+        return self.g
 
     @property
     def specific_force_enu(self) -> FloatArray:
         """Specific force at rest in ENU, (3,) m/s^2: ``[0, 0, g]``."""
-        return np.array([0.0, 0.0, self.gravity])
+        return np.array([0.0, 0.0, self.g])
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict with units."""
         return {
             "frame": "ENU (x east, y north, z up); orientations take body to ENU",
-            "latitude_deg": self.latitude_deg,
-            "height_m": self.height_m,
-            "gravity_m_s2": self.gravity,
+            # the truth file's keys (format version 1) keep their units in the name
+            "latitude_deg": self.latitude,
+            "height_m": self.height,
+            "gravity_m_s2": self.g,
             "earth_rate_enu_rad_s": self.earth_rate_enu.tolist(),
         }
 
@@ -361,14 +383,16 @@ def _check_truth(truth: ImuTruth) -> None:
 # Scenarios -------------------------------------------------------------------
 
 
+@renamed_keywords(latitude_deg="latitude", height_m="height")
 def tumble(
     truth: ImuTruth,
     positions: int | Rotation = 6,
     *,
     duration_s: float = 2.0,
     rate_hz: float = DEFAULT_RATE_HZ,
-    latitude_deg: float = DEFAULT_LATITUDE_DEG,
-    height_m: float = 0.0,
+    latitude: float = DEFAULT_LATITUDE_DEG,
+    height: float = 0.0,
+    g: float | None = None,
     seed: int = 0,
 ) -> TumbleResult:
     """Static multi-position (tumble) test at known orientations.
@@ -386,8 +410,12 @@ def tumble(
         Time at each position, s.
     rate_hz
         Sample rate, Hz.
-    latitude_deg, height_m
-        Site (gravity and Earth rate).
+    latitude, height
+        Site: latitude (deg; Earth rate, and normal gravity unless ``g`` is
+        given) and ellipsoidal height (m). ``latitude_deg`` and ``height_m`` are
+        their deprecated names.
+    g
+        Local gravity, m/s^2 (default: WGS-84 normal gravity at the site).
     seed
         Seed of the random orientations and of the noise.
 
@@ -412,7 +440,7 @@ def tumble(
             f"positions must be 6, 12, 24, a count N of random orientations or a "
             f"scipy Rotation; got {positions!r}"
         )
-    env = Environment.at(latitude_deg, height_m)
+    env = Environment.at(latitude, height, g)
     p = len(orient)
     inv = orient.inv()
     f = inv.apply(env.specific_force_enu).reshape(p, 3)
@@ -448,6 +476,7 @@ DEFAULT_TABLE_RATES_RAD_S = tuple(math.radians(r) for r in (-200.0, -50.0, 50.0,
 large enough for scale factors, two magnitudes to expose nonlinearity)."""
 
 
+@renamed_keywords(latitude_deg="latitude", height_m="height")
 def rate_table(
     truth: ImuTruth,
     rates_rad_s: Any = DEFAULT_TABLE_RATES_RAD_S,
@@ -455,8 +484,9 @@ def rate_table(
     *,
     duration_s: float = 5.0,
     rate_hz: float = DEFAULT_RATE_HZ,
-    latitude_deg: float = DEFAULT_LATITUDE_DEG,
-    height_m: float = 0.0,
+    latitude: float = DEFAULT_LATITUDE_DEG,
+    height: float = 0.0,
+    g: float | None = None,
     seed: int = 0,
 ) -> RateTableResult:
     """Rate-table run: for each body axis mounted up along the vertical table
@@ -477,7 +507,7 @@ def rate_table(
         (A, 3) body unit vectors to mount up, default +x, +y, +z.
     duration_s
         Time at each (axis, rate) segment, s.
-    rate_hz, latitude_deg, height_m, seed
+    rate_hz, latitude, height, g, seed
         As in :func:`tumble`.
 
     Returns
@@ -507,7 +537,7 @@ def rate_table(
     norms = np.linalg.norm(ax, axis=1)
     if np.any(np.abs(norms - 1.0) > 1e-9):
         raise ValueError("axes must be unit vectors (normalise them)")
-    env = Environment.at(latitude_deg, height_m)
+    env = Environment.at(latitude, height, g)
     seg_axes = np.repeat(ax, rates.size, axis=0)
     seg_rates = np.tile(rates, ax.shape[0])
     s = seg_rates.size
@@ -548,6 +578,7 @@ def rate_table(
     )
 
 
+@renamed_keywords(latitude_deg="latitude", height_m="height")
 def handheld(
     truth: ImuTruth,
     poses: int | Rotation = 12,
@@ -556,8 +587,9 @@ def handheld(
     rest_s: float = 3.0,
     rotation_s: float = 2.0,
     rate_hz: float = DEFAULT_RATE_HZ,
-    latitude_deg: float = DEFAULT_LATITUDE_DEG,
-    height_m: float = 0.0,
+    latitude: float = DEFAULT_LATITUDE_DEG,
+    height: float = 0.0,
+    g: float | None = None,
     seed: int = 0,
 ) -> HandheldResult:
     """Hand-held calibration session: an initial rest, then rests in many poses
@@ -580,7 +612,7 @@ def handheld(
         all rest orientations, initial one first.
     initial_rest_s, rest_s, rotation_s
         Durations of the initial rest, of every later rest, of every rotation, s.
-    rate_hz, latitude_deg, height_m, seed
+    rate_hz, latitude, height, g, seed
         As in :func:`tumble`.
 
     Returns
@@ -603,7 +635,7 @@ def handheld(
         orient = Rotation.concatenate([first, _orient.spread(int(poses), geo)])
     else:
         raise ValueError(f"poses must be a number of poses or a scipy Rotation; got {poses!r}")
-    env = Environment.at(latitude_deg, height_m)
+    env = Environment.at(latitude, height, g)
     r_count = len(orient)
     lengths = [n0] + [n_rest] * (r_count - 1)
     k = n0 + (r_count - 1) * (n_rot + n_rest)

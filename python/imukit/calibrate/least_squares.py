@@ -1,4 +1,4 @@
-"""Least-squares calibration from known inputs (MODEL.md section 3).
+"""Least-squares calibration from known inputs (docs/model.md, "Least squares").
 
 For K pairs (z_in,k known, z_out,k measured) each sensor i solves
 

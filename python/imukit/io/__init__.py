@@ -7,12 +7,19 @@ stores them (``imucal``), ROS 1/2 bags (``rosbag``, optional extra ``ros``) and
 PX4 ULog (``ulog``, optional extra ``px4``). :func:`iter_chunks` streams any of them
 in bounded memory; :class:`CsvWriter` / :func:`write_csv` write CSV with units in
 the header.
+
+Beside the recordings: known-input tables, :func:`read_pairs` / :func:`write_pairs`
+(``in_x,in_y,in_z,out_1..out_N[,condition]``, for ``imukit calibrate pairs``) and
+:func:`read_plan` (``in_x,in_y,in_z[,samples]``, for ``imukit plan``); and
+:func:`read_field_recording` (``t,ax,ay,az[,gx,gy,gz]`` or any format above, for
+the field calibration).
 """
 
 from __future__ import annotations
 
-from imukit.io.csv import CsvWriter, write_csv
+from imukit.io.csv import CsvWriter, Pairs, Plan, read_pairs, read_plan, write_csv, write_pairs
 from imukit.io.errors import ReadError
+from imukit.io.field import FieldRecording, read_field_recording
 from imukit.io.recording import Recording
 from imukit.io.streaming import DEFAULT_CHUNK_ROWS, FORMATS, detect_format, iter_chunks, read
 
@@ -20,10 +27,17 @@ __all__ = [
     "DEFAULT_CHUNK_ROWS",
     "FORMATS",
     "CsvWriter",
+    "FieldRecording",
+    "Pairs",
+    "Plan",
     "ReadError",
     "Recording",
     "detect_format",
     "iter_chunks",
     "read",
+    "read_field_recording",
+    "read_pairs",
+    "read_plan",
     "write_csv",
+    "write_pairs",
 ]

@@ -58,8 +58,8 @@ def test_rotation_matrices_and_euler_angles() -> None:
 
 
 def test_local_gravity_uses_wgs84_normal_gravity() -> None:
-    assert c.local_gravity(latitude_deg=48.1, height_m=520.0) == normal_gravity(48.1, 520.0)
-    f = c.static_positions(["+z up"], latitude_deg=0.0)
+    assert c.local_gravity(latitude=48.1, height=520.0) == normal_gravity(48.1, 520.0)
+    f = c.static_positions(["+z up"], latitude=0.0)
     assert f[0, 2] == pytest.approx(9.7803253359, abs=1e-10)
     assert c.local_gravity(9.81) == 9.81
     with pytest.raises(ValueError, match="g units"):
@@ -71,14 +71,14 @@ def test_local_gravity_uses_wgs84_normal_gravity() -> None:
 
 def test_earth_rate_in_static_positions() -> None:
     lat = 48.0
-    w = c.earth_rate_static(["+z up"] * 4, latitude_deg=lat, heading_deg=[0, 90, 180, 270])
+    w = c.earth_rate_static(["+z up"] * 4, latitude=lat, heading_deg=[0, 90, 180, 270])
     assert np.allclose(np.linalg.norm(w, axis=1), EARTH_RATE)
     # The vertical component is the same at every heading; horizontal turns clockwise.
     assert np.allclose(w[:, 2], EARTH_RATE * math.sin(math.radians(lat)))
     north = EARTH_RATE * math.cos(math.radians(lat))
     assert np.allclose(w[:, :2], [[0, north], [-north, 0], [0, -north], [north, 0]], atol=1e-18)
     # Pointing x up senses the vertical component on x.
-    wx = c.earth_rate_static("+x up", latitude_deg=lat)[0]
+    wx = c.earth_rate_static("+x up", latitude=lat)[0]
     assert wx[0] == pytest.approx(EARTH_RATE * math.sin(math.radians(lat)))
 
 
@@ -89,7 +89,7 @@ def test_rate_table_and_unit_check() -> None:
     assert wd[0, 0] == pytest.approx(math.pi / 2)
     with pytest.raises(ValueError, match="deg/s"):
         c.rate_table("x", [100.0])
-    e = c.earth_rate_static("+z up", latitude_deg=45)[0]
+    e = c.earth_rate_static("+z up", latitude=45)[0]
     assert np.allclose(c.rate_table("z", [1.0], earth_rate=e), [[0, e[1], 1 + e[2]]])
 
 

@@ -52,7 +52,7 @@ def test_same_seed_same_run_other_seed_other_run() -> None:
 
 @pytest.mark.parametrize("positions", [6, 12, 24, 17])
 def test_ideal_tumble_gives_the_known_inputs_exactly(positions: int) -> None:
-    run = sim.tumble(ImuTruth.ideal(), positions, latitude_deg=LAT, height_m=H, seed=2)
+    run = sim.tumble(ImuTruth.ideal(), positions, latitude=LAT, height=H, seed=2)
     g = normal_gravity(LAT, H)
     mats = run.orientations.as_matrix()
     assert len(mats) == positions
@@ -69,7 +69,7 @@ def test_ideal_tumble_gives_the_known_inputs_exactly(positions: int) -> None:
 
 
 def test_ideal_handheld_rests_see_gravity_and_earth_rate() -> None:
-    run = sim.handheld(ImuTruth.ideal(), 6, latitude_deg=LAT, height_m=H, seed=1)
+    run = sim.handheld(ImuTruth.ideal(), 6, latitude=LAT, height=H, seed=1)
     g = normal_gravity(LAT, H)
     assert run.rests.shape == (7, 2) and run.rotations.shape == (6, 2)
     assert run.static.sum() == sum(b - a for a, b in run.rests)
@@ -117,7 +117,7 @@ def _integrate(run: sim.HandheldResult, j: int, earth_turn: bool = True) -> Rota
 
 def test_integrating_the_gyro_turns_one_rest_gravity_into_the_next() -> None:
     run = sim.handheld(ImuTruth.ideal(), 5, rate_hz=400.0, rotation_s=1.5, seed=11)
-    g = run.environment.gravity
+    g = run.environment.g
     assert np.all(np.linalg.norm(run.rotvecs, axis=1) > 0.3)  # real rotations
     for j in range(len(run.rotations)):
         r = _integrate(run, j)
@@ -144,7 +144,7 @@ def test_integrating_the_gyro_turns_one_rest_gravity_into_the_next() -> None:
 def test_ideal_rate_table_known_rates() -> None:
     rates = np.radians([-150.0, 30.0])
     axes = np.array([[0.0, 0.0, -1.0], [1.0, 0.0, 0.0]])
-    run = sim.rate_table(ImuTruth.ideal(), rates, axes, latitude_deg=LAT, duration_s=2.0)
+    run = sim.rate_table(ImuTruth.ideal(), rates, axes, latitude=LAT, duration_s=2.0)
     assert np.array_equal(run.table_rates, np.tile(rates, 2))
     g = normal_gravity(LAT, 0.0)
     w_ie = earth_rate_enu(LAT)
@@ -436,8 +436,8 @@ def test_bad_arguments_name_themselves() -> None:
         sim.handheld("mems")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="axes"):
         sim.rate_table(t, axes=[[1.0, 1.0, 0.0]])
-    with pytest.raises(ValueError, match="latitude_deg"):
-        sim.tumble(t, latitude_deg=100.0)
+    with pytest.raises(ValueError, match=r"latitude must be in \[-90, 90\] degrees"):
+        sim.tumble(t, latitude=100.0)
 
 
 def test_the_project_reader_understands_the_simulation_csv(tmp_path) -> None:
@@ -473,8 +473,8 @@ def test_ideal_session_is_exact_anywhere(lat: float, height: float, seed: int) -
         initial_rest_s=0.1,
         rest_s=0.1,
         rotation_s=0.2,
-        latitude_deg=lat,
-        height_m=height,
+        latitude=lat,
+        height=height,
         seed=seed,
     )
     g = normal_gravity(lat, height)

@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 from imukit._arrays import FloatArray, finite_scalar
+from imukit._renamed import renamed_keywords
 
 # WGS-84 defining and derived constants (NIMA TR8350.2).
 WGS84_A = 6378137.0
@@ -32,7 +33,15 @@ STANDARD_GRAVITY = 9.80665
 """Standard gravity g_n (the 'g' of 'g units'), m/s^2."""
 
 
-def normal_gravity(latitude_deg: float, height_m: float = 0.0) -> float:
+def _latitude(latitude: float) -> float:
+    lat = finite_scalar("latitude", latitude)
+    if abs(lat) > 90.0:
+        raise ValueError(f"latitude must be in [-90, 90] degrees; got {lat}")
+    return lat
+
+
+@renamed_keywords(latitude_deg="latitude", height_m="height")
+def normal_gravity(latitude: float, height: float = 0.0) -> float:
     """Magnitude of WGS-84 normal gravity, m/s^2.
 
     Somigliana's closed formula on the ellipsoid, with the second-order free-air
@@ -40,17 +49,15 @@ def normal_gravity(latitude_deg: float, height_m: float = 0.0) -> float:
 
     Parameters
     ----------
-    latitude_deg
+    latitude
         Geodetic latitude, degrees in [-90, 90].
-    height_m
+    height
         Height above the ellipsoid, m (|h| < 20 km: the series holds there).
     """
-    lat = finite_scalar("latitude_deg", latitude_deg)
-    h = finite_scalar("height_m", height_m)
-    if abs(lat) > 90.0:
-        raise ValueError(f"latitude_deg must be in [-90, 90]; got {lat}")
+    lat = _latitude(latitude)
+    h = finite_scalar("height", height)
     if abs(h) > 20_000.0:
-        raise ValueError(f"height_m must be within +/- 20 km of the ellipsoid; got {h}")
+        raise ValueError(f"height must be within +/- 20 km of the ellipsoid (m); got {h}")
     s2 = math.sin(math.radians(lat)) ** 2
     g0 = WGS84_GAMMA_E * (1.0 + WGS84_K * s2) / math.sqrt(1.0 - WGS84_E2 * s2)
     a = WGS84_A
@@ -59,7 +66,8 @@ def normal_gravity(latitude_deg: float, height_m: float = 0.0) -> float:
     )
 
 
-def earth_rate_enu(latitude_deg: float) -> FloatArray:
-    """Earth rotation rate in the local ENU frame, (3,) rad/s."""
-    lat = math.radians(finite_scalar("latitude_deg", latitude_deg))
+@renamed_keywords(latitude_deg="latitude")
+def earth_rate_enu(latitude: float) -> FloatArray:
+    """Earth rotation rate in the local ENU frame, (3,) rad/s, at ``latitude`` (degrees)."""
+    lat = math.radians(_latitude(latitude))
     return np.array([0.0, EARTH_RATE * math.cos(lat), EARTH_RATE * math.sin(lat)])

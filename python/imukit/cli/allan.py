@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import sys
+from collections.abc import Iterable
 from contextlib import AbstractContextManager
 from enum import StrEnum
 from pathlib import Path
@@ -33,6 +34,7 @@ from imukit.noise.allan import DEFAULT_MEMORY, ONE_SIGMA
 from imukit.noise.allan import Method as AllanMethod
 from imukit.noise.plot import plot_allan
 from imukit.noise.recording import AllanDataError, allan_recording
+from imukit.units import ACCEL_UNITS, GYRO_UNITS, TIME_UNITS
 
 
 class Taus(StrEnum):
@@ -58,6 +60,12 @@ class Uneven(StrEnum):
     refuse = "refuse"
     resample = "resample"
     ignore = "ignore"
+
+
+def _one_of(names: Iterable[str]) -> str:
+    """``"a, b or c"``."""
+    *head, last = names
+    return f"{', '.join(head)} or {last}" if head else last
 
 
 class _NoBar:
@@ -135,7 +143,7 @@ def allan_command(
         str | None,
         typer.Option(
             "--gyro-unit",
-            help="Unit of the gyroscope columns: rad/s or deg/s "
+            help=f"Unit of the gyroscope columns: {_one_of(GYRO_UNITS)} "
             "(default: the unit the file states, else rad/s).",
         ),
     ] = None,
@@ -143,7 +151,7 @@ def allan_command(
         str | None,
         typer.Option(
             "--accel-unit",
-            help="Unit of the accelerometer columns: m/s^2 or g "
+            help=f"Unit of the accelerometer columns: {_one_of(ACCEL_UNITS)} "
             "(default: the unit the file states, else m/s^2).",
         ),
     ] = None,
@@ -192,7 +200,7 @@ def allan_command(
         str | None,
         typer.Option(
             "--time-unit",
-            help="Unit of the time column: s, ms, us or ns (default: from its name or the "
+            help=f"Unit of the time column: {_one_of(TIME_UNITS)} (default: from its name or the "
             "file, else s; integer stamps by their step).",
         ),
     ] = None,
@@ -200,12 +208,13 @@ def allan_command(
     """Allan deviation of a static recording, fitted noise terms -> noise JSON."""
     if not recording.exists():
         fail(f"cannot read {recording}: no such file or folder", EXIT_USAGE)
-    if gyro_unit is not None and gyro_unit not in ("rad/s", "deg/s"):
-        fail(f"--gyro-unit must be rad/s or deg/s; got {gyro_unit!r}")
-    if accel_unit is not None and accel_unit not in ("m/s^2", "g"):
-        fail(f"--accel-unit must be m/s^2 or g; got {accel_unit!r}")
-    if time_unit is not None and time_unit not in ("s", "ms", "us", "ns"):
-        fail(f"--time-unit must be s, ms, us or ns; got {time_unit!r}")
+    for flag, given, known in (
+        ("--gyro-unit", gyro_unit, GYRO_UNITS),
+        ("--accel-unit", accel_unit, ACCEL_UNITS),
+        ("--time-unit", time_unit, TIME_UNITS),
+    ):
+        if given is not None and given not in known:
+            fail(f"{flag} must be {_one_of(known)}; got {given!r}")
     if method is Method.modified:
         fail(
             "--method modified: the noise terms are fitted to the Allan variance, which the "

@@ -1,0 +1,58 @@
+"""The field recording reader: the plain layout, integer stamps kept exact, other formats' notes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from imukit.io import read_field_recording
+
+
+def test_plain_layout_with_nanosecond_stamps(tmp_path: Path) -> None:
+    p = tmp_path / "r.csv"
+    t0 = 1_700_000_000_123_456_789  # beyond float64's 2^53: must be parsed as int64
+    rows = [f"{t0 + k * 10_000_000},0.1,-0.2,9.8,0.01,0.02,0.03" for k in range(5)]
+    p.write_text("# comment\nt,ax,ay,az,gx,gy,gz\n" + "\n".join(rows) + "\n")
+    rec = read_field_recording(p, time_unit="ns")
+    # offsets exact in int64, then one rounding of the scaling (float64 stamps of
+    # 1.7e18 ns would be off by up to 128 ns)
+    np.testing.assert_allclose(rec.t, np.arange(5) * 0.01, rtol=0, atol=1e-17)
+    np.testing.assert_array_equal(rec.accel, np.tile([0.1, -0.2, 9.8], (5, 1)))
+    assert rec.gyro is not None and rec.gyro.shape == (5, 3)
+    assert rec.notes == ()
+    rec = read_field_recording(p, rate=50.0)
+    np.testing.assert_allclose(rec.t, np.arange(5) / 50.0)
+
+
+def test_accelerometer_only_and_errors(tmp_path: Path) -> None:
+    p = tmp_path / "a.csv"
+    p.write_text("t,ax,ay,az\n0,0,0,9.8\n0.5,0,0,9.8\n")
+    rec = read_field_recording(p)
+    assert rec.gyro is None
+    np.testing.assert_array_equal(rec.t, [0.0, 0.5])
+    with pytest.raises(ValueError, match="time_unit must be one of s, ms, us, ns"):
+        read_field_recording(p, time_unit="h")
+    with pytest.raises(ValueError, match="positive sample rate"):
+        read_field_recording(p, rate=-1.0)
+    p.write_text("ax,ay,az\n0,0,9.8\n")
+    with pytest.raises(ValueError, match="no t column; pass --rate"):
+        read_field_recording(p)
+    with pytest.raises(ValueError, match="cannot read"):
+        read_field_recording(tmp_path / "missing.csv")
+
+
+def test_other_layouts_go_to_the_format_readers_with_their_notes(tmp_path: Path) -> None:
+    p = tmp_path / "other.csv"
+    n = 200
+    t = np.arange(n) / 100.0
+    acc = np.tile([0.0, 0.0, 1.0], (n, 1))  # g, not stated: the reader says what it guessed
+    gyr = np.zeros((n, 3))
+    with open(p, "w") as f:
+        f.write("time,acc_x,acc_y,acc_z,gyr_x,gyr_y,gyr_z\n")
+        np.savetxt(f, np.column_stack([t, acc, gyr]), delimiter=",")
+    rec = read_field_recording(p)
+    np.testing.assert_allclose(rec.t, t)
+    np.testing.assert_allclose(rec.accel[:, 2], 9.80665)
+    assert any("read as g" in note for note in rec.notes)

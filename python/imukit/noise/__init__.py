@@ -10,6 +10,8 @@
   :class:`SensorNoise` per sensor), :func:`to_calibration_block` (the noise
   block of the calibration file), :func:`to_kalibr` (the four noise fields of
   Kalibr's ``imu.yaml``; ``imukit export noise.json --to kalibr`` calls it);
+- :func:`allan_recording`: all of the above for a recording file, streamed in
+  chunks (what ``imukit allan`` runs);
 - :func:`plot_allan` (matplotlib, imported on use).
 """
 
@@ -36,18 +38,28 @@ from imukit.noise.noise_file import (
     to_kalibr,
 )
 from imukit.noise.plot import plot_allan
+from imukit.noise.recording import (
+    AllanDataError,
+    AllanInputError,
+    RecordingNoise,
+    allan_recording,
+)
 from imukit.noise.terms import NoiseTerms, SlopeReadoffs, fit, term_units
 
 __all__ = [
+    "AllanDataError",
+    "AllanInputError",
     "AllanResult",
     "AllanStream",
     "KalibrNoise",
     "NoiseFile",
     "NoiseFileError",
     "NoiseTerms",
+    "RecordingNoise",
     "SensorNoise",
     "SlopeReadoffs",
     "allan",
+    "allan_recording",
     "allan_stream",
     "averaging_factors",
     "edf",

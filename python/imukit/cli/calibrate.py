@@ -168,7 +168,7 @@ def pairs(
         str | None,
         typer.Option(
             "--input-unit",
-            help="Unit of in_x..in_z: m/s^2, g, mg, rad/s, deg/s, mrad/s (default SI of the "
+            help=f"Unit of in_x..in_z: {', '.join((*ACCEL_UNITS, *GYRO_UNITS))} (default SI of the "
             "kind); converted to SI.",
         ),
     ] = None,

@@ -215,10 +215,10 @@ def _held_out_rows(seeds: tuple[int, ...] = (1, 2, 3), s_g: float = 0.0) -> list
             # A MEMS g-sensitivity of about s_g (rad/s per m/s^2) per element.
             s_true = np.random.default_rng(seed).normal(0.0, s_g, (3, 3))
             gyro = gyro + run.true_accel @ s_true.T
-        g = run.environment.gravity
+        g = run.environment.g
         cut = int(0.6 * len(run.t))
         res = calibrate_field(
-            run.t[:cut], run.accel[:cut], gyro[:cut], g=g, latitude=run.environment.latitude_deg
+            run.t[:cut], run.accel[:cut], gyro[:cut], g=g, latitude=run.environment.latitude
         )
         peer = tedaldi_style(run.t[:cut], run.accel[:cut], gyro[:cut], res.statics, g)
         for cal, n_list, a_list in ((res.to_file(), ours_n, ours_a), (peer, peer_n, peer_a)):
@@ -256,7 +256,7 @@ def _held_out_rows(seeds: tuple[int, ...] = (1, 2, 3), s_g: float = 0.0) -> list
 def _counts_rows() -> list[dict[str, Any]]:
     """Raw counts, no unit hints: the peer's identity initial guess (about 7 minutes)."""
     run = _session(1, units="counts")
-    g = run.environment.gravity
+    g = run.environment.g
     cut = int(0.6 * len(run.t))
     res = calibrate_field(run.t[:cut], run.accel[:cut], run.gyro[:cut], g=g)
     peer = tedaldi_style(run.t[:cut], run.accel[:cut], run.gyro[:cut], res.statics, g)

@@ -26,10 +26,11 @@ def renamed_keywords(**old_to_new: str) -> Callable[[Callable[P, R]], Callable[P
                 if old in kwargs:
                     if new in kwargs:
                         raise TypeError(
-                            f"{fn.__name__}() got both {new}= and its old name {old}=; give {new}="
+                            f"{fn.__qualname__}() got both {new}= and its old name "
+                            f"{old}=; give {new}="
                         )
                     warnings.warn(
-                        f"{fn.__name__}({old}=...) is deprecated: the keyword is {new}= now",
+                        f"{fn.__qualname__}({old}=...) is deprecated: the keyword is {new}= now",
                         DeprecationWarning,
                         stacklevel=2,
                     )

@@ -97,17 +97,17 @@ LatOpt = Annotated[
     float | None,
     typer.Option(
         "--latitude",
-        help=f"Site latitude, deg (gravity, Earth rate) [default: {DEFAULT_LATITUDE_DEG:g}].",
+        help=f"Site latitude, deg (gravity, Earth rate); default {DEFAULT_LATITUDE_DEG:g}.",
     ),
 ]
 LatDegOpt = Annotated[float | None, typer.Option("--latitude-deg", hidden=True)]
 HeightOpt = Annotated[
-    float | None, typer.Option("--height", help="Site ellipsoidal height, m [default: 0].")
+    float | None, typer.Option("--height", help="Site ellipsoidal height, m; default 0.")
 ]
 HeightMOpt = Annotated[float | None, typer.Option("--height-m", hidden=True)]
 GOpt = Annotated[
     float | None,
-    typer.Option("--g", help="Local gravity, m/s^2 [default: normal gravity at --latitude]."),
+    typer.Option("--g", help="Local gravity, m/s^2; default normal gravity at --latitude."),
 ]
 
 

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from imukit._arrays import FloatArray, as_float_array, as_rows, finite_scalar
-from imukit._renamed import renamed_keywords
+from imukit._deprecation import renamed_keywords
 from imukit.calibrate.least_squares import design_covariance
 from imukit.calibrate.result import parameter_names
 from imukit.earth import STANDARD_GRAVITY, earth_rate_enu, normal_gravity

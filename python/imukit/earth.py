@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from imukit._arrays import FloatArray, finite_scalar
-from imukit._renamed import renamed_keywords
+from imukit._deprecation import renamed_keywords
 
 # WGS-84 defining and derived constants (NIMA TR8350.2).
 WGS84_A = 6378137.0

@@ -28,7 +28,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from imukit._arrays import FloatArray, as_float_array, finite_scalar
-from imukit._renamed import renamed_keywords, warn_renamed
+from imukit._deprecation import renamed_keywords, warn_renamed
 from imukit.earth import earth_rate_enu, normal_gravity
 from imukit.sim import orientations as _orient
 from imukit.sim.truth import TRUTH_FORMAT, TRUTH_VERSION, ImuTruth

@@ -31,6 +31,7 @@ COMMANDS: dict[str, tuple[str, ...]] = {
     "plan": ("plan",),
     "report": ("report",),
     "simulate": ("simulate",),
+    "store": ("store",),
     "validate": ("validate",),
 }
 """Top-level command -> the modules of this package that register it."""

@@ -1,0 +1,207 @@
+"""Calibration certificates: one self-contained HTML page per stored calibration.
+
+The page states the unit, the calibration's date, where and by whom, the
+model and its direction, every parameter with its standard uncertainty (and
+the expanded k = 2 uncertainty), the residual RMS and degrees of freedom of
+each sensor, the temperature range, and the SHA-256 of the calibration file
+and of the input data, so a customer can check the file they were handed.
+:func:`html_to_pdf` prints it through a headless Chromium when one is
+installed.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import subprocess
+import tempfile
+from collections.abc import Mapping
+from html import escape
+from pathlib import Path
+from typing import Any
+
+from imukit.store.history import parameters
+
+BROWSERS = ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
+
+_STYLE = """
+body { font-family: sans-serif; margin: 2em auto; max-width: 60em; color: #111; }
+h1 { font-size: 1.5em; } h2 { font-size: 1.15em; margin-top: 1.5em; }
+table { border-collapse: collapse; margin: 0.5em 0; }
+td, th { border: 1px solid #bbb; padding: 0.2em 0.6em; text-align: right; }
+th { background: #eee; } td.l, th.l { text-align: left; }
+code { font-size: 0.9em; word-break: break-all; }
+"""
+
+
+def _num(v: float, digits: int = 9) -> str:
+    return f"{v:.{digits}g}" if math.isfinite(v) else "unknown"
+
+
+def _row(cells: list[str], head: bool = False, left: int = 1) -> str:
+    tag = "th" if head else "td"
+    out = [
+        f"<{tag}{' class=l' if i < left else ''}>{escape(c)}</{tag}>" for i, c in enumerate(cells)
+    ]
+    return "<tr>" + "".join(out) + "</tr>"
+
+
+def _kelvin(k: float) -> str:
+    return f"{k:.2f} K ({k - 273.15:.2f} °C)"
+
+
+def certificate_html(entry: Any, data: Mapping[str, Any]) -> str:
+    """The certificate of the stored calibration ``entry`` (:class:`Entry`) with file JSON ``data``.
+
+    Returns
+    -------
+    str
+        A complete HTML document (UTF-8, no external resources).
+    """
+    facts = [
+        ("Unit (serial)", entry.serial),
+        ("Calibrated", entry.calibrated_at),
+        ("Calibration id", str(entry.id)),
+        ("Sensors", ", ".join(entry.kinds)),
+        ("Method", entry.method),
+        ("Station", entry.station or "-"),
+        ("Operator", entry.operator or "-"),
+        ("Note", entry.note or "-"),
+        (
+            "Temperature range",
+            "not stated"
+            if entry.temperature_k is None
+            else f"{_kelvin(entry.temperature_k[0])} to {_kelvin(entry.temperature_k[1])}",
+        ),
+        ("imukit version", entry.imukit_version),
+        ("Calibration file SHA-256", entry.file_sha256),
+        ("Input data SHA-256", entry.input_sha256 or "not recorded"),
+    ]
+    parts = [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        f"<title>Calibration certificate {escape(entry.serial)} #{entry.id}</title>",
+        f"<style>{_STYLE}</style></head><body>",
+        f"<h1>Calibration certificate: unit {escape(entry.serial)}</h1>",
+        "<table>",
+        *(_row([k, v], left=2) for k, v in facts),
+        "</table>",
+    ]
+    model = data.get("model", {})
+    parts += [
+        "<h2>Model</h2>",
+        f"<p><code>{escape(str(model.get('equation', '')))}</code> "
+        f"({escape(str(model.get('direction', '')))}). {escape(str(model.get('words', '')))}</p>",
+        f"<p>{escape(str(model.get('apply', '')))}</p>",
+    ]
+    params = parameters(data)
+    for kind in ("accelerometer", "gyroscope"):
+        block = data.get(kind)
+        if not isinstance(block, dict):
+            continue
+        unit_m = f"{block.get('output_unit', '')} per {block.get('input_unit', '')}"
+        parts += [
+            f"<h2>{kind.capitalize()}</h2>",
+            f"<p>M in {escape(unit_m)}; b in {escape(str(block.get('output_unit', '')))}; "
+            f"frame {escape(str(block.get('frame', '')))}. Uncertainties are standard "
+            "(k = 1); the expanded uncertainty is k = 2 (about 95 %).</p>",
+            "<table>",
+            _row(["parameter", "value", "standard uncertainty", "expanded (k = 2)"], head=True),
+        ]
+        for name, (v, s) in params.items():
+            if name.startswith(f"{kind}."):
+                parts.append(_row([name.split(".", 1)[1], _num(v), _num(s, 3), _num(2 * s, 3)]))
+        parts.append("</table>")
+        q = block.get("quality", {})
+        rms = q.get("residual_rms") or []
+        parts += [
+            "<table>",
+            _row(["sensor", "residual RMS", "noise sigma", "dof", "rows fitted"], head=True),
+        ]
+        sig = block.get("sigma") or []
+        for i, r in enumerate(rms):
+            parts.append(
+                _row(
+                    [
+                        str(i + 1),
+                        _num(float(r), 4),
+                        _num(float(sig[i]), 4) if i < len(sig) else "unknown",
+                        str(q.get("dof", "")),
+                        str(q.get("n_rows", "")),
+                    ]
+                )
+            )
+        parts.append("</table>")
+        cond = q.get("condition_number")
+        if cond is not None:
+            parts.append(f"<p>Condition number of the design: {_num(float(cond), 4)}.</p>")
+    gs = {k: v for k, v in params.items() if k.startswith("gyroscope_g_sensitivity.")}
+    if gs:
+        parts += [
+            "<h2>Gyroscope g-sensitivity</h2>",
+            "<table>",
+            _row(["parameter", "value", "standard uncertainty"], head=True),
+            *(_row([k.split(".", 1)[1], _num(v), _num(s, 3)]) for k, (v, s) in gs.items()),
+            "</table>",
+        ]
+    parts += [
+        "<p>The calibration file with the SHA-256 above holds the full covariance of the "
+        "parameters, the residuals and the provenance.</p>",
+        "</body></html>",
+    ]
+    return "\n".join(parts) + "\n"
+
+
+def find_browser() -> str | None:
+    """The path of a headless-capable Chromium/Chrome, or None."""
+    for name in BROWSERS:
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+def html_to_pdf(html: str, pdf: Path, *, browser: str | None = None, timeout: float = 120) -> None:
+    """Print ``html`` to the PDF file ``pdf`` with headless Chromium (atomic: temp then rename).
+
+    Raises
+    ------
+    FileNotFoundError
+        No browser is installed.
+    RuntimeError
+        The browser failed or wrote nothing.
+    """
+    exe = browser or find_browser()
+    if exe is None:
+        raise FileNotFoundError(
+            "no Chromium found for --pdf (install chromium, e.g. apt-get install chromium); "
+            "the HTML certificate needs no browser"
+        )
+    pdf = Path(pdf)
+    with tempfile.TemporaryDirectory(prefix="imukit-cert-") as tmp:
+        page = Path(tmp) / "certificate.html"
+        page.write_text(html, encoding="utf-8")
+        out = Path(tmp) / "certificate.pdf"
+        cmd = [
+            exe,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--no-pdf-header-footer",
+            f"--user-data-dir={tmp}/profile",
+            f"--print-to-pdf={out}",
+            page.as_uri(),
+        ]
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+        except subprocess.TimeoutExpired:
+            raise RuntimeError(f"{exe} did not print the PDF within {timeout:g} s") from None
+        if not out.exists() or out.stat().st_size == 0:
+            tail = (proc.stderr or proc.stdout).strip().splitlines()[-3:]
+            raise RuntimeError(f"{exe} wrote no PDF (exit {proc.returncode}): {' | '.join(tail)}")
+        tmp_target = pdf.with_name(f".{pdf.name}.tmp")
+        shutil.copyfile(out, tmp_target)
+        tmp_target.replace(pdf)
+
+
+__all__ = ["certificate_html", "find_browser", "html_to_pdf"]

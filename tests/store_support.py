@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import json
+import warnings
 from datetime import UTC, datetime, timedelta
 from typing import Any
 
@@ -43,7 +44,10 @@ def calibration(
     b = np.array([0.1, -0.2, 0.05])
     z_out = z_in @ m.T + b + rng.normal(scale=noise, size=z_in.shape)
     labels = [f"p{k}" for k in range(positions) for _ in range(samples)]
-    cal = least_squares(z_in, z_out, kind="accelerometer", condition=labels)
+    with warnings.catch_warnings():
+        # A chance lack-of-fit warning on one draw says nothing about the store.
+        warnings.simplefilter("ignore")
+        cal = least_squares(z_in, z_out, kind="accelerometer", condition=labels)
     data = ImuCalibration(accelerometer=cal).to_dict()
     data["accelerometer"]["provenance"]["time"] = iso(when)
     return ImuCalibration.from_dict(data)

@@ -24,6 +24,7 @@ if TYPE_CHECKING:
 COMMANDS: dict[str, tuple[str, ...]] = {
     "allan": ("allan",),
     "apply": ("apply",),
+    "batch": ("batch",),
     "budget": ("budget",),
     "calibrate": ("calibrate", "calibrate_field"),
     "demo": ("demo",),

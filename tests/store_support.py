@@ -80,3 +80,23 @@ def variants(base: dict[str, Any], count: int, *, tag: int = 0) -> list[str]:
         d["created"] = "2026-01-01T00:00:00Z"
         out.append(dumps(d) + "\n")
     return out
+
+
+def add_many(url: str, tag: int, count: int, shared: int = 0) -> list[int]:
+    """Open the store at ``url`` and add ``count`` distinct calibrations (and ``shared`` common).
+
+    Runs in a process of its own (the concurrency tests); returns the ids in order.
+    """
+    from imukit.calibration_file import ImuCalibration
+    from imukit.store import CalibrationStore
+
+    base = base_dict()
+    texts = variants(base, shared, tag=99) + variants(base, count, tag=tag + 1)
+    cals = [ImuCalibration.from_dict(json.loads(t)) for t in texts]
+    store = CalibrationStore(url)
+    try:
+        return [
+            store.add(c, serial=f"U{tag}" if k >= shared else "SHARED") for k, c in enumerate(cals)
+        ]
+    finally:
+        store.close()

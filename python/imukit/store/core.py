@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import random
 import re
 import time
 import warnings
@@ -58,7 +59,8 @@ class Entry:
 _ENTRY_COLUMNS = [c for c in T.c if c.name != "file_text"]
 _DURATION = re.compile(r"^\s*(\d+(?:\.\d*)?)\s*(s|min|h|d|w|y)\s*$")
 _UNIT_S = {"s": 1.0, "min": 60.0, "h": 3600.0, "d": 86400.0, "w": 7 * 86400.0, "y": 365.25 * 86400}
-LOCK_RETRIES = 5
+WRITE_WAIT_S = 120.0
+"""How long an add waits for other writers before it gives up."""
 
 
 def parse_duration(value: str | timedelta | float | None) -> timedelta | None:
@@ -206,16 +208,19 @@ class CalibrationStore:
                 f"the calibration file is of unit {rec.sensor_id!r}, not {serial!r}: "
                 "a calibration cannot be copied onto another unit"
             )
-        for attempt in range(LOCK_RETRIES):
+        # SQLite's own busy wait sleeps up to 100 ms at a time, a convoy when many
+        # processes write: it is kept short, and the waiting is done here with
+        # short random sleeps, up to WRITE_WAIT_S in all.
+        deadline = time.monotonic() + WRITE_WAIT_S
+        while True:
             try:
                 return self._insert(rec, serial, station, operator, note)
-            except IntegrityError:
-                continue  # a row seen conflicting then gone (cannot happen without deletes)
             except OperationalError as exc:
-                if "locked" not in str(exc).lower() or attempt == LOCK_RETRIES - 1:
-                    raise StoreError(f"cannot add to the store {self.url}: {exc.orig}") from None
-                time.sleep(0.05 * 2**attempt)
-        raise StoreError(f"cannot add to the store {self.url}: conflicting writers")
+                busy = "locked" in str(exc).lower() or "busy" in str(exc).lower()
+                if not busy or time.monotonic() > deadline:
+                    why = "other writers held it too long" if busy else str(exc.orig)
+                    raise StoreError(f"cannot add to the store {self.url}: {why}") from None
+                time.sleep(random.uniform(0.0005, 0.005))
 
     def _insert(
         self, rec: Record, serial: str, station: str | None, operator: str | None, note: str | None

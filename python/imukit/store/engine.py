@@ -28,8 +28,10 @@ from sqlalchemy.exc import ArgumentError, DBAPIError, OperationalError
 
 ENV_VAR = "IMUKIT_STORE"
 DEFAULT_FILE = "calibrations.sqlite"
-BUSY_TIMEOUT_S = 60.0
-"""How long a SQLite writer waits for the lock before giving up."""
+BUSY_TIMEOUT_S = 0.02
+"""SQLite's own wait for a lock (short: :meth:`CalibrationStore.add` retries past it)."""
+READ_TIMEOUT_S = 60.0
+"""How long opening or reading waits (a schema migration, a checkpoint)."""
 SQLITE_MAGIC = b"SQLite format 3\x00"
 MIGRATIONS = Path(__file__).resolve().parent / "migrations"
 
@@ -96,15 +98,17 @@ def _sqlite_events(engine: Engine) -> None:
         # Hand transaction control to SQLAlchemy's "begin" event below.
         dbapi_conn.isolation_level = None
         cur = dbapi_conn.cursor()
-        cur.execute(f"PRAGMA busy_timeout = {int(BUSY_TIMEOUT_S * 1000)}")
         cur.execute("PRAGMA journal_mode = WAL")
         cur.execute("PRAGMA synchronous = NORMAL")
         cur.close()
 
     @event.listens_for(engine, "begin")
     def _begin(conn: Any) -> None:
-        mode = "DEFERRED" if conn.get_execution_options().get("readonly") else "IMMEDIATE"
-        conn.exec_driver_sql(f"BEGIN {mode}")
+        opts = conn.get_execution_options()
+        patient = opts.get("readonly") or opts.get("patient")
+        wait = READ_TIMEOUT_S if patient else BUSY_TIMEOUT_S
+        conn.exec_driver_sql(f"PRAGMA busy_timeout = {int(wait * 1000)}")
+        conn.exec_driver_sql(f"BEGIN {'DEFERRED' if opts.get('readonly') else 'IMMEDIATE'}")
 
 
 def make_engine(url: URL) -> Engine:
@@ -113,7 +117,7 @@ def make_engine(url: URL) -> Engine:
         path = sqlite_path(url)
         if path is not None:
             _check_sqlite_file(path)
-        engine = create_engine(url, connect_args={"timeout": BUSY_TIMEOUT_S})
+        engine = create_engine(url, connect_args={"timeout": READ_TIMEOUT_S})
         _sqlite_events(engine)
         return engine
     try:
@@ -182,7 +186,7 @@ def open_schema(engine: Engine, url: URL) -> str:
     from alembic import command
 
     try:
-        with engine.begin() as conn:
+        with engine.connect().execution_options(patient=True) as conn, conn.begin():
             if url.get_backend_name() == "postgresql":
                 # Two processes opening a new store at once: one creates, the other waits.
                 conn.execute(text("SELECT pg_advisory_xact_lock(7130019)"))

@@ -192,6 +192,11 @@ class ImuCalibration:
         return _from_dict(data)
 
 
+_STRICT = json.JSONEncoder(allow_nan=False)
+"""``json.dumps(..., allow_nan=False)`` without building an encoder per call (the store
+writes thousands of files a second)."""
+
+
 def dumps(value: Any, indent: str = "") -> str:
     """JSON text with objects indented and every list of scalars on one line.
 
@@ -206,10 +211,10 @@ def dumps(value: Any, indent: str = "") -> str:
         return "{\n" + ",\n".join(items) + "\n" + indent + "}"
     if isinstance(value, list | tuple):
         if all(not isinstance(v, dict | list | tuple) for v in value):
-            return json.dumps(list(value), allow_nan=False)
+            return _STRICT.encode(list(value))
         inner = indent + "  "
         return "[\n" + ",\n".join(inner + dumps(v, inner) for v in value) + "\n" + indent + "]"
-    return json.dumps(value, allow_nan=False)
+    return _STRICT.encode(value)
 
 
 def write_text_atomic(path: str | PathLike[str], text: str) -> None:

@@ -248,7 +248,7 @@ class CalibrationStore:
         try:
             # One statement in one transaction: stored whole or not at all.
             with self._engine.begin() as conn:
-                key = conn.execute(T.insert().values(**values)).inserted_primary_key
+                key = conn.execute(T.insert(), values).inserted_primary_key
         except IntegrityError:
             # The same content is stored already (content_sha256 is unique): its id.
             stmt = select(T.c.id, T.c.serial).where(T.c.content_sha256 == rec.content_sha256)

@@ -116,7 +116,16 @@ def certificate_html(entry: Any, data: Mapping[str, Any]) -> str:
         rms = q.get("residual_rms") or []
         parts += [
             "<table>",
-            _row(["sensor", "residual RMS", "noise sigma", "dof", "rows fitted"], head=True),
+            _row(
+                [
+                    "sensor",
+                    f"residual RMS ({block.get('output_unit', '')})",
+                    f"noise sigma ({block.get('output_unit', '')})",
+                    "dof",
+                    "rows fitted",
+                ],
+                head=True,
+            ),
         ]
         sig = block.get("sigma") or []
         for i, r in enumerate(rms):

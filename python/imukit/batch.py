@@ -238,6 +238,11 @@ def _serial_of(path: Path, pattern: re.Pattern[str] | None) -> str | None:
     return m.group(1) if m.groups() else m.group(0)
 
 
+def _lost(task: Task, exc: BaseException) -> Outcome:
+    """The outcome of a task whose worker died (a crash, out of memory, a lost Dask worker)."""
+    return Outcome(task.path, None, f"the worker failed: {type(exc).__name__}: {exc}", (), 0.0)
+
+
 def _local(tasks: Sequence[Task], workers: int) -> Iterator[Outcome]:
     if workers == 1 or len(tasks) <= 1:
         for t in tasks:
@@ -247,10 +252,13 @@ def _local(tasks: Sequence[Task], workers: int) -> Iterator[Outcome]:
     os.environ.update({k: "1" for k in _SINGLE_THREAD})  # a process each, not threads too
     try:
         with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-            futures: list[Future[Outcome]] = [pool.submit(run_task, t) for t in tasks]
+            futures: dict[Future[Outcome], Task] = {pool.submit(run_task, t): t for t in tasks}
             try:
                 for fut in as_completed(futures):
-                    yield fut.result()
+                    try:
+                        yield fut.result()
+                    except Exception as exc:  # BrokenProcessPool: the others are reported too
+                        yield _lost(futures[fut], exc)
             except BaseException:
                 for fut in futures:
                     fut.cancel()
@@ -270,12 +278,16 @@ def _dask(tasks: Sequence[Task], address: str) -> Iterator[Outcome]:
         raise BatchError("--dask needs Dask distributed: pip install 'imukit[dask]'") from None
     try:
         client = distributed.Client(address, timeout=30)
-    except (OSError, TimeoutError) as exc:
+    except (OSError, TimeoutError, ValueError) as exc:
         raise BatchError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
     try:
         futures = client.map(run_task, list(tasks), pure=False)
+        by_key = {f.key: t for f, t in zip(futures, tasks, strict=True)}
         for fut in distributed.as_completed(futures):
-            yield fut.result()
+            try:
+                yield fut.result()
+            except Exception as exc:  # a worker lost: this file fails, the batch goes on
+                yield _lost(by_key[fut.key], exc)
     finally:
         client.close()
 
@@ -314,7 +326,8 @@ def calibrate_files(
         Local processes (1: this process).
     dask
         A Dask distributed scheduler address (``tcp://host:8786``): the files
-        are calibrated on its workers instead.
+        are calibrated on its workers instead (they read the files at the
+        same paths: a shared file system; imukit installed on every worker).
     options
         Protocol settings (``g``, ``latitude``, ``rate``, ``gyro_unit``, ``kind``...).
     progress

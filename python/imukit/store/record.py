@@ -104,7 +104,6 @@ def read_record(text: str, *, data: Mapping[str, Any] | None = None) -> Record:
     provs = [data[k]["provenance"] for k in kinds]
     times = [parse_time(str(p["time"])) for p in provs]
     first = min(range(len(times)), key=lambda i: times[i])
-    inputs = sorted({str(p.get("input_sha256", "")) for p in provs} - {""})
     methods = list(dict.fromkeys(str(p.get("method", "")) for p in provs))
     content = {k: v for k, v in data.items() if k != "created"}
     return Record(
@@ -114,7 +113,8 @@ def read_record(text: str, *, data: Mapping[str, Any] | None = None) -> Record:
         content_sha256=hashlib.sha256(
             json.dumps(content, sort_keys=True, separators=(",", ":")).encode("utf-8")
         ).hexdigest(),
-        input_sha256=inputs[0] if len(inputs) == 1 else ",".join(inputs)[:64],
+        # One recording gives both kinds; if they differ, the first kind's input names it.
+        input_sha256=str(provs[0].get("input_sha256", ""))[:64],
         calibrated_at=times[first].isoformat(timespec="seconds").replace("+00:00", "Z"),
         calibrated_at_s=times[first].timestamp(),
         has_accelerometer="accelerometer" in kinds,

@@ -15,6 +15,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import sqlite3
 import statistics
@@ -148,7 +149,8 @@ def _batch(tmp: Path, n: int = 200) -> list[dict[str, Any]]:
     )
     rows = [
         {
-            "figure": f"batch field, {n} sessions: 2 workers vs 1 (files identical: {same})",
+            "figure": f"batch field, {n} sessions: 2 workers vs 1 (identical: {same}; "
+            f"load {os.getloadavg()[0]:.1f})",
             "imukit": times[1] / times[2],
             "reference": times[1],
             "ratio": times[2],

@@ -238,6 +238,18 @@ def _serial_of(path: Path, pattern: re.Pattern[str] | None) -> str | None:
     return m.group(1) if m.groups() else m.group(0)
 
 
+def _context() -> Any:
+    """Worker processes forked from a server that imported imukit once (no thread of this
+    process is copied into them, and each worker starts without importing numpy again).
+    """
+    try:
+        ctx = get_context("forkserver")
+    except ValueError:  # no fork on this platform
+        return get_context("spawn")
+    ctx.set_forkserver_preload(["imukit.batch", "imukit.calibrate.field", "imukit.calibrate.turns"])
+    return ctx
+
+
 def _lost(task: Task, exc: BaseException) -> Outcome:
     """The outcome of a task whose worker died (a crash, out of memory, a lost Dask worker)."""
     return Outcome(task.path, None, f"the worker failed: {type(exc).__name__}: {exc}", (), 0.0)
@@ -251,7 +263,7 @@ def _local(tasks: Sequence[Task], workers: int) -> Iterator[Outcome]:
     saved = {k: os.environ.get(k) for k in _SINGLE_THREAD}
     os.environ.update({k: "1" for k in _SINGLE_THREAD})  # a process each, not threads too
     try:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=_context()) as pool:
             futures: dict[Future[Outcome], Task] = {pool.submit(run_task, t): t for t in tasks}
             try:
                 for fut in as_completed(futures):

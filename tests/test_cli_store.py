@@ -148,9 +148,18 @@ def test_bad_stores_exit_2_and_are_left_alone(tmp_path: Path) -> None:
     with sqlite3.connect(newer) as c:
         c.execute("UPDATE alembic_version SET version_num = 'zzzz'")
     c.close()
-    before = newer.read_bytes()
+    before = _dump(newer)
     code, _, err = run("store", "show", "X", "--store", str(newer))
-    assert code == 2 and "newer imukit" in err and newer.read_bytes() == before
+    assert code == 2 and "newer imukit" in err and _dump(newer) == before
+
+
+def _dump(path: Path) -> list[str]:
+    """The database's content as SQL (its bytes move when SQLite checkpoints its WAL)."""
+    c = sqlite3.connect(path)
+    try:
+        return list(c.iterdump())
+    finally:
+        c.close()
 
 
 def test_bad_calibration_file_exits_2(tmp_path: Path) -> None:

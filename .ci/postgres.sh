@@ -26,6 +26,12 @@ imukit_postgres_start() {
         # The server refuses to run as root: it runs as Debian's postgres user.
         chown postgres "$IMUKIT_PG_DIR" && chmod 0755 "$IMUKIT_PG_DIR" || return 1
         as=(runuser -u postgres --)
+        if ! "${as[@]}" test -w "$IMUKIT_PG_DIR"; then
+            # A temporary folder private to root: the postgres user needs one it can reach.
+            rm -rf "$IMUKIT_PG_DIR"
+            IMUKIT_PG_DIR=$(mktemp -d /tmp/imukit-pg.XXXXXX) || return 1
+            chown postgres "$IMUKIT_PG_DIR" && chmod 0755 "$IMUKIT_PG_DIR" || return 1
+        fi
     fi
     IMUKIT_PG_CTL=("${as[@]}" "$bin/pg_ctl" -D "$IMUKIT_PG_DIR/data")
     "${as[@]}" "$bin/initdb" -D "$IMUKIT_PG_DIR/data" -A trust -U postgres -E UTF8 \

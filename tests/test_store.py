@@ -178,3 +178,15 @@ def test_a_newer_schema_is_refused_untouched(tmp_path: Path, year: list[ImuCalib
 def test_bad_url_is_a_store_error() -> None:
     with pytest.raises(StoreError, match="cannot use the database"):
         CalibrationStore("nosuchdialect+x://")
+
+
+def test_temperature_range_is_kept_and_certified(store: CalibrationStore, tmp_path: Path) -> None:
+    d = base_dict()
+    d["temperature"] = {"range": [35.0, 15.0], "unit": "degC"}
+    f = tmp_path / "t.json"
+    f.write_text(dumps(d) + "\n")
+    i = store.add(f, serial="T1")
+    lo, hi = store.entry(i).temperature_k or (0.0, 0.0)
+    assert (lo, hi) == pytest.approx((288.15, 308.15), abs=1e-9)
+    assert "288.15 K (15.00 °C) to 308.15 K (35.00 °C)" in store.certificate(i)
+    assert store.text(i) == f.read_text()  # the block the store does not know is kept

@@ -24,6 +24,7 @@ if TYPE_CHECKING:
 COMMANDS: dict[str, tuple[str, ...]] = {
     "allan": ("allan",),
     "apply": ("apply",),
+    "batch": ("batch",),
     "budget": ("budget",),
     "calibrate": ("calibrate", "calibrate_field"),
     "demo": ("demo",),
@@ -31,6 +32,7 @@ COMMANDS: dict[str, tuple[str, ...]] = {
     "plan": ("plan",),
     "report": ("report",),
     "simulate": ("simulate",),
+    "store": ("store",),
     "validate": ("validate",),
 }
 """Top-level command -> the modules of this package that register it."""

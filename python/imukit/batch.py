@@ -129,11 +129,12 @@ def sha256_file(path: str | os.PathLike[str]) -> str:
 
 def _field(path: Path, options: Mapping[str, Any]) -> Any:
     from imukit.calibrate.field import calibrate_field, local_gravity
-    from imukit.cli.calibrate_field import read_recording
+    from imukit.io.field import read_field_recording
 
-    t, accel, gyro = read_recording(
+    rec = read_field_recording(
         path, rate=options.get("rate"), time_unit=options.get("time_unit", "s")
     )
+    t, accel, gyro = rec.t, rec.accel, rec.gyro
     g = local_gravity(options.get("g"), options.get("latitude"), options.get("height", 0.0))
     return calibrate_field(
         t,
@@ -163,11 +164,12 @@ def _pairs(path: Path, options: Mapping[str, Any]) -> Any:
     from imukit.calibrate.least_squares import least_squares
     from imukit.calibrate.result import DEFAULT_UNITS
     from imukit.calibration_file import ImuCalibration
-    from imukit.cli.calibrate import read_pairs
+    from imukit.io.csv import read_pairs
     from imukit.units import RAW_NORM, are_whole_numbers
 
     kind = options.get("kind", "accelerometer")
-    z_in, z_out, labels, _ = read_pairs(path)
+    pairs = read_pairs(path)
+    z_in, z_out, labels = pairs.z_in, pairs.z_out, pairs.condition
     out_unit = options.get("output_unit") or (
         "counts"
         if are_whole_numbers(z_out) and float(abs(z_out).max()) > RAW_NORM

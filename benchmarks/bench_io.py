@@ -44,7 +44,7 @@ def _setup(d: Path) -> tuple[Path, ImuCalibration]:
     ic = ImuCalibration(
         accelerometer=cal("accelerometer", m_a),
         gyroscope=cal("gyroscope", m_g),
-        gyro_g_sensitivity=GSensitivity(0.3 * rng.standard_normal((3, 3)), output_unit="counts"),
+        g_sensitivity=GSensitivity(0.3 * rng.standard_normal((3, 3)), output_unit="counts"),
     )
     a = np.round(rng.normal(0, 2000, (ROWS, 3)))
     g = np.round(rng.normal(0, 900, (ROWS, 3)))

@@ -52,7 +52,7 @@ def counts_setup(tmp_path: Path) -> tuple[Path, Path, np.ndarray, np.ndarray]:
     cal = ImuCalibration(
         accelerometer=_cal("accelerometer", m_a, b_a, "counts"),
         gyroscope=_cal("gyroscope", m_g, b_g, "counts"),
-        gyro_g_sensitivity=GSensitivity(s_g, output_unit="counts"),
+        g_sensitivity=GSensitivity(s_g, output_unit="counts"),
     )
     cal_path = tmp_path / "cal.json"
     cal.save(cal_path)

@@ -38,7 +38,7 @@ def test_calibrate_field_writes_a_loadable_file_with_s_g(session, tmp_path: Path
     assert "found 31 rests" in r.output and "counts" in r.output and "g-sensitivity" in r.output
     cal = imukit.load_calibration(out)
     assert cal.accelerometer is not None and cal.gyroscope is not None
-    assert cal.gyro_g_sensitivity is not None
+    assert cal.g_sensitivity is not None
     assert "unobservable" in cal.body_frame["note"]
     assert cal.accelerometer.M[0, 1] == 0.0 and cal.accelerometer.output_unit == "counts"
 
@@ -48,7 +48,7 @@ def test_no_g_sensitivity_flag(session, tmp_path: Path) -> None:
     out = tmp_path / "cal.json"
     r = runner.invoke(app, ["calibrate", "field", str(csv), "-o", str(out), "--no-g-sensitivity"])
     assert r.exit_code == 0, r.output
-    assert imukit.load_calibration(out).gyro_g_sensitivity is None
+    assert imukit.load_calibration(out).g_sensitivity is None
 
 
 def test_held_out_validation(session, tmp_path: Path) -> None:

@@ -71,7 +71,7 @@ def test_c_header_matches_python(tmp_path: Path, n_gyro: int) -> None:
     cal = ImuCalibration(
         accelerometer=_cal("accelerometer", m_a, b_a),
         gyroscope=_cal("gyroscope", m_g, b_g),
-        gyro_g_sensitivity=GSensitivity(s_g, output_unit="counts"),
+        g_sensitivity=GSensitivity(s_g, output_unit="counts"),
     )
     (tmp_path / "imukit_cal.h").write_text(export(cal, "c").files[""])
     (tmp_path / "main.c").write_text(DRIVER)

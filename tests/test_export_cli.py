@@ -38,7 +38,7 @@ def cal_path(tmp_path: Path) -> Path:
     ImuCalibration(
         accelerometer=cal("accelerometer"),
         gyroscope=cal("gyroscope"),
-        gyro_g_sensitivity=GSensitivity(1e-3 * rng.standard_normal((3, 3))),
+        g_sensitivity=GSensitivity(1e-3 * rng.standard_normal((3, 3))),
     ).save(p)
     return p
 
@@ -79,7 +79,7 @@ def test_imucal_import_round_trip(cal_path: Path, tmp_path: Path) -> None:
     for kind in ("accelerometer", "gyroscope"):
         np.testing.assert_allclose(b[kind].M, a[kind].M, rtol=0, atol=1e-15)
         np.testing.assert_array_equal(b[kind].b, a[kind].b)
-    assert b.gyro_g_sensitivity is not None
+    assert b.g_sensitivity is not None
 
 
 def test_bad_inputs_exit_2(cal_path: Path, tmp_path: Path) -> None:

@@ -39,7 +39,7 @@ def si_cal() -> ImuCalibration:
     return ImuCalibration(
         accelerometer=_cal("accelerometer", m_a, rng.normal(0, 0.1, 3)),
         gyroscope=_cal("gyroscope", m_g, rng.normal(0, 0.01, 3)),
-        gyro_g_sensitivity=GSensitivity(1e-3 * rng.standard_normal((3, 3))),
+        g_sensitivity=GSensitivity(1e-3 * rng.standard_normal((3, 3))),
         noise={
             "accelerometer": {"noise_density": [1e-3, 2e-3, 1.5e-3], "random_walk": 3e-4},
             "gyroscope": {"noise_density": 1e-4, "random_walk": [2e-5, 1e-5, 1e-5]},
@@ -67,7 +67,7 @@ def test_kalibr_maps_back_exactly(si_cal: ImuCalibration) -> None:
     r_a = np.linalg.solve(m_a, si_cal["accelerometer"].M)
     np.testing.assert_allclose(r_a @ r_a.T, np.eye(3), atol=1e-12)
     np.testing.assert_allclose(m_w @ c @ r_a, si_cal["gyroscope"].M, atol=1e-13)
-    np.testing.assert_allclose(a @ r_a, si_cal.gyro_g_sensitivity.S, atol=1e-15)
+    np.testing.assert_allclose(a @ r_a, si_cal.g_sensitivity.S, atol=1e-15)
     assert any("bias dropped" in w for w in ex.warnings)
 
 
@@ -89,7 +89,7 @@ def test_openvins_parses_with_opencv_and_maps_back(si_cal: ImuCalibration, tmp_p
     fs.release()
     np.testing.assert_allclose(ta @ ra, si_cal["accelerometer"].M, atol=1e-14)
     np.testing.assert_allclose(tw @ rg, si_cal["gyroscope"].M, atol=1e-14)
-    np.testing.assert_allclose(tg, si_cal.gyro_g_sensitivity.S, atol=0)
+    np.testing.assert_allclose(tg, si_cal.g_sensitivity.S, atol=0)
     assert np.allclose(np.triu(ta, 1), 0) and np.allclose(np.linalg.det(ra), 1.0)
 
 
@@ -150,7 +150,7 @@ def test_imucal_round_trip_without_the_package(si_cal: ImuCalibration, tmp_path:
     for kind in ("accelerometer", "gyroscope"):
         np.testing.assert_allclose(back[kind].M, si_cal[kind].M, rtol=0, atol=1e-15)
         np.testing.assert_array_equal(back[kind].b, si_cal[kind].b)
-    np.testing.assert_array_equal(back.gyro_g_sensitivity.S, si_cal.gyro_g_sensitivity.S)
+    np.testing.assert_array_equal(back.g_sensitivity.S, si_cal.g_sensitivity.S)
     with pytest.raises(ValueError, match="cal_type"):
         bad = tmp_path / "bad.json"
         bad.write_text(json.dumps({"K_a": 1}))
@@ -173,7 +173,7 @@ def test_imucal_package_calibrates_exactly_as_imukit(
     gyr = rng.normal(0, 1, (300, 3))
     a_i, g_i = info.calibrate(acc, gyr, acc_unit="m/s^2", gyr_unit="rad/s")
     a_k = si_cal["accelerometer"].compensate(acc)
-    g_k = si_cal["gyroscope"].compensate(gyr - a_k @ si_cal.gyro_g_sensitivity.S.T)
+    g_k = si_cal["gyroscope"].compensate(gyr - a_k @ si_cal.g_sensitivity.S.T)
     np.testing.assert_allclose(a_i, a_k, rtol=0, atol=1e-12)
     np.testing.assert_allclose(g_i, g_k, rtol=0, atol=1e-12)
 

@@ -135,14 +135,14 @@ def test_simulated_sessions_errors_within_cramer_rao_and_reported_std() -> None:
         truth = white_only(sim.ImuTruth.mems(seed=seed))
         run = sim.handheld(truth, 24, seed=seed + 200)
         res = calibrate_field(run.t, run.accel, latitude=45.0)
-        cal = res.accelerometer.calibration
+        cal = res.accelerometer
         m_true = truth.accelerometer.model.cluster.M
         b_true = truth.accelerometer.model.cluster.b
         lower, _ = convention_frame(m_true)
         true_theta = np.column_stack([lower, b_true]).ravel()[FREE]
         err = cal.theta[FREE] - true_theta
         z.append(err / cal.std[FREE])
-        assert res.accelerometer.g == pytest.approx(normal_gravity(45.0, 0.0))
+        assert res.accelerometer_fit.g == pytest.approx(normal_gravity(45.0, 0.0))
         # The Cramer-Rao bound of the orientation-free model at the truth, from the
         # simulated rests' true directions and the noise of their means.
         u = np.array([run.true_accel[s:e].mean(axis=0) for s, e in res.statics.intervals])
@@ -160,7 +160,9 @@ def test_simulated_sessions_errors_within_cramer_rao_and_reported_std() -> None:
         )
         crb = np.sqrt(
             np.diag(
-                fisher_at(lower, b_true, u, res.accelerometer.g, cov[None] / counts[:, None, None])
+                fisher_at(
+                    lower, b_true, u, res.accelerometer_fit.g, cov[None] / counts[:, None, None]
+                )
             )
         )
         crb_ratio.append(err / crb)
@@ -176,11 +178,11 @@ def test_counts_session_reports_the_unit_and_g_from_latitude() -> None:
     truth = sim.ImuTruth.mems(seed=4, units="counts")
     run = sim.handheld(truth, 20, seed=4)
     res = calibrate_field(run.t, run.accel, latitude=52.0, height=100.0)
-    assert res.accelerometer.raw_unit == "counts"
-    assert "LSB/g" in res.accelerometer.unit_message
-    lsb_per_g = res.accelerometer.calibration.M[0, 0] * STANDARD_GRAVITY
+    assert res.accelerometer_fit.raw_unit == "counts"
+    assert "LSB/g" in res.accelerometer_fit.unit_message
+    lsb_per_g = res.accelerometer.M[0, 0] * STANDARD_GRAVITY
     assert lsb_per_g == pytest.approx(2048, rel=0.05)
-    info = res.accelerometer.calibration.provenance.method_info
+    info = res.accelerometer.provenance.method_info
     assert "unobservable" in info and "3 rotations" in info["unobservable"]
 
 

@@ -30,7 +30,7 @@ def test_monte_carlo_spread_matches_reported_std_and_cramer_rao() -> None:
     for seed in range(40):
         run = _session(seed)
         res = calibrate_field(run.t, run.accel, run.gyro, latitude=90.0, gyro_unit="rad/s")
-        gy = res.gyroscope
+        gy = res.gyroscope_fit
         assert gy is not None and gy.g_sensitivity is not None and gy.g_sensitivity.std is not None
         cal = gy.calibration
         zm.append(((cal.M - _true_gyro_in_field_frame(run)) / cal.std_M).ravel())
@@ -46,7 +46,7 @@ def test_earth_rate_at_mid_latitude_still_within_the_reported_std() -> None:
     z = []
     for seed in range(10):
         run = _session(seed, lat=45.0)
-        cal = calibrate_field(run.t, run.accel, run.gyro, latitude=45.0).gyroscope.calibration
+        cal = calibrate_field(run.t, run.accel, run.gyro, latitude=45.0).gyroscope
         z.append(((cal.M - _true_gyro_in_field_frame(run)) / cal.std_M).ravel())
     assert float(np.sqrt(np.mean(np.square(z)))) < 1.5
 
@@ -58,62 +58,58 @@ def test_g_sensitivity_is_estimated_applied_and_can_be_turned_off() -> None:
     )  # rad/s per m/s^2
     gyro = run.gyro + run.true_accel @ s_true.T
     res = calibrate_field(run.t, run.accel, gyro, latitude=90.0, gyro_unit="rad/s")
-    gs = res.gyroscope.g_sensitivity
+    gs = res.g_sensitivity
     assert gs is not None and gs.std is not None
     # S_g is in the accelerometer's (convention) frame: S_field = S_true Q^T.
     _, q = convention_frame(run.truth.accelerometer.model.cluster.M)
     err = (gs.S - s_true @ q.T) / gs.std
     assert np.max(np.abs(err)) < 4.0
-    assert "S_g estimated" in res.gyroscope.g_sensitivity_message
+    assert "S_g estimated" in res.gyroscope_fit.g_sensitivity_message
     off = calibrate_field(
         run.t, run.accel, gyro, latitude=90.0, gyro_unit="rad/s", g_sensitivity=False
     )
-    assert (
-        off.gyroscope.g_sensitivity is None and "turned off" in off.gyroscope.g_sensitivity_message
-    )
+    assert off.g_sensitivity is None and "turned off" in off.gyroscope_fit.g_sensitivity_message
     # Ignoring a real S_g of this size biases the rotation fit: the residuals grow.
-    rms_on = np.sqrt(np.mean(res.gyroscope.motion_residuals**2))
-    rms_off = np.sqrt(np.mean(off.gyroscope.motion_residuals**2))
+    rms_on = np.sqrt(np.mean(res.gyroscope_fit.motion_residuals**2))
+    rms_off = np.sqrt(np.mean(off.gyroscope_fit.motion_residuals**2))
     assert rms_off > 1.5 * rms_on
     # Compensation applies S_g: rest rates come back to the (vertical) Earth rate.
-    a = res.accelerometer.specific_force(run.accel)
-    w = res.gyroscope.rate(gyro, a)
-    u = res.accelerometer.directions
+    a = res.accelerometer_fit.specific_force(run.accel)
+    w = res.gyroscope_fit.rate(gyro, a)
+    u = res.accelerometer_fit.directions
     rest_w = np.array([w[s:e].mean(axis=0) for s, e in run.rests])
     off_rest = rest_w - 7.292115e-5 * u  # at the pole the Earth rate is straight up
     noise = 6.2e-4 / np.sqrt(300)  # per-sample rate noise over a 3 s rest, per axis
     assert np.sqrt(np.mean(np.sum(off_rest**2, axis=1))) < 3 * np.sqrt(3) * noise
-    raw_rest = (
-        np.array([gyro[s:e].mean(axis=0) for s, e in run.rests]) - res.gyroscope.calibration.b
-    )
+    raw_rest = np.array([gyro[s:e].mean(axis=0) for s, e in run.rests]) - res.gyroscope.b
     assert np.sqrt(np.mean(np.sum(raw_rest**2, axis=1))) > 10 * np.sqrt(3) * noise
 
 
 def test_raw_counts_without_a_unit_are_found_and_named() -> None:
     run = _session(3, units="counts")
     res = calibrate_field(run.t, run.accel, run.gyro)
-    gy = res.gyroscope
+    gy = res.gyroscope_fit
     assert gy.raw_unit == "counts" and "LSB/(deg/s)" in gy.unit_message
     lsb_per_dps = gy.calibration.M[0, 0] * math.pi / 180.0
     assert lsb_per_dps == pytest.approx(16.4, rel=0.05)
-    assert res.accelerometer.raw_unit == "counts"
+    assert res.accelerometer_fit.raw_unit == "counts"
 
 
 def test_a_wrong_unit_is_flagged() -> None:
     run = _session(4)
     res = calibrate_field(run.t, run.accel, run.gyro, gyro_unit="deg/s")
-    assert "looks like rad/s" in res.gyroscope.unit_message
-    np.testing.assert_allclose(np.diag(res.gyroscope.calibration.M), 1.0, atol=0.05)
+    assert "looks like rad/s" in res.gyroscope_fit.unit_message
+    np.testing.assert_allclose(np.diag(res.gyroscope.M), 1.0, atol=0.05)
 
 
 def test_validation_rotations_use_the_same_exact_integrator() -> None:
     # A calibrated rate integrated by rotations_over turns u_k into u_{k+1} to the residual level.
     run = _session(5)
     res = calibrate_field(run.t, run.accel, run.gyro, latitude=90.0, gyro_unit="rad/s")
-    gy = res.gyroscope
-    w = gy.rate(run.gyro, res.accelerometer.specific_force(run.accel))
+    gy = res.gyroscope_fit
+    w = gy.rate(run.gyro, res.accelerometer_fit.specific_force(run.accel))
     rots = _core.rotations_over(run.t, w, gy.spans)
-    u = res.accelerometer.directions
+    u = res.accelerometer_fit.directions
     pred = np.einsum("kji,kj->ki", rots, u[:-1])
     ang = np.arccos(np.clip(np.sum(pred * u[1:], axis=1), -1, 1))
     assert np.sqrt(np.mean(ang**2)) < 3 * np.sqrt(np.mean(gy.motion_residuals**2)) + 1e-4
@@ -145,11 +141,11 @@ def test_diagnostics_name_the_missing_turn_and_the_remedy() -> None:
     assert {"rests", "units", "gyro-units", "g-sensitivity", "turns", "gyro-residuals"} <= codes
     assert "no-turn" not in codes
     # The same session as if it had never been turned about x.
-    gy = replace(res.gyroscope, turned=np.array([0.2, 30.0, 30.0]))
-    found = [d for d in diagnose(replace(res, gyroscope=gy)) if d.code == "no-turn"]
+    gy = replace(res.gyroscope_fit, turned=np.array([0.2, 30.0, 30.0]))
+    found = [d for d in diagnose(replace(res, gyroscope_fit=gy)) if d.code == "no-turn"]
     assert len(found) == 1 and "about x" in found[0].message and "x gyro" in found[0].message
     # Coverage: well spread rests score near 1/3, rests in one plane score 0.
-    lam, _ = sphere_coverage(res.accelerometer.directions)
+    lam, _ = sphere_coverage(res.accelerometer_fit.directions)
     assert lam > 0.15
     ring = np.column_stack([np.cos(np.arange(12)), np.sin(np.arange(12)), np.zeros(12)])
     assert sphere_coverage(ring)[0] < 1e-12
@@ -162,7 +158,7 @@ def test_simulators_g_sensitivity_is_recovered() -> None:
     truth = sim.ImuTruth.mems(seed=3, units="counts", gyro_g_sensitivity=1e-4)
     run = sim.handheld(truth, 30, seed=3)
     res = calibrate_field(run.t, run.accel, run.gyro, latitude=run.environment.latitude_deg)
-    gs = res.gyroscope.g_sensitivity
+    gs = res.g_sensitivity
     assert gs is not None and gs.std is not None
     true_sv = np.linalg.svd(truth.gyroscope.g_sensitivity, compute_uv=False)
     est_sv = np.linalg.svd(gs.S, compute_uv=False)

@@ -65,11 +65,6 @@ def test_clean(name: str) -> None:
     assert proc.returncode == 0, f"{name} is not clean:\n{report}"
 
 
-# The field fits still return positional tuples; they become named results with
-# the field models' own classes (a separate change), and only they may until then.
-FIELD_FITS = {"field_fit_accelerometer", "field_fit_gyroscope"}
-
-
 def _long_tuples(node: ast.expr | None) -> int:
     """Largest number of elements of a ``tuple[...]`` annotation inside ``node``."""
     if node is None:
@@ -92,7 +87,7 @@ def test_the_core_boundary_passes_named_results() -> None:
     tree = ast.parse((ROOT / "python" / "imukit" / "_core.pyi").read_text())
     wide = []
     for node in ast.walk(tree):
-        if isinstance(node, ast.FunctionDef) and node.name not in FIELD_FITS:
+        if isinstance(node, ast.FunctionDef):
             args = node.args.posonlyargs + node.args.args + node.args.kwonlyargs
             width = max([_long_tuples(node.returns)] + [_long_tuples(a.annotation) for a in args])
             if width > 2:
@@ -101,12 +96,10 @@ def test_the_core_boundary_passes_named_results() -> None:
             wide.append(f"alias {ast.unparse(node.targets[0])}")  # e.g. a parameter tuple
     assert not wide, f"tuples of more than two values cross the boundary: {wide}"
     # Long argument lists are option structs or classes, not lint exceptions.
-    allowed = ROOT / "crates" / "imukit-py" / "src" / "field.rs"
     waived = [
         f"{path.relative_to(ROOT)}:{i + 1}"
         for path in sorted((ROOT / "crates").rglob("*.rs"))
-        if path != allowed and "/field/" not in path.as_posix()
         for i, line in enumerate(path.read_text().splitlines())
         if "clippy::too_many_arguments" in line or "clippy::type_complexity" in line
     ]
-    assert not waived, f"clippy waivers outside the field fits: {waived}"
+    assert not waived, f"clippy waivers: {waived}"

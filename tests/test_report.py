@@ -57,7 +57,7 @@ def session(tmp_path: Path) -> tuple[Path, Path]:
         gyroscope=Calibration(
             np.eye(3), np.zeros(3), cov, res * 1e-3, np.full(3, 1e-6), 2, 1.0, kind="gyroscope"
         ),
-        gyro_g_sensitivity=GSensitivity(1e-4 * np.ones((3, 3))),
+        g_sensitivity=GSensitivity(1e-4 * np.ones((3, 3))),
         noise={"allan": {"tau": [0.01, 0.1, 1.0, 10.0], "adev": [1e-2, 3e-3, 1e-3, 5e-4]}},
     )
     cal_path = tmp_path / "cal.json"

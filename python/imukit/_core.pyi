@@ -19,11 +19,18 @@ _U = npt.NDArray[np.uint64]
 __version__: str
 
 __all__ = [
+    "AccelerometerFit",
+    "AccelerometerModel",
     "AllanAccumulatorCore",
     "AllanVariance",
     "CovarianceBudget",
     "Ensemble",
     "ErrorSources",
+    "GyroscopeEstimate",
+    "GyroscopeModel",
+    "GyroscopeOptions",
+    "GyroscopeRestFit",
+    "GyroscopeRests",
     "KalmanFilter",
     "KalmanHistory",
     "KalmanOptions",
@@ -38,10 +45,9 @@ __all__ = [
     "affine_rows",
     "allan_variance",
     "cluster_pinv",
+    "field_estimate_gyroscope",
     "field_fit_accelerometer",
-    "field_fit_gyroscope",
-    "field_gyro_cost",
-    "field_gyro_rest_jacobian",
+    "field_gyro_rest_fit",
     "gauss_markov",
     "modified_recursion",
     "rotations_over",
@@ -50,21 +56,152 @@ __all__ = [
     "static_intervals",
 ]
 
-# field.rs: the field fits ------------------------------------------------------------
+# field.rs: the field models and fits ------------------------------------------------
 
 def field_fit_accelerometer(
     means: _F, mean_cov: _F, g: float, theta0: _F, max_iterations: int
-) -> tuple[_F, _F | None, _F, _F, float, int]: ...
-def field_fit_gyroscope(
-    t: _F, y: _F, spans: _I, u_from: _F, u_to: _F, sigma: _F, theta0: _F, max_iterations: int
-) -> tuple[_F, _F | None, _F, _F, _F, _F, float, int]: ...
-def field_gyro_cost(
-    t: _F, y: _F, spans: _I, u_from: _F, u_to: _F, sigma: _F, theta: _F
-) -> float: ...
+) -> AccelerometerFit: ...
+def field_gyro_rest_fit(
+    means: npt.ArrayLike, counts: npt.ArrayLike, accel_means: npt.ArrayLike, g_sensitivity: bool
+) -> GyroscopeRestFit: ...
+def field_estimate_gyroscope(
+    t: npt.ArrayLike,
+    gyro: npt.ArrayLike,
+    accel: npt.ArrayLike,
+    rests: GyroscopeRests,
+    accel_fit: AccelerometerFit,
+    options: GyroscopeOptions,
+) -> GyroscopeEstimate: ...
 def rotations_over(t: _F, w: _F, spans: _I) -> _F: ...
-def field_gyro_rest_jacobian(
-    t: _F, y: _F, a: _F, spans: _I, u_from: _F, u_to: _F, sigma: _F, theta: _F
-) -> _F: ...
+
+@final
+class AccelerometerModel:
+    PARAMETER_NAMES: ClassVar[list[str]]
+    M_ENTRIES: ClassVar[list[tuple[int, int]]]
+    def __new__(cls, params: npt.ArrayLike) -> Self: ...
+    @staticmethod
+    def from_matrix(m: npt.ArrayLike, b: npt.ArrayLike) -> AccelerometerModel: ...
+    @property
+    def params(self) -> _F: ...
+    @property
+    def M(self) -> _F: ...
+    @property
+    def b(self) -> _F: ...
+    def forward(self, a: npt.ArrayLike) -> _F: ...
+    def compensate(self, raw: npt.ArrayLike) -> _F: ...
+    def jacobian(self, a: npt.ArrayLike) -> _F: ...
+
+@final
+class GyroscopeModel:
+    def __new__(
+        cls, m: npt.ArrayLike, b: npt.ArrayLike, s: npt.ArrayLike | None = None
+    ) -> Self: ...
+    @staticmethod
+    def from_params(params: npt.ArrayLike) -> GyroscopeModel: ...
+    @property
+    def params(self) -> _F: ...
+    @property
+    def parameter_names(self) -> list[str]: ...
+    @property
+    def M(self) -> _F: ...
+    @property
+    def b(self) -> _F: ...
+    @property
+    def S(self) -> _F | None: ...
+    def forward(self, w: npt.ArrayLike, a: npt.ArrayLike | None = None) -> _F: ...
+    def compensate(self, raw: npt.ArrayLike, a: npt.ArrayLike | None = None) -> _F: ...
+    def jacobian(self, w: npt.ArrayLike, a: npt.ArrayLike | None = None) -> _F: ...
+
+@final
+class AccelerometerFit:
+    @property
+    def model(self) -> AccelerometerModel: ...
+    @property
+    def params(self) -> _F: ...
+    @property
+    def fisher_covariance(self) -> _F | None: ...
+    @property
+    def residuals(self) -> _F: ...
+    @property
+    def residual_std(self) -> _F: ...
+    @property
+    def chi2(self) -> float: ...
+    @property
+    def dof(self) -> int: ...
+    @property
+    def covariance_scale(self) -> float: ...
+    @property
+    def iterations(self) -> int: ...
+
+@final
+class GyroscopeRestFit:
+    @property
+    def b(self) -> _F: ...
+    @property
+    def b_covariance(self) -> _F: ...
+    @property
+    def S(self) -> _F | None: ...
+    @property
+    def S_covariance(self) -> _F | None: ...
+    @property
+    def residuals(self) -> _F: ...
+    @property
+    def joint_covariance(self) -> _F: ...
+    @property
+    def status(self) -> str: ...
+
+@final
+class GyroscopeRests:
+    def __new__(
+        cls,
+        means: npt.ArrayLike,
+        counts: npt.ArrayLike,
+        sample_covariance: npt.ArrayLike,
+        accel_means: npt.ArrayLike,
+        direction_variance: npt.ArrayLike,
+        spans: _I,
+        usable: _B,
+    ) -> Self: ...
+
+@final
+class GyroscopeOptions:
+    def __new__(
+        cls,
+        *,
+        unit_scale: float | None = None,
+        g_sensitivity: bool = True,
+        earth_rate_gain: float | None = None,
+        max_iterations: int = 200,
+    ) -> Self: ...
+
+@final
+class GyroscopeEstimate:
+    @property
+    def M(self) -> _F: ...
+    @property
+    def M_covariance(self) -> _F: ...
+    @property
+    def rest(self) -> GyroscopeRestFit: ...
+    @property
+    def used(self) -> _B: ...
+    @property
+    def motion_residuals(self) -> _F: ...
+    @property
+    def motion_sigma(self) -> _F: ...
+    @property
+    def motion_angles(self) -> _F: ...
+    @property
+    def turned(self) -> _F: ...
+    @property
+    def chi2(self) -> float: ...
+    @property
+    def dof(self) -> int: ...
+    @property
+    def covariance_scale(self) -> float: ...
+    @property
+    def condition_number(self) -> float: ...
+    @property
+    def unit_mismatch_scale(self) -> float | None: ...
 
 # calibrate.rs: the calibration Kalman filter ---------------------------------------
 

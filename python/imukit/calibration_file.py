@@ -42,8 +42,9 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
 from typing import Any
@@ -101,7 +102,56 @@ class CalibrationFileError(ValueError):
     """A calibration file is malformed, of another format, or of a future version."""
 
 
+class CompensationUnitError(ValueError):
+    """A calibration's units cannot be applied (a raw true input, an unknown unit name)."""
+
+
 @dataclass(frozen=True, eq=False)
+class CompensatedImu:
+    """What :meth:`ImuCalibration.compensate` returns.
+
+    Attributes
+    ----------
+    accelerometer
+        (n, 3) specific force, m/s^2, or None when no accelerometer samples were given.
+    gyroscope
+        (n, 3) angular rate, rad/s (g-sensitivity removed when the file has one), or
+        None when no gyroscope samples were given.
+    """
+
+    accelerometer: FloatArray | None
+    gyroscope: FloatArray | None
+
+
+def _unit_of(text: str, quantity: str, what: str) -> Any:
+    from imukit.io.units import parse_unit
+
+    u = parse_unit(text, quantity)
+    if u is None:
+        raise CompensationUnitError(f"{what}: unit {text!r} is not a {quantity} unit imukit knows")
+    return u
+
+
+def _input_to_si(cal: Calibration, z: FloatArray) -> FloatArray:
+    """A calibration's compensated input (its ``input_unit``) in SI."""
+    quantity = "accel" if cal.kind == "accelerometer" else "gyro"
+    u = _unit_of(cal.input_unit, quantity, f"the {cal.kind} calibration's input_unit")
+    if u.scale is None:
+        raise CompensationUnitError(
+            f"the {cal.kind} calibration's input_unit is {cal.input_unit!r}: the true input "
+            "must be a physical unit"
+        )
+    out: FloatArray = u.to_si(z)
+    return out
+
+
+_DEPRECATED_G_SENSITIVITY = (
+    "ImuCalibration.gyro_g_sensitivity is now g_sensitivity (the one name of S_g on every "
+    "result); the old name will be removed"
+)
+
+
+@dataclass(frozen=True, eq=False, init=False)
 class ImuCalibration:
     """Everything one calibration file holds.
 
@@ -109,9 +159,10 @@ class ImuCalibration:
     ----------
     accelerometer, gyroscope
         :class:`imukit.calibrate.Calibration` of each kind present (at least one).
-    gyro_g_sensitivity
+    g_sensitivity
         :class:`imukit.calibrate.result.GSensitivity`, the S_g of
-        ``raw_g = M_g w + S_g a + b_g``, when estimated.
+        ``raw_g = M_g w + S_g a + b_g``, when estimated (``gyro_g_sensitivity`` is
+        its deprecated name).
     noise
         Noise characterisation, a JSON-compatible mapping (finite numbers only).
     body_frame
@@ -121,12 +172,39 @@ class ImuCalibration:
         Unknown top-level blocks of a file read (kept and written back).
     """
 
-    accelerometer: Calibration | None = None
-    gyroscope: Calibration | None = None
-    gyro_g_sensitivity: GSensitivity | None = None
-    noise: Mapping[str, Any] | None = None
-    body_frame: Mapping[str, Any] | None = None
-    extra: Mapping[str, Any] = field(default_factory=dict)
+    accelerometer: Calibration | None
+    gyroscope: Calibration | None
+    g_sensitivity: GSensitivity | None
+    noise: Mapping[str, Any] | None
+    body_frame: Mapping[str, Any] | None
+    extra: Mapping[str, Any]
+
+    def __init__(
+        self,
+        accelerometer: Calibration | None = None,
+        gyroscope: Calibration | None = None,
+        g_sensitivity: GSensitivity | None = None,
+        noise: Mapping[str, Any] | None = None,
+        body_frame: Mapping[str, Any] | None = None,
+        extra: Mapping[str, Any] | None = None,
+        *,
+        gyro_g_sensitivity: GSensitivity | None = None,
+    ) -> None:
+        if gyro_g_sensitivity is not None:
+            warnings.warn(_DEPRECATED_G_SENSITIVITY, DeprecationWarning, stacklevel=2)
+            if g_sensitivity is not None:
+                raise TypeError("give g_sensitivity or gyro_g_sensitivity, not both")
+            g_sensitivity = gyro_g_sensitivity
+        for name, value in (
+            ("accelerometer", accelerometer),
+            ("gyroscope", gyroscope),
+            ("g_sensitivity", g_sensitivity),
+            ("noise", noise),
+            ("body_frame", body_frame),
+            ("extra", {} if extra is None else extra),
+        ):
+            object.__setattr__(self, name, value)
+        self.__post_init__()
 
     def __post_init__(self) -> None:
         if self.accelerometer is None and self.gyroscope is None:
@@ -142,6 +220,70 @@ class ImuCalibration:
                     raise ValueError(f"{name} must be a mapping (a JSON object)")
                 _check_json(dict(value), name)
         _check_json(dict(self.extra), "extra")
+
+    @property
+    def gyro_g_sensitivity(self) -> GSensitivity | None:
+        """Deprecated name of :attr:`g_sensitivity`."""
+        warnings.warn(_DEPRECATED_G_SENSITIVITY, DeprecationWarning, stacklevel=2)
+        return self.g_sensitivity
+
+    def compensate(
+        self, accel: Any = None, gyro: Any = None, *, specific_force: Any = None
+    ) -> CompensatedImu:
+        """Apply the calibration: the one place it is applied, g-sensitivity included.
+
+        ``a = M_a^+ (raw_a - b_a)`` and ``w = M_g^+ (raw_g - S_g a - b_g)``, each
+        calibration's own inverse (:meth:`imukit.calibrate.Calibration.compensate`,
+        sensor terms included), returned in SI.
+
+        Parameters
+        ----------
+        accel
+            (n, N_a) raw accelerometer in the accelerometer calibration's
+            ``output_unit``, or None.
+        gyro
+            (n, N_g) raw gyroscope in the gyroscope calibration's ``output_unit``, or None.
+        specific_force
+            (n, 3) specific force, m/s^2, for the g-sensitivity when the compensated
+            ``accel`` is not to be used (e.g. a recording whose accelerometer is
+            not calibrated here). Default: the compensated ``accel``.
+
+        Returns
+        -------
+        CompensatedImu
+            ``accelerometer`` (n, 3) m/s^2 and ``gyroscope`` (n, 3) rad/s, None
+            where no samples were given.
+
+        Raises
+        ------
+        KeyError
+            Samples of a kind the file does not calibrate.
+        ValueError
+            The g-sensitivity needs a specific force and none is available; units
+            the calibration states cannot be converted to SI.
+        """
+        a_si: FloatArray | None = None
+        if accel is not None:
+            c = self["accelerometer"]
+            a_si = _input_to_si(c, c.compensate(accel))
+        w_si: FloatArray | None = None
+        if gyro is not None:
+            c = self["gyroscope"]
+            raw = np.asarray(gyro, dtype=np.float64)
+            s = self.g_sensitivity
+            if s is not None:
+                force = a_si if specific_force is None else np.asarray(specific_force, np.float64)
+                if force is None:
+                    raise ValueError(
+                        "this calibration has a gyro g-sensitivity S_g: give the raw accel (or "
+                        "specific_force in m/s^2) with the gyro"
+                    )
+                u = _unit_of(s.input_unit, "accel", "the g-sensitivity input_unit")
+                if u.scale is None:
+                    raise CompensationUnitError("the g-sensitivity input_unit must be physical")
+                raw = raw - ((force - u.offset) / u.scale) @ s.S.T
+            w_si = _input_to_si(c, c.compensate(raw))
+        return CompensatedImu(a_si, w_si)
 
     def __getitem__(self, kind: str) -> Calibration:
         """The calibration of ``kind``; KeyError naming what the file holds."""
@@ -161,8 +303,8 @@ class ImuCalibration:
         out: dict[str, Any] = {"format": FORMAT, "version": VERSION, "model": dict(MODEL_BLOCK)}
         for kind in self.kinds:
             out[kind] = _kind_to_dict(self[kind])
-        if self.gyro_g_sensitivity is not None:
-            g = self.gyro_g_sensitivity
+        if self.g_sensitivity is not None:
+            g = self.g_sensitivity
             out["gyroscope_g_sensitivity"] = {
                 "equation": G_SENSITIVITY_EQUATION,
                 "S": g.S.tolist(),
@@ -439,7 +581,7 @@ def _from_dict(data: Any) -> ImuCalibration:
     return ImuCalibration(
         accelerometer=cals.get("accelerometer"),
         gyroscope=cals.get("gyroscope"),
-        gyro_g_sensitivity=gsens,
+        g_sensitivity=gsens,
         noise=optional["noise"],
         body_frame=optional["body_frame"],
         extra=extra,

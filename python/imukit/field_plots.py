@@ -70,15 +70,15 @@ def plot_field_residuals(result: FieldCalibration, path: str | PathLike[str]) ->
     """PNG: ``|a| - g`` per rest with its 1-sigma band, and the direction error per motion."""
     rows = 2 if result.gyroscope is not None else 1
     fig, axes = _figure(rows)
-    acc = result.accelerometer
+    acc = result.accelerometer_fit
     k = np.arange(len(acc.norm_residuals))
     axes[0].errorbar(k, 1e3 * acc.norm_residuals, yerr=1e3 * acc.norm_std, fmt="o", ms=3)
     axes[0].axhline(0, color="k", lw=0.5)
     axes[0].set_xlabel("rest")
     axes[0].set_ylabel("|a| - g, mm/s^2")
     axes[0].set_title("accelerometer residual per rest (1-sigma from the noise)")
-    if result.gyroscope is not None:
-        ang = np.degrees(np.linalg.norm(result.gyroscope.motion_residuals, axis=1))
+    if result.gyroscope_fit is not None:
+        ang = np.degrees(np.linalg.norm(result.gyroscope_fit.motion_residuals, axis=1))
         axes[1].bar(np.arange(len(ang)), ang, color="tab:orange")
         axes[1].set_xlabel("motion")
         axes[1].set_ylabel("gravity direction error, deg")

@@ -262,7 +262,7 @@ def html_report(
         body += _kind_section(cal, kind, plt)
         if not cal[kind].uncertainty_known:
             warnings.append(f"{kind}: the uncertainty of the parameters is unknown")
-    g = cal.gyro_g_sensitivity
+    g = cal.g_sensitivity
     if g is not None:
         std = g.std
         rows = "".join(

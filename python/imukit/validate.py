@@ -103,17 +103,15 @@ def validate(
         raise ValidationError(
             f"no rest after {100 * start_fraction:.0f} % of the recording; nothing to validate on"
         )
-    acc = calibration.accelerometer
-    a_cal = acc.compensate(a_raw)
+    with_gyro = w_raw is not None and calibration.gyroscope is not None and len(groups) >= 2
+    comp = calibration.compensate(a_raw, w_raw if with_gyro else None)
+    a_cal = comp.accelerometer
+    assert a_cal is not None
     means = np.array([a_cal[idx].mean(axis=0) for idx in groups])
     norm_err = np.linalg.norm(means, axis=1) - g
     angles = np.zeros(0)
-    if w_raw is not None and calibration.gyroscope is not None and len(groups) >= 2:
-        gyr = calibration.gyroscope
-        y = w_raw - gyr.b
-        if calibration.gyro_g_sensitivity is not None:
-            y = y - a_cal @ calibration.gyro_g_sensitivity.S.T
-        w = (gyr.cluster.pinv @ y.T).T
+    if comp.gyroscope is not None:
+        w = comp.gyroscope
         motion = np.column_stack([spans[:-1, 1] - 1, spans[1:, 0]]).astype(np.int64)
         clean = np.array([not st.excluded[s : e + 1].any() for s, e in motion], dtype=bool)
         rots = _core.rotations_over(tf, w, motion[clean])

@@ -1,14 +1,19 @@
-//! Bindings of `imukit_core::field`: the orientation-free accelerometer fit and
-//! the gyroscope fit from rotations.
+//! Bindings of `imukit_core::field`: the field models as classes, the
+//! orientation-free accelerometer fit and the whole gyroscope estimate (one call,
+//! a named result).
 
-use imukit_core::field::accel::fit_accelerometer;
-use imukit_core::field::gyro::{
-    fit_gyroscope, rest_parameter_jacobian, rotations_over as core_rotations_over, Motions,
+use imukit_core::field::accel::{fit_accelerometer, AccelFit};
+use imukit_core::field::gyro::rotations_over as core_rotations_over;
+use imukit_core::field::gyro_estimate::{
+    estimate_gyroscope, rest_fit, AccelInput, GyroEstimate, GyroOptions, GyroRests, RestFit,
 };
+use imukit_core::field::model::{AccelModel, GyroModel};
 use imukit_core::CoreError;
-use ndarray::{Array1, Array2, Array3, ArrayView2};
+use nalgebra::{DMatrix, Matrix3, Vector3};
+use ndarray::{Array1, Array2, Array3, ArrayView1, ArrayView2};
 use numpy::{
-    IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
+    AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayLike1, PyArrayLike2,
+    PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
 };
 use pyo3::prelude::*;
 
@@ -39,162 +44,620 @@ fn spans_of(s: ArrayView2<'_, i64>) -> Result<Vec<(usize, usize)>, CoreError> {
         .collect()
 }
 
-/// The motions between rests, as views of the caller's arrays (any layout).
-fn motions<'a>(
-    t: &'a PyReadonlyArray1<'_, f64>,
-    y: &'a PyReadonlyArray2<'_, f64>,
-    spans: &PyReadonlyArray2<'_, i64>,
-    u_from: &'a PyReadonlyArray2<'_, f64>,
-    u_to: &'a PyReadonlyArray2<'_, f64>,
-    sigma: &'a PyReadonlyArray1<'_, f64>,
-) -> PyResult<Motions<'a>> {
-    Ok(Motions {
-        t: t.as_array(),
-        y: y.as_array(),
-        spans: spans_of(spans.as_array()).map_err(value_error)?,
-        u_from: u_from.as_array(),
-        u_to: u_to.as_array(),
-        sigma: sigma.as_array(),
-    })
-}
-
 fn square(v: Option<Vec<f64>>, p: usize) -> Option<Array2<f64>> {
     v.map(|c| Array2::from_shape_vec((p, p), c).expect("p x p covariance"))
 }
 
-/// Orientation-free accelerometer fit: returns (theta (9,), covariance (9, 9) or None,
-/// residuals (K,), residual_std (K,), chi2, iterations).
+fn mat3(a: ArrayView2<'_, f64>, name: &str) -> PyResult<Matrix3<f64>> {
+    if a.dim() != (3, 3) {
+        return Err(value_error(CoreError::Shape(format!(
+            "{name} must be (3, 3); got {:?}",
+            a.dim()
+        ))));
+    }
+    Ok(Matrix3::from_fn(|i, j| a[[i, j]]))
+}
+
+fn vec3(a: ArrayView1<'_, f64>, name: &str) -> PyResult<Vector3<f64>> {
+    if a.len() != 3 {
+        return Err(value_error(CoreError::Shape(format!(
+            "{name} must be (3,); got {}",
+            a.len()
+        ))));
+    }
+    Ok(Vector3::new(a[0], a[1], a[2]))
+}
+
+fn mat3_py<'py>(py: Python<'py>, m: &Matrix3<f64>) -> Arr2<'py> {
+    Array2::from_shape_fn((3, 3), |(i, j)| m[(i, j)]).into_pyarray(py)
+}
+
+fn vec3_py<'py>(py: Python<'py>, v: &Vector3<f64>) -> Arr1<'py> {
+    Array1::from_iter(v.iter().copied()).into_pyarray(py)
+}
+
+fn dmat_py<'py>(py: Python<'py>, m: &DMatrix<f64>) -> Arr2<'py> {
+    Array2::from_shape_fn(m.shape(), |(i, j)| m[(i, j)]).into_pyarray(py)
+}
+
+/// The accelerometer model of a field calibration, raw from true: `raw = M a + b`,
+/// `M` lower triangular; 9 parameters `[m_11, m_21, m_22, m_31, m_32, m_33, b_1, b_2, b_3]`.
+#[pyclass(module = "imukit._core", name = "AccelerometerModel", frozen)]
+pub struct PyAccelModel {
+    inner: AccelModel,
+}
+
+#[pymethods]
+impl PyAccelModel {
+    #[new]
+    fn new(params: PyArrayLike1<'_, f64, AllowTypeChange>) -> PyResult<Self> {
+        let p: Vec<f64> = params.as_array().to_vec();
+        Ok(PyAccelModel {
+            inner: AccelModel::from_params(&p).map_err(value_error)?,
+        })
+    }
+
+    /// The model of a lower-triangular `M` (3, 3) and `b` (3,).
+    #[staticmethod]
+    #[pyo3(name = "from_matrix")]
+    fn from_matrix(
+        m: PyArrayLike2<'_, f64, AllowTypeChange>,
+        b: PyArrayLike1<'_, f64, AllowTypeChange>,
+    ) -> PyResult<Self> {
+        let m = mat3(m.as_array(), "M")?;
+        let b = vec3(b.as_array(), "b")?;
+        Ok(PyAccelModel {
+            inner: AccelModel::new(m, b).map_err(value_error)?,
+        })
+    }
+
+    /// Names of the 9 parameters, in vector order.
+    #[classattr]
+    #[pyo3(name = "PARAMETER_NAMES")]
+    fn parameter_names() -> Vec<&'static str> {
+        AccelModel::PARAMETER_NAMES.to_vec()
+    }
+
+    /// (row, column) in `M` of the 6 free entries, in parameter order.
+    #[classattr]
+    #[pyo3(name = "M_ENTRIES")]
+    fn m_entries() -> Vec<(usize, usize)> {
+        AccelModel::M_ENTRIES.to_vec()
+    }
+
+    #[getter]
+    fn params<'py>(&self, py: Python<'py>) -> Arr1<'py> {
+        Array1::from_vec(self.inner.params().to_vec()).into_pyarray(py)
+    }
+
+    #[getter(M)]
+    fn m<'py>(&self, py: Python<'py>) -> Arr2<'py> {
+        mat3_py(py, self.inner.m())
+    }
+
+    #[getter]
+    fn b<'py>(&self, py: Python<'py>) -> Arr1<'py> {
+        vec3_py(py, self.inner.b())
+    }
+
+    /// Raw output (n, 3) from the true specific force `a` (n, 3).
+    fn forward<'py>(
+        &self,
+        py: Python<'py>,
+        a: PyArrayLike2<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Arr2<'py>> {
+        let a = a.as_array();
+        let out = py
+            .detach(|| self.inner.forward_rows(a))
+            .map_err(value_error)?;
+        Ok(out.into_pyarray(py))
+    }
+
+    /// True specific force (n, 3) from the raw output (n, 3): `M^-1 (raw - b)`.
+    fn compensate<'py>(
+        &self,
+        py: Python<'py>,
+        raw: PyArrayLike2<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Arr2<'py>> {
+        let raw = raw.as_array();
+        let out = py
+            .detach(|| self.inner.compensate_rows(raw))
+            .map_err(value_error)?;
+        Ok(out.into_pyarray(py))
+    }
+
+    /// `d forward / d params` (n, 3, 9) at each row of the true specific force `a` (n, 3).
+    fn jacobian<'py>(
+        &self,
+        py: Python<'py>,
+        a: PyArrayLike2<'py, f64, AllowTypeChange>,
+    ) -> PyResult<Arr3<'py>> {
+        let a = a.as_array();
+        if a.ncols() != 3 {
+            return Err(value_error(CoreError::Shape(format!(
+                "a must be (n, 3); got {:?}",
+                a.dim()
+            ))));
+        }
+        let out = Array3::from_shape_fn((a.nrows(), 3, 9), |(k, i, p)| {
+            self.inner
+                .jacobian(&Vector3::new(a[[k, 0]], a[[k, 1]], a[[k, 2]]))[(i, p)]
+        });
+        Ok(out.into_pyarray(py))
+    }
+
+    fn __repr__(&self) -> String {
+        format!("AccelerometerModel(params={:?})", self.inner.params())
+    }
+}
+
+/// The gyroscope model of a field calibration, raw from true:
+/// `raw_g = M_g w + S_g a + b_g`; parameters `[vec(M_g) (9), b_g (3), vec(S_g) (9, with S_g)]`.
+#[pyclass(module = "imukit._core", name = "GyroscopeModel", frozen)]
+pub struct PyGyroModel {
+    inner: GyroModel,
+}
+
+#[pymethods]
+impl PyGyroModel {
+    #[new]
+    #[pyo3(signature = (m, b, s=None))]
+    fn new(
+        m: PyArrayLike2<'_, f64, AllowTypeChange>,
+        b: PyArrayLike1<'_, f64, AllowTypeChange>,
+        s: Option<PyArrayLike2<'_, f64, AllowTypeChange>>,
+    ) -> PyResult<Self> {
+        let s = match s {
+            Some(s) => Some(mat3(s.as_array(), "S")?),
+            None => None,
+        };
+        let m = mat3(m.as_array(), "M")?;
+        let b = vec3(b.as_array(), "b")?;
+        Ok(PyGyroModel {
+            inner: GyroModel::new(m, b, s).map_err(value_error)?,
+        })
+    }
+
+    /// The model of a parameter vector (12 entries, or 21 with S_g).
+    #[staticmethod]
+    fn from_params(params: PyArrayLike1<'_, f64, AllowTypeChange>) -> PyResult<Self> {
+        let p: Vec<f64> = params.as_array().to_vec();
+        Ok(PyGyroModel {
+            inner: GyroModel::from_params(&p).map_err(value_error)?,
+        })
+    }
+
+    #[getter]
+    fn params<'py>(&self, py: Python<'py>) -> Arr1<'py> {
+        Array1::from_vec(self.inner.params()).into_pyarray(py)
+    }
+
+    #[getter]
+    fn parameter_names(&self) -> Vec<String> {
+        self.inner.parameter_names()
+    }
+
+    #[getter(M)]
+    fn m<'py>(&self, py: Python<'py>) -> Arr2<'py> {
+        mat3_py(py, self.inner.m())
+    }
+
+    #[getter]
+    fn b<'py>(&self, py: Python<'py>) -> Arr1<'py> {
+        vec3_py(py, self.inner.b())
+    }
+
+    #[getter(S)]
+    fn s<'py>(&self, py: Python<'py>) -> Option<Arr2<'py>> {
+        self.inner.s().map(|s| mat3_py(py, s))
+    }
+
+    /// Raw output (n, 3) from the true rate `w` (n, 3) rad/s and, with S_g, the
+    /// specific force `a` (n, 3) m/s^2.
+    #[pyo3(signature = (w, a=None))]
+    fn forward<'py>(
+        &self,
+        py: Python<'py>,
+        w: PyArrayLike2<'py, f64, AllowTypeChange>,
+        a: Option<PyArrayLike2<'py, f64, AllowTypeChange>>,
+    ) -> PyResult<Arr2<'py>> {
+        let w = w.as_array();
+        let a = a.as_ref().map(|a| a.as_array());
+        let out = py
+            .detach(|| self.inner.forward_rows(w, a))
+            .map_err(value_error)?;
+        Ok(out.into_pyarray(py))
+    }
+
+    /// True rate (n, 3) from the raw output (n, 3): `M_g^-1 (raw - S_g a - b_g)`.
+    #[pyo3(signature = (raw, a=None))]
+    fn compensate<'py>(
+        &self,
+        py: Python<'py>,
+        raw: PyArrayLike2<'py, f64, AllowTypeChange>,
+        a: Option<PyArrayLike2<'py, f64, AllowTypeChange>>,
+    ) -> PyResult<Arr2<'py>> {
+        let raw = raw.as_array();
+        let a = a.as_ref().map(|a| a.as_array());
+        let out = py
+            .detach(|| self.inner.compensate_rows(raw, a))
+            .map_err(value_error)?;
+        Ok(out.into_pyarray(py))
+    }
+
+    /// `d forward / d params` (n, 3, P) at each row of `w` (and `a`).
+    #[pyo3(signature = (w, a=None))]
+    fn jacobian<'py>(
+        &self,
+        py: Python<'py>,
+        w: PyArrayLike2<'py, f64, AllowTypeChange>,
+        a: Option<PyArrayLike2<'py, f64, AllowTypeChange>>,
+    ) -> PyResult<Arr3<'py>> {
+        let w = w.as_array();
+        let a = a.as_ref().map(|a| a.as_array());
+        if w.ncols() != 3 || a.as_ref().is_some_and(|a| a.dim() != w.dim()) {
+            return Err(value_error(CoreError::Shape(
+                "w must be (n, 3), and a the same shape".to_string(),
+            )));
+        }
+        let p = self.inner.parameter_count();
+        let mut out = Array3::zeros((w.nrows(), 3, p));
+        for k in 0..w.nrows() {
+            let wk = Vector3::new(w[[k, 0]], w[[k, 1]], w[[k, 2]]);
+            let ak = a
+                .as_ref()
+                .map(|a| Vector3::new(a[[k, 0]], a[[k, 1]], a[[k, 2]]));
+            let j = self.inner.jacobian(&wk, ak.as_ref()).map_err(value_error)?;
+            for i in 0..3 {
+                for c in 0..p {
+                    out[[k, i, c]] = j[(i, c)];
+                }
+            }
+        }
+        Ok(out.into_pyarray(py))
+    }
+
+    fn __repr__(&self) -> String {
+        format!("GyroscopeModel(params={:?})", self.inner.params())
+    }
+}
+
+/// The orientation-free accelerometer fit.
+#[pyclass(module = "imukit._core", name = "AccelerometerFit", frozen)]
+pub struct PyAccelFit {
+    fit: AccelFit,
+    model: AccelModel,
+}
+
+#[pymethods]
+impl PyAccelFit {
+    /// The fitted model.
+    #[getter]
+    fn model(&self) -> PyAccelModel {
+        PyAccelModel {
+            inner: self.model.clone(),
+        }
+    }
+
+    /// The 9 parameters at the optimum.
+    #[getter]
+    fn params<'py>(&self, py: Python<'py>) -> Arr1<'py> {
+        Array1::from_vec(self.fit.theta.clone()).into_pyarray(py)
+    }
+
+    /// Unscaled inverse Fisher information (9, 9), None when singular.
+    #[getter]
+    fn fisher_covariance<'py>(&self, py: Python<'py>) -> Option<Arr2<'py>> {
+        square(self.fit.covariance.clone(), 9).map(|c| c.into_pyarray(py))
+    }
+
+    /// `|a_k| - g` per rest (K,), units of g.
+    #[getter]
+    fn residuals<'py>(&self, py: Python<'py>) -> Arr1<'py> {
+        Array1::from_vec(self.fit.residuals.clone()).into_pyarray(py)
+    }
+
+    /// Standard deviation of each norm residual from the noise model (K,).
+    #[getter]
+    fn residual_std<'py>(&self, py: Python<'py>) -> Arr1<'py> {
+        Array1::from_vec(self.fit.residual_std.clone()).into_pyarray(py)
+    }
+
+    #[getter]
+    fn chi2(&self) -> f64 {
+        self.fit.chi2
+    }
+
+    #[getter]
+    fn dof(&self) -> usize {
+        self.fit.dof
+    }
+
+    /// Factor for the Fisher covariance (1 unless chi2 is beyond its 99 % quantile).
+    #[getter]
+    fn covariance_scale(&self) -> f64 {
+        self.fit.covariance_scale
+    }
+
+    #[getter]
+    fn iterations(&self) -> usize {
+        self.fit.iterations
+    }
+}
+
+/// Orientation-free accelerometer fit of rest means (K, 3) with their covariance (K, 3, 3).
 #[pyfunction]
-#[allow(clippy::type_complexity)]
-fn field_fit_accelerometer<'py>(
-    py: Python<'py>,
-    means: PyReadonlyArray2<'py, f64>,
-    mean_cov: PyReadonlyArray3<'py, f64>,
+fn field_fit_accelerometer(
+    py: Python<'_>,
+    means: PyReadonlyArray2<'_, f64>,
+    mean_cov: PyReadonlyArray3<'_, f64>,
     g: f64,
-    theta0: PyReadonlyArray1<'py, f64>,
+    theta0: PyReadonlyArray1<'_, f64>,
     max_iterations: usize,
-) -> PyResult<(
-    Arr1<'py>,
-    Option<Arr2<'py>>,
-    Arr1<'py>,
-    Arr1<'py>,
-    f64,
-    usize,
-)> {
+) -> PyResult<PyAccelFit> {
     let (means, mean_cov) = (means.as_array(), mean_cov.as_array());
     let theta0: Vec<f64> = theta0.as_array().to_vec();
     let fit = py
         .detach(|| fit_accelerometer(means, mean_cov, g, &theta0, max_iterations))
         .map_err(value_error)?;
-    Ok((
-        Array1::from_vec(fit.theta).into_pyarray(py),
-        square(fit.covariance, 9).map(|c| c.into_pyarray(py)),
-        Array1::from_vec(fit.residuals).into_pyarray(py),
-        Array1::from_vec(fit.residual_std).into_pyarray(py),
-        fit.chi2,
-        fit.iterations,
-    ))
+    let model = fit.model().map_err(value_error)?;
+    Ok(PyAccelFit { fit, model })
 }
 
-/// Gyroscope scale and misalignment from rotations between rests: returns
-/// (theta = vec(T) (9,), covariance (9, 9) or None, residuals (K, 2) rad,
-/// rotations (K, 3, 3), bases (K, 2, 3), whitened jacobian (2K, 9), chi2, iterations).
-#[pyfunction]
-#[pyo3(signature = (t, y, spans, u_from, u_to, sigma, theta0, max_iterations))]
-#[allow(clippy::too_many_arguments, clippy::type_complexity)]
-fn field_fit_gyroscope<'py>(
-    py: Python<'py>,
-    t: PyReadonlyArray1<'py, f64>,
-    y: PyReadonlyArray2<'py, f64>,
-    spans: PyReadonlyArray2<'py, i64>,
-    u_from: PyReadonlyArray2<'py, f64>,
-    u_to: PyReadonlyArray2<'py, f64>,
-    sigma: PyReadonlyArray1<'py, f64>,
-    theta0: PyReadonlyArray1<'py, f64>,
-    max_iterations: usize,
-) -> PyResult<(
-    Arr1<'py>,
-    Option<Arr2<'py>>,
-    Arr2<'py>,
-    Arr3<'py>,
-    Arr3<'py>,
-    Arr2<'py>,
-    f64,
-    usize,
-)> {
-    let motions = motions(&t, &y, &spans, &u_from, &u_to, &sigma)?;
-    let theta0: Vec<f64> = theta0.as_array().to_vec();
-    let fit = py
-        .detach(|| fit_gyroscope(&motions, &theta0, max_iterations))
-        .map_err(value_error)?;
-    let k = fit.residuals.len();
-    let res = Array2::from_shape_fn((k, 2), |(i, c)| fit.residuals[i][c]);
-    let rots = Array3::from_shape_fn((k, 3, 3), |(i, a, b)| fit.rotations[i][3 * a + b]);
-    let bases = Array3::from_shape_fn((k, 2, 3), |(i, a, b)| fit.bases[i][3 * a + b]);
-    let jac = Array2::from_shape_vec((2 * k, 9), fit.jacobian).expect("(2K, 9) jacobian");
-    Ok((
-        Array1::from_vec(fit.theta).into_pyarray(py),
-        square(fit.covariance, 9).map(|c| c.into_pyarray(py)),
-        res.into_pyarray(py),
-        rots.into_pyarray(py),
-        bases.into_pyarray(py),
-        jac.into_pyarray(py),
-        fit.chi2,
-        fit.iterations,
-    ))
+/// Bias and g-sensitivity of the gyroscope from its rests.
+#[pyclass(module = "imukit._core", name = "GyroscopeRestFit", frozen)]
+pub struct PyRestFit {
+    inner: RestFit,
 }
 
-/// Sum of squared whitened rotation residuals at `theta` (for a coarse scale search).
-#[pyfunction]
-#[pyo3(signature = (t, y, spans, u_from, u_to, sigma, theta))]
-#[allow(clippy::too_many_arguments)]
-fn field_gyro_cost(
-    py: Python<'_>,
-    t: PyReadonlyArray1<'_, f64>,
-    y: PyReadonlyArray2<'_, f64>,
-    spans: PyReadonlyArray2<'_, i64>,
-    u_from: PyReadonlyArray2<'_, f64>,
-    u_to: PyReadonlyArray2<'_, f64>,
-    sigma: PyReadonlyArray1<'_, f64>,
-    theta: PyReadonlyArray1<'_, f64>,
-) -> PyResult<f64> {
-    let motions = motions(&t, &y, &spans, &u_from, &u_to, &sigma)?;
-    let theta: Vec<f64> = theta.as_array().to_vec();
-    if theta.len() != 9 {
-        return Err(value_error(CoreError::Shape(
-            "theta must be (9,)".to_string(),
-        )));
+#[pymethods]
+impl PyRestFit {
+    #[getter]
+    fn b<'py>(&self, py: Python<'py>) -> Arr1<'py> {
+        vec3_py(py, &self.inner.b)
     }
-    let (r, _) = py
-        .detach(|| motions.residuals_and_jacobian(&theta))
-        .map_err(value_error)?;
-    Ok(r.norm_squared())
+
+    #[getter]
+    fn b_covariance<'py>(&self, py: Python<'py>) -> Arr2<'py> {
+        mat3_py(py, &self.inner.b_covariance)
+    }
+
+    #[getter(S)]
+    fn s<'py>(&self, py: Python<'py>) -> Option<Arr2<'py>> {
+        self.inner.s.as_ref().map(|s| mat3_py(py, s))
+    }
+
+    #[getter(S_covariance)]
+    fn s_covariance<'py>(&self, py: Python<'py>) -> Option<Arr2<'py>> {
+        self.inner.s_covariance.as_ref().map(|c| dmat_py(py, c))
+    }
+
+    /// Residual of each rest mean (G, 3), raw units.
+    #[getter]
+    fn residuals<'py>(&self, py: Python<'py>) -> Arr2<'py> {
+        self.inner.residuals.clone().into_pyarray(py)
+    }
+
+    /// Joint covariance (12, 12) of `[b (3), vec(S) (9)]`.
+    #[getter]
+    fn joint_covariance<'py>(&self, py: Python<'py>) -> Arr2<'py> {
+        dmat_py(py, &self.inner.joint_covariance)
+    }
+
+    /// `"estimated"`, `"undetermined"` (too few or too alike rests) or `"off"`.
+    #[getter]
+    fn status(&self) -> &'static str {
+        self.inner.status.name()
+    }
 }
 
-/// Whitened Jacobian (2K, 12) of the motion residuals with respect to the rest-fit
-/// parameters [b (3), vec(S) (9)], `a` (n, 3) the specific force.
+/// Bias (and S_g) from rest means (G, 3), sample counts (G,) and specific force (G, 3) m/s^2.
 #[pyfunction]
-#[pyo3(signature = (t, y, a, spans, u_from, u_to, sigma, theta))]
-#[allow(clippy::too_many_arguments)]
-fn field_gyro_rest_jacobian<'py>(
-    py: Python<'py>,
-    t: PyReadonlyArray1<'py, f64>,
-    y: PyReadonlyArray2<'py, f64>,
-    a: PyReadonlyArray2<'py, f64>,
-    spans: PyReadonlyArray2<'py, i64>,
-    u_from: PyReadonlyArray2<'py, f64>,
-    u_to: PyReadonlyArray2<'py, f64>,
-    sigma: PyReadonlyArray1<'py, f64>,
-    theta: PyReadonlyArray1<'py, f64>,
-) -> PyResult<Arr2<'py>> {
-    let motions = motions(&t, &y, &spans, &u_from, &u_to, &sigma)?;
-    let a = a.as_array();
-    let theta: Vec<f64> = theta.as_array().to_vec();
-    let j = py
-        .detach(|| rest_parameter_jacobian(&motions, a, &theta))
+fn field_gyro_rest_fit(
+    means: PyArrayLike2<'_, f64, AllowTypeChange>,
+    counts: PyArrayLike1<'_, f64, AllowTypeChange>,
+    accel_means: PyArrayLike2<'_, f64, AllowTypeChange>,
+    g_sensitivity: bool,
+) -> PyResult<PyRestFit> {
+    let inner = rest_fit(
+        means.as_array(),
+        counts.as_array(),
+        accel_means.as_array(),
+        g_sensitivity,
+    )
+    .map_err(value_error)?;
+    Ok(PyRestFit { inner })
+}
+
+/// The rests of a field session and the candidate motions between them.
+#[pyclass(module = "imukit._core", name = "GyroscopeRests", frozen)]
+pub struct PyGyroRests {
+    means: Array2<f64>,
+    counts: Array1<f64>,
+    sample_covariance: Array2<f64>,
+    accel_means: Array2<f64>,
+    direction_variance: Array1<f64>,
+    spans: Vec<(usize, usize)>,
+    usable: Vec<bool>,
+}
+
+#[pymethods]
+impl PyGyroRests {
+    #[new]
+    fn new(
+        means: PyArrayLike2<'_, f64, AllowTypeChange>,
+        counts: PyArrayLike1<'_, f64, AllowTypeChange>,
+        sample_covariance: PyArrayLike2<'_, f64, AllowTypeChange>,
+        accel_means: PyArrayLike2<'_, f64, AllowTypeChange>,
+        direction_variance: PyArrayLike1<'_, f64, AllowTypeChange>,
+        spans: PyReadonlyArray2<'_, i64>,
+        usable: PyReadonlyArray1<'_, bool>,
+    ) -> PyResult<Self> {
+        Ok(PyGyroRests {
+            means: means.as_array().to_owned(),
+            counts: counts.as_array().to_owned(),
+            sample_covariance: sample_covariance.as_array().to_owned(),
+            accel_means: accel_means.as_array().to_owned(),
+            direction_variance: direction_variance.as_array().to_owned(),
+            spans: spans_of(spans.as_array()).map_err(value_error)?,
+            usable: usable.as_array().to_vec(),
+        })
+    }
+}
+
+/// Choices of the field gyroscope estimate.
+#[pyclass(module = "imukit._core", name = "GyroscopeOptions", frozen)]
+pub struct PyGyroOptions {
+    inner: GyroOptions,
+}
+
+#[pymethods]
+impl PyGyroOptions {
+    #[new]
+    #[pyo3(signature = (*, unit_scale=None, g_sensitivity=true, earth_rate_gain=None, max_iterations=200))]
+    fn new(
+        unit_scale: Option<f64>,
+        g_sensitivity: bool,
+        earth_rate_gain: Option<f64>,
+        max_iterations: usize,
+    ) -> PyResult<Self> {
+        if unit_scale.is_some_and(|s| !(s.is_finite() && s > 0.0)) {
+            return Err(value_error(CoreError::Parameter(
+                "unit_scale must be a positive rad/s per raw unit".to_string(),
+            )));
+        }
+        Ok(PyGyroOptions {
+            inner: GyroOptions {
+                unit_scale,
+                g_sensitivity,
+                earth_rate_gain,
+                max_iterations,
+            },
+        })
+    }
+}
+
+/// The field gyroscope estimate.
+#[pyclass(module = "imukit._core", name = "GyroscopeEstimate", frozen)]
+pub struct PyGyroEstimate {
+    inner: GyroEstimate,
+}
+
+#[pymethods]
+impl PyGyroEstimate {
+    /// `M_g` (3, 3), raw units per rad/s.
+    #[getter(M)]
+    fn m<'py>(&self, py: Python<'py>) -> Arr2<'py> {
+        mat3_py(py, &self.inner.m)
+    }
+
+    /// Covariance (9, 9) of `vec(M_g)` row by row (NaN when undetermined).
+    #[getter(M_covariance)]
+    fn m_covariance<'py>(&self, py: Python<'py>) -> Arr2<'py> {
+        dmat_py(py, &self.inner.m_covariance)
+    }
+
+    /// The bias and S_g fit at the final `M_g`.
+    #[getter]
+    fn rest(&self) -> PyRestFit {
+        PyRestFit {
+            inner: self.inner.rest.clone(),
+        }
+    }
+
+    /// Which candidate motions were used (G - 1,).
+    #[getter]
+    fn used<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+        Array1::from_vec(self.inner.used.clone()).into_pyarray(py)
+    }
+
+    /// Residual of each used motion (K, 2), rad.
+    #[getter]
+    fn motion_residuals<'py>(&self, py: Python<'py>) -> Arr2<'py> {
+        self.inner.motion_residuals.clone().into_pyarray(py)
+    }
+
+    /// Standard deviation of each residual component (K,), rad.
+    #[getter]
+    fn motion_sigma<'py>(&self, py: Python<'py>) -> Arr1<'py> {
+        Array1::from_vec(self.inner.motion_sigma.clone()).into_pyarray(py)
+    }
+
+    /// Angle between the gravity directions at the two ends of each used motion (K,), rad.
+    #[getter]
+    fn motion_angles<'py>(&self, py: Python<'py>) -> Arr1<'py> {
+        Array1::from_vec(self.inner.motion_angles.clone()).into_pyarray(py)
+    }
+
+    /// Total rotation about each body axis over the used motions (3,), rad.
+    #[getter]
+    fn turned<'py>(&self, py: Python<'py>) -> Arr1<'py> {
+        vec3_py(py, &self.inner.turned)
+    }
+
+    #[getter]
+    fn chi2(&self) -> f64 {
+        self.inner.chi2
+    }
+
+    #[getter]
+    fn dof(&self) -> usize {
+        self.inner.dof
+    }
+
+    #[getter]
+    fn covariance_scale(&self) -> f64 {
+        self.inner.covariance_scale
+    }
+
+    #[getter]
+    fn condition_number(&self) -> f64 {
+        self.inner.condition_number
+    }
+
+    /// With a given unit that does not fit: the scale the search found, rad/s per raw unit.
+    #[getter]
+    fn unit_mismatch_scale(&self) -> Option<f64> {
+        self.inner.unit_mismatch_scale
+    }
+}
+
+/// The whole field gyroscope estimate: `t` (n,) s, `gyro` (n, 3) raw, `accel` (n, 3)
+/// the calibrated specific force (m/s^2), the rests, the accelerometer fit.
+#[pyfunction]
+fn field_estimate_gyroscope(
+    py: Python<'_>,
+    t: PyArrayLike1<'_, f64, AllowTypeChange>,
+    gyro: PyArrayLike2<'_, f64, AllowTypeChange>,
+    accel: PyArrayLike2<'_, f64, AllowTypeChange>,
+    rests: &PyGyroRests,
+    accel_fit: &PyAccelFit,
+    options: &PyGyroOptions,
+) -> PyResult<PyGyroEstimate> {
+    let fisher = match &accel_fit.fit.covariance {
+        Some(c) => DMatrix::from_row_slice(9, 9, c),
+        None => DMatrix::from_element(9, 9, f64::NAN),
+    };
+    let accel_in = AccelInput {
+        model: &accel_fit.model,
+        fisher_covariance: &fisher,
+        covariance_scale: accel_fit.fit.covariance_scale,
+    };
+    let r = GyroRests {
+        means: rests.means.view(),
+        counts: rests.counts.view(),
+        sample_covariance: rests.sample_covariance.view(),
+        accel_means: rests.accel_means.view(),
+        direction_variance: rests.direction_variance.view(),
+        spans: &rests.spans,
+        usable: &rests.usable,
+    };
+    let (t, gyro, accel) = (t.as_array(), gyro.as_array(), accel.as_array());
+    let opts = &options.inner;
+    let inner = py
+        .detach(|| estimate_gyroscope(t, gyro, accel, &r, &accel_in, opts))
         .map_err(value_error)?;
-    let (r, c) = j.shape();
-    Ok(Array2::from_shape_fn((r, c), |(i, k)| j[(i, k)]).into_pyarray(py))
+    Ok(PyGyroEstimate { inner })
 }
 
 /// Rotation (K, 3, 3) over each span of an already calibrated rate `w` (n, 3) in rad/s.
@@ -216,9 +679,15 @@ fn rotations_over<'py>(
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(field_fit_accelerometer, m)?)?;
-    m.add_function(wrap_pyfunction!(field_fit_gyroscope, m)?)?;
-    m.add_function(wrap_pyfunction!(field_gyro_cost, m)?)?;
+    m.add_function(wrap_pyfunction!(field_gyro_rest_fit, m)?)?;
+    m.add_function(wrap_pyfunction!(field_estimate_gyroscope, m)?)?;
     m.add_function(wrap_pyfunction!(rotations_over, m)?)?;
-    m.add_function(wrap_pyfunction!(field_gyro_rest_jacobian, m)?)?;
+    m.add_class::<PyAccelModel>()?;
+    m.add_class::<PyGyroModel>()?;
+    m.add_class::<PyAccelFit>()?;
+    m.add_class::<PyRestFit>()?;
+    m.add_class::<PyGyroRests>()?;
+    m.add_class::<PyGyroOptions>()?;
+    m.add_class::<PyGyroEstimate>()?;
     Ok(())
 }

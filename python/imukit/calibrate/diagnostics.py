@@ -60,7 +60,7 @@ def diagnose(result: FieldCalibration) -> list[Diagnostic]:
     """Findings on a :class:`~imukit.calibrate.field.FieldCalibration`, most important first."""
     out: list[Diagnostic] = []
     st = result.statics
-    acc = result.accelerometer
+    acc = result.accelerometer_fit
     k = st.count
     if k < 15:
         out.append(Diagnostic("warning", "few-rests", f"found {k} rests; 15 or more recommended"))
@@ -134,7 +134,7 @@ def diagnose(result: FieldCalibration) -> list[Diagnostic]:
                 f"accelerometer scale factors uncertain to {100 * rel:.2g} % (1 sigma); add rests",
             )
         )
-    gy = result.gyroscope
+    gy = result.gyroscope_fit
     if gy is None:
         return out
     out.append(Diagnostic("info", "gyro-units", gy.unit_message))

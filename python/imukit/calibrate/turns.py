@@ -22,12 +22,10 @@ from typing import Any
 
 import numpy as np
 
+from imukit import _core
 from imukit._arrays import FloatArray, as_rows
-from imukit.calibrate.field import (
-    GYRO_UNITS,
-    _gyro_rest_fit,
-    gyro_unit_message,
-)
+from imukit.calibrate.diagnostics import Diagnostic
+from imukit.calibrate.field import check_gyro_unit, gyro_rest_fit, gyro_unit_message, local_gravity
 from imukit.calibrate.least_squares import least_squares
 from imukit.calibrate.result import Calibration, GSensitivity, Provenance, sha256_of_arrays
 from imukit.earth import STANDARD_GRAVITY
@@ -117,6 +115,10 @@ def _triads(rec: Recording, path: str | PathLike[str]) -> tuple[FloatArray, Floa
 class TurnsCalibration:
     """Result of the known-angle protocol.
 
+    Like every IMU calibration result (see also
+    :class:`~imukit.calibrate.field.FieldCalibration`) it has ``accelerometer``,
+    ``gyroscope``, ``g_sensitivity``, ``diagnostics`` and :meth:`to_file`.
+
     Attributes
     ----------
     accelerometer, gyroscope
@@ -138,6 +140,11 @@ class TurnsCalibration:
     turn_angles: dict[str, float]
     messages: tuple[str, ...]
 
+    @property
+    def diagnostics(self) -> tuple[Diagnostic, ...]:
+        """The messages as :class:`~imukit.calibrate.diagnostics.Diagnostic` findings (info)."""
+        return tuple(Diagnostic("info", "turns", m) for m in self.messages)
+
     def to_file(self) -> Any:
         """The :class:`imukit.ImuCalibration` to save."""
         from imukit.calibration_file import ImuCalibration
@@ -145,7 +152,7 @@ class TurnsCalibration:
         return ImuCalibration(
             accelerometer=self.accelerometer,
             gyroscope=self.gyroscope,
-            gyro_g_sensitivity=self.g_sensitivity,
+            g_sensitivity=self.g_sensitivity,
             body_frame={"convention": TURNS_FRAME},
         )
 
@@ -153,7 +160,8 @@ class TurnsCalibration:
 def calibrate_turns(
     session: Session,
     *,
-    g: float = 9.81,
+    g: float | None = None,
+    latitude: float | None = None,
     angle_deg: float = -360.0,
     angle_std_deg: float = 0.0,
     gyro_unit: str | None = None,
@@ -166,7 +174,10 @@ def calibrate_turns(
     session
         Parts ``x_p, x_a, y_p, y_a, z_p, z_a`` (static) and ``x_rot, y_rot, z_rot`` (turns).
     g
-        Local gravity, m/s^2.
+        Local gravity, m/s^2. Default: normal gravity at ``latitude``, or standard
+        gravity (9.80665) when it is not given either.
+    latitude
+        Site latitude, degrees (for the default ``g``).
     angle_deg
         Known turn angle, degrees (imucal's protocol turns clockwise: -360). When a
         turn's integrated rate has the opposite sign, the sign is taken from the
@@ -184,10 +195,8 @@ def calibrate_turns(
             f"the session lacks the parts {', '.join(missing)}; the known-angle protocol needs "
             "x_p, x_a, y_p, y_a, z_p, z_a (each axis up and down at rest) and x_rot, y_rot, z_rot"
         )
-    if gyro_unit is not None and gyro_unit not in GYRO_UNITS:
-        raise ValueError(
-            f"gyro_unit must be one of {sorted(GYRO_UNITS)} or None; got {gyro_unit!r}"
-        )
+    check_gyro_unit(gyro_unit)
+    g = local_gravity(g, latitude)
     dt = 1.0 / session.rate_hz
     z_in, z_out = [], []
     for name, (axis, sign) in STATIC_PARTS.items():
@@ -219,17 +228,24 @@ def calibrate_turns(
     wm = np.array([session.parts[n][1].mean(axis=0) for n in STATIC_PARTS])
     wc = np.array([len(session.parts[n][1]) for n in STATIC_PARTS], dtype=np.int64)
     am = np.array([a_means[n] for n in STATIC_PARTS])
-    b, cov_b, s_mat, cov_s, rres, s_msg, _ = _gyro_rest_fit(wm, wc, am, None, g_sensitivity)
-    messages.append(s_msg.replace("from 6 rests", "from the 6 static positions"))
+    rest = gyro_rest_fit(wm, wc, am, g_sensitivity=g_sensitivity)
+    b, cov_b, s_mat, cov_s, rres = (
+        rest.b,
+        rest.b_covariance,
+        rest.S,
+        rest.S_covariance,
+        rest.residuals,
+    )
+    messages.append(rest.message.replace("from 6 rests", "from the 6 static positions"))
+    # With M_g = I the model's compensation is exactly the removal of b_g and S_g a.
+    offsets = _core.GyroscopeModel(np.eye(3), b, s_mat)
     # Per-sample gyro noise from the static parts.
     scatter = [session.parts[n][1] - session.parts[n][1].mean(axis=0) for n in STATIC_PARTS]
     sig_w = np.sqrt(np.sum([np.sum(s**2, axis=0) for s in scatter], axis=0) / (wc.sum() - len(wc)))
     cols, col_std, angles, durations = np.zeros((3, 3)), np.zeros((3, 3)), {}, {}
     for name, axis in TURN_PARTS.items():
         acc_t, gyr_t = session.parts[name]
-        y = gyr_t - b
-        if s_mat is not None:
-            y = y - accel.compensate(acc_t) @ s_mat.T
+        y = offsets.compensate(gyr_t, accel.compensate(acc_t))
         v = np.asarray(np.trapezoid(y, dx=dt, axis=0), dtype=np.float64)
         theta = math.radians(angle_deg)
         if np.sign(v[axis]) != np.sign(theta):

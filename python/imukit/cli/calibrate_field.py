@@ -22,6 +22,7 @@ from imukit._arrays import FloatArray
 from imukit.calibrate.field import (
     ACCEL_UNITS,
     GYRO_UNITS,
+    M_ENTRIES,
     FieldCalibration,
     FieldCalibrationError,
     calibrate_field,
@@ -78,15 +79,14 @@ def _print_field(res: FieldCalibration) -> None:
         f"rests: {st.count} (threshold {st.threshold:g} x initial-rest level); "
         f"saturated samples excluded: {st.n_saturated}; gaps: {len(st.gaps)}"
     )
-    lower = [(0, 0), (1, 0), (1, 1), (2, 0), (2, 1), (2, 2)]
-    print_matrix(res.accelerometer.calibration, "accelerometer", lower)
+    print_matrix(res.accelerometer, "accelerometer", list(M_ENTRIES))
     typer.echo(
-        f"  gravity norm {res.accelerometer.g:.6g} m/s^2; 3 rotations unobservable, fixed by "
+        f"  gravity norm {res.accelerometer_fit.g:.6g} m/s^2; 3 rotations unobservable, fixed by "
         "convention (x along accel x, y in its xy plane)"
     )
     if res.gyroscope is not None:
-        print_matrix(res.gyroscope.calibration, "gyroscope")
-        gs = res.gyroscope.g_sensitivity
+        print_matrix(res.gyroscope, "gyroscope")
+        gs = res.g_sensitivity
         if gs is not None and gs.std is not None:
             typer.echo(f"  g-sensitivity S_g ({gs.output_unit} per m/s^2):")
             for i in range(3):
@@ -101,7 +101,7 @@ def _print_field(res: FieldCalibration) -> None:
 
 def _print_residuals(res: FieldCalibration) -> None:
     """Per rest: span, samples, |a| - g with its std; per motion: the direction error."""
-    st, acc = res.statics, res.accelerometer
+    st, acc = res.statics, res.accelerometer_fit
     typer.echo("residuals per rest (|a| - g, mm/s^2, and its std from the noise):")
     for k, (span, e, s) in enumerate(
         zip(st.group_spans(), acc.norm_residuals, acc.norm_std, strict=True)
@@ -109,8 +109,8 @@ def _print_residuals(res: FieldCalibration) -> None:
         typer.echo(
             f"  rest {k:3d}  samples {span[0]:7d}-{span[1]:7d}  {1e3 * e:+8.3f} +/- {1e3 * s:.3f}"
         )
-    if res.gyroscope is not None:
-        gy = res.gyroscope
+    if res.gyroscope_fit is not None:
+        gy = res.gyroscope_fit
         typer.echo("residuals per motion (gravity direction error, deg; angle turned, deg):")
         ang = np.degrees(np.linalg.norm(gy.motion_residuals, axis=1))
         for k, (span, a, turn) in enumerate(
@@ -224,11 +224,11 @@ def field(
         fail(str(exc), EXIT_DATA)
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
-    if accel_unit is not None and accel_unit != res.accelerometer.raw_unit:
+    if accel_unit is not None and accel_unit != res.accelerometer_fit.raw_unit:
         typer.echo(
             f"warning: --accel-unit {accel_unit} but the data look like "
-            f"{res.accelerometer.raw_unit} "
-            f"({res.accelerometer.unit_message})",
+            f"{res.accelerometer_fit.raw_unit} "
+            f"({res.accelerometer_fit.unit_message})",
             err=True,
         )
     _print_field(res)
@@ -282,7 +282,16 @@ def turns(
         float | None,
         typer.Option(help="Sample rate, Hz (default 102.4 with --sections, 204.8 annotated)."),
     ] = None,
-    g: Annotated[float, typer.Option("--g", help="Local gravity, m/s^2.")] = 9.81,
+    g: Annotated[
+        float | None,
+        typer.Option(
+            "--g",
+            help="Local gravity, m/s^2 (default: normal gravity at --latitude, else 9.80665).",
+        ),
+    ] = None,
+    latitude: Annotated[
+        float | None, typer.Option(help="Latitude, deg (normal gravity when --g is not given).")
+    ] = None,
     angle: Annotated[
         float,
         typer.Option(help="Known turn angle, deg (the imucal protocol turns clockwise: -360)."),
@@ -309,6 +318,7 @@ def turns(
             res = calibrate_turns(
                 session,
                 g=g,
+                latitude=latitude,
                 angle_deg=angle,
                 angle_std_deg=angle_std,
                 gyro_unit=gyro_unit,

@@ -110,7 +110,7 @@ def export(cal: ImuCalibration, *, source: str = "", **_: Any) -> Export:
     warnings: list[str] = []
     for kind in cal.kinds:
         parts.append(_kind_block(cal[kind]) + "\n")
-    g = cal.gyro_g_sensitivity
+    g = cal.g_sensitivity
     if g is not None:
         if cal.gyroscope is None:
             warnings.append("g-sensitivity dropped: the file has no gyroscope calibration")

@@ -101,6 +101,6 @@ def diagonal_correction(cal: ImuCalibration, target: str, name: str) -> Diagonal
             f"gyroscope scale factors and misalignment dropped ({name} has gyro offsets "
             f"only): error up to {offset_only_error(g, 1.0):.3g} rad/s at 1 rad/s"
         )
-    if cal.gyro_g_sensitivity is not None:
+    if cal.g_sensitivity is not None:
         warnings.append(f"gyro g-sensitivity dropped: {name} has no parameter for it")
     return DiagonalCorrection(acc_off, acc_scale, gyr_off, tuple(warnings))

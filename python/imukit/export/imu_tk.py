@@ -45,7 +45,7 @@ def export(cal: ImuCalibration, **_: Any) -> Export:
         t, k, b = triad(cal[kind])
         files[SUFFIX[kind]] = _block(t) + "\n" + _block(k) + "\n" + _block(b[:, None]) + "\n"
     warnings = []
-    if cal.gyro_g_sensitivity is not None:
+    if cal.g_sensitivity is not None:
         warnings.append("gyro g-sensitivity dropped: imu_tk's model has no place for it")
     return Export(files, tuple(warnings))
 

@@ -57,7 +57,7 @@ def export(cal: ImuCalibration, *, comment: str = "", **_: Any) -> Export:
         out[f"K_{tag}"], out[f"R_{tag}"], out[f"b_{tag}"] = k.tolist(), r.tolist(), b.tolist()
         out["acc_unit" if tag == "a" else "gyr_unit"] = unit_in
         out["from_acc_unit" if tag == "a" else "from_gyr_unit"] = unit_out
-    s_g = cal.gyro_g_sensitivity.S if cal.gyro_g_sensitivity is not None else np.zeros((3, 3))
+    s_g = cal.g_sensitivity.S if cal.g_sensitivity is not None else np.zeros((3, 3))
     out["K_ga"] = s_g.tolist()
     data = {
         "acc_unit": out["acc_unit"],
@@ -132,7 +132,7 @@ def load(path: str | os.PathLike[str]) -> ImuCalibration:
         gyroscope=_imported(
             "gyroscope", m_g, _matrix(data, "b_g", (3,), p), gyr_unit, data.get("from_gyr_unit"), p
         ),
-        gyro_g_sensitivity=GSensitivity(
+        g_sensitivity=GSensitivity(
             _matrix(data, "K_ga", (3, 3), p),
             input_unit=acc_unit,
             output_unit=str(data.get("from_gyr_unit") or "counts"),

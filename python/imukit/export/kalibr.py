@@ -71,14 +71,14 @@ def export(
         )
     if cal.gyroscope is not None:
         l_g, r_g = lower_times_rotation(cal.gyroscope.M)
-        s_g = cal.gyro_g_sensitivity.S if cal.gyro_g_sensitivity is not None else np.zeros((3, 3))
+        s_g = cal.g_sensitivity.S if cal.g_sensitivity is not None else np.zeros((3, 3))
         lines += [
             "gyroscopes:",
             f"  M: {flow(l_g)}",
             f"  C_gyro_i: {flow(r_g @ r_a.T)}",
             f"  A: {flow(s_g @ r_a.T)}",
         ]
-        if cal.gyro_g_sensitivity is None:
+        if cal.g_sensitivity is None:
             warnings.append("no gyro g-sensitivity in the file: A written as zero")
         warnings.append(
             f"gyroscope bias dropped (Kalibr estimates it): b_g = {flow(cal.gyroscope.b)} rad/s"

@@ -70,7 +70,7 @@ def export(
         )
     else:
         warnings.append("no accelerometer calibration: Ta, R_IMUtoACC written as identity")
-    s_g = cal.gyro_g_sensitivity.S if cal.gyro_g_sensitivity is not None else np.zeros((3, 3))
+    s_g = cal.g_sensitivity.S if cal.g_sensitivity is not None else np.zeros((3, 3))
     lines += _matrix("Tw", l_g) + _matrix("R_IMUtoGYRO", r_g)
     lines += _matrix("Ta", l_a) + _matrix("R_IMUtoACC", r_a) + _matrix("Tg", s_g)
     return Export({"": "\n".join(lines) + "\n"}, tuple(warnings))

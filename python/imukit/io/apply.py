@@ -1,9 +1,8 @@
 """Apply a calibration file to recordings: chunk by chunk, units checked.
 
-Compensation is :meth:`imukit.calibrate.Calibration.compensate` (the core's
-``z_in = M^+ (z_out - b)``); with a gyro g-sensitivity ``S_g`` in the file
-(``raw_g = M_g w + S_g a + b_g``) the gyro outputs are first corrected with the
-compensated specific force: ``w = M_g^+ (raw_g - S_g a - b_g)``.
+Compensation is :meth:`imukit.ImuCalibration.compensate` (``z_in = M^+ (z_out -
+b)`` per kind; with a gyro g-sensitivity ``S_g`` in the file, ``w = M_g^+ (raw_g -
+S_g a - b_g)`` with the compensated specific force).
 
 Units: a calibration maps true inputs in its ``input_unit`` to outputs in its
 ``output_unit``. The recording's samples of that kind must be in the same
@@ -70,17 +69,6 @@ def _raw_in_cal_units(cal: Calibration, data: FloatArray, data_unit: str) -> Flo
     return out
 
 
-def _to_si(cal: Calibration, z: FloatArray) -> FloatArray:
-    q = KIND_FIELD[cal.kind]
-    u = _unit(cal.input_unit, q, f"the {cal.kind} calibration's input_unit")
-    if u.scale is None:
-        raise CalibrationMismatchError(
-            f"the {cal.kind} calibration's input_unit is {cal.input_unit!r}: the true input "
-            "must be a physical unit"
-        )
-    return u.to_si(z)
-
-
 def plan(cal: ImuCalibration, first: Recording, kinds: Sequence[str] | None = None) -> ApplyPlan:
     """Decide which kinds to compensate from the calibration and the first chunk.
 
@@ -118,7 +106,7 @@ def plan(cal: ImuCalibration, first: Recording, kinds: Sequence[str] | None = No
     )
     for k in untouched:
         notes.append(f"{k}: passed through uncompensated (not in the calibration)")
-    gs = cal.gyro_g_sensitivity is not None and "gyroscope" in present
+    gs = cal.g_sensitivity is not None and "gyroscope" in present
     if gs:
         if first.accel is None:
             raise CalibrationMismatchError(
@@ -136,28 +124,32 @@ def plan(cal: ImuCalibration, first: Recording, kinds: Sequence[str] | None = No
 
 
 def compensate(cal: ImuCalibration, rec: Recording, p: ApplyPlan) -> Recording:
-    """Compensate one chunk ``rec`` as ``p`` says; returns the chunk in SI."""
-    changes: dict[str, Any] = {}
+    """Compensate one chunk ``rec`` as ``p`` says; returns the chunk in SI.
+
+    The compensation itself is :meth:`imukit.ImuCalibration.compensate`; this
+    puts the recording's samples in the calibration's units first.
+    """
+    from imukit.calibration_file import CompensationUnitError
+
     units = dict(rec.units)
-    accel_si: FloatArray | None = rec.accel if units.get("accel") != COUNTS else None
-    if "accelerometer" in p.kinds:
-        c = cal["accelerometer"]
-        raw = _raw_in_cal_units(c, rec.kind("accelerometer"), units.get("accel", "?"))
-        accel_si = _to_si(c, c.compensate(raw))
-        changes["accel"] = accel_si
+    raw: dict[str, FloatArray | None] = {"accelerometer": None, "gyroscope": None}
+    for kind in p.kinds:
+        q = KIND_FIELD[kind]
+        raw[kind] = _raw_in_cal_units(cal[kind], rec.kind(kind), units.get(q, "?"))
+    force = None
+    if p.g_sensitivity and "accelerometer" not in p.kinds:
+        # No accelerometer calibration applied: S_g gets the recording's own SI samples.
+        force = rec.accel
+    try:
+        out = cal.compensate(raw["accelerometer"], raw["gyroscope"], specific_force=force)
+    except CompensationUnitError as exc:
+        raise CalibrationMismatchError(str(exc)) from exc
+    changes: dict[str, Any] = {}
+    if out.accelerometer is not None:
+        changes["accel"] = out.accelerometer
         units["accel"] = "m/s^2"
-    if "gyroscope" in p.kinds:
-        c = cal["gyroscope"]
-        raw = _raw_in_cal_units(c, rec.kind("gyroscope"), units.get("gyro", "?"))
-        if p.g_sensitivity:
-            g = cal.gyro_g_sensitivity
-            assert g is not None and accel_si is not None
-            a = _unit(g.input_unit, "accel", "g-sensitivity input_unit")
-            if a.scale is None:
-                raise CalibrationMismatchError("g-sensitivity input_unit must be physical")
-            a_in = (accel_si - a.offset) / a.scale
-            raw = raw - a_in @ g.S.T
-        changes["gyro"] = _to_si(c, c.compensate(raw))
+    if out.gyroscope is not None:
+        changes["gyro"] = out.gyroscope
         units["gyro"] = "rad/s"
     changes["units"] = units
     return rec.replace(**changes)
@@ -190,7 +182,7 @@ def header(
         "g_sensitivity": (
             "applied: w = M_g^+ (raw_g - S_g a - b_g)"
             if p.g_sensitivity
-            else ("in the file, not applied" if cal.gyro_g_sensitivity is not None else "none")
+            else ("in the file, not applied" if cal.g_sensitivity is not None else "none")
         ),
         "input": str(source.get("path", "?")),
         "input_format": str(source.get("format", "?")),

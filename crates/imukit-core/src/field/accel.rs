@@ -16,20 +16,9 @@
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use ndarray::{ArrayView2, ArrayView3};
 
-use super::lm::{fisher_covariance, levenberg_marquardt};
+use super::lm::{covariance_scale, fisher_covariance, levenberg_marquardt};
+use super::model::AccelModel;
 use crate::CoreError;
-
-/// Indices (row, column) in M of the six free entries, in `theta` order.
-pub const M_ENTRIES: [(usize, usize); 6] = [(0, 0), (1, 0), (1, 1), (2, 0), (2, 1), (2, 2)];
-
-/// Lower-triangular M and b from `theta`.
-pub fn unpack(theta: &[f64]) -> (Matrix3<f64>, Vector3<f64>) {
-    let mut m = Matrix3::zeros();
-    for (k, &(i, j)) in M_ENTRIES.iter().enumerate() {
-        m[(i, j)] = theta[k];
-    }
-    (m, Vector3::new(theta[6], theta[7], theta[8]))
-}
 
 /// The accelerometer fit.
 #[derive(Debug, Clone)]
@@ -46,6 +35,17 @@ pub struct AccelFit {
     pub chi2: f64,
     /// Accepted Levenberg-Marquardt steps.
     pub iterations: usize,
+    /// Degrees of freedom of the chi-square, rests - 9.
+    pub dof: usize,
+    /// Factor to apply to `covariance` ([`covariance_scale`]: 1 unless chi2 is too large).
+    pub covariance_scale: f64,
+}
+
+impl AccelFit {
+    /// The model at the optimum.
+    pub fn model(&self) -> Result<AccelModel, CoreError> {
+        AccelModel::from_params(&self.theta)
+    }
 }
 
 /// Whitened residuals, their Jacobian, the raw norm residuals and their std.
@@ -57,17 +57,17 @@ fn residuals_and_jacobian(
     covs: &[Matrix3<f64>],
     g: f64,
 ) -> Result<Evaluation, CoreError> {
-    let (m, b) = unpack(theta.as_slice());
-    let Some(minv) = m.try_inverse() else {
+    let Ok(model) = AccelModel::from_params(theta.as_slice()) else {
         return Err(CoreError::Parameter("M became singular".to_string()));
     };
+    let minv = model.m_inverse();
     let k = means.len();
     let mut r = DVector::zeros(k);
     let mut j = DMatrix::zeros(k, 9);
     let mut raw = Vec::with_capacity(k);
     let mut std = Vec::with_capacity(k);
     for (row, (mean, cov)) in means.iter().zip(covs).enumerate() {
-        let a = minv * (mean - b);
+        let a = model.compensate(mean);
         let n = a.norm();
         let u = a / n;
         let v = minv.transpose() * u;
@@ -75,7 +75,7 @@ fn residuals_and_jacobian(
         raw.push(n - g);
         std.push(s);
         r[row] = (n - g) / s;
-        for (c, &(i, jj)) in M_ENTRIES.iter().enumerate() {
+        for (c, &(i, jj)) in AccelModel::M_ENTRIES.iter().enumerate() {
             j[(row, c)] = -v[i] * a[jj] / s;
         }
         for i in 0..3 {
@@ -139,6 +139,8 @@ pub fn fit_accelerometer(
         residual_std: std,
         chi2: res.cost,
         iterations: res.iterations,
+        dof: k - 9,
+        covariance_scale: covariance_scale(res.cost, k - 9),
     })
 }
 
@@ -162,12 +164,12 @@ mod tests {
     #[test]
     fn recovers_exact_parameters_from_noise_free_rests_in_counts() {
         let truth = [1670.0, 12.0, 1655.0, -8.0, 20.0, 1690.0, 35.0, -60.0, 110.0];
-        let (m, b) = unpack(&truth);
+        let model = AccelModel::from_params(&truth).unwrap();
         let g = 9.81;
         let dirs = directions(18);
         let mut means = Array2::zeros((18, 3));
         for (i, d) in dirs.iter().enumerate() {
-            let r = m * (d * g) + b;
+            let r = model.forward(&(d * g));
             for c in 0..3 {
                 means[[i, c]] = r[c];
             }

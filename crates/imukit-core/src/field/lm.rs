@@ -130,6 +130,31 @@ pub fn fisher_covariance(jacobian: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     Some(DMatrix::from_fn(p, p, |i, k| inv[(i, k)] / (d[i] * d[k])))
 }
 
+/// Factor by which to inflate a Fisher covariance when the residuals are clearly
+/// larger than the noise.
+///
+/// With the noise model right, `chi2 ~ chi-square(dof)` and the Fisher covariance
+/// stands. Beyond its 99 % quantile something else scatters the data (hand
+/// tremor, non-white noise, nonlinearity), and the covariance is scaled by
+/// `chi2 / dof`, the usual estimate of the unmodelled variance.
+pub fn covariance_scale(chi2: f64, dof: usize) -> f64 {
+    if dof == 0 || !chi2.is_finite() {
+        return 1.0;
+    }
+    if chi2 > chi2_quantile_99(dof) {
+        chi2 / dof as f64
+    } else {
+        1.0
+    }
+}
+
+/// 99 % quantile of chi-square(dof), Wilson-Hilferty (within 1 % for dof >= 2).
+pub fn chi2_quantile_99(dof: usize) -> f64 {
+    let d = dof as f64;
+    let h = 2.0 / (9.0 * d);
+    d * (1.0 - h + 2.326348 * h.sqrt()).powi(3)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -154,5 +179,16 @@ mod tests {
         .unwrap();
         assert!((res.theta[0] - 2.0).abs() < 1e-9 && (res.theta[1] - 0.7).abs() < 1e-9);
         assert!(fisher_covariance(&res.jacobian).is_some());
+    }
+
+    #[test]
+    fn chi2_quantile_is_close_to_the_tabulated_values() {
+        // chi-square 99 % quantiles from the tables: dof 2 -> 9.210, 10 -> 23.209, 100 -> 135.807.
+        for (dof, q) in [(2, 9.210), (10, 23.209), (100, 135.807)] {
+            assert!((chi2_quantile_99(dof) / q - 1.0).abs() < 0.01, "{dof}");
+        }
+        assert_eq!(covariance_scale(5.0, 10), 1.0);
+        assert_eq!(covariance_scale(50.0, 10), 5.0);
+        assert_eq!(covariance_scale(50.0, 0), 1.0);
     }
 }

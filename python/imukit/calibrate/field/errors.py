@@ -1,0 +1,7 @@
+"""The one error of a field calibration the user can act on."""
+
+from __future__ import annotations
+
+
+class FieldCalibrationError(ValueError):
+    """The recording cannot support a field calibration; the message says what to do."""

@@ -1,0 +1,57 @@
+"""The units a raw field recording may be in, and naming the gyroscope's from its fit."""
+
+from __future__ import annotations
+
+import math
+
+from imukit.earth import STANDARD_GRAVITY
+from imukit.units import GYRO_SCALE_TOLERANCE
+
+ACCEL_UNITS: dict[str, float] = {"m/s^2": 1.0, "g": STANDARD_GRAVITY, "mg": STANDARD_GRAVITY / 1e3}
+"""Accelerometer units imukit names, and their size in m/s^2."""
+GYRO_UNITS: dict[str, float] = {"rad/s": 1.0, "deg/s": math.pi / 180.0, "mrad/s": 1e-3}
+"""Gyroscope units imukit names, and their size in rad/s."""
+
+
+def infer_gyro_unit(scale: float) -> tuple[str, str]:
+    """Name the raw gyroscope unit from the fitted rad/s per raw unit.
+
+    The tolerance and why: :data:`imukit.units.GYRO_SCALE_TOLERANCE`.
+    """
+    for name, size in GYRO_UNITS.items():
+        if abs(scale / size - 1.0) < GYRO_SCALE_TOLERANCE:
+            return name, f"fitted scale {scale:.4g} rad/s per raw unit: raw gyroscope in {name}"
+    lsb = (math.pi / 180.0) / scale
+    return (
+        "counts",
+        f"fitted scale {scale:.4g} rad/s per raw unit: raw gyroscope in counts, "
+        f"about {lsb:.4g} LSB/(deg/s)",
+    )
+
+
+def gyro_unit_message(fitted: float, given: str | None, *, note: str = "") -> tuple[str, str]:
+    """The raw gyroscope unit and the sentence that says so, given or inferred.
+
+    ``fitted`` is the fitted scale, rad/s per raw unit. With a ``given`` unit
+    (one of :data:`GYRO_UNITS`) that unit stands, and the message says when the
+    fitted scale contradicts it; ``note`` is appended to the "given" sentence.
+    Without one the unit is :func:`infer_gyro_unit`'s.
+    """
+    if given is None:
+        return infer_gyro_unit(fitted)
+    msg = f"raw gyroscope in {given} (given){note}"
+    guess, _ = infer_gyro_unit(fitted)
+    if guess != given:
+        per = f"about {GYRO_UNITS[given] / fitted:.4g} raw units per {given}"
+        msg += f"; but the fitted scale {fitted:.4g} rad/s per raw unit ({per})" + (
+            f" looks like {guess}" if guess in GYRO_UNITS else ""
+        )
+    return given, msg
+
+
+def check_gyro_unit(gyro_unit: str | None) -> None:
+    """ValueError unless ``gyro_unit`` is None or one of :data:`GYRO_UNITS`."""
+    if gyro_unit is not None and gyro_unit not in GYRO_UNITS:
+        raise ValueError(
+            f"gyro_unit must be one of {sorted(GYRO_UNITS)} or None; got {gyro_unit!r}"
+        )

@@ -1,0 +1,72 @@
+"""The result of a field calibration, in the shape every IMU calibration result has."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+from imukit.calibrate.field.accelerometer import FIELD_FRAME, AccelFieldFit
+from imukit.calibrate.field.gyroscope import GyroFieldFit
+from imukit.calibrate.result import Calibration, GSensitivity
+from imukit.statics import StaticIntervals
+
+if TYPE_CHECKING:
+    from imukit.calibration_file import ImuCalibration
+
+
+@dataclass(frozen=True, eq=False)
+class FieldCalibration:
+    """Accelerometer and gyroscope calibrated from a hand-held session.
+
+    Like every IMU calibration result (see also
+    :class:`~imukit.calibrate.turns.TurnsCalibration`) it has ``accelerometer``,
+    ``gyroscope`` (:class:`~imukit.calibrate.Calibration` or None),
+    ``g_sensitivity``, ``diagnostics`` and :meth:`to_file`.
+
+    Attributes
+    ----------
+    accelerometer_fit
+        :class:`AccelFieldFit`: the accelerometer's fit details (norm residuals,
+        directions, unit inference, Fisher covariance).
+    gyroscope_fit
+        :class:`GyroFieldFit`, or None when no gyroscope was given.
+    statics
+        The rests found.
+    diagnostics
+        What the data says and what to do, see :mod:`imukit.calibrate.diagnostics`.
+    """
+
+    accelerometer_fit: AccelFieldFit
+    gyroscope_fit: GyroFieldFit | None
+    statics: StaticIntervals
+    diagnostics: tuple[Any, ...] = field(default=())
+
+    @property
+    def accelerometer(self) -> Calibration:
+        """The accelerometer :class:`~imukit.calibrate.Calibration` (raw from m/s^2)."""
+        return self.accelerometer_fit.calibration
+
+    @property
+    def gyroscope(self) -> Calibration | None:
+        """The gyroscope :class:`~imukit.calibrate.Calibration` (raw from rad/s), or None."""
+        return None if self.gyroscope_fit is None else self.gyroscope_fit.calibration
+
+    @property
+    def g_sensitivity(self) -> GSensitivity | None:
+        """S_g of ``raw_g = M_g w + S_g a + b_g`` when estimated, else None."""
+        return None if self.gyroscope_fit is None else self.gyroscope_fit.g_sensitivity
+
+    def to_file(self) -> ImuCalibration:
+        """The :class:`imukit.ImuCalibration` to save (both kinds, S_g, the frame note)."""
+        from imukit.calibration_file import UNKNOWN_ORIENTATION_NOTE, ImuCalibration
+
+        return ImuCalibration(
+            accelerometer=self.accelerometer,
+            gyroscope=self.gyroscope,
+            g_sensitivity=self.g_sensitivity,
+            body_frame={
+                "convention": FIELD_FRAME,
+                "note": UNKNOWN_ORIENTATION_NOTE,
+                "gyroscope": "expressed in the accelerometer's body frame",
+            },
+        )

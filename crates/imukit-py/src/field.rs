@@ -620,6 +620,48 @@ impl PyGyroEstimate {
     fn unit_mismatch_scale(&self) -> Option<f64> {
         self.inner.unit_mismatch_scale
     }
+
+    /// Unscaled inverse Fisher information (9, 9) of `vec(T)`, `T = M_g^-1`; None if singular.
+    #[getter]
+    fn fisher_covariance<'py>(&self, py: Python<'py>) -> Option<Arr2<'py>> {
+        self.inner
+            .parts
+            .fisher_covariance
+            .as_ref()
+            .map(|c| dmat_py(py, c))
+    }
+
+    /// Covariance (9, 9) of `vec(T)` (all sources), before the change to `vec(M_g)`.
+    #[getter]
+    fn t_covariance<'py>(&self, py: Python<'py>) -> Arr2<'py> {
+        dmat_py(py, &self.inner.parts.t_covariance)
+    }
+
+    /// Whitened motion Jacobian (2K, 9) with respect to `vec(T)`.
+    #[getter]
+    fn jacobian<'py>(&self, py: Python<'py>) -> Arr2<'py> {
+        dmat_py(py, &self.inner.parts.jacobian)
+    }
+
+    /// Whitened motion Jacobian (2K, 12) with respect to the rest fit's `[b, vec(S)]`.
+    #[getter]
+    fn rest_jacobian<'py>(&self, py: Python<'py>) -> Arr2<'py> {
+        dmat_py(py, &self.inner.parts.rest_jacobian)
+    }
+
+    /// Rotation (K, 3, 3) of each used motion, body at the end relative to the start.
+    #[getter]
+    fn rotations<'py>(&self, py: Python<'py>) -> Arr3<'py> {
+        let r = &self.inner.parts.rotations;
+        Array3::from_shape_fn((r.len(), 3, 3), |(k, i, j)| r[k][(i, j)]).into_pyarray(py)
+    }
+
+    /// Tangent basis (K, 2, 3) of each motion's residual (rows e1, e2).
+    #[getter]
+    fn bases<'py>(&self, py: Python<'py>) -> Arr3<'py> {
+        let b = &self.inner.parts.bases;
+        Array3::from_shape_fn((b.len(), 2, 3), |(k, i, j)| b[k][(i, j)]).into_pyarray(py)
+    }
 }
 
 /// The whole field gyroscope estimate: `t` (n,) s, `gyro` (n, 3) raw, `accel` (n, 3)

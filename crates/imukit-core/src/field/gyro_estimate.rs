@@ -256,6 +256,25 @@ pub struct GyroEstimate {
     pub condition_number: f64,
     /// With a given unit that does not fit the rotations: the scale the search found (rad/s per raw unit).
     pub unit_mismatch_scale: Option<f64>,
+    /// The pieces of the covariance, for checking it: see [`CovarianceParts`].
+    pub parts: CovarianceParts,
+}
+
+/// What the covariance of `vec(M_g)` is assembled from, at the final fit.
+#[derive(Debug, Clone)]
+pub struct CovarianceParts {
+    /// Unscaled inverse Fisher information `(J^T J)^-1` of `vec(T)`, `None` if singular.
+    pub fisher_covariance: Option<DMatrix<f64>>,
+    /// Whitened motion Jacobian `J` (2K, 9) with respect to `vec(T)`.
+    pub jacobian: DMatrix<f64>,
+    /// Whitened motion Jacobian (2K, 12) with respect to the rest fit's `[b, vec(S)]`.
+    pub rest_jacobian: DMatrix<f64>,
+    /// Rotation of each used motion, body at the end relative to the start.
+    pub rotations: Vec<Matrix3<f64>>,
+    /// Tangent basis (rows e1, e2) of each motion's residual.
+    pub bases: Vec<SMatrix<f64, 2, 3>>,
+    /// Covariance of `vec(T)` (9 x 9) before the change to `vec(M_g)`.
+    pub t_covariance: DMatrix<f64>,
 }
 
 struct Prepared {
@@ -515,39 +534,43 @@ pub fn estimate_gyroscope<'a>(
     let dof = 2 * k - 9;
     let scale = covariance_scale(fit.chi2, dof);
     let jac = DMatrix::from_row_slice(2 * k, 9, &fit.jacobian);
-    let tcov = match &fit.covariance {
+    let rots: Vec<Matrix3<f64>> = fit
+        .rotations
+        .iter()
+        .map(|r| Matrix3::from_row_slice(r))
+        .collect();
+    let bases: Vec<SMatrix<f64, 2, 3>> = fit
+        .bases
+        .iter()
+        .map(|b| SMatrix::<f64, 2, 3>::from_row_slice(b))
+        .collect();
+    let (uf, ut, spans) = pb.directions(&used);
+    let sig = ndarray::Array1::from_vec(prep.sigma.as_slice().to_vec());
+    let motions = Motions {
+        t,
+        y: prep.y.view(),
+        spans,
+        u_from: uf.view(),
+        u_to: ut.view(),
+        sigma: sig.view(),
+    };
+    let j_rest = rest_parameter_jacobian(&motions, accel, &fit.theta)?;
+    let fisher = fit
+        .covariance
+        .as_ref()
+        .map(|c| DMatrix::from_row_slice(9, 9, c));
+    let tcov = match &fisher {
         None => DMatrix::from_element(9, 9, f64::NAN),
-        Some(c) => {
-            let tcov = DMatrix::from_row_slice(9, 9, c);
-            let rots: Vec<Matrix3<f64>> = fit
-                .rotations
-                .iter()
-                .map(|r| Matrix3::from_row_slice(r))
-                .collect();
-            let bases: Vec<SMatrix<f64, 2, 3>> = fit
-                .bases
-                .iter()
-                .map(|b| SMatrix::<f64, 2, 3>::from_row_slice(b))
-                .collect();
+        Some(tcov) => {
             let idx: Vec<usize> = (0..used.len()).filter(|&i| used[i]).collect();
             // The gravity directions come from the accelerometer fit, whose errors also tilt
             // the body frame itself: d theta_T = -(J^T J)^-1 J^T dr/d theta_a.
             let d_res = direction_jacobian(&pb, accel_fit.model, &idx, &rots, &bases, &prep.sigma);
-            let gain = -&tcov * jac.transpose() * d_res;
-            let (uf, ut, spans) = pb.directions(&used);
-            let sig = ndarray::Array1::from_vec(prep.sigma.as_slice().to_vec());
-            let motions = Motions {
-                t,
-                y: prep.y.view(),
-                spans,
-                u_from: uf.view(),
-                u_to: ut.view(),
-                sigma: sig.view(),
-            };
-            let j_rest = rest_parameter_jacobian(&motions, accel, &fit.theta)?;
-            let gain_rest = -&tcov * jac.transpose() * j_rest;
+            let gain = -tcov * jac.transpose() * d_res;
+            // The bias and S_g of the rests enter every motion through y.
+            let gain_rest = -tcov * jac.transpose() * &j_rest;
             let c = residual_correlation(&pb, &idx, &rots, &bases, &prep.sigma);
-            let sandwich = &tcov * (jac.transpose() * c * &jac) * &tcov;
+            let sandwich = tcov * (jac.transpose() * c * &jac) * tcov;
             sandwich * scale
                 + &gain
                     * accel_fit.fisher_covariance
@@ -559,7 +582,7 @@ pub fn estimate_gyroscope<'a>(
     // M = T^-1: dM = -M dT M, i.e. d vec(M) = -(M kron M^T) d vec(T) (row-major vec).
     let jm = -m_g.kronecker(&m_g.transpose());
     let jm = DMatrix::from_fn(9, 9, |i, j| jm[(i, j)]);
-    let m_covariance = &jm * tcov * jm.transpose();
+    let m_covariance = &jm * &tcov * jm.transpose();
     let tm = Matrix3::from_row_slice(&fit.theta);
     let (uf, ut, spans) = pb.directions(&used);
     let mut turned = Vector3::zeros();
@@ -599,6 +622,14 @@ pub fn estimate_gyroscope<'a>(
         covariance_scale: scale,
         condition_number,
         unit_mismatch_scale,
+        parts: CovarianceParts {
+            fisher_covariance: fisher,
+            jacobian: jac,
+            rest_jacobian: j_rest,
+            rotations: rots,
+            bases,
+            t_covariance: tcov,
+        },
     })
 }
 

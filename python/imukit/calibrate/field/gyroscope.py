@@ -54,7 +54,11 @@ class GyroFieldFit:
     covariance_scale, chi2
         As for the accelerometer.
     dropped_motions
-        Motions not used (a gap or saturated sample inside), as (start, end).
+        Motions not used (a gap or saturated sample inside, or far outside the
+        spread of the others), as (start, end).
+    estimate
+        The core's named result (:class:`imukit._core.GyroscopeEstimate`): the
+        covariance's parts, the motion sigma, the Jacobians.
     """
 
     calibration: Calibration
@@ -70,6 +74,7 @@ class GyroFieldFit:
     covariance_scale: float
     chi2: float
     dropped_motions: tuple[tuple[int, int], ...] = ()
+    estimate: _core.GyroscopeEstimate | None = None
 
     @property
     def model(self) -> _core.GyroscopeModel:
@@ -301,4 +306,5 @@ def fit_gyroscope(
         covariance_scale=est.covariance_scale,
         chi2=float(est.chi2),
         dropped_motions=dropped,
+        estimate=est,
     )

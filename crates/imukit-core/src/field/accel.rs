@@ -48,8 +48,17 @@ impl AccelFit {
     }
 }
 
-/// Whitened residuals, their Jacobian, the raw norm residuals and their std.
-type Evaluation = (DVector<f64>, DMatrix<f64>, Vec<f64>, Vec<f64>);
+/// The norm residuals at one parameter vector.
+struct Evaluation {
+    /// Whitened residuals (K,).
+    whitened: DVector<f64>,
+    /// Their Jacobian (K, 9), the weights held fixed (as Gauss-Newton does).
+    jacobian: DMatrix<f64>,
+    /// Raw norm residuals `|a_k| - g`.
+    raw: Vec<f64>,
+    /// Their std from the noise model.
+    std: Vec<f64>,
+}
 
 fn residuals_and_jacobian(
     theta: &DVector<f64>,
@@ -82,7 +91,12 @@ fn residuals_and_jacobian(
             j[(row, 6 + i)] = -v[i] / s;
         }
     }
-    Ok((r, j, raw, std))
+    Ok(Evaluation {
+        whitened: r,
+        jacobian: j,
+        raw,
+        std,
+    })
 }
 
 /// Fit the 9 parameters from rest means.
@@ -128,9 +142,9 @@ pub fn fit_accelerometer(
         ));
     }
     let res = levenberg_marquardt(DVector::from_column_slice(theta0), max_iterations, |th| {
-        residuals_and_jacobian(th, &ms, &cs, g).map(|(r, j, _, _)| (r, j))
+        residuals_and_jacobian(th, &ms, &cs, g).map(|e| (e.whitened, e.jacobian))
     })?;
-    let (_, _, raw, std) = residuals_and_jacobian(&res.theta, &ms, &cs, g)?;
+    let Evaluation { raw, std, .. } = residuals_and_jacobian(&res.theta, &ms, &cs, g)?;
     let covariance = fisher_covariance(&res.jacobian).map(|c| c.transpose().as_slice().to_vec());
     Ok(AccelFit {
         theta: res.theta.as_slice().to_vec(),
@@ -194,17 +208,18 @@ mod tests {
         let theta = DVector::from_vec(vec![1.02, 0.01, 0.98, -0.02, 0.015, 1.01, 0.1, -0.2, 0.05]);
         let ms: Vec<Vector3<f64>> = directions(10).iter().map(|d| d * 9.7).collect();
         let cs = vec![Matrix3::identity() * 1e-4; 10];
-        let (_, j, _, _) = residuals_and_jacobian(&theta, &ms, &cs, 9.81).unwrap();
         // The analytic Jacobian holds the weights fixed, as Gauss-Newton does.
-        let (_, _, _, std) = residuals_and_jacobian(&theta, &ms, &cs, 9.81).unwrap();
+        let Evaluation {
+            jacobian: j, std, ..
+        } = residuals_and_jacobian(&theta, &ms, &cs, 9.81).unwrap();
         for p in 0..9 {
             let h = 1e-7;
             let mut tp = theta.clone();
             tp[p] += h;
             let mut tm = theta.clone();
             tm[p] -= h;
-            let (_, _, rp, _) = residuals_and_jacobian(&tp, &ms, &cs, 9.81).unwrap();
-            let (_, _, rm, _) = residuals_and_jacobian(&tm, &ms, &cs, 9.81).unwrap();
+            let rp = residuals_and_jacobian(&tp, &ms, &cs, 9.81).unwrap().raw;
+            let rm = residuals_and_jacobian(&tm, &ms, &cs, 9.81).unwrap().raw;
             for k in 0..10 {
                 let fd = (rp[k] - rm[k]) / (2.0 * h) / std[k];
                 assert!(

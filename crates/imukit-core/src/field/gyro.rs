@@ -189,6 +189,16 @@ pub struct GyroFit {
     pub iterations: usize,
 }
 
+/// The motion residuals at one `theta`.
+struct Evaluation {
+    /// Whitened residuals (2K,).
+    whitened: DVector<f64>,
+    /// Their Jacobian (2K, 9), empty when not asked for.
+    jacobian: DMatrix<f64>,
+    /// Rotation of each motion.
+    rotations: Vec<Matrix3<f64>>,
+}
+
 /// Inputs of the rotation fit, checked once.
 pub struct Motions<'a> {
     /// Time (s), (n,).
@@ -233,11 +243,7 @@ impl Motions<'_> {
         Ok(())
     }
 
-    fn evaluate(
-        &self,
-        theta: &[f64],
-        with_jacobian: bool,
-    ) -> (DVector<f64>, DMatrix<f64>, Vec<Matrix3<f64>>) {
+    fn evaluate(&self, theta: &[f64], with_jacobian: bool) -> Evaluation {
         let tm = Matrix3::from_row_slice(theta);
         let k = self.spans.len();
         let mut r = DVector::zeros(2 * k);
@@ -263,7 +269,11 @@ impl Motions<'_> {
             }
             rots.push(rot);
         }
-        (r, jac, rots)
+        Evaluation {
+            whitened: r,
+            jacobian: jac,
+            rotations: rots,
+        }
     }
 
     /// Whitened residuals (2K,) and their Jacobian (2K, 9) at `theta`.
@@ -272,8 +282,8 @@ impl Motions<'_> {
         theta: &[f64],
     ) -> Result<(DVector<f64>, DMatrix<f64>), CoreError> {
         self.check()?;
-        let (r, j, _) = self.evaluate(theta, true);
-        Ok((r, j))
+        let e = self.evaluate(theta, true);
+        Ok((e.whitened, e.jacobian))
     }
 }
 
@@ -296,14 +306,18 @@ pub fn fit_gyroscope(
         )));
     }
     let res = levenberg_marquardt(DVector::from_column_slice(theta0), max_iterations, |th| {
-        let (r, j, _) = m.evaluate(th.as_slice(), true);
-        if r.iter().all(|x| x.is_finite()) {
-            Ok((r, j))
+        let e = m.evaluate(th.as_slice(), true);
+        if e.whitened.iter().all(|x| x.is_finite()) {
+            Ok((e.whitened, e.jacobian))
         } else {
             Err(CoreError::Parameter("non-finite residual".to_string()))
         }
     })?;
-    let (r, _, rots) = m.evaluate(res.theta.as_slice(), false);
+    let Evaluation {
+        whitened: r,
+        rotations: rots,
+        ..
+    } = m.evaluate(res.theta.as_slice(), false);
     let covariance = fisher_covariance(&res.jacobian).map(|c| c.transpose().as_slice().to_vec());
     let residuals = (0..m.spans.len())
         .map(|i| [r[2 * i] * m.sigma[i], r[2 * i + 1] * m.sigma[i]])

@@ -283,6 +283,13 @@ struct Prepared {
     sigma: DVector<f64>,
 }
 
+/// The used motions: gravity direction at each end, sample span.
+struct UsedMotions {
+    u_from: Array2<f64>,
+    u_to: Array2<f64>,
+    spans: Vec<(usize, usize)>,
+}
+
 struct Problem<'a> {
     t: ArrayView1<'a, f64>,
     gyro: ArrayView2<'a, f64>,
@@ -356,16 +363,21 @@ impl Problem<'_> {
         })
     }
 
-    fn directions(&self, used: &[bool]) -> (Array2<f64>, Array2<f64>, Vec<(usize, usize)>) {
+    fn directions(&self, used: &[bool]) -> UsedMotions {
         let idx: Vec<usize> = (0..used.len()).filter(|&g| used[g]).collect();
-        let uf = Array2::from_shape_fn((idx.len(), 3), |(k, c)| self.u_rest[idx[k]][c]);
-        let ut = Array2::from_shape_fn((idx.len(), 3), |(k, c)| self.u_rest[idx[k] + 1][c]);
-        let spans = idx.iter().map(|&g| self.rests.spans[g]).collect();
-        (uf, ut, spans)
+        UsedMotions {
+            u_from: Array2::from_shape_fn((idx.len(), 3), |(k, c)| self.u_rest[idx[k]][c]),
+            u_to: Array2::from_shape_fn((idx.len(), 3), |(k, c)| self.u_rest[idx[k] + 1][c]),
+            spans: idx.iter().map(|&g| self.rests.spans[g]).collect(),
+        }
     }
 
     fn fit(&self, p: &Prepared, used: &[bool], theta0: &[f64]) -> Result<GyroFit, CoreError> {
-        let (uf, ut, spans) = self.directions(used);
+        let UsedMotions {
+            u_from: uf,
+            u_to: ut,
+            spans,
+        } = self.directions(used);
         let sig = ndarray::Array1::from_vec(p.sigma.as_slice().to_vec());
         let m = Motions {
             t: self.t,
@@ -382,7 +394,11 @@ impl Problem<'_> {
     /// first ten motions.
     fn scale_search(&self, used: &[bool]) -> Result<f64, CoreError> {
         let p = self.prepare(&Matrix3::identity(), used)?;
-        let (uf, ut, spans) = self.directions(used);
+        let UsedMotions {
+            u_from: uf,
+            u_to: ut,
+            spans,
+        } = self.directions(used);
         let few = spans.len().min(10);
         let sig = ndarray::Array1::from_elem(few, 1e-2);
         let uf = uf.slice(ndarray::s![..few, ..]);
@@ -544,7 +560,11 @@ pub fn estimate_gyroscope<'a>(
         .iter()
         .map(|b| SMatrix::<f64, 2, 3>::from_row_slice(b))
         .collect();
-    let (uf, ut, spans) = pb.directions(&used);
+    let UsedMotions {
+        u_from: uf,
+        u_to: ut,
+        spans,
+    } = pb.directions(&used);
     let sig = ndarray::Array1::from_vec(prep.sigma.as_slice().to_vec());
     let motions = Motions {
         t,
@@ -584,7 +604,11 @@ pub fn estimate_gyroscope<'a>(
     let jm = DMatrix::from_fn(9, 9, |i, j| jm[(i, j)]);
     let m_covariance = &jm * &tcov * jm.transpose();
     let tm = Matrix3::from_row_slice(&fit.theta);
-    let (uf, ut, spans) = pb.directions(&used);
+    let UsedMotions {
+        u_from: uf,
+        u_to: ut,
+        spans,
+    } = pb.directions(&used);
     let mut turned = Vector3::zeros();
     for &(s, e) in &spans {
         let mut acc = Vector3::zeros();

@@ -112,7 +112,7 @@ def test_container_with_both_kinds_and_optional_blocks(tmp_path: Path) -> None:
     imu = ImuCalibration(
         accelerometer=acc,
         gyroscope=gyr,
-        gyro_g_sensitivity=gs,
+        g_sensitivity=gs,
         noise=noise,
         body_frame={"note": UNKNOWN_ORIENTATION_NOTE},
     )
@@ -124,10 +124,10 @@ def test_container_with_both_kinds_and_optional_blocks(tmp_path: Path) -> None:
     _same(acc, back.accelerometer)
     _same(gyr, back.gyroscope)
     assert back["gyroscope"].input_unit == "rad/s"
-    assert back.gyro_g_sensitivity is not None
-    assert np.array_equal(back.gyro_g_sensitivity.S, gs.S)
-    assert back.gyro_g_sensitivity.covariance is not None
-    assert np.array_equal(back.gyro_g_sensitivity.covariance, np.eye(12) * 1e-12)
+    assert back.g_sensitivity is not None
+    assert np.array_equal(back.g_sensitivity.S, gs.S)
+    assert back.g_sensitivity.covariance is not None
+    assert np.array_equal(back.g_sensitivity.covariance, np.eye(12) * 1e-12)
     assert back.noise == noise
     assert back.body_frame == {"note": UNKNOWN_ORIENTATION_NOTE}
     with pytest.raises(KeyError, match="holds"):

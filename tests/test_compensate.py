@@ -16,7 +16,8 @@ import pytest
 import imukit
 from imukit import sim
 from imukit.calibrate.field import calibrate_field
-from imukit.calibration_file import CompensatedImu, ImuCalibration
+from imukit.calibration_file import ImuCalibration
+from imukit.compensation import CompensatedImu
 from test_field_accel import white_only
 
 

@@ -47,7 +47,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -62,6 +62,9 @@ from imukit.calibrate.result import (
 from imukit.calibrate.sensor_terms import TERM_NAMES, SensorTerms
 from imukit.io.atomic import atomic_text
 from imukit.io.json_file import find_nonfinite, read_json
+
+if TYPE_CHECKING:
+    from imukit.compensation import CompensatedImu
 
 FORMAT = "imukit.calibration"
 VERSION = 1
@@ -100,49 +103,6 @@ MODEL_BLOCK: dict[str, str] = {
 
 class CalibrationFileError(ValueError):
     """A calibration file is malformed, of another format, or of a future version."""
-
-
-class CompensationUnitError(ValueError):
-    """A calibration's units cannot be applied (a raw true input, an unknown unit name)."""
-
-
-@dataclass(frozen=True, eq=False)
-class CompensatedImu:
-    """What :meth:`ImuCalibration.compensate` returns.
-
-    Attributes
-    ----------
-    accelerometer
-        (n, 3) specific force, m/s^2, or None when no accelerometer samples were given.
-    gyroscope
-        (n, 3) angular rate, rad/s (g-sensitivity removed when the file has one), or
-        None when no gyroscope samples were given.
-    """
-
-    accelerometer: FloatArray | None
-    gyroscope: FloatArray | None
-
-
-def _unit_of(text: str, quantity: str, what: str) -> Any:
-    from imukit.io.units import parse_unit
-
-    u = parse_unit(text, quantity)
-    if u is None:
-        raise CompensationUnitError(f"{what}: unit {text!r} is not a {quantity} unit imukit knows")
-    return u
-
-
-def _input_to_si(cal: Calibration, z: FloatArray) -> FloatArray:
-    """A calibration's compensated input (its ``input_unit``) in SI."""
-    quantity = "accel" if cal.kind == "accelerometer" else "gyro"
-    u = _unit_of(cal.input_unit, quantity, f"the {cal.kind} calibration's input_unit")
-    if u.scale is None:
-        raise CompensationUnitError(
-            f"the {cal.kind} calibration's input_unit is {cal.input_unit!r}: the true input "
-            "must be a physical unit"
-        )
-    out: FloatArray = u.to_si(z)
-    return out
 
 
 _DEPRECATED_G_SENSITIVITY = (
@@ -262,28 +222,9 @@ class ImuCalibration:
             The g-sensitivity needs a specific force and none is available; units
             the calibration states cannot be converted to SI.
         """
-        a_si: FloatArray | None = None
-        if accel is not None:
-            c = self["accelerometer"]
-            a_si = _input_to_si(c, c.compensate(accel))
-        w_si: FloatArray | None = None
-        if gyro is not None:
-            c = self["gyroscope"]
-            raw = np.asarray(gyro, dtype=np.float64)
-            s = self.g_sensitivity
-            if s is not None:
-                force = a_si if specific_force is None else np.asarray(specific_force, np.float64)
-                if force is None:
-                    raise ValueError(
-                        "this calibration has a gyro g-sensitivity S_g: give the raw accel (or "
-                        "specific_force in m/s^2) with the gyro"
-                    )
-                u = _unit_of(s.input_unit, "accel", "the g-sensitivity input_unit")
-                if u.scale is None:
-                    raise CompensationUnitError("the g-sensitivity input_unit must be physical")
-                raw = raw - ((force - u.offset) / u.scale) @ s.S.T
-            w_si = _input_to_si(c, c.compensate(raw))
-        return CompensatedImu(a_si, w_si)
+        from imukit.compensation import compensate_imu
+
+        return compensate_imu(self, accel, gyro, specific_force=specific_force)
 
     def __getitem__(self, kind: str) -> Calibration:
         """The calibration of ``kind``; KeyError naming what the file holds."""

@@ -142,7 +142,8 @@ def field(
     g: Annotated[
         float | None,
         typer.Option(
-            "--g", help="Local gravity, m/s^2 (default: normal gravity at --latitude, else 9.80665)."
+            "--g",
+            help="Local gravity, m/s^2 (default: normal gravity at --latitude, else 9.80665).",
         ),
     ] = None,
     latitude: Annotated[

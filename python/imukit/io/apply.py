@@ -129,7 +129,7 @@ def compensate(cal: ImuCalibration, rec: Recording, p: ApplyPlan) -> Recording:
     The compensation itself is :meth:`imukit.ImuCalibration.compensate`; this
     puts the recording's samples in the calibration's units first.
     """
-    from imukit.calibration_file import CompensationUnitError
+    from imukit.compensation import CompensationUnitError
 
     units = dict(rec.units)
     raw: dict[str, FloatArray | None] = {"accelerometer": None, "gyroscope": None}

@@ -1,0 +1,98 @@
+"""Applying an IMU calibration: raw outputs in, SI in the calibration's frame out.
+
+:meth:`imukit.ImuCalibration.compensate` is the one place a calibration is
+applied (``validate``, ``apply``, the report and the exports' checks go through
+it): each kind by its own inverse, :meth:`imukit.calibrate.Calibration.compensate`
+(``z_in = M^+ (z_out - b)``, sensor terms included), and the gyroscope's
+g-sensitivity from the compensated specific force::
+
+    a = M_a^+ (raw_a - b_a)
+    w = M_g^+ (raw_g - S_g a - b_g)
+
+then each calibration's ``input_unit`` converted to SI.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from imukit._arrays import FloatArray
+
+if TYPE_CHECKING:
+    from imukit.calibrate.result import Calibration
+    from imukit.calibration_file import ImuCalibration
+    from imukit.io.units import Unit
+
+
+class CompensationUnitError(ValueError):
+    """A calibration's units cannot be applied (a raw true input, an unknown unit name)."""
+
+
+@dataclass(frozen=True, eq=False)
+class CompensatedImu:
+    """What :meth:`ImuCalibration.compensate` returns.
+
+    Attributes
+    ----------
+    accelerometer
+        (n, 3) specific force, m/s^2, or None when no accelerometer samples were given.
+    gyroscope
+        (n, 3) angular rate, rad/s (g-sensitivity removed when the file has one), or
+        None when no gyroscope samples were given.
+    """
+
+    accelerometer: FloatArray | None
+    gyroscope: FloatArray | None
+
+
+def _unit_of(text: str, quantity: str, what: str) -> Unit:
+    from imukit.io.units import parse_unit
+
+    u = parse_unit(text, quantity)
+    if u is None:
+        raise CompensationUnitError(f"{what}: unit {text!r} is not a {quantity} unit imukit knows")
+    return u
+
+
+def _input_to_si(cal: Calibration, z: FloatArray) -> FloatArray:
+    """A calibration's compensated input (its ``input_unit``) in SI."""
+    quantity = "accel" if cal.kind == "accelerometer" else "gyro"
+    u = _unit_of(cal.input_unit, quantity, f"the {cal.kind} calibration's input_unit")
+    if u.scale is None:
+        raise CompensationUnitError(
+            f"the {cal.kind} calibration's input_unit is {cal.input_unit!r}: the true input "
+            "must be a physical unit"
+        )
+    out: FloatArray = u.to_si(z)
+    return out
+
+
+def compensate_imu(
+    cal: ImuCalibration, accel: Any = None, gyro: Any = None, *, specific_force: Any = None
+) -> CompensatedImu:
+    """:meth:`imukit.ImuCalibration.compensate` (see there for the arguments)."""
+    a_si: FloatArray | None = None
+    if accel is not None:
+        c = cal["accelerometer"]
+        a_si = _input_to_si(c, c.compensate(accel))
+    w_si: FloatArray | None = None
+    if gyro is not None:
+        c = cal["gyroscope"]
+        raw = np.asarray(gyro, dtype=np.float64)
+        s = cal.g_sensitivity
+        if s is not None:
+            force = a_si if specific_force is None else np.asarray(specific_force, np.float64)
+            if force is None:
+                raise ValueError(
+                    "this calibration has a gyro g-sensitivity S_g: give the raw accel (or "
+                    "specific_force in m/s^2) with the gyro"
+                )
+            u = _unit_of(s.input_unit, "accel", "the g-sensitivity input_unit")
+            if u.scale is None:
+                raise CompensationUnitError("the g-sensitivity input_unit must be physical")
+            raw = raw - ((force - u.offset) / u.scale) @ s.S.T
+        w_si = _input_to_si(c, c.compensate(raw))
+    return CompensatedImu(a_si, w_si)

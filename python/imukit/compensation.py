@@ -9,7 +9,7 @@ g-sensitivity from the compensated specific force::
     a = M_a^+ (raw_a - b_a)
     w = M_g^+ (raw_g - S_g a - b_g)
 
-then each calibration's ``input_unit`` converted to SI.
+then each calibration's ``input_unit`` converted to SI (``docs/model.md``, section 5).
 """
 
 from __future__ import annotations

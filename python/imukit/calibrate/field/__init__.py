@@ -25,6 +25,7 @@ Models, raw from true::
 Body frame: x along the accelerometer's x sensing axis, y in the plane of its x
 and y axes, z completing a right-handed frame. Unknown orientations leave the
 three rotations of the whole problem undetermined; this convention fixes them.
+The model and the estimators in words: ``docs/model.md``, section 4.
 """
 
 from __future__ import annotations

@@ -137,3 +137,33 @@ def test_synthetic_turns_recover_the_gyro_exactly() -> None:
     np.testing.assert_allclose(res.gyroscope.M, m_g, atol=1e-12)
     np.testing.assert_allclose(res.gyroscope.b, b_g, atol=1e-15)
     np.testing.assert_allclose(res.accelerometer.M, m_a, atol=1e-12)
+
+
+def test_gravity_defaults_like_the_field_calibration() -> None:
+    # The same parts at 9.80665 (no g, no latitude) and at normal gravity (latitude only):
+    # the accelerometer scale is the raw norm over the g used, so it moves by their ratio.
+    from imukit.earth import STANDARD_GRAVITY, normal_gravity
+
+    rng = np.random.default_rng(3)
+    parts = {}
+    for name, axis, sign in (
+        ("x_p", 0, 1),
+        ("x_a", 0, -1),
+        ("y_p", 1, 1),
+        ("y_a", 1, -1),
+        ("z_p", 2, 1),
+        ("z_a", 2, -1),
+    ):
+        f = np.zeros(3)
+        f[axis] = sign * 9.8
+        parts[name] = (np.tile(f, (50, 1)), rng.normal(0, 1e-3, (50, 3)))
+    for name, axis in (("x_rot", 0), ("y_rot", 1), ("z_rot", 2)):
+        w = np.zeros((101, 3))
+        w[:, axis] = -2 * math.pi
+        parts[name] = (np.tile([0.0, 0.0, 9.8], (101, 1)), w)
+    plain = calibrate_turns(Session(parts, 100.0))
+    at_pole = calibrate_turns(Session(parts, 100.0), latitude=90.0)
+    assert plain.gyroscope.provenance.method_info["g_m_s2"] == STANDARD_GRAVITY
+    ratio = plain.accelerometer.M[0, 0] / at_pole.accelerometer.M[0, 0]
+    assert ratio == pytest.approx(normal_gravity(90.0, 0.0) / STANDARD_GRAVITY, rel=1e-12)
+    assert [d.level for d in plain.diagnostics] == ["info"] * len(plain.messages)

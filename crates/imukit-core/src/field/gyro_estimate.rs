@@ -756,6 +756,81 @@ mod tests {
     }
 
     #[test]
+    fn estimate_recovers_a_noise_free_gyroscope_with_a_symmetric_covariance() {
+        use super::super::gyro::rotations_over;
+        // Motions of varied axes joined end to end (rate zero at each join); raw = M w + b.
+        let mtrue = Matrix3::new(1.02, 0.01, -0.015, -0.008, 0.97, 0.02, 0.012, -0.01, 1.04);
+        let btrue = Vector3::new(0.01, -0.02, 0.005);
+        let (per, k) = (200, 12);
+        let n = k * per + 1;
+        let t = Array1::from_shape_fn(n, |i| i as f64 * 0.01);
+        let w = Array2::from_shape_fn((n, 3), |(i, c)| {
+            let m = (i / per).min(k - 1) as f64;
+            let s = (i - (i / per).min(k - 1) * per) as f64 / per as f64;
+            let axis =
+                Vector3::new((m * 1.3).sin(), (m * 0.7).cos(), 0.6 + 0.3 * (m % 3.0)).normalize();
+            (std::f64::consts::PI * s).sin() * 1.5 * axis[c]
+        });
+        let raw = Array2::from_shape_fn((n, 3), |(i, c)| (mtrue * row(&w.view(), i) + btrue)[c]);
+        let spans: Vec<(usize, usize)> = (0..k).map(|m| (m * per, (m + 1) * per)).collect();
+        let rots = rotations_over(t.view(), w.view(), &spans).unwrap();
+        let mut u = Vector3::new(0.1, -0.2, 1.0).normalize();
+        let mut ups = vec![u];
+        for rot in &rots {
+            u = rot.transpose() * u;
+            ups.push(u);
+        }
+        let g = k + 1;
+        let accel_means = Array2::from_shape_fn((g, 3), |(r, c)| 9.8 * ups[r][c]);
+        let accel = Array2::from_shape_fn((n, 3), |(i, c)| 9.8 * ups[(i + per / 2) / per][c]);
+        let means = Array2::from_shape_fn((g, 3), |(_, c)| btrue[c]);
+        let counts = Array1::from_elem(g, 100.0);
+        let cov = Array2::from_shape_fn((3, 3), |(i, j)| if i == j { 1e-8 } else { 0.0 });
+        let var_u = Array1::from_elem(g, 1e-8);
+        let usable = vec![true; k];
+        let rests = GyroRests {
+            means: means.view(),
+            counts: counts.view(),
+            sample_covariance: cov.view(),
+            accel_means: accel_means.view(),
+            direction_variance: var_u.view(),
+            spans: &spans,
+            usable: &usable,
+        };
+        let model =
+            AccelModel::from_params(&[1.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]).unwrap();
+        let fisher = DMatrix::identity(9, 9) * 1e-10;
+        let accel_fit = AccelInput {
+            model: &model,
+            fisher_covariance: &fisher,
+            covariance_scale: 1.0,
+        };
+        let opts = GyroOptions {
+            unit_scale: Some(1.0),
+            g_sensitivity: false,
+            earth_rate_gain: None,
+            max_iterations: 100,
+        };
+        let est = estimate_gyroscope(
+            t.view(),
+            raw.view(),
+            accel.view(),
+            &rests,
+            &accel_fit,
+            &opts,
+        )
+        .unwrap();
+        assert!((est.m - mtrue).abs().max() < 1e-8, "{}", est.m);
+        assert!((est.rest.b - btrue).abs().max() < 1e-15);
+        assert_eq!(est.rest.status, GSensitivityStatus::Off);
+        assert!(est.used.iter().all(|&u| u) && est.chi2 < 1e-12);
+        let c = &est.m_covariance;
+        assert!(c.iter().all(|v| v.is_finite()));
+        assert!((c - c.transpose()).abs().max() < 1e-12 * c.abs().max());
+        assert!((0..9).all(|i| c[(i, i)] > 0.0));
+    }
+
+    #[test]
     fn median_of_even_count_averages_the_middle_pair() {
         assert_eq!(median(&[4.0, 1.0, 3.0, 2.0]), 2.5);
         assert_eq!(median(&[3.0, 1.0, 2.0]), 2.0);

@@ -127,3 +127,19 @@ def test_every_imu_result_has_the_same_shape(
     assert res.gyroscope_fit is not None and res.gyroscope is res.gyroscope_fit.calibration
     assert res.g_sensitivity is res.gyroscope_fit.g_sensitivity
     assert res.to_file().g_sensitivity is res.g_sensitivity
+
+
+def test_validate_uses_the_one_gravity_default(
+    session: tuple[sim.HandheldResult, ImuCalibration],
+) -> None:
+    from imukit.earth import STANDARD_GRAVITY, normal_gravity
+    from imukit.validate import validate
+
+    run, cal = session
+    plain = validate(cal, run.t, run.accel, run.gyro, start_fraction=0.5)
+    given = validate(cal, run.t, run.accel, run.gyro, g=STANDARD_GRAVITY, start_fraction=0.5)
+    np.testing.assert_array_equal(plain.norm_errors, given.norm_errors)
+    polar = validate(cal, run.t, run.accel, run.gyro, latitude=90.0, start_fraction=0.5)
+    shift = normal_gravity(90.0, 0.0) - STANDARD_GRAVITY
+    np.testing.assert_allclose(plain.norm_errors - polar.norm_errors, shift, rtol=1e-12)
+    np.testing.assert_array_equal(plain.angle_errors, polar.angle_errors)

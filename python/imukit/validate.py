@@ -66,7 +66,8 @@ def validate(
     accel: Any,
     gyro: Any = None,
     *,
-    g: float,
+    g: float | None = None,
+    latitude: float | None = None,
     start_fraction: float = 0.0,
     static_options: dict[str, Any] | None = None,
 ) -> Validation:
@@ -81,7 +82,11 @@ def validate(
     accel, gyro
         (n, 3) raw outputs in the units the calibration expects.
     g
-        Local gravity, m/s^2.
+        Local gravity, m/s^2. Default: normal gravity at ``latitude``, or standard
+        gravity (9.80665) when it is not given either, as in
+        :func:`~imukit.calibrate.calibrate_field`.
+    latitude
+        Site latitude, degrees (for the default ``g``).
     start_fraction
         Only rests starting after this fraction of the recording (e.g. 0.6 after
         calibrating on the first 60 %) are evaluated, and motions between them.
@@ -90,6 +95,9 @@ def validate(
         raise ValueError("calibration has no accelerometer; validation needs one")
     if not 0.0 <= start_fraction < 1.0:
         raise ValueError(f"start_fraction must be in [0, 1); got {start_fraction}")
+    from imukit.calibrate.field import local_gravity
+
+    g = local_gravity(g, latitude)
     tf = check_time(t)
     a_raw = as_rows("accel", accel, 3)
     w_raw = None if gyro is None else as_rows("gyro", gyro, 3)

@@ -36,7 +36,13 @@ def validate_command(
         float | None, typer.Option(help="Sample rate, Hz (replaces the t column).")
     ] = None,
     time_unit: Annotated[str, typer.Option(help="Unit of the t column: s, ms, us, ns.")] = "s",
-    g: Annotated[float | None, typer.Option("--g", help="Local gravity, m/s^2.")] = None,
+    g: Annotated[
+        float | None,
+        typer.Option(
+            "--g",
+            help="Local gravity, m/s^2 (default: normal gravity at --latitude, else 9.80665).",
+        ),
+    ] = None,
     latitude: Annotated[
         float | None, typer.Option(help="Latitude, deg (for normal gravity).")
     ] = None,

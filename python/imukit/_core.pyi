@@ -132,6 +132,8 @@ class AccelerometerFit:
     def covariance_scale(self) -> float: ...
     @property
     def iterations(self) -> int: ...
+    @property
+    def g(self) -> float: ...
 
 @final
 class GyroscopeRestFit:
@@ -158,7 +160,7 @@ class GyroscopeRests:
         counts: npt.ArrayLike,
         sample_covariance: npt.ArrayLike,
         accel_means: npt.ArrayLike,
-        direction_variance: npt.ArrayLike,
+        accel_sample_covariance: npt.ArrayLike,
         spans: _I,
         usable: _B,
     ) -> Self: ...

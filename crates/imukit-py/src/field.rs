@@ -383,6 +383,12 @@ impl PyAccelFit {
     fn iterations(&self) -> usize {
         self.fit.iterations
     }
+
+    /// The gravity norm fitted to (units of the specific force).
+    #[getter]
+    fn g(&self) -> f64 {
+        self.fit.g
+    }
 }
 
 /// Orientation-free accelerometer fit of rest means (K, 3) with their covariance (K, 3, 3).
@@ -476,7 +482,7 @@ pub struct PyGyroRests {
     counts: Array1<f64>,
     sample_covariance: Array2<f64>,
     accel_means: Array2<f64>,
-    direction_variance: Array1<f64>,
+    accel_sample_covariance: Array2<f64>,
     spans: Vec<(usize, usize)>,
     usable: Vec<bool>,
 }
@@ -489,7 +495,7 @@ impl PyGyroRests {
         counts: PyArrayLike1<'_, f64, AllowTypeChange>,
         sample_covariance: PyArrayLike2<'_, f64, AllowTypeChange>,
         accel_means: PyArrayLike2<'_, f64, AllowTypeChange>,
-        direction_variance: PyArrayLike1<'_, f64, AllowTypeChange>,
+        accel_sample_covariance: PyArrayLike2<'_, f64, AllowTypeChange>,
         spans: PyReadonlyArray2<'_, i64>,
         usable: PyReadonlyArray1<'_, bool>,
     ) -> PyResult<Self> {
@@ -498,7 +504,7 @@ impl PyGyroRests {
             counts: counts.as_array().to_owned(),
             sample_covariance: sample_covariance.as_array().to_owned(),
             accel_means: accel_means.as_array().to_owned(),
-            direction_variance: direction_variance.as_array().to_owned(),
+            accel_sample_covariance: accel_sample_covariance.as_array().to_owned(),
             spans: spans_of(spans.as_array()).map_err(value_error)?,
             usable: usable.as_array().to_vec(),
         })
@@ -664,8 +670,8 @@ impl PyGyroEstimate {
     }
 }
 
-/// The whole field gyroscope estimate: `t` (n,) s, `gyro` (n, 3) raw, `accel` (n, 3)
-/// the calibrated specific force (m/s^2), the rests, the accelerometer fit.
+/// The whole field gyroscope estimate: `t` (n,) s, `gyro` (n, 3) and `accel` (n, 3)
+/// raw, the rests (raw means), the accelerometer fit.
 #[pyfunction]
 fn field_estimate_gyroscope(
     py: Python<'_>,
@@ -684,13 +690,14 @@ fn field_estimate_gyroscope(
         model: &accel_fit.model,
         fisher_covariance: &fisher,
         covariance_scale: accel_fit.fit.covariance_scale,
+        g: accel_fit.fit.g,
     };
     let r = GyroRests {
         means: rests.means.view(),
         counts: rests.counts.view(),
         sample_covariance: rests.sample_covariance.view(),
         accel_means: rests.accel_means.view(),
-        direction_variance: rests.direction_variance.view(),
+        accel_sample_covariance: rests.accel_sample_covariance.view(),
         spans: &rests.spans,
         usable: &rests.usable,
     };

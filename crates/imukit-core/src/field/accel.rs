@@ -37,6 +37,8 @@ pub struct AccelFit {
     pub iterations: usize,
     /// Degrees of freedom of the chi-square, rests - 9.
     pub dof: usize,
+    /// The gravity norm fitted to (units of `a`).
+    pub g: f64,
     /// Factor to apply to `covariance` ([`covariance_scale`]: 1 unless chi2 is too large).
     pub covariance_scale: f64,
 }
@@ -154,6 +156,7 @@ pub fn fit_accelerometer(
         chi2: res.cost,
         iterations: res.iterations,
         dof: k - 9,
+        g,
         covariance_scale: covariance_scale(res.cost, k - 9),
     })
 }

@@ -193,10 +193,10 @@ pub struct GyroRests<'a> {
     pub counts: ArrayView1<'a, f64>,
     /// Pooled covariance of one raw gyroscope sample at rest (3, 3).
     pub sample_covariance: ArrayView2<'a, f64>,
-    /// Calibrated specific force of each rest (G, 3), m/s^2.
+    /// Raw accelerometer mean of each rest (G, 3).
     pub accel_means: ArrayView2<'a, f64>,
-    /// Variance of each rest's gravity direction per tangent axis (G,), rad^2.
-    pub direction_variance: ArrayView1<'a, f64>,
+    /// Pooled covariance of one raw accelerometer sample at rest (3, 3).
+    pub accel_sample_covariance: ArrayView2<'a, f64>,
     /// Candidate motion between rests g and g + 1 (G - 1, 2): its first and last sample.
     pub spans: &'a [(usize, usize)],
     /// Whether each candidate motion may be used (no gap or saturation inside), (G - 1,).
@@ -211,6 +211,8 @@ pub struct AccelInput<'a> {
     pub fisher_covariance: &'a DMatrix<f64>,
     /// The factor applied to it.
     pub covariance_scale: f64,
+    /// The gravity norm it was fitted to, m/s^2.
+    pub g: f64,
 }
 
 /// Choices of the estimate.
@@ -293,10 +295,16 @@ struct UsedMotions {
 struct Problem<'a> {
     t: ArrayView1<'a, f64>,
     gyro: ArrayView2<'a, f64>,
-    accel: ArrayView2<'a, f64>,
+    /// Calibrated specific force (n, 3), m/s^2.
+    accel: Array2<f64>,
     rests: &'a GyroRests<'a>,
     opts: &'a GyroOptions,
+    /// Calibrated specific force of each rest (G, 3), m/s^2.
+    accel_means: Array2<f64>,
+    /// Gravity direction of each rest (unit, body frame).
     u_rest: Vec<Vector3<f64>>,
+    /// Variance of each rest's gravity direction per tangent axis (G,), rad^2.
+    direction_variance: Vec<f64>,
 }
 
 impl Problem<'_> {
@@ -305,23 +313,33 @@ impl Problem<'_> {
     fn prepare(&self, m_g0: &Matrix3<f64>, used: &[bool]) -> Result<Prepared, CoreError> {
         let r = self.rests;
         let rest = match self.opts.earth_rate_gain {
-            None => rest_fit(r.means, r.counts, r.accel_means, self.opts.g_sensitivity)?,
+            None => rest_fit(
+                r.means,
+                r.counts,
+                self.accel_means.view(),
+                self.opts.g_sensitivity,
+            )?,
             Some(gain) => {
                 let mut m = r.means.to_owned();
                 for i in 0..m.nrows() {
-                    let ev = m_g0 * (row(&r.accel_means, i) * gain);
+                    let ev = m_g0 * (row(&self.accel_means.view(), i) * gain);
                     for c in 0..3 {
                         m[[i, c]] -= ev[c];
                     }
                 }
-                rest_fit(m.view(), r.counts, r.accel_means, self.opts.g_sensitivity)?
+                rest_fit(
+                    m.view(),
+                    r.counts,
+                    self.accel_means.view(),
+                    self.opts.g_sensitivity,
+                )?
             }
         };
         let n = self.t.len();
         let mut y = Array2::zeros((n, 3));
         let earth = self.opts.earth_rate_gain.filter(|&g| g != 0.0);
         for i in 0..n {
-            let a = row(&self.accel, i);
+            let a = row(&self.accel.view(), i);
             let mut v = row(&self.gyro, i) - rest.b;
             if let Some(s) = &rest.s {
                 v -= s * a;
@@ -349,8 +367,8 @@ impl Problem<'_> {
             // The bias term is a floor for the chi-square test only; its common effect on
             // all motions is propagated into the covariance separately.
             sigma.push(
-                (r.direction_variance[g]
-                    + r.direction_variance[g + 1]
+                (self.direction_variance[g]
+                    + self.direction_variance[g + 1]
                     + w_var * dt2
                     + b_var * dur * dur)
                     .sqrt(),
@@ -440,8 +458,8 @@ fn median(v: &[f64]) -> f64 {
     }
 }
 
-/// Estimate the field gyroscope: `t` (n,) s, `gyro` (n, 3) raw, `accel` (n, 3) the
-/// calibrated specific force (m/s^2).
+/// Estimate the field gyroscope: `t` (n,) s, `gyro` (n, 3) raw, `accel` (n, 3) raw
+/// accelerometer (compensated here by the fitted model).
 pub fn estimate_gyroscope<'a>(
     t: ArrayView1<'a, f64>,
     gyro: ArrayView2<'a, f64>,
@@ -462,15 +480,15 @@ pub fn estimate_gyroscope<'a>(
     if rests.means.ncols() != 3
         || rests.accel_means.dim() != (g, 3)
         || rests.counts.len() != g
-        || rests.direction_variance.len() != g
+        || rests.accel_sample_covariance.dim() != (3, 3)
         || rests.sample_covariance.dim() != (3, 3)
         || rests.spans.len() + 1 != g.max(1)
         || rests.usable.len() != rests.spans.len()
         || accel_fit.fisher_covariance.shape() != (9, 9)
     {
         return Err(CoreError::Shape(
-            "rests: means, accel_means (G, 3), counts, direction_variance (G,), \
-             sample_covariance (3, 3), spans (G - 1, 2), usable (G - 1,); fisher (9, 9)"
+            "rests: means, accel_means (G, 3), counts (G,), sample_covariance and \
+             accel_sample_covariance (3, 3), spans (G - 1, 2), usable (G - 1,); fisher (9, 9)"
                 .to_string(),
         ));
     }
@@ -479,8 +497,29 @@ pub fn estimate_gyroscope<'a>(
             "motion span ({s}, {e}) is not within the {n} samples"
         )));
     }
+    if !(accel_fit.g.is_finite() && accel_fit.g > 0.0) {
+        return Err(CoreError::Parameter(format!(
+            "g must be positive; got {}",
+            accel_fit.g
+        )));
+    }
+    let model = accel_fit.model;
+    let accel = model.compensate_rows(accel)?;
+    let accel_means = model.compensate_rows(rests.accel_means)?;
     let u_rest: Vec<Vector3<f64>> = (0..g)
-        .map(|i| row(&rests.accel_means, i).normalize())
+        .map(|i| row(&accel_means.view(), i).normalize())
+        .collect();
+    // Noise of each rest's gravity direction: the tangential part of the calibrated
+    // sample covariance, per axis, over the samples and g^2.
+    let minv = model.m_inverse();
+    let sc = Matrix3::from_fn(|a, b| rests.accel_sample_covariance[[a, b]]);
+    let acov = minv * sc * minv.transpose();
+    let direction_variance = (0..g)
+        .map(|i| {
+            let u = u_rest[i];
+            let tang = (acov.trace() - (u.transpose() * acov * u)[(0, 0)]) / 2.0;
+            tang / rests.counts[i] / (accel_fit.g * accel_fit.g)
+        })
         .collect();
     let pb = Problem {
         t,
@@ -488,7 +527,9 @@ pub fn estimate_gyroscope<'a>(
         accel,
         rests,
         opts,
+        accel_means,
         u_rest,
+        direction_variance,
     };
     let mut used = rests.usable.to_vec();
     let count = |u: &[bool]| u.iter().filter(|&&x| x).count();
@@ -574,7 +615,7 @@ pub fn estimate_gyroscope<'a>(
         u_to: ut.view(),
         sigma: sig.view(),
     };
-    let j_rest = rest_parameter_jacobian(&motions, accel, &fit.theta)?;
+    let j_rest = rest_parameter_jacobian(&motions, pb.accel.view(), &fit.theta)?;
     let fisher = fit
         .covariance
         .as_ref()
@@ -668,9 +709,9 @@ fn direction_jacobian(
     bases: &[SMatrix<f64, 2, 3>],
     sig: &DVector<f64>,
 ) -> DMatrix<f64> {
-    let du: Vec<SMatrix<f64, 3, 9>> = (0..pb.rests.accel_means.nrows())
+    let du: Vec<SMatrix<f64, 3, 9>> = (0..pb.accel_means.nrows())
         .map(|k| {
-            let a = row(&pb.rests.accel_means, k);
+            let a = row(&pb.accel_means.view(), k);
             let nrm = a.norm();
             let u = a / nrm;
             let p = -(Matrix3::identity() - u * u.transpose()) / nrm * model.m_inverse();
@@ -707,7 +748,7 @@ fn residual_correlation(
         }
         let j = idx[r] + 1; // the shared rest
         let u = pb.u_rest[j];
-        let cov_u = (Matrix3::identity() - u * u.transpose()) * pb.rests.direction_variance[j];
+        let cov_u = (Matrix3::identity() - u * u.transpose()) * pb.direction_variance[j];
         let block =
             bases[r] * (-cov_u) * rots[r + 1] * bases[r + 1].transpose() / (sig[r] * sig[r + 1]);
         c.view_mut((2 * r, 2 * r + 2), (2, 2)).copy_from(&block);
@@ -786,14 +827,13 @@ mod tests {
         let means = Array2::from_shape_fn((g, 3), |(_, c)| btrue[c]);
         let counts = Array1::from_elem(g, 100.0);
         let cov = Array2::from_shape_fn((3, 3), |(i, j)| if i == j { 1e-8 } else { 0.0 });
-        let var_u = Array1::from_elem(g, 1e-8);
         let usable = vec![true; k];
         let rests = GyroRests {
             means: means.view(),
             counts: counts.view(),
             sample_covariance: cov.view(),
             accel_means: accel_means.view(),
-            direction_variance: var_u.view(),
+            accel_sample_covariance: cov.view(),
             spans: &spans,
             usable: &usable,
         };
@@ -804,6 +844,7 @@ mod tests {
             model: &model,
             fisher_covariance: &fisher,
             covariance_scale: 1.0,
+            g: 9.8,
         };
         let opts = GyroOptions {
             unit_scale: Some(1.0),

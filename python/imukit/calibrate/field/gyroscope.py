@@ -189,12 +189,7 @@ def fit_gyroscope(
         part needs the unknown heading and is left in the rest scatter).
     """
     check_gyro_unit(gyro_unit)
-    model_a = accel_fit.model
-    a_cal = model_a.compensate(accel_raw)
-    a_means = model_a.compensate(accel_rests.means)
-    u_rest = a_means / np.linalg.norm(a_means, axis=1, keepdims=True)
     g_rests = rest_summary(gyro, statics)
-
     # Motions between consecutive rest groups, unless a gap or saturation lies inside.
     gspans = statics.group_spans()
     spans_all = np.column_stack([gspans[:-1, 1] - 1, gspans[1:, 0]]).astype(np.int64)
@@ -204,24 +199,19 @@ def fit_gyroscope(
             f"found {int(usable.sum())} usable motions between rests; the 9 gyroscope parameters "
             "need at least 5, 15 or more recommended (turn about every axis between rests)"
         )
-    # Noise of each rest's gravity direction, per tangent axis (rad^2).
-    minv = np.linalg.inv(accel_fit.calibration.M)
-    acov = minv @ accel_rests.sample_cov @ minv.T
-    tang = (np.trace(acov) - np.einsum("ki,ij,kj->k", u_rest, acov, u_rest)) / 2.0
-    var_u = tang / accel_rests.counts / accel_fit.g**2
     # The vertical Earth rate Omega sin(lat) along "up" is (Omega sin(lat) / g) a in body axes
     # (at rest, and during a motion up to the hand's linear acceleration).
     gain = None if latitude is None else EARTH_RATE * math.sin(math.radians(latitude)) / accel_fit.g
     est = _core.field_estimate_gyroscope(
         t,
         gyro,
-        a_cal,
+        accel_raw,
         _core.GyroscopeRests(
             g_rests.means,
             g_rests.counts,
             g_rests.sample_cov,
-            a_means,
-            var_u,
+            accel_rests.means,
+            accel_rests.sample_cov,
             spans_all,
             usable,
         ),

@@ -4,7 +4,7 @@ The user holds the IMU in many poses, resting a few seconds in each and turning
 it between rests. From the rests alone (gravity norm only) the accelerometer is
 fitted; from the rests the gyroscope bias and g-sensitivity; from the rotations
 between rests the gyroscope scale and misalignment. The models are the core's
-:class:`imukit._core.AccelerometerModel` and :class:`imukit._core.GyroscopeModel`,
+:class:`AccelerometerModel` and :class:`GyroscopeModel` (re-exported here),
 the fits the core's (Levenberg-Marquardt with analytic Jacobians, exact rate
 integration). The package's modules, along the path of the data:
 
@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from imukit._arrays import as_rows
+from imukit._core import AccelerometerModel, GyroscopeModel
 from imukit.calibrate.errors import UnobservableError
 from imukit.calibrate.field.accelerometer import (
     ACCEL_PARAMETERS,
@@ -71,10 +72,12 @@ __all__ = [
     "M_ENTRIES",
     "UNOBSERVABLE_NOTE",
     "AccelFieldFit",
+    "AccelerometerModel",
     "FieldCalibration",
     "FieldCalibrationError",
     "GyroFieldFit",
     "GyroRestFit",
+    "GyroscopeModel",
     "RestSummary",
     "calibrate_field",
     "check_gyro_unit",

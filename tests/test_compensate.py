@@ -24,7 +24,7 @@ from test_field_accel import white_only
 @pytest.fixture(scope="module")
 def session() -> tuple[sim.HandheldResult, ImuCalibration]:
     truth = white_only(sim.ImuTruth.mems(seed=3, units="counts", gyro_g_sensitivity=1e-4))
-    run = sim.handheld(truth, 24, seed=103, latitude_deg=90.0)
+    run = sim.handheld(truth, 24, seed=103, latitude=90.0)
     res = calibrate_field(run.t, run.accel, run.gyro, latitude=90.0)
     assert res.g_sensitivity is not None
     return run, res.to_file()

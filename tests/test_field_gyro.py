@@ -16,7 +16,7 @@ def _session(
     seed: int, poses: int = 24, units: str = "si", lat: float = 90.0
 ) -> sim.HandheldResult:
     truth = white_only(sim.ImuTruth.mems(seed=seed, units=units))  # type: ignore[arg-type]
-    return sim.handheld(truth, poses, seed=seed + 100, latitude_deg=lat)
+    return sim.handheld(truth, poses, seed=seed + 100, latitude=lat)
 
 
 def _true_gyro_in_field_frame(run: sim.HandheldResult) -> np.ndarray:
@@ -157,7 +157,7 @@ def test_simulators_g_sensitivity_is_recovered() -> None:
     # compare what a rotation leaves alone: the singular values of S_g.
     truth = sim.ImuTruth.mems(seed=3, units="counts", gyro_g_sensitivity=1e-4)
     run = sim.handheld(truth, 30, seed=3)
-    res = calibrate_field(run.t, run.accel, run.gyro, latitude=run.environment.latitude_deg)
+    res = calibrate_field(run.t, run.accel, run.gyro, latitude=run.environment.latitude)
     gs = res.g_sensitivity
     assert gs is not None and gs.std is not None
     true_sv = np.linalg.svd(truth.gyroscope.g_sensitivity, compute_uv=False)

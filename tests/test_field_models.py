@@ -129,7 +129,7 @@ def _wilson_hilferty_scale(chi2: float, dof: int) -> float:
 @pytest.mark.parametrize("seed", [0, 7])
 def test_core_gyro_covariance_equals_the_estimator_formulas(seed: int) -> None:
     truth = white_only(sim.ImuTruth.mems(seed=seed, gyro_g_sensitivity=1e-4))
-    run = sim.handheld(truth, 24, seed=seed + 50, latitude_deg=45.0)
+    run = sim.handheld(truth, 24, seed=seed + 50, latitude=45.0)
     res = calibrate_field(run.t, run.accel, run.gyro, latitude=45.0)
     gy, acc = res.gyroscope_fit, res.accelerometer_fit
     assert gy is not None and gy.estimate is not None and res.g_sensitivity is not None

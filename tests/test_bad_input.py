@@ -1,0 +1,376 @@
+"""Every CLI command x the same bad inputs: the promises kept under bad input.
+
+One table walks each command through bad output paths (missing folder, existing
+directory, empty name, a name too long, a folder that cannot be written, a
+trailing slash, an output that is one of the inputs (also through a symlink),
+two outputs on one path), corrupt and hostile input files (garbage, empty,
+deeply nested JSON, a rank-0 calibration) and impossible option values. Each
+case must end with exit code 1 or 2, a message and no traceback, no file left
+behind (neither the output nor a temporary) and every input byte-identical.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from imukit.cli import app
+
+runner = CliRunner()
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "imucal"
+
+
+@dataclass(frozen=True)
+class Command:
+    """A valid invocation of one command, with its inputs and outputs named."""
+
+    args: tuple[str, ...]
+    inputs: tuple[str, ...] = ()
+    """Placeholders (``{hh}``) of the files the command reads."""
+    outputs: dict[str, str] = field(default_factory=dict)
+    """Flag -> file name (in the work folder) of each output the command writes."""
+    needs: str | None = None
+    """A fixture that may be absent (``turns``: the real imucal recording)."""
+
+
+COMMANDS: dict[str, Command] = {
+    "calibrate field": Command(
+        ("calibrate", "field", "{hh}"), ("hh",), {"-o": "out.json", "--plot-statics": "st.png"}
+    ),
+    "calibrate pairs": Command(("calibrate", "pairs", "{pairs}"), ("pairs",), {"-o": "out.json"}),
+    "calibrate turns": Command(
+        ("calibrate", "turns", "{turns}", "--rate", "204.8"),
+        ("turns",),
+        {"-o": "out.json"},
+        needs="turns",
+    ),
+    "allan": Command(("allan", "{static}"), ("static",), {"-o": "out.json", "--plot": "a.png"}),
+    "apply": Command(("apply", "{cal}", "{hh}", "--no-progress"), ("cal", "hh"), {"-o": "o.csv"}),
+    "export": Command(("export", "{cal}", "--to", "px4"), ("cal",), {"-o": "out.params"}),
+    "report": Command(
+        ("report", "{cal}", "--data", "{hh}", "--noise", "{noise}"),
+        ("cal", "hh", "noise"),
+        {"-o": "r.html"},
+    ),
+    "budget": Command(("budget", "{cal}", "--duration", "10"), ("cal",), {"--plot": "b.png"}),
+    "validate": Command(("validate", "{cal}", "{hh}"), ("cal", "hh")),
+    "plan": Command(("plan", "--positions", "+x up,-x up,+y up,-y up,+z up,-z up")),
+    "demo": Command(("demo",)),
+    "simulate handheld": Command(
+        ("simulate", "handheld", "--poses", "2", "--initial-rest-s", "2", "--rest-s", "1"),
+        (),
+        {"-o": "s.csv", "--truth": "s.truth.json"},
+    ),
+    "simulate tumble": Command(
+        ("simulate", "tumble", "--positions", "6", "--duration-s", "0.5"),
+        (),
+        {"-o": "s.csv", "--truth": "s.truth.json", "--pairs": "s.pairs.csv"},
+    ),
+    "simulate rate-table": Command(
+        ("simulate", "rate-table", "--duration-s", "0.5"),
+        (),
+        {"-o": "s.csv", "--truth": "s.truth.json"},
+    ),
+}
+
+JSON_INPUTS = ("cal", "noise")
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """The valid inputs every command starts from (made by imukit itself)."""
+    d = tmp_path_factory.mktemp("inputs")
+    hh, cal, static = d / "hh.csv", d / "cal.json", d / "static.csv"
+    for args in (
+        [
+            "simulate",
+            "handheld",
+            "-o",
+            str(hh),
+            "--poses",
+            "14",
+            "--initial-rest-s",
+            "4",
+            "--rest-s",
+            "1.5",
+            "--rotation-s",
+            "1",
+        ],
+        ["calibrate", "field", str(hh), "-o", str(cal)],
+        ["simulate", "tumble", "-o", str(d / "tb.csv"), "--pairs", str(d / "pairs.csv")],
+        ["simulate", "tumble", "-o", str(static), "--positions", "1", "--duration-s", "20"],
+        ["allan", str(static), "-o", str(d / "noise.json")],
+        [
+            "simulate",
+            "tumble",
+            "-o",
+            str(d / "long.csv"),
+            "--positions",
+            "1",
+            "--duration-s",
+            "600",
+        ],
+    ):
+        r = runner.invoke(app, args)
+        assert r.exit_code == 0, r.output
+    out = {"hh": hh, "cal": cal, "pairs": d / "pairs.csv", "static": static}
+    out["noise"], out["long"] = d / "noise.json", d / "long.csv"
+    if (DATA / "annotated_session.csv").exists():
+        out["turns"] = d / "turns.csv"
+        shutil.copyfile(DATA / "annotated_session.csv", out["turns"])
+    return out
+
+
+def _hostile(kind: str, work: Path) -> Path:
+    """A corrupt or hostile input file of the given kind, in ``work``."""
+    p = work / f"bad-{kind}"
+    if kind == "nested-json":
+        p.write_text("[" * 100_000 + "]" * 100_000)
+    elif kind == "garbage":
+        p.write_bytes(bytes(range(256)) * 64)
+    elif kind == "empty":
+        p.write_bytes(b"")
+    elif kind == "long-row":
+        p.write_text("t,ax,ay,az,gx,gy,gz\n" + "0,1,2,9.8,0,0,0\n" * 50 + "0,1,2,9.8,0,0,0,7\n")
+    return p
+
+
+def _rank0_calibration(cal: Path, work: Path) -> Path:
+    import json
+
+    data = json.loads(cal.read_text())
+
+    def zero(node: object) -> None:
+        if isinstance(node, dict):
+            for k, v in node.items():
+                if k == "M" and isinstance(v, list):
+                    node[k] = [[0.0] * len(row) for row in v]
+                else:
+                    zero(v)
+        elif isinstance(node, list):
+            for v in node:
+                zero(v)
+
+    zero(data)
+    p = work / "rank0.json"
+    p.write_text(json.dumps(data))
+    return p
+
+
+@dataclass(frozen=True)
+class Case:
+    """One bad input: how it changes the valid invocation."""
+
+    name: str
+    build: Callable[[Command, dict[str, Path], Path], list[str] | None]
+    """(command, inputs, work folder) -> the arguments, or None when the case does not apply."""
+
+
+def _args(cmd: Command, files: dict[str, Path], outputs: dict[str, str]) -> list[str]:
+    args = [a.format(**{k: str(v) for k, v in files.items()}) for a in cmd.args]
+    for flag, path in outputs.items():
+        args += [flag, path]
+    return args
+
+
+def _outputs(cmd: Command, work: Path, **over: str) -> dict[str, str]:
+    return {flag: over.get(flag, str(work / name)) for flag, name in cmd.outputs.items()}
+
+
+def _bad_output(make: Callable[[Path, Command], str]) -> Callable[..., list[str] | None]:
+    def build(cmd: Command, files: dict[str, Path], work: Path) -> list[str] | None:
+        if not cmd.outputs:
+            return None
+        flag = next(iter(cmd.outputs))
+        return _args(cmd, files, _outputs(cmd, work, **{flag: make(work, cmd)}))
+
+    return build
+
+
+def _over_input(symlink: bool) -> Callable[..., list[str] | None]:
+    def build(cmd: Command, files: dict[str, Path], work: Path) -> list[str] | None:
+        if not cmd.outputs or not cmd.inputs:
+            return None
+        target = files[cmd.inputs[-1]]
+        if symlink:
+            link = work / f"link{target.suffix}"
+            link.symlink_to(target)
+            target = link
+        flag = list(cmd.outputs)[-1]
+        return _args(cmd, files, _outputs(cmd, work, **{flag: str(target)}))
+
+    return build
+
+
+def _two_outputs(cmd: Command, files: dict[str, Path], work: Path) -> list[str] | None:
+    if len(cmd.outputs) < 2:
+        return None
+    flags = list(cmd.outputs)
+    return _args(cmd, files, _outputs(cmd, work, **{flags[1]: str(work / cmd.outputs[flags[0]])}))
+
+
+def _hostile_input(kind: str) -> Callable[..., list[str] | None]:
+    def build(cmd: Command, files: dict[str, Path], work: Path) -> list[str] | None:
+        if not cmd.inputs:
+            return None
+        for name in reversed(cmd.inputs):
+            is_json = name in JSON_INPUTS
+            if kind in ("nested-json", "rank0") and not is_json:
+                continue
+            if kind == "long-row" and is_json:
+                continue
+            bad = (
+                _rank0_calibration(files[name], work)
+                if kind == "rank0"
+                else (work / "missing.csv" if kind == "missing" else _hostile(kind, work))
+            )
+            if kind == "directory":
+                bad = work / "a-dir"
+                bad.mkdir(exist_ok=True)
+            if kind == "rank0" and name != "cal":
+                continue
+            return _args(cmd, {**files, name: bad}, _outputs(cmd, work))
+        return None
+
+    return build
+
+
+def _option(command: str, *extra: str) -> Callable[..., list[str] | None]:
+    def build(cmd: Command, files: dict[str, Path], work: Path) -> list[str] | None:
+        if cmd is not COMMANDS[command]:
+            return None
+        return [*_args(cmd, files, _outputs(cmd, work)), *extra]
+
+    return build
+
+
+def _custom(
+    command: str, make: Callable[[dict[str, Path], Path], list[str]]
+) -> Callable[..., list[str] | None]:
+    def build(cmd: Command, files: dict[str, Path], work: Path) -> list[str] | None:
+        return make(files, work) if cmd is COMMANDS[command] else None
+
+    return build
+
+
+CASES: list[Case] = [
+    Case("out-missing-folder", _bad_output(lambda w, c: str(w / "no" / "such" / "x.out"))),
+    Case("out-directory", _bad_output(lambda w, c: str(w))),
+    Case("out-empty", _bad_output(lambda w, c: "")),
+    Case("out-too-long", _bad_output(lambda w, c: str(w / ("n" * 300 + ".out")))),
+    Case("out-folder-is-a-file", _bad_output(lambda w, c: str(w / "f.txt" / "x.out"))),
+    Case("out-read-only", _bad_output(lambda w, c: "/proc/imukit-out")),
+    Case("out-trailing-slash", _bad_output(lambda w, c: str(w / "x.out") + "/")),
+    Case("out-is-input", _over_input(symlink=False)),
+    Case("out-is-input-symlink", _over_input(symlink=True)),
+    Case("two-outputs-one-path", _two_outputs),
+    Case("in-missing", _hostile_input("missing")),
+    Case("in-directory", _hostile_input("directory")),
+    Case("in-empty", _hostile_input("empty")),
+    Case("in-garbage", _hostile_input("garbage")),
+    Case("in-nested-json", _hostile_input("nested-json")),
+    Case("in-rank0-M", _hostile_input("rank0")),
+    Case("in-long-row", _hostile_input("long-row")),
+    Case("turns-angle-0", _option("calibrate turns", "--angle", "0")),
+    Case("turns-g-0", _option("calibrate turns", "--g", "0")),
+    Case("turns-rate-neg", _option("calibrate turns", "--rate", "-1")),
+    Case("turns-rate-0", _option("calibrate turns", "--rate", "0")),
+    Case("turns-angle-std-neg", _option("calibrate turns", "--angle-std", "-1")),
+    Case("field-height-nan", _option("calibrate field", "--height", "nan")),
+    Case("apply-rate-0", _option("apply", "--rate", "0")),
+    Case("apply-rate-nan", _option("apply", "--rate", "nan")),
+    Case("budget-times-neg", _option("budget", "--times", "-1,5")),
+    Case("demo-seed-neg", _option("demo", "--seed", "-1")),
+    Case("simulate-rate-1e9", _option("simulate handheld", "--rate-hz", "1e9")),
+    Case("plan-d-optimal-huge", _custom("plan", lambda f, w: ["plan", "--d-optimal", "100000"])),
+    Case(
+        "allan-taus-all-60k",
+        _custom(
+            "allan",
+            lambda f, w: ["allan", str(f["long"]), "-o", str(w / "n.json"), "--taus", "all"],
+        ),
+    ),
+]
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    return {
+        str(p.relative_to(folder)): p.read_bytes()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file() and not p.is_symlink()
+    }
+
+
+def _table() -> list[tuple[str, Case]]:
+    """The (command, case) pairs where the case applies (decided on placeholder files)."""
+    with tempfile.TemporaryDirectory() as d:
+        work = Path(d)
+        (work / "inputs").mkdir()
+        fake = {k: work / "inputs" / f"{k}.x" for k in (*JSON_INPUTS, "hh", "pairs", "static")}
+        fake |= {"turns": work / "turns.x", "long": work / "long.x"}
+        for p in fake.values():
+            p.write_text("{}")
+        table = []
+        for case in CASES:
+            for name, cmd in COMMANDS.items():
+                sub = Path(tempfile.mkdtemp(dir=work))
+                if case.build(cmd, fake, sub) is not None:
+                    table.append((name, case))
+        return table
+
+
+def _id(item: tuple[str, Case]) -> str:
+    return f"{item[1].name}:{item[0].replace(' ', '-')}"
+
+
+@pytest.mark.parametrize("name", list(COMMANDS), ids=lambda n: n.replace(" ", "-"))
+def test_the_valid_invocation_succeeds(name: str, files: dict[str, Path], tmp_path: Path) -> None:
+    """The table's base invocations work: a refusal below is the bad input's doing."""
+    cmd = COMMANDS[name]
+    if cmd.needs and cmd.needs not in files:
+        pytest.skip("../shared/data absent")
+    r = runner.invoke(app, _args(cmd, files, _outputs(cmd, tmp_path)))
+    assert r.exit_code == 0, r.output
+    for name_ in cmd.outputs.values():
+        assert (tmp_path / name_).is_file(), r.output
+
+
+TABLE = _table()
+
+
+@pytest.mark.parametrize("item", TABLE, ids=[_id(i) for i in TABLE])
+def test_bad_input_is_refused_cleanly(
+    item: tuple[str, Case], files: dict[str, Path], tmp_path: Path
+) -> None:
+    name, case = item
+    cmd = COMMANDS[name]
+    if cmd.needs and cmd.needs not in files:
+        pytest.skip("../shared/data absent")
+    work = tmp_path / "work"
+    work.mkdir()
+    (work / "f.txt").write_text("a file, not a folder\n")
+    inputs = work.parent / "inputs"
+    shutil.copytree(files["hh"].parent, inputs)
+    mine = {k: inputs / v.name for k, v in files.items()}
+    args = case.build(cmd, mine, work)
+    assert args is not None
+    before_in, before_work = _snapshot(inputs), _snapshot(work)
+    r = runner.invoke(app, args)
+    out = r.output
+    crashed = r.exception is not None and not isinstance(r.exception, SystemExit)
+    assert not crashed, f"{r.exception!r}\n{out}"
+    assert r.exit_code in (1, 2), out
+    assert "imukit: error:" in out or "Error" in out, out
+    for bad in ("Traceback", "np.float64(", "RuntimeWarning", "internal"):
+        assert bad not in out, out
+    assert _snapshot(inputs) == before_in, "an input changed"
+    after = _snapshot(work)
+    assert after == before_work, f"files written: {sorted(set(after) - set(before_work))}"
+    assert not [p for p in os.listdir(work) if p.endswith(".tmp")]

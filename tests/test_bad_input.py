@@ -14,6 +14,7 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -234,8 +235,8 @@ def _hostile_input(kind: str) -> Callable[..., list[str] | None]:
             if kind == "directory":
                 bad = work / "a-dir"
                 bad.mkdir(exist_ok=True)
-            if kind == "rank0" and name != "cal":
-                continue
+            if kind == "rank0" and (name != "cal" or cmd is COMMANDS["report"]):
+                continue  # a report shows a broken calibration (it is how one finds out)
             return _args(cmd, {**files, name: bad}, _outputs(cmd, work))
         return None
 
@@ -362,8 +363,12 @@ def test_bad_input_is_refused_cleanly(
     args = case.build(cmd, mine, work)
     assert args is not None
     before_in, before_work = _snapshot(inputs), _snapshot(work)
-    r = runner.invoke(app, args)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        r = runner.invoke(app, args)
     out = r.output
+    shown = [w for w in caught if issubclass(w.category, RuntimeWarning)]
+    assert not shown, f"numpy warnings reach the user: {[str(w.message) for w in shown]}"
     crashed = r.exception is not None and not isinstance(r.exception, SystemExit)
     assert not crashed, f"{r.exception!r}\n{out}"
     assert r.exit_code in (1, 2), out

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -48,6 +49,12 @@ def _write(
     return table
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def test_end_to_end(tmp_path: Path) -> None:
     rec = tmp_path / "rec.csv"
     _write(rec)
@@ -63,8 +70,10 @@ def test_end_to_end(tmp_path: Path) -> None:
     # Within 3 reported std of the simulated truth.
     assert np.all(np.abs(gyro.terms.noise_density - N_GYRO) <= 3 * gyro.terms.noise_density_std)
     assert np.all(np.abs(acc.terms.noise_density - N_ACC) <= 3 * acc.terms.noise_density_std)
-    for sensor in ("gyroscope", "accelerometer"):
-        assert (tmp_path / f"allan.{sensor}.png").read_bytes()[:4] == b"\x89PNG"
+    # The path given is the path written: one figure, a panel per sensor kind.
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["allan.png", "noise.json", "rec.csv"]
+    assert oct(png.stat().st_mode & 0o777) == oct(0o666 & ~_umask())
     k = to_kalibr(noise)
     assert k["gyroscope_noise_density"] == pytest.approx(N_GYRO, rel=0.01)
     # The file itself is plain JSON with explicit units.

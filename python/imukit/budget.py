@@ -604,8 +604,12 @@ def plot_budget(budget: Budget, path: str) -> None:
     axes[-1].set_xlabel("time [s]")
     fig.suptitle(budget.scenario, fontsize="small")
     fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    from imukit.io.atomic import save_figure
+
+    try:  # atomic, created like other outputs, in the format the suffix names
+        save_figure(fig, path)
+    finally:
+        plt.close(fig)
 
 
 __all__ = [

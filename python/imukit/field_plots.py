@@ -6,11 +6,7 @@ pyplot, no GUI); PNGs are written atomically.
 
 from __future__ import annotations
 
-import contextlib
-import os
-import tempfile
 from os import PathLike
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -32,16 +28,10 @@ def _figure(rows: int) -> tuple[Any, Any]:
 
 
 def _save(fig: Any, path: str | PathLike[str]) -> None:
-    target = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".png", dir=target.parent or ".")
-    os.close(fd)
-    try:
+    from imukit.io.atomic import atomic_path
+
+    with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=110)
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
 
 
 def plot_static_intervals(

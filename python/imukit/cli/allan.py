@@ -28,8 +28,11 @@ from typing import Annotated, Any, cast
 import typer
 
 from imukit import units
+from imukit.cli.options import positive
+from imukit.cli.outputs import check_outputs
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail
 from imukit.io import iter_chunks
+from imukit.io.atomic import save_figure
 from imukit.noise.allan import DEFAULT_MEMORY, ONE_SIGMA
 from imukit.noise.allan import Method as AllanMethod
 from imukit.noise.plot import plot_allan
@@ -121,8 +124,8 @@ def allan_command(
         Path | None,
         typer.Option(
             "--plot",
-            help="PNG of the Allan deviation (one per sensor: "
-            "NAME.gyroscope.png, NAME.accelerometer.png when there are two).",
+            help="Figure of the Allan deviation, written at exactly this path (one figure, "
+            "a panel per sensor kind; the format from the suffix, PNG by default).",
             dir_okay=False,
         ),
     ] = None,
@@ -206,6 +209,8 @@ def allan_command(
     ] = None,
 ) -> None:
     """Allan deviation of a static recording, fitted noise terms -> noise JSON."""
+    check_outputs({"--output": output, "--plot": plot}, [recording], plots=["--plot"])
+    positive("--rate", rate, "Hz")
     if not recording.exists():
         fail(f"cannot read {recording}: no such file or folder", EXIT_USAGE)
     for flag, given, known in (
@@ -263,21 +268,32 @@ def allan_command(
         typer.echo(_summary(g, sn.terms, sn.axes))
     typer.echo(f"wrote {output}")
     if plot is not None:
-        for g, sn in sensors.items():
-            target = plot if len(sensors) == 1 else plot.with_name(f"{plot.stem}.{g}{plot.suffix}")
-            display = {"gyroscope": "deg/h", "accelerometer": "ug"}.get(g)
-            assert sn.allan is not None
-            try:
-                plot_allan(
-                    sn.allan,
-                    target,
-                    terms=sn.terms,
-                    unit=display,
-                    axis_names=sn.axes,
-                    title=f"{recording.name}: {g}",
-                )
-            except ImportError:
-                fail("--plot needs matplotlib: pip install 'imukit[plot]'")
-            except OSError as exc:
-                fail(f"cannot write {target}: {exc.strerror or exc}")
-            typer.echo(f"wrote {target}")
+        _plot(plot, sensors, recording.name)
+
+
+def _plot(plot: Path, sensors: dict[str, Any], name: str) -> None:
+    """One figure at exactly the path given, a panel per sensor kind."""
+    try:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+    except ImportError:
+        fail("--plot needs matplotlib: pip install matplotlib")
+    fig = Figure(figsize=(8.0, 5.0 * len(sensors)), dpi=110)
+    FigureCanvasAgg(fig)
+    panels = fig.subplots(len(sensors), 1, squeeze=False)[:, 0]
+    for ax, (g, sn) in zip(panels, sensors.items(), strict=True):
+        assert sn.allan is not None
+        plot_allan(
+            sn.allan,
+            None,
+            terms=sn.terms,
+            unit={"gyroscope": "deg/h", "accelerometer": "ug"}.get(g),
+            axis_names=sn.axes,
+            title=f"{name}: {g}",
+            ax=ax,
+        )
+    try:
+        save_figure(fig, plot)
+    except OSError as exc:
+        fail(f"cannot write {plot}: {exc.strerror or exc}")
+    typer.echo(f"wrote {plot}")

@@ -16,7 +16,9 @@ from typing import Annotated
 
 import typer
 
-from imukit.cli.root import EXIT_USAGE, app, fail, read_calibration
+from imukit.cli.options import positive
+from imukit.cli.outputs import check_outputs
+from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail, read_calibration
 from imukit.io import iter_chunks
 from imukit.io.apply import CalibrationMismatchError, apply_chunks, header
 from imukit.io.atomic import atomic_text
@@ -132,6 +134,8 @@ def apply_command(
     ] = True,
 ) -> None:
     """Compensate a recording with a calibration file: z_in = M^+ (z_out - b)."""
+    check_outputs({"-o": output}, [calibration, data])
+    positive("--rate", rate, "Hz")
     cal = read_calibration(calibration)
     kinds = [k.value for k in kind] if kind else None
     options: dict[str, object] = {}
@@ -151,8 +155,6 @@ def apply_command(
     )
     if pairs_kind is not None:
         options["kind"] = pairs_kind
-    if output.resolve() == data.resolve():
-        fail("the output must not be the input file")
     written = 0
     with ProgressBar(f"apply {data.name}", progress) as bar:
         try:
@@ -174,4 +176,6 @@ def apply_command(
             fail(str(exc), EXIT_USAGE)
         except TypeError as exc:  # a reader refused an option (e.g. --topic for a CSV)
             fail(f"{data}: {exc}", EXIT_USAGE)
+        except ValueError as exc:  # the calibration cannot compensate (e.g. rank-deficient M)
+            fail(f"{calibration}: {exc}", EXIT_DATA)
     typer.echo(f"compensated {written} samples -> {output}")

@@ -11,14 +11,14 @@ position errors over time, with the contribution of every source;
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
 from imukit.calibrate.result import DEFAULT_UNITS
+from imukit.cli.options import finite, nonnegative, numbers, positive
+from imukit.cli.outputs import check_outputs
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail
 
 
@@ -76,20 +76,18 @@ def budget(
     from imukit.budget import budget_table, plot_budget, strapdown_budget
     from imukit.calibration_file import load_calibration
 
-    if not (math.isfinite(duration) and duration > 0):
-        fail(f"--duration must be > 0 s; got {duration}", EXIT_USAGE)
-    if sample_rate is not None and not (math.isfinite(sample_rate) and sample_rate > 0):
-        fail(f"--sample-rate must be > 0 Hz; got {sample_rate}", EXIT_USAGE)
-    if g is not None and not (math.isfinite(g) and g > 0):
-        fail(f"--g must be > 0 m/s^2; got {g}", EXIT_USAGE)
+    check_outputs({"--plot": plot}, [calibration_file], plots=["--plot"])
+    positive("--duration", duration, "s")
+    positive("--sample-rate", sample_rate, "Hz")
+    positive("--g", g, "m/s^2")
+    finite("--latitude", latitude, "deg")
+    nonnegative("--accel-noise-density", accel_noise_density, "m/s^2/sqrt(Hz)")
+    nonnegative("--gyro-noise-density", gyro_noise_density, "rad/s/sqrt(Hz)")
     rate_dps = _triple("--rate", rate)
     attitude_deg = _triple("--attitude", attitude)
     row_times: Any = None
     if times is not None:
-        try:
-            row_times = [float(x) for x in times.split(",") if x.strip()]
-        except ValueError:
-            fail(f"--times must be numbers separated by commas; got {times!r}", EXIT_USAGE)
+        row_times = numbers("--times", times, minimum=0.0)
     try:
         cal = load_calibration(calibration_file)
     except OSError as exc:
@@ -138,17 +136,8 @@ def budget(
     if missing:
         typer.echo(f"(no {' or '.join(missing)} calibration in the file: taken as perfect)")
     if plot is not None:
-        target = plot.resolve()
-        tmp: str | None = None
         try:
-            fd, tmp = tempfile.mkstemp(
-                dir=target.parent, prefix=f".{target.name}.", suffix=target.suffix
-            )
-            os.close(fd)
-            plot_budget(result, tmp)
-            os.replace(tmp, target)
+            plot_budget(result, str(plot))
         except (OSError, ValueError) as exc:
-            if tmp is not None:
-                Path(tmp).unlink(missing_ok=True)
             fail(f"cannot write {plot}: {exc}", EXIT_USAGE)
         typer.echo(f"wrote {plot}")

@@ -24,6 +24,8 @@ import typer
 from imukit._arrays import FloatArray
 from imukit.calibrate.errors import CalibrationWarning, UnobservableError
 from imukit.calibrate.result import DEFAULT_UNITS, Calibration
+from imukit.cli.options import nonnegative, positive
+from imukit.cli.outputs import check_outputs
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail
 from imukit.io.csv import read_pairs
 from imukit.units import (
@@ -218,6 +220,13 @@ def pairs(
     ] = None,
 ) -> None:
     """Fit z_out = M z_in + b to known-input pairs; print parameters, std and residuals."""
+    check_outputs({"-o": output}, [pairs_csv])
+    for flag, value in (
+        ("--sigma", sigma),
+        ("--measurement-std", measurement_std),
+    ):
+        positive(flag, value)
+    nonnegative("--process-std", process_std)
     k = kind.value
     in_unit, in_factor = _unit("--input-unit", input_unit or DEFAULT_UNITS[k], must_know=True)
     if in_unit != DEFAULT_UNITS[k]:

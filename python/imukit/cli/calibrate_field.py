@@ -35,6 +35,8 @@ from imukit.calibrate.turns import (
     read_ferraris_session,
 )
 from imukit.cli.calibrate import calibrate_app
+from imukit.cli.options import finite, nonnegative, nonzero, positive
+from imukit.cli.outputs import check_outputs
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, fail
 from imukit.io.field import read_field_recording
 from imukit.units import TIME_UNITS
@@ -177,6 +179,18 @@ def field(
     ] = None,
 ) -> None:
     """Calibrate accelerometer and gyroscope from a hand-held session (no known orientations)."""
+    check_outputs(
+        {"-o": output, "--plot-statics": plot_statics, "--plot-residuals": plot_residuals},
+        [recording],
+        plots=["--plot-statics", "--plot-residuals"],
+    )
+    positive("--rate", rate, "Hz")
+    positive("--g", g, "m/s^2")
+    finite("--latitude", latitude, "deg")
+    finite("--height", height, "m")
+    for flag, value in (("--window", window), ("--threshold-factor", threshold_factor)):
+        positive(flag, value)
+    nonnegative("--min-rest", min_rest, "s")
     if time_unit not in TIME_UNITS:
         fail(f"--time-unit must be one of {', '.join(TIME_UNITS)}; got {time_unit!r}", EXIT_USAGE)
     if accel_unit is not None and accel_unit not in (*ACCEL_UNITS, "counts"):
@@ -299,6 +313,11 @@ def turns(
     ] = True,
 ) -> None:
     """Known-angle protocol: six static positions and a turn about each axis."""
+    check_outputs({"-o": output}, [recording, sections])
+    positive("--rate", rate, "Hz")
+    positive("--g", g, "m/s^2")
+    nonzero("--angle", angle, "deg")
+    nonnegative("--angle-std", angle_std, "deg")
     try:
         if sections is not None:
             session = read_ferraris_session(recording, sections, rate_hz=rate or 102.4)

@@ -130,7 +130,9 @@ def _print_kind(r: KindReport) -> None:
 
 @app.command()
 def demo(
-    seed: Annotated[int, typer.Option(help="Seed of the simulated unit and session.")] = 7,
+    seed: Annotated[
+        int, typer.Option(min=0, help="Seed of the simulated unit and session (>= 0).")
+    ] = 7,
 ) -> None:
     """Simulate a MEMS IMU, calibrate it by least squares and show the result."""
     result = run_demo(seed)

@@ -16,6 +16,7 @@ from typing import Annotated, Any
 
 import typer
 
+from imukit.cli.outputs import check_outputs
 from imukit.cli.root import EXIT_USAGE, app, fail, read_calibration
 from imukit.io.atomic import atomic_text
 
@@ -35,6 +36,8 @@ def _read_json(path: Path) -> Any:
         fail(f"{path}: cannot be read: {exc.strerror or exc}")
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         fail(f"{path}: not a JSON file ({exc})")
+    except RecursionError:
+        fail(f"{path}: nested too deeply to be a calibration or noise file")
 
 
 def _noise_to_kalibr(path: Path, output: Path, options: dict[str, Any]) -> None:
@@ -78,6 +81,7 @@ def export_command(
 
     if to not in TARGETS:
         fail(f"--to must be one of {', '.join(TARGETS)}; got {to!r}")
+    check_outputs({"-o": output}, [calibration])
     data = _read_json(calibration)
     if isinstance(data, dict) and data.get("format") != "imukit.calibration":
         if to == "imukit" and "cal_type" in data:
@@ -109,8 +113,10 @@ def export_command(
         fail(str(exc), EXIT_USAGE)
     for w in result.warnings:
         typer.echo(f"imukit: warning: {w}", err=True)
+    targets = {suffix: _out_name(output, suffix) for suffix in result.files}
+    check_outputs({"-o": list(targets.values())}, [calibration])
     for suffix, text in result.files.items():
-        target = _out_name(output, suffix)
+        target = targets[suffix]
         with atomic_text(target) as f:
             f.write(text)
         typer.echo(f"wrote {target}")

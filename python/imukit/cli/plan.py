@@ -39,7 +39,13 @@ def plan(
     ] = None,
     d_optimal: Annotated[
         int | None,
-        typer.Option("--d-optimal", help="Use a near-D-optimal set of this many orientations."),
+        typer.Option(
+            "--d-optimal",
+            min=4,
+            max=1000,
+            help="Use a near-D-optimal set of this many orientations (4 to 1000: beyond, "
+            "any well-spread set is as good and the search takes minutes).",
+        ),
     ] = None,
     sigma: Annotated[
         float, typer.Option("--sigma", help="Output noise std of one raw sample (output units).")

@@ -7,6 +7,8 @@ from typing import Annotated, Any
 
 import typer
 
+from imukit.cli.options import positive
+from imukit.cli.outputs import check_outputs
 from imukit.cli.root import EXIT_USAGE, app, fail, read_calibration
 from imukit.earth import STANDARD_GRAVITY
 from imukit.io.atomic import atomic_text
@@ -47,6 +49,9 @@ def report_command(
     from imukit.io import ReadError, read
     from imukit.report import html_report
 
+    check_outputs({"-o": output}, [calibration, data, noise])
+    positive("--rate", rate, "Hz")
+    positive("--gravity", gravity, "m/s^2")
     cal = read_calibration(calibration)
     rec = None
     if data is not None:
@@ -67,6 +72,8 @@ def report_command(
             noise_data = json.loads(noise.read_text(encoding="utf-8"))
         except (OSError, ValueError) as exc:
             fail(f"{noise}: cannot be read as JSON: {exc}")
+        except RecursionError:
+            fail(f"{noise}: nested too deeply to be a noise file")
     try:
         text = html_report(
             cal, rec, title=f"imukit report: {calibration.name}", gravity=gravity, noise=noise_data

@@ -4,18 +4,73 @@ ways commands report failure (exit codes 1 and 2 with a message, no traceback).
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, NoReturn
+from typing import TYPE_CHECKING, Annotated, Any, NoReturn
 
 import typer
+from typer.core import TyperGroup
 
 import imukit
 
 if TYPE_CHECKING:
     from imukit.calibration_file import ImuCalibration
 
+
+def _show_warning(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: Any = None,
+    line: str | None = None,
+) -> None:
+    typer.echo(f"imukit: warning: {message}", err=True)
+
+
+RAW_ARGS: list[str] = []
+"""The words of the running command line as typed (``Path`` drops a trailing ``/``
+and turns ``""`` into ``.``; the output check needs both)."""
+
+
+class RootGroup(TyperGroup):
+    """The root command group: keeps the raw command-line words for the output
+    check (:mod:`imukit.cli.outputs`) and turns the failures no user mistake
+    should show as a traceback (an input nested too deeply for the parser, a
+    request larger than memory) into a message.
+    """
+
+    def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
+        """Keep the raw words (:data:`RAW_ARGS`) before the parser converts them."""
+        RAW_ARGS[:] = list(args)
+        return super().parse_args(ctx, args)
+
+    def invoke(self, ctx: Any) -> Any:
+        """Run the command; recursion and memory exhaustion end with a message.
+
+        Warnings print as ``imukit: warning: ...`` without the source line; numpy's
+        floating-point RuntimeWarnings (``divide by zero encountered``) are not
+        shown: they speak of the code, not of the data, and a non-finite result
+        is refused by the command itself.
+        """
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)
+                warnings.showwarning = _show_warning
+                return super().invoke(ctx)
+        except RecursionError:
+            fail("an input file is nested too deeply to be read (a hostile or broken file?)")
+        except MemoryError:
+            fail(
+                "not enough memory for this request: use a shorter recording or smaller "
+                "options (e.g. fewer samples or averaging times)",
+                EXIT_DATA,
+            )
+
+
 app = typer.Typer(
     name="imukit",
+    cls=RootGroup,
     help="Calibrate and compensate inertial sensors, with honest uncertainty.",
     no_args_is_help=True,
     add_completion=False,

@@ -18,6 +18,8 @@ import typer
 
 from imukit import sim
 from imukit.cli.aliases import renamed_flag
+from imukit.cli.options import memory_fits, positive
+from imukit.cli.outputs import check_outputs
 from imukit.cli.root import EXIT_USAGE, app, fail
 from imukit.sim.scenarios import DEFAULT_LATITUDE_DEG, DEFAULT_RATE_HZ, Simulation
 
@@ -195,6 +197,36 @@ def _write_pairs(run: Simulation, pairs: Path | None, kind: str) -> None:
     typer.echo(f"wrote {pairs} ({kind} pairs: imukit calibrate pairs {pairs} --kind {kind})")
 
 
+BYTES_PER_SAMPLE = 320
+"""Memory of one simulated sample: time, raw and true accel and gyro, orientation,
+and the intermediates of the noise and the CSV text (an upper estimate)."""
+
+
+def _check(
+    output: Path,
+    truth: Path | None,
+    pairs: Path | None,
+    imu_from: Path | None,
+    rate_hz: float,
+    seconds: float,
+) -> None:
+    """Refuse unwritable outputs and sessions larger than memory before simulating."""
+    check_outputs(
+        {
+            "--output": output,
+            "--truth": truth if truth is not None else output.with_suffix(".truth.json"),
+            "--pairs": pairs,
+        },
+        [imu_from],
+    )
+    positive("--rate-hz", rate_hz, "Hz")
+    memory_fits(
+        "--rate-hz",
+        max(seconds, 0.0) * rate_hz * BYTES_PER_SAMPLE,
+        f"{seconds:g} s at {rate_hz:g} Hz ({seconds * rate_hz:.3g} samples)",
+    )
+
+
 def _write(run: Simulation, output: Path, truth: Path | None) -> None:
     truth_path = truth if truth is not None else output.with_suffix(".truth.json")
     if truth_path.resolve() == output.resolve():
@@ -243,6 +275,7 @@ def handheld(
     height_m: HeightMOpt = None,
 ) -> None:
     """Hand-held session: initial rest, then rests in many poses joined by smooth rotations."""
+    _check(output, truth, None, imu_from, rate_hz, initial_rest_s + poses * (rest_s + rotation_s))
     lat, h = _site(latitude, latitude_deg, height, height_m)
     t = _imu(imu, imu_from, units, seed if imu_seed is None else imu_seed, gyro_g_sensitivity)
     try:
@@ -294,6 +327,7 @@ def tumble(
     pairs: PairsOpt = None,
 ) -> None:
     """Static multi-position tumble test at known orientations."""
+    _check(output, truth, pairs, imu_from, rate_hz, positions * duration_s)
     lat, h = _site(latitude, latitude_deg, height, height_m)
     t = _imu(imu, imu_from, units, seed if imu_seed is None else imu_seed, gyro_g_sensitivity)
     try:
@@ -378,6 +412,7 @@ def rate_table(
     """Rate-table run: known rates about known body axes (table axis vertical)."""
     rates = np.radians(_parse_rates(rates_deg_s))
     ax = _parse_axes(axes)
+    _check(output, truth, pairs, imu_from, rate_hz, len(rates) * len(ax) * duration_s)
     lat, h = _site(latitude, latitude_deg, height, height_m)
     t = _imu(imu, imu_from, units, seed if imu_seed is None else imu_seed, gyro_g_sensitivity)
     try:

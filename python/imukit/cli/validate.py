@@ -16,9 +16,9 @@ import numpy as np
 import typer
 
 from imukit.calibrate.field import local_gravity
-from imukit.calibration_file import load_calibration
 from imukit.cli.calibrate_field import read_recording
-from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail
+from imukit.cli.options import finite, positive
+from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail, read_calibration
 from imukit.units import TIME_UNITS
 from imukit.validate import ValidationError, validate
 
@@ -43,10 +43,15 @@ def validate_command(
     height: Annotated[float, typer.Option(help="Height, m.")] = 0.0,
 ) -> None:
     """Judge a calibration on (held-out) rests and the motions between them."""
+    positive("--rate", rate, "Hz")
+    positive("--g", g, "m/s^2")
+    finite("--latitude", latitude, "deg")
+    finite("--height", height, "m")
+    finite("--from-fraction", from_fraction)
+    cal = read_calibration(calibration)
     if time_unit not in TIME_UNITS:
         fail(f"--time-unit must be one of {', '.join(TIME_UNITS)}; got {time_unit!r}", EXIT_USAGE)
     try:
-        cal = load_calibration(calibration)
         t, accel, gyro = read_recording(recording, rate=rate, time_unit=time_unit)
         gnorm = local_gravity(g, latitude, height)
     except ValueError as exc:

@@ -85,10 +85,14 @@ def read_json(
         data = json.loads(text, parse_constant=_NonFinite)
     except json.JSONDecodeError as exc:
         raise error(f"{p}, line {exc.lineno}: not a JSON {what} ({exc})") from None
+    except RecursionError:
+        raise error(f"{p}: nested too deeply to be a {what}") from None
     try:
         find_nonfinite(data, error=error)
     except ValueError as exc:
         raise error(f"{p}: {exc}") from None
+    except RecursionError:
+        raise error(f"{p}: nested too deeply to be a {what}") from None
     return data
 
 

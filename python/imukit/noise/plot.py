@@ -6,10 +6,7 @@ canvas (no pyplot, no GUI, no global backend switch).
 
 from __future__ import annotations
 
-import contextlib
 import math
-import os
-import tempfile
 from os import PathLike
 from pathlib import Path
 from typing import Any
@@ -85,6 +82,7 @@ def plot_allan(
     unit: str | None = None,
     axis_names: Any = None,
     title: str | None = None,
+    ax: Any = None,
 ) -> Any:
     """Plot the Allan deviation of every axis (log-log) and write a PNG.
 
@@ -104,6 +102,9 @@ def plot_allan(
         Names of the axes for the legend (default x, y, z or 0, 1, ...).
     title
         Figure title.
+    ax
+        A matplotlib Axes to draw into (a panel of a larger figure); default a
+        new figure of its own.
 
     Returns
     -------
@@ -122,9 +123,12 @@ def plot_allan(
         if axis_names is not None
         else (["x", "y", "z"][:n_axes] if n_axes <= 3 else [str(i) for i in range(n_axes)])
     )
-    fig = Figure(figsize=(8.0, 6.0), dpi=110)
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot()
+    if ax is None:
+        fig = Figure(figsize=(8.0, 6.0), dpi=110)
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot()
+    else:
+        fig = ax.figure
     colors = ["C0", "C1", "C2", "C3", "C4", "C5", "C6", "C7"]
     tau = result.tau
     fine = np.geomspace(tau[0], tau[-1], 200)
@@ -178,12 +182,7 @@ def plot_allan(
 
 
 def _save_png(fig: Any, target: Path) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".png", dir=target.parent or ".")
-    os.close(fd)
-    try:
+    from imukit.io.atomic import atomic_path
+
+    with atomic_path(target) as tmp:
         fig.savefig(tmp, format="png")
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise

@@ -51,6 +51,16 @@ _GROUP_FIELD = {"gyroscope": "gyro", "accelerometer": "accel"}
 _DEFAULT_UNIT = {"gyro": "rad/s", "accel": "m/s^2"}
 
 
+def _physical_memory() -> float:
+    """Physical memory in bytes (8 GiB when the system does not say)."""
+    import os
+
+    try:
+        return float(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (OSError, ValueError, AttributeError):
+        return float(8 << 30)
+
+
 class AllanInputError(ValueError):
     """The recording, its columns or the options cannot be used (a usage error)."""
 
@@ -292,8 +302,13 @@ def allan_recording(
     first_t = seconds_since(first, t0) if has_time else None
 
     if rate is None:
-        if first_t is None or len(first_t) < 3:
+        if first_t is None:
             raise AllanInputError("give --rate (Hz): the file has no time column to take it from")
+        if len(first_t) < 3:
+            raise AllanDataError(
+                f"{recording}: {len(first_t)} sample(s): too few to take the rate from the "
+                "time column, and far too few for an Allan deviation (record minutes to hours)"
+            )
         med = float(np.median(np.diff(first_t)))
         if not med > 0:
             raise AllanInputError(
@@ -309,6 +324,14 @@ def allan_recording(
         n_rows, ahead = count_rows(first, chunks, state)
     except ReadError as exc:
         raise AllanInputError(str(exc)) from None
+    if taus == "all":  # the fit weighs the taus with their (K, K) correlation: K ~ n / 2
+        need = 4 * 8.0 * (n_rows / 2) ** 2
+        if need > 0.5 * _physical_memory():
+            raise AllanInputError(
+                f"--taus all: {n_rows / 2:.0f} averaging times of {n_rows} samples would need "
+                f"about {need / 2**30:.3g} GiB for the fit, more than half of this machine's "
+                "memory; use --taus log or decade"
+            )
 
     def all_chunks() -> Iterator[tuple[Any, Any]]:
         yield first_t, _values(first, order)

@@ -275,6 +275,20 @@ def _parse(
             if k not in layout.string_columns and layout.columns[k].role != "skip"
         ]
         raise _locate(path, lines, first_line, layout.delimiter, layout, numeric) from None
+    # loadtxt reads the usecols of a row and ignores fields beyond them: a row longer
+    # than the header is as malformed as a short one (one count over the chunk's text).
+    d = layout.delimiter
+    if d and "\n".join(lines).count(d) != (len(layout.columns) - 1) * arr.shape[0]:
+        n = len(layout.columns)
+        for j, ln in enumerate(lines):
+            if ln.strip() and not ln.lstrip().startswith("#"):
+                parts = _split(ln.rstrip("\r"), d)
+                if len(parts) > n:
+                    raise ReadError(
+                        path,
+                        f"expected {n} fields (as in the header), found {len(parts)}",
+                        line=first_line + j,
+                    )
     return arr
 
 

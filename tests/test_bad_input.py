@@ -217,11 +217,11 @@ def _two_outputs(cmd: Command, files: dict[str, Path], work: Path) -> list[str] 
     return _args(cmd, files, _outputs(cmd, work, **{flags[1]: str(work / cmd.outputs[flags[0]])}))
 
 
-def _hostile_input(kind: str) -> Callable[..., list[str] | None]:
+def _hostile_input(kind: str, first: bool = False) -> Callable[..., list[str] | None]:
     def build(cmd: Command, files: dict[str, Path], work: Path) -> list[str] | None:
-        if not cmd.inputs:
+        if not cmd.inputs or (first and len(cmd.inputs) < 2):
             return None
-        for name in reversed(cmd.inputs):
+        for name in cmd.inputs if first else reversed(cmd.inputs):
             is_json = name in JSON_INPUTS
             if kind in ("nested-json", "rank0") and not is_json:
                 continue
@@ -275,6 +275,10 @@ CASES: list[Case] = [
     Case("in-missing", _hostile_input("missing")),
     Case("in-directory", _hostile_input("directory")),
     Case("in-empty", _hostile_input("empty")),
+    Case("in-missing-first", _hostile_input("missing", first=True)),
+    Case("in-directory-first", _hostile_input("directory", first=True)),
+    Case("in-empty-first", _hostile_input("empty", first=True)),
+    Case("in-garbage-first", _hostile_input("garbage", first=True)),
     Case("in-garbage", _hostile_input("garbage")),
     Case("in-nested-json", _hostile_input("nested-json")),
     Case("in-rank0-M", _hostile_input("rank0")),

@@ -261,6 +261,25 @@ def _custom(
     return build
 
 
+def _no_rate(files: dict[str, Path], work: Path) -> list[str]:
+    return ["calibrate", "turns", str(files["turns"]), "-o", str(work / "t.json")]
+
+
+def _zero_pairs(files: dict[str, Path], work: Path) -> list[str]:
+    lines = files["pairs"].read_text().splitlines()
+    head = next((i for i, ln in enumerate(lines) if ln.startswith("in_")), 0)
+    names = lines[head].split(",") if lines else []
+    rows = []
+    for ln in lines[head + 1 :]:
+        cells = ln.split(",")
+        rows.append(
+            ",".join("0" if n.startswith("out_") else c for n, c in zip(names, cells, strict=False))
+        )
+    bad = work / "zero-pairs.csv"
+    bad.write_text("\n".join([*lines[: head + 1], *rows]) + "\n")
+    return ["calibrate", "pairs", str(bad), "-o", str(work / "z.json")]
+
+
 CASES: list[Case] = [
     Case("out-missing-folder", _bad_output(lambda w, c: str(w / "no" / "such" / "x.out"))),
     Case("out-directory", _bad_output(lambda w, c: str(w))),
@@ -294,6 +313,8 @@ CASES: list[Case] = [
     Case("budget-times-neg", _option("budget", "--times", "-1,5")),
     Case("demo-seed-neg", _option("demo", "--seed", "-1")),
     Case("simulate-rate-1e9", _option("simulate handheld", "--rate-hz", "1e9")),
+    Case("turns-no-rate", _custom("calibrate turns", lambda f, w: _no_rate(f, w))),
+    Case("pairs-all-zero-outputs", _custom("calibrate pairs", lambda f, w: _zero_pairs(f, w))),
     Case("plan-d-optimal-huge", _custom("plan", lambda f, w: ["plan", "--d-optimal", "100000"])),
     Case(
         "allan-taus-all-60k",

@@ -164,6 +164,8 @@ def test_turns_on_both_real_recordings(tmp_path: Path) -> None:
             str(DATA / "example_ferraris_session_list.json"),
             "--gyro-unit",
             "deg/s",
+            "--rate",
+            "102.4",
             "-o",
             str(out),
         ],
@@ -171,9 +173,10 @@ def test_turns_on_both_real_recordings(tmp_path: Path) -> None:
     assert r.exit_code == 0, r.output
     cal = imukit.load_calibration(out)
     assert cal.gyroscope is not None and cal.gyroscope.method == "turns"
-    r = runner.invoke(
-        app, ["calibrate", "turns", str(DATA / "annotated_session.csv"), "-o", str(out)]
-    )
+    turns = ["calibrate", "turns", str(DATA / "annotated_session.csv"), "-o", str(out)]
+    r = runner.invoke(app, turns)
+    assert r.exit_code == 2 and "give --rate" in r.output  # no guessed default rate
+    r = runner.invoke(app, [*turns, "--rate", "204.8"])
     assert r.exit_code == 0, r.output
     assert "opposite sign" in r.output
 

@@ -119,7 +119,6 @@ def test_single_vectors_and_nan_rows() -> None:
         (lambda: ClusterModel(np.eye(3), [1, 2]), r"b must be \(3,\)"),
         (lambda: ClusterModel([[np.nan, 0, 0], [0, 1, 0], [0, 0, 1]]), "finite"),
         (lambda: ClusterModel(np.eye(3)).compensate(np.zeros((5, 4))), r"z_out must be \(K, 3\)"),
-        (lambda: ClusterModel(np.eye(3)).compensate(np.zeros((0, 3))), "empty"),
         (lambda: ClusterModel(np.eye(3)).output("abc"), "z_in must be an array of numbers"),
         (lambda: ClusterModel.from_axes(2 * np.eye(3)), "unit vectors"),
         (lambda: ClusterModel.from_errors(misalignment=np.eye(3)), "zero diagonal"),

@@ -24,24 +24,11 @@ G = 9.80665
 
 
 def _chromium() -> str | None:
-    """Chromium on PATH, installed from Debian's packages when absent (root only)."""
+    """Chromium on PATH (``.ci/run`` installs Debian's package when it is missing)."""
     for name in ("chromium", "chromium-browser"):
         if path := shutil.which(name):
             return path
-    if shutil.which("apt-get") is None or not hasattr(os, "geteuid") or os.geteuid() != 0:
-        return None
-    try:
-        # Debian's package (the test setup the issue asks for); bounded so CI cannot hang
-        subprocess.run(
-            ["apt-get", "install", "-y", "-qq", "chromium"],
-            check=True,
-            capture_output=True,
-            timeout=300,
-            env={**os.environ, "DEBIAN_FRONTEND": "noninteractive"},
-        )
-    except (subprocess.SubprocessError, OSError):
-        return None
-    return shutil.which("chromium")
+    return None
 
 
 @pytest.fixture
@@ -112,7 +99,10 @@ def test_report_is_self_contained(session: tuple[Path, Path], tmp_path: Path) ->
 def test_report_renders_in_headless_chromium(session: tuple[Path, Path], tmp_path: Path) -> None:
     browser = _chromium()
     if browser is None:
-        pytest.skip("chromium is not installed and could not be installed (apt-get chromium)")
+        why = "chromium is not installed (.ci/run installs it: apt-get install chromium)"
+        if os.environ.get("CI"):  # CI promises the real-browser check: no silent skip
+            pytest.fail(why)
+        pytest.skip(why)
     cal_path, data = session
     out = tmp_path / "report.html"
     assert (

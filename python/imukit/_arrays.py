@@ -24,6 +24,8 @@ def as_float_array(name: str, value: Any, *, allow_nan: bool = True) -> FloatArr
     Raises ValueError naming ``name`` when the value is not numeric, or when it
     holds NaN/inf and ``allow_nan`` is False.
     """
+    if np.iscomplexobj(value):  # the cast would drop the imaginary part without a word
+        raise ValueError(f"{name} must be real numbers; got complex values")
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:

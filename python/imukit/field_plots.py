@@ -21,7 +21,9 @@ def _figure(rows: int) -> tuple[Any, Any]:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
     except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ImportError("plots need matplotlib: pip install imukit[plot]") from exc
+        raise ImportError(
+            "plots need matplotlib (a dependency of imukit): pip install matplotlib"
+        ) from exc
     fig = Figure(figsize=(10, 3.2 * rows), layout="constrained")
     FigureCanvasAgg(fig)
     return fig, fig.subplots(rows, 1, squeeze=False)[:, 0]

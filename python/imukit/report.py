@@ -74,7 +74,8 @@ def _pyplot() -> Any:
         import matplotlib.pyplot as plt
     except ImportError:
         raise ValueError(
-            "the report draws its figures with matplotlib: pip install 'imukit[plot]'"
+            "the report draws its figures with matplotlib (a dependency of imukit): "
+            "pip install matplotlib"
         ) from None
     return plt
 

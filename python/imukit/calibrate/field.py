@@ -878,6 +878,11 @@ def calibrate_field(
 
     a = as_rows("accel", accel, 3)
     w = None if gyro is None else as_rows("gyro", gyro, 3)
+    if statics is not None and not isinstance(statics, StaticIntervals):
+        raise TypeError(
+            "statics must be the StaticIntervals of imukit.statics.static_intervals "
+            f"(or None to detect them); got {type(statics).__name__}"
+        )
     st = statics or static_intervals(t, a, w, **(static_options or {}))
     from imukit.statics import check_time
 

@@ -251,6 +251,13 @@ class KalmanCalibrator:
             axes = as_rows("nominal_M", m0, 3)
             if axes.shape[0] != n or not np.all(np.isfinite(axes)):
                 raise ValueError(f"nominal_M must be finite ({n}, 3); got {axes.shape}")
+        if self._nominal_M_arg is not None and not self._terms:
+            m0 = as_float_array("nominal_M", self._nominal_M_arg)
+            if m0.shape != (n, 3) or not np.all(np.isfinite(m0)):
+                raise ValueError(
+                    f"nominal_M must be finite ({n}, 3) (and is used only with sensor_terms); "
+                    f"got {m0.shape}"
+                )
         gate = gate_threshold(self._gate_probability, n)
         self._config = {
             "n_sensors": n,

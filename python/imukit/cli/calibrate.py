@@ -237,6 +237,18 @@ def pairs(
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
     z_in, z_out, labels, raw = pairs.z_in, pairs.z_out, pairs.condition, pairs.raw
+    flat = [
+        j + 1 for j in range(z_out.shape[1]) if np.nanmax(z_out[:, j]) == np.nanmin(z_out[:, j])
+    ]
+    centred = z_in - np.nanmean(z_in, axis=0)
+    if flat and np.linalg.matrix_rank(np.nan_to_num(centred)) == 3:
+        # inputs in every direction and a sensor that reads the same for all: M = 0
+        fail(
+            f"{pairs_csv}: out_{', out_'.join(map(str, flat))} read the same value in every row "
+            "whatever the input: the sensor did not respond (or the column is wrong); "
+            "there is nothing to calibrate",
+            EXIT_DATA,
+        )
     if (
         output_unit is None
         and are_whole_numbers(z_out)

@@ -294,7 +294,10 @@ def turns(
     ] = None,
     rate: Annotated[
         float | None,
-        typer.Option(help="Sample rate, Hz (default 102.4 with --sections, 204.8 annotated)."),
+        typer.Option(
+            help="Sample rate, Hz (required: imucal recordings number their samples "
+            "but carry no time stamps)."
+        ),
     ] = None,
     g: Annotated[float, typer.Option("--g", help="Local gravity, m/s^2.")] = 9.81,
     angle: Annotated[
@@ -317,12 +320,17 @@ def turns(
     positive("--rate", rate, "Hz")
     positive("--g", g, "m/s^2")
     nonzero("--angle", angle, "deg")
+    if rate is None:  # no default: a guessed rate scales the gyro's M by the error
+        fail(
+            f"{recording}: give --rate (Hz): the recording numbers its samples but has no "
+            "time stamps, and the gyroscope's scale factor is only as right as the rate"
+        )
     nonnegative("--angle-std", angle_std, "deg")
     try:
         if sections is not None:
-            session = read_ferraris_session(recording, sections, rate_hz=rate or 102.4)
+            session = read_ferraris_session(recording, sections, rate_hz=rate)
         else:
-            session = read_annotated_session(recording, rate_hz=rate or 204.8)
+            session = read_annotated_session(recording, rate_hz=rate)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             res = calibrate_turns(

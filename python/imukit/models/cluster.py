@@ -103,8 +103,8 @@ class ClusterModel:
             arr = arr[np.newaxis, :]
         if arr.ndim != 2 or arr.shape[1] != width:
             raise ValueError(f"{name} must be (K, {width}) or ({width},); got {arr.shape}")
-        if arr.shape[0] == 0:
-            raise ValueError(f"{name} is empty: it must be (K, {width}) with K >= 1")
+        if arr.shape[0] == 0:  # no samples in, no samples out (a chunk can be empty)
+            return np.empty((0, a.shape[0]))
         out = _core.affine_rows(arr, a, c)
         return out[0] if single else out
 

@@ -31,6 +31,10 @@ class Design:
     counts: FloatArray | None  # (R, N) raw rows with weight > 0 behind each row; None: raw
 
 
+MAX_MAGNITUDE = 1e150
+"""Largest input or output magnitude the fit accepts (its square must stay finite)."""
+
+
 def known_input_rows(z_in: Any, z_out: Any) -> tuple[FloatArray, FloatArray]:
     """``z_in`` as (K, 3) and ``z_out`` as (K, N) float64; a (K,) ``z_out`` is one sensor.
 
@@ -42,6 +46,13 @@ def known_input_rows(z_in: Any, z_out: Any) -> tuple[FloatArray, FloatArray]:
         y = y[:, np.newaxis]
     if y.ndim != 2 or y.shape[0] != z.shape[0] or y.shape[1] < 1:
         raise ValueError(f"z_out must be (K, N) with K = len(z_in) = {z.shape[0]}; got {y.shape}")
+    for name, arr in (("z_in", z), ("z_out", y)):
+        big = float(np.max(np.abs(arr), initial=0.0, where=np.isfinite(arr)))
+        if big > MAX_MAGNITUDE:  # squares and products of the normal equations overflow
+            raise ValueError(
+                f"{name} holds values as large as {big:.3g}: beyond {MAX_MAGNITUDE:.0e} the "
+                "fit's sums of squares overflow; express the data in a larger unit"
+            )
     return z, y
 
 

@@ -118,7 +118,14 @@ def test_apply_killed_by_sigterm_or_sighup_leaves_nothing(tmp_path: Path, sig: i
         stderr=subprocess.PIPE,
     )
     deadline = time.monotonic() + 60
-    while not [p for p in os.listdir(tmp_path) if p.endswith(".tmp")]:
+    def writing() -> bool:  # the temporary holds rows (not the output check's empty probe)
+        tmps = [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
+        try:
+            return any(p.stat().st_size > 0 for p in tmps)
+        except FileNotFoundError:
+            return False
+
+    while not writing():
         assert proc.poll() is None, proc.communicate()
         assert time.monotonic() < deadline
         time.sleep(0.005)

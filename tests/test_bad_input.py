@@ -261,6 +261,14 @@ def _custom(
     return build
 
 
+def _huge(files: dict[str, Path], work: Path) -> list[str]:
+    lines = files["hh"].read_text().splitlines()
+    out = [ln if not ln[:1].isdigit() else ln + "e300" for ln in lines]
+    bad = work / "huge.csv"
+    bad.write_text("\n".join(out) + "\n")
+    return ["validate", str(files["cal"]), str(bad)]
+
+
 def _no_rate(files: dict[str, Path], work: Path) -> list[str]:
     return ["calibrate", "turns", str(files["turns"]), "-o", str(work / "t.json")]
 
@@ -315,6 +323,10 @@ CASES: list[Case] = [
     Case("simulate-rate-1e9", _option("simulate handheld", "--rate-hz", "1e9")),
     Case("turns-no-rate", _custom("calibrate turns", lambda f, w: _no_rate(f, w))),
     Case("pairs-all-zero-outputs", _custom("calibrate pairs", lambda f, w: _zero_pairs(f, w))),
+    Case("plan-g-huge", _option("plan", "--g", "1e300")),
+    Case("plan-sigma-huge", _option("plan", "--sigma", "1e300")),
+    Case("plan-samples-neg", _option("plan", "--samples", "-3")),
+    Case("validate-huge-values", _custom("validate", lambda f, w: _huge(f, w))),
     Case("plan-d-optimal-huge", _custom("plan", lambda f, w: ["plan", "--d-optimal", "100000"])),
     Case(
         "allan-taus-all-60k",

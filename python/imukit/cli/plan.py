@@ -19,6 +19,7 @@ from imukit._arrays import FloatArray
 from imukit.calibrate.errors import UnobservableError
 from imukit.cli.aliases import renamed_flag
 from imukit.cli.calibrate import Kind
+from imukit.cli.options import finite, positive
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail
 from imukit.io.csv import read_plan
 
@@ -74,6 +75,13 @@ def plan(
 ) -> None:
     """Print the predicted std of every parameter of a calibration plan."""
     latitude = renamed_flag("--latitude", latitude, "--latitude-deg", latitude_deg)
+    positive("--sigma", sigma)
+    positive("--samples", samples)
+    positive("--sensors", sensors)
+    positive("--g", g, "m/s^2")
+    positive("--magnitude", magnitude)
+    finite("--latitude", latitude, "deg")
+    finite("--height", height, "m")
     chosen = sum(x is not None for x in (plan_csv, positions, d_optimal))
     if chosen != 1:
         fail("give exactly one plan: PLAN.csv, --positions or --d-optimal K", EXIT_USAGE)
@@ -111,6 +119,13 @@ def plan(
         fail(f"this plan cannot determine the parameters: {exc}", EXIT_DATA)
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
+    figures = [pred.condition_number, pred.d_efficiency, *np.diag(pred.covariance)]
+    if not np.all(np.isfinite(figures)):
+        fail(
+            "the plan's figures are not finite numbers (the inputs or --sigma are too large "
+            "for floating point): state them in other units",
+            EXIT_DATA,
+        )
     typer.echo(f"plan: {source}, {len(z)} conditions, sigma {sigma:g} per sample")
     typer.echo("  condition      in_x        in_y        in_z   samples")
     per_row = np.broadcast_to(np.asarray(n_samples, dtype=float), (len(z),))

@@ -4,6 +4,7 @@ ways commands report failure (exit codes 1 and 2 with a message, no traceback).
 
 from __future__ import annotations
 
+import re
 import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, NoReturn
@@ -25,7 +26,7 @@ def _show_warning(
     file: Any = None,
     line: str | None = None,
 ) -> None:
-    typer.echo(f"imukit: warning: {message}", err=True)
+    typer.echo(f"imukit: warning: {plain(str(message))}", err=True)
 
 
 RAW_ARGS: list[str] = []
@@ -83,9 +84,17 @@ EXIT_USAGE = 2
 """Bad usage or unreadable input."""
 
 
+_NUMPY_REPR = re.compile(r"np\.(?:float|int|uint|bool_?|str_)\d*\((.*?)\)")
+
+
+def plain(message: str) -> str:
+    """``message`` with numpy scalar reprs (``np.float64(79.99)``) shown as numbers."""
+    return _NUMPY_REPR.sub(r"\1", message)
+
+
 def fail(message: str, code: int = EXIT_USAGE) -> NoReturn:
     """Print ``message`` to stderr and exit with ``code``."""
-    typer.echo(f"imukit: error: {message}", err=True)
+    typer.echo(f"imukit: error: {plain(message)}", err=True)
     raise typer.Exit(code)
 
 

@@ -64,6 +64,12 @@ def validate_command(
         fail(str(exc), EXIT_DATA)
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
+    if not (math.isfinite(v.norm_rms) and np.all(np.isfinite(v.norm_errors))):
+        fail(
+            "the calibrated rest norms are not finite numbers (values beyond floating point): "
+            "check the recording's units and the calibration",
+            EXIT_DATA,
+        )
     typer.echo(
         f"evaluated {len(v.norm_errors)} rests after {100 * from_fraction:.0f} % of the recording"
     )

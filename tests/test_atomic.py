@@ -118,6 +118,7 @@ def test_apply_killed_by_sigterm_or_sighup_leaves_nothing(tmp_path: Path, sig: i
         stderr=subprocess.PIPE,
     )
     deadline = time.monotonic() + 60
+
     def writing() -> bool:  # the temporary holds rows (not the output check's empty probe)
         tmps = [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
         try:

@@ -416,3 +416,32 @@ def test_bad_input_is_refused_cleanly(
     after = _snapshot(work)
     assert after == before_work, f"files written: {sorted(set(after) - set(before_work))}"
     assert not [p for p in os.listdir(work) if p.endswith(".tmp")]
+
+
+# No silent wrong answer: what the data contradict is said, and the data's unit kept.
+
+
+def test_a_contradicted_gyro_unit_is_said_and_the_data_unit_kept(tmp_path: Path) -> None:
+    raw, cal = tmp_path / "counts.csv", tmp_path / "cal.json"
+    r = runner.invoke(
+        app, ["simulate", "handheld", "-o", str(raw), "--units", "counts", "--poses", "14"]
+    )
+    assert r.exit_code == 0, r.output
+    r = runner.invoke(app, ["calibrate", "field", str(raw), "-o", str(cal), "--gyro-unit", "deg/s"])
+    assert r.exit_code == 0, r.output
+    assert "warning: --gyro-unit deg/s" in r.output and "kept the data's unit, counts" in r.output
+    from imukit import load_calibration
+
+    gyro = load_calibration(cal).gyroscope
+    assert gyro is not None and gyro.output_unit == "counts"
+
+
+def test_a_missing_gyro_column_is_said(files: dict[str, Path], tmp_path: Path) -> None:
+    lines = files["hh"].read_text().splitlines()
+    head = next(i for i, ln in enumerate(lines) if ln.startswith("t,"))
+    accel_only = [",".join(ln.split(",")[:4]) for ln in lines[head:]]
+    csv = tmp_path / "accel.csv"
+    csv.write_text("\n".join([*lines[:head], *accel_only]) + "\n")
+    r = runner.invoke(app, ["calibrate", "field", str(csv), "-o", str(tmp_path / "c.json")])
+    assert r.exit_code == 0, r.output
+    assert "no gyroscope columns" in r.output and "accelerometer only" in r.output

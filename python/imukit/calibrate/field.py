@@ -182,9 +182,11 @@ def gyro_unit_message(fitted: float, given: str | None, *, note: str = "") -> tu
     """The raw gyroscope unit and the sentence that says so, given or inferred.
 
     ``fitted`` is the fitted scale, rad/s per raw unit. With a ``given`` unit
-    (one of :data:`GYRO_UNITS`) that unit stands, and the message says when the
-    fitted scale contradicts it; ``note`` is appended to the "given" sentence.
-    Without one the unit is :func:`infer_gyro_unit`'s.
+    (one of :data:`GYRO_UNITS`) that the fitted scale agrees with, that unit
+    stands; when the scale contradicts it, the data's unit is kept (as for the
+    accelerometer: a file labelled deg/s with M = 932 per rad/s would lie) and
+    the message says so; ``note`` is appended to the "given" sentence. Without
+    one the unit is :func:`infer_gyro_unit`'s.
     """
     if given is None:
         return infer_gyro_unit(fitted)
@@ -192,9 +194,11 @@ def gyro_unit_message(fitted: float, given: str | None, *, note: str = "") -> tu
     guess, _ = infer_gyro_unit(fitted)
     if guess != given:
         per = f"about {GYRO_UNITS[given] / fitted:.4g} raw units per {given}"
-        msg += f"; but the fitted scale {fitted:.4g} rad/s per raw unit ({per})" + (
-            f" looks like {guess}" if guess in GYRO_UNITS else ""
+        msg += (
+            f"; but the fitted scale {fitted:.4g} rad/s per raw unit ({per}) looks like "
+            f"{guess}: kept the data's unit, {guess}"
         )
+        return guess, msg
     return given, msg
 
 

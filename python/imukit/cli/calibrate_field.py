@@ -211,6 +211,12 @@ def field(
         gnorm = local_gravity(g, latitude, height)
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
+    if gyro is None:  # an accelerometer-only file is legal, but the user should know
+        typer.echo(
+            f"imukit: warning: {recording} has no gyroscope columns (gx, gy, gz): "
+            "calibrating the accelerometer only",
+            err=True,
+        )
     n = max(round(use_fraction * len(t)), 2)
     t, accel = t[:n], accel[:n]
     gyro = None if gyro is None else gyro[:n]
@@ -245,6 +251,8 @@ def field(
             f"({res.accelerometer.unit_message})",
             err=True,
         )
+    if gyro_unit is not None and res.gyroscope is not None and gyro_unit != res.gyroscope.raw_unit:
+        typer.echo(f"warning: --gyro-unit {gyro_unit}: {res.gyroscope.unit_message}", err=True)
     _print_field(res)
     _plots(t, accel, res, plot_statics, plot_residuals)
     try:

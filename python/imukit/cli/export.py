@@ -16,6 +16,7 @@ from typing import Annotated, Any
 
 import typer
 
+from imukit.cli.options import positive
 from imukit.cli.outputs import check_outputs
 from imukit.cli.root import EXIT_USAGE, app, fail, read_calibration
 from imukit.io.atomic import atomic_text
@@ -38,6 +39,31 @@ def _read_json(path: Path) -> Any:
         fail(f"{path}: not a JSON file ({exc})")
     except RecursionError:
         fail(f"{path}: nested too deeply to be a calibration or noise file")
+
+
+def _random_walk(text: str | None) -> str | float | dict[str, float] | None:
+    """Parse ``--random-walk``: ``upper``, a number, or ``kind=number`` pairs."""
+    if text is None or text == "upper":
+        return text
+    try:
+        if "=" not in text:
+            value: str | float | dict[str, float] = float(text)
+            values = [float(text)]
+        else:
+            pairs = dict(item.split("=", 1) for item in text.split(","))
+            value = {k.strip(): float(v) for k, v in pairs.items()}
+            values = list(value.values())
+            unknown = set(value) - {"gyroscope", "accelerometer"}
+            if unknown:
+                fail(f"--random-walk: unknown sensor {', '.join(sorted(unknown))}")
+    except ValueError:
+        fail(
+            "--random-walk must be 'upper', a number, or gyroscope=VALUE,accelerometer=VALUE; "
+            f"got {text!r}"
+        )
+    for v in values:
+        positive("--random-walk", v)
+    return value
 
 
 def _noise_to_kalibr(path: Path, output: Path, options: dict[str, Any]) -> None:
@@ -75,6 +101,15 @@ def export_command(
     update_rate: Annotated[
         float, typer.Option("--update-rate", help="IMU rate in Hz (kalibr, openvins).")
     ] = 200.0,
+    random_walk: Annotated[
+        str | None,
+        typer.Option(
+            "--random-walk",
+            help="Noise file -> kalibr, when the record is too short to resolve a random "
+            "walk: 'upper' (the fit's upper 95% bound), VALUE, or gyroscope=VALUE,"
+            "accelerometer=VALUE (datasheet values in rad/s^2/sqrt(Hz), m/s^3/sqrt(Hz)).",
+        ),
+    ] = None,
 ) -> None:
     """Export a calibration to another tool's format (and say what it cannot hold)."""
     from imukit.export import export
@@ -82,6 +117,8 @@ def export_command(
     if to not in TARGETS:
         fail(f"--to must be one of {', '.join(TARGETS)}; got {to!r}")
     check_outputs({"-o": output}, [calibration])
+    positive("--update-rate", update_rate, "Hz")
+    walk = _random_walk(random_walk)
     data = _read_json(calibration)
     if isinstance(data, dict) and data.get("format") != "imukit.calibration":
         if to == "imukit" and "cal_type" in data:
@@ -95,10 +132,13 @@ def export_command(
             typer.echo(f"imported imucal {data['cal_type']} calibration -> {output}")
             return
         if to == "kalibr" and "noise" in str(data.get("format", "")):
-            _noise_to_kalibr(
-                calibration, output, {"rostopic": rostopic, "update_rate": update_rate}
-            )
+            options: dict[str, Any] = {"rostopic": rostopic, "update_rate": update_rate}
+            if walk is not None:
+                options["random_walk"] = walk
+            _noise_to_kalibr(calibration, output, options)
             return
+    if walk is not None:
+        fail("--random-walk goes with a noise file (imukit allan output) and --to kalibr")
     if to == "imukit":
         fail(
             f"{calibration}: --to imukit imports an imucal calibration (with cal_type); "

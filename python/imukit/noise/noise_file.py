@@ -317,7 +317,13 @@ def to_calibration_block(noise: NoiseFile) -> dict[str, Any]:
     return noise.to_dict(curves=False)
 
 
-def _kalibr_value(noise: NoiseFile, sensor: str, term: str) -> float:
+UPPER_Z = 1.6448536269514722
+"""One-sided 95 % normal quantile: ``random_walk="upper"`` takes the fit's value + this x std."""
+
+
+def _kalibr_value(
+    noise: NoiseFile, sensor: str, term: str, random_walk: Any = None
+) -> tuple[float, str | None]:
     field = f"{sensor}_{'noise_density' if term == 'noise_density' else 'random_walk'}"
     if sensor not in noise.sensors:
         have = ", ".join(noise.sensors) or "none"
@@ -333,19 +339,46 @@ def _kalibr_value(noise: NoiseFile, sensor: str, term: str) -> float:
             f"Kalibr needs {want} data: recompute with the right unit"
         )
     values = np.asarray(getattr(s.terms, term))
+    if term == "random_walk" and isinstance(random_walk, str) and random_walk == "upper":
+        upper = values + UPPER_Z * np.asarray(s.terms.random_walk_std)
+        if np.all(np.isfinite(upper)) and np.max(upper) > 0:
+            return float(np.max(upper)), (
+                "upper 95 % bound of the fit (value + 1.645 std, largest axis), "
+                f"fitted {', '.join(f'{v:.3g}' for v in values)}"
+            )
+    if term == "random_walk" and random_walk is not None and random_walk != "upper":
+        given = random_walk.get(sensor) if isinstance(random_walk, dict) else random_walk
+        if given is not None:
+            v = float(given)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{field}: the given random walk must be > 0; got {given!r}")
+            return v, "given (datasheet), not fitted"
     bad = [i for i, v in enumerate(values) if not (math.isfinite(v) and v > 0)]
     if bad:
         names = ", ".join(s.axes[i] if i < len(s.axes) else str(i) for i in bad)
         hi = s.terms.tau_range[1]
         why = (
             "the record is too short to see a random walk (longest tau "
-            f"{hi:g} s): record longer (hours) or set it from the datasheet"
+            f"{hi:g} s): record longer (hours), or set it from the datasheet with "
+            f"--random-walk {sensor}=VALUE (random_walk={{{sensor!r}: VALUE}}), or take "
+            "the fit's upper 95 % bound with --random-walk upper (random_walk='upper')"
             if term == "random_walk"
             else "the fit found no white noise (check the data and the fit)"
         )
         raise ValueError(f"{field} is not positive on axis {names} ({values.tolist()}): {why}")
     # Kalibr takes one value per triad: the largest axis, the conservative choice.
-    return float(np.max(values))
+    return float(np.max(values)), None
+
+
+def _yaml_float(value: float) -> str:
+    """Shortest round-trip text that YAML 1.1 (PyYAML, Kalibr) reads as a float:
+    ``2e-05`` is a string there, ``2.0e-05`` a number.
+    """
+    text = repr(float(value))
+    mantissa, e, exponent = text.partition("e")
+    if e and "." not in mantissa:
+        text = f"{mantissa}.0e{exponent}"
+    return text
 
 
 class KalibrNoise(dict[str, float]):
@@ -355,19 +388,23 @@ class KalibrNoise(dict[str, float]):
 
     rostopic: str | None = None
     update_rate: float | None = None
+    notes: dict[str, str] | None = None
+    """Field -> how its value was chosen, when not simply fitted (a YAML comment)."""
 
     def to_yaml(self) -> str:
         """Kalibr ``imu.yaml`` text (continuous-time values, SI units)."""
         lines = [
             "# IMU noise from imukit (continuous time, largest axis of each triad)",
             "#Accelerometers",
-            f"accelerometer_noise_density: {self['accelerometer_noise_density']!r}"
+            f"accelerometer_noise_density: {_yaml_float(self['accelerometer_noise_density'])}"
             "  # m/s^2/sqrt(Hz)",
-            f"accelerometer_random_walk: {self['accelerometer_random_walk']!r}  # m/s^3/sqrt(Hz)",
+            f"accelerometer_random_walk: {_yaml_float(self['accelerometer_random_walk'])}  # m/s^3/sqrt(Hz)",
             "#Gyroscopes",
-            f"gyroscope_noise_density: {self['gyroscope_noise_density']!r}  # rad/s/sqrt(Hz)",
-            f"gyroscope_random_walk: {self['gyroscope_random_walk']!r}  # rad/s^2/sqrt(Hz)",
+            f"gyroscope_noise_density: {_yaml_float(self['gyroscope_noise_density'])}  # rad/s/sqrt(Hz)",
+            f"gyroscope_random_walk: {_yaml_float(self['gyroscope_random_walk'])}  # rad/s^2/sqrt(Hz)",
         ]
+        for name, note in (self.notes or {}).items():
+            lines = [f"{ln}; {note}" if ln.startswith(f"{name}:") else ln for ln in lines]
         if self.rostopic is not None:
             lines.append(f"rostopic: {self.rostopic}")
         if self.update_rate is not None:
@@ -383,6 +420,7 @@ def to_kalibr(
     *,
     rostopic: str | None = None,
     update_rate: float | None = None,
+    random_walk: str | float | dict[str, float] | None = None,
 ) -> KalibrNoise:
     """The four noise fields of a Kalibr ``imu.yaml`` (and the tools that share it).
 
@@ -394,6 +432,13 @@ def to_kalibr(
     rostopic, update_rate
         Optional: written by :meth:`KalibrNoise.to_yaml` beside the noise fields
         (Kalibr uses the rate to discretise the values).
+    random_walk
+        For a record too short to resolve a random walk: ``"upper"`` takes the
+        fit's upper 95 % bound (value + 1.645 std, largest axis), a number (or
+        ``{"gyroscope": ..., "accelerometer": ...}``) a datasheet value in
+        Kalibr's units (rad/s^2/sqrt(Hz), m/s^3/sqrt(Hz)); the choice is stated
+        in the YAML's comment. Default None: the fitted value, refused when not
+        positive.
 
     Returns
     -------
@@ -412,9 +457,13 @@ def to_kalibr(
     if not isinstance(noise, NoiseFile):
         noise = load_noise(noise)
     out = KalibrNoise()
+    notes: dict[str, str] = {}
     for fieldname in KALIBR_FIELDS:
         sensor, _, rest = fieldname.partition("_")
-        out[fieldname] = _kalibr_value(noise, sensor, rest)
+        out[fieldname], note = _kalibr_value(noise, sensor, rest, random_walk)
+        if note is not None:
+            notes[fieldname] = note
+    out.notes = notes
     out.rostopic = rostopic
     if update_rate is not None:
         r = float(update_rate)

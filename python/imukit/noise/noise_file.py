@@ -391,17 +391,21 @@ class KalibrNoise(dict[str, float]):
     notes: dict[str, str] | None = None
     """Field -> how its value was chosen, when not simply fitted (a YAML comment)."""
 
+    def _value(self, name: str) -> str:
+        return _yaml_float(self[name])
+
     def to_yaml(self) -> str:
         """Kalibr ``imu.yaml`` text (continuous-time values, SI units)."""
         lines = [
             "# IMU noise from imukit (continuous time, largest axis of each triad)",
             "#Accelerometers",
-            f"accelerometer_noise_density: {_yaml_float(self['accelerometer_noise_density'])}"
+            f"accelerometer_noise_density: {self._value('accelerometer_noise_density')}"
             "  # m/s^2/sqrt(Hz)",
-            f"accelerometer_random_walk: {_yaml_float(self['accelerometer_random_walk'])}  # m/s^3/sqrt(Hz)",
+            f"accelerometer_random_walk: {self._value('accelerometer_random_walk')}"
+            "  # m/s^3/sqrt(Hz)",
             "#Gyroscopes",
-            f"gyroscope_noise_density: {_yaml_float(self['gyroscope_noise_density'])}  # rad/s/sqrt(Hz)",
-            f"gyroscope_random_walk: {_yaml_float(self['gyroscope_random_walk'])}  # rad/s^2/sqrt(Hz)",
+            f"gyroscope_noise_density: {self._value('gyroscope_noise_density')}  # rad/s/sqrt(Hz)",
+            f"gyroscope_random_walk: {self._value('gyroscope_random_walk')}  # rad/s^2/sqrt(Hz)",
         ]
         for name, note in (self.notes or {}).items():
             lines = [f"{ln}; {note}" if ln.startswith(f"{name}:") else ln for ln in lines]

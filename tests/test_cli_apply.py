@@ -254,3 +254,23 @@ def test_real_ferraris_session_end_to_end(tmp_path: Path) -> None:
     for j, k in enumerate(("x_rot", "y_rot", "z_rot")):
         turn = np.degrees(back.gyro[slice(*secs[k])].sum(axis=0) / rate)
         assert abs(turn[j] + 360.0) < 1e-6  # by construction, through units and the file
+
+
+def test_raw_units_come_from_the_calibration(
+    counts_setup: tuple[Path, Path, np.ndarray, np.ndarray], tmp_path: Path
+) -> None:
+    cal_path, data, a, _ = counts_setup
+    bare = tmp_path / "bare.csv"  # the same counts without the '# units:' line
+    bare.write_text("".join(ln for ln in data.open() if not ln.startswith("# units")))
+    out = tmp_path / "out.csv"
+    args = ["apply", str(cal_path), str(bare), "-o", str(out), "--no-progress"]
+    r = runner.invoke(app, args)
+    assert r.exit_code == 0, r.output
+    assert "accel unit" not in r.output and "gyro unit" not in r.output
+    np.testing.assert_allclose(io.read(out).accel, a, atol=1e-9 * np.abs(a).max())
+    # SI data and a calibration in counts: the data contradict the file, and it says so
+    si = tmp_path / "si.csv"
+    t = np.arange(len(a)) / 200.0
+    np.savetxt(si, np.column_stack([t, a]), delimiter=",", header="t,ax,ay,az", comments="")
+    r = runner.invoke(app, ["apply", str(cal_path), str(si), "-o", str(out), "--no-progress"])
+    assert "the calibration's raw outputs are in counts" in r.output and "look like" in r.output

@@ -9,10 +9,10 @@ file renamed over OUT only when everything succeeded.
 from __future__ import annotations
 
 import sys
-from collections.abc import Iterator
+from collections.abc import Generator, Iterator
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
@@ -26,6 +26,9 @@ from imukit.io.csv import DEFAULT_CHUNK_ROWS, CsvWriter
 from imukit.io.errors import ReadError
 from imukit.io.recording import Recording
 from imukit.io.streaming import FORMATS
+
+if TYPE_CHECKING:
+    from imukit.calibration_file import ImuCalibration
 
 
 class Kind(StrEnum):
@@ -78,6 +81,50 @@ def parse_format(value: str | None) -> str | None:
     if value not in FORMATS:
         fail(f"--format must be one of {', '.join(FORMATS)}; got {value!r}")
     return value
+
+
+def _units_from_calibration(
+    cal: ImuCalibration, data: Path, fmt: str | None, options: dict[str, object]
+) -> list[str]:
+    """Take the raw units the recording does not state from the calibration.
+
+    A calibration in raw ``counts`` says the recording of its sensor is in
+    counts: where neither a flag nor the file states the unit, that is used, in
+    silence when the reader's judgement of the data agrees, with a warning
+    (returned) when the values look like a physical unit. A calibration in a
+    physical unit says only that: the reader's judgement of which physical unit
+    the file holds stands (the samples are converted through SI).
+    """
+    wanted = {
+        q: cal[k].output_unit
+        for k, q in (("accelerometer", "accel"), ("gyroscope", "gyro"))
+        if k in cal.kinds and f"{q}_unit" not in options and cal[k].output_unit == "counts"
+    }
+    if not wanted:
+        return []
+    try:
+        probe = iter_chunks(data, fmt, chunk_rows=2000, progress=None, **options)
+        first = next(probe, None)
+        if isinstance(probe, Generator):
+            probe.close()
+    except (ReadError, TypeError, ValueError):
+        return []  # the real pass reports it, with the context of the whole read
+    if first is None:
+        return []
+    decided = first.source.get("units_decided", {})
+    notes = []
+    for q, unit in wanted.items():
+        if not str(decided.get(q, "")).startswith("guessed"):
+            continue  # the file states its unit: the plan checks it against the calibration
+        options[f"{q}_unit"] = unit
+        guess = first.units.get(q)
+        if guess is not None and guess != unit:
+            notes.append(
+                f"{q} unit: the calibration's raw outputs are in {unit}, so the recording is "
+                f"read in {unit}; but its values look like {guess} (check that the recording "
+                f"and the calibration are of the same sensor, or give --{q}-unit)"
+            )
+    return notes
 
 
 @app.command("apply")
@@ -155,6 +202,7 @@ def apply_command(
     )
     if pairs_kind is not None:
         options["kind"] = pairs_kind
+    notes = _units_from_calibration(cal, data, parse_format(fmt), options)
     written = 0
     with ProgressBar(f"apply {data.name}", progress) as bar:
         try:
@@ -165,7 +213,7 @@ def apply_command(
                 writer: CsvWriter | None = None
                 for rec, p in apply_chunks(cal, chunks, kinds):
                     if writer is None:
-                        for w in rec.warnings:
+                        for w in (*notes, *rec.warnings):
                             typer.echo(f"imukit: warning: {w}", err=True)
                         writer = CsvWriter(f, header(calibration, cal, p, rec.source))
                     writer.write(rec)

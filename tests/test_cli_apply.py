@@ -274,3 +274,25 @@ def test_raw_units_come_from_the_calibration(
     np.savetxt(si, np.column_stack([t, a]), delimiter=",", header="t,ax,ay,az", comments="")
     r = runner.invoke(app, ["apply", str(cal_path), str(si), "-o", str(out), "--no-progress"])
     assert "the calibration's raw outputs are in counts" in r.output and "look like" in r.output
+
+
+def test_times_are_written_in_shortest_round_trip_text(tmp_path: Path) -> None:
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    t = np.array([0.0, 0.01, 0.02984, 1 / 3, 1e-300, 123456.789])
+    path = tmp_path / "t.csv"
+    io.write_csv(path, Recording(t=t, accel=np.ones((len(t), 3)), units={"accel": "m/s^2"}))
+    text = path.read_text()
+    assert "0.02984," in text and "0.029839999999999998" not in text
+    np.testing.assert_array_equal(io.read(path).t, t)
+
+    @settings(max_examples=50)
+    @given(st.lists(st.floats(-1e150, 1e150), min_size=1, max_size=20))
+    def exact(values: list[float]) -> None:
+        a = np.array(values)[:, None] * np.ones(3)
+        io.write_csv(path, Recording(accel=a, units={"accel": "m/s^2"}))
+        back = io.read(path, rate=1.0, accel_unit="m/s^2")
+        np.testing.assert_array_equal(back.accel, a)
+
+    exact()

@@ -23,8 +23,9 @@ class CsvWriter:
     The header is ``# key: value`` comment lines (``comments``), then
     ``t [s]`` (or ``t [ns]`` when the chunks have int64 stamps), the extra
     columns, ``ax [m/s^2], ay, az, gx [rad/s], ...`` and ``temperature [K]``;
-    :func:`iter_csv` reads it back with its units. Floats are written with 17
-    significant digits (``precision``), which round-trips float64 exactly.
+    :func:`iter_csv` reads it back with its units. Floats are written as the
+    shortest text that round-trips the float64 exactly (``precision`` < 17:
+    that many significant digits instead).
     """
 
     def __init__(
@@ -40,7 +41,9 @@ class CsvWriter:
     def _start(self, rec: Recording) -> None:
         names: list[str] = []
         fmts: list[str] = []
-        g = f"%.{self._precision}g"
+        # repr is the shortest text that reads back as the same float64 (0.02984, not
+        # %.17g's 0.029839999999999998); fewer digits only when asked for.
+        g = "%r" if self._precision >= 17 else f"%.{self._precision}g"
         if rec.t_ns is not None:
             names.append("t [ns]")
             fmts.append("%d")

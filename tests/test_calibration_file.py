@@ -276,3 +276,24 @@ def test_calibration_without_residuals_round_trips(tmp_path: Path) -> None:
     assert back is not None
     _same(cal, back)
     assert back.residuals.shape == (0, 3) and back.n_rows == 14
+
+
+def test_saving_a_loaded_file_keeps_its_creation_time(tmp_path: Path) -> None:
+    import json
+
+    import numpy as np
+
+    from imukit.calibrate import least_squares
+    from imukit.calibration_file import ImuCalibration, load_calibration
+
+    rng = np.random.default_rng(1)
+    z = 9.8 * rng.normal(size=(20, 3))
+    cal = ImuCalibration(accelerometer=least_squares(z, z + 0.01 * rng.normal(size=(20, 3))))
+    first, second = tmp_path / "a.json", tmp_path / "b.json"
+    cal.save(first)
+    data = json.loads(first.read_text())
+    data["created"] = "2001-02-03T04:05:06Z"
+    first.write_text(json.dumps(data))
+    load_calibration(first).save(second)
+    assert json.loads(second.read_text())["created"] == "2001-02-03T04:05:06Z"
+    assert cal.created is None and json.loads(first.read_text())["created"]

@@ -119,6 +119,9 @@ class ImuCalibration:
         ``{"note": UNKNOWN_ORIENTATION_NOTE}``).
     extra
         Unknown top-level blocks of a file read (kept and written back).
+    created
+        When the calibration was first written (ISO 8601 UTC): kept from the
+        file it was read from; None for a new one (saving writes the time now).
     """
 
     accelerometer: Calibration | None = None
@@ -127,6 +130,7 @@ class ImuCalibration:
     noise: Mapping[str, Any] | None = None
     body_frame: Mapping[str, Any] | None = None
     extra: Mapping[str, Any] = field(default_factory=dict)
+    created: str | None = None
 
     def __post_init__(self) -> None:
         if self.accelerometer is None and self.gyroscope is None:
@@ -176,7 +180,7 @@ class ImuCalibration:
             out["body_frame"] = dict(self.body_frame)
         from imukit import __version__
 
-        out["created"] = now_utc()
+        out["created"] = self.created or now_utc()
         out["imukit_version"] = __version__
         for key, value in self.extra.items():
             out.setdefault(key, value)
@@ -443,6 +447,7 @@ def _from_dict(data: Any) -> ImuCalibration:
         noise=optional["noise"],
         body_frame=optional["body_frame"],
         extra=extra,
+        created=data["created"] if isinstance(data.get("created"), str) else None,
     )
 
 

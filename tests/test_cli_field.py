@@ -193,6 +193,7 @@ def test_field_on_the_six_position_recording_says_what_is_missing(tmp_path: Path
     )
     assert r.exit_code == 1
     assert "clearly different poses; the 9 accelerometer parameters need at least 9" in r.output
+    assert "six axis-aligned positions" in r.output and "imukit calibrate turns" in r.output
 
 
 @pytest.mark.skipif(

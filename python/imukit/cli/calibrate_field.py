@@ -241,7 +241,7 @@ def field(
                 },
             )
     except FieldCalibrationError as exc:
-        fail(str(exc), EXIT_DATA)
+        fail(str(exc) + _six_position_hint(t, accel, gyro), EXIT_DATA)
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
     if accel_unit is not None and accel_unit != res.accelerometer.raw_unit:
@@ -260,6 +260,33 @@ def field(
     except OSError as exc:
         fail(f"cannot write {output}: {exc}", EXIT_USAGE)
     typer.echo(f"wrote {output}")
+
+
+def _six_position_hint(t: FloatArray, accel: FloatArray, gyro: FloatArray | None) -> str:
+    """When the rests are the axis-aligned faces of the known-angle protocol, say which
+    command calibrates such a recording (the orientation-free fit needs many poses).
+    """
+    from imukit.statics import static_intervals
+
+    try:
+        rests = static_intervals(t, accel, gyro)
+    except ValueError:
+        return ""
+    faces = set()
+    for s, e in rests.intervals:
+        u = accel[s : e + 1].mean(axis=0)
+        norm = float(np.linalg.norm(u))
+        if not norm > 0:
+            continue
+        k = int(np.argmax(np.abs(u)))
+        if abs(u[k]) / norm > math.cos(math.radians(15)):  # within 15 deg of an axis
+            faces.add((k, bool(u[k] > 0)))
+    if len(faces) < 5:
+        return ""
+    return (
+        f". The rests look like the six axis-aligned positions ({len(faces)} of 6 faces) of "
+        "the known-angle protocol: calibrate such a recording with `imukit calibrate turns`"
+    )
 
 
 def _plots(

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import html
+import json
 import os
 import re
 import shutil
@@ -165,3 +167,25 @@ def test_report_without_data_and_bad_data(session: tuple[Path, Path], tmp_path: 
     out2 = tmp_path / "r2.html"
     res = runner.invoke(app, ["report", str(cal_path), "--data", str(bad), "-o", str(out2)])
     assert res.exit_code == 2 and "bad.csv" in res.output and not out2.exists()
+
+
+def test_report_opens_with_a_summary_and_shows_the_stored_diagnostics(tmp_path: Path) -> None:
+    rec, cal = tmp_path / "hh.csv", tmp_path / "cal.json"
+    for args in (
+        ["simulate", "handheld", "-o", str(rec), "--poses", "10"],
+        ["calibrate", "field", str(rec), "-o", str(cal)],
+    ):
+        r = runner.invoke(app, args)
+        assert r.exit_code == 0, r.output
+    stored = json.loads(cal.read_text())["diagnostics"]
+    warned = [d["message"] for d in stored if d["level"] == "warning"]
+    assert warned, "10 poses is fewer than the 15 recommended: the run warns"
+    out = tmp_path / "r.html"
+    r = runner.invoke(app, ["report", str(cal), "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    page = out.read_text()
+    assert page.index("<h2>Summary</h2>") < page.index("Model <code>")
+    assert f"{len(warned)} warning" in page
+    for m in warned:
+        assert html.escape(m) in page
+    assert "Warnings</h2>\n<p>None.</p>" not in page

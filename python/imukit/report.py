@@ -226,6 +226,39 @@ def _data_section(
     return out
 
 
+def stored_diagnostics(cal: ImuCalibration) -> list[tuple[str, str]]:
+    """(level, message) of the diagnostics the calibration run stored in the file."""
+    out = []
+    for d in cal.extra.get("diagnostics", ()) if isinstance(cal.extra, Mapping) else ():
+        if isinstance(d, Mapping) and isinstance(d.get("message"), str):
+            out.append((str(d.get("level", "info")), d["message"]))
+    return out
+
+
+def _summary(cal: ImuCalibration, warnings: list[str]) -> list[str]:
+    """The page's opening: a verdict and the key figures of each kind."""
+    verdict = (
+        f"Usable, with {len(warnings)} warning{'s' if len(warnings) != 1 else ''} below"
+        if warnings
+        else "No warnings"
+    )
+    rows = []
+    for kind in cal.kinds:
+        c = cal[kind]
+        rms = ", ".join(f"{v:.3g}" for v in c.residual_rms)
+        std = "" if c.uncertainty_known else "; parameter uncertainty unknown"
+        rows.append(
+            f"<li><b>{html.escape(kind)}</b> ({html.escape(c.method)}): residual RMS "
+            f"[{rms}] {html.escape(c.output_unit)}, condition number "
+            f"{c.condition_number:.3g}{std}</li>"
+        )
+    return [
+        '<div class="summary"><h2>Summary</h2>',
+        f"<p><b>{html.escape(verdict)}.</b></p>",
+        "<ul>" + "".join(rows) + "</ul></div>",
+    ]
+
+
 def html_report(
     cal: ImuCalibration,
     recording: Recording | None = None,
@@ -282,8 +315,15 @@ def html_report(
     body += _allan_section(cal, plt, noise)
     if recording is not None:
         body += _data_section(cal, recording, plt, warnings, gravity)
+    stored = stored_diagnostics(cal)
+    warnings += [m for level, m in stored if level == "warning"]
+    body[1:1] = _summary(cal, warnings)  # right under the title
     body.append("<h2>Warnings</h2>")
     body += [f'<div class="warn">{html.escape(w)}</div>' for w in warnings] or ["<p>None.</p>"]
+    notes = [m for level, m in stored if level != "warning"]
+    if notes:
+        body.append("<h2>Notes from the calibration run</h2>")
+        body.append("<ul>" + "".join(f"<li>{html.escape(m)}</li>" for m in notes) + "</ul>")
     return (
         '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
         f"<title>{html.escape(title)}</title><style>{_STYLE}</style>"

@@ -806,6 +806,15 @@ class FieldCalibration:
                 "note": UNKNOWN_ORIENTATION_NOTE,
                 "gyroscope": "expressed in the accelerometer's body frame",
             },
+            # what the run said about the data travels with the result (the report shows it)
+            extra={
+                "diagnostics": [
+                    {"level": d.level, "code": d.code, "message": d.message}
+                    for d in self.diagnostics
+                ]
+            }
+            if self.diagnostics
+            else {},
         )
 
 

@@ -16,16 +16,19 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 from imukit._core import __version__
-from imukit.models import ClusterModel, CompositeModel, SensorModel
 
 if TYPE_CHECKING:
     from imukit import io
     from imukit.calibration_file import ImuCalibration, load_calibration
+    from imukit.models import ClusterModel, CompositeModel, SensorModel
     from imukit.statics import StaticIntervals, static_intervals
 
 # Loaded on first use, so that ``import imukit`` (and every CLI command's
 # start-up) does not pay for scipy and the file readers it may not need.
 _LAZY = {
+    "ClusterModel": ("imukit.models", "ClusterModel"),
+    "CompositeModel": ("imukit.models", "CompositeModel"),
+    "SensorModel": ("imukit.models", "SensorModel"),
     "io": ("imukit.io", None),
     "ImuCalibration": ("imukit.calibration_file", "ImuCalibration"),
     "load_calibration": ("imukit.calibration_file", "load_calibration"),

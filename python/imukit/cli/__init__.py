@@ -57,6 +57,11 @@ def __getattr__(name: str) -> Any:
 def main() -> None:
     """Entry point of the ``imukit`` script."""
     args = sys.argv[1:]
+    if args == ["--version"]:  # without typer: the answer a script asks for most, at once
+        import imukit
+
+        print(f"imukit {imukit.__version__}")
+        return
     first = next((a for a in args if not a.startswith("-")), None)
     if first in COMMANDS:
         _register(COMMANDS[first])()

@@ -11,8 +11,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.linalg
-import scipy.linalg.lapack
 
 from imukit._arrays import FloatArray, as_rows
 from imukit.calibrate.lsq.design import Design, weights_arg
@@ -73,6 +71,10 @@ def solve(
         aug[:, :4] /= scale
         if rows < 4:
             raise_singular(aug[:, :4], zk, scale, n_names or n, kind)
+        # scipy.linalg on first use: importing it costs every CLI command 0.2 s.
+        import scipy.linalg
+        import scipy.linalg.lapack
+
         # In place on the Fortran-ordered buffer: no copy of the 1e6-row matrix.
         (r_qr,) = scipy.linalg.qr(aug, mode="r", overwrite_a=True, check_finite=False)
         r_aug: FloatArray = np.asarray(r_qr, dtype=np.float64)

@@ -36,8 +36,19 @@ def _session(d: Path, samples: int) -> Path:
     poses = max(1, round((samples / 100 - 10) / 5))  # 10 s initial rest, 3 s rest + 2 s turn
     out = d / f"hh{samples}.csv"
     subprocess.run(
-        [IMUKIT, "simulate", "handheld", "-o", str(out), "--units", "counts"]
-        + ["--poses", str(poses), "--truth", str(d / f"t{samples}.json")],
+        [
+            IMUKIT,
+            "simulate",
+            "handheld",
+            "-o",
+            str(out),
+            "--units",
+            "counts",
+            "--poses",
+            str(poses),
+            "--truth",
+            str(d / f"t{samples}.json"),
+        ],
         check=True,
         stdout=subprocess.DEVNULL,
     )

@@ -445,3 +445,69 @@ def test_a_missing_gyro_column_is_said(files: dict[str, Path], tmp_path: Path) -
     r = runner.invoke(app, ["calibrate", "field", str(csv), "-o", str(tmp_path / "c.json")])
     assert r.exit_code == 0, r.output
     assert "no gyroscope columns" in r.output and "accelerometer only" in r.output
+
+
+# Every float option of every command, given NaN: refused with a message, like any
+# impossible value (the class behind "--height nan" and "SVD did not converge").
+
+
+def _float_options() -> list[tuple[str, str]]:
+    """(command, flag) of every option annotated as a float, from the functions' hints."""
+    import types
+    import typing
+
+    import typer
+
+    def commands(t: typer.Typer, prefix: str) -> dict[str, object]:
+        found: dict[str, object] = {}
+        for c in t.registered_commands:
+            name = c.name or (c.callback.__name__ if c.callback else "")
+            found[f"{prefix}{name}".strip()] = c.callback
+        for g in t.registered_groups:
+            assert g.typer_instance is not None
+            found |= commands(g.typer_instance, f"{prefix}{g.name} ")
+        return found
+
+    funcs = commands(app, "")
+    out = []
+    for name in COMMANDS:
+        hints = typing.get_type_hints(funcs[name], include_extras=True)
+        for param, hint in hints.items():
+            if typing.get_origin(hint) is not typing.Annotated:
+                continue
+            base, *meta = typing.get_args(hint)
+            options = [m for m in meta if isinstance(m, typer.models.OptionInfo)]
+            kinds = set(typing.get_args(base)) if isinstance(base, types.UnionType) else {base}
+            if options and float in kinds:
+                info = options[0]
+                # with Annotated, typer takes the first positional (a flag) as the default
+                words = [*info.param_decls, info.default]
+                decls = [d for d in words if isinstance(d, str) and d.startswith("--")]
+                out.append((name, decls[-1] if decls else "--" + param.replace("_", "-")))
+    return out
+
+
+NAN_OPTIONS = _float_options()
+
+
+@pytest.mark.parametrize(
+    ("name", "flag"), NAN_OPTIONS, ids=[f"{n.replace(' ', '-')}:{f}" for n, f in NAN_OPTIONS]
+)
+def test_nan_option_values_are_refused(
+    name: str, flag: str, files: dict[str, Path], tmp_path: Path
+) -> None:
+    cmd = COMMANDS[name]
+    if cmd.needs and cmd.needs not in files:
+        pytest.skip("../shared/data absent")
+    args = [*_args(cmd, files, _outputs(cmd, tmp_path)), flag, "nan"]
+    if name == "export":  # --update-rate is read for kalibr and openvins
+        args[args.index("px4")] = "kalibr"
+    before = _snapshot(files["hh"].parent)
+    r = runner.invoke(app, args)
+    crashed = r.exception is not None and not isinstance(r.exception, SystemExit)
+    assert not crashed, f"{r.exception!r}\n{r.output}"
+    assert r.exit_code in (1, 2), r.output
+    assert "Traceback" not in r.output, r.output
+    assert "nan" in r.output.lower() or "Usage:" in r.output, r.output  # ours, or typer's range
+    assert not [p for p in tmp_path.iterdir()], r.output
+    assert _snapshot(files["hh"].parent) == before

@@ -259,7 +259,7 @@ def pairs(
         out_unit, out_factor = "counts", 1.0
         typer.echo(
             f"imukit: note: --output-unit not given and out_1..out_{z_out.shape[1]} are whole "
-            f"numbers up to {np.nanmax(np.abs(z_out)):.0f}: taken as raw counts (pass "
+            f"numbers up to {np.nanmax(np.abs(z_out)):.6g}: taken as raw counts (pass "
             f"--output-unit {DEFAULT_UNITS[k]} if they are not)",
             err=True,
         )

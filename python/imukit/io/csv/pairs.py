@@ -106,9 +106,16 @@ def read_pairs(path: str | os.PathLike[str]) -> Pairs:
     header = [h.strip() for h in next(csv.reader([lines[0][1]]))]
     missing = [c for c in (*INPUT_COLUMNS, "out_1") if c not in header]
     if missing:
+        first = lines[0][1]
+        other = next((d for d in (";", "\t", "|") if d in first and "," not in first), None)
+        hint = (
+            f" (the header is split by {other!r}: write the file comma-separated)"
+            if other is not None
+            else ""
+        )
         raise ValueError(
             f"{path}: missing column(s) {', '.join(missing)}; the header must be "
-            "in_x,in_y,in_z,out_1..out_N[,condition]"
+            f"in_x,in_y,in_z,out_1..out_N[,condition]{hint}"
         )
     outs: list[str] = []
     while f"out_{len(outs) + 1}" in header:

@@ -58,13 +58,15 @@ def test_gyro_unit_from_the_fitted_scale() -> None:
             assert infer_gyro_unit(size * (1 + err))[0] == name
     unit, msg = infer_gyro_unit(math.radians(1.0) / 16.4)  # a +/-2000 deg/s part in LSB
     assert unit == "counts" and "16.4 LSB/(deg/s)" in msg
-    # a given unit stands, and a contradicting fitted scale is said
+    # a given unit the fitted scale agrees with stands; a contradicted one is said, and
+    # the data's unit kept (as for the accelerometer: the file must not lie about M)
     assert gyro_unit_message(math.radians(1.0), "deg/s") == (
         "deg/s",
         "raw gyroscope in deg/s (given)",
     )
     unit, msg = gyro_unit_message(math.radians(1.0), "rad/s")
-    assert unit == "rad/s" and "looks like deg/s" in msg and "57.3 raw units per rad/s" in msg
+    assert unit == "deg/s" and "looks like deg/s" in msg and "57.3 raw units per rad/s" in msg
+    assert "kept the data's unit, deg/s" in msg
 
 
 def test_sensor_terms_argument() -> None:

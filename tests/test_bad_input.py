@@ -511,3 +511,17 @@ def test_nan_option_values_are_refused(
     assert "nan" in r.output.lower() or "Usage:" in r.output, r.output  # ours, or typer's range
     assert not [p for p in tmp_path.iterdir()], r.output
     assert _snapshot(files["hh"].parent) == before
+
+
+def test_report_noise_must_be_a_noise_file(files: dict[str, Path], tmp_path: Path) -> None:
+    import json
+
+    future = json.loads(files["noise"].read_text())
+    future["version"] = 99
+    bad = tmp_path / "future.json"
+    bad.write_text(json.dumps(future))
+    out = tmp_path / "r.html"
+    for noise in (bad, files["cal"]):
+        r = runner.invoke(app, ["report", str(files["cal"]), "-o", str(out), "--noise", str(noise)])
+        assert r.exit_code == 2 and "not a noise file" in r.output, r.output
+        assert not out.exists()

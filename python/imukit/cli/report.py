@@ -68,12 +68,18 @@ def report_command(
     if noise is not None:
         import json
 
+        from imukit.noise.noise_file import noise_from_dict
+
         try:
             noise_data = json.loads(noise.read_text(encoding="utf-8"))
         except (OSError, ValueError) as exc:
             fail(f"{noise}: cannot be read as JSON: {exc}")
         except RecursionError:
             fail(f"{noise}: nested too deeply to be a noise file")
+        try:  # the same checks as any reader of noise files: format, version, fields
+            noise_from_dict(noise_data)
+        except ValueError as exc:
+            fail(f"--noise {noise}: not a noise file imukit reads: {exc}")
     try:
         text = html_report(
             cal, rec, title=f"imukit report: {calibration.name}", gravity=gravity, noise=noise_data

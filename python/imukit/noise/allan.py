@@ -258,7 +258,10 @@ def _result(
     unit: str | None,
 ) -> AllanResult:
     if np.any(~np.isfinite(avar)):
-        raise ValueError("internal: Allan variance is not finite; report this with the data")
+        raise ValueError(
+            "the Allan variance is not finite: the data hold values too large to square "
+            "(beyond about 1e154) or not finite; check the recording and its unit"
+        )
     zero = np.all(avar == 0.0, axis=0)
     if np.any(zero):
         axes = ", ".join(str(int(a)) for a in np.flatnonzero(zero))

@@ -68,7 +68,7 @@ def report_command(
     if noise is not None:
         import json
 
-        from imukit.noise.noise_file import noise_from_dict
+        from imukit.noise.noise_file import FORMAT, VERSION
 
         try:
             noise_data = json.loads(noise.read_text(encoding="utf-8"))
@@ -76,10 +76,17 @@ def report_command(
             fail(f"{noise}: cannot be read as JSON: {exc}")
         except RecursionError:
             fail(f"{noise}: nested too deeply to be a noise file")
-        try:  # the same checks as any reader of noise files: format, version, fields
-            noise_from_dict(noise_data)
-        except ValueError as exc:
-            fail(f"--noise {noise}: not a noise file imukit reads: {exc}")
+        # only the Allan curves are drawn: the file must say it is a noise file of a
+        # version this imukit knows (a calibration file or a future version is refused)
+        kind = noise_data.get("format") if isinstance(noise_data, dict) else None
+        version = noise_data.get("version", VERSION) if isinstance(noise_data, dict) else None
+        if kind != FORMAT:
+            fail(f"--noise {noise}: not a noise file (format {kind!r}, not {FORMAT!r})")
+        if not isinstance(version, int) or isinstance(version, bool) or version > VERSION:
+            fail(
+                f"--noise {noise}: not a noise file this imukit reads (version {version!r}; "
+                f"it reads up to {VERSION}): upgrade imukit"
+            )
     try:
         text = html_report(
             cal, rec, title=f"imukit report: {calibration.name}", gravity=gravity, noise=noise_data

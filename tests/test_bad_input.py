@@ -269,6 +269,20 @@ def _huge(files: dict[str, Path], work: Path) -> list[str]:
     return ["validate", str(files["cal"]), str(bad)]
 
 
+def _counts(files: dict[str, Path], work: Path) -> list[str]:
+    """The SI calibration on the same session in raw counts (as apply refuses it)."""
+    lines = files["hh"].read_text().splitlines()
+    out = []
+    for ln in lines:
+        if ln[:1].isdigit() or ln[:1] == "-":
+            cells = ln.split(",")
+            ln = ",".join([cells[0], *(str(round(float(c) * 208.9)) for c in cells[1:])])
+        out.append(ln.replace("accel=m/s^2, gyro=rad/s", "accel=counts, gyro=counts"))
+    bad = work / "counts.csv"
+    bad.write_text("\n".join(out) + "\n")
+    return ["validate", str(files["cal"]), str(bad)]
+
+
 def _no_rate(files: dict[str, Path], work: Path) -> list[str]:
     return ["calibrate", "turns", str(files["turns"]), "-o", str(work / "t.json")]
 
@@ -327,6 +341,7 @@ CASES: list[Case] = [
     Case("plan-sigma-huge", _option("plan", "--sigma", "1e300")),
     Case("plan-samples-neg", _option("plan", "--samples", "-3")),
     Case("validate-huge-values", _custom("validate", lambda f, w: _huge(f, w))),
+    Case("validate-counts-data-si-cal", _custom("validate", lambda f, w: _counts(f, w))),
     Case("plan-d-optimal-huge", _custom("plan", lambda f, w: ["plan", "--d-optimal", "100000"])),
     Case(
         "allan-taus-all-60k",

@@ -16,11 +16,35 @@ import numpy as np
 import typer
 
 from imukit.calibrate.field import local_gravity
+from imukit.calibration_file import ImuCalibration
 from imukit.cli.calibrate_field import read_recording
 from imukit.cli.options import finite, positive
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail, read_calibration
 from imukit.units import TIME_UNITS
 from imukit.validate import ValidationError, validate
+
+
+def _check_units(cal: ImuCalibration, accel: np.ndarray, recording: Path) -> None:
+    """Refuse (exit 2) a recording whose accelerometer is not in the calibration's raw
+    unit family, as ``imukit apply`` does: counts against a physical unit gives
+    figures that look like a bad calibration but are a unit mistake.
+    """
+    from imukit.units import likely_accel_unit
+
+    if cal.accelerometer is None:
+        return
+    want = cal.accelerometer.output_unit
+    looks, why = likely_accel_unit(np.linalg.norm(accel, axis=1))
+    if want == "counts" and looks is not None:
+        fail(
+            f"the calibration maps to raw counts but {recording}'s accelerometer reads like "
+            f"{looks} ({why}): validate it on the raw recording of the same sensor"
+        )
+    if want in ("m/s^2", "g") and looks is None:
+        fail(
+            f"the calibration maps to {want} but {recording}'s accelerometer is neither g nor "
+            f"m/s^2 ({why}): raw counts? validate with a calibration made from counts"
+        )
 
 
 @app.command("validate")
@@ -56,6 +80,7 @@ def validate_command(
         gnorm = local_gravity(g, latitude, height)
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
+    _check_units(cal, accel, recording)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")

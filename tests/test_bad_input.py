@@ -336,6 +336,7 @@ CASES: list[Case] = [
     Case("demo-seed-neg", _option("demo", "--seed", "-1")),
     Case("simulate-rate-1e9", _option("simulate handheld", "--rate-hz", "1e9")),
     Case("turns-no-rate", _custom("calibrate turns", lambda f, w: _no_rate(f, w))),
+    Case("pairs-input-unit-g-on-m/s^2", _option("calibrate pairs", "--input-unit", "g")),
     Case("pairs-all-zero-outputs", _custom("calibrate pairs", lambda f, w: _zero_pairs(f, w))),
     Case("plan-g-huge", _option("plan", "--g", "1e300")),
     Case("plan-sigma-huge", _option("plan", "--sigma", "1e300")),
@@ -540,3 +541,11 @@ def test_report_noise_must_be_a_noise_file(files: dict[str, Path], tmp_path: Pat
         r = runner.invoke(app, ["report", str(files["cal"]), "-o", str(out), "--noise", str(noise)])
         assert r.exit_code == 2 and "not a noise file" in r.output, r.output
         assert not out.exists()
+
+
+def test_a_contradicted_pairs_output_unit_is_said(files: dict[str, Path], tmp_path: Path) -> None:
+    out = tmp_path / "c.json"
+    r = runner.invoke(
+        app, ["calibrate", "pairs", str(files["pairs"]), "--output-unit", "g", "-o", str(out)]
+    )
+    assert "--output-unit g, but the outputs look like m/s^2" in r.output, r.output

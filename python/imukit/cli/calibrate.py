@@ -95,6 +95,31 @@ def _check_input_units(kind: str, z_in: FloatArray, unit: str) -> None:
             fail(f"known rates look like deg/s ({why}); pass --input-unit deg/s", EXIT_USAGE)
 
 
+def _check_given_units(
+    kind: str, z_in: FloatArray, z_out: FloatArray, input_unit: str | None, output_unit: str | None
+) -> None:
+    """Say when the data contradict a unit given by flag (before any conversion)."""
+    if kind != "accelerometer":
+        return
+    if input_unit in ("g", "m/s^2"):
+        likely, why = likely_accel_unit(np.linalg.norm(z_in, axis=1))
+        if likely is not None and likely != input_unit:
+            fail(
+                f"--input-unit {input_unit}, but the known inputs look like {likely} ({why}); "
+                f"pass --input-unit {likely}",
+                EXIT_USAGE,
+            )
+    if output_unit in ("g", "m/s^2") and z_out.shape[1] == 3:
+        likely, why = likely_accel_unit(np.linalg.norm(z_out, axis=1))
+        if likely != output_unit:
+            looks = likely or "neither g nor m/s^2 (raw counts?)"
+            typer.echo(
+                f"imukit: warning: --output-unit {output_unit}, but the outputs look like "
+                f"{looks} ({why}); the calibration file will state {output_unit}",
+                err=True,
+            )
+
+
 def _fmt(value: float, std: float) -> str:
     if not math.isfinite(std):
         return f"{value:.9g} +/- (unknown)"
@@ -263,6 +288,7 @@ def pairs(
             f"--output-unit {DEFAULT_UNITS[k]} if they are not)",
             err=True,
         )
+    _check_given_units(k, z_in, z_out, input_unit, output_unit)
     z_in = z_in * in_factor
     z_out = z_out * out_factor
     _check_input_units(k, z_in, in_unit)

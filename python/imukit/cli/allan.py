@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import sys
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from contextlib import AbstractContextManager
 from enum import StrEnum
 from pathlib import Path
@@ -271,7 +271,7 @@ def allan_command(
         _plot(plot, sensors, recording.name)
 
 
-def _plot(plot: Path, sensors: dict[str, Any], name: str) -> None:
+def _plot(plot: Path, sensors: Mapping[str, Any], name: str) -> None:
     """One figure at exactly the path given, a panel per sensor kind."""
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg

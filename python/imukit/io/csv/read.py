@@ -282,7 +282,7 @@ def _parse(
         n = len(layout.columns)
         for j, ln in enumerate(lines):
             if ln.strip() and not ln.lstrip().startswith("#"):
-                parts = _split(ln.rstrip("\r"), d)
+                parts = split_fields(ln.rstrip("\r"), d)
                 if len(parts) > n:
                     raise ReadError(
                         path,

@@ -130,6 +130,9 @@ class ImuCalibration:
         ``{"note": UNKNOWN_ORIENTATION_NOTE}``).
     extra
         Unknown top-level blocks of a file read (kept and written back).
+    created
+        When the calibration was first written (ISO 8601 UTC): kept from the
+        file it was read from; None for a new one (saving writes the time now).
     """
 
     accelerometer: Calibration | None
@@ -138,6 +141,7 @@ class ImuCalibration:
     noise: Mapping[str, Any] | None
     body_frame: Mapping[str, Any] | None
     extra: Mapping[str, Any]
+    created: str | None
 
     def __init__(
         self,
@@ -148,6 +152,7 @@ class ImuCalibration:
         body_frame: Mapping[str, Any] | None = None,
         extra: Mapping[str, Any] | None = None,
         *,
+        created: str | None = None,
         gyro_g_sensitivity: GSensitivity | None = None,
     ) -> None:
         if gyro_g_sensitivity is not None:
@@ -162,6 +167,7 @@ class ImuCalibration:
             ("noise", noise),
             ("body_frame", body_frame),
             ("extra", {} if extra is None else extra),
+            ("created", created),
         ):
             object.__setattr__(self, name, value)
         self.__post_init__()
@@ -259,7 +265,7 @@ class ImuCalibration:
             out["body_frame"] = dict(self.body_frame)
         from imukit import __version__
 
-        out["created"] = now_utc()
+        out["created"] = self.created or now_utc()
         out["imukit_version"] = __version__
         for key, value in self.extra.items():
             out.setdefault(key, value)
@@ -526,6 +532,7 @@ def _from_dict(data: Any) -> ImuCalibration:
         noise=optional["noise"],
         body_frame=optional["body_frame"],
         extra=extra,
+        created=data["created"] if isinstance(data.get("created"), str) else None,
     )
 
 

@@ -24,6 +24,8 @@ import typer
 from imukit._arrays import FloatArray
 from imukit.calibrate.errors import CalibrationWarning, UnobservableError
 from imukit.calibrate.result import DEFAULT_UNITS, Calibration
+from imukit.cli.options import nonnegative, positive
+from imukit.cli.outputs import check_outputs
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail
 from imukit.io.csv import read_pairs
 from imukit.units import (
@@ -91,6 +93,31 @@ def _check_input_units(kind: str, z_in: FloatArray, unit: str) -> None:
         likely, why = likely_gyro_unit(norms, context="table")
         if likely == "deg/s":
             fail(f"known rates look like deg/s ({why}); pass --input-unit deg/s", EXIT_USAGE)
+
+
+def _check_given_units(
+    kind: str, z_in: FloatArray, z_out: FloatArray, input_unit: str | None, output_unit: str | None
+) -> None:
+    """Say when the data contradict a unit given by flag (before any conversion)."""
+    if kind != "accelerometer":
+        return
+    if input_unit in ("g", "m/s^2"):
+        likely, why = likely_accel_unit(np.linalg.norm(z_in, axis=1))
+        if likely is not None and likely != input_unit:
+            fail(
+                f"--input-unit {input_unit}, but the known inputs look like {likely} ({why}); "
+                f"pass --input-unit {likely}",
+                EXIT_USAGE,
+            )
+    if output_unit in ("g", "m/s^2") and z_out.shape[1] == 3:
+        likely, why = likely_accel_unit(np.linalg.norm(z_out, axis=1))
+        if likely != output_unit:
+            looks = likely or "neither g nor m/s^2 (raw counts?)"
+            typer.echo(
+                f"imukit: warning: --output-unit {output_unit}, but the outputs look like "
+                f"{looks} ({why}); the calibration file will state {output_unit}",
+                err=True,
+            )
 
 
 def _fmt(value: float, std: float) -> str:
@@ -218,6 +245,13 @@ def pairs(
     ] = None,
 ) -> None:
     """Fit z_out = M z_in + b to known-input pairs; print parameters, std and residuals."""
+    check_outputs({"-o": output}, [pairs_csv])
+    for flag, value in (
+        ("--sigma", sigma),
+        ("--measurement-std", measurement_std),
+    ):
+        positive(flag, value)
+    nonnegative("--process-std", process_std)
     k = kind.value
     in_unit, in_factor = _unit("--input-unit", input_unit or DEFAULT_UNITS[k], must_know=True)
     if in_unit != DEFAULT_UNITS[k]:
@@ -228,6 +262,18 @@ def pairs(
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
     z_in, z_out, labels, raw = pairs.z_in, pairs.z_out, pairs.condition, pairs.raw
+    flat = [
+        j + 1 for j in range(z_out.shape[1]) if np.nanmax(z_out[:, j]) == np.nanmin(z_out[:, j])
+    ]
+    centred = z_in - np.nanmean(z_in, axis=0)
+    if flat and np.linalg.matrix_rank(np.nan_to_num(centred)) == 3:
+        # inputs in every direction and a sensor that reads the same for all: M = 0
+        fail(
+            f"{pairs_csv}: out_{', out_'.join(map(str, flat))} read the same value in every row "
+            "whatever the input: the sensor did not respond (or the column is wrong); "
+            "there is nothing to calibrate",
+            EXIT_DATA,
+        )
     if (
         output_unit is None
         and are_whole_numbers(z_out)
@@ -238,10 +284,11 @@ def pairs(
         out_unit, out_factor = "counts", 1.0
         typer.echo(
             f"imukit: note: --output-unit not given and out_1..out_{z_out.shape[1]} are whole "
-            f"numbers up to {np.nanmax(np.abs(z_out)):.0f}: taken as raw counts (pass "
+            f"numbers up to {np.nanmax(np.abs(z_out)):.6g}: taken as raw counts (pass "
             f"--output-unit {DEFAULT_UNITS[k]} if they are not)",
             err=True,
         )
+    _check_given_units(k, z_in, z_out, input_unit, output_unit)
     z_in = z_in * in_factor
     z_out = z_out * out_factor
     _check_input_units(k, z_in, in_unit)

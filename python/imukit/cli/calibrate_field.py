@@ -36,6 +36,8 @@ from imukit.calibrate.turns import (
     read_ferraris_session,
 )
 from imukit.cli.calibrate import calibrate_app
+from imukit.cli.options import finite, nonnegative, nonzero, positive
+from imukit.cli.outputs import check_outputs
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, fail
 from imukit.io.field import read_field_recording
 from imukit.units import TIME_UNITS
@@ -183,6 +185,18 @@ def field(
     ] = None,
 ) -> None:
     """Calibrate accelerometer and gyroscope from a hand-held session (no known orientations)."""
+    check_outputs(
+        {"-o": output, "--plot-statics": plot_statics, "--plot-residuals": plot_residuals},
+        [recording],
+        plots=["--plot-statics", "--plot-residuals"],
+    )
+    positive("--rate", rate, "Hz")
+    positive("--g", g, "m/s^2")
+    finite("--latitude", latitude, "deg")
+    finite("--height", height, "m")
+    for flag, value in (("--window", window), ("--threshold-factor", threshold_factor)):
+        positive(flag, value)
+    nonnegative("--min-rest", min_rest, "s")
     if time_unit not in TIME_UNITS:
         fail(f"--time-unit must be one of {', '.join(TIME_UNITS)}; got {time_unit!r}", EXIT_USAGE)
     if accel_unit is not None and accel_unit not in (*ACCEL_UNITS, "counts"):
@@ -203,6 +217,12 @@ def field(
         gnorm = local_gravity(g, latitude, height)
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
+    if gyro is None:  # an accelerometer-only file is legal, but the user should know
+        typer.echo(
+            f"imukit: warning: {recording} has no gyroscope columns (gx, gy, gz): "
+            "calibrating the accelerometer only",
+            err=True,
+        )
     n = max(round(use_fraction * len(t)), 2)
     t, accel = t[:n], accel[:n]
     gyro = None if gyro is None else gyro[:n]
@@ -227,7 +247,7 @@ def field(
                 },
             )
     except FieldCalibrationError as exc:
-        fail(str(exc), EXIT_DATA)
+        fail(str(exc) + _six_position_hint(t, accel, gyro), EXIT_DATA)
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
     if accel_unit is not None and accel_unit != res.accelerometer_fit.raw_unit:
@@ -237,6 +257,8 @@ def field(
             f"({res.accelerometer_fit.unit_message})",
             err=True,
         )
+    if gyro_unit is not None and res.gyroscope is not None and gyro_unit != res.gyroscope.raw_unit:
+        typer.echo(f"warning: --gyro-unit {gyro_unit}: {res.gyroscope.unit_message}", err=True)
     _print_field(res)
     _plots(t, accel, res, plot_statics, plot_residuals)
     try:
@@ -244,6 +266,33 @@ def field(
     except OSError as exc:
         fail(f"cannot write {output}: {exc}", EXIT_USAGE)
     typer.echo(f"wrote {output}")
+
+
+def _six_position_hint(t: FloatArray, accel: FloatArray, gyro: FloatArray | None) -> str:
+    """When the rests are the axis-aligned faces of the known-angle protocol, say which
+    command calibrates such a recording (the orientation-free fit needs many poses).
+    """
+    from imukit.statics import static_intervals
+
+    try:
+        rests = static_intervals(t, accel, gyro)
+    except ValueError:
+        return ""
+    faces = set()
+    for s, e in rests.intervals:
+        u = accel[s : e + 1].mean(axis=0)
+        norm = float(np.linalg.norm(u))
+        if not norm > 0:
+            continue
+        k = int(np.argmax(np.abs(u)))
+        if abs(u[k]) / norm > math.cos(math.radians(15)):  # within 15 deg of an axis
+            faces.add((k, bool(u[k] > 0)))
+    if len(faces) < 5:
+        return ""
+    return (
+        f". The rests look like the six axis-aligned positions ({len(faces)} of 6 faces) of "
+        "the known-angle protocol: calibrate such a recording with `imukit calibrate turns`"
+    )
 
 
 def _plots(
@@ -286,7 +335,10 @@ def turns(
     ] = None,
     rate: Annotated[
         float | None,
-        typer.Option(help="Sample rate, Hz (default 102.4 with --sections, 204.8 annotated)."),
+        typer.Option(
+            help="Sample rate, Hz (required: imucal recordings number their samples "
+            "but carry no time stamps)."
+        ),
     ] = None,
     g: Annotated[
         float | None,
@@ -314,11 +366,21 @@ def turns(
     ] = True,
 ) -> None:
     """Known-angle protocol: six static positions and a turn about each axis."""
+    check_outputs({"-o": output}, [recording, sections])
+    positive("--rate", rate, "Hz")
+    positive("--g", g, "m/s^2")
+    nonzero("--angle", angle, "deg")
+    if rate is None:  # no default: a guessed rate scales the gyro's M by the error
+        fail(
+            f"{recording}: give --rate (Hz): the recording numbers its samples but has no "
+            "time stamps, and the gyroscope's scale factor is only as right as the rate"
+        )
+    nonnegative("--angle-std", angle_std, "deg")
     try:
         if sections is not None:
-            session = read_ferraris_session(recording, sections, rate_hz=rate or 102.4)
+            session = read_ferraris_session(recording, sections, rate_hz=rate)
         else:
-            session = read_annotated_session(recording, rate_hz=rate or 204.8)
+            session = read_annotated_session(recording, rate_hz=rate)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             res = calibrate_turns(

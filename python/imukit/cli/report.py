@@ -7,6 +7,8 @@ from typing import Annotated, Any
 
 import typer
 
+from imukit.cli.options import positive
+from imukit.cli.outputs import check_outputs
 from imukit.cli.root import EXIT_USAGE, app, fail, read_calibration
 from imukit.earth import STANDARD_GRAVITY
 from imukit.io.atomic import atomic_text
@@ -47,6 +49,9 @@ def report_command(
     from imukit.io import ReadError, read
     from imukit.report import html_report
 
+    check_outputs({"-o": output}, [calibration, data, noise])
+    positive("--rate", rate, "Hz")
+    positive("--gravity", gravity, "m/s^2")
     cal = read_calibration(calibration)
     rec = None
     if data is not None:
@@ -63,10 +68,25 @@ def report_command(
     if noise is not None:
         import json
 
+        from imukit.noise.noise_file import FORMAT, VERSION
+
         try:
             noise_data = json.loads(noise.read_text(encoding="utf-8"))
         except (OSError, ValueError) as exc:
             fail(f"{noise}: cannot be read as JSON: {exc}")
+        except RecursionError:
+            fail(f"{noise}: nested too deeply to be a noise file")
+        # only the Allan curves are drawn: the file must say it is a noise file of a
+        # version this imukit knows (a calibration file or a future version is refused)
+        kind = noise_data.get("format") if isinstance(noise_data, dict) else None
+        version = noise_data.get("version", VERSION) if isinstance(noise_data, dict) else None
+        if kind != FORMAT:
+            fail(f"--noise {noise}: not a noise file (format {kind!r}, not {FORMAT!r})")
+        if not isinstance(version, int) or isinstance(version, bool) or version > VERSION:
+            fail(
+                f"--noise {noise}: not a noise file this imukit reads (version {version!r}; "
+                f"it reads up to {VERSION}): upgrade imukit"
+            )
     try:
         text = html_report(
             cal, rec, title=f"imukit report: {calibration.name}", gravity=gravity, noise=noise_data

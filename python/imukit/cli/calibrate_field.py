@@ -257,8 +257,9 @@ def field(
             f"({res.accelerometer_fit.unit_message})",
             err=True,
         )
-    if gyro_unit is not None and res.gyroscope is not None and gyro_unit != res.gyroscope.raw_unit:
-        typer.echo(f"warning: --gyro-unit {gyro_unit}: {res.gyroscope.unit_message}", err=True)
+    gfit = res.gyroscope_fit
+    if gyro_unit is not None and gfit is not None and gyro_unit != gfit.raw_unit:
+        typer.echo(f"warning: --gyro-unit {gyro_unit}: {gfit.unit_message}", err=True)
     _print_field(res)
     _plots(t, accel, res, plot_statics, plot_residuals)
     try:

@@ -1,4 +1,4 @@
-"""Benchmark rows of the strapdown error budget (issue 4, imukit.budget):
+"""Benchmark rows of the strapdown error budget (imukit.budget):
 the linear covariance analysis against the Monte Carlo of the same model, the
 check it is tested with, in the same run."""
 

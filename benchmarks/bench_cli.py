@@ -1,6 +1,6 @@
 """Whole-process time of CLI commands, as a user times them (start-up included).
 
-Issue 11's targets on a 2-core machine: ``imukit --version`` under 0.1 s;
+Whole-process targets on a 2-core machine: ``imukit --version`` under 0.1 s;
 ``imukit calibrate field`` on a raw-count hand-held session at 100 Hz at most
 0.29 s for 51k samples and 0.17 s for 30k; ``imukit apply`` of a 1e6-row CSV
 under 1 s. Each figure is the median of several runs of the whole process; the

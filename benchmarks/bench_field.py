@@ -9,7 +9,7 @@ the gyroscope scale/misalignment from the gravity directions across motions with
 a Runge-Kutta (RK4) quaternion integration and numerical Jacobian. It uses
 imukit's rests so that only the calibration differs.
 
-Held-out figures (issue 5): calibrate on the first 60 % of a recording, then on the
+Held-out figures: calibrate on the first 60 % of a recording, then on the
 later rests the RMS of (|calibrated rest mean| - g) and the RMS angle between the
 gravity direction predicted by the calibrated gyroscope and the one measured.
 """
@@ -275,7 +275,7 @@ def _counts_rows() -> list[dict[str, Any]]:
 
 
 def rows() -> list[dict[str, Any]]:
-    """Benchmark rows of issue 5 (set IMUKIT_BENCH_SLOW=1 for the raw-counts comparison)."""
+    """Field-calibration rows (IMUKIT_BENCH_SLOW=1 adds the raw-counts comparison)."""
     out = _speed_rows() + _held_out_rows() + _held_out_rows(s_g=1e-4)
     if os.environ.get("IMUKIT_BENCH_SLOW") == "1":
         out += _counts_rows()

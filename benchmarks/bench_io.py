@@ -1,6 +1,6 @@
 """Throughput of ``imukit apply`` against reading and writing the same file uncompensated.
 
-Issue 7's target: applying a calibration to a recording streams within 3x of the
+The target: applying a calibration to a recording streams within 3x of the
 time it takes to read and write the same file without compensation. Both runs
 use the same chunked reader and CSV writer; the difference is the compensation
 (the core's affine map, g-sensitivity included) and the unit checks.

@@ -1,4 +1,4 @@
-"""Benchmark rows of issue 4: the Kalman-filter calibration in the Rust core.
+"""Benchmark rows of the Kalman-filter calibration in the Rust core.
 
 - N = 3 (12 states), zero process noise (the default): samples per second of
   the core (one call over 2e6 samples, shared layout), against a

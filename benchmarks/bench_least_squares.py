@@ -1,4 +1,4 @@
-"""Benchmark rows of issue 3: least-squares calibration of 1e6 raw samples in 24
+"""Benchmark rows of least-squares calibration of 1e6 raw samples in 24
 conditions, against numpy.linalg.lstsq on the same design in the same run.
 
 Rows: the samples with their ``condition`` labels (reduced to sufficient

@@ -1,4 +1,4 @@
-"""Calibration store and batch calibration (issue 14).
+"""Calibration store and batch calibration.
 
 - 10,000 ``add`` calls on a fresh SQLite store (target < 20 s); reference: the
   same file texts inserted by plain ``sqlite3``, one transaction each (the
@@ -218,7 +218,7 @@ def _drift(tmp: Path) -> list[dict[str, Any]]:
 
 
 def rows() -> list[dict[str, Any]]:
-    """Benchmark rows of issue 14."""
+    """Benchmark rows of the calibration store and batch calibration."""
     with tempfile.TemporaryDirectory(prefix="imukit-bench-store-") as tmp:
         root = Path(tmp)
         out = []

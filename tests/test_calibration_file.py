@@ -1,4 +1,4 @@
-"""The canonical calibration file (issue 3): exact round trip, validation, atomic save."""
+"""The canonical calibration file: exact round trip, validation, atomic save."""
 
 from __future__ import annotations
 

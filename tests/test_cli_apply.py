@@ -248,7 +248,7 @@ def test_real_ferraris_session_end_to_end(tmp_path: Path) -> None:
     assert "read as deg/s" in res.output  # the README's deg/s, detected and said
     back = io.read(out)
     np.testing.assert_array_equal(back.extra["n_samples"], rec.extra["n_samples"])
-    for k in ups:  # issue 3's figure: static norms within 0.02 m/s^2 of g
+    for k in ups:  # calibrated static norms within 0.02 m/s^2 of g
         norm = np.linalg.norm(back.accel[slice(*secs[k])].mean(axis=0))
         assert abs(norm - g) < 0.02, (k, norm)
     for j, k in enumerate(("x_rot", "y_rot", "z_rot")):

@@ -1,4 +1,4 @@
-"""``imukit calibrate pairs`` and ``imukit plan`` (issue 3)."""
+"""``imukit calibrate pairs`` and ``imukit plan``."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Known conditions and experiment design (issue 3, imukit.conditions)."""
+"""Known conditions and experiment design (imukit.conditions)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Least-squares calibration from known inputs (issue 3, MODEL.md section 3)."""
+"""Least-squares calibration from known inputs (docs/model.md section 3)."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """SensorModel: the forward map, its inverse, the ambiguity mask and the two
-quantizers' statements from MODEL.md section 1."""
+quantizers' statements from docs/model.md section 1."""
 
 from __future__ import annotations
 
@@ -182,7 +182,7 @@ def test_dither_needs_an_explicit_generator() -> None:
         SensorModel(quantum=0.1).output(np.zeros(3), dither_std=0.1)
 
 
-# --- The quantizers' statements (MODEL.md section 1) -------------------------
+# --- The quantizers' statements (docs/model.md section 1) -------------------------
 
 
 def test_accumulating_cumulative_error_stays_within_half_a_step_over_1e6_samples() -> None:

@@ -1,6 +1,6 @@
 """imukit: calibrate and compensate inertial sensors, with honest uncertainty.
 
-The model (see the README and ``MODEL.md``)::
+The model (see the README and ``docs/model.md``)::
 
     z_out = M z_in + b        raw output from true input (M is N x 3, b is N)
     z_in  = M^+ (z_out - b)   compensation

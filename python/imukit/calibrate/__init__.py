@@ -1,4 +1,4 @@
-"""Calibration of a sensor cluster (MODEL.md section 3).
+"""Calibration of a sensor cluster (docs/model.md section 3).
 
 - :func:`least_squares`: ``z_out = M z_in + b`` from known inputs, with the
   covariance of the parameters, and :class:`UnobservableError` naming what the

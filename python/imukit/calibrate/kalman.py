@@ -1,4 +1,4 @@
-"""Calibration by Kalman filtering (MODEL.md section 3, last paragraph).
+"""Calibration by Kalman filtering (docs/model.md section 3, the Kalman filter).
 
 The filter estimates the same parameters as :func:`imukit.calibrate.least_squares`,
 sensor by sensor, ``theta_i = [m_i1, m_i2, m_i3, b_i]``, one sample at a time::

@@ -1,6 +1,6 @@
 """Which parameters a set of known inputs cannot determine, in words.
 
-The design of MODEL.md section 3 is ``Z = [z_in,1 ... z_in,K ; 1 ... 1]``; a
+The design of docs/model.md section 3 is ``Z = [z_in,1 ... z_in,K ; 1 ... 1]``; a
 null vector ``n = (a, c)`` of ``Z^T`` means ``a . z_in + c = 0`` for every
 condition: the inputs lie on one plane, and the combination ``a . m_i + c b_i``
 of every sensor's parameters is not determined. This module turns that null

@@ -1,4 +1,4 @@
-"""The result of a cluster calibration (MODEL.md section 3), and its provenance.
+"""The result of a cluster calibration (docs/model.md section 3), and its provenance.
 
 A :class:`Calibration` holds the estimate of ``z_out = M z_in + b`` (raw from
 true) for one sensor kind, its covariance, the residuals and the quality

@@ -1,4 +1,4 @@
-"""The systematic-error models of MODEL.md sections 1 and 2.
+"""The systematic-error models of docs/model.md sections 1 and 2.
 
 - :class:`SensorModel`: one sensing axis (bias, scale factor, sign asymmetry,
   nonlinearity, dead zone, saturation, quantization), forward and inverse.

@@ -1,4 +1,4 @@
-"""The cluster model of MODEL.md section 2.
+"""The cluster model of docs/model.md section 2.
 
 N >= 3 sensors of one kind (accelerometers or gyroscopes)::
 

@@ -1,4 +1,4 @@
-"""One sensing axis: the sensor-level errors of MODEL.md section 1.
+"""One sensing axis: the sensor-level errors of docs/model.md section 1.
 
 Forward map (true input ``x`` -> output ``y``), always in this order:
 

@@ -1,4 +1,4 @@
-//! Calibration estimators (MODEL.md section 3): the calibration parameters
+//! Calibration estimators (docs/model.md section 3): the calibration parameters
 //! `theta = [M | b]` (and sensor-level terms) from known inputs and measured outputs.
 //!
 //! - [`kalman`]: the recursive estimator, a square-root information filter over

@@ -1,4 +1,4 @@
-//! The cluster model of MODEL.md section 2: N >= 3 sensors of one kind,
+//! The cluster model of docs/model.md section 2: N >= 3 sensors of one kind,
 //!
 //! ```text
 //! z_out = M z_in + b          (raw from true; M is N x 3, b is N)

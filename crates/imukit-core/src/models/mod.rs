@@ -1,4 +1,4 @@
-//! The systematic-error models (MODEL.md sections 1 and 2).
+//! The systematic-error models (docs/model.md sections 1 and 2).
 //!
 //! - [`sensor`]: one sensing axis, true input -> output and back
 //!   (dead zone, scale factor with sign asymmetry, k2/k3 nonlinearity, bias,

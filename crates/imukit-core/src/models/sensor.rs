@@ -1,4 +1,4 @@
-//! One sensing axis: the sensor-level systematic errors of MODEL.md section 1.
+//! One sensing axis: the sensor-level systematic errors of docs/model.md section 1.
 //!
 //! Forward map, true input `x` -> output `y`, in this order:
 //!

@@ -79,6 +79,17 @@ COMMANDS: dict[str, Command] = {
         (),
         {"-o": "s.csv", "--truth": "s.truth.json"},
     ),
+    "store history": Command(
+        ("store", "history", "SN1", "--store", "{store}"),
+        ("store",),
+        {"-o": "h.csv", "--plot": "h.png"},
+    ),
+    "store certificate": Command(
+        ("store", "certificate", "1", "--store", "{store}"), ("store",), {"-o": "cert.html"}
+    ),
+    "store export": Command(
+        ("store", "export", "SN1", "--store", "{store}"), ("store",), {"-o": "e.json"}
+    ),
 }
 
 JSON_INPUTS = ("cal", "noise")
@@ -118,10 +129,12 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
             "--duration-s",
             "600",
         ],
+        ["store", "add", str(cal), "--serial", "SN1", "--store", str(d / "store.sqlite")],
     ):
         r = runner.invoke(app, args)
         assert r.exit_code == 0, r.output
     out = {"hh": hh, "cal": cal, "pairs": d / "pairs.csv", "static": static}
+    out["store"] = d / "store.sqlite"
     out["noise"], out["long"] = d / "noise.json", d / "long.csv"
     if (DATA / "annotated_session.csv").exists():
         out["turns"] = d / "turns.csv"
@@ -367,7 +380,9 @@ def _table() -> list[tuple[str, Case]]:
     with tempfile.TemporaryDirectory() as d:
         work = Path(d)
         (work / "inputs").mkdir()
-        fake = {k: work / "inputs" / f"{k}.x" for k in (*JSON_INPUTS, "hh", "pairs", "static")}
+        fake = {
+            k: work / "inputs" / f"{k}.x" for k in (*JSON_INPUTS, "hh", "pairs", "static", "store")
+        }
         fake |= {"turns": work / "turns.x", "long": work / "long.x"}
         for p in fake.values():
             p.write_text("{}")

@@ -104,7 +104,12 @@ def test_turns_on_the_real_recording(tmp_path: Path) -> None:
     f = tmp_path / "SN42_annotated.csv"
     shutil.copyfile(DATA / "annotated_session.csv", f)
     store = CalibrationStore(tmp_path / "s.sqlite")
-    summary = calibrate_files("turns", [f], store=store, serial_from=r"SN(\d+)")
+    # the parts carry no time stamps and no rate is guessed
+    unknown = calibrate_files("turns", [f], store=store, serial_from=r"SN(\d+)")
+    assert unknown.done == 0 and "--rate" in (unknown.failed[0].error or "")
+    summary = calibrate_files(
+        "turns", [f], store=store, serial_from=r"SN(\d+)", options={"rate": 204.8}
+    )
     assert summary.done == 1, summary
     assert store.entries("42")[0].kinds == ("accelerometer", "gyroscope")
 

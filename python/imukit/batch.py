@@ -151,10 +151,15 @@ def _field(path: Path, options: Mapping[str, Any]) -> Any:
 def _turns(path: Path, options: Mapping[str, Any]) -> Any:
     from imukit.calibrate.turns import calibrate_turns, read_annotated_session
 
-    session = read_annotated_session(path, rate_hz=options.get("rate") or 204.8)
+    rate = options.get("rate")
+    if rate is None:
+        # no guessed rate: the annotated parts carry no time stamps
+        raise ValueError("the sample rate is needed for turns recordings: give --rate HZ")
+    session = read_annotated_session(path, rate_hz=rate)
     return calibrate_turns(
         session,
-        g=options.get("g") or 9.81,
+        g=options.get("g"),
+        latitude=options.get("latitude"),
         angle_deg=options.get("angle", -360.0),
         gyro_unit=options.get("gyro_unit"),
     ).to_file()

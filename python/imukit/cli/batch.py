@@ -115,7 +115,7 @@ def calibrate(
     if store_url is not None:
         from imukit.cli.store import open_store
 
-        store = open_store(store_url)
+        store = open_store(store_url, create=True)
     progress = _Progress(len(files))
     try:
         summary = calibrate_files(

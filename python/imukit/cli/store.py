@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail
+from imukit.cli.outputs import check_outputs
 from imukit.io.atomic import atomic_text
 
 if TYPE_CHECKING:
@@ -51,14 +52,35 @@ MaxAgeOption = Annotated[
 ]
 
 
-def open_store(url: str | None) -> CalibrationStore:
-    """Open the store or exit 2 with the reason."""
+def open_store(url: str | None, *, create: bool = False) -> CalibrationStore:
+    """Open the store or exit 2 with the reason.
+
+    Only a command that adds (``create``) makes a new SQLite store: reading from a
+    path that holds none is a typo, not an empty store, and is refused.
+    """
     from imukit.store import CalibrationStore, StoreError
 
+    path = _store_file(url)
+    if not create and path is not None and (not path.is_file() or path.stat().st_size == 0):
+        what = "an empty file" if path.is_file() else "no calibration store"
+        fail(
+            f"{what} at {path}: check --store / IMUKIT_STORE (imukit store add creates a store)",
+            EXIT_USAGE,
+        )
     try:
         return CalibrationStore(url)
     except StoreError as exc:
         fail(str(exc), EXIT_USAGE)
+
+
+def _store_file(url: str | None) -> Path | None:
+    """The SQLite file behind ``url`` (an input no output may overwrite), or None."""
+    from imukit.store.engine import StoreError, resolve_url, sqlite_path
+
+    try:
+        return sqlite_path(resolve_url(url))
+    except StoreError:
+        return None  # open_store says what is wrong with the URL
 
 
 def _max_age(value: str) -> str | None:
@@ -96,7 +118,7 @@ def add(
     from imukit.calibration_file import CalibrationFileError
     from imukit.store import StoreError
 
-    store = open_store(store_url)
+    store = open_store(store_url, create=True)
     before = len(store)
     try:
         new_id = store.add(
@@ -158,6 +180,7 @@ def history(
     """Every parameter with its std, one row per calibration (CSV)."""
     from imukit.store import NoCalibrationError
 
+    check_outputs({"-o": output, "--plot": plot}, [_store_file(store_url)], plots=["--plot"])
     store = open_store(store_url)
     try:
         h = store.history(serial)
@@ -230,6 +253,7 @@ def certificate(
     """A calibration certificate: unit, date, parameters with uncertainty, residuals, SHA-256."""
     from imukit.store import NoCalibrationError
 
+    check_outputs({"-o": output}, [_store_file(store_url)])
     store = open_store(store_url)
     try:
         html = store.certificate(id)
@@ -264,6 +288,7 @@ def export(
     """Write the unit's calibration valid now (or --at, or --id) exactly as it was added."""
     from imukit.store import NoCalibrationError
 
+    check_outputs({"-o": output}, [_store_file(store_url)])
     store = open_store(store_url)
     if id is None:
         id = _latest_id(store, serial, at, kind, max_age)

@@ -18,8 +18,8 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail
 from imukit.cli.outputs import check_outputs
+from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail
 from imukit.io.atomic import atomic_text
 
 if TYPE_CHECKING:

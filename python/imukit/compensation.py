@@ -24,7 +24,7 @@ from imukit._arrays import FloatArray
 if TYPE_CHECKING:
     from imukit.calibrate.result import Calibration
     from imukit.calibration_file import ImuCalibration
-    from imukit.io.units import Unit
+    from imukit.units import Unit
 
 
 class CompensationUnitError(ValueError):
@@ -49,7 +49,7 @@ class CompensatedImu:
 
 
 def _unit_of(text: str, quantity: str, what: str) -> Unit:
-    from imukit.io.units import parse_unit
+    from imukit.units import parse_unit
 
     u = parse_unit(text, quantity)
     if u is None:

@@ -31,8 +31,7 @@ from imukit.calibrate.result import Calibration, GSensitivity, Provenance, sha25
 from imukit.earth import STANDARD_GRAVITY
 from imukit.io import imucal, read
 from imukit.io.recording import Recording
-from imukit.io.units import COUNTS
-from imukit.units import likely_raw_accel_unit
+from imukit.units import COUNTS, likely_raw_accel_unit
 
 STATIC_PARTS: dict[str, tuple[int, float]] = {
     "x_p": (0, 1.0),

@@ -66,7 +66,7 @@ def flow(a: FloatArray | list[float] | float) -> str:
 
 def require_si(cal: Calibration, target: str) -> None:
     """Refuse calibrations whose outputs are raw counts for SI-only targets."""
-    from imukit.io.units import parse_unit
+    from imukit.units import parse_unit
 
     for unit, what in ((cal.output_unit, "output"), (cal.input_unit, "input")):
         u = parse_unit(unit, "accel" if cal.kind == "accelerometer" else "gyro")

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any
 
 from imukit._arrays import FloatArray
 from imukit.io.recording import KIND_FIELD, Recording
-from imukit.io.units import COUNTS, Unit, parse_unit
+from imukit.units import COUNTS, Unit, parse_unit
 
 if TYPE_CHECKING:
     from imukit.calibrate.result import Calibration

@@ -1,8 +1,8 @@
 """Former home of the recording units; they are :mod:`imukit.units` now.
 
-Kept so that modules not yet switched (``imukit.io.apply``,
-``imukit.calibrate.turns``, ``imukit.export.base``) import unchanged; it holds no
-table of its own. New code imports from :mod:`imukit.units`.
+Kept so that code written against the old import path keeps working; it holds no
+table of its own, and nothing in imukit imports it. New code imports from
+:mod:`imukit.units`.
 """
 
 from __future__ import annotations

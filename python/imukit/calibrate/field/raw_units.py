@@ -4,13 +4,10 @@ from __future__ import annotations
 
 import math
 
-from imukit.earth import STANDARD_GRAVITY
-from imukit.units import GYRO_SCALE_TOLERANCE
+# The unit names and their sizes in SI come from the one registry.
+from imukit.units import ACCEL_UNITS, GYRO_SCALE_TOLERANCE, GYRO_UNITS
 
-ACCEL_UNITS: dict[str, float] = {"m/s^2": 1.0, "g": STANDARD_GRAVITY, "mg": STANDARD_GRAVITY / 1e3}
-"""Accelerometer units imukit names, and their size in m/s^2."""
-GYRO_UNITS: dict[str, float] = {"rad/s": 1.0, "deg/s": math.pi / 180.0, "mrad/s": 1e-3}
-"""Gyroscope units imukit names, and their size in rad/s."""
+__all__ = ["ACCEL_UNITS", "GYRO_UNITS", "check_gyro_unit", "gyro_unit_message", "infer_gyro_unit"]
 
 
 def infer_gyro_unit(scale: float) -> tuple[str, str]:

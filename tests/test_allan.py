@@ -192,6 +192,8 @@ def test_edf_matches_sp1065_formulas_of_allantools() -> None:
     for alpha in (2, 0, -1, -2):
         ours = edf(n, m, np.full(len(m), alpha), "overlapping")
         ref = np.array([at_ci.edf_simple(n + 1, int(k), alpha) for k in m])
+        if alpha == -1:  # allantools drops SP 1065's square at m = 1 (test_allan_coverage)
+            ref[0] = 2 * (n - 1) ** 2 / (2.3 * (n + 1) - 4.9)
         np.testing.assert_allclose(ours, np.maximum(ref, 1.0), rtol=1e-12)
     for alpha in (0, -1, -2):
         ours = edf(n, m, np.full(len(m), alpha), "total")

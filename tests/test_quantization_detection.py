@@ -45,7 +45,9 @@ def test_one_value_a_few_percent_off_the_grid_is_not_quantized(off: float, q: fl
 
 @settings(max_examples=60)
 @given(steps, st.integers(0, 2**32 - 1), st.floats(0.01, 0.2))
-def test_values_scattered_off_the_grid_are_not_quantized(q: float, seed: int, spread: float) -> None:
+def test_values_scattered_off_the_grid_are_not_quantized(
+    q: float, seed: int, spread: float
+) -> None:
     rng = np.random.default_rng(seed)
     codes = np.unique(rng.integers(0, 300, 120)).astype(np.float64)
     v = (codes + rng.uniform(-spread, spread, codes.size)) * q

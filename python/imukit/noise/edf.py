@@ -57,7 +57,9 @@ def edf(n_samples: int, m: IntArray, alpha: Any, method: str) -> FloatArray:
         )
         flicker_rate = np.where(
             mm == 1,
-            2 * (big_n - 2) / (2.3 * big_n - 4.9),
+            # SP 1065 Table 5 has (N - 2)^2; allantools' edf_simple drops the square
+            # (an EDF below 1 for any N), which a Monte Carlo of flicker noise refutes.
+            2 * (big_n - 2) ** 2 / (2.3 * big_n - 4.9),
             5 * big_n**2 / (4 * mm * (big_n + 3 * mm)),
         )
         walk_rate = (

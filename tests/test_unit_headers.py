@@ -55,15 +55,20 @@ def _in_unit(x_si: np.ndarray, scale: float | None, raw_gain: float) -> np.ndarr
     return np.round(x_si * raw_gain) if scale is None else x_si / scale
 
 
-@pytest.mark.parametrize("accel_spelling", sorted(ACCEL_UNITS))
-@pytest.mark.parametrize("gyro_spelling", sorted(GYRO_UNITS))
+@pytest.mark.parametrize(
+    ("accel_spelling", "gyro_spelling"),
+    [  # raw counts pair with raw counts (an ADC's file); SI-convertible units with each other
+        (a, g)
+        for a in sorted(ACCEL_UNITS)
+        for g in sorted(GYRO_UNITS)
+        if (ACCEL_UNITS[a][1] is None) == (GYRO_UNITS[g][1] is None)
+    ],
+)
 def test_every_unit_in_a_header_is_read_at_its_scale(
     tmp_path: Path, accel_spelling: str, gyro_spelling: str
 ) -> None:
     a_name, a_scale = ACCEL_UNITS[accel_spelling]
     g_name, g_scale = GYRO_UNITS[gyro_spelling]
-    if (a_scale is None) != (g_scale is None):
-        pytest.skip("counts beside SI is covered by the mixed-file tests")
     t, acc, gyr = _static_si(300, seed=len(accel_spelling) + 7 * len(gyro_spelling))
     acc_file = _in_unit(acc, a_scale, 16384.0 / G0)
     gyr_file = _in_unit(gyr, g_scale, 16.4 * 180.0 / math.pi)

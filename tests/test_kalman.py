@@ -258,7 +258,7 @@ def test_one_call_history_is_decimated_and_ends_at_the_final_estimate() -> None:
     rng = np.random.default_rng(10)
     m, b = cluster(rng)
     sigma = np.full(3, 0.01)
-    z = random_inputs(rng, 10_000)
+    z = random_inputs(rng, 64 * 157)  # stride ceil(K / 64) = 157: the last record is row K-1
     y = simulate(rng, z, m, b, sigma)
     cal = kalman(z, y, sigma=sigma, history=True, history_length=64)
     h = cal.history
@@ -269,8 +269,14 @@ def test_one_call_history_is_decimated_and_ends_at_the_final_estimate() -> None:
     late = h.index > 1000
     slope = np.polyfit(np.log(h.index[late] + 1), np.log(h.std[late, 3]), 1)[0]
     assert slope == pytest.approx(-0.5, abs=0.05)
-    if h.index[-1] == 9999:
-        np.testing.assert_allclose(h.estimate[-1], cal.theta, rtol=1e-12)
+    assert h.index[-1] == len(z) - 1
+    np.testing.assert_allclose(h.estimate[-1], cal.theta, rtol=1e-12)
+    # Each record is the estimate from the rows up to it: least squares on that prefix.
+    for j in (5, 30):
+        k = int(h.index[j]) + 1
+        ref = least_squares(z[:k], y[:k], sigma=sigma)
+        np.testing.assert_allclose(h.estimate[j], ref.theta, rtol=1e-8, atol=1e-10)
+        np.testing.assert_allclose(h.std[j], ref.std, rtol=1e-6)
 
 
 def test_streaming_scalar_noise_infers_the_number_of_sensors() -> None:

@@ -184,11 +184,18 @@ def test_uneven_timestamps(tmp_path: Path) -> None:
     assert r.exit_code == 1, r.output
     assert "uneven" in r.output and "data row 1001" in r.output and "--uneven resample" in r.output
     assert not out.exists()
-    r = runner.invoke(app, ["allan", str(rec), "-o", str(out), "--uneven", "resample"])
-    assert r.exit_code == 0, r.output
-    assert load_noise(out).sensors["gyroscope"].allan is not None
-    r = runner.invoke(app, ["allan", str(rec), "-o", str(out), "--uneven", "ignore"])
-    assert r.exit_code == 0, r.output
+    for mode in ("resample", "ignore"):
+        r = runner.invoke(app, ["allan", str(rec), "-o", str(out), "--uneven", mode])
+        assert r.exit_code == 0, r.output
+        terms = load_noise(out).sensors["gyroscope"].terms
+        assert terms.rate == pytest.approx(RATE, rel=1e-12)
+        # Linear interpolation is a low-pass: the long-tau random walk is untouched.
+        assert np.all(np.abs(terms.random_walk - K_GYRO) <= 4 * terms.random_walk_std)
+        if mode == "ignore":
+            # One late sample in 20 000 moves nothing: the noise density within its std.
+            # (Resampled half a step off the samples, white noise averages down by up to
+            # 1/sqrt(2): the short taus of a resampled record read low.)
+            assert np.all(np.abs(terms.noise_density - N_GYRO) <= 4 * terms.noise_density_std)
 
 
 def test_nanosecond_timestamps_give_the_rate(tmp_path: Path) -> None:
@@ -274,6 +281,9 @@ def test_any_format_and_declared_units(tmp_path: Path) -> None:
         np.savetxt(f, table, delimiter=",", fmt="%.10g")
     r = runner.invoke(app, ["allan", str(rec), "-o", str(out)])
     assert r.exit_code == 0 and "--gyro-unit deg/s" in r.output
+    # Read as rad/s, as said: the noise density is the deg/s figure, 57.3x the truth.
+    nd = load_noise(out).sensors["gyroscope"].terms.noise_density
+    assert np.all(np.abs(nd / np.degrees(N_GYRO) - 1) < 0.1), nd
 
 
 @pytest.mark.parametrize("taus", ["octave", "log"])

@@ -10,7 +10,9 @@ from typer.testing import CliRunner
 
 import imukit
 from imukit import sim
+from imukit.calibrate import calibrate_field
 from imukit.cli import app
+from test_field_accel import convention_frame
 
 runner = CliRunner()
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "imucal"
@@ -31,7 +33,7 @@ def session(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, sim.Handhel
 
 
 def test_calibrate_field_writes_a_loadable_file_with_s_g(session, tmp_path: Path) -> None:
-    csv, _ = session
+    csv, run = session
     out = tmp_path / "cal.json"
     r = runner.invoke(app, ["calibrate", "field", str(csv), "-o", str(out), "--latitude", "45"])
     assert r.exit_code == 0, r.output
@@ -41,6 +43,12 @@ def test_calibrate_field_writes_a_loadable_file_with_s_g(session, tmp_path: Path
     assert cal.g_sensitivity is not None
     assert "unobservable" in cal.body_frame["note"]
     assert cal.accelerometer.M[0, 1] == 0.0 and cal.accelerometer.output_unit == "counts"
+    # The file holds the library's fit of the same samples (the CSV round-trips exactly).
+    ref = calibrate_field(run.t, run.accel, run.gyro, latitude=45.0)
+    assert ref.gyroscope is not None
+    np.testing.assert_allclose(cal.accelerometer.M, ref.accelerometer.calibration.M, rtol=1e-9)
+    np.testing.assert_allclose(cal.gyroscope.M, ref.gyroscope.calibration.M, rtol=1e-9)
+    np.testing.assert_allclose(cal.gyroscope.covariance, ref.gyroscope.calibration.covariance)
 
 
 def test_no_g_sensitivity_flag(session, tmp_path: Path) -> None:
@@ -114,6 +122,12 @@ def test_never_moves_and_no_initial_rest_exit_1(tmp_path: Path) -> None:
         ["calibrate", "field", str(moving), "-o", str(tmp_path / "c.json"), "--no-initial-rest"],
     )
     assert r.exit_code == 0, r.output
+    ref = calibrate_field(
+        run.t[s:] - run.t[s], run.accel[s:], run.gyro[s:], require_initial_rest=False
+    )
+    got = imukit.load_calibration(tmp_path / "c.json").accelerometer
+    assert got is not None
+    np.testing.assert_allclose(got.M, ref.accelerometer.calibration.M, rtol=1e-9)
 
 
 def test_bad_timestamps_exit_2(session, tmp_path: Path) -> None:
@@ -149,6 +163,12 @@ def test_gap_and_saturation_are_reported(session, tmp_path: Path) -> None:
     assert r.exit_code == 0, r.output
     assert "1 gaps in time" in r.output and "saturated samples excluded" in r.output
     assert "motions not used" in r.output
+    # Without the clipped turn and across the pause the gyro fit still finds the truth.
+    gy = imukit.load_calibration(tmp_path / "c.json").gyroscope
+    assert gy is not None
+    _, q = convention_frame(run.truth.accelerometer.model.cluster.M)
+    z = (gy.M - run.truth.gyroscope.model.cluster.M @ q.T) / gy.std_M
+    assert np.max(np.abs(z)) < 5, z
 
 
 @pytest.mark.skipif(not (DATA / "annotated_session.csv").exists(), reason="../shared/data absent")
@@ -230,3 +250,6 @@ def test_accelerometer_only_and_integer_nanosecond_stamps(session, tmp_path: Pat
     assert r.exit_code == 0, r.output
     cal = imukit.load_calibration(out)
     assert cal.gyroscope is None and cal.accelerometer is not None
+    # int64 ns stamps give the same fit as float seconds.
+    ref = calibrate_field(run.t, run.accel).accelerometer.calibration
+    np.testing.assert_allclose(cal.accelerometer.M, ref.M, rtol=1e-9)

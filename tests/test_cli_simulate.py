@@ -194,7 +194,11 @@ def test_the_installed_entry_point_runs(tmp_path: Path) -> None:
     ]
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=False)
     assert done.returncode == 0, done.stderr
-    assert csv.exists() and (tmp_path / "s.truth.json").exists()
+    # The entry point writes what the API makes (default seed and IMU, 2 poses).
+    imu, doc = sim.read_truth(tmp_path / "s.truth.json")
+    rec = sim.read_csv(csv)
+    run = sim.handheld(imu, 2, seed=doc["seed"])
+    assert np.array_equal(rec.accel, run.accel) and np.array_equal(rec.gyro, run.gyro)
     bad = subprocess.run(
         [*cmd[:4], "--rate-hz", "nan", "-o", str(csv)],
         capture_output=True,
@@ -287,8 +291,12 @@ def test_gyro_g_sensitivity_flag_reaches_the_truth(tmp_path: Path) -> None:
         ],
     )
     assert out.exit_code == 0, out.output
-    truth, _ = sim.read_truth(tmp_path / "h.truth.json")
+    truth, doc = sim.read_truth(tmp_path / "h.truth.json")
     assert truth.gyroscope.g_sensitivity is not None
+    # The flag's 1-sigma drew exactly the API's S_g for the same seed.
+    ref = sim.ImuTruth.mems(doc["seed"], gyro_g_sensitivity=1e-4).gyroscope.g_sensitivity
+    np.testing.assert_array_equal(truth.gyroscope.g_sensitivity, ref)
+    assert np.any(truth.gyroscope.g_sensitivity != 0)
     bad = runner.invoke(
         app,
         [

@@ -13,6 +13,7 @@ import imukit
 from imukit.calibrate import Calibration, GSensitivity
 from imukit.calibration_file import ImuCalibration
 from imukit.cli import app
+from imukit.export import export, imu_tk
 
 runner = CliRunner()
 
@@ -48,7 +49,10 @@ def test_each_target_writes_and_warns(cal_path: Path, tmp_path: Path, target: st
     out = tmp_path / f"out.{target}"
     res = runner.invoke(app, ["export", str(cal_path), "--to", target, "-o", str(out)])
     assert res.exit_code == 0, res.output
-    assert out.is_file() and out.stat().st_size > 0
+    # The file holds exactly what the library's exporter makes of the same calibration.
+    made = export(imukit.load_calibration(cal_path), target, source=cal_path.name)
+    (text,) = made.files.values()
+    assert out.read_text() == text
     if target in ("px4", "ardupilot"):
         assert "misalignment dropped" in res.output and "g-sensitivity dropped" in res.output
 
@@ -57,7 +61,13 @@ def test_imu_tk_writes_one_file_per_kind(cal_path: Path, tmp_path: Path) -> None
     out = tmp_path / "imu.calib"
     res = runner.invoke(app, ["export", str(cal_path), "--to", "imu_tk", "-o", str(out)])
     assert res.exit_code == 0, res.output
-    assert (tmp_path / "imu.acc.calib").is_file() and (tmp_path / "imu.gyro.calib").is_file()
+    # Each file holds imu_tk's X' = T K (X - B) of one kind: T K = M^-1, B = b.
+    cal = imukit.load_calibration(cal_path)
+    for suffix, kind in (("acc", cal.accelerometer), ("gyro", cal.gyroscope)):
+        assert kind is not None
+        t, k, b = imu_tk.load((tmp_path / f"imu.{suffix}.calib").read_text())
+        np.testing.assert_allclose(t @ k, np.linalg.inv(kind.M), rtol=1e-14, atol=1e-15)
+        np.testing.assert_array_equal(b, kind.b)
 
 
 def test_imucal_import_round_trip(cal_path: Path, tmp_path: Path) -> None:

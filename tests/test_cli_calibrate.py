@@ -169,16 +169,25 @@ def test_warning_for_four_conditions_and_robust_flag(tmp_path: Path) -> None:
     assert "warning" in res.output and "cannot be estimated without sigma" in res.output
     assert "(unknown)" in res.output
     rng = np.random.default_rng(2)
-    zz, y, labels, _ = _session(rng, samples=10)
+    zz, y, labels, truth = _session(rng, samples=10)
     zz = np.vstack([zz, conditions.static_positions(["+x up"] * 10, g=G)])
     y = np.vstack([y, y[:10] + 500.0])  # a mislabelled position
     labels = [*labels, *(["bad"] * 10)]
     _write_pairs(tmp_path / "r.csv", zz, y, labels)
+    out = tmp_path / "r.json"
     res = runner.invoke(
-        app, ["calibrate", "pairs", str(tmp_path / "r.csv"), "--robust", "--output-unit", "counts"]
+        app,
+        [
+            *("calibrate", "pairs", str(tmp_path / "r.csv"), "--robust"),
+            *("--output-unit", "counts", "-o", str(out)),
+        ],
     )
     assert res.exit_code == 0, res.output
     assert "down-weighted by the robust fit: bad" in res.output
+    # The mislabelled condition (500 counts off) does not drag the fit: truth within 5 std.
+    cal = imukit.load_calibration(out).accelerometer
+    assert cal is not None
+    assert np.all(np.abs(cal.theta - np.column_stack([truth.M, truth.b]).ravel()) < 5 * cal.std)
 
 
 def test_kalman_method(tmp_path: Path) -> None:
@@ -239,6 +248,10 @@ def test_plan_prints_predicted_std() -> None:
     assert "D-efficiency 1.0000" in res.output
     res = runner.invoke(app, ["plan", "--d-optimal", "8"])
     assert res.exit_code == 0 and "b_3" in res.output
+    # D-optimal on the sphere |z| = g: Z Z^T = diag(K g^2 / 3, ..., K), so std(m) =
+    # sigma / (g sqrt(K / 3)) and std(b) = sigma / sqrt(K).
+    assert f"m_22   {0.01 / (9.80665 * np.sqrt(8 / 3)):.3e}" in res.output
+    assert f"b_3    {0.01 / np.sqrt(8):.3e}" in res.output
     res = runner.invoke(app, ["plan", "--positions", "+x up,-x up,+y up,-y up"])
     assert res.exit_code == 1 and "m_13" in res.output
     res = runner.invoke(app, ["plan"])
@@ -258,8 +271,14 @@ def test_plan_from_csv(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("flag", ["--help"])
 def test_help(flag: str) -> None:
-    assert runner.invoke(app, ["calibrate", "pairs", flag]).exit_code == 0
-    assert runner.invoke(app, ["plan", flag]).exit_code == 0
+    for cmd, options in (
+        (["calibrate", "pairs"], ("--kind", "--output", "--robust", "--input-unit")),
+        (["plan"], ("--d-optimal", "--positions")),
+    ):
+        res = runner.invoke(app, [*cmd, flag])
+        assert res.exit_code == 0
+        assert f"Usage: imukit {' '.join(cmd)}" in res.output
+        assert all(o in res.output for o in options), res.output
 
 
 def test_raw_counts_without_an_output_unit_are_labelled_counts(tmp_path: Path) -> None:

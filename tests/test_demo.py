@@ -1,6 +1,9 @@
 from __future__ import annotations
 
+import re
+
 import numpy as np
+import pytest
 from typer.testing import CliRunner
 
 from imukit.cli import app
@@ -12,6 +15,13 @@ def test_demo_runs_and_prints_both_kinds() -> None:
     assert result.exit_code == 0, result.output
     for fragment in ("accelerometer", "gyroscope", "m_11", "b_3", "err/std", "done in"):
         assert fragment in result.output
+    # Every printed row is consistent: err/std = (estimated - true) / std, and the
+    # estimates are near the truth (the library test below bounds them the same way).
+    rows = re.findall(r"^\s+([mb]_\d+)\s+(\S+)\s+(\S+)\s+(\S+)\s+(\S+)$", result.output, re.M)
+    assert len(rows) == 24
+    for _, true, est, std, z in rows:
+        assert float(z) == pytest.approx((float(est) - float(true)) / float(std), abs=0.02)
+        assert abs(float(z)) < 6
 
 
 def test_demo_calibration_recovers_the_truth() -> None:

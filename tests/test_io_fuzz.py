@@ -50,8 +50,19 @@ def _check(path: Path, data: bytes, fmt: str | None) -> None:
     except io.ReadError as exc:
         assert str(path) in str(exc)
         return
-    # what reads must be a consistent recording
-    assert len(rec) >= 1
+    # what reads must be a consistent recording: one row per sample in every array, SI
+    # or counts as its units say, float64, and time in seconds that never runs backwards
+    n = len(rec)
+    assert n >= 1
+    for name in ("t", "accel", "gyro"):
+        arr = getattr(rec, name)
+        if arr is not None:
+            assert arr.shape[0] == n and arr.dtype == np.float64, name
+    if rec.t is not None:
+        assert np.all(np.diff(rec.t[np.isfinite(rec.t)]) >= 0)
+    for quantity in ("accel", "gyro"):
+        if getattr(rec, quantity) is not None:
+            assert rec.units[quantity] in ("m/s^2", "rad/s", "counts"), rec.units
 
 
 @SETTINGS

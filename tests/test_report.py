@@ -16,7 +16,7 @@ from typer.testing import CliRunner
 
 import imukit.io as io
 from imukit.calibrate import Calibration, GSensitivity
-from imukit.calibration_file import ImuCalibration
+from imukit.calibration_file import ImuCalibration, load_calibration
 from imukit.cli import app
 from imukit.io.recording import Recording
 
@@ -162,6 +162,15 @@ def test_report_without_data_and_bad_data(session: tuple[Path, Path], tmp_path: 
     cal_path, _ = session
     out = tmp_path / "r.html"
     assert runner.invoke(app, ["report", str(cal_path), "-o", str(out)]).exit_code == 0
+    # The parameter table shows the file's M and b with their std (6 significant digits).
+    acc = load_calibration(cal_path).accelerometer
+    assert acc is not None
+    html = out.read_text()
+    table = html[html.index("<h2>Accelerometer</h2>") :].split("</table>", 1)[0]
+    cells = re.findall(r"<td>([-\d.e+]+) &plusmn; ([-\d.e+]+)</td>", table)
+    shown = np.array([float(v) for v, _ in cells]).reshape(3, 4)
+    np.testing.assert_allclose(shown, np.column_stack([acc.M, acc.b]), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose([float(sd) for _, sd in cells], acc.std, rtol=1e-5)
     bad = tmp_path / "bad.csv"
     bad.write_text("t,ax,ay,az\n0,1,2\n")
     out2 = tmp_path / "r2.html"

@@ -43,24 +43,18 @@ pub fn pseudo_inverse(m: ArrayView2<'_, f64>) -> Result<PseudoInverse, CoreError
         ));
     }
     let mat = DMatrix::from_fn(n, 3, |i, j| m[[i, j]]);
-    // The SVD gives the rank, the blind directions and the conditioning.
-    let svd = mat.clone().svd(false, true);
-    let Some(v_t) = svd.v_t else {
-        return Err(CoreError::Parameter(
-            "the SVD of M did not converge".to_string(),
-        ));
-    };
-    // nalgebra does not promise an order: sort singular triplets, largest first.
+    // The singular values give the rank, the blind directions and the conditioning.
+    let (sv, v) = jacobi_svd(&mat);
     let mut order = [0usize, 1, 2];
-    order.sort_by(|&a, &b| svd.singular_values[b].total_cmp(&svd.singular_values[a]));
-    let s: [f64; 3] = order.map(|k| svd.singular_values[k]);
+    order.sort_by(|&a, &b| sv[b].total_cmp(&sv[a]));
+    let s: [f64; 3] = order.map(|k| sv[k]);
     let tol = s[0] * (n.max(3) as f64) * f64::EPSILON;
     let rank = s.iter().filter(|&&x| x > tol).count();
     if rank < 3 {
         let null_directions = order[rank..]
             .iter()
             .map(|&k| {
-                let mut d = [v_t[(k, 0)], v_t[(k, 1)], v_t[(k, 2)]];
+                let mut d = [v[0][k], v[1][k], v[2][k]];
                 // Sign convention: largest component positive, for a readable message.
                 let big = d
                     .iter()
@@ -94,6 +88,55 @@ pub fn pseudo_inverse(m: ArrayView2<'_, f64>) -> Result<PseudoInverse, CoreError
         singular_values: s,
         condition_number: s[0] / s[2],
     })
+}
+
+/// Singular values (unordered) and right singular vectors (columns of V) of an
+/// (N, 3) matrix by one-sided Jacobi rotations (Hestenes).
+///
+/// Rotating column pairs until they are orthogonal to working precision gives
+/// every singular value to a few ulps of the largest (nalgebra's bidiagonal SVD
+/// stopped early on some rotated matrices with two equal singular values, with
+/// errors up to 1.6e-2 of s_max). Three columns converge in a handful of sweeps.
+fn jacobi_svd(m: &DMatrix<f64>) -> ([f64; 3], [[f64; 3]; 3]) {
+    let n = m.nrows();
+    // Scaled to a largest entry of 1, so the sums of squares cannot overflow.
+    let scale = m.iter().fold(0.0f64, |acc, x| acc.max(x.abs()));
+    let mut v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    if scale == 0.0 {
+        return ([0.0; 3], v);
+    }
+    let mut a: Vec<[f64; 3]> = (0..n)
+        .map(|i| [m[(i, 0)] / scale, m[(i, 1)] / scale, m[(i, 2)] / scale])
+        .collect();
+    for _sweep in 0..64 {
+        let mut rotated = false;
+        for (p, q) in [(0usize, 1usize), (0, 2), (1, 2)] {
+            let (mut alpha, mut beta, mut gamma) = (0.0, 0.0, 0.0);
+            for row in &a {
+                alpha += row[p] * row[p];
+                beta += row[q] * row[q];
+                gamma += row[p] * row[q];
+            }
+            if gamma == 0.0 || gamma.abs() <= f64::EPSILON * (alpha * beta).sqrt() {
+                continue;
+            }
+            rotated = true;
+            let zeta = (beta - alpha) / (2.0 * gamma);
+            let t = zeta.signum() / (zeta.abs() + (1.0 + zeta * zeta).sqrt());
+            let c = 1.0 / (1.0 + t * t).sqrt();
+            let s = c * t;
+            for row in a.iter_mut().chain(v.iter_mut()) {
+                let (xp, xq) = (row[p], row[q]);
+                row[p] = c * xp - s * xq;
+                row[q] = s * xp + c * xq;
+            }
+        }
+        if !rotated {
+            break;
+        }
+    }
+    let sv = [0, 1, 2].map(|j| scale * a.iter().map(|r| r[j] * r[j]).sum::<f64>().sqrt());
+    (sv, v)
 }
 
 /// `out_k = A x_k + c` over C-contiguous rows of width `P` into rows of width `M`.
@@ -232,6 +275,59 @@ mod tests {
                 let want = if i == j { 1.0 } else { 0.0 };
                 assert!((eye[[i, j]] - want).abs() < 1e-15, "{eye}");
             }
+        }
+    }
+
+    #[test]
+    fn condition_number_is_largest_over_smallest_on_an_anisotropic_layout() {
+        // Three distinct singular values: s0/s2 = 1000, s0/s1 = 100.
+        let m = array![[1000.0, 0.0, 0.0], [0.0, 10.0, 0.0], [0.0, 0.0, 1.0]];
+        let p = pseudo_inverse(m.view()).unwrap();
+        assert!(
+            (p.condition_number - 1000.0).abs() < 1e-9,
+            "{}",
+            p.condition_number
+        );
+        assert_eq!(p.singular_values, [1000.0, 10.0, 1.0]);
+    }
+
+    #[test]
+    fn rank_two_in_counts_is_refused() {
+        // Row 3 = 0.3 row 1 + 0.7 row 2 at a gain of 16384 counts: s2 is rounding, above
+        // an absolute 3 eps but below the relative tolerance s0 * 3 * eps.
+        let r1 = [16384.0 * 1.01, 16384.0 * 0.02, -16384.0 * 0.03];
+        let r2 = [-16384.0 * 0.01, 16384.0 * 0.99, 16384.0 * 0.04];
+        let r3 = [0, 1, 2].map(|k| 0.3 * r1[k] + 0.7 * r2[k]);
+        let m = array![r1, r2, r3];
+        assert!(matches!(
+            pseudo_inverse(m.view()),
+            Err(CoreError::RankDeficient { rank: 2, .. })
+        ));
+    }
+
+    #[test]
+    fn two_equal_singular_values_are_found_to_rounding() {
+        // A rotated diag(1, 1, 0.0305): a bidiagonal SVD stopped early here, 2e-5 off.
+        let m = array![
+            [
+                0.568_361_407_226_303_7,
+                0.617_861_846_996_556_7,
+                -0.465_258_443_164_093_76
+            ],
+            [
+                -0.693_794_784_966_047,
+                0.657_591_011_571_901_1,
+                -0.132_356_916_051_775_77
+            ],
+            [
+                -0.361_467_367_896_289_9,
+                0.013_136_658_480_282_49,
+                0.132_476_996_657_485_08
+            ]
+        ];
+        let p = pseudo_inverse(m.view()).unwrap();
+        for (got, want) in p.singular_values.iter().zip([1.0, 1.0, 0.0305]) {
+            assert!((got - want).abs() < 1e-14, "{:?}", p.singular_values);
         }
     }
 

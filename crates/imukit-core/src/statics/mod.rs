@@ -379,6 +379,30 @@ mod tests {
     }
 
     #[test]
+    fn a_group_needs_both_a_short_gap_and_the_same_pose() {
+        // Every gap short (min_gap 5 s): only the parts of the bumped rest share a pose.
+        // Every angle small (merge_angle 3 rad): only the bump's gap is short.
+        let (t, a, g) = session();
+        let valid = Array1::from_elem(t.len(), true);
+        for opts in [
+            StaticOptions {
+                min_rest: 0.5,
+                min_gap: 5.0,
+                ..Default::default()
+            },
+            StaticOptions {
+                min_rest: 0.5,
+                merge_angle: 3.0,
+                ..Default::default()
+            },
+        ] {
+            let r =
+                static_intervals(t.view(), a.view(), Some(g.view()), valid.view(), &opts).unwrap();
+            assert_eq!(r.groups, vec![0, 1, 1, 2], "{opts:?}");
+        }
+    }
+
+    #[test]
     fn a_turn_at_constant_rate_is_not_a_rest() {
         let (t, a, mut g) = session();
         // Constant 0.5 rad/s about z (about gravity at the start) for 1.5 s inside the first rest.

@@ -1,13 +1,18 @@
 """Field calibration: speed on a 50,000-sample 40-rest session, and held-out accuracy
 against a re-implementation of the published hand-held method.
 
-The peer ("Tedaldi-style") follows Tedaldi, Pretto and Menegatti (ICRA 2014) and
-its C++ implementation as they are described: accelerometer from the rest means by
+The peer is a pure-Python re-implementation (here, not the authors' code) of the
+method of Tedaldi, Pretto and Menegatti (ICRA 2014) and its C++ implementation as
+they are described: accelerometer from the rest means by
 unweighted least squares on ``g^2 - |a|^2`` (scipy, numerical Jacobian, identity
 initial guess), gyroscope bias from the initial rest only, no g-sensitivity, and
 the gyroscope scale/misalignment from the gravity directions across motions with
 a Runge-Kutta (RK4) quaternion integration and numerical Jacobian. It uses
-imukit's rests so that only the calibration differs.
+imukit's rests so that only the calibration differs. Its accuracy rows compare the
+methods; its speed row says only how fast this Python loop is (the C++ tool's own
+time is the honest peer for speed, and is not measured here). Both sides of the
+speed row are timed the same way: one warm-up call, then the best of the same
+number of calls.
 
 Held-out figures (issue 5): calibrate on the first 60 % of a recording, then on the
 later rests the RMS of (|calibrated rest mean| - g) and the RMS angle between the
@@ -153,12 +158,16 @@ def _speed_rows() -> list[dict[str, Any]]:
     def ours() -> None:
         calibrate_field(run.t, run.accel, run.gyro, gyro_unit="rad/s")
 
-    ours()
-    t_ours = _best_of(ours)
     res = calibrate_field(run.t, run.accel, run.gyro, gyro_unit="rad/s")
-    t0 = time.perf_counter()
-    tedaldi_style(run.t, run.accel, run.gyro, res.statics, 9.80665)
-    t_peer = time.perf_counter() - t0
+
+    def peer() -> None:
+        tedaldi_style(run.t, run.accel, run.gyro, res.statics, 9.80665)
+
+    repeat = 3
+    ours()  # warm: imports, caches
+    peer()
+    t_ours = _best_of(ours, repeat)
+    t_peer = _best_of(peer, repeat)
     rows = [
         {
             "figure": (
@@ -168,7 +177,10 @@ def _speed_rows() -> list[dict[str, Any]]:
             "imukit": t_ours,
             "reference": t_peer,
             "ratio": t_peer / t_ours,
-            "target": "imukit < 0.05 s in-process (reference: Tedaldi-style scipy peer)",
+            "target": (
+                "imukit < 0.05 s in-process (reference: pure-Python RK4 re-implementation "
+                f"of the Tedaldi method, finite-difference Jacobians; both warm, best of {repeat})"
+            ),
             "unit": "s",
         }
     ]

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 import time
+from typing import Any
 
 import numpy as np
 
@@ -55,6 +56,31 @@ def numpy_filter(z: np.ndarray, y: np.ndarray, sigma: np.ndarray, q: float) -> n
         a = eye - gain @ h
         p = a @ p @ a.T + gain @ r @ gain.T
     return x
+
+
+def numpy_filter_blocks(z: np.ndarray, y: np.ndarray, sigma: np.ndarray, q: float) -> np.ndarray:
+    """The 4-state reference: one independent 4-state filter per sensor, numpy per step."""
+    x = np.zeros((N, 4))
+    p = np.repeat(np.eye(4)[None] * 1e6, N, axis=0)
+    qm = np.eye(4) * q**2
+    eye = np.eye(4)
+    for k in range(z.shape[0]):
+        h = np.append(z[k], 1.0)
+        for i in range(N):
+            if k and q:
+                p[i] = p[i] + qm
+            ph = p[i] @ h
+            gain = ph / (h @ ph + sigma[i] ** 2)
+            x[i] = x[i] + gain * (y[k, i] - h @ x[i])
+            a = eye - np.outer(gain, h)
+            p[i] = a @ p[i] @ a.T + sigma[i] ** 2 * np.outer(gain, gain)
+    return x.ravel()
+
+
+def _ref_rate(f: Any, z: np.ndarray, y: np.ndarray, q: float) -> float:
+    """Samples per second of a numpy reference, timed like the core: warm, best of 3."""
+    f(z[:10], y[:10], SIGMA, q)
+    return z.shape[0] / best_of(lambda: f(z, y, SIGMA, q), repeat=3)
 
 
 def _core_rate(z: np.ndarray, y: np.ndarray, q: float, mode: str) -> float:
@@ -105,12 +131,16 @@ def rows() -> list[dict[str, object]]:
     f.update(zs, ys)
     ref_x = numpy_filter(zs, ys, SIGMA, 0.0)
     assert np.allclose(f.estimate()[0], ref_x, rtol=1e-6, atol=1e-8)
-    t0 = time.perf_counter()
-    numpy_filter(zs, ys, SIGMA, 0.0)
-    ref_rate = zs.shape[0] / (time.perf_counter() - t0)
-    t0 = time.perf_counter()
-    numpy_filter(zs[:5000], ys[:5000], SIGMA, 1e-6)
-    ref_rate_q = 5000 / (time.perf_counter() - t0)
+    fb = _core.KalmanFilter(
+        SIGMA, np.zeros(4 * N), (False, False, False), np.zeros((0, 3)), mode="independent"
+    )
+    fb.update(zs[:5000], ys[:5000])
+    ref_b = numpy_filter_blocks(zs[:5000], ys[:5000], SIGMA, 0.0)
+    assert np.allclose(fb.estimate()[0], ref_b, rtol=1e-6, atol=1e-8)
+    ref_rate = _ref_rate(numpy_filter, zs, ys, 0.0)
+    ref_rate_q = _ref_rate(numpy_filter, zs[:5000], ys[:5000], 1e-6)
+    ref_rate_b = _ref_rate(numpy_filter_blocks, zs[:5000], ys[:5000], 0.0)
+    ref_rate_bq = _ref_rate(numpy_filter_blocks, zs[:5000], ys[:5000], 1e-6)
     rate = _core_rate(z, y, 0.0, "shared")
     rate_q = _core_rate(z[:500_000], y[:500_000], 1e-6, "shared")
     rate_ind = _core_rate(z, y, 0.0, "independent")
@@ -118,6 +148,10 @@ def rows() -> list[dict[str, object]]:
     early, after, peak, seconds = _stream(10_000_000, 100_000)
     target = ">= 2e6 samples/s and >= 20x the numpy-per-step filter"
     unit = "samples/s (reference: numpy-per-step 12-state filter, same maths)"
+    unit_b = (
+        "samples/s (reference: numpy-per-step 4-state filter per sensor, same maths); "
+        "ratio = imukit/reference"
+    )
     return [
         {
             "figure": "kalman N=3, 12 states, no process noise (shared layout)",
@@ -138,17 +172,17 @@ def rows() -> list[dict[str, object]]:
         {
             "figure": "kalman N=3, independent 4-state blocks, no process noise",
             "imukit": rate_ind,
-            "reference": ref_rate,
-            "ratio": rate_ind / ref_rate,
-            "unit": unit + "; ratio = imukit/reference",
+            "reference": ref_rate_b,
+            "ratio": rate_ind / ref_rate_b,
+            "unit": unit_b,
             "target": "(information)",
         },
         {
             "figure": "kalman N=3, independent 4-state blocks, random walk on all 12",
             "imukit": rate_ind_q,
-            "reference": ref_rate_q,
-            "ratio": rate_ind_q / ref_rate_q,
-            "unit": unit + "; ratio = imukit/reference",
+            "reference": ref_rate_bq,
+            "ratio": rate_ind_q / ref_rate_bq,
+            "unit": unit_b,
             "target": "(information)",
         },
         {

@@ -1,6 +1,8 @@
 """Benchmark rows of the foundation issue: cluster compensation against the
 memory-bandwidth limit (a numpy copy of the same array), and the sensor model's
-elementwise map on 1e7 samples against the same pipeline written in numpy."""
+elementwise map on 1e7 samples against the same maps written in numpy: the
+forward map against a numpy forward pipeline, the inverse against a numpy inverse
+(cell centre, bias, Newton on the cubic, dead zone), like with like."""
 
 from __future__ import annotations
 
@@ -19,6 +21,16 @@ def _numpy_sensor(m: SensorModel, x: np.ndarray) -> np.ndarray:
     g = np.where(u >= 0, 1 + m.scale_factor + m.asymmetry / 2, 1 + m.scale_factor - m.asymmetry / 2)
     w = np.clip(u * (g + u * (m.k2 + u * m.k3)) + m.bias, -m.saturation, m.saturation)
     return m.quantum * np.round(w / m.quantum)
+
+
+def _numpy_sensor_inverse(m: SensorModel, y: np.ndarray, iterations: int = 6) -> np.ndarray:
+    v = m.quantum * np.round(y / m.quantum) - m.bias
+    g = np.where(v >= 0, 1 + m.scale_factor + m.asymmetry / 2, 1 + m.scale_factor - m.asymmetry / 2)
+    u = v / g
+    for _ in range(iterations):  # Newton on g u + k2 u^2 + k3 u^3 = v (quadratic convergence)
+        u = u - (u * (g + u * (m.k2 + u * m.k3)) - v) / (g + u * (2 * m.k2 + 3 * m.k3 * u))
+    out: np.ndarray = np.where(u == 0, 0.0, u + m.dead_zone * np.sign(u))
+    return out
 
 
 def rows() -> list[dict[str, object]]:
@@ -77,16 +89,31 @@ def _sensor_rows(rng: np.random.Generator) -> list[dict[str, object]]:
         saturation=150.0,
     )
     x = rng.normal(size=K) * 20
-    np.testing.assert_allclose(sensor.output(x), _numpy_sensor(sensor, x), atol=1e-3 * 1.0001)
-    for label, fn in (
-        ("SensorModel.output 1e7 samples", lambda: sensor.output(x)),
-        ("SensorModel.input 1e7 samples", lambda: sensor.input(x)),
+    y = sensor.output(x)
+    np.testing.assert_allclose(y, _numpy_sensor(sensor, x), atol=1e-3 * 1.0001)
+    ok = ~sensor.ambiguous(y)
+    np.testing.assert_allclose(
+        sensor.input(y)[ok], _numpy_sensor_inverse(sensor, y)[ok], rtol=1e-12, atol=1e-12
+    )
+    for label, fn, ref, what in (
+        (
+            "SensorModel.output 1e7 samples",
+            lambda: sensor.output(x),
+            lambda: _numpy_sensor(sensor, x),
+            "numpy forward pipeline",
+        ),
+        (
+            "SensorModel.input 1e7 samples",
+            lambda: sensor.input(y),
+            lambda: _numpy_sensor_inverse(sensor, y),
+            "numpy inverse (Newton, 6 steps)",
+        ),
     ):
         t_imukit = best_of(fn, 3)
-        t_np = best_of(lambda: _numpy_sensor(sensor, x), 3)
+        t_np = best_of(ref, 3)
         out.append(
             {
-                "figure": f"{label} vs numpy forward pipeline",
+                "figure": f"{label} vs {what}",
                 "imukit": t_imukit,
                 "reference": t_np,
                 "ratio": t_imukit / t_np,

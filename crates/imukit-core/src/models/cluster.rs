@@ -292,6 +292,19 @@ mod tests {
     }
 
     #[test]
+    fn shapes_other_than_n_by_3_with_n_at_least_3_are_refused() {
+        for (rows, cols) in [(2, 3), (4, 2), (3, 4), (2, 2)] {
+            let m = Array2::<f64>::eye(rows.max(cols))
+                .slice(ndarray::s![..rows, ..cols])
+                .to_owned();
+            assert!(
+                matches!(pseudo_inverse(m.view()), Err(CoreError::Shape(_))),
+                "({rows}, {cols})"
+            );
+        }
+    }
+
+    #[test]
     fn rank_two_in_counts_is_refused() {
         // Row 3 = 0.3 row 1 + 0.7 row 2 at a gain of 16384 counts: s2 is rounding, above
         // an absolute 3 eps but below the relative tolerance s0 * 3 * eps.

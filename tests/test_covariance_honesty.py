@@ -144,7 +144,7 @@ def test_field_gyroscope_std_matches_the_spread_over_sessions_of_one_sensor() ->
     err = np.empty((runs, 9))
     var = np.empty((runs, 9))
     for k in range(runs):
-        run = sim.handheld(truth, 16, seed=1000 + k, latitude_deg=90.0)
+        run = sim.handheld(truth, 16, seed=1000 + k, latitude=90.0)
         cal = calibrate_field(
             run.t, run.accel, run.gyro, latitude=90.0, gyro_unit="rad/s"
         ).gyroscope.calibration

@@ -305,6 +305,19 @@ mod tests {
     }
 
     #[test]
+    fn rank_tolerance_is_numpys_max_n_3_eps_times_s_max() {
+        // s2 = 2 eps s0 is below 3 eps s0 (refused); 4 eps s0 is above (accepted).
+        for (k, rank3) in [(2.0, false), (4.0, true)] {
+            let m = array![
+                [1e4, 0.0, 0.0],
+                [0.0, 1e4, 0.0],
+                [0.0, 0.0, k * f64::EPSILON * 1e4]
+            ];
+            assert_eq!(pseudo_inverse(m.view()).is_ok(), rank3, "s2 = {k} eps s0");
+        }
+    }
+
+    #[test]
     fn rank_two_in_counts_is_refused() {
         // Row 3 = 0.3 row 1 + 0.7 row 2 at a gain of 16384 counts: s2 is rounding, above
         // an absolute 3 eps but below the relative tolerance s0 * 3 * eps.

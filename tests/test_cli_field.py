@@ -46,9 +46,9 @@ def test_calibrate_field_writes_a_loadable_file_with_s_g(session, tmp_path: Path
     # The file holds the library's fit of the same samples (the CSV round-trips exactly).
     ref = calibrate_field(run.t, run.accel, run.gyro, latitude=45.0)
     assert ref.gyroscope is not None
-    np.testing.assert_allclose(cal.accelerometer.M, ref.accelerometer.calibration.M, rtol=1e-9)
-    np.testing.assert_allclose(cal.gyroscope.M, ref.gyroscope.calibration.M, rtol=1e-9)
-    np.testing.assert_allclose(cal.gyroscope.covariance, ref.gyroscope.calibration.covariance)
+    np.testing.assert_allclose(cal.accelerometer.M, ref.accelerometer.M, rtol=1e-9)
+    np.testing.assert_allclose(cal.gyroscope.M, ref.gyroscope.M, rtol=1e-9)
+    np.testing.assert_allclose(cal.gyroscope.covariance, ref.gyroscope.covariance)
 
 
 def test_no_g_sensitivity_flag(session, tmp_path: Path) -> None:
@@ -127,7 +127,7 @@ def test_never_moves_and_no_initial_rest_exit_1(tmp_path: Path) -> None:
     )
     got = imukit.load_calibration(tmp_path / "c.json").accelerometer
     assert got is not None
-    np.testing.assert_allclose(got.M, ref.accelerometer.calibration.M, rtol=1e-9)
+    np.testing.assert_allclose(got.M, ref.accelerometer.M, rtol=1e-9)
 
 
 def test_bad_timestamps_exit_2(session, tmp_path: Path) -> None:
@@ -251,5 +251,5 @@ def test_accelerometer_only_and_integer_nanosecond_stamps(session, tmp_path: Pat
     cal = imukit.load_calibration(out)
     assert cal.gyroscope is None and cal.accelerometer is not None
     # int64 ns stamps give the same fit as float seconds.
-    ref = calibrate_field(run.t, run.accel).accelerometer.calibration
+    ref = calibrate_field(run.t, run.accel).accelerometer
     np.testing.assert_allclose(cal.accelerometer.M, ref.M, rtol=1e-9)

@@ -147,7 +147,7 @@ def test_field_gyroscope_std_matches_the_spread_over_sessions_of_one_sensor() ->
         run = sim.handheld(truth, 16, seed=1000 + k, latitude=90.0)
         cal = calibrate_field(
             run.t, run.accel, run.gyro, latitude=90.0, gyro_unit="rad/s"
-        ).gyroscope.calibration
+        ).gyroscope
         err[k] = (cal.M - _true_gyro_in_field_frame(run)).ravel()
         var[k] = (cal.std_M**2).ravel()
     spread = np.sqrt(np.mean(err**2, axis=0))  # about the truth: R dof

@@ -13,6 +13,7 @@ pub mod error;
 pub mod field;
 pub mod models;
 pub mod noise;
+pub mod redundancy;
 pub mod sim;
 pub mod statics;
 

@@ -13,6 +13,7 @@ mod convert;
 mod field;
 mod models;
 mod noise;
+mod redundancy;
 mod sim;
 mod statics;
 
@@ -26,5 +27,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     noise::register(m)?;
     sim::register(m)?;
     statics::register(m)?;
+    redundancy::register(m)?;
     Ok(())
 }

@@ -15,7 +15,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import optimize, stats
+from scipy import optimize, special, stats
 
 from imukit import _core
 from imukit._arrays import BoolArray, FloatArray
@@ -56,8 +56,12 @@ class Isolability:
         return "\n".join(lines) if lines else "every sensor can be isolated"
 
 
-def isolability(a: FloatArray) -> Isolability:
-    """Detectability and isolability from the whitened parity columns ``a`` (d, N)."""
+def isolability(a: FloatArray, m: FloatArray) -> Isolability:
+    """Detectability and isolability of each sensor.
+
+    ``a`` (d, N) the whitened parity columns, ``m`` (N, 3) the cluster matrix
+    (to name the direction two twin sensors alone sense).
+    """
     d, n = a.shape
     norms = np.linalg.norm(a, axis=0)
     detectable = norms > BLIND_TOL * max(float(norms.max()), 1e-300)
@@ -86,8 +90,8 @@ def isolability(a: FloatArray) -> Isolability:
             names = ", ".join(str(k) for k in twins)
             why.append(
                 f"its parity direction is parallel to that of sensor {names}: a fault on "
-                "either looks the same (re-orient one of them, or add a sensor out of "
-                "their common plane)"
+                f"either looks the same, because without them the others cannot sense "
+                f"{_blind(m, [j, *twins])} (add a sensor with a component along it)"
             )
             isolable[j] = False
             continue
@@ -95,6 +99,17 @@ def isolability(a: FloatArray) -> Isolability:
     return Isolability(
         detectable=_frozen(detectable), isolable=_frozen(isolable), why_not=tuple(why)
     )
+
+
+def _blind(m: FloatArray, drop: list[int]) -> str:
+    rest = np.delete(m, drop, axis=0)
+    if rest.shape[0] == 0:
+        return "anything"
+    _, _, vt = np.linalg.svd(rest)
+    d = vt[-1]  # full_matrices: the least-sensed direction even with < 3 rows
+    d = d if d[np.argmax(np.abs(d))] > 0 else -d
+    d = np.where(np.abs(d) < 1e-12, 0.0, d)
+    return f"the direction [{d[0]:.4f}, {d[1]:.4f}, {d[2]:.4f}] (body frame)"
 
 
 def chi2_threshold(false_alarm: float, dof: int) -> float:
@@ -145,6 +160,39 @@ def cusum_design(
     arl0 = 2.0 * int(active.sum()) / false_alarm
     h = np.array([_core.cusum_threshold(float(kj), arl0) if kj > 0 else math.inf for kj in k])
     return _frozen(k), _frozen(h)
+
+
+def cusum_ramp_delay(k: float, h: float, rate: float, *, cell: float = 0.05) -> float:
+    """Expected samples from the start of a ramp to a one-sided CUSUM's alarm.
+
+    The CUSUM ``g_t = max(0, g_(t-1) + x_t - k)`` starts at 0 and sees
+    ``x_t ~ N(rate t, 1)`` (noise std units); it alarms when ``g_t > h``. The
+    distribution of g is carried on a grid of ``cell`` (Brook and Evans' Markov
+    chain) with the drift updated every step, and the expected delay is the sum
+    of the survival probabilities. Inf when the ramp does not reach the alarm
+    within 10^6 samples.
+    """
+    if not (rate > 0 and math.isfinite(h)):
+        return math.inf
+    n = max(math.ceil(h / cell), 2)
+    p = np.zeros(n)
+    p[0] = 1.0
+    diff = np.arange(-(n - 1), n) * cell
+    to_zero = (0.5 - np.arange(n)) * cell
+    expected = 1.0
+    for t in range(1, 1_000_001):
+        mu = rate * t - k
+        upper = special.ndtr(diff + 0.5 * cell - mu)
+        kernel = upper - special.ndtr(diff - 0.5 * cell - mu)
+        full = np.convolve(p, kernel)
+        p0 = float(p @ special.ndtr(to_zero - mu))
+        p = full[n - 1 : 2 * n - 1].copy()
+        p[0] = p0
+        survival = float(p.sum())
+        if survival < 1e-12:
+            return expected
+        expected += survival
+    return math.inf
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:

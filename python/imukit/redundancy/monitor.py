@@ -16,7 +16,6 @@ sensors' parity directions, when the geometry lets it be named at all.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
@@ -193,7 +192,7 @@ class ParityMonitor:
         self._offset = _frozen(-(self.whitening @ cluster.b))
         self.dof = d * self.window
         self.threshold = design.chi2_threshold(self.false_alarm, self.dof)
-        self.isolability: Isolability = design.isolability(self.whitening)
+        self.isolability: Isolability = design.isolability(self.whitening, cluster.M)
         bias = self.sigma if drift_bias is None else _positive_vector("drift_bias", drift_bias, n)
         self.drift_bias: FloatArray = _frozen(bias)
         self.cusum_reference, self.cusum_threshold = design.cusum_design(
@@ -272,27 +271,17 @@ class ParityMonitor:
         return design.mdb(self.whitening, self.window, self.threshold, beta)
 
     def drift_delay(self, sensor: int, slope: float) -> float:
-        """Predicted samples from the start of a ramp to its CUSUM alarm.
+        """Predicted mean samples from the start of a ramp to its drift alarm.
 
-        ``slope`` in output units per sample on sensor ``sensor``. The mean path
-        of the CUSUM, ``g_t = max(0, g_(t-1) + slope |a_j| t - k)``, reaches the
-        threshold h + 1.166 (Siegmund's overshoot correction). Inf when that
-        sensor is not watched.
+        ``slope`` in output units per sample on sensor ``sensor`` (a ramp
+        ``slope * t`` from t = 0, the CUSUMs at rest). The prediction follows the
+        distribution of that sensor's CUSUM through the ramp (its other CUSUMs
+        only make the alarm come sooner). Inf when the sensor is not watched.
         """
         j = self._sensor_index(sensor)
         rate = abs(finite_scalar("slope", slope)) * float(np.linalg.norm(self.whitening[:, j]))
         k, h = float(self.cusum_reference[j]), float(self.cusum_threshold[j])
-        if rate == 0.0 or not math.isfinite(h):
-            return math.inf
-        # Closed form of the mean path: g_t = rate t (t + 1) / 2 - k t past the
-        # point where the drift overtakes k.
-        t0 = math.floor(k / rate)
-        base = rate * t0 * (t0 + 1) / 2 - k * t0
-        target = h + 1.166 - min(base, 0.0)
-        # rate/2 t^2 + (rate/2 - k) t - (target) = 0 for the total from t = 0.
-        a, b = rate / 2.0, rate / 2.0 - k
-        t = (-b + math.sqrt(b * b + 4 * a * target)) / (2 * a)
-        return float(t)
+        return design.cusum_ramp_delay(k, h, rate)
 
     # Reconfiguration ----------------------------------------------------------
 

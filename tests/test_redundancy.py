@@ -1,0 +1,242 @@
+"""Fault detection and isolation from the parity space: the parity basis, the
+false-alarm and missed-detection rates against their design, isolation, the
+drift detector's delay, streaming in chunks, reconfiguration and bad input.
+
+Sample sizes are chosen so that each check's own sampling error is well inside
+its tolerance (the 1e7-sample figures are in benchmarks/bench_redundancy.py).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from imukit import ClusterModel
+from imukit.calibrate import least_squares
+from imukit.models import geometry
+from imukit.redundancy import ParityMonitor, parity_matrix
+
+SIGMA = 0.5
+DODECA = ClusterModel.from_axes(geometry.dodecahedron(), gain=2.0, bias=np.arange(6.0))
+
+
+def healthy(cluster: ClusterModel, k: int, rng: np.random.Generator) -> np.ndarray:
+    return cluster.output(rng.normal(size=(k, 3)) * 3.0) + SIGMA * rng.normal(
+        size=(k, cluster.n_sensors)
+    )
+
+
+@st.composite
+def matrices(draw: st.DrawFn) -> np.ndarray:
+    n = draw(st.integers(4, 9))
+    m = draw(arrays(np.float64, (n, 3), elements=st.floats(-2, 2)))
+    s = np.linalg.svd(m, compute_uv=False)
+    assume(s[-1] >= 0.05 * s[0] and s[-1] >= 1e-2)
+    return m
+
+
+@settings(max_examples=100, deadline=None)
+@given(matrices())
+def test_parity_rows_are_orthonormal_and_annihilate_m(m: np.ndarray) -> None:
+    v = parity_matrix(m)
+    n = m.shape[0]
+    assert v.shape == (n - 3, n)
+    # Rounding of an SVD-sized computation on entries of order |M|.
+    np.testing.assert_allclose(v @ m, 0.0, atol=1e-13 * max(1.0, float(np.abs(m).max())))
+    np.testing.assert_allclose(v @ v.T, np.eye(n - 3), atol=1e-13)
+
+
+def test_parity_of_healthy_outputs_is_noise_alone() -> None:
+    rng = np.random.default_rng(0)
+    mon = ParityMonitor(DODECA, sigma=SIGMA)
+    z_in = rng.normal(size=(2000, 3)) * 1e3  # a large input must not leak into p
+    p = mon.parity(DODECA.output(z_in))
+    np.testing.assert_allclose(p, 0.0, atol=1e-10)
+    # Fortran-ordered float32 outputs read rightly.
+    z = healthy(DODECA, 1000, rng)
+    np.testing.assert_allclose(
+        mon.parity(np.asfortranarray(z.astype(np.float32))), mon.parity(z), atol=1e-5
+    )
+
+
+@pytest.mark.parametrize("window", [1, 5])
+def test_false_alarm_rate_matches_design(window: int) -> None:
+    # 1e6 tests at 1e-2: 1e4 alarms expected, relative std 1 % per sample (a
+    # sliding window correlates W tests: about sqrt(W) % ), inside 8 %.
+    rng = np.random.default_rng(1)
+    mon = ParityMonitor(DODECA, sigma=SIGMA, false_alarm=1e-2, window=window)
+    r = mon.run(healthy(DODECA, 1_000_000, rng))
+    rate = r.abrupt[r.tested].mean()
+    assert rate == pytest.approx(1e-2, rel=0.08)
+    assert r.tested.sum() == 1_000_000 - (window - 1)
+    # The CUSUM bank's share: at most the design (its 12 CUSUMs are correlated).
+    assert r.drift.mean() <= 1e-2 * 1.1
+
+
+def test_bias_at_the_mdb_is_missed_at_the_design_rate_and_isolated() -> None:
+    # 2e5 single-sample trials at MDB(1e-6, 1e-3): 200 misses expected (std 14),
+    # tolerance 30 %; a wrong sensor needs a 3.9-sigma excursion (N = 6).
+    rng = np.random.default_rng(2)
+    mon = ParityMonitor(DODECA, sigma=SIGMA, false_alarm=1e-6)
+    mdb = mon.minimum_detectable_bias(1e-3)
+    assert np.all(np.isfinite(mdb)) and np.all(mon.isolability.isolable)
+    k = 200_000
+    j = rng.integers(0, 6, k)
+    z = healthy(DODECA, k, rng)
+    z[np.arange(k), j] += mdb[j] * rng.choice([-1.0, 1.0], k)
+    r = mon.run(z)
+    assert 1 - r.abrupt.mean() == pytest.approx(1e-3, rel=0.3)
+    assert (r.isolated[r.abrupt] == j[r.abrupt]).mean() >= 0.99
+
+
+def test_windowed_mdb() -> None:
+    # Blocks of W samples with one bias each: the tests at block ends see
+    # exactly one block. 4e4 blocks at missed_detection 1e-2: 400 misses (std 20).
+    rng = np.random.default_rng(3)
+    w, blocks = 4, 40_000
+    mon = ParityMonitor(DODECA, sigma=SIGMA, false_alarm=1e-5, window=w)
+    mdb = mon.minimum_detectable_bias(1e-2)
+    j = rng.integers(0, 6, blocks)
+    z = healthy(DODECA, w * blocks, rng)
+    z[np.arange(w * blocks), np.repeat(j, w)] += np.repeat(mdb[j], w)
+    r = mon.run(z)
+    ends = np.arange(w - 1, w * blocks, w)
+    assert 1 - r.abrupt[ends].mean() == pytest.approx(1e-2, rel=0.2)
+    found = r.abrupt[ends]
+    assert (r.isolated[ends][found] == j[found]).mean() >= 0.99
+    # The fault size estimate is unbiased (std sigma_f / sqrt(found) per sensor).
+    np.testing.assert_allclose(np.abs(r.fault_size[ends][found]).mean() / mdb[0], 1.0, rtol=0.02)
+
+
+@pytest.mark.parametrize("slope", [1e-2, 1e-3])
+def test_drift_delay_as_predicted(slope: float) -> None:
+    # 60 ramps: the delay's spread is ~15 % of its mean, the mean's ~2 %.
+    rng = np.random.default_rng(4)
+    mon = ParityMonitor(DODECA, sigma=SIGMA, false_alarm=1e-6)
+    predicted = mon.drift_delay(2, slope)
+    delays, named = [], []
+    for _ in range(60):
+        t = np.arange(int(3 * predicted) + 200)
+        z = healthy(DODECA, t.size, rng)
+        z[:, 2] += slope * t
+        r = mon.run(z)
+        first = int(np.flatnonzero(r.drift)[0])
+        delays.append(first)
+        named.append(r.isolated[first])
+    assert np.mean(delays) == pytest.approx(predicted, rel=0.1)
+    assert np.mean(np.array(named) == 2) >= 0.9
+
+
+def test_streaming_in_chunks_equals_one_run() -> None:
+    rng = np.random.default_rng(5)
+    z = healthy(DODECA, 20_000, rng)
+    z[12_000:, 4] += 0.02 * np.arange(8000)
+    z[500:520] = np.nan
+    mon = ParityMonitor(DODECA, sigma=SIGMA, false_alarm=1e-5, window=8)
+    whole = mon.run(z)
+    cuts = np.sort(rng.choice(np.arange(1, 20_000), 30, replace=False))
+    parts = [mon.update(c) for c in np.split(z, cuts)]
+    np.testing.assert_array_equal(np.concatenate([p.alarm for p in parts]), whole.alarm)
+    np.testing.assert_array_equal(np.concatenate([p.isolated for p in parts]), whole.isolated)
+    np.testing.assert_allclose(
+        np.concatenate([p.statistic for p in parts]), whole.statistic, rtol=1e-9
+    )
+    first = next(p.first_alarm for p in parts if p.first_alarm is not None)
+    assert first == whole.first_alarm and first >= 12_000 and whole.sensor == 4
+    mon.reset()
+    assert mon.update(z[:10]).start == 0
+
+
+def test_nan_samples_are_flagged_not_alarms() -> None:
+    rng = np.random.default_rng(6)
+    z = healthy(DODECA, 1000, rng)
+    z[100:110, 3] = np.nan
+    z[200, 0] = np.inf
+    r = ParityMonitor(DODECA, sigma=SIGMA, window=3).run(z)
+    assert r.n_invalid == 11
+    assert not r.alarm[~r.valid].any() and np.isnan(r.statistic[~r.valid]).all()
+    assert r.first_alarm is None
+
+
+def test_without_equals_the_cluster_of_the_remaining_rows() -> None:
+    mon = ParityMonitor(DODECA, sigma=SIGMA)
+    reduced = mon.without([1, 4])
+    direct = ClusterModel(DODECA.M[[0, 2, 3, 5]], DODECA.b[[0, 2, 3, 5]])
+    np.testing.assert_allclose(reduced.M, direct.M, atol=1e-12)
+    np.testing.assert_allclose(reduced.pinv, direct.pinv, atol=1e-12)
+    z = healthy(DODECA, 100, np.random.default_rng(7))
+    np.testing.assert_allclose(
+        reduced.compensate(z[:, [0, 2, 3, 5]]), direct.compensate(z[:, [0, 2, 3, 5]]), atol=1e-12
+    )
+    rec = mon.reconfigure(1)
+    # Dropping a sensor never lowers the noise of the least-squares output.
+    assert np.all(rec.noise_ratio >= 1 - 1e-12) and rec.noise_ratio.max() > 1.01
+    assert rec.monitor is not None and rec.monitor.n_sensors == 5
+    assert "parity check" in rec.summary()
+    assert mon.reconfigure([0, 1, 2]).monitor is None
+
+
+def test_without_refuses_too_few_or_blind() -> None:
+    mon = ParityMonitor(DODECA, sigma=SIGMA)
+    with pytest.raises(ValueError, match="at least 3 sensors"):
+        mon.without([0, 1, 2, 3])
+    r = 1 / math.sqrt(2)
+    planar = ClusterModel([[1, 0, 0], [0, 1, 0], [0, 0, 1], [r, r, 0]])
+    with pytest.raises(ValueError, match="blind direction"):
+        ParityMonitor(planar, sigma=1.0).without(2)
+    with pytest.raises(ValueError, match="does not exist"):
+        mon.without(6)
+
+
+def test_isolability_in_words() -> None:
+    four = ParityMonitor(ClusterModel.from_axes(geometry.cone(4)), sigma=1.0)
+    assert not four.isolability.isolable.any() and four.isolability.detectable.all()
+    assert "isolation needs N >= 5" in four.isolability.why_not[0]
+    # Only sensors 4 and 5 sense z: a fault on either looks the same.
+    r = 1 / math.sqrt(2)
+    twins = ClusterModel([[1, 0, 0], [0, 1, 0], [r, r, 0], [r, -r, 0], [0, 0, 1], [r, 0, r]])
+    iso = ParityMonitor(twins, sigma=1.0).isolability
+    assert iso.isolable.tolist() == [True, True, True, True, False, False]
+    assert "parallel to that of sensor 5" in iso.why_not[4]
+    assert "[0.0000, 0.0000, 1.0000]" in iso.why_not[4]
+    # A sensor nothing checks: the only one sensing z.
+    lonely = ClusterModel([[1, 0, 0], [0, 1, 0], [r, r, 0], [r, -r, 0], [0, 0, 1]])
+    mon = ParityMonitor(lonely, sigma=1.0)
+    assert not mon.isolability.detectable[4] and "not even detectable" in mon.isolability.why_not[4]
+    assert math.isinf(mon.minimum_detectable_bias()[4])
+    assert "sensor 4" in mon.isolability.summary()
+
+
+def test_calibration_uncertainty_inflates_the_parity_noise() -> None:
+    rng = np.random.default_rng(8)
+    z_in = rng.normal(size=(60, 3)) * 9.8
+    z_out = DODECA.output(z_in) + SIGMA * rng.normal(size=(60, 6))
+    cal = least_squares(z_in, z_out, sigma=SIGMA)
+    from_cal = ParityMonitor(cal)
+    bare = ParityMonitor(cal.cluster, sigma=SIGMA)
+    extra = from_cal.parity_covariance - bare.parity_covariance
+    assert np.all(np.linalg.eigvalsh(extra) > 0)
+    assert np.all(from_cal.minimum_detectable_bias() > bare.minimum_detectable_bias())
+
+
+def test_bad_input_is_refused_clearly() -> None:
+    with pytest.raises(ValueError, match="no parity space"):
+        ParityMonitor(ClusterModel(np.eye(3)), sigma=1.0)
+    with pytest.raises(ValueError, match="carries no noise"):
+        ParityMonitor(DODECA)
+    with pytest.raises(ValueError, match=r"\(6,\)"):
+        ParityMonitor(DODECA, sigma=[1.0, 2.0])
+    with pytest.raises(ValueError, match="false_alarm"):
+        ParityMonitor(DODECA, sigma=1.0, false_alarm=0.0)
+    with pytest.raises(ValueError, match="window"):
+        ParityMonitor(DODECA, sigma=1.0, window=0)
+    mon = ParityMonitor(DODECA, sigma=1.0)
+    with pytest.raises(ValueError, match=r"\(K, 6\)"):
+        mon.run(np.zeros((10, 5)))
+    with pytest.raises(ValueError, match="rank 2"):
+        parity_matrix(np.array([[1, 0, 0], [0, 1, 0], [1, 1, 0], [1, -1, 0.0]]))

@@ -9,7 +9,7 @@
 //! All state (the window, the CUSUMs, the sample count) lives in the monitor,
 //! so a stream cut into chunks gives the same answer as one call.
 
-use ndarray::{Array1, Array2, ArrayView1, ArrayView2};
+use ndarray::{Array1, Array2, ArrayView2};
 
 use crate::CoreError;
 
@@ -68,6 +68,9 @@ pub struct ParityMonitor {
     unit: Vec<f64>,
     /// |a_j|.
     norm: Vec<f64>,
+    /// A row-major, and c, as plain slices for the inner loop.
+    a_rows: Vec<f64>,
+    c_vec: Vec<f64>,
     ring: Vec<f64>,
     ring_sq: Vec<f64>,
     pos: usize,
@@ -142,8 +145,12 @@ impl ParityMonitor {
             }
         }
         let w = design.window;
+        let a_rows: Vec<f64> = design.a.iter().copied().collect();
+        let c_vec: Vec<f64> = design.c.to_vec();
         Ok(Self {
             design,
+            a_rows,
+            c_vec,
             n,
             d,
             unit,
@@ -210,8 +217,20 @@ impl ParityMonitor {
             fault_size: vec![f64::NAN; k],
         };
         let mut q = vec![0.0; self.d];
-        for (i, row) in z.outer_iter().enumerate() {
+        let mut buf = vec![0.0; n];
+        let contiguous = z.as_slice();
+        for i in 0..k {
             self.samples += 1;
+            // C-ordered chunks are read in place; any other layout one row at a time.
+            let row: &[f64] = match contiguous {
+                Some(all) => &all[i * n..(i + 1) * n],
+                None => {
+                    for (b, x) in buf.iter_mut().zip(z.row(i)) {
+                        *b = *x;
+                    }
+                    &buf
+                }
+            };
             if !self.whiten(row, &mut q) {
                 continue;
             }
@@ -242,15 +261,18 @@ impl ParityMonitor {
     }
 
     /// q = A z + c; false (q untouched in meaning) when z has a non-finite value.
-    fn whiten(&self, z: ArrayView1<'_, f64>, q: &mut [f64]) -> bool {
+    fn whiten(&self, z: &[f64], q: &mut [f64]) -> bool {
         if z.iter().any(|x| !x.is_finite()) {
             return false;
         }
-        let a = &self.design.a;
-        for (r, qr) in q.iter_mut().enumerate() {
-            let mut acc = self.design.c[r];
-            for (j, zj) in z.iter().enumerate() {
-                acc += a[[r, j]] * zj;
+        for ((qr, arow), c) in q
+            .iter_mut()
+            .zip(self.a_rows.chunks_exact(self.n))
+            .zip(&self.c_vec)
+        {
+            let mut acc = *c;
+            for (a, zj) in arow.iter().zip(z) {
+                acc += a * zj;
             }
             *qr = acc;
         }

@@ -227,6 +227,31 @@ def _check(
     )
 
 
+FaultOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--fault",
+        help="Inject a fault, SENSOR:TYPE:TIME:SIZE (repeatable): SENSOR a<i> or g<i> (0-based), "
+        "TYPE bias-jump, bias-ramp (per s), scale-factor (relative), stuck, noise (std), "
+        "dropout (s, 0 = to the end) or saturation (limit); TIME in s; SIZE in output units. "
+        "Recorded in the truth JSON.",
+    ),
+]
+
+
+def _with_faults(run: Simulation, specs: list[str] | None, seed: int) -> Simulation:
+    if not specs:
+        return run
+    from imukit.sim.faults import Fault, inject
+
+    try:
+        faults = [Fault.parse(s) for s in specs]
+        faulted: Simulation = inject(run, faults, seed=seed)
+    except ValueError as exc:
+        fail(f"--fault: {exc}", EXIT_USAGE)
+    return faulted
+
+
 def _write(run: Simulation, output: Path, truth: Path | None) -> None:
     truth_path = truth if truth is not None else output.with_suffix(".truth.json")
     if truth_path.resolve() == output.resolve():
@@ -257,6 +282,7 @@ def handheld(
     imu_seed: ImuSeedOpt = None,
     imu_from: ImuTruthOpt = None,
     gyro_g_sensitivity: GyroSgOpt = 0.0,
+    fault: FaultOpt = None,
     poses: Annotated[
         int, typer.Option("--poses", min=1, help="Rest poses after the initial rest.")
     ] = 12,
@@ -293,7 +319,7 @@ def handheld(
         )
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
-    _write(run, output, truth)
+    _write(_with_faults(run, fault, seed), output, truth)
 
 
 @simulate_app.command("tumble")
@@ -306,6 +332,7 @@ def tumble(
     imu_seed: ImuSeedOpt = None,
     imu_from: ImuTruthOpt = None,
     gyro_g_sensitivity: GyroSgOpt = 0.0,
+    fault: FaultOpt = None,
     positions: Annotated[
         int,
         typer.Option(
@@ -343,7 +370,7 @@ def tumble(
         )
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
-    _write(run, output, truth)
+    _write(_with_faults(run, fault, seed), output, truth)
     _write_pairs(run, pairs, "accelerometer")
 
 
@@ -386,6 +413,7 @@ def rate_table(
     imu_seed: ImuSeedOpt = None,
     imu_from: ImuTruthOpt = None,
     gyro_g_sensitivity: GyroSgOpt = 0.0,
+    fault: FaultOpt = None,
     rates_deg_s: Annotated[
         str,
         typer.Option(
@@ -429,5 +457,5 @@ def rate_table(
         )
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
-    _write(run, output, truth)
+    _write(_with_faults(run, fault, seed), output, truth)
     _write_pairs(run, pairs, "gyroscope")

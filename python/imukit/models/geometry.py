@@ -7,6 +7,7 @@ Use with :meth:`imukit.ClusterModel.from_axes`. Redundant skewed layouts
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -61,3 +62,36 @@ def dodecahedron() -> FloatArray:
     )
     unit: FloatArray = v / np.linalg.norm(v, axis=1, keepdims=True)
     return unit
+
+
+def triads(k: int = 3, rotations: Any = None) -> FloatArray:
+    """``k`` IMUs of three orthogonal axes each: (3k, 3), IMU by IMU.
+
+    Parameters
+    ----------
+    k
+        Number of IMUs (triads), >= 1.
+    rotations
+        (k, 3, 3) rotation matrices, body frame from each IMU's frame (the
+        columns of ``rotations[i]`` are IMU i's x, y, z axes in body axes).
+        Default: every IMU aligned with the body, as on a board with several
+        IMUs mounted alike.
+
+    Rows ``3 i .. 3 i + 2`` are IMU i's x, y, z axes. With aligned IMUs each body
+    axis is sensed by k sensors: k = 2 detects a fault, k >= 3 also isolates it.
+    """
+    if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+        raise ValueError(f"k must be a whole number of IMUs >= 1; got {k!r}")
+    if rotations is None:
+        r = np.broadcast_to(np.eye(3), (k, 3, 3))
+    else:
+        r = np.asarray(rotations, dtype=np.float64)
+        if r.shape != (k, 3, 3):
+            raise ValueError(f"rotations must be ({k}, 3, 3) matrices; got {r.shape}")
+        for i, ri in enumerate(r):
+            if not np.allclose(ri.T @ ri, np.eye(3), atol=1e-9) or np.linalg.det(ri) < 0:
+                raise ValueError(
+                    f"rotations[{i}] is not a rotation matrix (orthonormal, determinant +1)"
+                )
+    axes: FloatArray = np.concatenate([ri.T for ri in r], axis=0)
+    return axes

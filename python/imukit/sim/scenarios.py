@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -136,6 +136,8 @@ class Simulation:
     gyro: FloatArray
     true_accel: FloatArray
     true_gyro: FloatArray
+    # Injected sensor faults (imukit.sim.faults), JSON-ready, recorded in the truth.
+    faults: tuple[dict[str, Any], ...] = field(default=(), kw_only=True)
 
     def known(self) -> dict[str, Any]:
         """The scenario's known inputs, JSON-ready (overridden per scenario)."""
@@ -159,6 +161,7 @@ class Simulation:
             "environment": self.environment.to_dict(),
             "imu": self.truth.to_dict(),
             "known": self.known(),
+            **({"faults": list(self.faults)} if self.faults else {}),
         }
 
 

@@ -29,6 +29,7 @@ COMMANDS: dict[str, tuple[str, ...]] = {
     "calibrate": ("calibrate", "calibrate_field"),
     "demo": ("demo",),
     "export": ("export",),
+    "monitor": ("monitor",),
     "plan": ("plan",),
     "report": ("report",),
     "simulate": ("simulate",),

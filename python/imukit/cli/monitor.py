@@ -1,0 +1,180 @@
+"""``imukit monitor cal.json REC -o faults.json``: fault detection and isolation
+of a redundant cluster (N > 3 sensors of one kind) from its parity space.
+
+Streams the recording chunk by chunk through :class:`imukit.redundancy.ParityMonitor`
+(one per sensor kind the calibration holds with N > 3), and writes the faults
+file (:mod:`imukit.redundancy.log`): the first alarm and the sensor isolated
+there, the sensors found faulty, the alarm episodes, and what the geometry can
+detect (minimum detectable bias) and isolate. ``--plot`` draws the time line.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated
+
+import typer
+
+from imukit.cli.apply import Kind, ProgressBar, parse_format
+from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail, read_calibration
+from imukit.io import iter_chunks
+from imukit.io.apply import CalibrationMismatchError, _raw_in_cal_units, plan
+from imukit.io.csv import DEFAULT_CHUNK_ROWS
+from imukit.io.errors import ReadError
+from imukit.io.recording import KIND_FIELD, Recording
+
+if TYPE_CHECKING:
+    from imukit.redundancy.log import FaultLog
+
+
+@app.command("monitor")
+def monitor_command(
+    calibration: Annotated[
+        Path,
+        typer.Argument(help="Calibration file of the cluster (imukit.calibration JSON, N > 3)."),
+    ],
+    data: Annotated[
+        Path,
+        typer.Argument(help="Recording to watch (CSV with a1..aN / g1..gN columns, ULog, ...)."),
+    ],
+    output: Annotated[
+        Path, typer.Option("-o", "--output", help="Faults file to write (JSON, atomically).")
+    ],
+    false_alarm: Annotated[
+        float,
+        typer.Option(
+            "--false-alarm",
+            help="False-alarm probability per test (per sample for the drift detector).",
+        ),
+    ] = 1e-6,
+    window: Annotated[
+        int, typer.Option("--window", min=1, help="Samples per chi-square test (1: each sample).")
+    ] = 1,
+    kind: Annotated[
+        list[Kind] | None,
+        typer.Option("--kind", help="Watch only this kind (repeatable). Default: every one."),
+    ] = None,
+    plot: Annotated[
+        Path | None,
+        typer.Option(
+            "--plot", help="PNG of the time line: statistics, thresholds, isolated sensor."
+        ),
+    ] = None,
+    fmt: Annotated[
+        str | None, typer.Option("--format", help="Input format (default: detected).")
+    ] = None,
+    accel_unit: Annotated[
+        str | None, typer.Option("--accel-unit", help="Unit of the accelerometer columns.")
+    ] = None,
+    gyro_unit: Annotated[
+        str | None, typer.Option("--gyro-unit", help="Unit of the gyro columns.")
+    ] = None,
+    rate: Annotated[
+        float | None, typer.Option("--rate", help="Sample rate in Hz, for files without time.")
+    ] = None,
+    chunk_rows: Annotated[
+        int, typer.Option("--chunk-rows", min=1, help="Samples per chunk.")
+    ] = DEFAULT_CHUNK_ROWS,
+    progress: Annotated[
+        bool, typer.Option(" /--no-progress", help="Hide the progress bar.")
+    ] = True,
+) -> None:
+    """Detect and isolate sensor faults of a redundant cluster (parity space)."""
+    from imukit.redundancy import ParityMonitor
+    from imukit.redundancy.log import FaultLog, plot_faults, write_faults
+
+    if not 0.0 < false_alarm < 0.5:
+        fail(f"--false-alarm is a probability per test in (0, 0.5); got {false_alarm}")
+    cal = read_calibration(calibration)
+    wanted = [k.value for k in kind] if kind else list(cal.kinds)
+    for k in wanted:
+        if k not in cal.kinds:
+            fail(f"the calibration has no {k} part (it holds {', '.join(cal.kinds)})")
+    redundant = [k for k in wanted if cal[k].n_sensors > 3]
+    for k in wanted:
+        if k not in redundant:
+            typer.echo(
+                f"imukit: note: {k}: {cal[k].n_sensors} sensors have no parity space "
+                "(fault detection needs N > 3), not watched",
+                err=True,
+            )
+    if not redundant:
+        fail(
+            "nothing to watch: fault detection needs a cluster of N > 3 sensors of one kind "
+            f"(this calibration has {', '.join(f'{k} N = {cal[k].n_sensors}' for k in wanted)})",
+            EXIT_DATA,
+        )
+    options: dict[str, object] = {}
+    for name, value in (("accel_unit", accel_unit), ("gyro_unit", gyro_unit), ("rate", rate)):
+        if value is not None:
+            options[name] = value
+    if output.resolve() == data.resolve():
+        fail("the output must not be the input file")
+    try:
+        monitors = {
+            k: ParityMonitor(cal[k], false_alarm=false_alarm, window=window) for k in redundant
+        }
+    except ValueError as exc:
+        fail(str(exc), EXIT_DATA)
+    logs = {k: FaultLog(k, m, cal[k].output_unit) for k, m in monitors.items()}
+    with ProgressBar(f"monitor {data.name}", progress) as bar:
+        try:
+            chunks: Iterator[Recording] = iter_chunks(
+                data, parse_format(fmt), chunk_rows=chunk_rows, progress=bar.update, **options
+            )
+            present: list[str] | None = None
+            for rec in chunks:
+                if present is None:
+                    for w in rec.warnings:
+                        typer.echo(f"imukit: warning: {w}", err=True)
+                    present = list(plan(cal, rec, redundant).kinds)
+                    if not present:
+                        raise CalibrationMismatchError("the recording has none of those kinds")
+                for k in present:
+                    raw = _raw_in_cal_units(cal[k], rec.kind(k), rec.units.get(KIND_FIELD[k], "?"))
+                    logs[k].feed(monitors[k].update(raw), rec.t)
+            if present is None:
+                raise ReadError(data, "holds no samples")
+        except (ReadError, CalibrationMismatchError) as exc:
+            fail(str(exc), EXIT_USAGE)
+        except TypeError as exc:  # a reader refused an option
+            fail(f"{data}: {exc}", EXIT_USAGE)
+    used = [logs[k] for k in present]
+    for log in used:
+        log.finish()
+    meta = {"calibration": str(calibration), "recording": str(data)}
+    try:
+        write_faults(output, used, meta)
+    except OSError as exc:
+        fail(f"cannot write {output}: {exc.strerror or exc}")
+    for log in used:
+        typer.echo(_summary(log))
+    if plot is not None:
+        try:
+            plot_faults(plot, used)
+        except ImportError:
+            fail("--plot needs matplotlib: pip install 'imukit[plot]'")
+        except OSError as exc:
+            fail(f"cannot write {plot}: {exc.strerror or exc}")
+    typer.echo(f"wrote {output}" + (f" and {plot}" if plot is not None else ""))
+
+
+def _summary(log: FaultLog) -> str:
+    head = f"{log.kind}: {log.monitor.n_sensors} sensors, {log.samples} samples"
+    if log.invalid:
+        head += f" ({log.invalid} skipped: NaN or inf)"
+    if log.first is None:
+        return f"{head}: no alarm"
+    f = log.first
+    where = f"t = {f['t_s']:.6g} s" if f["t_s"] is not None else f"sample {f['sample']}"
+    who = (
+        f"sensor {f['sensor']}"
+        if f["sensor"] is not None
+        else "no sensor can be singled out (see why_not_isolable)"
+    )
+    faulty = ", ".join(str(j) for j in sorted(log.per_sensor)) or "none isolated"
+    return (
+        f"{head}: first alarm at {where} ({f['test']}): {who}; {log.alarms} alarm samples in "
+        f"{log.n_episodes} episodes; sensors named: {faulty}"
+    )

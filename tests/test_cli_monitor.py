@@ -1,0 +1,91 @@
+"""``imukit monitor``: a calibrated dodecahedron cluster, a recording with a
+bias jump on one sensor, the faults file and its plot; bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from imukit import ClusterModel
+from imukit.calibrate import least_squares
+from imukit.calibration_file import ImuCalibration
+from imukit.cli import app
+from imukit.io import Recording, write_csv
+from imukit.models import geometry
+from imukit.redundancy.log import faulty_sensors
+from imukit.sim.faults import Fault, apply_faults
+
+SIGMA = 0.01
+RATE = 100.0
+CLUSTER = ClusterModel.from_axes(geometry.dodecahedron(), bias=0.05 * np.arange(6))
+
+
+def _calibration(tmp_path: Path, cluster: ClusterModel = CLUSTER) -> Path:
+    rng = np.random.default_rng(0)
+    z_in = rng.normal(size=(400, 3)) * 9.8
+    z_out = cluster.output(z_in) + SIGMA * rng.normal(size=(400, cluster.n_sensors))
+    cal = least_squares(z_in, z_out)
+    path = tmp_path / "cal.json"
+    ImuCalibration(accelerometer=cal).save(path)
+    return path
+
+
+def _recording(tmp_path: Path, faults: list[Fault]) -> Path:
+    rng = np.random.default_rng(1)
+    k = 3000
+    t = np.arange(k) / RATE
+    z_in = np.tile([0.0, 0.0, 9.81], (k, 1)) + 0.3 * np.sin(t)[:, None]
+    z = CLUSTER.output(z_in) + SIGMA * rng.normal(size=(k, 6))
+    z = apply_faults(t, z, faults, bias=CLUSTER.b)
+    path = tmp_path / "rec.csv"
+    write_csv(path, Recording(t=t, accel=z, units={"t": "s", "accel": "m/s^2"}))
+    return path
+
+
+def test_monitor_finds_the_faulty_sensor(tmp_path: Path) -> None:
+    cal = _calibration(tmp_path)
+    rec = _recording(tmp_path, [Fault("accelerometer", 3, "bias-jump", 20.0, 0.2)])
+    out, png = tmp_path / "faults.json", tmp_path / "faults.png"
+    res = CliRunner().invoke(
+        app,
+        ["monitor", str(cal), str(rec), "-o", str(out), "--plot", str(png), "--chunk-rows", "700"],
+    )
+    assert res.exit_code == 0, res.output
+    doc = json.loads(out.read_text())
+    block = doc["kinds"]["accelerometer"]
+    assert block["samples"] == 3000 and block["n_sensors"] == 6
+    first = block["first_alarm"]
+    assert first["sensor"] == 3 and 20.0 <= first["t_s"] < 20.1
+    assert faulty_sensors(doc) == {"accelerometer": [3]}
+    assert block["faulty_sensors"][0]["fault_size_median"] == pytest.approx(0.2, abs=0.03)
+    assert png.stat().st_size > 10_000
+    assert "sensor 3" in res.output
+
+
+def test_monitor_healthy_recording_and_nan(tmp_path: Path) -> None:
+    cal = _calibration(tmp_path)
+    rec = _recording(tmp_path, [Fault("accelerometer", 1, "dropout", 5.0, 1.0)])
+    out = tmp_path / "faults.json"
+    res = CliRunner().invoke(app, ["monitor", str(cal), str(rec), "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    block = json.loads(out.read_text())["kinds"]["accelerometer"]
+    assert block["first_alarm"] is None and block["invalid_samples"] == 100
+    assert "no alarm" in res.output
+
+
+def test_monitor_bad_input(tmp_path: Path) -> None:
+    runner = CliRunner()
+    triad = _calibration(tmp_path, ClusterModel(np.eye(3)))
+    rec = _recording(tmp_path, [])
+    out = tmp_path / "f.json"
+    res = runner.invoke(app, ["monitor", str(triad), str(rec), "-o", str(out)])
+    assert res.exit_code == 1 and "N > 3" in res.output and not out.exists()
+    five = _calibration(tmp_path, ClusterModel(CLUSTER.M[:5]))
+    res = runner.invoke(app, ["monitor", str(five), str(rec), "-o", str(out)])
+    assert res.exit_code == 2 and "N = 5" in res.output and not out.exists()
+    res = runner.invoke(app, ["monitor", str(five), str(rec), "-o", str(out), "--false-alarm", "2"])
+    assert res.exit_code == 2 and "false-alarm" in res.output

@@ -89,3 +89,20 @@ def test_monitor_bad_input(tmp_path: Path) -> None:
     assert res.exit_code == 2 and "N = 5" in res.output and not out.exists()
     res = runner.invoke(app, ["monitor", str(five), str(rec), "-o", str(out), "--false-alarm", "2"])
     assert res.exit_code == 2 and "false-alarm" in res.output
+
+
+def test_plan_fdi() -> None:
+    runner = CliRunner()
+    res = runner.invoke(app, ["plan", "--layout", "dodecahedron", "--fdi", "--sigma", "0.01"])
+    assert res.exit_code == 0, res.output
+    assert "every sensor's fault can be detected and isolated" in res.output
+    mdb = 0.01 * 12.0  # noncentrality 71.95 at (1e-6, 1e-3), 3 dof; |a_j| = 1/sqrt(2) / sigma
+    assert f"{mdb:.4g}"[:3] in res.output
+    res = runner.invoke(app, ["plan", "--layout", "cone:4", "--fdi"])
+    assert res.exit_code == 0 and "isolation needs N >= 5" in res.output
+    res = runner.invoke(app, ["plan", "--layout", "orthogonal", "--fdi"])
+    assert res.exit_code == 1 and "no parity space" in res.output
+    res = runner.invoke(app, ["plan", "--layout", "icosahedron", "--fdi"])
+    assert res.exit_code == 2 and "unknown layout" in res.output
+    res = runner.invoke(app, ["plan", "--fdi"])
+    assert res.exit_code == 2 and "--layout" in res.output

@@ -24,6 +24,24 @@ from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail
 from imukit.io.csv import read_plan
 
 
+def _fdi(layout: str | None, sigma: float, false_alarm: float, missed: float) -> None:
+    from imukit.models import geometry
+    from imukit.redundancy.fdi_report import fdi_lines
+
+    if layout is None:
+        fail("--fdi needs --layout (e.g. --layout dodecahedron)", EXIT_USAGE)
+    try:
+        lines = fdi_lines(
+            geometry.by_name(layout),
+            sigma=sigma,
+            false_alarm=false_alarm,
+            missed_detection=missed,
+        )
+    except ValueError as exc:
+        fail(f"--fdi: {exc}", EXIT_DATA if "no parity" in str(exc) else EXIT_USAGE)
+    typer.echo("\n".join(lines))
+
+
 @app.command("plan")
 def plan(
     plan_csv: Annotated[
@@ -72,8 +90,31 @@ def plan(
         float | None,
         typer.Option("--magnitude", help="Input magnitude for --d-optimal (default: gravity)."),
     ] = None,
+    layout: Annotated[
+        str | None,
+        typer.Option(
+            "--layout",
+            help="Sensor layout: orthogonal, cone[:N], dodecahedron, triads[:K] (sets --sensors).",
+        ),
+    ] = None,
+    fdi: Annotated[
+        bool,
+        typer.Option(
+            "--fdi",
+            help="Print the layout's fault detection and isolation: minimum detectable bias "
+            "per sensor (at --sigma), isolability and the noise after dropping each sensor.",
+        ),
+    ] = False,
+    false_alarm: Annotated[
+        float, typer.Option("--false-alarm", help="With --fdi: false-alarm probability per test.")
+    ] = 1e-6,
+    missed_detection: Annotated[
+        float, typer.Option("--missed-detection", help="With --fdi: missed-detection probability.")
+    ] = 1e-3,
 ) -> None:
-    """Print the predicted std of every parameter of a calibration plan."""
+    """Print the predicted std of every parameter of a calibration plan (and, with
+    --fdi, what the sensor layout can detect and isolate).
+    """
     latitude = renamed_flag("--latitude", latitude, "--latitude-deg", latitude_deg)
     positive("--sigma", sigma)
     positive("--samples", samples)
@@ -83,6 +124,17 @@ def plan(
     finite("--latitude", latitude, "deg")
     finite("--height", height, "m")
     chosen = sum(x is not None for x in (plan_csv, positions, d_optimal))
+    if layout is not None:
+        from imukit.models import geometry
+
+        try:
+            sensors = geometry.by_name(layout).shape[0]
+        except ValueError as exc:
+            fail(str(exc), EXIT_USAGE)
+    if fdi:
+        _fdi(layout, sigma, false_alarm, missed_detection)
+        if chosen == 0:
+            return
     if chosen != 1:
         fail("give exactly one plan: PLAN.csv, --positions or --d-optimal K", EXIT_USAGE)
     n_samples: FloatArray | float = samples

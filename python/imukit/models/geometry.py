@@ -95,3 +95,29 @@ def triads(k: int = 3, rotations: Any = None) -> FloatArray:
                 )
     axes: FloatArray = np.concatenate([ri.T for ri in r], axis=0)
     return axes
+
+
+LAYOUTS = ("orthogonal", "cone", "dodecahedron", "triads")
+"""Layout names :func:`by_name` knows."""
+
+
+def by_name(text: str) -> FloatArray:
+    """A layout from its name: ``orthogonal``, ``cone[:N]`` (default 4),
+    ``dodecahedron``, ``triads[:K]`` (K aligned IMUs, default 3).
+    """
+    name, _, arg = text.strip().lower().partition(":")
+    try:
+        count = int(arg) if arg else None
+    except ValueError:
+        raise ValueError(f"layout {text!r}: the number after ':' must be whole") from None
+    if name == "orthogonal" and count is None:
+        return orthogonal()
+    if name == "dodecahedron" and count is None:
+        return dodecahedron()
+    if name == "cone":
+        return cone(4 if count is None else count)
+    if name == "triads":
+        return triads(3 if count is None else count)
+    raise ValueError(
+        f"unknown layout {text!r}: choose orthogonal, cone[:N], dodecahedron or triads[:K]"
+    )

@@ -1,0 +1,57 @@
+"""A real PX4 log with three IMUs read as one 9-sensor cluster and watched by
+the parity monitor."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from imukit import ClusterModel
+from imukit.io.ulog_cluster import read_ulog_cluster
+from imukit.models import geometry
+from imukit.redundancy import ParityMonitor
+
+LOG = (
+    Path(__file__).resolve().parents[1].parent
+    / "shared"
+    / "data"
+    / "px4_ulog"
+    / "sample_log_small.ulg"
+)
+
+pytest.importorskip("pyulog")
+pytestmark = pytest.mark.skipif(not LOG.exists(), reason="shared PX4 sample log not present")
+
+
+def test_three_imus_as_one_cluster() -> None:
+    rec = read_ulog_cluster(LOG)
+    assert rec.accel is not None and rec.gyro is not None and rec.t_ns is not None
+    assert rec.accel.shape == (6, 9) and rec.gyro.shape == (6, 9)
+    assert rec.source["imus"] == 3
+    # Every instance's sample is matched, within a few ms of the reference.
+    for inst in rec.source["instances"]:
+        assert inst["matched"] == inst["samples"] == 6
+        assert abs(inst["median_offset_s"]) < 5e-3
+    # At rest the three accelerometers all see gravity (board z down).
+    for i in range(3):
+        norm = np.linalg.norm(rec.accel[:, 3 * i : 3 * i + 3], axis=1)
+        np.testing.assert_allclose(norm, 9.81, atol=0.3)
+    cluster = ClusterModel.from_axes(geometry.triads(3))
+    # At rest, each accelerometer's scatter over the log is its noise.
+    sigma = np.std(rec.accel, axis=0, ddof=1)
+    assert np.all((sigma > 0.003) & (sigma < 0.1))
+    mon = ParityMonitor(cluster, sigma=float(np.median(sigma)), false_alarm=1e-6)
+    p = mon.parity(rec.accel)
+    # The parity is what the three IMUs disagree on: uncalibrated offsets of a
+    # few tenths of m/s^2, far below the common input of 9.8 m/s^2.
+    assert p.shape == (6, 6) and np.all(np.abs(p) < 0.5)
+    r = mon.run(rec.accel)
+    assert r.valid.all() and r.statistic.shape == (6,)
+    # Uncalibrated, the IMUs disagree by far more than their noise (IMU 1's x
+    # reads 0.3 m/s^2 below the other two, IMU 0's z 0.2 m/s^2 above): the
+    # monitor alarms on every sample and names one of those two sensors (the
+    # single-fault likelihood picks the larger); calibrating the board as one
+    # cluster is what removes them.
+    assert r.abrupt.all() and set(r.isolated.tolist()) <= {3, 2}

@@ -106,3 +106,53 @@ def test_plan_fdi() -> None:
     assert res.exit_code == 2 and "unknown layout" in res.output
     res = runner.invoke(app, ["plan", "--fdi"])
     assert res.exit_code == 2 and "--layout" in res.output
+
+
+def test_apply_excluding_the_faulty_sensor(tmp_path: Path) -> None:
+    from imukit.io import read
+
+    cal = _calibration(tmp_path)
+    rec = _recording(tmp_path, [Fault("accelerometer", 3, "bias-jump", 20.0, 0.5)])
+    faults = tmp_path / "faults.json"
+    runner = CliRunner()
+    assert runner.invoke(app, ["monitor", str(cal), str(rec), "-o", str(faults)]).exit_code == 0
+    out_all, out_ex, out_flag = (tmp_path / f"{n}.csv" for n in ("all", "ex", "flag"))
+    for args, out in (
+        ([], out_all),
+        (["--exclude-faulty", str(faults)], out_ex),
+        (["--exclude", "a3"], out_flag),
+    ):
+        res = runner.invoke(app, ["apply", str(cal), str(rec), "-o", str(out), *args])
+        assert res.exit_code == 0, res.output
+    full, ex, flag = (read(p).accel for p in (out_all, out_ex, out_flag))
+    assert full is not None and ex is not None and flag is not None
+    np.testing.assert_array_equal(ex, flag)
+    truth = np.tile([0.0, 0.0, 9.81], (3000, 1)) + 0.3 * np.sin(np.arange(3000) / RATE)[:, None]
+    late = slice(2100, None)
+    # With the faulty sensor the compensated output carries its bias; without
+    # it, only noise (sigma/sqrt(2) per axis or so, and the calibration's error).
+    assert np.abs((full - truth)[late].mean(axis=0)).max() > 0.1
+    np.testing.assert_allclose((ex - truth)[late].mean(axis=0), 0.0, atol=5e-3)
+    res = runner.invoke(
+        app,
+        [
+            "apply",
+            str(cal),
+            str(rec),
+            "-o",
+            str(tmp_path / "x.csv"),
+            "--exclude",
+            "a0",
+            "--exclude",
+            "a1",
+            "--exclude",
+            "a2",
+            "--exclude",
+            "a3",
+        ],
+    )
+    assert res.exit_code == 2 and "leaves 2" in res.output
+    res = runner.invoke(
+        app, ["apply", str(cal), str(rec), "-o", str(tmp_path / "x.csv"), "--exclude", "g0"]
+    )
+    assert res.exit_code == 2 and "no gyroscope part" in res.output

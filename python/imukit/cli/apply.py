@@ -179,11 +179,42 @@ def apply_command(
     progress: Annotated[
         bool, typer.Option(" /--no-progress", help="Hide the progress bar.")
     ] = True,
+    exclude: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--exclude",
+            help="Compensate without this sensor, a<i> or g<i> (0-based; repeatable): the "
+            "pseudo-inverse of the remaining rows of a redundant cluster.",
+        ),
+    ] = None,
+    exclude_faulty: Annotated[
+        Path | None,
+        typer.Option(
+            "--exclude-faulty", help="Exclude the sensors a faults file (imukit monitor) names."
+        ),
+    ] = None,
 ) -> None:
     """Compensate a recording with a calibration file: z_in = M^+ (z_out - b)."""
     check_outputs({"-o": output}, [calibration, data])
     positive("--rate", rate, "Hz")
     cal = read_calibration(calibration)
+    drop: dict[str, list[int]] = {}
+    if exclude or exclude_faulty is not None:
+        from imukit.redundancy.exclude import parse_sensors, read_faulty, without_sensors
+
+        try:
+            drop = parse_sensors(exclude or [])
+            if exclude_faulty is not None:
+                for k, js in read_faulty(exclude_faulty).items():
+                    drop.setdefault(k, []).extend(js)
+            cal = without_sensors(cal, drop)
+        except ValueError as exc:
+            fail(str(exc), EXIT_USAGE)
+        for k, js in drop.items():
+            if js:
+                typer.echo(
+                    f"imukit: note: {k}: compensating without sensors {sorted(set(js))}", err=True
+                )
     kinds = [k.value for k in kind] if kind else None
     options: dict[str, object] = {}
     for name, value in (
@@ -209,6 +240,10 @@ def apply_command(
             chunks: Iterator[Recording] = iter_chunks(
                 data, parse_format(fmt), chunk_rows=chunk_rows, progress=bar.update, **options
             )
+            if drop:
+                from imukit.redundancy.exclude import drop_columns
+
+                chunks = drop_columns(chunks, drop)
             with atomic_text(output) as f:
                 writer: CsvWriter | None = None
                 for rec, p in apply_chunks(cal, chunks, kinds):

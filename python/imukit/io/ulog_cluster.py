@@ -58,12 +58,12 @@ def read_ulog_cluster(
     except Exception as exc:
         raise ReadError(p, f"cannot be read as ULog: {exc}") from None
     found: dict[str, list[Any]] = {
-        t: sorted((d for d in log.data_list if d.name == t), key=lambda d: d.multi_id)
-        for t in TOPICS
+        name: sorted((d for d in log.data_list if d.name == name), key=lambda d: d.multi_id)
+        for name in TOPICS
     }
-    for t in TOPICS:
-        if not found[t]:
-            raise ReadError(p, f"has no {t} data: the log does not hold the separate IMUs")
+    for name in TOPICS:
+        if not found[name]:
+            raise ReadError(p, f"has no {name} data: the log does not hold the separate IMUs")
     if len(found["sensor_accel"]) != len(found["sensor_gyro"]):
         raise ReadError(
             p,

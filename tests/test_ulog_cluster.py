@@ -55,3 +55,39 @@ def test_three_imus_as_one_cluster() -> None:
     # single-fault likelihood picks the larger); calibrating the board as one
     # cluster is what removes them.
     assert r.abrupt.all() and set(r.isolated.tolist()) <= {3, 2}
+
+
+def test_monitor_cli_on_the_three_imus(tmp_path: Path) -> None:
+    import json
+
+    from typer.testing import CliRunner
+
+    from imukit.calibrate.result import Calibration
+    from imukit.calibration_file import ImuCalibration
+    from imukit.cli import app
+
+    # The nominal board: three aligned IMUs, a noise of 0.04 m/s^2 and 0.003 rad/s.
+    def nominal(kind: str, sigma: float) -> Calibration:
+        m = geometry.triads(3)
+        return Calibration(
+            m,
+            np.zeros(9),
+            np.full((36, 36), np.nan),
+            np.zeros((0, 9)),
+            np.full(9, sigma),
+            0,
+            1.0,
+            kind=kind,  # type: ignore[arg-type]
+        )
+
+    cal = tmp_path / "board.json"
+    ImuCalibration(nominal("accelerometer", 0.04), nominal("gyroscope", 0.003)).save(cal)
+    out = tmp_path / "faults.json"
+    res = CliRunner().invoke(app, ["monitor", str(cal), str(LOG), "-o", str(out), "--imus"])
+    assert res.exit_code == 0, res.output
+    doc = json.loads(out.read_text())
+    assert set(doc["kinds"]) == {"accelerometer", "gyroscope"}
+    assert doc["kinds"]["accelerometer"]["samples"] == 6
+    assert doc["kinds"]["accelerometer"]["n_sensors"] == 9
+    res = CliRunner().invoke(app, ["monitor", str(cal), str(LOG), "-o", str(out)])
+    assert res.exit_code == 2 and "N = 9" in res.output

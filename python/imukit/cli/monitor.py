@@ -79,6 +79,14 @@ def monitor_command(
     progress: Annotated[
         bool, typer.Option(" /--no-progress", help="Hide the progress bar.")
     ] = True,
+    imus: Annotated[
+        bool,
+        typer.Option(
+            "--imus",
+            help="PX4 ULog: read every sensor_accel / sensor_gyro instance, matched by time, "
+            "as one cluster of 3k sensors per kind (IMU by IMU, x, y, z).",
+        ),
+    ] = False,
 ) -> None:
     """Detect and isolate sensor faults of a redundant cluster (parity space)."""
     from imukit.redundancy import ParityMonitor
@@ -120,9 +128,15 @@ def monitor_command(
     logs = {k: FaultLog(k, m, cal[k].output_unit) for k, m in monitors.items()}
     with ProgressBar(f"monitor {data.name}", progress) as bar:
         try:
-            chunks: Iterator[Recording] = iter_chunks(
-                data, parse_format(fmt), chunk_rows=chunk_rows, progress=bar.update, **options
-            )
+            chunks: Iterator[Recording]
+            if imus:
+                from imukit.io.ulog_cluster import read_ulog_cluster
+
+                chunks = iter([read_ulog_cluster(data)])
+            else:
+                chunks = iter_chunks(
+                    data, parse_format(fmt), chunk_rows=chunk_rows, progress=bar.update, **options
+                )
             present: list[str] | None = None
             for rec in chunks:
                 if present is None:

@@ -156,3 +156,49 @@ def test_apply_excluding_the_faulty_sensor(tmp_path: Path) -> None:
         app, ["apply", str(cal), str(rec), "-o", str(tmp_path / "x.csv"), "--exclude", "g0"]
     )
     assert res.exit_code == 2 and "no gyroscope part" in res.output
+
+
+def test_monitor_lever_arms(tmp_path: Path) -> None:
+    rng = np.random.default_rng(4)
+    board = ClusterModel.from_axes(geometry.triads(3))
+    cal = _calibration(tmp_path, board)
+    r = np.repeat([[0.0, 0.0, 0.0], [0.05, 0.0, 0.0], [0.0, 0.04, 0.01]], 3, axis=0)
+    k = 4000
+    t = np.arange(k) / RATE
+    omega = np.column_stack([0.5 * np.sin(t), 0.3 * np.cos(0.7 * t), 3.0 + np.sin(0.2 * t)])
+    alpha = np.column_stack([0.5 * np.cos(t), -0.21 * np.sin(0.7 * t), 0.2 * np.cos(0.2 * t)])
+    f = np.tile([0.0, 0.0, 9.81], (k, 1))
+    z = np.column_stack(
+        [
+            (f + np.cross(omega, np.cross(omega, r[i])) + np.cross(alpha, r[i])) @ board.M[i]
+            for i in range(9)
+        ]
+    )
+    z += SIGMA * rng.normal(size=z.shape)
+    rec = tmp_path / "spin.csv"
+    write_csv(
+        rec,
+        Recording(t=t, accel=z, gyro=omega, units={"t": "s", "accel": "m/s^2", "gyro": "rad/s"}),
+    )
+    arms = tmp_path / "arms.txt"
+    arms.write_text("# x,y,z in m\n" + "\n".join(",".join(map(str, row)) for row in r) + "\n")
+    out = tmp_path / "f.json"
+    runner = CliRunner()
+    res = runner.invoke(
+        app, ["monitor", str(cal), str(rec), "-o", str(out), "--kind", "accelerometer"]
+    )
+    assert res.exit_code == 0, res.output
+    assert "unusable" in res.output and "--lever-arms" in res.output
+    assert json.loads(out.read_text())["kinds"]["accelerometer"]["alarm_samples"] > k / 2
+    res = runner.invoke(
+        app, ["monitor", str(cal), str(rec), "-o", str(out), "--lever-arms", str(arms)]
+    )
+    assert res.exit_code == 0, res.output
+    # The rates' finite-difference alpha and the calibration's own error leave
+    # the test close to its design: no more than a handful of alarm samples.
+    assert json.loads(out.read_text())["kinds"]["accelerometer"]["alarm_samples"] <= 5
+    arms.write_text("0,0,0\n")
+    res = runner.invoke(
+        app, ["monitor", str(cal), str(rec), "-o", str(out), "--lever-arms", str(arms)]
+    )
+    assert res.exit_code == 2 and "1 positions" in res.output

@@ -240,3 +240,36 @@ def test_bad_input_is_refused_clearly() -> None:
         mon.run(np.zeros((10, 5)))
     with pytest.raises(ValueError, match="rank 2"):
         parity_matrix(np.array([[1, 0, 0], [0, 1, 0], [1, 1, 0], [1, -1, 0.0]]))
+
+
+def test_lever_arms_on_a_rotating_board() -> None:
+    from imukit.redundancy.lever_arms import lever_arm_term, rotation_note
+
+    rng = np.random.default_rng(9)
+    cluster = ClusterModel.from_axes(geometry.triads(3))
+    r = np.repeat([[0.0, 0.0, 0.0], [0.05, 0.0, 0.0], [0.0, 0.04, 0.01]], 3, axis=0)
+    k = 20_000
+    t = np.arange(k) / 200.0
+    omega = np.column_stack([0.5 * np.sin(t), 0.3 * np.cos(0.7 * t), 3.0 + np.sin(0.2 * t)])
+    alpha = np.column_stack([0.5 * np.cos(t), -0.21 * np.sin(0.7 * t), 0.2 * np.cos(0.2 * t)])
+    f = rng.normal(size=(k, 3))
+    # Each sensor's own specific force, one by one (independent of lever_arm_term).
+    z = np.empty((k, 9))
+    for i in range(9):
+        at_i = f + np.cross(omega, np.cross(omega, r[i])) + np.cross(alpha, r[i])
+        z[:, i] = at_i @ cluster.M[i]
+    np.testing.assert_allclose(
+        cluster.output(f) + lever_arm_term(cluster.M, r, omega, alpha), z, atol=1e-12
+    )
+    z += 0.01 * rng.normal(size=(k, 9))
+    blind = ParityMonitor(cluster, sigma=0.01, false_alarm=1e-3)
+    assert blind.run(z).abrupt.mean() > 0.5  # rotation alone trips the test
+    mon = ParityMonitor(cluster, sigma=0.01, false_alarm=1e-3, lever_arms=r)
+    res = mon.run(z, omega=omega, alpha=alpha)
+    # 2e4 tests at 1e-3: 20 expected (std 4.5).
+    assert res.abrupt.mean() < 2e-3
+    note = rotation_note(4.0, mon.minimum_detectable_bias(), gain=1.0)
+    assert "unusable" in note and "--lever-arms" in note
+    assert rotation_note(0.1, mon.minimum_detectable_bias(), gain=1.0) == ""
+    with pytest.raises(ValueError, match="lever_arms="):
+        blind.run(z, omega=omega)

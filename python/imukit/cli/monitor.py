@@ -10,21 +10,25 @@ detect (minimum detectable bias) and isolate. ``--plot`` draws the time line.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
+import numpy as np
 import typer
 
 from imukit.cli.apply import Kind, ProgressBar, parse_format
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail, read_calibration
 from imukit.io import iter_chunks
-from imukit.io.apply import CalibrationMismatchError, _raw_in_cal_units, plan
+from imukit.io.apply import CalibrationMismatchError, _raw_in_cal_units, _to_si, plan
 from imukit.io.csv import DEFAULT_CHUNK_ROWS
 from imukit.io.errors import ReadError
 from imukit.io.recording import KIND_FIELD, Recording
 
 if TYPE_CHECKING:
+    from imukit.calibrate.result import Calibration
+    from imukit.calibration_file import ImuCalibration
+    from imukit.redundancy import ParityMonitor
     from imukit.redundancy.log import FaultLog
 
 
@@ -79,6 +83,15 @@ def monitor_command(
     progress: Annotated[
         bool, typer.Option(" /--no-progress", help="Hide the progress bar.")
     ] = True,
+    lever_arms: Annotated[
+        Path | None,
+        typer.Option(
+            "--lever-arms",
+            help="Accelerometer positions, m, body axes: a text file of N lines x,y,z. With "
+            "the gyroscope's rates the lever-arm term omega x (omega x r) + alpha x r is "
+            "removed before the test.",
+        ),
+    ] = None,
     imus: Annotated[
         bool,
         typer.Option(
@@ -120,8 +133,23 @@ def monitor_command(
     if output.resolve() == data.resolve():
         fail("the output must not be the input file")
     try:
+        arms = _read_lever_arms(lever_arms) if lever_arms is not None else None
+        if arms is not None and (
+            "accelerometer" not in redundant or arms.shape[0] != cal["accelerometer"].n_sensors
+        ):
+            n_acc = cal["accelerometer"].n_sensors if "accelerometer" in cal.kinds else 0
+            fail(
+                f"--lever-arms has {arms.shape[0]} positions; the watched accelerometer "
+                f"cluster has {n_acc} sensors"
+            )
         monitors = {
-            k: ParityMonitor(cal[k], false_alarm=false_alarm, window=window) for k in redundant
+            k: ParityMonitor(
+                cal[k],
+                false_alarm=false_alarm,
+                window=window,
+                lever_arms=arms if k == "accelerometer" else None,
+            )
+            for k in redundant
         }
     except ValueError as exc:
         fail(str(exc), EXIT_DATA)
@@ -138,6 +166,8 @@ def monitor_command(
                     data, parse_format(fmt), chunk_rows=chunk_rows, progress=bar.update, **options
                 )
             present: list[str] | None = None
+            noted = False
+            rates = _rates_of(cal)
             for rec in chunks:
                 if present is None:
                     for w in rec.warnings:
@@ -147,7 +177,17 @@ def monitor_command(
                         raise CalibrationMismatchError("the recording has none of those kinds")
                 for k in present:
                     raw = _raw_in_cal_units(cal[k], rec.kind(k), rec.units.get(KIND_FIELD[k], "?"))
-                    logs[k].feed(monitors[k].update(raw), rec.t)
+                    omega = None
+                    if k == "accelerometer" and (arms is not None or not noted):
+                        omega = rates(rec)
+                        if arms is None and omega is not None and not noted:
+                            noted = _rotation_note(monitors[k], omega, cal[k])
+                            omega = None
+                    if omega is None:
+                        logs[k].feed(monitors[k].update(raw), rec.t)
+                    else:
+                        alpha = _alpha(omega, rec.t)
+                        logs[k].feed(monitors[k].update(raw, omega=omega, alpha=alpha), rec.t)
             if present is None:
                 raise ReadError(data, "holds no samples")
         except (ReadError, CalibrationMismatchError) as exc:
@@ -172,6 +212,60 @@ def monitor_command(
         except OSError as exc:
             fail(f"cannot write {plot}: {exc.strerror or exc}")
     typer.echo(f"wrote {output}" + (f" and {plot}" if plot is not None else ""))
+
+
+def _read_lever_arms(path: Path) -> np.ndarray:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        fail(f"cannot read --lever-arms {path}: {exc.strerror or exc}")
+    rows = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    try:
+        arms = np.array([[float(v) for v in ln.replace(";", ",").split(",")] for ln in rows])
+    except ValueError:
+        fail(f"--lever-arms {path}: every line must be x,y,z in m")
+    if arms.ndim != 2 or arms.shape[1] != 3:
+        fail(f"--lever-arms {path}: every line must be x,y,z in m (one line per accelerometer)")
+    return arms
+
+
+def _rates_of(cal: ImuCalibration) -> Callable[[Recording], np.ndarray | None]:
+    """The body rates (rad/s) of a chunk: the gyro compensated by the calibration,
+    or a 3-axis gyro in rad/s as it is; None when the chunk has none.
+    """
+
+    def rates(rec: Recording) -> np.ndarray | None:
+        g = rec.gyro
+        if g is None:
+            return None
+        unit = rec.units.get("gyro", "?")
+        if "gyroscope" in cal.kinds and cal["gyroscope"].n_sensors == g.shape[1]:
+            c = cal["gyroscope"]
+            w = _to_si(c, c.compensate(_raw_in_cal_units(c, g, unit)))
+            return np.asarray(w)
+        return g if g.shape[1] == 3 and unit == "rad/s" else None
+
+    return rates
+
+
+def _alpha(omega: np.ndarray, t: np.ndarray | None) -> np.ndarray | None:
+    if t is None or omega.shape[0] < 2:
+        return None
+    return np.asarray(np.gradient(omega, t, axis=0), dtype=np.float64)
+
+
+def _rotation_note(mon: ParityMonitor, omega: np.ndarray, cal: Calibration) -> bool:
+    from imukit.redundancy.lever_arms import rotation_note
+
+    w = np.linalg.norm(omega, axis=1)
+    fin = w[np.isfinite(w)]
+    if fin.size == 0:
+        return False
+    gain = float(np.median(np.linalg.norm(cal.M, axis=1)))
+    note = rotation_note(float(fin.max()), mon.minimum_detectable_bias(), gain)
+    if note:
+        typer.echo(f"imukit: warning: accelerometer: {note}", err=True)
+    return bool(note)
 
 
 def _summary(log: FaultLog) -> str:

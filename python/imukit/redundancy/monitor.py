@@ -28,6 +28,7 @@ from imukit.calibrate.result import Calibration
 from imukit.models.cluster import ClusterModel
 from imukit.redundancy import design
 from imukit.redundancy.design import Isolability
+from imukit.redundancy.lever_arms import as_lever_arms, lever_arm_term
 
 IntArray = np.ndarray[Any, np.dtype[np.int64]]
 
@@ -135,6 +136,10 @@ class ParityMonitor:
     drift_bias
         (N,) or one number: the bias (output units) each sensor's CUSUM is tuned
         to detect fastest; default one noise std of that sensor.
+    lever_arms
+        (N, 3) positions of accelerometers (m, body axes, from the reference
+        point): with the rates ``omega`` given to :meth:`run` / :meth:`update`,
+        the lever-arm term ``omega x (omega x r) + alpha x r`` is removed first.
     reference_input
         The input (3,) in input units, or its magnitude for an input of any
         direction, at which the calibration's scale-factor/misalignment
@@ -152,6 +157,7 @@ class ParityMonitor:
         window: int = 1,
         drift_bias: Any = None,
         reference_input: Any = None,
+        lever_arms: Any = None,
     ) -> None:
         if isinstance(cal, Calibration):
             cluster = cal.cluster
@@ -198,6 +204,9 @@ class ParityMonitor:
         self.cusum_reference, self.cusum_threshold = design.cusum_design(
             self.whitening, bias, self.false_alarm, self.isolability.detectable
         )
+        self.lever_arms: FloatArray | None = (
+            None if lever_arms is None else _frozen(as_lever_arms(lever_arms, n))
+        )
         self._stream = self._new_core()
 
     def __repr__(self) -> str:
@@ -233,25 +242,45 @@ class ParityMonitor:
         z = self._rows(z_out)
         return _core.affine_rows(z, np.ascontiguousarray(self.V), -(self.V @ self.cluster.b))
 
-    def run(self, z_out: Any) -> MonitorResult:
+    def run(self, z_out: Any, *, omega: Any = None, alpha: Any = None) -> MonitorResult:
         """Run both tests over ``z_out`` (K, N) from a fresh state.
 
-        Does not disturb the stream of :meth:`update`.
+        ``omega`` (K, 3) rad/s and ``alpha`` (K, 3) rad/s^2 remove the lever-arm
+        term when the monitor has ``lever_arms``. Does not disturb the stream of
+        :meth:`update`.
         """
-        return _result(self._new_core().update(self._rows(z_out)), self.threshold)
+        z = self._corrected(z_out, omega, alpha)
+        return _result(self._new_core().update(z), self.threshold)
 
-    def update(self, chunk: Any) -> MonitorResult:
+    def update(self, chunk: Any, *, omega: Any = None, alpha: Any = None) -> MonitorResult:
         """Run both tests over the next (K, N) chunk of a stream.
 
         The window and the CUSUMs carry over from the previous chunk, so a stream
         cut anywhere gives the same verdicts; indices in the result count from
         the start of the stream. Memory is bounded by the chunk.
         """
-        return _result(self._stream.update(self._rows(chunk)), self.threshold)
+        z = self._corrected(chunk, omega, alpha)
+        return _result(self._stream.update(z), self.threshold)
 
     def reset(self) -> None:
         """Start the stream of :meth:`update` afresh."""
         self._stream.reset()
+
+    def _corrected(self, z_out: Any, omega: Any, alpha: Any) -> FloatArray:
+        z = self._rows(z_out)
+        if omega is None:
+            if alpha is not None:
+                raise ValueError("alpha goes with omega (the lever-arm term needs both)")
+            return z
+        if self.lever_arms is None:
+            raise ValueError(
+                "omega is only used to remove the lever-arm term: give the monitor lever_arms="
+            )
+        term = lever_arm_term(self.cluster.M, self.lever_arms, omega, alpha)
+        if term.shape != z.shape:
+            raise ValueError(f"omega must be ({z.shape[0]}, 3), one rate per sample")
+        corrected: FloatArray = z - term
+        return corrected
 
     def _rows(self, z_out: Any) -> FloatArray:
         return as_rows("z_out", z_out, self.n_sensors)

@@ -39,13 +39,27 @@ def _false_alarm_rows() -> list[dict[str, object]]:
     }
     alarms = dict.fromkeys(monitors, 0)
     tests = dict.fromkeys(monitors, 0)
+    drift = dict.fromkeys(monitors, 0)
     for _ in range(K // CHUNK):
         z = _healthy(CHUNK, rng)
         for key, mon in monitors.items():
             r = mon.update(z)
             alarms[key] += int(r.abrupt.sum())
             tests[key] += int(r.tested.sum())
+            drift[key] += int(r.drift.sum())
     out = []
+    for alpha in (1e-3, 1e-5):
+        rate = drift[(alpha, 1)] / K
+        out.append(
+            {
+                "figure": f"CUSUM bank false alarms, 1e7 healthy samples, design {alpha:g}",
+                "imukit": rate,
+                "reference": alpha,
+                "ratio": rate / alpha,
+                "unit": f"per sample ({drift[(alpha, 1)]} alarms; 12 correlated CUSUMs)",
+                "target": "ratio <= 1.3 (Siegmund, Bonferroni over the bank)",
+            }
+        )
     for (alpha, w), n in alarms.items():
         rate = n / tests[(alpha, w)]
         out.append(

@@ -216,6 +216,22 @@ impl ParityMonitor {
             isolated: vec![-1; k],
             fault_size: vec![f64::NAN; k],
         };
+        // The common cluster sizes run with their sizes known at compile time
+        // (the loops unroll, no bounds checks); others take the general path.
+        match (self.d, self.n) {
+            (1, 4) => self.run_fixed::<1, 4>(z, &mut out),
+            (2, 5) => self.run_fixed::<2, 5>(z, &mut out),
+            (3, 6) => self.run_fixed::<3, 6>(z, &mut out),
+            (4, 7) => self.run_fixed::<4, 7>(z, &mut out),
+            (5, 8) => self.run_fixed::<5, 8>(z, &mut out),
+            (6, 9) => self.run_fixed::<6, 9>(z, &mut out),
+            _ => self.run_dynamic(z, &mut out),
+        }
+        Ok(out)
+    }
+
+    fn run_dynamic(&mut self, z: ArrayView2<'_, f64>, out: &mut MonitorOutput) {
+        let (k, n) = z.dim();
         let mut q = vec![0.0; self.d];
         let mut buf = vec![0.0; n];
         let contiguous = z.as_slice();
@@ -234,30 +250,120 @@ impl ParityMonitor {
             if !self.whiten(row, &mut q) {
                 continue;
             }
-            out.valid[i] = true;
-            self.push(&q);
-            if self.filled == self.design.window {
-                let stat = self.sum_sq;
-                out.statistic[i] = stat;
-                out.tested[i] = true;
-                if stat > self.design.threshold {
-                    out.abrupt[i] = true;
-                    let (j, size) = self.isolate();
-                    out.isolated[i] = j;
-                    out.fault_size[i] = size;
-                }
-            }
+            self.chi_square(i, &q, out);
             let (gmax, crossed) = self.cusum(&q);
-            out.drift_statistic[i] = gmax;
-            if let Some(j) = crossed {
-                out.drift[i] = true;
-                if out.isolated[i] < 0 && self.design.isolable[j] {
-                    out.isolated[i] = j as i64;
-                    out.fault_size[i] = self.size_along(j);
-                }
+            self.record_drift(i, gmax, crossed, out);
+        }
+    }
+
+    fn run_fixed<const D: usize, const N: usize>(
+        &mut self,
+        z: ArrayView2<'_, f64>,
+        out: &mut MonitorOutput,
+    ) {
+        let k = z.nrows();
+        let mut a = [[0.0; N]; D];
+        for (r, row) in a.iter_mut().enumerate() {
+            row.copy_from_slice(&self.a_rows[r * N..(r + 1) * N]);
+        }
+        let mut c = [0.0; D];
+        c.copy_from_slice(&self.c_vec);
+        // A sensor without a CUSUM gets a zero direction and an infinite
+        // threshold: its CUSUM stays at 0 and never alarms.
+        let mut u = [[0.0; D]; N];
+        let mut ref_k = [0.0; N];
+        let mut h = [f64::INFINITY; N];
+        for j in 0..N {
+            if self.cusum_active(j) {
+                u[j].copy_from_slice(&self.unit[j * D..(j + 1) * D]);
+                ref_k[j] = self.design.cusum_k[j];
+                h[j] = self.design.cusum_h[j];
             }
         }
-        Ok(out)
+        let mut g_up = [0.0; N];
+        let mut g_down = [0.0; N];
+        g_up.copy_from_slice(&self.g_up);
+        g_down.copy_from_slice(&self.g_down);
+        let contiguous = z.as_slice();
+        for i in 0..k {
+            self.samples += 1;
+            let mut row = [0.0; N];
+            match contiguous {
+                Some(all) => row.copy_from_slice(&all[i * N..(i + 1) * N]),
+                None => {
+                    for (b, x) in row.iter_mut().zip(z.row(i)) {
+                        *b = *x;
+                    }
+                }
+            }
+            if !row.iter().all(|x| x.is_finite()) {
+                continue;
+            }
+            let mut q = c;
+            for r in 0..D {
+                for j in 0..N {
+                    q[r] += a[r][j] * row[j];
+                }
+            }
+            self.chi_square(i, &q, out);
+            let mut gmax = 0.0_f64;
+            let mut crossed: Option<(usize, f64)> = None;
+            for j in 0..N {
+                let mut s = 0.0;
+                for r in 0..D {
+                    s += u[j][r] * q[r];
+                }
+                let up = (g_up[j] + s - ref_k[j]).max(0.0);
+                let down = (g_down[j] - s - ref_k[j]).max(0.0);
+                g_up[j] = up;
+                g_down[j] = down;
+                let g = up.max(down);
+                gmax = gmax.max(g);
+                if g > h[j] && crossed.is_none_or(|(_, best)| g > best) {
+                    crossed = Some((j, g));
+                }
+            }
+            if crossed.is_some() {
+                g_up = [0.0; N];
+                g_down = [0.0; N];
+            }
+            self.record_drift(i, gmax, crossed.map(|(j, _)| j), out);
+        }
+        self.g_up.copy_from_slice(&g_up);
+        self.g_down.copy_from_slice(&g_down);
+    }
+
+    /// Window the whitened sample and run the chi-square test (and the GLR at an alarm).
+    fn chi_square(&mut self, i: usize, q: &[f64], out: &mut MonitorOutput) {
+        out.valid[i] = true;
+        self.push(q);
+        if self.filled == self.design.window {
+            let stat = self.sum_sq;
+            out.statistic[i] = stat;
+            out.tested[i] = true;
+            if stat > self.design.threshold {
+                out.abrupt[i] = true;
+                let (j, size) = self.isolate();
+                out.isolated[i] = j;
+                out.fault_size[i] = size;
+            }
+        }
+    }
+
+    fn record_drift(&self, i: usize, gmax: f64, crossed: Option<usize>, out: &mut MonitorOutput) {
+        out.drift_statistic[i] = gmax;
+        if let Some(j) = crossed {
+            out.drift[i] = true;
+            if out.isolated[i] < 0 && self.design.isolable[j] {
+                out.isolated[i] = j as i64;
+                out.fault_size[i] = self.size_along(j);
+            }
+        }
+    }
+
+    fn cusum_active(&self, j: usize) -> bool {
+        let (k, h) = (self.design.cusum_k[j], self.design.cusum_h[j]);
+        k.is_finite() && k > 0.0 && h.is_finite() && self.norm[j] > 0.0
     }
 
     /// q = A z + c; false (q untouched in meaning) when z has a non-finite value.
@@ -359,10 +465,10 @@ impl ParityMonitor {
         let mut gmax = 0.0_f64;
         let mut crossed: Option<(usize, f64)> = None;
         for j in 0..self.n {
-            let (k, h) = (self.design.cusum_k[j], self.design.cusum_h[j]);
-            if !(k.is_finite() && k > 0.0 && h.is_finite()) || self.norm[j] == 0.0 {
+            if !self.cusum_active(j) {
                 continue;
             }
+            let (k, h) = (self.design.cusum_k[j], self.design.cusum_h[j]);
             let u = &self.unit[j * d..(j + 1) * d];
             let s: f64 = u.iter().zip(q).map(|(a, b)| a * b).sum();
             let up = (self.g_up[j] + s - k).max(0.0);
@@ -473,6 +579,45 @@ mod tests {
         for i in 4..50 {
             let want: f64 = per[i - 4..=i].iter().sum();
             assert!((win.statistic[i] - want).abs() < 1e-9 * want.max(1.0));
+        }
+    }
+
+    #[test]
+    fn fixed_sizes_match_the_general_path() {
+        for w in [1, 4] {
+            let mut z = noise(3000, 11);
+            z.slice_mut(s![1500.., 1])
+                .mapv_inplace(|x| x + 0.01 * x.abs() + 12.0);
+            z[[10, 0]] = f64::NAN;
+            let mut d = design(w);
+            d.cusum_k[3] = 0.0; // one sensor without a CUSUM
+            let mut fixed = ParityMonitor::new(d.clone()).unwrap();
+            let a = fixed.update(z.view()).unwrap();
+            let b_z = z.t().to_owned();
+            let mut general = ParityMonitor::new(d).unwrap();
+            let mut b = MonitorOutput {
+                statistic: vec![f64::NAN; 3000],
+                tested: vec![false; 3000],
+                valid: vec![false; 3000],
+                abrupt: vec![false; 3000],
+                drift_statistic: vec![f64::NAN; 3000],
+                drift: vec![false; 3000],
+                isolated: vec![-1; 3000],
+                fault_size: vec![f64::NAN; 3000],
+            };
+            // A Fortran-ordered view through the general path.
+            general.run_dynamic(b_z.t(), &mut b);
+            assert_eq!(a.abrupt, b.abrupt);
+            assert_eq!(a.drift, b.drift);
+            assert_eq!(a.isolated, b.isolated);
+            assert_eq!(a.valid, b.valid);
+            for (x, y) in a.drift_statistic.iter().zip(&b.drift_statistic) {
+                assert!((x.is_nan() && y.is_nan()) || (x - y).abs() < 1e-9);
+            }
+            for (x, y) in a.statistic.iter().zip(&b.statistic) {
+                assert!((x.is_nan() && y.is_nan()) || (x - y).abs() < 1e-9);
+            }
+            assert!(a.drift.iter().any(|&x| x) && a.abrupt.iter().any(|&x| x));
         }
     }
 

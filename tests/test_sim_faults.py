@@ -104,3 +104,44 @@ def test_simulate_fault_flag(tmp_path: Path) -> None:
     assert faults == [Fault.parse("a1:bias-jump:3:0.5").to_dict()]
     res = runner.invoke(app, ["simulate", "tumble", "-o", str(out), "--fault", "a7:stuck:1"])
     assert res.exit_code == 2 and "only 3" in res.output
+
+
+def test_command_line_flow_of_a_redundant_cluster(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    runner = CliRunner()
+    lines = [
+        "simulate tumble --layout dodecahedron --positions 24 -o cal.csv --pairs pairs.csv "
+        "--seed 1",
+        "calibrate pairs pairs.csv --kind accelerometer -o cal.json",
+        "simulate tumble --layout dodecahedron --imu-seed 1 --seed 2 --duration-s 5 -o rec.csv "
+        "--fault a4:bias-jump:12:0.3",
+        "monitor cal.json rec.csv -o faults.json",
+        "apply cal.json rec.csv -o out.csv --exclude-faulty faults.json",
+    ]
+    for line in lines:
+        res = runner.invoke(app, line.split())
+        assert res.exit_code == 0, f"{line}\n{res.output}"
+    assert Path("rec.csv").read_text().splitlines()[1].startswith("t,a1,a2,a3,a4,a5,a6,g1")
+    doc = json.loads(Path("faults.json").read_text())
+    block = doc["kinds"]["accelerometer"]
+    assert [s["sensor"] for s in block["faulty_sensors"]] == [4]
+    assert 12.0 <= block["first_alarm"]["t_s"] < 12.1
+    truth = json.loads(Path("rec.truth.json").read_text())
+    assert truth["faults"][0]["sensor"] == 4 and truth["csv_columns"].startswith("t,a1")
+    assert "compensating without sensors [4]" in res.output
+
+
+def test_simulate_layout_triads() -> None:
+    from imukit.sim.redundant import redundant_truth
+
+    tr = redundant_truth(geometry.triads(2), seed=3)
+    assert tr.accelerometer.n_sensors == 6 and tr.gyroscope.n_sensors == 6
+    # Misalignments of a few mrad, scale factors of about 1 %.
+    gains = np.linalg.norm(tr.accelerometer.model.cluster.M, axis=1)
+    assert np.all(np.abs(gains - 1) < 0.05)
+    cos = np.sum(tr.accelerometer.model.cluster.M / gains[:, None] * geometry.triads(2), axis=1)
+    assert np.all(np.arccos(np.clip(cos, -1, 1)) < 0.02)
+    res = CliRunner().invoke(app, ["simulate", "tumble", "--layout", "prism", "-o", "x.csv"])
+    assert res.exit_code == 2 and "unknown layout" in res.output

@@ -281,8 +281,10 @@ def _summary(log: FaultLog) -> str:
         if f["sensor"] is not None
         else "no sensor can be singled out (see why_not_isolable)"
     )
-    faulty = ", ".join(str(j) for j in sorted(log.per_sensor)) or "none isolated"
+    faulty = ", ".join(str(j) for j in log.faulty()) or "none confirmed"
+    others = sorted(set(log.per_sensor) - set(log.faulty()))
+    also = f" (also named now and then: {', '.join(map(str, others))})" if others else ""
     return (
         f"{head}: first alarm at {where} ({f['test']}): {who}; {log.alarms} alarm samples in "
-        f"{log.n_episodes} episodes; sensors named: {faulty}"
+        f"{log.n_episodes} episodes; faulty: {faulty}{also}"
     )

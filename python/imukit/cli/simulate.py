@@ -133,9 +133,45 @@ GyroSgOpt = Annotated[
 ]
 
 
-def _imu(
-    imu: Imu, imu_from: Path | None, units: Units | None, seed: int, gyro_g_sensitivity: float
+LayoutOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--layout",
+        help="A redundant cluster of accelerometers and of gyroscopes: cone[:N], dodecahedron "
+        "or triads[:K] (CSV columns t,a1..aN,g1..gN). Default: one orthogonal triad.",
+    ),
+]
+
+
+def _redundant(
+    layout: str, imu: Imu, imu_from: Path | None, units: Units | None, seed: int, sg: float
 ) -> sim.ImuTruth:
+    from imukit.models import geometry
+    from imukit.sim.redundant import ideal_redundant, redundant_truth
+
+    if imu_from is not None or sg:
+        fail("--layout builds its own truth: drop --imu-from / --gyro-g-sensitivity")
+    try:
+        axes = geometry.by_name(layout)
+    except ValueError as exc:
+        fail(f"--layout: {exc}")
+    if imu is Imu.ideal:
+        if units is Units.counts:
+            fail("--units counts needs a sensor with a nominal LSB size: use --imu mems")
+        return ideal_redundant(axes)
+    return redundant_truth(axes, seed, units=(units or Units.si).value)
+
+
+def _imu(
+    imu: Imu,
+    imu_from: Path | None,
+    units: Units | None,
+    seed: int,
+    gyro_g_sensitivity: float,
+    layout: str | None = None,
+) -> sim.ImuTruth:
+    if layout is not None and layout.strip().lower() != "orthogonal":
+        return _redundant(layout, imu, imu_from, units, seed, gyro_g_sensitivity)
     if gyro_g_sensitivity and (imu_from is not None or imu is Imu.ideal):
         fail("--gyro-g-sensitivity goes with --imu mems (a truth file states its own S_g)")
     if imu_from is not None:
@@ -283,6 +319,7 @@ def handheld(
     imu_from: ImuTruthOpt = None,
     gyro_g_sensitivity: GyroSgOpt = 0.0,
     fault: FaultOpt = None,
+    layout: LayoutOpt = None,
     poses: Annotated[
         int, typer.Option("--poses", min=1, help="Rest poses after the initial rest.")
     ] = 12,
@@ -303,7 +340,9 @@ def handheld(
     """Hand-held session: initial rest, then rests in many poses joined by smooth rotations."""
     _check(output, truth, None, imu_from, rate_hz, initial_rest_s + poses * (rest_s + rotation_s))
     lat, h = _site(latitude, latitude_deg, height, height_m)
-    t = _imu(imu, imu_from, units, seed if imu_seed is None else imu_seed, gyro_g_sensitivity)
+    t = _imu(
+        imu, imu_from, units, seed if imu_seed is None else imu_seed, gyro_g_sensitivity, layout
+    )
     try:
         run = sim.handheld(
             t,
@@ -333,6 +372,7 @@ def tumble(
     imu_from: ImuTruthOpt = None,
     gyro_g_sensitivity: GyroSgOpt = 0.0,
     fault: FaultOpt = None,
+    layout: LayoutOpt = None,
     positions: Annotated[
         int,
         typer.Option(
@@ -356,7 +396,9 @@ def tumble(
     """Static multi-position tumble test at known orientations."""
     _check(output, truth, pairs, imu_from, rate_hz, positions * duration_s)
     lat, h = _site(latitude, latitude_deg, height, height_m)
-    t = _imu(imu, imu_from, units, seed if imu_seed is None else imu_seed, gyro_g_sensitivity)
+    t = _imu(
+        imu, imu_from, units, seed if imu_seed is None else imu_seed, gyro_g_sensitivity, layout
+    )
     try:
         run = sim.tumble(
             t,
@@ -414,6 +456,7 @@ def rate_table(
     imu_from: ImuTruthOpt = None,
     gyro_g_sensitivity: GyroSgOpt = 0.0,
     fault: FaultOpt = None,
+    layout: LayoutOpt = None,
     rates_deg_s: Annotated[
         str,
         typer.Option(
@@ -442,7 +485,9 @@ def rate_table(
     ax = _parse_axes(axes)
     _check(output, truth, pairs, imu_from, rate_hz, len(rates) * len(ax) * duration_s)
     lat, h = _site(latitude, latitude_deg, height, height_m)
-    t = _imu(imu, imu_from, units, seed if imu_seed is None else imu_seed, gyro_g_sensitivity)
+    t = _imu(
+        imu, imu_from, units, seed if imu_seed is None else imu_seed, gyro_g_sensitivity, layout
+    )
     try:
         run = sim.rate_table(
             t,

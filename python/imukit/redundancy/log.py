@@ -22,6 +22,10 @@ FAULTS_FORMAT = "imukit.faults"
 FAULTS_VERSION = 1
 MAX_EPISODES = 1000
 """At most this many alarm episodes are listed per kind (all are counted)."""
+CONFIRM_ALARMS = 3
+CONFIRM_SHARE = 0.1
+"""A sensor is listed as faulty when named at >= CONFIRM_ALARMS alarms and at
+>= CONFIRM_SHARE of all alarms that named a sensor (others go to ``also_named``)."""
 TIMELINE_POINTS = 1 << 16
 """The time line keeps at most twice this many points (pairs merge by their maximum)."""
 
@@ -142,11 +146,16 @@ class FaultLog:
         if self._open is not None:
             self._close()
 
+    def faulty(self) -> list[int]:
+        """The sensors found faulty (named repeatedly and often; see ``CONFIRM_*``)."""
+        total = sum(rec[2] for rec in self.per_sensor.values())
+        return sorted(j for j, rec in self.per_sensor.items() if _confirmed(rec[2], total))
+
     def to_dict(self) -> dict[str, Any]:
         """The faults-file block of this kind."""
         m = self.monitor
         mdb = m.minimum_detectable_bias(1e-3)
-        faulty = [
+        named = [
             {
                 "sensor": j,
                 "first_sample": rec[0],
@@ -156,6 +165,11 @@ class FaultLog:
             }
             for j, rec in sorted(self.per_sensor.items(), key=lambda kv: kv[1][0])
         ]
+        # A weak fault is now and then pinned on a neighbour by the noise: a
+        # sensor counts as faulty when named repeatedly and often.
+        confirmed = self.faulty()
+        faulty = [x for x in named if x["sensor"] in confirmed]
+        once = [x for x in named if x["sensor"] not in confirmed]
         return {
             "n_sensors": m.n_sensors,
             "output_unit": self.unit,
@@ -171,6 +185,9 @@ class FaultLog:
             "expected_false_alarm_samples": self.samples * m.false_alarm * 2,
             "first_alarm": self.first,
             "faulty_sensors": faulty,
+            "faulty_rule": f"named at >= {CONFIRM_ALARMS} alarms and >= "
+            f"{CONFIRM_SHARE:.0%} of the alarms that named a sensor",
+            "also_named": once,
             "episodes": [e.to_dict() for e in self.episodes],
             "n_episodes": self.n_episodes,
             "minimum_detectable_bias": [_num(x) for x in mdb],
@@ -188,6 +205,10 @@ class FaultLog:
             cat(self._line_drift),
             cat(self._line_sensor),
         )
+
+
+def _confirmed(alarms: int, total: int) -> bool:
+    return alarms >= CONFIRM_ALARMS and alarms >= CONFIRM_SHARE * total
 
 
 def _num(x: float) -> float | None:

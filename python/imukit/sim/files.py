@@ -66,19 +66,14 @@ def _output_columns(st: SensorTruth, y: FloatArray) -> list[list[Any]]:
 
 
 def _csv_writer(sim: Simulation) -> Callable[[IO[str]], None]:
-    if sim.accel.shape[1] != 3 or sim.gyro.shape[1] != 3:
-        raise ValueError(
-            "the CSV t,ax,ay,az,gx,gy,gz holds 3 accelerometers and 3 gyroscopes; this "
-            f"simulation has {sim.accel.shape[1]} and {sim.gyro.shape[1]} (write the arrays "
-            "yourself for redundant clusters)"
-        )
+    names = sim.csv_columns()
     columns: list[list[Any]] = [sim.t.tolist()]
     for st, y in ((sim.truth.accelerometer, sim.accel), (sim.truth.gyroscope, sim.gyro)):
         columns += _output_columns(st, y)
     header = _units_line(sim.truth.accelerometer.unit, sim.truth.gyroscope.unit)
 
     def write(f: IO[str]) -> None:
-        f.write(header + "\n" + ",".join(CSV_COLUMNS) + "\n")
+        f.write(header + "\n" + ",".join(names) + "\n")
         # repr is the shortest string that reads back as the same float64
         f.writelines(",".join(map(repr, row)) + "\n" for row in zip(*columns, strict=True))
 

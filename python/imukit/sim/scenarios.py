@@ -143,6 +143,13 @@ class Simulation:
         """The scenario's known inputs, JSON-ready (overridden per scenario)."""
         return {}
 
+    def csv_columns(self) -> tuple[str, ...]:
+        """The CSV header: t,ax,ay,az,gx,gy,gz, or t,a1..aN,g1..gN for a redundant cluster."""
+        na, ng = self.accel.shape[1], self.gyro.shape[1]
+        if na == 3 and ng == 3:
+            return ("t", "ax", "ay", "az", "gx", "gy", "gz")
+        return ("t", *(f"a{i + 1}" for i in range(na)), *(f"g{i + 1}" for i in range(ng)))
+
     def truth_dict(self) -> dict[str, Any]:
         """Everything a truth JSON holds: format, scenario, site, IMU truth, known inputs."""
         return {
@@ -152,7 +159,7 @@ class Simulation:
             "seed": self.seed,
             "rate_hz": self.rate_hz,
             "n_samples": int(self.t.shape[0]),
-            "csv_columns": "t,ax,ay,az,gx,gy,gz",
+            "csv_columns": ",".join(self.csv_columns()),
             "units": {
                 "t": "s",
                 "accel": self.truth.accelerometer.unit,

@@ -412,8 +412,14 @@ def test_failed_write_leaves_no_file(tmp_path) -> None:
         ),
         6,
     )
-    with pytest.raises(ValueError, match="3 accelerometers"):
-        sim.write_outputs(tmp_path / "a.csv", tmp_path / "a.json", bad)
+    # A redundant cluster writes its columns as a1..aN (issue 13); a truth that
+    # JSON cannot hold (a NaN rate) fails before either file is replaced.
+    sim.write_outputs(tmp_path / "ok.csv", tmp_path / "ok.json", bad)
+    assert (tmp_path / "ok.csv").read_text().splitlines()[1] == "t,a1,a2,a3,a4,g1,g2,g3"
+    for p in list(tmp_path.iterdir()):
+        p.unlink()
+    with pytest.raises(ValueError, match="JSON"):
+        sim.write_outputs(tmp_path / "a.csv", tmp_path / "a.json", replace(bad, rate_hz=math.nan))
     assert list(tmp_path.iterdir()) == []
 
 

@@ -149,7 +149,8 @@ def _speed_rows() -> list[dict[str, object]]:
     z = _healthy(K, rng)
     t_core = best_of(lambda: mon.run(z), 3)
     t_numpy = best_of(lambda: _numpy_monitor(mon, z), 3)
-    # CPU time too: on a shared machine the wall time also counts other jobs.
+    # CPU time too (of every thread of the process, so numpy's BLAS threads
+    # count): on a shared machine the wall time also counts other jobs.
     cpu_core = _cpu_best_of(lambda: mon.run(z))
     cpu_numpy = _cpu_best_of(lambda: _numpy_monitor(mon, z))
     return [
@@ -162,7 +163,7 @@ def _speed_rows() -> list[dict[str, object]]:
             "target": "imukit >= 1e7 samples/s",
         },
         {
-            "figure": "the same, CPU time of the calling thread",
+            "figure": "the same, CPU time of the process",
             "imukit": K / cpu_core,
             "reference": K / cpu_numpy,
             "ratio": cpu_core / cpu_numpy,
@@ -175,9 +176,9 @@ def _speed_rows() -> list[dict[str, object]]:
 def _cpu_best_of(fn: Callable[[], object], repeat: int = 3) -> float:
     best = float("inf")
     for _ in range(repeat):
-        start = time.thread_time()
+        start = time.process_time()
         fn()
-        best = min(best, time.thread_time() - start)
+        best = min(best, time.process_time() - start)
     return best
 
 

@@ -273,3 +273,45 @@ def test_lever_arms_on_a_rotating_board() -> None:
     assert rotation_note(0.1, mon.minimum_detectable_bias(), gain=1.0) == ""
     with pytest.raises(ValueError, match="lever_arms="):
         blind.run(z, omega=omega)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    matrices(),
+    st.integers(1, 6),
+    st.lists(st.integers(1, 399), min_size=1, max_size=6),
+    st.integers(0, 2**32 - 1),
+)
+def test_any_cut_of_a_stream_gives_the_same_verdicts(
+    m: np.ndarray, window: int, cuts: list[int], seed: int
+) -> None:
+    assume(m.shape[0] >= 4)
+    rng = np.random.default_rng(seed)
+    cluster = ClusterModel(m)
+    z = cluster.output(rng.normal(size=(400, 3))) + 0.1 * rng.normal(size=(400, m.shape[0]))
+    z[rng.integers(0, 400, 3)] = np.nan
+    z[200:, 0] += np.linspace(0.0, 3.0, 200)
+    mon = ParityMonitor(cluster, sigma=0.1, false_alarm=1e-3, window=window)
+    whole = mon.run(z)
+    parts = [mon.update(c) for c in np.split(z, sorted(set(cuts)))]
+    np.testing.assert_array_equal(np.concatenate([p.alarm for p in parts]), whole.alarm)
+    np.testing.assert_array_equal(np.concatenate([p.isolated for p in parts]), whole.isolated)
+    np.testing.assert_array_equal(np.concatenate([p.valid for p in parts]), whole.valid)
+
+
+@settings(max_examples=60, deadline=None)
+@given(matrices(), st.integers(0, 2**32 - 1))
+def test_without_is_the_pseudo_inverse_of_the_remaining_rows(m: np.ndarray, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    n = m.shape[0]
+    drop = sorted(rng.choice(n, rng.integers(1, n - 2), replace=False).tolist())
+    keep = [j for j in range(n) if j not in drop]
+    s = np.linalg.svd(m[keep], compute_uv=False)
+    assume(s[-1] > 0.05 * s[0])
+    mon = ParityMonitor(ClusterModel(m), sigma=1.0)
+    reduced = mon.without(drop)
+    direct = ClusterModel(m[keep])
+    np.testing.assert_allclose(reduced.pinv, direct.pinv, atol=1e-12)
+    # And an independent reference: numpy's SVD pseudo-inverse, to its rounding.
+    scale = 1e-13 * (s[0] / s[-1]) / s[-1]
+    np.testing.assert_allclose(reduced.pinv, np.linalg.pinv(m[keep]), atol=scale)

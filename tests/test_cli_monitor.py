@@ -202,3 +202,31 @@ def test_monitor_lever_arms(tmp_path: Path) -> None:
         app, ["monitor", str(cal), str(rec), "-o", str(out), "--lever-arms", str(arms)]
     )
     assert res.exit_code == 2 and "1 positions" in res.output
+
+
+def test_fault_log_bounds_its_time_line() -> None:
+    from imukit.redundancy import ParityMonitor
+    from imukit.redundancy.log import TIMELINE_POINTS, FaultLog
+
+    rng = np.random.default_rng(5)
+    # 1e-9 per test over 6e5 samples: a false alarm has odds of about 1e-3.
+    mon = ParityMonitor(CLUSTER, sigma=SIGMA, false_alarm=1e-9)
+    log = FaultLog("accelerometer", mon, "m/s^2")
+    k, chunk = 600_000, 50_000
+    biggest = 0.0
+    for start in range(0, k, chunk):
+        z = SIGMA * rng.normal(size=(chunk, 6)) + CLUSTER.b
+        if start == 300_000:
+            z[123, 2] += 0.8  # one clear abrupt fault
+        r = mon.update(z)
+        biggest = max(biggest, float(np.nanmax(r.statistic)))
+        log.feed(r, np.arange(start, start + chunk) / RATE)
+    log.finish()
+    t, stat, _, sensor = log.timeline()
+    assert t.size <= 2 * TIMELINE_POINTS and t.size == stat.size == sensor.size
+    assert np.all(np.diff(t) > 0)
+    # Decimation keeps the maximum of each bin: the fault is still on the plot.
+    assert float(np.nanmax(stat)) == biggest
+    assert 2 in sensor.tolist()
+    d = log.to_dict()
+    assert d["first_alarm"]["sample"] == 300_123 and d["first_alarm"]["sensor"] == 2

@@ -129,8 +129,9 @@ class ParityMonitor:
     sigma
         (N,) or one number: per-sensor noise std of one sample, output units.
     false_alarm
-        Probability of a false alarm per test (per sample for the drift
-        detector), in (0, 0.5).
+        Probability of a false alarm per test, in (0, 0.5), for each of the two
+        detectors: the chi-square per test, the CUSUM bank per sample (the
+        result's ``alarm`` is either, so at most twice that per sample).
     window
         Samples per chi-square test (1: every sample on its own).
     drift_bias

@@ -5,6 +5,7 @@ the parity monitor."""
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -78,3 +79,26 @@ def test_board_field_calibration_and_monitor() -> None:
 def test_board_refuses_a_single_imu() -> None:
     with pytest.raises(ValueError, match="at least 2 IMUs"):
         calibrate_board(np.arange(10.0), np.zeros((10, 3)))
+
+
+def test_calibrate_board_command(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from imukit.calibration_file import load_calibration
+    from imukit.cli import app
+
+    runner = CliRunner()
+    rec, cal = tmp_path / "b.csv", tmp_path / "board.json"
+    res = runner.invoke(
+        app, ["simulate", "handheld", "--layout", "triads:2", "--poses", "20", "-o", str(rec)]
+    )
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(app, ["calibrate", "board", str(rec), "-o", str(cal)])
+    assert res.exit_code == 0, res.output
+    assert "IMU 1: turned" in res.output
+    loaded = load_calibration(cal)
+    assert loaded["accelerometer"].n_sensors == 6 and loaded["gyroscope"].n_sensors == 6
+    single = tmp_path / "one.csv"
+    assert runner.invoke(app, ["simulate", "handheld", "-o", str(single)]).exit_code == 0
+    res = runner.invoke(app, ["calibrate", "board", str(single), "-o", str(cal)])
+    assert res.exit_code == 2 and "at least 2 IMUs" in res.output

@@ -65,7 +65,7 @@ def rotation_note(max_rate: float, mdb: FloatArray, gain: float, spacing_m: floa
     return (
         f"the board rotates at up to {max_rate:.3g} rad/s: accelerometers {spacing_m * 100:g} cm "
         f"apart then differ by omega^2 r = {centripetal:.3g} (output units), "
-        f"{centripetal / floor:.2g} x the minimum detectable bias; without their lever arms "
-        "(--lever-arms) rotation alone raises alarms and the accelerometer test is unusable "
-        "while it turns"
+        f"{centripetal / floor:.2g} x the minimum detectable bias, so without their lever arms "
+        "rotation alone can raise alarms and the accelerometer test is unusable while it turns: "
+        "give --lever-arms (zeros for co-located sensors)"
     )

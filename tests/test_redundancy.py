@@ -315,3 +315,23 @@ def test_without_is_the_pseudo_inverse_of_the_remaining_rows(m: np.ndarray, seed
     # And an independent reference: numpy's SVD pseudo-inverse, to its rounding.
     scale = 1e-13 * (s[0] / s[-1]) / s[-1]
     np.testing.assert_allclose(reduced.pinv, np.linalg.pinv(m[keep]), atol=scale)
+
+
+def test_fitted_sensor_terms_are_undone_before_the_parity() -> None:
+    from imukit import CompositeModel, SensorModel
+
+    rng = np.random.default_rng(10)
+    sensors = [SensorModel(k2=k) for k in (2e-3, -1e-3, 1.5e-3, 0.0, 1e-3, -2e-3)]
+    truth = CompositeModel(DODECA, sensors)
+    z_in = rng.normal(size=(3000, 3)) * 9.8
+    noise = 0.005
+    z_out = truth.output(z_in) + noise * rng.normal(size=(3000, 6))
+    cal = least_squares(z_in, z_out, sigma=noise, sensor_terms=["k2"])
+    fresh_in = rng.normal(size=(100_000, 3)) * 9.8
+    fresh = truth.output(fresh_in) + noise * rng.normal(size=(100_000, 6))
+    linear_only = ParityMonitor(cal.cluster, sigma=noise, false_alarm=1e-3)
+    assert linear_only.run(fresh).abrupt.mean() > 0.1  # the nonlinearity looks like faults
+    mon = ParityMonitor(cal, false_alarm=1e-3)
+    # 1e5 tests at 1e-3: 100 expected (std 10); the calibration's own error
+    # (in the covariance) may bring the rate a little below the design.
+    assert 0.6e-3 < mon.run(fresh).abrupt.mean() < 1.4e-3

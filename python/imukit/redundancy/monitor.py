@@ -26,6 +26,7 @@ from imukit import _core
 from imukit._arrays import BoolArray, FloatArray, as_float_array, as_rows, finite_scalar
 from imukit.calibrate.result import Calibration
 from imukit.models.cluster import ClusterModel
+from imukit.models.sensor import SensorModel
 from imukit.redundancy import design
 from imukit.redundancy.design import Isolability
 from imukit.redundancy.lever_arms import as_lever_arms, lever_arm_term
@@ -205,6 +206,16 @@ class ParityMonitor:
         self.cusum_reference, self.cusum_threshold = design.cusum_design(
             self.whitening, bias, self.false_alarm, self.isolability.detectable
         )
+        # Fitted sensor-level terms (nonlinearity, asymmetry, dead zone) are
+        # undone first, so that the parity sees each sensor's linear response.
+        self._sensors: tuple[SensorModel, ...] | None = None
+        if calibration is not None and calibration.sensor_terms is not None:
+            terms = calibration.sensor_terms
+            if any(t.fitted and set(t.fitted) - {"quantum"} for t in terms):
+                self._sensors = tuple(
+                    m.with_bias(m.bias + float(b))
+                    for m, b in zip((t.sensor_model() for t in terms), cluster.b, strict=True)
+                )
         self.lever_arms: FloatArray | None = (
             None if lever_arms is None else _frozen(as_lever_arms(lever_arms, n))
         )
@@ -237,10 +248,11 @@ class ParityMonitor:
     def parity(self, z_out: Any) -> FloatArray:
         """Parity residuals ``p = V (z_out - b)``, (K, N - 3), output units.
 
-        ``z_out`` (K, N) sensor outputs, any layout or float dtype. V has
+        ``z_out`` (K, N) sensor outputs, any layout or float dtype (a
+        calibration's fitted sensor-level terms are undone first). V has
         orthonormal rows, so ``|p|`` is the part of the outputs no input explains.
         """
-        z = self._rows(z_out)
+        z = self._corrected(z_out, None, None)
         return _core.affine_rows(z, np.ascontiguousarray(self.V), -(self.V @ self.cluster.b))
 
     def run(self, z_out: Any, *, omega: Any = None, alpha: Any = None) -> MonitorResult:
@@ -269,6 +281,11 @@ class ParityMonitor:
 
     def _corrected(self, z_out: Any, omega: Any, alpha: Any) -> FloatArray:
         z = self._rows(z_out)
+        if self._sensors is not None:
+            # Each sensor's inverse gives its linear response M z_in; the cluster
+            # bias is put back for the core, which takes it off again.
+            b = self.cluster.b
+            z = np.column_stack([s.input(z[:, i]) + b[i] for i, s in enumerate(self._sensors)])
         if omega is None:
             if alpha is not None:
                 raise ValueError("alpha goes with omega (the lever-arm term needs both)")

@@ -24,7 +24,7 @@ from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail
 from imukit.io.csv import read_plan
 
 
-def _fdi(layout: str | None, sigma: float, false_alarm: float, missed: float) -> None:
+def _fdi(layout: str | None, sigma: float, false_alarm: float, missed: float, window: int) -> None:
     from imukit.models import geometry
     from imukit.redundancy.fdi_report import fdi_lines
 
@@ -36,6 +36,7 @@ def _fdi(layout: str | None, sigma: float, false_alarm: float, missed: float) ->
             sigma=sigma,
             false_alarm=false_alarm,
             missed_detection=missed,
+            window=window,
         )
     except ValueError as exc:
         fail(f"--fdi: {exc}", EXIT_DATA if "no parity" in str(exc) else EXIT_USAGE)
@@ -111,6 +112,9 @@ def plan(
     missed_detection: Annotated[
         float, typer.Option("--missed-detection", help="With --fdi: missed-detection probability.")
     ] = 1e-3,
+    window: Annotated[
+        int, typer.Option("--window", min=1, help="With --fdi: samples per chi-square test.")
+    ] = 1,
 ) -> None:
     """Print the predicted std of every parameter of a calibration plan (and, with
     --fdi, what the sensor layout can detect and isolate).
@@ -132,7 +136,7 @@ def plan(
         except ValueError as exc:
             fail(str(exc), EXIT_USAGE)
     if fdi:
-        _fdi(layout, sigma, false_alarm, missed_detection)
+        _fdi(layout, sigma, false_alarm, missed_detection, window)
         if chosen == 0:
             return
     if chosen != 1:

@@ -35,7 +35,10 @@ __all__ = [
     "KalmanHistory",
     "KalmanOptions",
     "KalmanStats",
+    "MonitorChunk",
+    "MonitorDesign",
     "MonteCarloBlock",
+    "ParityMonitorCore",
     "PseudoInverse",
     "SensorMap",
     "StaticDetection",
@@ -45,11 +48,14 @@ __all__ = [
     "affine_rows",
     "allan_variance",
     "cluster_pinv",
+    "cusum_arl0",
+    "cusum_threshold",
     "field_estimate_gyroscope",
     "field_fit_accelerometer",
     "field_gyro_rest_fit",
     "gauss_markov",
     "modified_recursion",
+    "parity_basis",
     "rotations_over",
     "second_difference_squares",
     "second_difference_sums",
@@ -468,12 +474,14 @@ class StaticDetection:
 def static_intervals(
     t: _F, accel: _F, gyro: _F | None, valid: _B, options: StaticOptions
 ) -> StaticDetection: ...
-# Redundancy (crates/imukit-py/src/redundancy.rs) ------------------------------
+
+# redundancy.rs: the parity monitor of a redundant cluster ------------------------------
 
 def parity_basis(m: _F) -> _F: ...
 def cusum_threshold(k: float, arl0: float) -> float: ...
 def cusum_arl0(k: float, h: float) -> float: ...
 
+@final
 class MonitorChunk:
     @property
     def statistic(self) -> _F: ...
@@ -494,9 +502,11 @@ class MonitorChunk:
     @property
     def start(self) -> int: ...
 
-class ParityMonitorCore:
-    def __init__(
-        self,
+@final
+class MonitorDesign:
+    def __new__(
+        cls,
+        *,
         a: _F,
         c: _F,
         window: int,
@@ -504,7 +514,15 @@ class ParityMonitorCore:
         isolable: list[bool],
         cusum_k: list[float],
         cusum_h: list[float],
-    ) -> None: ...
+    ) -> Self: ...
+    @property
+    def window(self) -> int: ...
+    @property
+    def threshold(self) -> float: ...
+
+@final
+class ParityMonitorCore:
+    def __new__(cls, design: MonitorDesign) -> Self: ...
     def update(self, chunk: _F) -> MonitorChunk: ...
     def reset(self) -> None: ...
     @property

@@ -71,16 +71,17 @@ impl MonitorChunk {
     }
 }
 
-/// The streaming parity monitor; state survives between `update` calls.
-#[pyclass(module = "imukit._core", name = "ParityMonitorCore")]
-pub struct PyParityMonitor {
-    inner: ParityMonitor,
+/// The fixed part of a monitor (see `MonitorDesign` in the core): the
+/// whitening map, the chi-square threshold, isolability, the CUSUM bank.
+#[pyclass(module = "imukit._core", name = "MonitorDesign", frozen)]
+pub struct PyMonitorDesign {
+    inner: MonitorDesign,
 }
 
 #[pymethods]
-impl PyParityMonitor {
+impl PyMonitorDesign {
     #[new]
-    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (*, a, c, window, threshold, isolable, cusum_k, cusum_h))]
     fn new(
         a: PyReadonlyArray2<'_, f64>,
         c: PyReadonlyArray1<'_, f64>,
@@ -90,7 +91,7 @@ impl PyParityMonitor {
         cusum_k: Vec<f64>,
         cusum_h: Vec<f64>,
     ) -> PyResult<Self> {
-        let design = MonitorDesign {
+        let inner = MonitorDesign {
             a: a.as_array().to_owned(),
             c: c.as_array().to_owned(),
             window,
@@ -99,8 +100,36 @@ impl PyParityMonitor {
             cusum_k,
             cusum_h,
         };
+        // Refuse a bad design here, where its arguments are named.
+        ParityMonitor::new(inner.clone()).map_err(value_error)?;
+        Ok(Self { inner })
+    }
+
+    /// Samples per chi-square test.
+    #[getter]
+    fn window(&self) -> usize {
+        self.inner.window
+    }
+
+    /// Chi-square threshold.
+    #[getter]
+    fn threshold(&self) -> f64 {
+        self.inner.threshold
+    }
+}
+
+/// The streaming parity monitor; state survives between `update` calls.
+#[pyclass(module = "imukit._core", name = "ParityMonitorCore")]
+pub struct PyParityMonitor {
+    inner: ParityMonitor,
+}
+
+#[pymethods]
+impl PyParityMonitor {
+    #[new]
+    fn new(design: &Bound<'_, PyMonitorDesign>) -> PyResult<Self> {
         Ok(Self {
-            inner: ParityMonitor::new(design).map_err(value_error)?,
+            inner: ParityMonitor::new(design.get().inner.clone()).map_err(value_error)?,
         })
     }
 
@@ -134,6 +163,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(cusum_threshold, m)?)?;
     m.add_function(wrap_pyfunction!(cusum_arl0, m)?)?;
     m.add_class::<MonitorChunk>()?;
+    m.add_class::<PyMonitorDesign>()?;
     m.add_class::<PyParityMonitor>()?;
     Ok(())
 }

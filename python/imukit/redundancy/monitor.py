@@ -219,6 +219,15 @@ class ParityMonitor:
         self.lever_arms: FloatArray | None = (
             None if lever_arms is None else _frozen(as_lever_arms(lever_arms, n))
         )
+        self._design = _core.MonitorDesign(
+            a=np.ascontiguousarray(self.whitening),
+            c=np.ascontiguousarray(self._offset),
+            window=self.window,
+            threshold=self.threshold,
+            isolable=[bool(x) for x in self.isolability.isolable],
+            cusum_k=[float(x) for x in self.cusum_reference],
+            cusum_h=[float(x) for x in self.cusum_threshold],
+        )
         self._stream = self._new_core()
 
     def __repr__(self) -> str:
@@ -233,15 +242,7 @@ class ParityMonitor:
         return self.cluster.n_sensors
 
     def _new_core(self) -> _core.ParityMonitorCore:
-        return _core.ParityMonitorCore(
-            np.ascontiguousarray(self.whitening),
-            np.ascontiguousarray(self._offset),
-            self.window,
-            self.threshold,
-            [bool(x) for x in self.isolability.isolable],
-            [float(x) for x in self.cusum_reference],
-            [float(x) for x in self.cusum_threshold],
-        )
+        return _core.ParityMonitorCore(self._design)
 
     # Residuals and tests ------------------------------------------------------
 

@@ -49,7 +49,7 @@ def test_board_field_calibration_and_monitor() -> None:
     assert np.all(board.rotation_residual_rad < 1e-3)
     # M equals the truth up to one rotation of the body frame, within the
     # per-IMU standard uncertainty of M (5 sigma over 27 entries).
-    std_m = max(float(np.max(f.accelerometer.calibration.std_M)) for f in board.per_imu)
+    std_m = max(float(np.max(f.accelerometer.std_M)) for f in board.per_imu)
     for got, want in (
         (board.accelerometer.M, truth.accelerometer.model.cluster.M),
         (board.gyroscope.M if board.gyroscope else None, truth.gyroscope.model.cluster.M),
@@ -57,7 +57,7 @@ def test_board_field_calibration_and_monitor() -> None:
         assert got is not None
         u, _, vt = np.linalg.svd(got.T @ want)
         np.testing.assert_allclose(got @ (u @ vt), want, atol=5 * std_m * 2)
-    std_b = max(float(np.max(f.accelerometer.calibration.std_b)) for f in board.per_imu)
+    std_b = max(float(np.max(f.accelerometer.std_b)) for f in board.per_imu)
     np.testing.assert_allclose(
         board.accelerometer.b, truth.accelerometer.model.cluster.b, atol=5 * std_b
     )

@@ -20,7 +20,7 @@ import typer
 from imukit.cli.apply import Kind, ProgressBar, parse_format
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail, read_calibration
 from imukit.io import iter_chunks
-from imukit.io.apply import CalibrationMismatchError, _raw_in_cal_units, _to_si, plan
+from imukit.io.apply import CalibrationMismatchError, _raw_in_cal_units, plan
 from imukit.io.csv import DEFAULT_CHUNK_ROWS
 from imukit.io.errors import ReadError
 from imukit.io.recording import KIND_FIELD, Recording
@@ -241,8 +241,12 @@ def _rates_of(cal: ImuCalibration) -> Callable[[Recording], np.ndarray | None]:
         unit = rec.units.get("gyro", "?")
         if "gyroscope" in cal.kinds and cal["gyroscope"].n_sensors == g.shape[1]:
             c = cal["gyroscope"]
-            w = _to_si(c, c.compensate(_raw_in_cal_units(c, g, unit)))
-            return np.asarray(w)
+            force = rec.accel if rec.units.get("accel") == "m/s^2" else None
+            try:
+                out = cal.compensate(None, _raw_in_cal_units(c, g, unit), specific_force=force)
+            except ValueError:
+                return None  # e.g. S_g without specific force: no rates for the lever arms
+            return None if out.gyroscope is None else np.asarray(out.gyroscope)
         return g if g.shape[1] == 3 and unit == "rad/s" else None
 
     return rates

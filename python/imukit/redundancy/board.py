@@ -51,7 +51,7 @@ class BoardCalibration:
         return ImuCalibration(
             accelerometer=self.accelerometer,
             gyroscope=self.gyroscope,
-            gyro_g_sensitivity=self.gyro_g_sensitivity,
+            g_sensitivity=self.gyro_g_sensitivity,
             body_frame={
                 "convention": "IMU 0's accelerometer frame (x along its x axis, y in the plane "
                 "of its x and y axes); every other IMU's rotation to it estimated from the rests",
@@ -104,7 +104,7 @@ def calibrate_board(t: Any, accel: Any, gyro: Any = None, **field_options: Any) 
     dirs = []
     for i, fit in enumerate(fits):
         means = rest_summary(acc[:, 3 * i : 3 * i + 3], first.statics).means
-        z = fit.accelerometer.calibration.cluster.compensate(means)
+        z = fit.accelerometer.cluster.compensate(means)
         dirs.append(z / np.linalg.norm(z, axis=1, keepdims=True))
     rotations = np.array([kabsch(dirs[0], d) for d in dirs])
     residual = np.array(
@@ -113,14 +113,13 @@ def calibrate_board(t: Any, accel: Any, gyro: Any = None, **field_options: Any) 
             for d, r in zip(dirs, rotations, strict=True)
         ]
     )
-    accel_cal = _stack([f.accelerometer.calibration for f in fits], rotations)
+    accel_cal = _stack([f.accelerometer for f in fits], rotations)
     gyro_cal = None
     sg = None
     if gyr is not None:
-        gfits = [f.gyroscope for f in fits]
-        assert all(g is not None for g in gfits)
-        gyro_cal = _stack([g.calibration for g in gfits if g is not None], rotations)
-        sgs = [g.g_sensitivity for g in gfits if g is not None]
+        gcals = [f.gyroscope for f in fits]
+        gyro_cal = _stack([g for g in gcals if g is not None], rotations)
+        sgs = [f.g_sensitivity for f in fits]
         if all(s is not None for s in sgs):
             parts = [s.S @ r for s, r in zip(sgs, rotations, strict=True) if s is not None]
             ref = sgs[0]

@@ -86,11 +86,11 @@ def without_sensors(cal: ImuCalibration, drop: Mapping[str, Iterable[int]]) -> I
                 f"excluding {kind} sensors {idx} leaves a blind direction: {exc}"
             ) from None
         changes[kind] = _reduce(c, keep)
-        if kind == "gyroscope" and cal.gyro_g_sensitivity is not None:
-            g = cal.gyro_g_sensitivity
+        if kind == "gyroscope" and cal.g_sensitivity is not None:
+            g = cal.g_sensitivity
             cov = g.covariance
             rows = np.concatenate([np.arange(3 * j, 3 * j + 3) for j in keep])
-            changes["gyro_g_sensitivity"] = dataclasses.replace(
+            changes["g_sensitivity"] = dataclasses.replace(
                 g, S=g.S[keep], covariance=None if cov is None else cov[np.ix_(rows, rows)]
             )
     return dataclasses.replace(cal, **changes)  # type: ignore[arg-type]

@@ -127,6 +127,9 @@ def plan(
     positive("--magnitude", magnitude)
     finite("--latitude", latitude, "deg")
     finite("--height", height, "m")
+    for flag, p in (("--false-alarm", false_alarm), ("--missed-detection", missed_detection)):
+        if not 0.0 < p < 0.5:  # NaN fails this too
+            fail(f"{flag} must be a probability in (0, 0.5); got {p}", EXIT_USAGE)
     chosen = sum(x is not None for x in (plan_csv, positions, d_optimal))
     if layout is not None:
         from imukit.models import geometry

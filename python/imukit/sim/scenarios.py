@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -136,10 +136,19 @@ class Simulation:
     gyro: FloatArray
     true_accel: FloatArray
     true_gyro: FloatArray
+    # Injected sensor faults (imukit.sim.faults), JSON-ready, recorded in the truth.
+    faults: tuple[dict[str, Any], ...] = field(default=(), kw_only=True)
 
     def known(self) -> dict[str, Any]:
         """The scenario's known inputs, JSON-ready (overridden per scenario)."""
         return {}
+
+    def csv_columns(self) -> tuple[str, ...]:
+        """The CSV header: t,ax,ay,az,gx,gy,gz, or t,a1..aN,g1..gN for a redundant cluster."""
+        na, ng = self.accel.shape[1], self.gyro.shape[1]
+        if na == 3 and ng == 3:
+            return ("t", "ax", "ay", "az", "gx", "gy", "gz")
+        return ("t", *(f"a{i + 1}" for i in range(na)), *(f"g{i + 1}" for i in range(ng)))
 
     def truth_dict(self) -> dict[str, Any]:
         """Everything a truth JSON holds: format, scenario, site, IMU truth, known inputs."""
@@ -150,7 +159,7 @@ class Simulation:
             "seed": self.seed,
             "rate_hz": self.rate_hz,
             "n_samples": int(self.t.shape[0]),
-            "csv_columns": "t,ax,ay,az,gx,gy,gz",
+            "csv_columns": ",".join(self.csv_columns()),
             "units": {
                 "t": "s",
                 "accel": self.truth.accelerometer.unit,
@@ -159,6 +168,7 @@ class Simulation:
             "environment": self.environment.to_dict(),
             "imu": self.truth.to_dict(),
             "known": self.known(),
+            **({"faults": list(self.faults)} if self.faults else {}),
         }
 
 

@@ -79,6 +79,11 @@ COMMANDS: dict[str, Command] = {
         (),
         {"-o": "s.csv", "--truth": "s.truth.json"},
     ),
+    "monitor": Command(
+        ("monitor", "{clcal}", "{clrec}"),
+        ("clcal", "clrec"),
+        {"-o": "faults.json", "--plot": "faults.png"},
+    ),
     "store history": Command(
         ("store", "history", "SN1", "--store", "{store}"),
         ("store",),
@@ -92,7 +97,7 @@ COMMANDS: dict[str, Command] = {
     ),
 }
 
-JSON_INPUTS = ("cal", "noise")
+JSON_INPUTS = ("cal", "noise", "clcal")
 
 
 @pytest.fixture(scope="module")
@@ -130,11 +135,43 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
             "600",
         ],
         ["store", "add", str(cal), "--serial", "SN1", "--store", str(d / "store.sqlite")],
+        [
+            "simulate",
+            "tumble",
+            "--layout",
+            "dodecahedron",
+            "--positions",
+            "24",
+            "-o",
+            str(d / "cl.csv"),
+            "--pairs",
+            str(d / "clpairs.csv"),
+        ],
+        [
+            "calibrate",
+            "pairs",
+            str(d / "clpairs.csv"),
+            "--kind",
+            "accelerometer",
+            "-o",
+            str(d / "clcal.json"),
+        ],
+        [
+            "simulate",
+            "tumble",
+            "--layout",
+            "dodecahedron",
+            "--duration-s",
+            "2",
+            "-o",
+            str(d / "clrec.csv"),
+        ],
     ):
         r = runner.invoke(app, args)
         assert r.exit_code == 0, r.output
     out = {"hh": hh, "cal": cal, "pairs": d / "pairs.csv", "static": static}
     out["store"] = d / "store.sqlite"
+    out["clcal"], out["clrec"] = d / "clcal.json", d / "clrec.csv"
     out["noise"], out["long"] = d / "noise.json", d / "long.csv"
     if (DATA / "annotated_session.csv").exists():
         out["turns"] = d / "turns.csv"
@@ -381,7 +418,8 @@ def _table() -> list[tuple[str, Case]]:
         work = Path(d)
         (work / "inputs").mkdir()
         fake = {
-            k: work / "inputs" / f"{k}.x" for k in (*JSON_INPUTS, "hh", "pairs", "static", "store")
+            k: work / "inputs" / f"{k}.x"
+            for k in (*JSON_INPUTS, "hh", "pairs", "static", "store", "clrec")
         }
         fake |= {"turns": work / "turns.x", "long": work / "long.x"}
         for p in fake.values():

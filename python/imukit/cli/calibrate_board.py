@@ -15,6 +15,7 @@ import numpy as np
 import typer
 
 from imukit.cli.calibrate import calibrate_app
+from imukit.cli.outputs import check_outputs
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, fail
 
 
@@ -37,6 +38,7 @@ def board(
     from imukit.io import ReadError, read
     from imukit.redundancy.board import calibrate_board
 
+    check_outputs({"-o": output}, [recording])
     try:
         rec = read(recording)
     except ReadError as exc:

@@ -18,6 +18,8 @@ import numpy as np
 import typer
 
 from imukit.cli.apply import Kind, ProgressBar, parse_format
+from imukit.cli.options import positive
+from imukit.cli.outputs import check_outputs
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail, read_calibration
 from imukit.io import iter_chunks
 from imukit.io.apply import CalibrationMismatchError, _raw_in_cal_units, plan
@@ -105,6 +107,8 @@ def monitor_command(
     from imukit.redundancy import ParityMonitor
     from imukit.redundancy.log import FaultLog, plot_faults, write_faults
 
+    check_outputs({"-o": output, "--plot": plot}, [calibration, data, lever_arms], plots=["--plot"])
+    positive("--rate", rate, "Hz")
     if not 0.0 < false_alarm < 0.5:
         fail(f"--false-alarm is a probability per test in (0, 0.5); got {false_alarm}")
     cal = read_calibration(calibration)
@@ -130,8 +134,6 @@ def monitor_command(
     for name, value in (("accel_unit", accel_unit), ("gyro_unit", gyro_unit), ("rate", rate)):
         if value is not None:
             options[name] = value
-    if output.resolve() == data.resolve():
-        fail("the output must not be the input file")
     try:
         arms = _read_lever_arms(lever_arms) if lever_arms is not None else None
         if arms is not None and (

@@ -15,5 +15,6 @@ pub mod models;
 pub mod noise;
 pub mod sim;
 pub mod statics;
+pub mod thermal;
 
 pub use error::CoreError;

@@ -15,6 +15,7 @@ mod models;
 mod noise;
 mod sim;
 mod statics;
+mod thermal;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -26,5 +27,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     noise::register(m)?;
     sim::register(m)?;
     statics::register(m)?;
+    thermal::register(m)?;
     Ok(())
 }

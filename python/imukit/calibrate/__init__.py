@@ -8,6 +8,8 @@
 - :func:`calibrate_field`: accelerometer and gyroscope without known
   orientations (rests in many poses, rotations between them);
   :func:`calibrate_turns`: the six-position + known-angle-turns protocol.
+- :func:`thermal`: bias change with temperature from a static soak or ramp
+  (:mod:`imukit.thermal`).
 - :class:`Calibration`: the result (what the calibration file holds for one kind).
 """
 
@@ -27,6 +29,7 @@ from imukit.calibrate.quantization import quantization_step
 from imukit.calibrate.result import Calibration, GSensitivity, Provenance
 from imukit.calibrate.sensor_terms import SensorTerms
 from imukit.calibrate.turns import calibrate_turns
+from imukit.thermal.fit import ThermalFit, thermal
 
 __all__ = [
     "Calibration",
@@ -38,6 +41,7 @@ __all__ = [
     "Provenance",
     "RobustWarning",
     "SensorTerms",
+    "ThermalFit",
     "UncertaintyWarning",
     "UnitWarning",
     "UnobservableError",
@@ -48,4 +52,5 @@ __all__ = [
     "kalman",
     "least_squares",
     "quantization_step",
+    "thermal",
 ]

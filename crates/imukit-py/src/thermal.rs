@@ -1,0 +1,185 @@
+//! Bindings of `imukit_core::thermal`: clamped polynomial evaluation, the
+//! temperature model's forward map and compensation, and the lag filter.
+//! Results are named (`ThermalEvaluation`), never bare tuples.
+
+use imukit_core::thermal::{self, Polynomials, Range};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
+};
+use pyo3::prelude::*;
+
+use crate::convert::value_error;
+
+/// Values (K, m) of a temperature model at clamped temperatures, and the flag
+/// of every sample: -1 below the fitted range, +1 above, 0 inside.
+#[pyclass(module = "imukit._core", name = "ThermalEvaluation", frozen)]
+pub struct ThermalEvaluation {
+    values: Py<PyArray2<f64>>,
+    flags: Py<PyArray1<i8>>,
+}
+
+#[pymethods]
+impl ThermalEvaluation {
+    /// The evaluated values, (K, m).
+    #[getter]
+    fn values<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        self.values.bind(py).clone()
+    }
+
+    /// -1 / 0 / +1 per sample (below / inside / above the fitted range), (K,).
+    #[getter]
+    fn flags<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i8>> {
+        self.flags.bind(py).clone()
+    }
+}
+
+fn result(
+    py: Python<'_>,
+    r: Result<(ndarray::Array2<f64>, ndarray::Array1<i8>), imukit_core::CoreError>,
+) -> PyResult<ThermalEvaluation> {
+    let (values, flags) = r.map_err(value_error)?;
+    Ok(ThermalEvaluation {
+        values: values.into_pyarray(py).unbind(),
+        flags: flags.into_pyarray(py).unbind(),
+    })
+}
+
+/// Polynomials `coeffs` (order + 1, m) in `T - reference`, at temperatures
+/// clamped to `[low, high]`.
+#[pyfunction]
+fn thermal_evaluate<'py>(
+    py: Python<'py>,
+    temperature: PyReadonlyArray1<'py, f64>,
+    reference: f64,
+    low: f64,
+    high: f64,
+    coeffs: PyReadonlyArray2<'py, f64>,
+) -> PyResult<ThermalEvaluation> {
+    let range = Range::new(reference, low, high).map_err(value_error)?;
+    let (t, c) = (temperature.as_array(), coeffs.as_array());
+    let r = py.detach(|| thermal::evaluate(t, range, c));
+    result(py, r)
+}
+
+/// `z_out = M(T) z_in + b(T)`: z_in (K, 3), temperature (K,), bias (p + 1, N),
+/// matrix (q + 1, N, 3).
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn thermal_forward<'py>(
+    py: Python<'py>,
+    z_in: PyReadonlyArray2<'py, f64>,
+    temperature: PyReadonlyArray1<'py, f64>,
+    reference: f64,
+    low: f64,
+    high: f64,
+    bias: PyReadonlyArray2<'py, f64>,
+    matrix: PyReadonlyArray3<'py, f64>,
+) -> PyResult<ThermalEvaluation> {
+    let range = Range::new(reference, low, high).map_err(value_error)?;
+    let (z, t) = (z_in.as_array(), temperature.as_array());
+    let poly = Polynomials {
+        bias: bias.as_array(),
+        matrix: matrix.as_array(),
+    };
+    let r = py.detach(|| thermal::forward(z, t, range, poly));
+    result(py, r)
+}
+
+/// `z_in = M(T)^+ (z_out - b(T))`: z_out (K, N), temperature (K,).
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn thermal_compensate<'py>(
+    py: Python<'py>,
+    z_out: PyReadonlyArray2<'py, f64>,
+    temperature: PyReadonlyArray1<'py, f64>,
+    reference: f64,
+    low: f64,
+    high: f64,
+    bias: PyReadonlyArray2<'py, f64>,
+    matrix: PyReadonlyArray3<'py, f64>,
+) -> PyResult<ThermalEvaluation> {
+    let range = Range::new(reference, low, high).map_err(value_error)?;
+    let (z, t) = (z_out.as_array(), temperature.as_array());
+    let poly = Polynomials {
+        bias: bias.as_array(),
+        matrix: matrix.as_array(),
+    };
+    let r = py.detach(|| thermal::compensate(z, t, range, poly));
+    result(py, r)
+}
+
+/// Die temperature following the thermometer with time constant tau (s).
+#[pyfunction]
+fn thermal_lag<'py>(
+    py: Python<'py>,
+    t: PyReadonlyArray1<'py, f64>,
+    temperature: PyReadonlyArray1<'py, f64>,
+    tau: f64,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let (t, temp) = (t.as_array(), temperature.as_array());
+    let out = py
+        .detach(|| thermal::lag_filter(t, temp, tau))
+        .map_err(value_error)?;
+    Ok(out.into_pyarray(py))
+}
+
+/// Sums a polynomial fit needs, by group (`Moments` in the core).
+#[pyclass(module = "imukit._core", name = "ThermalMoments", frozen)]
+pub struct ThermalMoments {
+    power: Py<PyArray2<f64>>,
+    cross: Py<PyArray3<f64>>,
+    square: Py<PyArray2<f64>>,
+}
+
+#[pymethods]
+impl ThermalMoments {
+    /// (G, 2p + 1): sum of x^j per group.
+    #[getter]
+    fn power<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        self.power.bind(py).clone()
+    }
+
+    /// (G, p + 1, N): sum of x^j z_i per group.
+    #[getter]
+    fn cross<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray3<f64>> {
+        self.cross.bind(py).clone()
+    }
+
+    /// (G, N): sum of z_i^2 per group.
+    #[getter]
+    fn square<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        self.square.bind(py).clone()
+    }
+}
+
+/// Power, cross and square sums of (x, z) by group, for polynomial fits.
+#[pyfunction]
+fn thermal_moments<'py>(
+    py: Python<'py>,
+    x: PyReadonlyArray1<'py, f64>,
+    z: PyReadonlyArray2<'py, f64>,
+    group: PyReadonlyArray1<'py, i64>,
+    n_groups: usize,
+    order: usize,
+) -> PyResult<ThermalMoments> {
+    let (x, z, g) = (x.as_array(), z.as_array(), group.as_array());
+    let m = py
+        .detach(|| thermal::moments(x, z, g, n_groups, order))
+        .map_err(value_error)?;
+    Ok(ThermalMoments {
+        power: m.power.into_pyarray(py).unbind(),
+        cross: m.cross.into_pyarray(py).unbind(),
+        square: m.square.into_pyarray(py).unbind(),
+    })
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<ThermalEvaluation>()?;
+    m.add_class::<ThermalMoments>()?;
+    m.add_function(wrap_pyfunction!(thermal_moments, m)?)?;
+    m.add_function(wrap_pyfunction!(thermal_evaluate, m)?)?;
+    m.add_function(wrap_pyfunction!(thermal_forward, m)?)?;
+    m.add_function(wrap_pyfunction!(thermal_compensate, m)?)?;
+    m.add_function(wrap_pyfunction!(thermal_lag, m)?)?;
+    Ok(())
+}

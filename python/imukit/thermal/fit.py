@@ -1,0 +1,438 @@
+"""Temperature model from a static soak or ramp in one pose.
+
+At rest in one pose the input ``z_in`` is constant (gravity, the earth's rate),
+so each output axis is a polynomial of the temperature:
+``z_out_i(T) = c_0i + sum_k c_ki (T - T_0)^k`` with ``c_ki = b_ki + (M_k z_in)_i``.
+That is what one pose determines, and all it determines; :func:`thermal` says so
+in :attr:`ThermalFit.undetermined`.
+
+The fit is weighted least squares with equal total weight per temperature band
+(:mod:`imukit.thermal.bands`), so an uneven ramp weighs every temperature alike.
+Its covariance is the sandwich ``A^-1 B A^-1`` (A = X'WX, B = X'W^2X, times the
+noise variance of each axis), exact for white noise under any weights.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from imukit import _core
+from imukit._arrays import FloatArray
+from imukit.thermal.bands import DEFAULT_BANDS, Bands, bands
+from imukit.thermal.hysteresis import Hysteresis, direction, hysteresis
+from imukit.thermal.model import KINDS, TEMPERATURE_UNITS, ThermalModel, die_temperature
+
+WEIGHTINGS = ("bands", "samples")
+
+
+@dataclass(frozen=True)
+class ThermalFit:
+    """A fitted temperature model with what a certificate states about it.
+
+    Attributes
+    ----------
+    model
+        The :class:`ThermalModel` (covariance of its parameters included).
+    sigma
+        (N,) noise standard deviation of one sample per axis (output units).
+    residual_rms, residual_worst
+        (N,) RMS and largest absolute residual of the samples (output units).
+    band_residual_rms, band_residual_worst
+        (N,) RMS and worst of the band-mean residuals: the "temperature
+        residual" (noise averaged out within each band), output units.
+    bands
+        The temperature bands used for the weights.
+    weighting
+        ``"bands"`` (equal weight per temperature band) or ``"samples"``.
+    tau_std
+        Standard deviation of the lag time constant, s (None without lag).
+    hysteresis
+        Heating-versus-cooling residual comparison (:class:`Hysteresis`).
+    undetermined
+        What the data cannot determine, in words.
+    notes
+        Further warnings in words (hysteresis, few bands, ...).
+    """
+
+    model: ThermalModel
+    sigma: FloatArray
+    residual_rms: FloatArray
+    residual_worst: FloatArray
+    band_residual_rms: FloatArray
+    band_residual_worst: FloatArray
+    bands: Bands
+    weighting: str
+    tau_std: float | None
+    hysteresis: Hysteresis
+    undetermined: tuple[str, ...]
+    notes: tuple[str, ...]
+    n_samples: int
+
+    @property
+    def change_coefficients(self) -> FloatArray:
+        """(p, N) the temperature terms c_1..c_p of the bias (output units per unit^k)."""
+        return np.asarray(self.model.bias[1:])
+
+    @property
+    def change_std(self) -> FloatArray:
+        """(p, N) standard deviations of :attr:`change_coefficients`."""
+        std = self.model.std
+        assert std is not None
+        n, p1 = self.model.n_sensors, self.model.bias_order + 1
+        return np.asarray(std[: n * p1].reshape(p1, n)[1:])
+
+
+@dataclass(frozen=True)
+class _Poly:
+    coef: FloatArray  # (p + 1, N), in x = (T - T_0) / s
+    s_matrix: FloatArray  # (p + 1, p + 1), A^-1 B A^-1 in x units
+    residuals: FloatArray  # (K, N)
+    sigma: FloatArray  # (N,)
+    a: FloatArray  # X'WX
+    b: FloatArray  # X'W^2X
+    group_sum: FloatArray  # (G, N) residual sums per (band, direction) group
+    group_count: FloatArray  # (G,)
+
+
+def _design(x: FloatArray, order: int) -> FloatArray:
+    return np.vander(x, order + 1, increasing=True)
+
+
+def _poly_fit(x: FloatArray, z: FloatArray, groups: _Groups, order: int) -> _Poly:
+    """Weighted polynomial fit from the core's per-group sums (one pass over K)."""
+    p1 = order + 1
+    shift = z.mean(axis=0)  # centred outputs keep the sums free of cancellation
+    mom = _core.thermal_moments(x, z - shift, groups.index, groups.n, order)
+    w = groups.weight  # (G,)
+    hankel = np.arange(p1)[:, None] + np.arange(p1)[None, :]
+    power = mom.power  # (G, 2p + 1)
+    a = np.einsum("g,gjk->jk", w, power[:, hankel])
+    b = np.einsum("g,gjk->jk", w * w, power[:, hankel])
+    xtx = power.sum(axis=0)[hankel]
+    rhs = np.einsum("g,gji->ji", w, mom.cross)
+    try:
+        a_inv = np.linalg.inv(a)
+        if not np.all(np.isfinite(a_inv)) or np.linalg.cond(a) > 1e14:
+            raise np.linalg.LinAlgError
+    except np.linalg.LinAlgError as exc:
+        raise ValueError(
+            f"the temperatures cannot support a polynomial of order {order}: too few distinct "
+            "temperatures (use a lower order or data over a wider range)"
+        ) from exc
+    coef = a_inv @ rhs
+    group_sum = mom.cross[:, 0, :] - power[:, :p1] @ coef
+    coef[0] += shift
+    lo, hi = float(x.min()), float(x.max())
+    fitted = _core.thermal_evaluate(x, 0.0, lo, hi, np.ascontiguousarray(coef)).values
+    r = z - fitted
+    s = a_inv @ b @ a_inv
+    # E[r'r] = sigma^2 (K - 2 tr H + tr H'H) for the oblique projection H = X A^-1 X'W.
+    k = x.size
+    dof = k - 2 * p1 + float(np.trace(s @ xtx))
+    if dof <= 0.5:
+        raise ValueError(
+            f"{k} samples cannot support a polynomial of order {order} with an uncertainty"
+        )
+    sigma = np.sqrt(np.einsum("ki,ki->i", r, r) / dof)
+    return _Poly(coef, s, r, sigma, a, b, group_sum, mom.power[:, 0])
+
+
+@dataclass(frozen=True)
+class _Groups:
+    """Samples grouped by (temperature band, heating/cooling/neither)."""
+
+    index: npt.NDArray[np.int64]  # (K,)
+    n: int
+    weight: FloatArray  # (G,) weight of one sample of the group
+    sample_weight: FloatArray  # (K,)
+
+
+def _groups(band: Bands, direction: FloatArray, weighting: str) -> _Groups:
+    index = (band.index * 3 + (direction.astype(np.int64) + 1)).astype(np.int64)
+    n = band.counts.size * 3
+    if weighting == "bands":
+        per_band = band.weights()
+    else:
+        per_band = np.ones(band.counts.size)
+    weight = np.repeat(per_band, 3)
+    return _Groups(index, n, weight, weight[index])
+
+
+def _check(t: Any, temperature: Any, z_out: Any) -> tuple[FloatArray, FloatArray, FloatArray]:
+    z = np.asarray(z_out, dtype=np.float64)
+    if z.ndim != 2 or z.shape[1] < 3:
+        raise ValueError(f"z_out must be (K, N) with N >= 3 axes; got shape {z.shape}")
+    k = z.shape[0]
+    tt = np.asarray(t, dtype=np.float64)
+    temp = np.asarray(temperature, dtype=np.float64)
+    for name, arr in (("t", tt), ("temperature", temp)):
+        if arr.shape != (k,):
+            raise ValueError(f"{name} must be (K,) with K = {k} (rows of z_out); got {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"{name} must be finite (no NaN or inf)")
+    if not np.all(np.isfinite(z)):
+        raise ValueError("z_out must be finite (drop or interpolate the NaN samples first)")
+    if k > 1 and np.any(np.diff(tt) < 0):
+        raise ValueError("t must be non-decreasing (seconds)")
+    return tt, temp, z
+
+
+def _lag_search(
+    t: FloatArray, temp: FloatArray, z: FloatArray, groups: _Groups, order: int, ref: float
+) -> float:
+    """The tau (s) that minimises the weighted residual, by a log grid then golden section."""
+    w = groups.sample_weight
+    base = _poly_fit(_scaled(temp, ref)[0], z, groups, order)
+    norm = 1.0 / np.maximum(base.sigma, np.finfo(float).tiny) ** 2
+    steps = np.diff(t)
+    h = float(np.median(steps[steps > 0])) if np.any(steps > 0) else 1.0
+    span = max(float(t[-1] - t[0]), 10 * h)
+
+    def cost(log_tau: float) -> float:
+        die = die_temperature(t, temp, math.exp(log_tau))
+        fit = _poly_fit(_scaled(die, ref)[0], z, groups, order)
+        return float(np.einsum("ki,k,ki,i->", fit.residuals, w, fit.residuals, norm))
+
+    grid = np.linspace(math.log(h), math.log(span), 25)
+    costs = [cost(g) for g in grid]
+    i = int(np.argmin(costs))
+    lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
+    g = (math.sqrt(5) - 1) / 2
+    c, d = hi - g * (hi - lo), lo + g * (hi - lo)
+    fc, fd = cost(c), cost(d)
+    for _ in range(30):
+        if fc < fd:
+            hi, d, fd = d, c, fc
+            c = hi - g * (hi - lo)
+            fc = cost(c)
+        else:
+            lo, c, fc = c, d, fd
+            d = lo + g * (hi - lo)
+            fd = cost(d)
+    return math.exp((lo + hi) / 2)
+
+
+def _scaled(temp: FloatArray, ref: float) -> tuple[FloatArray, float]:
+    dt = temp - ref
+    s = float(np.max(np.abs(dt))) or 1.0
+    return dt / s, s
+
+
+def _joint_covariance(
+    poly: _Poly, x: FloatArray, w: FloatArray, g: FloatArray | None
+) -> tuple[FloatArray, float | None]:
+    """Covariance of (coef in x units, axis by axis, then tau) by the sandwich."""
+    p1, n = poly.coef.shape
+    xd = _design(x, p1 - 1) if g is not None else np.zeros((0, p1))
+    size = p1 * n + (0 if g is None else 1)
+    a = np.zeros((size, size))
+    b = np.zeros((size, size))
+    var = poly.sigma**2
+    for i in range(n):
+        sl = slice(i * p1, (i + 1) * p1)
+        a[sl, sl] = poly.a / var[i]
+        b[sl, sl] = poly.b / var[i]
+        if g is not None:
+            gi = g[:, i]
+            xa = xd.T @ (w * gi)
+            xb = xd.T @ (w * w * gi)
+            a[sl, -1] = a[-1, sl] = xa / var[i]
+            b[sl, -1] = b[-1, sl] = xb / var[i]
+            a[-1, -1] += float(gi @ (w * gi)) / var[i]
+            b[-1, -1] += float(gi @ (w * w * gi)) / var[i]
+    a_inv = np.linalg.pinv(a)
+    cov = a_inv @ b @ a_inv
+    tau_var = None if g is None else float(cov[-1, -1])
+    return cov, tau_var
+
+
+def thermal(
+    t: Any,
+    temperature: Any,
+    z_out: Any,
+    *,
+    kind: str,
+    order: int = 3,
+    reference: float | None = None,
+    lag: bool = False,
+    base: Any = None,
+    temperature_unit: str = "degC",
+    n_bands: int = DEFAULT_BANDS,
+    weighting: str = "bands",
+) -> ThermalFit:
+    """Fit the bias change with temperature from a static soak or ramp in one pose.
+
+    Parameters
+    ----------
+    t
+        (K,) time stamps, s (float64 seconds), non-decreasing.
+    temperature
+        (K,) the sensor's thermometer reading, in ``temperature_unit``.
+    z_out
+        (K, N) sensor output at rest in one pose, N >= 3 axes; SI units of the
+        kind (m/s^2, rad/s), or the units of ``base`` when one is given.
+    kind
+        ``"accelerometer"`` or ``"gyroscope"``.
+    order
+        p, the degree of the bias polynomial (default 3, the autopilots' cubic).
+    reference
+        T_0. Default: the middle of the temperature range. Required with
+        ``base``: the temperature the base calibration was made at.
+    lag
+        Estimate a thermal lag: the die follows the thermometer with time
+        constant tau (s), estimated with its std.
+    base
+        An ordinary :class:`~imukit.calibrate.Calibration` made at T_0: its M and
+        b become M_0 and b_0; the fit supplies the change from T_0.
+    temperature_unit
+        ``"degC"`` or ``"counts"``.
+    n_bands
+        Number of equal temperature bands for the weights.
+    weighting
+        ``"bands"`` (default: equal weight per band) or ``"samples"`` (a plain
+        per-sample fit, for comparison: biased towards slow parts of a ramp).
+
+    Returns
+    -------
+    ThermalFit
+        The model with its covariance, residual figures, hysteresis check and
+        what the data cannot determine.
+    """
+    tt, temp, z = _check(t, temperature, z_out)
+    if kind not in KINDS:
+        raise ValueError(f"kind must be one of {KINDS}; got {kind!r}")
+    if temperature_unit not in TEMPERATURE_UNITS:
+        raise ValueError(f"temperature_unit must be one of {TEMPERATURE_UNITS}")
+    if weighting not in WEIGHTINGS:
+        raise ValueError(f"weighting must be one of {WEIGHTINGS}; got {weighting!r}")
+    if not isinstance(order, int) or order < 0:
+        raise ValueError(f"order must be an integer >= 0; got {order!r}")
+    if base is not None and reference is None:
+        raise ValueError(
+            "with base=, give reference= the temperature the base calibration was made at: "
+            "the thermal model and the ordinary calibration must share T_0"
+        )
+    band = bands(temp, n_bands)
+    if band.occupied < order + 1:
+        raise ValueError(
+            f"the temperatures fill only {band.occupied} of {n_bands} bands over "
+            f"[{temp.min():.6g}, {temp.max():.6g}] {temperature_unit}: a polynomial of order "
+            f"{order} needs at least {order + 1} (use a lower order or a wider range)"
+        )
+    groups = _groups(band, direction(tt, temp), weighting)
+    ref = 0.5 * (float(temp.min()) + float(temp.max())) if reference is None else float(reference)
+    tau: float | None = None
+    seen = temp
+    if lag:
+        tau = _lag_search(tt, temp, z, groups, order, ref)
+        seen = die_temperature(tt, temp, tau)
+    x, s = _scaled(seen, ref)
+    poly = _poly_fit(x, z, groups, order)
+    g = None
+    if tau is not None:
+        h = 1e-4 * tau
+        d_die = (die_temperature(tt, temp, tau + h) - die_temperature(tt, temp, tau - h)) / (2 * h)
+        dcoef = poly.coef[1:] * np.arange(1, order + 1)[:, None] / s  # d/dT in T units
+        slope = _design(x, order - 1) @ dcoef if order > 0 else np.zeros(z.shape)
+        g = slope * d_die[:, None]
+    cov_x, tau_var = _joint_covariance(poly, x, groups.sample_weight, g)
+    n, p1 = z.shape[1], order + 1
+    # x units -> T units: coefficient k divides by s^k.
+    scale = np.tile(s ** -np.arange(p1, dtype=float), n)
+    if tau is not None:
+        scale = np.r_[scale, 1.0]
+    cov_t = cov_x * np.outer(scale, scale)
+    coef_t = poly.coef * (s ** -np.arange(p1, dtype=float))[:, None]
+    # Reorder the covariance from axis-by-axis to the model's row-by-row bias layout.
+    perm = np.arange(p1 * n).reshape(n, p1).T.ravel()
+    cov_bias = cov_t[np.ix_(perm, perm)]
+
+    undetermined = _undetermined(kind, base is not None)
+    bias = coef_t.copy()
+    if base is None and z.shape[1] != 3:
+        raise ValueError("a static fit without base needs N = 3 axes (give base= for N > 3)")
+    matrix = np.eye(3)[np.newaxis]
+    if kind == "accelerometer":
+        bias[0] = 0.0  # c_0 holds gravity along each axis: not a bias.
+    if base is not None:
+        bias[0] = np.asarray(base.b, dtype=np.float64)
+        matrix = np.asarray(base.M, dtype=np.float64)[np.newaxis].copy()
+    n_params = p1 * n + 3 * n
+    cov = np.zeros((n_params, n_params))
+    cov[: p1 * n, : p1 * n] = cov_bias
+    held0 = kind == "accelerometer" or base is not None
+    if held0:
+        cov[:n, :] = 0.0
+        cov[:, :n] = 0.0
+    fixed = ("M_0",) + (("b_0",) if held0 else ())
+    model = ThermalModel(
+        bias,
+        matrix,
+        ref,
+        float(seen.min()),
+        float(seen.max()),
+        kind=kind,
+        temperature_unit=temperature_unit,
+        tau=tau,
+        covariance=cov,
+        fixed=fixed,
+    )
+    r = poly.residuals
+    band_means = _band_means(poly, band)
+    hyst = hysteresis(poly.group_sum, poly.group_count, poly.sigma)
+    notes = list(hyst.notes(lag))
+    if weighting == "samples":
+        notes.append("plain per-sample weights: slow parts of a ramp dominate this fit")
+    return ThermalFit(
+        model=model,
+        sigma=poly.sigma,
+        residual_rms=np.sqrt(np.mean(r**2, axis=0)),
+        residual_worst=np.max(np.abs(r), axis=0),
+        band_residual_rms=np.sqrt(np.mean(band_means**2, axis=0)),
+        band_residual_worst=np.max(np.abs(band_means), axis=0),
+        bands=band,
+        weighting=weighting,
+        tau_std=None if tau_var is None else math.sqrt(max(tau_var, 0.0)),
+        hysteresis=hyst,
+        undetermined=undetermined,
+        notes=tuple(notes),
+        n_samples=int(z.shape[0]),
+    )
+
+
+def _band_means(poly: _Poly, band: Bands) -> FloatArray:
+    sums = poly.group_sum.reshape(-1, 3, poly.group_sum.shape[1]).sum(axis=1)
+    occupied = band.counts > 0
+    return np.asarray(sums[occupied] / band.counts[occupied, None])
+
+
+def _undetermined(kind: str, has_base: bool) -> tuple[str, ...]:
+    words = []
+    if kind == "gyroscope":
+        words.append(
+            "one static pose: the bias change b_k and the change of scale factor and "
+            "misalignment along the fixed input (the earth's rate, at most 7.3e-5 rad/s) "
+            "cannot be separated; both are stored as b_k and M_1.. are not determined"
+        )
+        if not has_base:
+            words.append(
+                "b_0 includes the earth's rate along each axis; M_0 is not determined "
+                "(identity; give base= an ordinary calibration made at T_0)"
+            )
+    else:
+        words.append(
+            "one static pose: only the change of output along the fixed gravity direction "
+            "is determined; b_k and M_k g cannot be separated (stored as b_k), M_1.. are "
+            "not determined"
+        )
+        if not has_base:
+            words.append(
+                "b_0 and M_0 are not determined (the constant output holds gravity): the model "
+                "is the change from T_0 (b_0 = 0, M_0 = identity); give base= a calibration at T_0"
+            )
+    return tuple(words)

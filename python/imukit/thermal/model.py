@@ -1,0 +1,363 @@
+"""The temperature model of one sensor kind: one type holding the parameter
+layout, the forward map, the compensation and the Jacobian.
+
+``z_out = M(T) z_in + b(T)`` (raw from true) with
+
+- ``b(T) = b_0 + sum_{k=1..p} b_k (T - T_0)^k`` (N,),
+- ``M(T) = M_0 + sum_{k=1..q} M_k (T - T_0)^k`` (N, 3),
+
+T the sensor's own temperature in ``temperature_unit`` (``"degC"`` or raw
+``"counts"``), T_0 the reference temperature. Outside the fitted range
+``[low, high]`` the temperature is clamped to the nearer end and the sample
+flagged (-1 below, +1 above): a polynomial is never extrapolated. When the model
+has a thermal lag ``tau`` (s), T is the die temperature, the first-order
+response of the thermometer reading with time constant tau
+(:func:`die_temperature`). The elementwise maps run in the Rust core.
+
+Parameter vector (the order of :attr:`ThermalModel.params` and of the
+covariance): the bias rows ``b_0, b_1, ..., b_p`` (each N values, sensor by
+sensor), then the matrices ``M_0, ..., M_q`` (each N x 3, row-major).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from imukit import _core
+from imukit._arrays import FloatArray
+
+TEMPERATURE_UNITS = ("degC", "counts")
+KINDS = ("accelerometer", "gyroscope")
+
+
+@dataclass(frozen=True)
+class ThermalOutput:
+    """Values of a temperature model and the range flag of every sample.
+
+    Attributes
+    ----------
+    values
+        (K, m) the evaluated quantity (output units, or input units for a
+        compensation).
+    flags
+        (K,) int8: -1 where T was below the fitted range (clamped to its low
+        end), +1 above (clamped to the high end), 0 inside.
+    """
+
+    values: FloatArray
+    flags: npt.NDArray[np.int8]
+
+    @property
+    def below(self) -> int:
+        """Number of samples clamped at the low end of the fitted range."""
+        return int(np.count_nonzero(self.flags < 0))
+
+    @property
+    def above(self) -> int:
+        """Number of samples clamped at the high end of the fitted range."""
+        return int(np.count_nonzero(self.flags > 0))
+
+    @property
+    def clamped(self) -> int:
+        """Number of samples outside the fitted range (clamped and flagged)."""
+        return self.below + self.above
+
+
+def die_temperature(t: Any, temperature: Any, tau: float) -> FloatArray:
+    """First-order response of the thermometer reading with time constant tau.
+
+    Parameters
+    ----------
+    t
+        (K,) time stamps, s, non-decreasing.
+    temperature
+        (K,) thermometer reading (any unit).
+    tau
+        Time constant, s (>= 0; 0 returns the reading itself).
+
+    Returns
+    -------
+    (K,) die temperature, same unit, started equal to the first reading.
+    """
+    t_ = np.ascontiguousarray(t, dtype=np.float64)
+    temp = np.ascontiguousarray(temperature, dtype=np.float64)
+    return _core.thermal_lag(t_, temp, float(tau))
+
+
+def _as_temperature(temperature: Any, k: int | None = None) -> FloatArray:
+    temp = np.asarray(temperature, dtype=np.float64)
+    if temp.ndim != 1:
+        raise ValueError(f"temperature must be (K,); got shape {temp.shape}")
+    if k is not None and temp.shape[0] != k:
+        raise ValueError(
+            f"temperature must have one value per sample: K = {k}; got {temp.shape[0]}"
+        )
+    if not np.all(np.isfinite(temp)):
+        raise ValueError("temperature must be finite (no NaN or inf)")
+    return temp
+
+
+@dataclass(frozen=True)
+class ThermalModel:
+    """Bias, scale factor and misalignment of one sensor kind as polynomials of T.
+
+    Parameters
+    ----------
+    bias
+        (p + 1, N): row k is b_k, output units per temperature unit^k.
+    matrix
+        (q + 1, N, 3): slice k is M_k, output per input unit per temperature unit^k.
+    reference
+        T_0, in ``temperature_unit``.
+    low, high
+        The fitted temperature range (the model is clamped outside it).
+
+    Keyword-only
+    ------------
+    kind
+        ``"accelerometer"`` or ``"gyroscope"``.
+    temperature_unit
+        ``"degC"`` or ``"counts"`` (raw thermometer counts).
+    tau
+        Thermal lag time constant, s, or None when the model has no lag.
+    covariance
+        (P, P) covariance of :attr:`params`, or None. Parameters the data could
+        not determine are listed in ``fixed`` and have zero variance.
+    fixed
+        Names of parameters held at their value, not estimated (e.g. ``"M_1"``).
+    """
+
+    bias: FloatArray
+    matrix: FloatArray
+    reference: float
+    low: float
+    high: float
+    kind: str = "gyroscope"
+    temperature_unit: str = "degC"
+    tau: float | None = None
+    covariance: FloatArray | None = None
+    fixed: tuple[str, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        bias = np.array(self.bias, dtype=np.float64, ndmin=2)
+        matrix = np.array(self.matrix, dtype=np.float64)
+        if matrix.ndim == 2:
+            matrix = matrix[np.newaxis]
+        if bias.ndim != 2 or bias.shape[0] < 1:
+            raise ValueError(f"bias must be (p + 1, N); got shape {bias.shape}")
+        n = bias.shape[1]
+        if n < 3 or matrix.ndim != 3 or matrix.shape[1:] != (n, 3):
+            raise ValueError(
+                f"matrix must be (q + 1, N, 3) with N = {n} >= 3 (the bias rows); "
+                f"got shape {matrix.shape}"
+            )
+        if not (np.all(np.isfinite(bias)) and np.all(np.isfinite(matrix))):
+            raise ValueError("bias and matrix polynomials must be finite")
+        if self.kind not in KINDS:
+            raise ValueError(f"kind must be one of {KINDS}; got {self.kind!r}")
+        if self.temperature_unit not in TEMPERATURE_UNITS:
+            raise ValueError(
+                f"temperature_unit must be one of {TEMPERATURE_UNITS}; "
+                f"got {self.temperature_unit!r}"
+            )
+        ref, low, high = float(self.reference), float(self.low), float(self.high)
+        if not all(np.isfinite([ref, low, high])) or low > high:
+            raise ValueError(
+                f"the fitted range must be finite with low <= high; got [{low}, {high}], "
+                f"reference {ref}"
+            )
+        if self.tau is not None and not (np.isfinite(self.tau) and self.tau >= 0):
+            raise ValueError(f"tau must be a finite time constant >= 0 s; got {self.tau}")
+        bias.setflags(write=False)
+        matrix.setflags(write=False)
+        object.__setattr__(self, "bias", bias)
+        object.__setattr__(self, "matrix", matrix)
+        object.__setattr__(self, "reference", ref)
+        object.__setattr__(self, "low", low)
+        object.__setattr__(self, "high", high)
+        object.__setattr__(self, "fixed", tuple(self.fixed))
+        if self.covariance is not None:
+            cov = np.array(self.covariance, dtype=np.float64)
+            p = self.n_params
+            if cov.shape != (p, p):
+                raise ValueError(f"covariance must be ({p}, {p}); got {cov.shape}")
+            cov.setflags(write=False)
+            object.__setattr__(self, "covariance", cov)
+
+    # --- layout -------------------------------------------------------------
+    @property
+    def n_sensors(self) -> int:
+        """N, the number of sensing axes."""
+        return int(self.bias.shape[1])
+
+    @property
+    def bias_order(self) -> int:
+        """p, the degree of the bias polynomial."""
+        return int(self.bias.shape[0] - 1)
+
+    @property
+    def scale_order(self) -> int:
+        """q, the degree of the scale-factor-and-misalignment polynomial."""
+        return int(self.matrix.shape[0] - 1)
+
+    @property
+    def n_params(self) -> int:
+        """P = N (p + 1) + 3 N (q + 1)."""
+        n = self.n_sensors
+        return n * (self.bias_order + 1) + 3 * n * (self.scale_order + 1)
+
+    @property
+    def params(self) -> FloatArray:
+        """The parameter vector (module docstring for the order)."""
+        return np.concatenate([self.bias.ravel(), self.matrix.ravel()])
+
+    def param_names(self) -> list[str]:
+        """One name per parameter, e.g. ``b_2[1]`` or ``M_1[0,2]``."""
+        n = self.n_sensors
+        names = [f"b_{k}[{i}]" for k in range(self.bias_order + 1) for i in range(n)]
+        names += [
+            f"M_{k}[{i},{j}]"
+            for k in range(self.scale_order + 1)
+            for i in range(n)
+            for j in range(3)
+        ]
+        return names
+
+    def with_params(self, params: Any, covariance: Any = None) -> ThermalModel:
+        """A copy with the parameter vector (and covariance) replaced."""
+        theta = np.asarray(params, dtype=np.float64)
+        if theta.shape != (self.n_params,):
+            raise ValueError(f"params must be ({self.n_params},); got {theta.shape}")
+        nb = self.bias.size
+        return replace(
+            self,
+            bias=theta[:nb].reshape(self.bias.shape),
+            matrix=theta[nb:].reshape(self.matrix.shape),
+            covariance=covariance,
+        )
+
+    @property
+    def std(self) -> FloatArray | None:
+        """Standard deviations of :attr:`params`, or None without covariance."""
+        if self.covariance is None:
+            return None
+        return np.sqrt(np.clip(np.diag(self.covariance), 0.0, None))
+
+    # --- maps ---------------------------------------------------------------
+    def temperature_seen(self, temperature: Any, t: Any = None) -> FloatArray:
+        """The temperature the polynomials take: the die temperature when the
+        model has a lag (then ``t``, s, is required), else the reading itself.
+        """
+        temp = _as_temperature(temperature)
+        if self.tau is None or self.tau == 0.0:
+            return temp
+        if t is None:
+            raise ValueError(
+                f"this temperature model has a thermal lag (tau = {self.tau:.4g} s): "
+                "pass t, the time stamps in s, with the temperature"
+            )
+        return die_temperature(t, temp, self.tau)
+
+    def bias_at(self, temperature: Any, t: Any = None) -> ThermalOutput:
+        """b(T), (K, N), clamped to the fitted range and flagged."""
+        temp = self.temperature_seen(temperature, t)
+        ev = _core.thermal_evaluate(temp, self.reference, self.low, self.high, self.bias)
+        return ThermalOutput(ev.values, ev.flags)
+
+    def matrix_at(self, temperature: Any, t: Any = None) -> ThermalOutput:
+        """M(T), values (K, N, 3), clamped to the fitted range and flagged."""
+        temp = self.temperature_seen(temperature, t)
+        q1 = self.scale_order + 1
+        flat = np.ascontiguousarray(self.matrix.reshape(q1, -1))
+        ev = _core.thermal_evaluate(temp, self.reference, self.low, self.high, flat)
+        return ThermalOutput(ev.values.reshape(-1, self.n_sensors, 3), ev.flags)
+
+    def forward(self, z_in: Any, temperature: Any, t: Any = None) -> ThermalOutput:
+        """``z_out = M(T) z_in + b(T)``: z_in (K, 3) input units -> (K, N) output units."""
+        temp = self.temperature_seen(temperature, t)
+        z = np.asarray(z_in, dtype=np.float64)
+        if z.ndim != 2 or z.shape != (temp.shape[0], 3):
+            raise ValueError(f"z_in must be (K, 3) with K = {temp.shape[0]}; got {z.shape}")
+        ev = _core.thermal_forward(
+            z, temp, self.reference, self.low, self.high, self.bias, self.matrix
+        )
+        return ThermalOutput(ev.values, ev.flags)
+
+    def compensate(self, z_out: Any, temperature: Any, t: Any = None) -> ThermalOutput:
+        """``z_in = M(T)^+ (z_out - b(T))``: z_out (K, N) -> (K, 3), with range flags."""
+        temp = self.temperature_seen(temperature, t)
+        z = np.asarray(z_out, dtype=np.float64)
+        if z.ndim != 2 or z.shape != (temp.shape[0], self.n_sensors):
+            raise ValueError(
+                f"z_out must be (K, {self.n_sensors}) with K = {temp.shape[0]}; got {z.shape}"
+            )
+        ev = _core.thermal_compensate(
+            z, temp, self.reference, self.low, self.high, self.bias, self.matrix
+        )
+        return ThermalOutput(ev.values, ev.flags)
+
+    def jacobian(self, z_in: Any, temperature: Any, t: Any = None) -> FloatArray:
+        """``d z_out / d params``: (K, N, P) at the clamped temperatures.
+
+        The model is linear in its parameters, so this is also the design of a
+        least-squares fit: ``z_out[k] = jacobian[k] @ params``.
+        """
+        temp = self.temperature_seen(temperature, t)
+        z = np.asarray(z_in, dtype=np.float64)
+        if z.shape != (temp.shape[0], 3):
+            raise ValueError(f"z_in must be (K, 3) with K = {temp.shape[0]}; got {z.shape}")
+        dt = np.clip(temp, self.low, self.high) - self.reference
+        k, n = temp.shape[0], self.n_sensors
+        pb, pq = self.bias_order + 1, self.scale_order + 1
+        powers_b = dt[:, None] ** np.arange(pb)
+        powers_m = dt[:, None] ** np.arange(pq)
+        eye = np.eye(n)
+        jb = powers_b[:, None, :, None] * eye[None, :, None, :]  # (K, N, pb, N)
+        jm = (
+            powers_m[:, None, :, None, None]
+            * eye[None, :, None, :, None]
+            * z[:, None, None, None, :]
+        )  # (K, N, pq, N, 3)
+        return np.concatenate([jb.reshape(k, n, -1), jm.reshape(k, n, -1)], axis=2)
+
+    # --- combination --------------------------------------------------------
+    def on_base(self, M: Any, b: Any) -> ThermalModel:
+        """Put this model's change from T_0 on an ordinary calibration made at T_0.
+
+        ``M_0 <- M``, ``b_0 <- b`` (the base's values at the reference
+        temperature); the temperature terms are kept. The covariance of the
+        temperature terms is kept, the base's own covariance stays in its file.
+        """
+        m0 = np.asarray(M, dtype=np.float64)
+        b0 = np.asarray(b, dtype=np.float64)
+        n = self.n_sensors
+        if m0.shape != (n, 3) or b0.shape != (n,):
+            raise ValueError(f"base M must be ({n}, 3) and b ({n},); got {m0.shape}, {b0.shape}")
+        bias = self.bias.copy()
+        matrix = self.matrix.copy()
+        bias[0] = b0
+        matrix[0] = m0
+        cov = None
+        if self.covariance is not None:
+            cov = self.covariance.copy()
+            nb = bias.size
+            zero = np.r_[np.arange(n), nb + np.arange(3 * n)]
+            cov[zero, :] = 0.0
+            cov[:, zero] = 0.0
+        fixed = (*tuple(x for x in self.fixed if x not in ("b_0", "M_0")), "b_0 and M_0 from base")
+        return replace(self, bias=bias, matrix=matrix, covariance=cov, fixed=fixed)
+
+    def rezeroed(self, bias_at_reference: Any) -> ThermalModel:
+        """A copy whose bias at T_0 is replaced, keeping the temperature shape
+        (re-zeroing the bias from a new rest keeps ``b_1..b_p``).
+        """
+        b0 = np.asarray(bias_at_reference, dtype=np.float64)
+        if b0.shape != (self.n_sensors,):
+            raise ValueError(f"the new bias must be ({self.n_sensors},); got {b0.shape}")
+        bias = self.bias.copy()
+        bias[0] = b0
+        return replace(self, bias=bias)

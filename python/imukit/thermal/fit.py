@@ -245,8 +245,15 @@ def _joint_covariance(
             b[sl, -1] = b[-1, sl] = xb / var[i]
             a[-1, -1] += float(gi @ (w * gi)) / var[i]
             b[-1, -1] += float(gi @ (w * w * gi)) / var[i]
-    a_inv = np.linalg.pinv(a)
-    cov = a_inv @ b @ a_inv
+    # Jacobi scaling first: the tau column can be 1e12 times smaller than the
+    # coefficients', which an unscaled pseudo-inverse would silently truncate.
+    d = 1.0 / np.sqrt(np.where(np.diag(a) > 0, np.diag(a), 1.0))
+    a_s = a * np.outer(d, d)
+    try:
+        a_inv = np.linalg.inv(a_s)
+    except np.linalg.LinAlgError:
+        a_inv = np.linalg.pinv(a_s)
+    cov = (a_inv @ (b * np.outer(d, d)) @ a_inv) * np.outer(d, d)
     tau_var = None if g is None else float(cov[-1, -1])
     return cov, tau_var
 

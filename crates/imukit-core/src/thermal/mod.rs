@@ -48,13 +48,10 @@ impl Range {
     /// `(T - T_0)` of the clamped temperature, and the flag of the sample.
     #[inline]
     fn offset(&self, t: f64) -> (f64, i8) {
-        if t < self.low {
-            (self.low - self.reference, -1)
-        } else if t > self.high {
-            (self.high - self.reference, 1)
-        } else {
-            (t - self.reference, 0)
-        }
+        // Branch-free: temperatures straddling a range end would otherwise
+        // cost a mispredicted branch per sample.
+        let flag = i8::from(t > self.high) - i8::from(t < self.low);
+        (t.max(self.low).min(self.high) - self.reference, flag)
     }
 }
 
@@ -108,14 +105,24 @@ pub fn evaluate(
             "coefficients must have at least one row (the value at T_0)".to_string(),
         ));
     }
-    let (dt, flags) = offsets(temperature, range)?;
+    check_finite(temperature)?;
     let m = coeffs.ncols();
-    let mut values = Array2::zeros((dt.len(), m));
-    let mut row = vec![0.0; m];
-    for (k, mut v) in values.axis_iter_mut(Axis(0)).enumerate() {
-        horner_row(coeffs, dt[k], &mut row);
-        v.iter_mut().zip(&row).for_each(|(a, b)| *a = *b);
+    let rows = coeffs.nrows();
+    let flat: Vec<f64> = coeffs.iter().copied().collect();
+    let k = temperature.len();
+    let mut values = vec![0.0; k * m];
+    let mut flags = Array1::zeros(k);
+    for ((chunk, f), &t) in values
+        .chunks_exact_mut(m.max(1))
+        .zip(flags.iter_mut())
+        .zip(temperature.iter())
+    {
+        let (x, flag) = range.offset(t);
+        *f = flag;
+        horner_flat(&flat, rows, m, x, chunk);
     }
+    let values =
+        Array2::from_shape_vec((k, m), values).map_err(|e| CoreError::Shape(e.to_string()))?;
     Ok((values, flags))
 }
 
@@ -204,10 +211,11 @@ fn check_rows(dim: (usize, usize), cols: usize, k: usize, name: &str) -> Result<
 /// Compensation `z_in = M(T)^+ (z_out - b(T))` with clamped temperatures:
 /// z_out (K, N), temperature (K,) -> z_in (K, 3) and flags (K,).
 ///
-/// For N = 3 the 3x3 system is solved by LU with partial pivoting; for N > 3
-/// by the normal equations (M^T M) z_in = M^T (z_out - b), the least-squares
-/// solution the pseudo-inverse gives for a full-rank M. A singular M(T) is
-/// refused naming the sample.
+/// For N = 3 the 3x3 system is solved by its adjugate (M(T) is near a scaled
+/// identity, so this is as accurate as LU and several times faster per
+/// sample); for N > 3 by the normal equations (M^T M) z_in = M^T (z_out - b),
+/// the least-squares solution the pseudo-inverse gives for a full-rank M. A
+/// singular M(T) is refused naming the sample.
 pub fn compensate(
     z_out: ArrayView2<'_, f64>,
     temperature: ArrayView1<'_, f64>,
@@ -216,63 +224,117 @@ pub fn compensate(
 ) -> Result<(Array2<f64>, Array1<i8>), CoreError> {
     let n = poly.check()?;
     let k = check_rows(z_out.dim(), n, temperature.len(), "z_out")?;
-    let (dt, flags) = offsets(temperature, range)?;
-    let mut out = Array2::zeros((k, 3));
+    check_finite(temperature)?;
+    // Contiguous row-major views (a copy only for other layouts): the loop
+    // below walks plain slices.
+    let z_std = z_out.as_standard_layout();
+    let z = z_std.as_slice().unwrap_or(&[]);
+    let t_std = temperature.as_standard_layout();
+    let temps = t_std.as_slice().unwrap_or(&[]);
+    let mut flags = vec![0i8; k];
+    let mut out = vec![0.0; 3 * k];
+    // Flat, contiguous copies of the coefficients.
+    let bias: Vec<f64> = poly.bias.iter().copied().collect();
+    let matrix: Vec<f64> = poly.matrix.iter().copied().collect();
+    let (pb, pq) = (poly.bias.nrows(), poly.matrix.dim().0);
     let mut m = vec![0.0; 3 * n];
-    let mut b = vec![0.0; n];
+    let mut e = vec![0.0; n];
     // Without temperature terms in M one inverse serves every sample.
-    let constant_matrix = poly.matrix.dim().0 == 1;
     let mut inv = Matrix3::zeros();
-    let mut mt = vec![0.0; 3 * n];
-    if constant_matrix {
-        poly.matrix_at(0.0, &mut m);
-        (inv, mt) = left_inverse(&m, n, 0)?;
+    if pq == 1 {
+        horner_flat(&matrix, pq, 3 * n, 0.0, &mut m);
+        inv = left_inverse(&m, n, 0)?;
     }
-    for (s, mut row) in out.axis_iter_mut(Axis(0)).enumerate() {
-        if !constant_matrix {
-            poly.matrix_at(dt[s], &mut m);
-            (inv, mt) = left_inverse(&m, n, s)?;
+    for (s, (((zrow, orow), f), &t)) in z
+        .chunks_exact(n)
+        .zip(out.chunks_exact_mut(3))
+        .zip(flags.iter_mut())
+        .zip(temps)
+        .enumerate()
+    {
+        let (x, flag) = range.offset(t);
+        *f = flag;
+        horner_flat(&bias, pb, n, x, &mut e);
+        for (ei, zi) in e.iter_mut().zip(zrow) {
+            *ei = zi - *ei;
         }
-        horner_row(poly.bias, dt[s], &mut b);
-        let mut r = Vector3::zeros();
-        for i in 0..n {
-            let e = z_out[[s, i]] - b[i];
-            r[0] += mt[3 * i] * e;
-            r[1] += mt[3 * i + 1] * e;
-            r[2] += mt[3 * i + 2] * e;
+        if pq > 1 {
+            horner_flat(&matrix, pq, 3 * n, x, &mut m);
+            inv = left_inverse(&m, n, s)?;
         }
-        let x = inv * r;
-        row[0] = x[0];
-        row[1] = x[1];
-        row[2] = x[2];
+        let r = if n == 3 {
+            Vector3::new(e[0], e[1], e[2])
+        } else {
+            let mut r = Vector3::zeros();
+            for (row, ei) in m.chunks_exact(3).zip(&e) {
+                r[0] += row[0] * ei;
+                r[1] += row[1] * ei;
+                r[2] += row[2] * ei;
+            }
+            r
+        };
+        let v = inv * r;
+        orow.copy_from_slice(v.as_slice());
     }
-    Ok((out, flags))
+    let out = Array2::from_shape_vec((k, 3), out).map_err(|e| CoreError::Shape(e.to_string()))?;
+    Ok((out, Array1::from_vec(flags)))
 }
 
-/// For M (N, 3) row-major: `(A^-1, W)` with `z_in = A^-1 W^T (z_out - b)`:
-/// N = 3 gives `A = M, W = I` (a direct solve), N > 3 `A = M^T M, W = M`.
-fn left_inverse(m: &[f64], n: usize, sample: usize) -> Result<(Matrix3<f64>, Vec<f64>), CoreError> {
+/// Horner of `rows` stacked coefficient vectors of length `m` (row-major) at x.
+#[inline]
+fn horner_flat(c: &[f64], rows: usize, m: usize, x: f64, out: &mut [f64]) {
+    out.copy_from_slice(&c[(rows - 1) * m..rows * m]);
+    for k in (0..rows - 1).rev() {
+        let row = &c[k * m..(k + 1) * m];
+        for (o, &ck) in out.iter_mut().zip(row) {
+            *o = *o * x + ck;
+        }
+    }
+}
+
+/// For M (N, 3) row-major: the matrix that maps the residual to z_in: M^-1
+/// for N = 3 (adjugate over determinant), (M^T M)^-1 for N > 3 (then applied
+/// to M^T (z_out - b)).
+fn left_inverse(m: &[f64], n: usize, sample: usize) -> Result<Matrix3<f64>, CoreError> {
     let singular = || {
         CoreError::Parameter(format!(
             "M(T) is singular at sample {sample}: the temperature model cannot be inverted there"
         ))
     };
-    if n == 3 {
-        let a = Matrix3::from_row_slice(m);
-        let inv = a.lu().try_inverse().ok_or_else(singular)?;
-        let eye = vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
-        return Ok((inv, eye));
-    }
-    let mut a = Matrix3::zeros();
-    for i in 0..n {
-        for r in 0..3 {
-            for c in 0..3 {
-                a[(r, c)] += m[3 * i + r] * m[3 * i + c];
+    let a = if n == 3 {
+        Matrix3::from_row_slice(m)
+    } else {
+        let mut a = Matrix3::zeros();
+        for i in 0..n {
+            for r in 0..3 {
+                for c in 0..3 {
+                    a[(r, c)] += m[3 * i + r] * m[3 * i + c];
+                }
             }
         }
+        a
+    };
+    let adj = Matrix3::new(
+        a[(1, 1)] * a[(2, 2)] - a[(1, 2)] * a[(2, 1)],
+        a[(0, 2)] * a[(2, 1)] - a[(0, 1)] * a[(2, 2)],
+        a[(0, 1)] * a[(1, 2)] - a[(0, 2)] * a[(1, 1)],
+        a[(1, 2)] * a[(2, 0)] - a[(1, 0)] * a[(2, 2)],
+        a[(0, 0)] * a[(2, 2)] - a[(0, 2)] * a[(2, 0)],
+        a[(0, 2)] * a[(1, 0)] - a[(0, 0)] * a[(1, 2)],
+        a[(1, 0)] * a[(2, 1)] - a[(1, 1)] * a[(2, 0)],
+        a[(0, 1)] * a[(2, 0)] - a[(0, 0)] * a[(2, 1)],
+        a[(0, 0)] * a[(1, 1)] - a[(0, 1)] * a[(1, 0)],
+    );
+    let det = a[(0, 0)] * adj[(0, 0)] + a[(0, 1)] * adj[(1, 0)] + a[(0, 2)] * adj[(2, 0)];
+    // Relative test against the Hadamard bound |det| <= prod of the row norms,
+    // squared so that the hot loop takes no square roots.
+    let bound: f64 = (0..3)
+        .map(|r| a[(r, 0)] * a[(r, 0)] + a[(r, 1)] * a[(r, 1)] + a[(r, 2)] * a[(r, 2)])
+        .product();
+    if !(det.is_finite() && bound > 0.0 && det * det > 1e-24 * bound) {
+        return Err(singular());
     }
-    let inv = a.cholesky().ok_or_else(singular)?.inverse();
-    Ok((inv, m.to_vec()))
+    Ok(adj * (1.0 / det))
 }
 
 /// Die temperature of a sensor that follows its thermometer with time

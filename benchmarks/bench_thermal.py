@@ -1,0 +1,99 @@
+"""Benchmark rows of the temperature issue: the thermal fit of 1e6 samples
+(target under 0.2 s; numpy's per-sample polyfit of the same data as the peer),
+compensation with temperature against the same compensation without it (target
+at most 1.5x), and the pan_tvac hold-out RMS against the autopilots' cubic."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from imukit import ClusterModel
+from imukit.calibrate import thermal
+from imukit.sim.thermal import chamber_cycle, mems_truth, static_soak
+from imukit.thermal.holdout import holdout
+from timing import best_of
+
+K_FIT = 1_000_000
+K_APPLY = 5_000_000
+HERE = Path(__file__).resolve().parent
+
+
+def rows() -> list[dict[str, object]]:
+    return _fit_rows() + _apply_rows() + _pan_tvac_rows()
+
+
+def _fit_rows() -> list[dict[str, object]]:
+    truth = mems_truth("gyroscope", reference=20.0, seed=1)
+    prof = chamber_cycle(K_FIT / 100.0, 100.0, unevenness=0.5)
+    run = static_soak(prof, truth, np.zeros(3), sigma=1e-3, seed=1)
+
+    def ours() -> object:
+        return thermal(run.t, run.temperature, run.z_out, kind="gyroscope", reference=20.0)
+
+    def peer() -> object:
+        x = run.temperature - 20.0
+        return np.polynomial.polynomial.polyfit(x, run.z_out, 3)
+
+    t_ours, t_peer = best_of(ours), best_of(peer)
+    return [
+        {
+            "figure": "calibrate.thermal 1e6x3 (bands, covariance, hysteresis) vs numpy polyfit",
+            "imukit": t_ours,
+            "reference": t_peer,
+            "ratio": t_ours / t_peer,
+            "unit": "s (ratio = imukit/polyfit)",
+            "target": "imukit < 0.2 s",
+        }
+    ]
+
+
+def _apply_rows() -> list[dict[str, object]]:
+    truth = mems_truth("gyroscope", reference=20.0, seed=2)
+    model = truth.__class__(
+        truth.bias, truth.matrix, 20.0, -20.0, 60.0, kind="gyroscope"
+    )  # q = 1: M(T) is inverted sample by sample
+    rng = np.random.default_rng(0)
+    z = rng.normal(size=(K_APPLY, 3))
+    temp = rng.uniform(-30.0, 70.0, K_APPLY)
+    cluster = ClusterModel(np.asarray(truth.matrix[0]), np.asarray(truth.bias[0]))
+    t_with = best_of(lambda: model.compensate(z, temp), 3)
+    t_without = best_of(lambda: cluster.compensate(z), 3)
+    return [
+        {
+            "figure": "compensate 5e6x3 with temperature (b cubic, M linear) vs without",
+            "imukit": t_with,
+            "reference": t_without,
+            "ratio": t_with / t_without,
+            "unit": "s (ratio = with/without)",
+            "target": "ratio <= 1.5",
+        }
+    ]
+
+
+def _pan_tvac_rows() -> list[dict[str, object]]:
+    sys.path.insert(0, str(HERE.parent / "tests"))
+    from test_thermal import TVC, load_pan_tvac
+
+    if not TVC.exists():
+        return []
+    t, temp, gyro, burst = load_pan_tvac()
+    result = holdout(t, temp, gyro, burst < 13, kind="gyroscope", temperature_unit="counts")
+    out = []
+    for i, axis in enumerate("xyz"):
+        out.append(
+            {
+                "figure": f"pan_tvac gyro {axis}: bursts 13-25 compensated by a fit on 1-12, "
+                f"RMS vs the autopilots' extrapolated cubic (clamped cubic "
+                f"{result.cubic_clamped_rms[i]:.3g}; {result.clamped}/{result.held_out} "
+                "samples below the fitted range, flagged)",
+                "imukit": float(result.imukit_rms[i]),
+                "reference": float(result.cubic_rms[i]),
+                "ratio": float(result.imukit_rms[i] / result.cubic_rms[i]),
+                "unit": "rad/s (ratio = imukit/cubic)",
+                "target": "(informative)",
+            }
+        )
+    return out

@@ -32,6 +32,11 @@ save/load cycle returns every number bit for bit. ``null`` stands for a value
 that could not be estimated (e.g. the covariance with zero degrees of freedom);
 NaN and infinity are never written and are refused on load.
 
+Temperature terms (issue 12) live in a top-level ``"temperature"`` block
+(:mod:`imukit.thermal.record`); a file holding them is written as version 2 with
+``"requires": ["temperature"]``, so a version-1 reader refuses it rather than
+apply the constant part alone. Files without temperature terms stay version 1.
+
 Compatibility: a version-1 reader ignores keys it does not know (later issues
 add optional blocks without a version bump; unknown top-level blocks are kept
 in :attr:`ImuCalibration.extra` and written back). A file of a higher version
@@ -46,7 +51,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -62,8 +67,14 @@ from imukit.calibrate.sensor_terms import TERM_NAMES, SensorTerms
 from imukit.io.atomic import atomic_text
 from imukit.io.json_file import find_nonfinite, read_json
 
+if TYPE_CHECKING:
+    from imukit.thermal.record import ThermalRecord
+
 FORMAT = "imukit.calibration"
 VERSION = 1
+THERMAL_VERSION = 2
+"""Version of files holding temperature terms (``requires: ["temperature"]``)."""
+KNOWN_REQUIREMENTS = frozenset({"temperature"})
 EQUATION = "z_out = M z_in + b"
 G_SENSITIVITY_EQUATION = "raw_g = M_g w + S_g a + b_g"
 MAX_STORED_RESIDUALS = 100_000
@@ -119,6 +130,9 @@ class ImuCalibration:
         ``{"note": UNKNOWN_ORIENTATION_NOTE}``).
     extra
         Unknown top-level blocks of a file read (kept and written back).
+    temperature
+        Temperature models by kind (:class:`imukit.thermal.record.ThermalRecord`),
+        or None: the constant calibration holds at every temperature.
     """
 
     accelerometer: Calibration | None = None
@@ -127,6 +141,7 @@ class ImuCalibration:
     noise: Mapping[str, Any] | None = None
     body_frame: Mapping[str, Any] | None = None
     extra: Mapping[str, Any] = field(default_factory=dict)
+    temperature: Mapping[str, ThermalRecord] | None = None
 
     def __post_init__(self) -> None:
         if self.accelerometer is None and self.gyroscope is None:
@@ -142,6 +157,12 @@ class ImuCalibration:
                     raise ValueError(f"{name} must be a mapping (a JSON object)")
                 _check_json(dict(value), name)
         _check_json(dict(self.extra), "extra")
+        if self.temperature is not None:
+            from imukit.thermal.record import ThermalRecord
+
+            for kind, rec in self.temperature.items():
+                if not isinstance(rec, ThermalRecord) or rec.model.kind != kind:
+                    raise ValueError(f"temperature[{kind!r}] must be a ThermalRecord of {kind!r}")
 
     def __getitem__(self, kind: str) -> Calibration:
         """The calibration of ``kind``; KeyError naming what the file holds."""
@@ -178,6 +199,12 @@ class ImuCalibration:
 
         out["created"] = now_utc()
         out["imukit_version"] = __version__
+        if self.temperature:
+            from imukit.thermal.record import BLOCK, block_to_dict
+
+            out["version"] = THERMAL_VERSION
+            out["requires"] = [BLOCK]
+            out[BLOCK] = block_to_dict(self.temperature)
         for key, value in self.extra.items():
             out.setdefault(key, value)
         return out
@@ -376,7 +403,15 @@ def _from_dict(data: Any) -> ImuCalibration:
     version = _get(data, "version", "")
     if isinstance(version, bool) or not isinstance(version, int):
         raise CalibrationFileError(f"'version' must be an integer; got {version!r}")
-    if version > VERSION:
+    requires = data.get("requires", [])
+    if not isinstance(requires, list) or not all(isinstance(r, str) for r in requires):
+        raise CalibrationFileError("'requires' must be a list of feature names")
+    unknown = sorted(set(requires) - KNOWN_REQUIREMENTS)
+    if unknown:
+        raise CalibrationFileError(
+            f"the file requires {unknown}, which this imukit does not know: upgrade imukit"
+        )
+    if version > (THERMAL_VERSION if requires else VERSION):
         raise CalibrationFileError(
             f"calibration file version {version} was written by a newer imukit; this imukit "
             f"reads version {VERSION}: upgrade imukit to read it"
@@ -433,9 +468,22 @@ def _from_dict(data: Any) -> ImuCalibration:
         "gyroscope_g_sensitivity",
         "noise",
         "body_frame",
+        "requires",
         *KINDS,
     }
+    if "temperature" in requires:
+        # Without "requires" a "temperature" key is an unknown block of a
+        # version-1 file: kept in extra, as every unknown block is.
+        known.add("temperature")
     extra = {k: v for k, v in data.items() if k not in known}
+    temperature = None
+    if "temperature" in requires:
+        from imukit.thermal.record import ThermalFileError, block_from_dict
+
+        try:
+            temperature = block_from_dict(data.get("temperature"))
+        except ThermalFileError as exc:
+            raise CalibrationFileError(str(exc)) from None
     return ImuCalibration(
         accelerometer=cals.get("accelerometer"),
         gyroscope=cals.get("gyroscope"),
@@ -443,6 +491,7 @@ def _from_dict(data: Any) -> ImuCalibration:
         noise=optional["noise"],
         body_frame=optional["body_frame"],
         extra=extra,
+        temperature=temperature,
     )
 
 

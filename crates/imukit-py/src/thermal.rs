@@ -108,17 +108,20 @@ fn thermal_compensate<'py>(
     result(py, r)
 }
 
-/// Die temperature following the thermometer with time constant tau (s).
+/// Die temperature following the thermometer with time constant tau (s),
+/// starting at `initial` (default: the first reading).
 #[pyfunction]
+#[pyo3(signature = (t, temperature, tau, initial=None))]
 fn thermal_lag<'py>(
     py: Python<'py>,
     t: PyReadonlyArray1<'py, f64>,
     temperature: PyReadonlyArray1<'py, f64>,
     tau: f64,
+    initial: Option<f64>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let (t, temp) = (t.as_array(), temperature.as_array());
     let out = py
-        .detach(|| thermal::lag_filter(t, temp, tau))
+        .detach(|| thermal::lag_filter(t, temp, tau, initial))
         .map_err(value_error)?;
     Ok(out.into_pyarray(py))
 }

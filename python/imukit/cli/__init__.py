@@ -26,7 +26,7 @@ COMMANDS: dict[str, tuple[str, ...]] = {
     "apply": ("apply",),
     "batch": ("batch",),
     "budget": ("budget",),
-    "calibrate": ("calibrate", "calibrate_field"),
+    "calibrate": ("calibrate", "calibrate_field", "calibrate_thermal"),
     "demo": ("demo",),
     "export": ("export",),
     "plan": ("plan",),

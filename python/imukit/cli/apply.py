@@ -18,7 +18,7 @@ import typer
 
 from imukit.cli.root import EXIT_USAGE, app, fail, read_calibration
 from imukit.io import iter_chunks
-from imukit.io.apply import CalibrationMismatchError, apply_chunks, header
+from imukit.io.apply import ApplyPlan, CalibrationMismatchError, apply_chunks, header
 from imukit.io.atomic import atomic_text
 from imukit.io.csv import DEFAULT_CHUNK_ROWS, CsvWriter
 from imukit.io.errors import ReadError
@@ -154,6 +154,7 @@ def apply_command(
     if output.resolve() == data.resolve():
         fail("the output must not be the input file")
     written = 0
+    last_plan: ApplyPlan | None = None
     with ProgressBar(f"apply {data.name}", progress) as bar:
         try:
             chunks: Iterator[Recording] = iter_chunks(
@@ -162,6 +163,7 @@ def apply_command(
             with atomic_text(output) as f:
                 writer: CsvWriter | None = None
                 for rec, p in apply_chunks(cal, chunks, kinds):
+                    last_plan = p
                     if writer is None:
                         for w in rec.warnings:
                             typer.echo(f"imukit: warning: {w}", err=True)
@@ -175,3 +177,13 @@ def apply_command(
         except TypeError as exc:  # a reader refused an option (e.g. --topic for a CSV)
             fail(f"{data}: {exc}", EXIT_USAGE)
     typer.echo(f"compensated {written} samples -> {output}")
+    if last_plan is not None and last_plan.state is not None:
+        for k in last_plan.thermal:
+            below = last_plan.state.below.get(k, 0)
+            above = last_plan.state.above.get(k, 0)
+            if below or above:
+                typer.echo(
+                    f"imukit: note: {k}: {below + above} samples outside the fitted temperature "
+                    f"range ({below} below, {above} above): clamped to the range end and flagged",
+                    err=True,
+                )

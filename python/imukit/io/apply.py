@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 from imukit._arrays import FloatArray
 from imukit.io.recording import KIND_FIELD, Recording
 from imukit.io.units import COUNTS, Unit, parse_unit
+from imukit.thermal.apply import StreamState, TemperatureRequiredError
 
 if TYPE_CHECKING:
     from imukit.calibrate.result import Calibration
@@ -42,6 +43,10 @@ class ApplyPlan:
     untouched: tuple[str, ...]
     g_sensitivity: bool
     notes: tuple[str, ...]
+    thermal: tuple[str, ...] = ()
+    """Kinds compensated with their temperature model (the file's temperature block)."""
+    state: StreamState | None = None
+    """Lag states and clamped-sample counts carried from chunk to chunk."""
 
 
 def _unit(text: str, quantity: str, what: str) -> Unit:
@@ -132,18 +137,56 @@ def plan(cal: ImuCalibration, first: Recording, kinds: Sequence[str] | None = No
             )
         if "accelerometer" not in present:
             notes.append("gyroscope g-sensitivity: used the uncompensated accelerometer (SI)")
-    return ApplyPlan(tuple(present), untouched, gs, tuple(notes))
+    thermal = tuple(k for k in present if cal.temperature and k in cal.temperature)
+    try:
+        from imukit.thermal.apply import require_temperature
+
+        require_temperature(thermal, first.temperature)
+    except TemperatureRequiredError as exc:
+        raise CalibrationMismatchError(str(exc)) from None
+    for k in thermal:
+        assert cal.temperature is not None
+        m = cal.temperature[k].model
+        notes.append(
+            f"{k}: temperature model, T_0 = {m.reference:.6g} {m.temperature_unit}, fitted "
+            f"range [{m.low:.6g}, {m.high:.6g}] {m.temperature_unit}"
+            + (f", lag tau = {m.tau:.4g} s" if m.tau else "")
+            + f"; samples outside the range are clamped to its end and flagged in "
+            f"{k}_temperature_flag (-1 below, +1 above)"
+        )
+    state = StreamState() if thermal else None
+    return ApplyPlan(tuple(present), untouched, gs, tuple(notes), thermal, state)
+
+
+def _kind_compensate(
+    cal: ImuCalibration,
+    k: str,
+    raw: FloatArray,
+    rec: Recording,
+    p: ApplyPlan,
+    extra: dict[str, Any],
+) -> FloatArray:
+    """``c.compensate(raw)``, or the temperature model's compensation (flags to ``extra``)."""
+    if k not in p.thermal:
+        return cal[k].compensate(raw)
+    from imukit.thermal.apply import compensate_stream
+
+    assert cal.temperature is not None and rec.temperature is not None
+    out = compensate_stream(cal.temperature[k].model, raw, rec.temperature, rec.t, p.state)
+    extra[f"{k}_temperature_flag"] = out.flags
+    return out.values
 
 
 def compensate(cal: ImuCalibration, rec: Recording, p: ApplyPlan) -> Recording:
     """Compensate one chunk ``rec`` as ``p`` says; returns the chunk in SI."""
     changes: dict[str, Any] = {}
+    extra: dict[str, Any] = dict(rec.extra)
     units = dict(rec.units)
     accel_si: FloatArray | None = rec.accel if units.get("accel") != COUNTS else None
     if "accelerometer" in p.kinds:
         c = cal["accelerometer"]
         raw = _raw_in_cal_units(c, rec.kind("accelerometer"), units.get("accel", "?"))
-        accel_si = _to_si(c, c.compensate(raw))
+        accel_si = _to_si(c, _kind_compensate(cal, "accelerometer", raw, rec, p, extra))
         changes["accel"] = accel_si
         units["accel"] = "m/s^2"
     if "gyroscope" in p.kinds:
@@ -157,9 +200,11 @@ def compensate(cal: ImuCalibration, rec: Recording, p: ApplyPlan) -> Recording:
                 raise CalibrationMismatchError("g-sensitivity input_unit must be physical")
             a_in = (accel_si - a.offset) / a.scale
             raw = raw - a_in @ g.S.T
-        changes["gyro"] = _to_si(c, c.compensate(raw))
+        changes["gyro"] = _to_si(c, _kind_compensate(cal, "gyroscope", raw, rec, p, extra))
         units["gyro"] = "rad/s"
     changes["units"] = units
+    if p.thermal:
+        changes["extra"] = extra
     return rec.replace(**changes)
 
 
@@ -199,6 +244,12 @@ def header(
         c = cal[k]
         out[f"{k}_calibration"] = (
             f"{c.method}, {c.provenance.time}, input sha256 {c.provenance.input_sha256 or '?'}"
+        )
+    if p.thermal:
+        out["temperature"] = (
+            "applied: z_in = M(T)^+ (z_out - b(T)) for "
+            + ", ".join(p.thermal)
+            + "; T clamped to the fitted range, flagged per sample (*_temperature_flag)"
         )
     if p.notes:
         out["notes"] = "\n".join(p.notes)

@@ -67,7 +67,9 @@ class ThermalOutput:
         return self.below + self.above
 
 
-def die_temperature(t: Any, temperature: Any, tau: float) -> FloatArray:
+def die_temperature(
+    t: Any, temperature: Any, tau: float, initial: float | None = None
+) -> FloatArray:
     """First-order response of the thermometer reading with time constant tau.
 
     Parameters
@@ -78,6 +80,9 @@ def die_temperature(t: Any, temperature: Any, tau: float) -> FloatArray:
         (K,) thermometer reading (any unit).
     tau
         Time constant, s (>= 0; 0 returns the reading itself).
+    initial
+        Die temperature at ``t[0]`` (default: the first reading), to continue a
+        stream chunk by chunk.
 
     Returns
     -------
@@ -85,7 +90,7 @@ def die_temperature(t: Any, temperature: Any, tau: float) -> FloatArray:
     """
     t_ = np.ascontiguousarray(t, dtype=np.float64)
     temp = np.ascontiguousarray(temperature, dtype=np.float64)
-    return _core.thermal_lag(t_, temp, float(tau))
+    return _core.thermal_lag(t_, temp, float(tau), None if initial is None else float(initial))
 
 
 def _as_temperature(temperature: Any, k: int | None = None) -> FloatArray:

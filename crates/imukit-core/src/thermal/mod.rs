@@ -343,10 +343,14 @@ fn left_inverse(m: &[f64], n: usize, sample: usize) -> Result<Matrix3<f64>, Core
 /// The thermometer reading is taken as linear between samples, so the
 /// response is exact for a piecewise-linear T and independent of the sample
 /// spacing (bursts with gaps are fine). `tau = 0` returns T itself.
+/// `initial` is the die temperature at `t[0]` (default `T[0]`): a stream
+/// processed in chunks passes the last die temperature of the previous chunk
+/// with that chunk's last sample prepended.
 pub fn lag_filter(
     t: ArrayView1<'_, f64>,
     temperature: ArrayView1<'_, f64>,
     tau: f64,
+    initial: Option<f64>,
 ) -> Result<Array1<f64>, CoreError> {
     if t.len() != temperature.len() {
         return Err(CoreError::Shape(format!(
@@ -369,7 +373,12 @@ pub fn lag_filter(
         out.assign(&temperature);
         return Ok(out);
     }
-    let mut y = temperature[0];
+    let mut y = initial.unwrap_or(temperature[0]);
+    if !y.is_finite() {
+        return Err(CoreError::Parameter(format!(
+            "the initial die temperature must be finite; got {y}"
+        )));
+    }
     out[0] = y;
     for k in 1..t.len() {
         let h = t[k] - t[k - 1];

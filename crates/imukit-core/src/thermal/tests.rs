@@ -81,12 +81,28 @@ fn redundant_cluster_inverts_forward() {
 fn lag_follows_a_ramp_with_delay_tau() {
     let t = Array1::linspace(0.0, 1000.0, 2001);
     let temps = t.mapv(|s| 0.1 * s);
-    let die = lag_filter(t.view(), temps.view(), 20.0).unwrap();
+    let die = lag_filter(t.view(), temps.view(), 20.0, None).unwrap();
     // After many tau the die lags a ramp of slope r by r * tau.
     assert_abs_diff_eq!(temps[2000] - die[2000], 0.1 * 20.0, epsilon = 1e-9);
+    // Chunked with the state carried equals one pass.
+    let first = lag_filter(
+        t.slice(ndarray::s![..1001]),
+        temps.slice(ndarray::s![..1001]),
+        20.0,
+        None,
+    )
+    .unwrap();
+    let rest = lag_filter(
+        t.slice(ndarray::s![1000..]),
+        temps.slice(ndarray::s![1000..]),
+        20.0,
+        Some(first[1000]),
+    )
+    .unwrap();
+    assert_abs_diff_eq!(rest[1000], die[2000], epsilon = 1e-12);
     // Exact for a ramp: independent of the sample spacing.
     let t2 = array![0.0, 1000.0];
-    let d2 = lag_filter(t2.view(), array![0.0, 100.0].view(), 20.0).unwrap();
+    let d2 = lag_filter(t2.view(), array![0.0, 100.0].view(), 20.0, None).unwrap();
     assert_abs_diff_eq!(d2[1], die[2000], epsilon = 1e-9);
 }
 
@@ -97,8 +113,8 @@ fn refusals_say_what_is_wrong() {
     let err = evaluate(array![f64::NAN].view(), range(), c.view()).unwrap_err();
     assert!(err.to_string().contains("sample 0"));
     let t = array![0.0, 1.0];
-    assert!(lag_filter(t.view(), array![1.0].view(), 1.0).is_err());
-    assert!(lag_filter(t.view(), array![1.0, 2.0].view(), -1.0).is_err());
+    assert!(lag_filter(t.view(), array![1.0].view(), 1.0, None).is_err());
+    assert!(lag_filter(t.view(), array![1.0, 2.0].view(), -1.0, None).is_err());
 }
 
 #[test]

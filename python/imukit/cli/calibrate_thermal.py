@@ -1,0 +1,246 @@
+"""``imukit calibrate thermal``: bias change with temperature from a static run.
+
+``imukit calibrate thermal REC -o thermal.json [--kind accelerometer|gyroscope|both]
+[--order 3] [--reference T0] [--temperature-column NAME] [--temperature-unit
+degC|counts] [--lag] [--base cal.json]`` fits the temperature polynomials of a
+soak or ramp recorded at rest in one pose (:func:`imukit.calibrate.thermal`) and
+writes a calibration file with a ``temperature`` block (format version 2,
+``requires: ["temperature"]``).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from enum import StrEnum
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import typer
+
+from imukit._arrays import FloatArray
+from imukit.cli.calibrate import calibrate_app
+from imukit.cli.root import EXIT_DATA, EXIT_USAGE, fail, read_calibration
+
+TEMPERATURE_NAMES = ("temperature", "temp", "imu.temperature", "imu_temperature", "temp_c")
+"""Column names tried, in order, when --temperature-column is not given."""
+
+
+class ThermalKind(StrEnum):
+    """Which sensor kinds to fit."""
+
+    accelerometer = "accelerometer"
+    gyroscope = "gyroscope"
+    both = "both"
+
+
+class TemperatureUnit(StrEnum):
+    """Unit of the temperature column."""
+
+    degC = "degC"
+    counts = "counts"
+
+
+def read_temperature_column(path: Path, name: str | None) -> tuple[FloatArray, str]:
+    """The values of the temperature column ``name`` (or the first known name) as
+    written in the file, and the column's name. ValueError naming what was found.
+    """
+    with path.open(encoding="utf-8-sig", newline="") as fh:
+        rows = (ln for ln in fh if ln.strip() and not ln.lstrip().startswith("#"))
+        reader = csv.reader(rows)
+        try:
+            header = [h.strip() for h in next(reader)]
+        except StopIteration:
+            raise ValueError(f"{path} is empty") from None
+        lowered = [h.lower() for h in header]
+        wanted = [name.lower()] if name else list(TEMPERATURE_NAMES)
+        idx = next((lowered.index(w) for w in wanted if w in lowered), None)
+        if idx is None:
+            what = f"no column {name!r}" if name else "no temperature column"
+            raise ValueError(
+                f"{path}: {what} among {', '.join(header)}; name it with --temperature-column"
+            )
+        values = []
+        for k, row in enumerate(reader, start=2):
+            try:
+                values.append(float(row[idx]))
+            except (IndexError, ValueError):
+                raise ValueError(
+                    f"{path}: line {k}: temperature {row[idx : idx + 1]} is not a number"
+                ) from None
+    return np.asarray(values, dtype=np.float64), header[idx]
+
+
+def _fmt(value: float, std: float) -> str:
+    return f"{value:+.4g}" if not math.isfinite(std) else f"{value:+.4g} +/- {std:.2g}"
+
+
+def _at_reference(fit: Any, path: Path, sha: str) -> Any:
+    """The ordinary calibration block at T_0 for a file without --base."""
+    from imukit.calibrate.result import Calibration, Provenance
+
+    m = fit.model
+    n = m.n_sensors
+    return Calibration(
+        M=np.asarray(m.matrix[0]),
+        b=np.asarray(m.bias[0]),
+        covariance=np.full((4 * n, 4 * n), math.nan),
+        residuals=np.zeros((0, n)),
+        sigma=fit.sigma,
+        dof=max(fit.n_samples - (m.bias_order + 1), 0),
+        condition_number=math.nan,
+        kind=m.kind,
+        method="thermal-static",
+        provenance=Provenance(
+            input_sha256=sha,
+            source=path.name,
+            method_info={"note": "the constant part at T_0 of a temperature model"},
+        ),
+        residual_rms=fit.residual_rms,
+        n_rows=fit.n_samples,
+    )
+
+
+def _print(kind: str, fit: Any) -> None:
+    echo = typer.echo
+    m = fit.model
+    unit = m.temperature_unit
+    echo(
+        f"{kind}: T_0 = {m.reference:.6g} {unit}, fitted range [{m.low:.6g}, {m.high:.6g}] "
+        f"{unit}, {fit.n_samples} samples, order {m.bias_order}, weights: {fit.weighting}"
+    )
+    std = fit.change_std
+    for k in range(fit.change_coefficients.shape[0]):
+        vals = ", ".join(
+            _fmt(float(v), float(s))
+            for v, s in zip(fit.change_coefficients[k], std[k], strict=True)
+        )
+        echo(f"  b_{k + 1} (per {unit}^{k + 1}): {vals}")
+    if m.tau is not None:
+        echo(f"  thermal lag tau = {_fmt(m.tau, fit.tau_std or math.nan)} s")
+    rms = ", ".join(f"{x:.3g}" for x in fit.residual_rms)
+    worst = ", ".join(f"{x:.3g}" for x in fit.residual_worst)
+    band = ", ".join(f"{x:.3g}" for x in fit.band_residual_worst)
+    echo(f"  residual RMS per axis: {rms}; worst: {worst}")
+    echo(f"  temperature residual (worst band mean) per axis: {band}")
+    for w in fit.undetermined:
+        echo(f"  not determined: {w}")
+    for note in fit.notes:
+        echo(f"imukit: note: {note}", err=True)
+
+
+@calibrate_app.command("thermal")
+def thermal_command(
+    recording: Annotated[
+        Path, typer.Argument(help="Recording at rest in one pose through a temperature change.")
+    ],
+    output: Annotated[
+        Path | None,
+        typer.Option("-o", "--output", help="Calibration file (JSON) to write.", dir_okay=False),
+    ] = None,
+    kind: Annotated[ThermalKind, typer.Option("--kind", help="Sensor kind(s).")] = (
+        ThermalKind.gyroscope
+    ),
+    order: Annotated[int, typer.Option("--order", help="Degree p of the bias polynomial.")] = 3,
+    reference: Annotated[
+        float | None,
+        typer.Option(
+            "--reference", help="T_0 (default: middle of the range; required with --base)."
+        ),
+    ] = None,
+    temperature_column: Annotated[
+        str | None, typer.Option("--temperature-column", help="Name of the temperature column.")
+    ] = None,
+    temperature_unit: Annotated[
+        TemperatureUnit, typer.Option("--temperature-unit", help="degC or raw counts.")
+    ] = TemperatureUnit.degC,
+    lag: Annotated[bool, typer.Option("--lag", help="Estimate a thermal lag tau (s).")] = False,
+    base: Annotated[
+        Path | None,
+        typer.Option(
+            "--base", help="Ordinary calibration made at T_0 (its M and b become M_0, b_0)."
+        ),
+    ] = None,
+    columns: Annotated[
+        str | None,
+        typer.Option("--columns", help="Column roles of the recording (see imukit apply)."),
+    ] = None,
+) -> None:
+    """Fit bias (and, with --base, its calibration at T_0) against temperature."""
+    from imukit import io
+    from imukit.calibration_file import ImuCalibration
+    from imukit.io.apply import file_sha256
+    from imukit.thermal.fit import thermal
+    from imukit.thermal.record import ThermalRecord
+
+    if order < 0 or order > 6:
+        fail(f"--order must be between 0 and 6; got {order}")
+    base_cal = read_calibration(base) if base is not None else None
+    try:
+        rec = io.read(recording, columns=columns)
+    except (OSError, ValueError) as exc:
+        fail(f"cannot read {recording}: {exc}")
+    if rec.t is None:
+        fail(f"{recording} has no time column: a thermal fit needs time (give --columns)")
+    if temperature_column is None and temperature_unit is TemperatureUnit.degC:
+        if rec.temperature is None:
+            fail(f"{recording} has no temperature column: name it with --temperature-column")
+        temp = np.asarray(rec.temperature) - 273.15  # readers give K
+    else:
+        try:
+            temp, _ = read_temperature_column(recording, temperature_column)
+        except (OSError, ValueError) as exc:
+            fail(str(exc))
+    if temp.shape[0] != rec.t.shape[0]:
+        fail(
+            f"{recording}: {temp.shape[0]} temperature values for {rec.t.shape[0]} samples "
+            "(rows the reader skipped?); clean the file or give --columns"
+        )
+    kinds = ["accelerometer", "gyroscope"] if kind is ThermalKind.both else [kind.value]
+    sha = file_sha256(recording)
+    records = {}
+    blocks: dict[str, Any] = {}
+    for k in kinds:
+        z = rec.accel if k == "accelerometer" else rec.gyro
+        if z is None:
+            fail(f"{recording} has no {k} columns", EXIT_USAGE)
+        k_base = None
+        if base_cal is not None:
+            if k not in base_cal.kinds:
+                fail(f"--base {base} holds no {k} calibration (it holds {base_cal.kinds})")
+            k_base = base_cal[k]
+        try:
+            fit = thermal(
+                rec.t,
+                temp,
+                z,
+                kind=k,
+                order=order,
+                reference=reference,
+                lag=lag,
+                base=k_base,
+                temperature_unit=temperature_unit.value,
+            )
+        except ValueError as exc:
+            code = EXIT_USAGE if "reference=" in str(exc) else EXIT_DATA
+            fail(str(exc).replace("reference=", "--reference").replace("base=", "--base"), code)
+        _print(k, fit)
+        records[k] = ThermalRecord.from_fit(fit)
+        blocks[k] = k_base if k_base is not None else _at_reference(fit, recording, sha)
+    if base_cal is not None:
+        blocks = {**{k: base_cal[k] for k in base_cal.kinds}, **blocks}
+    cal = ImuCalibration(
+        accelerometer=blocks.get("accelerometer"),
+        gyroscope=blocks.get("gyroscope"),
+        gyro_g_sensitivity=base_cal.gyro_g_sensitivity if base_cal is not None else None,
+        noise=base_cal.noise if base_cal is not None else None,
+        body_frame=base_cal.body_frame if base_cal is not None else None,
+        temperature=records,
+    )
+    if output is not None:
+        try:
+            cal.save(output)
+        except OSError as exc:
+            fail(f"cannot write {output}: {exc.strerror or exc}", EXIT_USAGE)
+        typer.echo(f"wrote {output}")

@@ -1,0 +1,94 @@
+"""Compensation with a temperature model, for the calibration file and for
+``imukit apply`` (chunk by chunk, the lag's state carried across chunks).
+
+The recording's temperature is SI (K) as the readers give it; a model in deg C
+takes ``T - 273.15``; a model in raw ``counts`` takes the numbers of the
+column as they are (the readers pass numbers they cannot convert unchanged).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from imukit._arrays import FloatArray
+from imukit.thermal.model import ThermalModel, ThermalOutput, die_temperature
+
+KELVIN = 273.15
+
+
+class TemperatureRequiredError(ValueError):
+    """A temperature-dependent calibration was given data without temperature."""
+
+
+def model_temperature(model: ThermalModel, temperature_k: FloatArray) -> FloatArray:
+    """The recording's temperature (K) in the model's unit."""
+    if model.temperature_unit == "degC":
+        return np.asarray(temperature_k, dtype=np.float64) - KELVIN
+    return np.asarray(temperature_k, dtype=np.float64)
+
+
+def require_temperature(kinds: list[str] | tuple[str, ...], temperature: Any) -> None:
+    """Refuse, with what to do, a thermal calibration for data without temperature."""
+    if kinds and temperature is None:
+        raise TemperatureRequiredError(
+            f"the {' and '.join(kinds)} calibration depends on temperature but the recording "
+            "has no temperature column: add one (temp, temperature, ...) or apply a "
+            "calibration without temperature terms"
+        )
+
+
+@dataclass
+class LagState:
+    """What a lagged model needs from the previous chunk: its last sample."""
+
+    t: float | None = None
+    temperature: float | None = None
+    die: float | None = None
+
+
+@dataclass
+class StreamState:
+    """Per-kind lag states and the running count of clamped samples."""
+
+    lag: dict[str, LagState] = field(default_factory=dict)
+    below: dict[str, int] = field(default_factory=dict)
+    above: dict[str, int] = field(default_factory=dict)
+
+
+def compensate_stream(
+    model: ThermalModel,
+    raw: FloatArray,
+    temperature_k: FloatArray,
+    t: FloatArray | None,
+    state: StreamState | None = None,
+) -> ThermalOutput:
+    """Compensate one chunk ``raw`` (K, N) with ``model``; the die temperature
+    of a lagged model continues from the previous chunk kept in ``state``.
+    """
+    temp = model_temperature(model, temperature_k)
+    kind = model.kind
+    if model.tau:
+        if t is None:
+            raise TemperatureRequiredError(
+                "this temperature model has a thermal lag: the recording needs time stamps"
+            )
+        lag = state.lag.setdefault(kind, LagState()) if state is not None else LagState()
+        if lag.die is not None and lag.t is not None and lag.temperature is not None:
+            tt = np.r_[lag.t, t]
+            die = die_temperature(tt, np.r_[lag.temperature, temp], model.tau, lag.die)[1:]
+        else:
+            die = die_temperature(t, temp, model.tau)
+        if t.size:
+            lag.t, lag.temperature, lag.die = float(t[-1]), float(temp[-1]), float(die[-1])
+        from dataclasses import replace
+
+        out = replace(model, tau=None).compensate(raw, die)
+    else:
+        out = model.compensate(raw, temp)
+    if state is not None:
+        state.below[kind] = state.below.get(kind, 0) + out.below
+        state.above[kind] = state.above.get(kind, 0) + out.above
+    return out

@@ -1,0 +1,172 @@
+"""Temperature terms in the calibration file, ``imukit calibrate thermal`` and
+``imukit apply`` with a temperature model (issue 12)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+import imukit.io as io
+from imukit.calibration_file import (
+    VERSION,
+    CalibrationFileError,
+    ImuCalibration,
+    load_calibration,
+)
+from imukit.cli import app
+from imukit.sim.thermal import chamber_cycle, mems_truth, static_soak
+from imukit.thermal import thermal
+from imukit.thermal.apply import StreamState, compensate_stream
+from imukit.thermal.record import ThermalRecord
+
+runner = CliRunner()
+SIGMA_G = 1e-3
+
+
+def _soak(tmp_path: Path, *, low: float = 0.0, high: float = 50.0, seed: int = 2) -> Path:
+    truth = mems_truth("gyroscope", seed=4, reference=25.0)
+    prof = chamber_cycle(600.0, 10.0, low=low, high=high, unevenness=0.5)
+    run = static_soak(prof, truth, np.zeros(3), sigma=SIGMA_G, seed=seed)
+    path = tmp_path / f"soak_{low:g}_{high:g}.csv"
+    rows = np.column_stack(
+        [run.t, np.tile([0.0, 0.0, 9.81], (run.t.size, 1)), run.z_out, run.temperature]
+    )
+    np.savetxt(path, rows, delimiter=",", header="t,ax,ay,az,gx,gy,gz,temp_c", comments="")
+    return path
+
+
+def _fit_file(tmp_path: Path) -> tuple[Path, ImuCalibration]:
+    soak = _soak(tmp_path)
+    out = tmp_path / "thermal.json"
+    res = runner.invoke(
+        app, ["calibrate", "thermal", str(soak), "-o", str(out), "--reference", "25"]
+    )
+    assert res.exit_code == 0, res.output
+    return out, load_calibration(out)
+
+
+def test_file_round_trips_and_is_refused_by_a_version_1_reader(tmp_path: Path) -> None:
+    path, cal = _fit_file(tmp_path)
+    data = json.loads(path.read_text())
+    # A version-1 reader checks `version > 1` and asks to upgrade.
+    assert data["version"] == 2 > VERSION
+    assert data["requires"] == ["temperature"]
+    assert cal.temperature is not None
+    rec = cal.temperature["gyroscope"]
+    again = tmp_path / "again.json"
+    cal.save(again)
+    back = load_calibration(again)
+    assert back.temperature is not None
+    rec2 = back.temperature["gyroscope"]
+    np.testing.assert_array_equal(rec2.model.bias, rec.model.bias)
+    np.testing.assert_array_equal(rec2.model.matrix, rec.model.matrix)
+    assert rec2.model.covariance is not None and rec.model.covariance is not None
+    np.testing.assert_array_equal(rec2.model.covariance, rec.model.covariance)
+    np.testing.assert_array_equal(rec2.band_residual_worst, rec.band_residual_worst)
+    assert (rec2.model.low, rec2.model.high, rec2.model.reference) == (
+        rec.model.low,
+        rec.model.high,
+        25.0,
+    )
+    # A file that needs a feature this imukit does not know is refused by name.
+    data["requires"] = ["temperature", "magnetic_field"]
+    (tmp_path / "future.json").write_text(json.dumps(data))
+    with pytest.raises(CalibrationFileError, match="magnetic_field"):
+        load_calibration(tmp_path / "future.json")
+    # A file without temperature terms stays version 1.
+    plain = ImuCalibration(gyroscope=cal["gyroscope"])
+    plain.save(tmp_path / "plain.json")
+    assert json.loads((tmp_path / "plain.json").read_text())["version"] == 1
+
+
+def test_apply_compensates_to_the_noise_inside_and_flags_outside(tmp_path: Path) -> None:
+    cal_path, _ = _fit_file(tmp_path)
+    inside = _soak(tmp_path, seed=7)
+    out = tmp_path / "out.csv"
+    res = runner.invoke(app, ["apply", str(cal_path), str(inside), "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    rec = io.read(out)
+    assert rec.gyro is not None
+    # Truth has z_in = 0 and b_0 in the model: compensated output is the noise.
+    # Its std per axis is within a few percent of sigma (K = 6000 samples).
+    np.testing.assert_allclose(rec.gyro.std(axis=0), SIGMA_G, rtol=0.06)
+    np.testing.assert_allclose(rec.gyro.mean(axis=0), 0.0, atol=6 * SIGMA_G / np.sqrt(600))
+    assert np.all(rec.extra["gyroscope_temperature_flag"] == 0)
+    # Outside the fitted range: clamped, flagged, said in the header and summary.
+    hot = _soak(tmp_path, low=30.0, high=70.0, seed=8)
+    res = runner.invoke(app, ["apply", str(cal_path), str(hot), "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "outside the fitted temperature range" in res.output
+    assert "# temperature: applied" in out.read_text()
+    flags = io.read(out).extra["gyroscope_temperature_flag"]
+    hot_t = np.loadtxt(hot, delimiter=",", skiprows=1)[:, 7]
+    loaded = load_calibration(cal_path).temperature
+    assert loaded is not None
+    high = loaded["gyroscope"].model.high
+    assert np.count_nonzero(flags == 1) > 0
+    np.testing.assert_array_equal(flags == 1, hot_t > high)
+
+
+def test_apply_refuses_a_thermal_calibration_on_data_without_temperature(tmp_path: Path) -> None:
+    cal_path, _ = _fit_file(tmp_path)
+    soak = _soak(tmp_path)
+    values = np.loadtxt(soak, delimiter=",", skiprows=1)[:, :7]
+    bare = tmp_path / "bare.csv"
+    np.savetxt(bare, values, delimiter=",", header="t,ax,ay,az,gx,gy,gz", comments="")
+    res = runner.invoke(app, ["apply", str(cal_path), str(bare), "-o", str(tmp_path / "o.csv")])
+    assert res.exit_code == 2
+    assert "depends on temperature" in res.output
+    assert "Traceback" not in res.output
+    assert not (tmp_path / "o.csv").exists()
+
+
+def test_cli_base_and_bad_usage(tmp_path: Path) -> None:
+    cal_path, cal = _fit_file(tmp_path)
+    soak = _soak(tmp_path)
+    res = runner.invoke(
+        app, ["calibrate", "thermal", str(soak), "--base", str(cal_path), "-o", str(tmp_path / "x")]
+    )
+    assert res.exit_code == 2 and "--reference" in res.output
+    res = runner.invoke(
+        app,
+        [
+            "calibrate",
+            "thermal",
+            str(soak),
+            "--base",
+            str(cal_path),
+            "--reference",
+            "25",
+            "-o",
+            str(tmp_path / "based.json"),
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    based = load_calibration(tmp_path / "based.json")
+    assert based.temperature is not None
+    np.testing.assert_array_equal(
+        based.temperature["gyroscope"].model.matrix[0], cal["gyroscope"].M
+    )
+    res = runner.invoke(app, ["calibrate", "thermal", str(soak), "--temperature-column", "nope"])
+    assert res.exit_code == 2 and "no column 'nope'" in res.output
+
+
+def test_a_lagged_model_applied_in_chunks_equals_one_pass() -> None:
+    truth = mems_truth("gyroscope", reference=20.0, seed=3, tau=60.0)
+    run = static_soak(chamber_cycle(1200.0, 5.0), truth, np.zeros(3), sigma=1e-4, seed=1)
+    fit = thermal(run.t, run.temperature, run.z_out, kind="gyroscope", reference=20.0, lag=True)
+    model = fit.model
+    kelvin = run.temperature + 273.15
+    whole = compensate_stream(model, run.z_out, kelvin, run.t)
+    state = StreamState()
+    parts = [
+        compensate_stream(model, run.z_out[s], kelvin[s], run.t[s], state).values
+        for s in (slice(0, 1000), slice(1000, 3500), slice(3500, None))
+    ]
+    np.testing.assert_allclose(np.vstack(parts), whole.values, atol=1e-15)
+    record = ThermalRecord.from_fit(fit)
+    assert record.model.tau == model.tau

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from imukit.calibrate import thermal
+from imukit.calibrate import least_squares, thermal
 from imukit.sim.thermal import (
     TemperatureProfile,
     chamber_cycle,
@@ -243,3 +243,23 @@ def test_pan_tvac_first_half_of_the_bursts_compensates_the_second() -> None:
     # within the difference of their fits at the cold end (a few noise std).
     np.testing.assert_allclose(result.imukit_rms, result.cubic_clamped_rms, rtol=0.15)
     assert all(np.isfinite(result.cubic_rms))
+
+
+def test_least_squares_with_temperature_recovers_every_parameter_within_its_std() -> None:
+    # Chamber + tumble: random known gravity directions at random temperatures.
+    hits = []
+    for seed in range(200):
+        rng = np.random.default_rng(seed)
+        truth = mems_truth("accelerometer", reference=20.0, seed=seed)
+        q = rng.normal(size=(600, 3))
+        z_in = 9.81 * q / np.linalg.norm(q, axis=1)[:, None]
+        temp = rng.uniform(-20.0, 60.0, 600)
+        z_out = truth.forward(z_in, temp).values + rng.normal(0.0, 5e-3, (600, 3))
+        fit = least_squares(z_in, z_out, temperature=temp, reference=20.0, scale_order=1)
+        std = fit.model.std
+        assert std is not None
+        hits.append(np.abs(fit.model.params - truth.params) < 1.959964 * std)
+    assert 0.91 <= float(np.mean(hits)) <= 0.98
+    # Without temperature the same function returns the ordinary Calibration.
+    plain = least_squares(z_in, z_out)
+    assert plain.M.shape == (3, 3)

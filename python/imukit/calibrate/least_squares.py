@@ -24,7 +24,7 @@ from __future__ import annotations
 import threading
 import warnings
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any, overload
 
 import numpy as np
 
@@ -54,10 +54,61 @@ from imukit.calibrate.result import (
 from imukit.calibrate.sensor_terms import SensorTerms, sensor_terms_arg
 from imukit.units import likely_accel_unit, likely_gyro_unit
 
+if TYPE_CHECKING:
+    from imukit.thermal.fit import ThermalFit
+
 CONDITION_WARN = 1e4
 """Condition number of the scaled design above which a ConditioningWarning is issued."""
 MAX_REPORTED = 1000
 """At most this many down-weighted conditions are listed (the count is always given)."""
+
+
+@overload
+def least_squares(
+    z_in: Any,
+    z_out: Any,
+    *,
+    sigma: Any = None,
+    weights: Any = None,
+    robust: bool = False,
+    condition: Any = None,
+    sensor_terms: Sequence[str] | None = None,
+    kind: str = "accelerometer",
+    input_unit: str = "",
+    output_unit: str = "",
+    frame: str = "body",
+    source: str = "",
+    max_iterations: int = 50,
+    sigma_from: str = "samples",
+    temperature: None = None,
+    order: int = 3,
+    scale_order: int = 1,
+    reference: float | None = None,
+) -> Calibration: ...
+
+
+@overload
+def least_squares(
+    z_in: Any,
+    z_out: Any,
+    *,
+    sigma: Any = None,
+    weights: Any = None,
+    robust: bool = False,
+    condition: Any = None,
+    sensor_terms: Sequence[str] | None = None,
+    kind: str = "accelerometer",
+    input_unit: str = "",
+    output_unit: str = "",
+    frame: str = "body",
+    source: str = "",
+    max_iterations: int = 50,
+    sigma_from: str = "samples",
+    temperature: Any,
+    order: int = 3,
+    scale_order: int = 1,
+    reference: float | None = None,
+) -> ThermalFit: ...
 
 
 def least_squares(
@@ -76,7 +127,11 @@ def least_squares(
     source: str = "",
     max_iterations: int = 50,
     sigma_from: str = "samples",
-) -> Calibration:
+    temperature: Any = None,
+    order: int = 3,
+    scale_order: int = 1,
+    reference: float | None = None,
+) -> Calibration | ThermalFit:
     """Estimate ``z_out = M z_in + b`` from known inputs, with its covariance.
 
     Parameters
@@ -123,6 +178,13 @@ def least_squares(
         correlated within a condition, as the bias instability of a MEMS sensor
         makes it over a static position). The F test behind both is recorded in
         ``provenance.method_info["lack_of_fit"]``.
+    temperature
+        (K,) sensor temperature (deg C) of every row: fit ``z_out = M(T) z_in +
+        b(T)`` with b of degree ``order`` and M of degree ``scale_order`` in
+        ``T - reference`` (equal weight per temperature band) and return a
+        :class:`imukit.thermal.ThermalFit` (:func:`imukit.thermal.known.fit_known_inputs`).
+    order, scale_order, reference
+        Degrees of b(T) and M(T), and T_0 (default: the middle of the range).
 
     Returns
     -------
@@ -147,6 +209,18 @@ def least_squares(
     ConditioningWarning
         Condition number of the scaled design above 1e4.
     """
+    if temperature is not None:
+        from imukit.thermal.known import fit_known_inputs
+
+        return fit_known_inputs(
+            z_in,
+            z_out,
+            temperature,
+            order=order,
+            scale_order=scale_order,
+            reference=reference,
+            kind=kind,
+        )
     z, y = known_input_rows(z_in, z_out)
     for name, arr in (("z_in", z), ("z_out", y)):
         if not np.all(np.isfinite(arr)):
@@ -247,8 +321,8 @@ def least_squares(
 
     downweighted: tuple[str, ...] = ()
     if robust:
-        order = np.argsort(np.min(robust_w, axis=1), kind="stable")
-        flagged = [int(k) for k in order if np.min(robust_w[k]) < 1.0]
+        by_weight = np.argsort(np.min(robust_w, axis=1), kind="stable")
+        flagged = [int(k) for k in by_weight if np.min(robust_w[k]) < 1.0]
         downweighted = tuple(
             design.labels[k] if design.labels is not None else str(k)
             for k in flagged[:MAX_REPORTED]

@@ -21,6 +21,7 @@ from imukit.sim.thermal import (
 )
 from imukit.thermal import ThermalModel, die_temperature
 from imukit.thermal.holdout import holdout
+from imukit.thermal.sessions import combine_sessions
 
 EARTH_RATE = np.array([0.0, 4.0e-5, 5.0e-5])
 
@@ -263,3 +264,26 @@ def test_least_squares_with_temperature_recovers_every_parameter_within_its_std(
     # Without temperature the same function returns the ordinary Calibration.
     plain = least_squares(z_in, z_out)
     assert plain.M.shape == (3, 3)
+
+
+def test_sessions_at_several_temperatures_combine_by_their_covariances() -> None:
+    hits = []
+    temps = [0.0, 10.0, 22.0, 35.0]
+    for seed in range(200):
+        rng = np.random.default_rng(seed)
+        full = mems_truth("accelerometer", reference=20.0, seed=seed)
+        truth = ThermalModel(full.bias[:2], full.matrix, 20.0, -100.0, 100.0, kind="accelerometer")
+        cals = []
+        for temp in temps:
+            q = rng.normal(size=(60, 3))
+            z_in = 9.81 * q / np.linalg.norm(q, axis=1)[:, None]
+            z_out = truth.forward(z_in, np.full(60, temp)).values
+            cals.append(least_squares(z_in, z_out + rng.normal(0.0, 5e-3, (60, 3))))
+        fit = combine_sessions(cals, temps, order=1, scale_order=1, reference=20.0)
+        std = fit.model.std
+        assert std is not None
+        hits.append(np.abs(fit.model.params - truth.params) < 1.959964 * std)
+    assert 0.91 <= float(np.mean(hits)) <= 0.98
+    assert (fit.model.low, fit.model.high) == (0.0, 35.0)
+    with pytest.raises(ValueError, match="2 or more temperatures"):
+        combine_sessions(cals[:1], temps[:1])

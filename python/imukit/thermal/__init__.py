@@ -5,20 +5,32 @@
   forward map, compensation, Jacobian); :func:`die_temperature` for a lag.
 - :func:`thermal` (also ``imukit.calibrate.thermal``): fit from a static soak
   or ramp in one pose, equal weight per temperature band; :class:`ThermalFit`.
+- :func:`fit_known_inputs` (``least_squares(..., temperature=T)``): every
+  parameter of M(T), b(T) from known inputs at several temperatures.
+- :func:`combine_sessions`: calibrations made at several temperatures,
+  combined with their covariances as weights.
+- :mod:`imukit.thermal.record`: the calibration file's ``temperature`` block;
+  :mod:`imukit.thermal.apply`: compensation for ``imukit apply``;
+  :mod:`imukit.thermal.export`: PX4, ArduPilot and C exports.
 """
 
 from imukit.thermal.bands import Bands, bands
 from imukit.thermal.fit import ThermalFit, thermal
 from imukit.thermal.hysteresis import Hysteresis
+from imukit.thermal.known import fit_known_inputs
 from imukit.thermal.model import ThermalModel, ThermalOutput, die_temperature
+from imukit.thermal.sessions import SessionFit, combine_sessions
 
 __all__ = [
     "Bands",
     "Hysteresis",
+    "SessionFit",
     "ThermalFit",
     "ThermalModel",
     "ThermalOutput",
     "bands",
+    "combine_sessions",
     "die_temperature",
+    "fit_known_inputs",
     "thermal",
 ]

@@ -1,0 +1,156 @@
+"""Temperature model from calibrations made at several temperatures (hand-held
+sessions in a fridge, at room temperature, warm), combined with their
+covariances as weights.
+
+Each session s gives theta_s = [m_i1, m_i2, m_i3, b_i] per sensor (the
+:class:`imukit.calibrate.Calibration` layout) with covariance C_s at its mean
+temperature T_s. The model is theta(T) = sum_k theta_k (T - T_0)^k with
+degree ``order`` for the biases and ``scale_order`` for M. Generalised least
+squares, weights C_s^-1; the chi-square of the sessions about the model says
+whether their scatter is what their covariances claim.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from imukit._arrays import FloatArray
+from imukit.thermal.model import ThermalModel
+
+
+@dataclass(frozen=True)
+class SessionFit:
+    """The combined temperature model of several calibrations.
+
+    Attributes
+    ----------
+    model
+        :class:`ThermalModel` with covariance (from the sessions' covariances).
+    chi2, dof
+        Chi-square of the sessions about the model and its degrees of freedom.
+    temperatures
+        (S,) the sessions' temperatures.
+    notes
+        Words on the fit (too few sessions, scatter beyond the covariances).
+    """
+
+    model: ThermalModel
+    chi2: float
+    dof: int
+    temperatures: FloatArray
+    notes: tuple[str, ...]
+
+
+def combine_sessions(
+    calibrations: Sequence[Any],
+    temperatures: Any,
+    *,
+    order: int = 1,
+    scale_order: int = 1,
+    reference: float | None = None,
+    temperature_unit: str = "degC",
+) -> SessionFit:
+    """Fit b(T) and M(T) to calibrations made at several temperatures.
+
+    Parameters
+    ----------
+    calibrations
+        S :class:`~imukit.calibrate.Calibration` of one kind with finite
+        covariance (4N, 4N).
+    temperatures
+        (S,) the mean sensor temperature of each session.
+    order, scale_order
+        Degrees of b(T) and M(T); S must exceed both.
+    reference
+        T_0 (default: the middle of the sessions' temperatures).
+    """
+    temps = np.asarray(temperatures, dtype=np.float64)
+    n_s = len(calibrations)
+    if temps.shape != (n_s,) or not np.all(np.isfinite(temps)):
+        raise ValueError(f"temperatures must be ({n_s},) finite values; got {temps.shape}")
+    if n_s <= max(order, scale_order):
+        raise ValueError(
+            f"{n_s} sessions cannot determine polynomials of degree {max(order, scale_order)}: "
+            f"calibrate at {max(order, scale_order) + 1} or more temperatures"
+        )
+    kind = calibrations[0].kind
+    n = calibrations[0].n_sensors
+    for c in calibrations:
+        if c.kind != kind or c.n_sensors != n:
+            raise ValueError("every calibration must be of the same kind and number of sensors")
+        if not np.all(np.isfinite(c.covariance)):
+            raise ValueError(
+                "a calibration without a finite covariance cannot be weighted: recalibrate "
+                "with enough degrees of freedom"
+            )
+    ref = 0.5 * (float(temps.min()) + float(temps.max())) if reference is None else float(reference)
+    dt = temps - ref
+    s = float(np.max(np.abs(dt))) or 1.0
+    x = dt / s
+    # theta index (i, c): c < 3 is m_ic, c = 3 is b_i; its polynomial degree.
+    degree = np.tile([scale_order] * 3 + [order], n)
+    cols: list[tuple[int, int]] = [(j, k) for j in range(4 * n) for k in range(degree[j] + 1)]
+    p = len(cols)
+    a = np.zeros((p, p))
+    rhs = np.zeros(p)
+    designs = []
+    for c, xs in zip(calibrations, x, strict=True):
+        d = np.zeros((4 * n, p))
+        for col, (j, k) in enumerate(cols):
+            d[j, col] = xs**k
+        w = np.linalg.inv(np.asarray(c.covariance))
+        a += d.T @ w @ d
+        rhs += d.T @ w @ np.asarray(c.theta)
+        designs.append((d, w, np.asarray(c.theta)))
+    cov_x = np.linalg.inv(a)
+    beta = cov_x @ rhs
+    chi2 = float(sum((th - d @ beta) @ w @ (th - d @ beta) for d, w, th in designs))
+    dof = n_s * 4 * n - p
+    unscale = np.array([s**-k for _, k in cols])
+    beta_t = beta * unscale
+    cov_t = cov_x * np.outer(unscale, unscale)
+    bias = np.zeros((order + 1, n))
+    matrix = np.zeros((scale_order + 1, n, 3))
+    # Model parameter index of each column, for the covariance.
+    index = np.empty(p, dtype=np.intp)
+    nb = n * (order + 1)
+    for col, (j, k) in enumerate(cols):
+        i, c_ = divmod(j, 4)
+        if c_ == 3:
+            bias[k, i] = beta_t[col]
+            index[col] = k * n + i
+        else:
+            matrix[k, i, c_] = beta_t[col]
+            index[col] = nb + k * 3 * n + 3 * i + c_
+    n_params = nb + 3 * n * (scale_order + 1)
+    cov = np.zeros((n_params, n_params))
+    cov[np.ix_(index, index)] = cov_t
+    model = ThermalModel(
+        bias,
+        matrix,
+        ref,
+        float(temps.min()),
+        float(temps.max()),
+        kind=kind,
+        temperature_unit=temperature_unit,
+        covariance=cov,
+    )
+    notes = []
+    if dof > 0:
+        from scipy.stats import chi2 as chi2_dist
+
+        pval = float(chi2_dist.sf(chi2, dof))
+        if pval < 1e-3:
+            notes.append(
+                f"the sessions scatter about the model more than their covariances allow "
+                f"(chi2 {chi2:.4g} for {dof} dof, p = {pval:.2g}): a higher degree, or "
+                "temperatures not constant within a session"
+            )
+    else:
+        notes.append("no degrees of freedom left: the model passes through the sessions")
+    return SessionFit(model, chi2 if math.isfinite(chi2) else math.nan, dof, temps, tuple(notes))

@@ -49,6 +49,10 @@ def export(cal: ImuCalibration, target: str, **options: Any) -> Export:
         ``warnings``: what the format cannot hold and the error that leaves.
     """
     result = _exporter(target)(cal, **options)
+    if cal.temperature:
+        from imukit.thermal.export import extend
+
+        result = extend(cal, target, result, int(options.get("instance", 0)))
     dropped = dropped_sensor_terms(cal, target)
     if not dropped:
         return result

@@ -376,7 +376,10 @@ def thermal(
     if held0:
         cov[:n, :] = 0.0
         cov[:, :n] = 0.0
-    fixed = ("M_0",) + (("b_0",) if held0 else ())
+    if base is not None:
+        fixed: tuple[str, ...] = ("b_0 and M_0 from base",)
+    else:
+        fixed = ("M_0",) + (("b_0",) if held0 else ())
     model = ThermalModel(
         bias,
         matrix,

@@ -22,7 +22,7 @@ HERE = Path(__file__).resolve().parent
 
 
 def rows() -> list[dict[str, object]]:
-    return _fit_rows() + _apply_rows() + _pan_tvac_rows()
+    return _fit_rows() + _apply_rows() + _apply_file_rows() + _pan_tvac_rows()
 
 
 def _fit_rows() -> list[dict[str, object]]:
@@ -64,6 +64,42 @@ def _apply_rows() -> list[dict[str, object]]:
     return [
         {
             "figure": "compensate 5e6x3 with temperature (b cubic, M linear) vs without",
+            "imukit": t_with,
+            "reference": t_without,
+            "ratio": t_with / t_without,
+            "unit": "s (ratio = with/without)",
+            "target": "ratio <= 1.5",
+        }
+    ]
+
+
+def _apply_file_rows() -> list[dict[str, object]]:
+    """``imukit.io.apply_calibration`` of one recording with a calibration file
+    holding a temperature model against the same file without it."""
+    from imukit.calibration_file import ImuCalibration
+    from imukit.cli.calibrate_thermal import _at_reference
+    from imukit.io import Recording
+    from imukit.io.apply import apply_calibration
+    from imukit.thermal.record import ThermalRecord
+
+    truth = mems_truth("gyroscope", reference=20.0, seed=3)
+    prof = chamber_cycle(K_FIT / 100.0, 100.0, unevenness=0.5)
+    run = static_soak(prof, truth, np.zeros(3), sigma=1e-3, seed=3)
+    fit = thermal(run.t, run.temperature, run.z_out, kind="gyroscope", reference=20.0)
+    base = _at_reference(fit, Path("bench.csv"), "0" * 64)
+    plain = ImuCalibration(gyroscope=base)
+    with_t = ImuCalibration(gyroscope=base, temperature={"gyroscope": ThermalRecord.from_fit(fit)})
+    rec = Recording(
+        t=run.t,
+        gyro=run.z_out,
+        temperature=run.temperature + 273.15,
+        units={"t": "s", "gyro": "rad/s", "temperature": "K"},
+    )
+    t_with = best_of(lambda: apply_calibration(with_t, rec), 3)
+    t_without = best_of(lambda: apply_calibration(plain, rec), 3)
+    return [
+        {
+            "figure": "io.apply_calibration 1e6 gyro samples, with temperature model vs without",
             "imukit": t_with,
             "reference": t_without,
             "ratio": t_with / t_without,

@@ -237,6 +237,14 @@ pub fn compensate(
     let bias: Vec<f64> = poly.bias.iter().copied().collect();
     let matrix: Vec<f64> = poly.matrix.iter().copied().collect();
     let (pb, pq) = (poly.bias.nrows(), poly.matrix.dim().0);
+    if n == 3 {
+        compensate_triad(
+            z, temps, range, &bias, pb, &matrix, pq, &mut out, &mut flags,
+        )?;
+        let out =
+            Array2::from_shape_vec((k, 3), out).map_err(|e| CoreError::Shape(e.to_string()))?;
+        return Ok((out, Array1::from_vec(flags)));
+    }
     let mut m = vec![0.0; 3 * n];
     let mut e = vec![0.0; n];
     // Without temperature terms in M one inverse serves every sample.
@@ -278,6 +286,85 @@ pub fn compensate(
     }
     let out = Array2::from_shape_vec((k, 3), out).map_err(|e| CoreError::Shape(e.to_string()))?;
     Ok((out, Array1::from_vec(flags)))
+}
+
+/// The N = 3 case on fixed-size arrays (the hot path of `imukit apply`): the
+/// same arithmetic as [`left_inverse`], unrolled, with the inverse reused while
+/// the clamped temperature repeats (temperature columns are often quantised).
+#[allow(clippy::too_many_arguments)]
+fn compensate_triad(
+    z: &[f64],
+    temps: &[f64],
+    range: Range,
+    bias: &[f64],
+    pb: usize,
+    matrix: &[f64],
+    pq: usize,
+    out: &mut [f64],
+    flags: &mut [i8],
+) -> Result<(), CoreError> {
+    let mut inv = [0.0f64; 9];
+    let mut last_x = f64::NAN;
+    for (s, (((zrow, orow), f), &t)) in z
+        .chunks_exact(3)
+        .zip(out.chunks_exact_mut(3))
+        .zip(flags.iter_mut())
+        .zip(temps)
+        .enumerate()
+    {
+        let (x, flag) = range.offset(t);
+        *f = flag;
+        let mut e = [0.0f64; 3];
+        horner_flat(bias, pb, 3, x, &mut e);
+        let r = [zrow[0] - e[0], zrow[1] - e[1], zrow[2] - e[2]];
+        // Bitwise equal offsets give the same M(T): reuse its inverse (and
+        // without temperature terms in M, compute it once).
+        let stale = if pq == 1 {
+            last_x.is_nan()
+        } else {
+            x.to_bits() != last_x.to_bits()
+        };
+        if stale {
+            let mut m = [0.0f64; 9];
+            horner_flat(matrix, pq, 9, x, &mut m);
+            inv = inverse3(&m).ok_or_else(|| {
+                CoreError::Parameter(format!(
+                    "M(T) is singular at sample {s}: the temperature model cannot be inverted there"
+                ))
+            })?;
+            last_x = x;
+        }
+        orow[0] = inv[0] * r[0] + inv[1] * r[1] + inv[2] * r[2];
+        orow[1] = inv[3] * r[0] + inv[4] * r[1] + inv[5] * r[2];
+        orow[2] = inv[6] * r[0] + inv[7] * r[1] + inv[8] * r[2];
+    }
+    Ok(())
+}
+
+/// Inverse of a row-major 3x3 by its adjugate, None when singular relative to
+/// the Hadamard bound (the same test as [`left_inverse`]).
+#[inline]
+fn inverse3(a: &[f64; 9]) -> Option<[f64; 9]> {
+    let adj = [
+        a[4] * a[8] - a[5] * a[7],
+        a[2] * a[7] - a[1] * a[8],
+        a[1] * a[5] - a[2] * a[4],
+        a[5] * a[6] - a[3] * a[8],
+        a[0] * a[8] - a[2] * a[6],
+        a[2] * a[3] - a[0] * a[5],
+        a[3] * a[7] - a[4] * a[6],
+        a[1] * a[6] - a[0] * a[7],
+        a[0] * a[4] - a[1] * a[3],
+    ];
+    let det = a[0] * adj[0] + a[1] * adj[3] + a[2] * adj[6];
+    let bound = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+        * (a[3] * a[3] + a[4] * a[4] + a[5] * a[5])
+        * (a[6] * a[6] + a[7] * a[7] + a[8] * a[8]);
+    if !(det.is_finite() && bound > 0.0 && det * det > 1e-24 * bound) {
+        return None;
+    }
+    let inv_det = 1.0 / det;
+    Some(adj.map(|v| v * inv_det))
 }
 
 /// Horner of `rows` stacked coefficient vectors of length `m` (row-major) at x.

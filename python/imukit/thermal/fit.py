@@ -97,6 +97,7 @@ class _Poly:
     b: FloatArray  # X'W^2X
     group_sum: FloatArray  # (G, N) residual sums per (band, direction) group
     group_count: FloatArray  # (G,)
+    rss: FloatArray  # (N,) residual sum of squares
 
 
 def _design(x: FloatArray, order: int) -> FloatArray:
@@ -106,7 +107,8 @@ def _design(x: FloatArray, order: int) -> FloatArray:
 def _poly_fit(x: FloatArray, z: FloatArray, groups: _Groups, order: int) -> _Poly:
     """Weighted polynomial fit from the core's per-group sums (one pass over K)."""
     p1 = order + 1
-    shift = z.mean(axis=0)  # centred outputs keep the sums free of cancellation
+    # Outputs centred near their level keep the sums free of cancellation.
+    shift = z[: min(z.shape[0], 1024)].mean(axis=0)
     mom = _core.thermal_moments(x, z - shift, groups.index, groups.n, order)
     w = groups.weight  # (G,)
     hankel = np.arange(p1)[:, None] + np.arange(p1)[None, :]
@@ -127,8 +129,7 @@ def _poly_fit(x: FloatArray, z: FloatArray, groups: _Groups, order: int) -> _Pol
     coef = a_inv @ rhs
     group_sum = mom.cross[:, 0, :] - power[:, :p1] @ coef
     coef[0] += shift
-    lo, hi = float(x.min()), float(x.max())
-    fitted = _core.thermal_evaluate(x, 0.0, lo, hi, np.ascontiguousarray(coef)).values
+    fitted = _core.thermal_evaluate(x, 0.0, -1e300, 1e300, np.ascontiguousarray(coef)).values
     r = z - fitted
     s = a_inv @ b @ a_inv
     # E[r'r] = sigma^2 (K - 2 tr H + tr H'H) for the oblique projection H = X A^-1 X'W.
@@ -138,8 +139,9 @@ def _poly_fit(x: FloatArray, z: FloatArray, groups: _Groups, order: int) -> _Pol
         raise ValueError(
             f"{k} samples cannot support a polynomial of order {order} with an uncertainty"
         )
-    sigma = np.sqrt(np.einsum("ki,ki->i", r, r) / dof)
-    return _Poly(coef, s, r, sigma, a, b, group_sum, mom.power[:, 0])
+    rss = np.einsum("ki,ki->i", r, r)
+    sigma = np.sqrt(rss / dof)
+    return _Poly(coef, s, r, sigma, a, b, group_sum, mom.power[:, 0], rss)
 
 
 @dataclass(frozen=True)
@@ -332,7 +334,8 @@ def thermal(
             f"{order} needs at least {order + 1} (use a lower order or a wider range)"
         )
     groups = _groups(band, direction(tt, temp), weighting)
-    ref = 0.5 * (float(temp.min()) + float(temp.max())) if reference is None else float(reference)
+    t_low, t_high = float(band.edges[0]), float(band.edges[-1])
+    ref = 0.5 * (t_low + t_high) if reference is None else float(reference)
     tau: float | None = None
     seen = temp
     if lag:
@@ -384,8 +387,8 @@ def thermal(
         bias,
         matrix,
         ref,
-        float(seen.min()),
-        float(seen.max()),
+        t_low if tau is None else float(seen.min()),
+        t_high if tau is None else float(seen.max()),
         kind=kind,
         temperature_unit=temperature_unit,
         tau=tau,
@@ -401,8 +404,8 @@ def thermal(
     return ThermalFit(
         model=model,
         sigma=poly.sigma,
-        residual_rms=np.sqrt(np.mean(r**2, axis=0)),
-        residual_worst=np.max(np.abs(r), axis=0),
+        residual_rms=np.sqrt(poly.rss / r.shape[0]),
+        residual_worst=np.maximum(r.max(axis=0), -r.min(axis=0)),
         band_residual_rms=np.sqrt(np.mean(band_means**2, axis=0)),
         band_residual_worst=np.max(np.abs(band_means), axis=0),
         bands=band,

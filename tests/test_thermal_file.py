@@ -170,3 +170,33 @@ def test_a_lagged_model_applied_in_chunks_equals_one_pass() -> None:
     np.testing.assert_allclose(np.vstack(parts), whole.values, atol=1e-15)
     record = ThermalRecord.from_fit(fit)
     assert record.model.tau == model.tau
+
+
+def test_plot_and_band_of_the_fit(tmp_path: Path) -> None:
+    pytest.importorskip("matplotlib")
+    from imukit.thermal.plot import curve_band
+
+    soak = _soak(tmp_path)
+    res = runner.invoke(
+        app,
+        [
+            "calibrate",
+            "thermal",
+            str(soak),
+            "--kind",
+            "both",
+            "--reference",
+            "25",
+            "--plot",
+            str(tmp_path / "t.png"),
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "t_gyroscope.png").stat().st_size > 10_000
+    assert (tmp_path / "t_accelerometer.png").exists()
+    data = np.loadtxt(soak, delimiter=",", skiprows=1)
+    fit = thermal(data[:, 0], data[:, 7], data[:, 4:7], kind="gyroscope", reference=25.0)
+    _, std = curve_band(fit, np.array([25.0]))
+    model_std = fit.model.std
+    assert model_std is not None
+    np.testing.assert_allclose(std[0], model_std[:3], rtol=1e-12)  # at T_0 only b_0 counts

@@ -23,6 +23,7 @@ from imukit._arrays import FloatArray
 from imukit.cli.calibrate import calibrate_app
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, fail, read_calibration
 
+KIND_UNIT = {"accelerometer": "accel", "gyroscope": "gyro"}
 TEMPERATURE_NAMES = ("temperature", "temp", "imu.temperature", "imu_temperature", "temp_c")
 """Column names tried, in order, when --temperature-column is not given."""
 
@@ -162,6 +163,12 @@ def thermal_command(
             "--base", help="Ordinary calibration made at T_0 (its M and b become M_0, b_0)."
         ),
     ] = None,
+    plot: Annotated[
+        Path | None,
+        typer.Option(
+            "--plot", help="PNG of bias against temperature (data, fit, 95 % band).", dir_okay=False
+        ),
+    ] = None,
     columns: Annotated[
         str | None,
         typer.Option("--columns", help="Column roles of the recording (see imukit apply)."),
@@ -226,6 +233,15 @@ def thermal_command(
             code = EXIT_USAGE if "reference=" in str(exc) else EXIT_DATA
             fail(str(exc).replace("reference=", "--reference").replace("base=", "--base"), code)
         _print(k, fit)
+        if plot is not None:
+            from imukit.thermal.plot import plot_fit
+
+            target = plot if len(kinds) == 1 else plot.with_name(f"{plot.stem}_{k}{plot.suffix}")
+            try:
+                plot_fit(fit, temp, z, target, unit=str(rec.units.get(KIND_UNIT[k], "")))
+            except (ImportError, OSError) as exc:
+                fail(f"cannot write the plot {target}: {exc}")
+            typer.echo(f"wrote {target}")
         records[k] = ThermalRecord.from_fit(fit)
         blocks[k] = k_base if k_base is not None else _at_reference(fit, recording, sha)
     if base_cal is not None:

@@ -140,7 +140,10 @@ def _poly_fit(x: FloatArray, z: FloatArray, groups: _Groups, order: int) -> _Pol
             f"{k} samples cannot support a polynomial of order {order} with an uncertainty"
         )
     rss = np.einsum("ki,ki->i", r, r)
-    sigma = np.sqrt(rss / dof)
+    # Noise-free data (a simulation) leave only rounding: floor sigma there,
+    # so the covariance is tiny rather than 0/0.
+    floor = np.finfo(np.float64).eps * max(float(np.abs(shift).max()), 1.0)
+    sigma = np.maximum(np.sqrt(rss / dof), floor)
     return _Poly(coef, s, r, sigma, a, b, group_sum, mom.power[:, 0], rss)
 
 

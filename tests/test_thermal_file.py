@@ -200,3 +200,45 @@ def test_plot_and_band_of_the_fit(tmp_path: Path) -> None:
     model_std = fit.model.std
     assert model_std is not None
     np.testing.assert_allclose(std[0], model_std[:3], rtol=1e-12)  # at T_0 only b_0 counts
+
+
+def test_calibrate_pairs_with_a_temperature_column(tmp_path: Path) -> None:
+    rng = np.random.default_rng(4)
+    truth = mems_truth("accelerometer", reference=20.0, seed=6)
+    q = rng.normal(size=(800, 3))
+    z_in = 9.81 * q / np.linalg.norm(q, axis=1)[:, None]
+    temp = rng.uniform(-10.0, 50.0, 800)
+    z_out = truth.forward(z_in, temp).values + rng.normal(0.0, 5e-3, (800, 3))
+    path = tmp_path / "pairs.csv"
+    np.savetxt(
+        path,
+        np.column_stack([z_in, z_out, temp]),
+        delimiter=",",
+        comments="",
+        header="in_x,in_y,in_z,out_1,out_2,out_3,temp",
+    )
+    out = tmp_path / "p.json"
+    res = runner.invoke(
+        app,
+        [
+            "calibrate",
+            "pairs",
+            str(path),
+            "--temperature-column",
+            "temp",
+            "--reference",
+            "20",
+            "-o",
+            str(out),
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    cal = load_calibration(out)
+    assert cal.temperature is not None
+    model = cal.temperature["accelerometer"].model
+    std = model.std
+    assert std is not None and np.all(std > 0)
+    assert np.all(np.abs(model.params - truth.params) < 5 * std)
+    # The block at T_0 carries M_0, b_0 with their covariance.
+    np.testing.assert_array_equal(cal["accelerometer"].M, model.matrix[0])
+    assert np.all(np.isfinite(cal["accelerometer"].covariance))

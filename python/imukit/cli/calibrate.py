@@ -216,6 +216,20 @@ def pairs(
         float | None,
         typer.Option("--process-std", help="Kalman: parameter random-walk std per step."),
     ] = None,
+    temperature_column: Annotated[
+        str | None,
+        typer.Option(
+            "--temperature-column",
+            help="Temperature (deg C) column: fit M(T), b(T) (imukit calibrate thermal's model).",
+        ),
+    ] = None,
+    order: Annotated[int, typer.Option("--order", help="With temperature: degree of b(T).")] = 3,
+    scale_order: Annotated[
+        int, typer.Option("--scale-order", help="With temperature: degree of M(T).")
+    ] = 1,
+    reference: Annotated[
+        float | None, typer.Option("--reference", help="With temperature: T_0 (deg C).")
+    ] = None,
 ) -> None:
     """Fit z_out = M z_in + b to known-input pairs; print parameters, std and residuals."""
     k = kind.value
@@ -245,6 +259,24 @@ def pairs(
     z_in = z_in * in_factor
     z_out = z_out * out_factor
     _check_input_units(k, z_in, in_unit)
+    if temperature_column is not None:
+        from imukit.cli.calibrate_thermal import pairs_with_temperature
+
+        pairs_with_temperature(
+            pairs_csv,
+            z_in,
+            z_out,
+            k,
+            in_unit,
+            out_unit,
+            raw,
+            output,
+            column=temperature_column,
+            order=order,
+            scale_order=scale_order,
+            reference=reference,
+        )
+        return
     terms = [t.strip() for t in sensor_terms.split(",") if t.strip()] if sensor_terms else None
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", CalibrationWarning)

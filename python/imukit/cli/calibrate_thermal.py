@@ -83,10 +83,18 @@ def _at_reference(fit: Any, path: Path, sha: str) -> Any:
 
     m = fit.model
     n = m.n_sensors
+    cov = np.full((4 * n, 4 * n), math.nan)
+    if m.covariance is not None and not m.fixed:
+        # theta = [m_11, m_12, m_13, b_1, ...] from the model's b_0 and M_0 entries.
+        nb = n * (m.bias_order + 1)
+        idx = np.array(
+            [nb + 3 * i + j if j < 3 else i for i in range(n) for j in range(4)], dtype=np.intp
+        )
+        cov = m.covariance[np.ix_(idx, idx)]
     return Calibration(
         M=np.asarray(m.matrix[0]),
         b=np.asarray(m.bias[0]),
-        covariance=np.full((4 * n, 4 * n), math.nan),
+        covariance=cov,
         residuals=np.zeros((0, n)),
         sigma=fit.sigma,
         dof=max(fit.n_samples - (m.bias_order + 1), 0),
@@ -101,6 +109,60 @@ def _at_reference(fit: Any, path: Path, sha: str) -> Any:
         residual_rms=fit.residual_rms,
         n_rows=fit.n_samples,
     )
+
+
+def pairs_with_temperature(
+    path: Path,
+    z_in: FloatArray,
+    z_out: FloatArray,
+    kind: str,
+    input_unit: str,
+    output_unit: str,
+    raw: bytes,
+    output: Path | None,
+    *,
+    column: str,
+    order: int,
+    scale_order: int,
+    reference: float | None,
+) -> None:
+    """``imukit calibrate pairs --temperature-column``: M(T), b(T) from known inputs."""
+    import hashlib
+    from dataclasses import replace
+
+    from imukit.calibration_file import ImuCalibration
+    from imukit.thermal.known import fit_known_inputs
+    from imukit.thermal.record import ThermalRecord
+
+    try:
+        temp, _ = read_temperature_column(path, column)
+    except (OSError, ValueError) as exc:
+        fail(str(exc))
+    if temp.shape[0] != z_in.shape[0]:
+        fail(f"{path}: {temp.shape[0]} temperatures for {z_in.shape[0]} rows")
+    try:
+        fit = fit_known_inputs(
+            z_in,
+            z_out,
+            temp,
+            order=order,
+            scale_order=scale_order,
+            reference=reference,
+            kind=kind,
+        )
+    except ValueError as exc:
+        fail(str(exc), EXIT_DATA)
+    _print(kind, fit)
+    sha = hashlib.sha256(raw).hexdigest()
+    base = _at_reference(fit, path, sha)
+    base = replace(base, input_unit=input_unit, output_unit=output_unit)
+    cal = ImuCalibration(**{kind: base}, temperature={kind: ThermalRecord.from_fit(fit)})
+    if output is not None:
+        try:
+            cal.save(output)
+        except OSError as exc:
+            fail(f"cannot write {output}: {exc.strerror or exc}", EXIT_USAGE)
+        typer.echo(f"wrote {output}")
 
 
 def _print(kind: str, fit: Any) -> None:

@@ -242,3 +242,16 @@ def test_calibrate_pairs_with_a_temperature_column(tmp_path: Path) -> None:
     # The block at T_0 carries M_0, b_0 with their covariance.
     np.testing.assert_array_equal(cal["accelerometer"].M, model.matrix[0])
     assert np.all(np.isfinite(cal["accelerometer"].covariance))
+
+
+def test_compensate_seam_takes_temperature_and_refuses_without(tmp_path: Path) -> None:
+    from imukit.thermal.apply import TemperatureRequiredError, compensate
+
+    _, cal = _fit_file(tmp_path)
+    data = np.loadtxt(_soak(tmp_path, seed=9), delimiter=",", skiprows=1)
+    out = compensate(cal, gyro=data[:, 4:7], temperature=data[:, 7])
+    assert out.gyro is not None and out.accel is None
+    np.testing.assert_allclose(out.gyro.std(axis=0), SIGMA_G, rtol=0.08)
+    assert np.all(out.flags["gyroscope"] == 0)
+    with pytest.raises(TemperatureRequiredError, match="depends on temperature"):
+        compensate(cal, gyro=data[:, 4:7])

@@ -255,7 +255,15 @@ def thermal_command(
     if temperature_column is None and temperature_unit is TemperatureUnit.degC:
         if rec.temperature is None:
             fail(f"{recording} has no temperature column: name it with --temperature-column")
-        temp = np.asarray(rec.temperature) - 273.15  # readers give K
+        try:
+            # The column's own numbers: K - 273.15 would move them by an ulp.
+            temp, _ = read_temperature_column(recording, None)
+        except (OSError, ValueError):
+            temp = np.asarray(rec.temperature) - 273.15  # readers give K
+        if temp.shape[0] != rec.t.shape[0] or np.max(
+            np.abs(temp - (np.asarray(rec.temperature) - 273.15))
+        ) > 1e-6 * max(1.0, float(np.abs(temp).max())):
+            temp = np.asarray(rec.temperature) - 273.15
     else:
         try:
             temp, _ = read_temperature_column(recording, temperature_column)

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from imukit._arrays import FloatArray
 from imukit.thermal.model import ThermalModel, ThermalOutput, die_temperature
@@ -92,3 +93,61 @@ def compensate_stream(
         state.below[kind] = state.below.get(kind, 0) + out.below
         state.above[kind] = state.above.get(kind, 0) + out.above
     return out
+
+
+@dataclass(frozen=True)
+class Compensated:
+    """Compensated samples of each kind given, and the range flags of the kinds
+    compensated with a temperature model (-1 below, +1 above, 0 inside).
+    """
+
+    accel: FloatArray | None
+    gyro: FloatArray | None
+    flags: dict[str, npt.NDArray[np.int8]]
+
+
+def compensate(
+    cal: Any,
+    *,
+    accel: Any = None,
+    gyro: Any = None,
+    temperature: Any = None,
+    t: Any = None,
+) -> Compensated:
+    """``z_in`` from raw outputs with a calibration file's contents, with temperature.
+
+    The seam for ``ImuCalibration.compensate(accel=, gyro=, temperature=)``.
+
+    Parameters
+    ----------
+    cal
+        An :class:`~imukit.calibration_file.ImuCalibration`.
+    accel, gyro
+        (K, N) raw outputs in the calibration's output units, or None.
+    temperature
+        (K,) sensor temperature in the unit of the temperature model (deg C or
+        counts); required when the file holds a temperature model of a kind given.
+    t
+        (K,) time, s; required for a model with a thermal lag.
+
+    Returns
+    -------
+    Compensated
+        Inputs (K, 3) in the calibration's input units, and the range flags.
+    """
+    out: dict[str, FloatArray | None] = {"accelerometer": None, "gyroscope": None}
+    flags: dict[str, npt.NDArray[np.int8]] = {}
+    for kind, raw in (("accelerometer", accel), ("gyroscope", gyro)):
+        if raw is None:
+            continue
+        z = np.asarray(raw, dtype=np.float64)
+        if cal.temperature and kind in cal.temperature:
+            if temperature is None:
+                require_temperature([kind], None)
+            model = cal.temperature[kind].model
+            temp = np.asarray(temperature, dtype=np.float64)
+            res = model.compensate(z, temp, t)
+            out[kind], flags[kind] = res.values, res.flags
+        else:
+            out[kind] = cal[kind].compensate(z)
+    return Compensated(out["accelerometer"], out["gyroscope"], flags)

@@ -255,3 +255,25 @@ def test_compensate_seam_takes_temperature_and_refuses_without(tmp_path: Path) -
     assert np.all(out.flags["gyroscope"] == 0)
     with pytest.raises(TemperatureRequiredError, match="depends on temperature"):
         compensate(cal, gyro=data[:, 4:7])
+
+
+def test_simulate_thermal_feeds_calibrate_thermal(tmp_path: Path) -> None:
+    csv_path = tmp_path / "sim.csv"
+    res = runner.invoke(
+        app, ["simulate", "thermal", "-o", str(csv_path), "--tau", "90", "--duration", "1200"]
+    )
+    assert res.exit_code == 0, res.output
+    truth = json.loads((tmp_path / "sim.truth.json").read_text())
+    out = tmp_path / "t.json"
+    res = runner.invoke(
+        app,
+        ["calibrate", "thermal", str(csv_path), "--reference", "25", "--lag", "-o", str(out)],
+    )
+    assert res.exit_code == 0, res.output
+    record = load_calibration(out).temperature["gyroscope"]  # type: ignore[index]
+    assert record.model.tau is not None and record.tau_std is not None
+    assert abs(record.model.tau - truth["gyroscope"]["tau"]) < 4 * record.tau_std
+    std = record.model.std
+    assert std is not None
+    true_b1 = np.asarray(truth["gyroscope"]["bias"][1])
+    assert np.all(np.abs(record.model.bias[1] - true_b1) < 4.5 * std[3:6])

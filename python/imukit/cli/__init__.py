@@ -31,7 +31,7 @@ COMMANDS: dict[str, tuple[str, ...]] = {
     "export": ("export",),
     "plan": ("plan",),
     "report": ("report",),
-    "simulate": ("simulate",),
+    "simulate": ("simulate", "simulate_thermal"),
     "store": ("store",),
     "validate": ("validate",),
 }

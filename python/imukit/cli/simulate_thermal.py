@@ -1,0 +1,103 @@
+"""``imukit simulate thermal``: a static IMU through a temperature profile.
+
+``imukit simulate thermal -o soak.csv [--profile chamber|warm-up|soak]
+[--low -20 --high 60] [--unevenness 0.5] [--tau 120]`` writes the CSV
+``t,ax,ay,az,gx,gy,gz,temp_c`` (SI, deg C) and a truth JSON with the bias and
+scale-factor polynomials of both kinds (:mod:`imukit.sim.thermal`).
+"""
+
+from __future__ import annotations
+
+import json
+from enum import StrEnum
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+
+from imukit.cli.root import EXIT_USAGE, fail
+from imukit.cli.simulate import simulate_app
+
+
+class Profile(StrEnum):
+    """Temperature profile."""
+
+    chamber = "chamber"
+    warm_up = "warm-up"
+    soak = "soak"
+
+
+@simulate_app.command("thermal")
+def thermal_sim(
+    output: Annotated[Path, typer.Option("-o", "--output", help="CSV to write.", dir_okay=False)],
+    truth: Annotated[
+        Path | None, typer.Option("--truth", help="Truth JSON (default: OUTPUT.truth.json).")
+    ] = None,
+    profile: Annotated[Profile, typer.Option("--profile", help="Temperature profile.")] = (
+        Profile.chamber
+    ),
+    duration: Annotated[float, typer.Option("--duration", help="Duration, s.")] = 1800.0,
+    rate_hz: Annotated[float, typer.Option("--rate", help="Sample rate, Hz.")] = 10.0,
+    low: Annotated[float, typer.Option("--low", help="Lowest temperature, deg C.")] = -20.0,
+    high: Annotated[float, typer.Option("--high", help="Highest temperature, deg C.")] = 60.0,
+    unevenness: Annotated[
+        float, typer.Option("--unevenness", help="Chamber: bend of the ramp, 0 (even) to <1.")
+    ] = 0.5,
+    tau: Annotated[
+        float | None, typer.Option("--tau", help="Thermal lag of the die, s (default none).")
+    ] = None,
+    reference: Annotated[float, typer.Option("--reference", help="T_0 of the truth.")] = 25.0,
+    seed: Annotated[int, typer.Option("--seed", help="Random seed.")] = 0,
+) -> None:
+    """Static IMU (z up) through a temperature profile, with its truth polynomials."""
+    from imukit.io.atomic import atomic_text
+    from imukit.sim import thermal as st
+
+    try:
+        if profile is Profile.chamber:
+            prof = st.chamber_cycle(duration, rate_hz, low=low, high=high, unevenness=unevenness)
+        elif profile is Profile.warm_up:
+            prof = st.warm_up(duration, rate_hz, start=low, end=high, tau=duration / 4)
+        else:
+            levels = tuple(np.linspace(low, high, 5))
+            step = duration / 5
+            prof = st.soak_steps(levels, dwell=0.6 * step, transition=0.4 * step, rate=rate_hz)
+        acc = st.static_soak(
+            prof,
+            st.mems_truth("accelerometer", reference=reference, seed=seed, tau=tau),
+            [0.0, 0.0, 9.80665],
+            sigma=2e-3,
+            seed=seed + 1,
+        )
+        gyr = st.static_soak(
+            prof,
+            st.mems_truth("gyroscope", reference=reference, seed=seed + 7, tau=tau),
+            [0.0, 0.0, 0.0],
+            sigma=2e-4,
+            seed=seed + 2,
+        )
+    except ValueError as exc:
+        fail(str(exc), EXIT_USAGE)
+    truth_path = truth if truth is not None else output.with_suffix(".truth.json")
+    if truth_path.resolve() == output.resolve():
+        fail("--truth must differ from --output")
+    rows = np.column_stack([prof.t, acc.z_out, gyr.z_out, prof.temperature])
+    try:
+        with atomic_text(output) as fh:
+            fh.write("t,ax,ay,az,gx,gy,gz,temp_c\n")
+            np.savetxt(fh, rows, delimiter=",", fmt="%.17g")
+        with atomic_text(truth_path) as fh:
+            payload = {
+                "profile": prof.name,
+                "accelerometer": acc.truth_dict(),
+                "gyroscope": gyr.truth_dict(),
+            }
+            fh.write(json.dumps(payload, indent=2) + "\n")
+    except OSError as exc:
+        fail(f"cannot write {output} / {truth_path}: {exc.strerror or exc}")
+    typer.echo(
+        f"wrote {output} ({prof.t.size} samples, {prof.name}, {low:g}..{high:g} deg C"
+        + (f", lag tau {tau:g} s" if tau else "")
+        + f") and {truth_path}"
+    )

@@ -166,6 +166,8 @@ def test_uneven_ramp_band_weights_are_unbiased_where_a_per_sample_fit_is_not() -
     plain_err = np.abs(plain.change_coefficients[0] - target)
     assert np.all(plain_err > 20 * plain.change_std[0])  # the plain fit is biased
     assert np.all(band_err < 0.2 * plain_err)  # the band fit is not (to band resolution)
+    both_std = np.hypot(band.change_std[0], fits[0.0, "bands"].change_std[0])
+    assert np.all(band_err < 4 * both_std)
     assert any("per-sample" in n for n in plain.notes)
 
 

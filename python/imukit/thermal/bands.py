@@ -11,7 +11,7 @@ import numpy.typing as npt
 
 from imukit._arrays import FloatArray
 
-DEFAULT_BANDS = 20
+DEFAULT_BANDS = 50
 
 
 @dataclass(frozen=True)

@@ -277,3 +277,20 @@ def test_simulate_thermal_feeds_calibrate_thermal(tmp_path: Path) -> None:
     assert std is not None
     true_b1 = np.asarray(truth["gyroscope"]["bias"][1])
     assert np.all(np.abs(record.model.bias[1] - true_b1) < 4.5 * std[3:6])
+
+
+def test_lagged_model_needs_time_in_apply(tmp_path: Path) -> None:
+    from imukit.io import Recording
+    from imukit.io.apply import CalibrationMismatchError, plan
+
+    csv_path = tmp_path / "sim.csv"
+    runner.invoke(app, ["simulate", "thermal", "-o", str(csv_path), "--tau", "60"])
+    out = tmp_path / "t.json"
+    res = runner.invoke(
+        app, ["calibrate", "thermal", str(csv_path), "--reference", "25", "--lag", "-o", str(out)]
+    )
+    assert res.exit_code == 0, res.output
+    cal = load_calibration(out)
+    rec = Recording(gyro=np.zeros((5, 3)), temperature=np.full(5, 300.0), units={"gyro": "rad/s"})
+    with pytest.raises(CalibrationMismatchError, match="time stamps"):
+        plan(cal, rec)

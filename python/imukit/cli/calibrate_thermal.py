@@ -283,6 +283,12 @@ def thermal_command(
         if z is None:
             fail(f"{recording} has no {k} columns", EXIT_USAGE)
         k_base = None
+        unit = str(rec.units.get(KIND_UNIT[k], ""))
+        if base_cal is None and unit == "counts":
+            fail(
+                f"the {k} samples are raw counts: without --base (a calibration in counts made "
+                "at T_0) the model would call them SI; give --base or data in SI"
+            )
         if base_cal is not None:
             if k not in base_cal.kinds:
                 fail(f"--base {base} holds no {k} calibration (it holds {base_cal.kinds})")

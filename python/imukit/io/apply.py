@@ -147,6 +147,11 @@ def plan(cal: ImuCalibration, first: Recording, kinds: Sequence[str] | None = No
     for k in thermal:
         assert cal.temperature is not None
         m = cal.temperature[k].model
+        if m.tau and first.t is None:
+            raise CalibrationMismatchError(
+                f"the {k} temperature model has a thermal lag (tau = {m.tau:.4g} s), which needs "
+                "time stamps, and the recording has none (give --rate or a time column)"
+            )
         notes.append(
             f"{k}: temperature model, T_0 = {m.reference:.6g} {m.temperature_unit}, fitted "
             f"range [{m.low:.6g}, {m.high:.6g}] {m.temperature_unit}"

@@ -294,3 +294,38 @@ def test_lagged_model_needs_time_in_apply(tmp_path: Path) -> None:
     rec = Recording(gyro=np.zeros((5, 3)), temperature=np.full(5, 300.0), units={"gyro": "rad/s"})
     with pytest.raises(CalibrationMismatchError, match="time stamps"):
         plan(cal, rec)
+
+
+def test_field_sessions_at_several_temperatures_combine(tmp_path: Path) -> None:
+    from imukit import sim
+
+    paths = []
+    imu = sim.ImuTruth.mems(seed=1)
+    for i, temp in enumerate((0.0, 20.0, 40.0)):
+        run = sim.handheld(imu, 14, seed=i)
+        rec = tmp_path / f"s{i}.csv"
+        sim.write_csv(rec, run)
+        lines = rec.read_text().splitlines()
+        body = [ln for ln in lines if not ln.startswith("#")]
+        rec.write_text("\n".join([body[0] + ",temp"] + [f"{ln},{temp}" for ln in body[1:]]) + "\n")
+        out = tmp_path / f"s{i}.json"
+        res = runner.invoke(app, ["calibrate", "field", str(rec), "-o", str(out)])
+        assert res.exit_code == 0, res.output
+        assert load_calibration(out).extra["session_temperature"]["mean"] == temp
+        paths.append(str(out))
+    out = tmp_path / "sessions.json"
+    res = runner.invoke(
+        app,
+        ["calibrate", "thermal-sessions", *paths, "--kind", "accelerometer", "-o", str(out)],
+    )
+    assert res.exit_code == 0, res.output
+    cal = load_calibration(out)
+    assert cal.temperature is not None
+    model = cal.temperature["accelerometer"].model
+    assert (model.low, model.high) == (0.0, 40.0)
+    std = model.std
+    assert std is not None
+    # The truth has no temperature dependence: the slopes are zero within their std.
+    assert np.all(np.abs(model.bias[1]) < 4.5 * std[3:6])
+    res = runner.invoke(app, ["calibrate", "thermal-sessions", paths[0], "-o", str(out)])
+    assert res.exit_code == 1

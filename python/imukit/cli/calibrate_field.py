@@ -233,8 +233,10 @@ def field(
         )
     _print_field(res)
     _plots(t, accel, res, plot_statics, plot_residuals)
+    from imukit.cli.calibrate_thermal import with_session_temperature
+
     try:
-        res.to_file().save(output)
+        with_session_temperature(res.to_file(), recording).save(output)
     except OSError as exc:
         fail(f"cannot write {output}: {exc}", EXIT_USAGE)
     typer.echo(f"wrote {output}")

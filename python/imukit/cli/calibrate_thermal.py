@@ -73,8 +73,47 @@ def read_temperature_column(path: Path, name: str | None) -> tuple[FloatArray, s
     return np.asarray(values, dtype=np.float64), header[idx]
 
 
+SESSION_BLOCK = "session_temperature"
+"""Top-level block a field calibration carries when its recording had a
+temperature column: ``{"mean", "min", "max", "unit": "degC"}``."""
+
+
+def with_session_temperature(cal: Any, recording: Path) -> Any:
+    """``cal`` with the recording's temperature summary (if it has a column)."""
+    from dataclasses import replace
+
+    try:
+        temp, name = read_temperature_column(recording, None)
+    except (OSError, ValueError):
+        return cal
+    if temp.size == 0 or not np.all(np.isfinite(temp)):
+        return cal
+    block = {
+        "mean": float(temp.mean()),
+        "min": float(temp.min()),
+        "max": float(temp.max()),
+        "unit": "degC",
+        "column": name,
+    }
+    return replace(cal, extra={**dict(cal.extra), SESSION_BLOCK: block})
+
+
 def _fmt(value: float, std: float) -> str:
     return f"{value:+.4g}" if not math.isfinite(std) else f"{value:+.4g} +/- {std:.2g}"
+
+
+def reference_covariance(m: Any) -> FloatArray:
+    """(4N, 4N) covariance of theta = [m_11, m_12, m_13, b_1, ...] at T_0 from the
+    model's b_0 and M_0 entries; NaN when they were not estimated.
+    """
+    n = m.n_sensors
+    if m.covariance is None or m.fixed:
+        return np.full((4 * n, 4 * n), math.nan)
+    nb = n * (m.bias_order + 1)
+    idx = np.array(
+        [nb + 3 * i + j if j < 3 else i for i in range(n) for j in range(4)], dtype=np.intp
+    )
+    return np.asarray(m.covariance[np.ix_(idx, idx)])
 
 
 def _at_reference(fit: Any, path: Path, sha: str) -> Any:
@@ -83,14 +122,7 @@ def _at_reference(fit: Any, path: Path, sha: str) -> Any:
 
     m = fit.model
     n = m.n_sensors
-    cov = np.full((4 * n, 4 * n), math.nan)
-    if m.covariance is not None and not m.fixed:
-        # theta = [m_11, m_12, m_13, b_1, ...] from the model's b_0 and M_0 entries.
-        nb = n * (m.bias_order + 1)
-        idx = np.array(
-            [nb + 3 * i + j if j < 3 else i for i in range(n) for j in range(4)], dtype=np.intp
-        )
-        cov = m.covariance[np.ix_(idx, idx)]
+    cov = reference_covariance(m)
     return Calibration(
         M=np.asarray(m.matrix[0]),
         b=np.asarray(m.bias[0]),
@@ -328,6 +360,129 @@ def thermal_command(
         gyro_g_sensitivity=base_cal.gyro_g_sensitivity if base_cal is not None else None,
         noise=base_cal.noise if base_cal is not None else None,
         body_frame=base_cal.body_frame if base_cal is not None else None,
+        temperature=records,
+    )
+    if output is not None:
+        try:
+            cal.save(output)
+        except OSError as exc:
+            fail(f"cannot write {output}: {exc.strerror or exc}", EXIT_USAGE)
+        typer.echo(f"wrote {output}")
+
+
+@calibrate_app.command("thermal-sessions")
+def thermal_sessions(
+    calibrations: Annotated[
+        list[Path], typer.Argument(help="Calibration files made at different temperatures.")
+    ],
+    output: Annotated[
+        Path | None,
+        typer.Option("-o", "--output", help="Calibration file (JSON) to write.", dir_okay=False),
+    ] = None,
+    kind: Annotated[ThermalKind, typer.Option("--kind", help="Sensor kind(s).")] = (
+        ThermalKind.both
+    ),
+    order: Annotated[int, typer.Option("--order", help="Degree of b(T).")] = 1,
+    scale_order: Annotated[int, typer.Option("--scale-order", help="Degree of M(T).")] = 1,
+    reference: Annotated[
+        float | None, typer.Option("--reference", help="T_0, deg C (default: middle).")
+    ] = None,
+    temperatures: Annotated[
+        str | None,
+        typer.Option(
+            "--temperatures",
+            help="Comma list of the sessions' temperatures, deg C (default: the "
+            "session_temperature block calibrate field writes).",
+        ),
+    ] = None,
+) -> None:
+    """Combine calibrations at several temperatures by their covariances into M(T), b(T)."""
+    from imukit.calibration_file import ImuCalibration
+    from imukit.thermal.sessions import combine_sessions
+
+    cals = [read_calibration(p) for p in calibrations]
+    if temperatures is not None:
+        try:
+            temps = [float(x) for x in temperatures.split(",")]
+        except ValueError:
+            fail(f"--temperatures must be numbers separated by commas; got {temperatures!r}")
+        if len(temps) != len(cals):
+            fail(f"--temperatures has {len(temps)} values for {len(cals)} calibrations")
+    else:
+        temps = []
+        for p, c in zip(calibrations, cals, strict=True):
+            block = c.extra.get(SESSION_BLOCK)
+            if not isinstance(block, dict) or "mean" not in block:
+                fail(f"{p} states no session temperature: give --temperatures")
+            temps.append(float(block["mean"]))
+    kinds = ["accelerometer", "gyroscope"] if kind is ThermalKind.both else [kind.value]
+    kinds = [k for k in kinds if all(k in c.kinds for c in cals)]
+    if not kinds:
+        fail("the calibrations share no sensor kind")
+    models = {}
+    for k in kinds:
+        try:
+            fit = combine_sessions(
+                [c[k] for c in cals],
+                temps,
+                order=order,
+                scale_order=scale_order,
+                reference=reference,
+            )
+        except ValueError as exc:
+            fail(f"{k}: {exc}", EXIT_DATA)
+        m = fit.model
+        typer.echo(
+            f"{k}: {len(cals)} sessions at {', '.join(f'{x:.4g}' for x in temps)} deg C, "
+            f"T_0 = {m.reference:.4g}; chi2 {fit.chi2:.4g} for {fit.dof} dof"
+        )
+        std = m.std
+        assert std is not None
+        n = m.n_sensors
+        for j in range(1, m.bias_order + 1):
+            vals = ", ".join(_fmt(float(m.bias[j, i]), float(std[j * n + i])) for i in range(n))
+            typer.echo(f"  b_{j} (per degC^{j}): {vals}")
+        for note in fit.notes:
+            typer.echo(f"imukit: note: {note}", err=True)
+        models[k] = m
+    typer.echo("  note: these models carry no per-sample residual figures (made from calibrations)")
+    from imukit.thermal.record import ThermalRecord
+
+    records = {}
+    for k, m in models.items():
+        nan = np.full(m.n_sensors, np.nan)
+        records[k] = ThermalRecord(
+            model=m,
+            sigma=nan,
+            residual_rms=nan,
+            residual_worst=nan,
+            band_residual_rms=nan,
+            band_residual_worst=nan,
+            tau_std=None,
+            hysteresis_difference=nan,
+            hysteresis_std=nan,
+            undetermined=(),
+            notes=("combined from calibrations at several temperatures",),
+            n_samples=0,
+            weighting="covariance",
+        )
+    from dataclasses import replace
+
+    at_ref = {}
+    for k, m in models.items():
+        base = cals[int(np.argmin(np.abs(np.asarray(temps) - m.reference)))][k]
+        at_ref[k] = replace(
+            base,
+            M=np.asarray(m.matrix[0]),
+            b=np.asarray(m.bias[0]),
+            covariance=reference_covariance(m),
+            residuals=np.zeros((0, m.n_sensors)),
+            residual_rms=np.full(m.n_sensors, math.nan),
+            method="thermal-sessions",
+        )
+    cal = ImuCalibration(
+        accelerometer=at_ref.get("accelerometer"),
+        gyroscope=at_ref.get("gyroscope"),
         temperature=records,
     )
     if output is not None:

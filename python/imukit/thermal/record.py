@@ -120,11 +120,11 @@ class ThermalRecord:
             "covariance": None if cov is None or not np.all(np.isfinite(cov)) else cov.tolist(),
             "fixed": list(m.fixed),
             "residual": {
-                "sigma": self.sigma.tolist(),
-                "rms": self.residual_rms.tolist(),
-                "worst": self.residual_worst.tolist(),
-                "band_rms": self.band_residual_rms.tolist(),
-                "band_worst": self.band_residual_worst.tolist(),
+                "sigma": [_num(x) for x in self.sigma],
+                "rms": [_num(x) for x in self.residual_rms],
+                "worst": [_num(x) for x in self.residual_worst],
+                "band_rms": [_num(x) for x in self.band_residual_rms],
+                "band_worst": [_num(x) for x in self.band_residual_worst],
             },
             "hysteresis": {
                 "heating_minus_cooling": [_num(x) for x in self.hysteresis_difference],

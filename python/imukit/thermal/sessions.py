@@ -94,7 +94,16 @@ def combine_sessions(
     x = dt / s
     # theta index (i, c): c < 3 is m_ic, c = 3 is b_i; its polynomial degree.
     degree = np.tile([scale_order] * 3 + [order], n)
-    cols: list[tuple[int, int]] = [(j, k) for j in range(4 * n) for k in range(degree[j] + 1)]
+    # Entries a convention fixes (zero variance in every session, e.g. the
+    # rotation of a calibration without known orientations) are not estimated:
+    # they keep their common value, with zero variance.
+    variances = np.array([np.diag(np.asarray(c.covariance)) for c in calibrations])
+    scale_var = max(float(variances.max()), np.finfo(float).tiny)
+    fixed = np.all(variances <= 1e-20 * scale_var, axis=0)
+    fixed_value = np.array([np.asarray(c.theta) for c in calibrations]).mean(axis=0)
+    cols: list[tuple[int, int]] = [
+        (j, k) for j in range(4 * n) if not fixed[j] for k in range(degree[j] + 1)
+    ]
     p = len(cols)
     a = np.zeros((p, p))
     rhs = np.zeros(p)
@@ -103,14 +112,15 @@ def combine_sessions(
         d = np.zeros((4 * n, p))
         for col, (j, k) in enumerate(cols):
             d[j, col] = xs**k
-        w = np.linalg.inv(np.asarray(c.covariance))
+        w = np.linalg.pinv(np.asarray(c.covariance), hermitian=True)
+        th = np.where(fixed, 0.0, np.asarray(c.theta))
         a += d.T @ w @ d
-        rhs += d.T @ w @ np.asarray(c.theta)
-        designs.append((d, w, np.asarray(c.theta)))
-    cov_x = np.linalg.inv(a)
+        rhs += d.T @ w @ th
+        designs.append((d, w, th))
+    cov_x = np.linalg.pinv(a, hermitian=True)
     beta = cov_x @ rhs
     chi2 = float(sum((th - d @ beta) @ w @ (th - d @ beta) for d, w, th in designs))
-    dof = n_s * 4 * n - p
+    dof = n_s * int(np.count_nonzero(~fixed)) - p
     unscale = np.array([s**-k for _, k in cols])
     beta_t = beta * unscale
     cov_t = cov_x * np.outer(unscale, unscale)
@@ -130,6 +140,12 @@ def combine_sessions(
     n_params = nb + 3 * n * (scale_order + 1)
     cov = np.zeros((n_params, n_params))
     cov[np.ix_(index, index)] = cov_t
+    for held in np.flatnonzero(fixed).tolist():
+        i, c_ = divmod(held, 4)
+        if c_ == 3:
+            bias[0, i] = fixed_value[held]
+        else:
+            matrix[0, i, c_] = fixed_value[held]
     model = ThermalModel(
         bias,
         matrix,

@@ -34,6 +34,9 @@ __all__ = [
     "StaticDetection",
     "StaticOptions",
     "Strapdown",
+    "ThermalEvaluation",
+    "ThermalMoments",
+    "ThermalPolynomials",
     "__version__",
     "affine_rows",
     "allan_variance",
@@ -48,6 +51,9 @@ __all__ = [
     "second_difference_squares",
     "second_difference_sums",
     "static_intervals",
+    "thermal_evaluate",
+    "thermal_lag",
+    "thermal_moments",
 ]
 
 # field.rs: the field fits ------------------------------------------------------------
@@ -330,12 +336,13 @@ class ThermalEvaluation:
 def thermal_evaluate(
     temperature: _F, reference: float, low: float, high: float, coeffs: _F
 ) -> ThermalEvaluation: ...
-def thermal_forward(
-    z_in: _F, temperature: _F, reference: float, low: float, high: float, bias: _F, matrix: _F
-) -> ThermalEvaluation: ...
-def thermal_compensate(
-    z_out: _F, temperature: _F, reference: float, low: float, high: float, bias: _F, matrix: _F
-) -> ThermalEvaluation: ...
+
+@final
+class ThermalPolynomials:
+    def __new__(cls, reference: float, low: float, high: float, bias: _F, matrix: _F) -> Self: ...
+    def forward(self, z_in: _F, temperature: _F) -> ThermalEvaluation: ...
+    def compensate(self, z_out: _F, temperature: _F) -> ThermalEvaluation: ...
+
 def thermal_lag(t: _F, temperature: _F, tau: float, initial: float | None = None) -> _F: ...
 
 @final

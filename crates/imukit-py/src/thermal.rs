@@ -61,51 +61,68 @@ fn thermal_evaluate<'py>(
     result(py, r)
 }
 
-/// `z_out = M(T) z_in + b(T)`: z_in (K, 3), temperature (K,), bias (p + 1, N),
-/// matrix (q + 1, N, 3).
-#[pyfunction]
-#[allow(clippy::too_many_arguments)]
-fn thermal_forward<'py>(
-    py: Python<'py>,
-    z_in: PyReadonlyArray2<'py, f64>,
-    temperature: PyReadonlyArray1<'py, f64>,
-    reference: f64,
-    low: f64,
-    high: f64,
-    bias: PyReadonlyArray2<'py, f64>,
-    matrix: PyReadonlyArray3<'py, f64>,
-) -> PyResult<ThermalEvaluation> {
-    let range = Range::new(reference, low, high).map_err(value_error)?;
-    let (z, t) = (z_in.as_array(), temperature.as_array());
-    let poly = Polynomials {
-        bias: bias.as_array(),
-        matrix: matrix.as_array(),
-    };
-    let r = py.detach(|| thermal::forward(z, t, range, poly));
-    result(py, r)
+/// The polynomials of one sensor kind with their reference and fitted range:
+/// `bias` (p + 1, N), `matrix` (q + 1, N, 3) in `T - reference`, clamped to
+/// `[low, high]`.
+#[pyclass(module = "imukit._core", name = "ThermalPolynomials", frozen)]
+pub struct ThermalPolynomials {
+    range: Range,
+    bias: ndarray::Array2<f64>,
+    matrix: ndarray::Array3<f64>,
 }
 
-/// `z_in = M(T)^+ (z_out - b(T))`: z_out (K, N), temperature (K,).
-#[pyfunction]
-#[allow(clippy::too_many_arguments)]
-fn thermal_compensate<'py>(
-    py: Python<'py>,
-    z_out: PyReadonlyArray2<'py, f64>,
-    temperature: PyReadonlyArray1<'py, f64>,
-    reference: f64,
-    low: f64,
-    high: f64,
-    bias: PyReadonlyArray2<'py, f64>,
-    matrix: PyReadonlyArray3<'py, f64>,
-) -> PyResult<ThermalEvaluation> {
-    let range = Range::new(reference, low, high).map_err(value_error)?;
-    let (z, t) = (z_out.as_array(), temperature.as_array());
-    let poly = Polynomials {
-        bias: bias.as_array(),
-        matrix: matrix.as_array(),
-    };
-    let r = py.detach(|| thermal::compensate(z, t, range, poly));
-    result(py, r)
+impl ThermalPolynomials {
+    fn view(&self) -> Polynomials<'_> {
+        Polynomials {
+            bias: self.bias.view(),
+            matrix: self.matrix.view(),
+        }
+    }
+}
+
+#[pymethods]
+impl ThermalPolynomials {
+    #[new]
+    fn new(
+        reference: f64,
+        low: f64,
+        high: f64,
+        bias: PyReadonlyArray2<'_, f64>,
+        matrix: PyReadonlyArray3<'_, f64>,
+    ) -> PyResult<Self> {
+        let range = Range::new(reference, low, high).map_err(value_error)?;
+        let out = Self {
+            range,
+            bias: bias.as_array().to_owned(),
+            matrix: matrix.as_array().to_owned(),
+        };
+        out.view().check().map_err(value_error)?;
+        Ok(out)
+    }
+
+    /// `z_out = M(T) z_in + b(T)`: z_in (K, 3), temperature (K,).
+    fn forward<'py>(
+        &self,
+        py: Python<'py>,
+        z_in: PyReadonlyArray2<'py, f64>,
+        temperature: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<ThermalEvaluation> {
+        let (z, t) = (z_in.as_array(), temperature.as_array());
+        let r = py.detach(|| thermal::forward(z, t, self.range, self.view()));
+        result(py, r)
+    }
+
+    /// `z_in = M(T)^+ (z_out - b(T))`: z_out (K, N), temperature (K,).
+    fn compensate<'py>(
+        &self,
+        py: Python<'py>,
+        z_out: PyReadonlyArray2<'py, f64>,
+        temperature: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<ThermalEvaluation> {
+        let (z, t) = (z_out.as_array(), temperature.as_array());
+        let r = py.detach(|| thermal::compensate(z, t, self.range, self.view()));
+        result(py, r)
+    }
 }
 
 /// Die temperature following the thermometer with time constant tau (s),
@@ -181,8 +198,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<ThermalMoments>()?;
     m.add_function(wrap_pyfunction!(thermal_moments, m)?)?;
     m.add_function(wrap_pyfunction!(thermal_evaluate, m)?)?;
-    m.add_function(wrap_pyfunction!(thermal_forward, m)?)?;
-    m.add_function(wrap_pyfunction!(thermal_compensate, m)?)?;
+    m.add_class::<ThermalPolynomials>()?;
     m.add_function(wrap_pyfunction!(thermal_lag, m)?)?;
     Ok(())
 }

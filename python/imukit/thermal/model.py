@@ -253,6 +253,9 @@ class ThermalModel:
         return np.sqrt(np.clip(np.diag(self.covariance), 0.0, None))
 
     # --- maps ---------------------------------------------------------------
+    def _polynomials(self) -> _core.ThermalPolynomials:
+        return _core.ThermalPolynomials(self.reference, self.low, self.high, self.bias, self.matrix)
+
     def temperature_seen(self, temperature: Any, t: Any = None) -> FloatArray:
         """The temperature the polynomials take: the die temperature when the
         model has a lag (then ``t``, s, is required), else the reading itself.
@@ -287,9 +290,7 @@ class ThermalModel:
         z = np.asarray(z_in, dtype=np.float64)
         if z.ndim != 2 or z.shape != (temp.shape[0], 3):
             raise ValueError(f"z_in must be (K, 3) with K = {temp.shape[0]}; got {z.shape}")
-        ev = _core.thermal_forward(
-            z, temp, self.reference, self.low, self.high, self.bias, self.matrix
-        )
+        ev = self._polynomials().forward(z, temp)
         return ThermalOutput(ev.values, ev.flags)
 
     def compensate(self, z_out: Any, temperature: Any, t: Any = None) -> ThermalOutput:
@@ -300,9 +301,7 @@ class ThermalModel:
             raise ValueError(
                 f"z_out must be (K, {self.n_sensors}) with K = {temp.shape[0]}; got {z.shape}"
             )
-        ev = _core.thermal_compensate(
-            z, temp, self.reference, self.low, self.high, self.bias, self.matrix
-        )
+        ev = self._polynomials().compensate(z, temp)
         return ThermalOutput(ev.values, ev.flags)
 
     def jacobian(self, z_in: Any, temperature: Any, t: Any = None) -> FloatArray:

@@ -137,7 +137,8 @@ pub struct Polynomials<'a> {
 }
 
 impl Polynomials<'_> {
-    fn check(&self) -> Result<usize, CoreError> {
+    /// Check the shapes: returns N, the number of sensors.
+    pub fn check(&self) -> Result<usize, CoreError> {
         let n = self.bias.ncols();
         let (q1, mn, m3) = self.matrix.dim();
         if self.bias.nrows() == 0 || q1 == 0 {
@@ -238,9 +239,13 @@ pub fn compensate(
     let matrix: Vec<f64> = poly.matrix.iter().copied().collect();
     let (pb, pq) = (poly.bias.nrows(), poly.matrix.dim().0);
     if n == 3 {
-        compensate_triad(
-            z, temps, range, &bias, pb, &matrix, pq, &mut out, &mut flags,
-        )?;
+        let coeffs = FlatPolynomials {
+            bias: &bias,
+            bias_rows: pb,
+            matrix: &matrix,
+            matrix_rows: pq,
+        };
+        compensate_triad(z, temps, range, &coeffs, &mut out, &mut flags)?;
         let out =
             Array2::from_shape_vec((k, 3), out).map_err(|e| CoreError::Shape(e.to_string()))?;
         return Ok((out, Array1::from_vec(flags)));
@@ -291,18 +296,16 @@ pub fn compensate(
 /// The N = 3 case on fixed-size arrays (the hot path of `imukit apply`): the
 /// same arithmetic as [`left_inverse`], unrolled, with the inverse reused while
 /// the clamped temperature repeats (temperature columns are often quantised).
-#[allow(clippy::too_many_arguments)]
 fn compensate_triad(
     z: &[f64],
     temps: &[f64],
     range: Range,
-    bias: &[f64],
-    pb: usize,
-    matrix: &[f64],
-    pq: usize,
+    coeffs: &FlatPolynomials<'_>,
     out: &mut [f64],
     flags: &mut [i8],
 ) -> Result<(), CoreError> {
+    let (bias, pb) = (coeffs.bias, coeffs.bias_rows);
+    let (matrix, pq) = (coeffs.matrix, coeffs.matrix_rows);
     let mut inv = [0.0f64; 9];
     let mut last_x = f64::NAN;
     for (s, (((zrow, orow), f), &t)) in z
@@ -339,6 +342,14 @@ fn compensate_triad(
         orow[2] = inv[6] * r[0] + inv[7] * r[1] + inv[8] * r[2];
     }
     Ok(())
+}
+
+/// Row-major coefficient slices: `bias_rows` rows of N, `matrix_rows` of 3N.
+struct FlatPolynomials<'a> {
+    bias: &'a [f64],
+    bias_rows: usize,
+    matrix: &'a [f64],
+    matrix_rows: usize,
 }
 
 /// Inverse of a row-major 3x3 by its adjugate, None when singular relative to

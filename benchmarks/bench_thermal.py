@@ -121,7 +121,7 @@ def _pan_tvac_rows() -> list[dict[str, object]]:
     for i, axis in enumerate("xyz"):
         out.append(
             {
-                "figure": f"pan_tvac gyro {axis}: bursts 13-25 compensated by a fit on 1-12, "
+                "figure": f"pan_tvac gyro {axis}: bursts 14-25 compensated by a fit on 1-13, "
                 f"RMS vs the autopilots' extrapolated cubic (clamped cubic "
                 f"{result.cubic_clamped_rms[i]:.3g}; {result.clamped}/{result.held_out} "
                 "samples below the fitted range, flagged)",

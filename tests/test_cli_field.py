@@ -38,7 +38,7 @@ def test_calibrate_field_writes_a_loadable_file_with_s_g(session, tmp_path: Path
     assert "found 31 rests" in r.output and "counts" in r.output and "g-sensitivity" in r.output
     cal = imukit.load_calibration(out)
     assert cal.accelerometer is not None and cal.gyroscope is not None
-    assert cal.gyro_g_sensitivity is not None
+    assert cal.g_sensitivity is not None
     assert "unobservable" in cal.body_frame["note"]
     assert cal.accelerometer.M[0, 1] == 0.0 and cal.accelerometer.output_unit == "counts"
 
@@ -48,7 +48,7 @@ def test_no_g_sensitivity_flag(session, tmp_path: Path) -> None:
     out = tmp_path / "cal.json"
     r = runner.invoke(app, ["calibrate", "field", str(csv), "-o", str(out), "--no-g-sensitivity"])
     assert r.exit_code == 0, r.output
-    assert imukit.load_calibration(out).gyro_g_sensitivity is None
+    assert imukit.load_calibration(out).g_sensitivity is None
 
 
 def test_held_out_validation(session, tmp_path: Path) -> None:
@@ -164,6 +164,8 @@ def test_turns_on_both_real_recordings(tmp_path: Path) -> None:
             str(DATA / "example_ferraris_session_list.json"),
             "--gyro-unit",
             "deg/s",
+            "--rate",
+            "102.4",
             "-o",
             str(out),
         ],
@@ -171,9 +173,10 @@ def test_turns_on_both_real_recordings(tmp_path: Path) -> None:
     assert r.exit_code == 0, r.output
     cal = imukit.load_calibration(out)
     assert cal.gyroscope is not None and cal.gyroscope.method == "turns"
-    r = runner.invoke(
-        app, ["calibrate", "turns", str(DATA / "annotated_session.csv"), "-o", str(out)]
-    )
+    turns = ["calibrate", "turns", str(DATA / "annotated_session.csv"), "-o", str(out)]
+    r = runner.invoke(app, turns)
+    assert r.exit_code == 2 and "give --rate" in r.output  # no guessed default rate
+    r = runner.invoke(app, [*turns, "--rate", "204.8"])
     assert r.exit_code == 0, r.output
     assert "opposite sign" in r.output
 
@@ -190,6 +193,7 @@ def test_field_on_the_six_position_recording_says_what_is_missing(tmp_path: Path
     )
     assert r.exit_code == 1
     assert "clearly different poses; the 9 accelerometer parameters need at least 9" in r.output
+    assert "six axis-aligned positions" in r.output and "imukit calibrate turns" in r.output
 
 
 @pytest.mark.skipif(

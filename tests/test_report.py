@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import html
+import json
 import os
 import re
 import shutil
@@ -24,24 +26,11 @@ G = 9.80665
 
 
 def _chromium() -> str | None:
-    """Chromium on PATH, installed from Debian's packages when absent (root only)."""
+    """Chromium on PATH (``.ci/run`` installs Debian's package when it is missing)."""
     for name in ("chromium", "chromium-browser"):
         if path := shutil.which(name):
             return path
-    if shutil.which("apt-get") is None or not hasattr(os, "geteuid") or os.geteuid() != 0:
-        return None
-    try:
-        # Debian's package (the test setup the issue asks for); bounded so CI cannot hang
-        subprocess.run(
-            ["apt-get", "install", "-y", "-qq", "chromium"],
-            check=True,
-            capture_output=True,
-            timeout=300,
-            env={**os.environ, "DEBIAN_FRONTEND": "noninteractive"},
-        )
-    except (subprocess.SubprocessError, OSError):
-        return None
-    return shutil.which("chromium")
+    return None
 
 
 @pytest.fixture
@@ -57,7 +46,7 @@ def session(tmp_path: Path) -> tuple[Path, Path]:
         gyroscope=Calibration(
             np.eye(3), np.zeros(3), cov, res * 1e-3, np.full(3, 1e-6), 2, 1.0, kind="gyroscope"
         ),
-        gyro_g_sensitivity=GSensitivity(1e-4 * np.ones((3, 3))),
+        g_sensitivity=GSensitivity(1e-4 * np.ones((3, 3))),
         noise={"allan": {"tau": [0.01, 0.1, 1.0, 10.0], "adev": [1e-2, 3e-3, 1e-3, 5e-4]}},
     )
     cal_path = tmp_path / "cal.json"
@@ -112,7 +101,10 @@ def test_report_is_self_contained(session: tuple[Path, Path], tmp_path: Path) ->
 def test_report_renders_in_headless_chromium(session: tuple[Path, Path], tmp_path: Path) -> None:
     browser = _chromium()
     if browser is None:
-        pytest.skip("chromium is not installed and could not be installed (apt-get chromium)")
+        why = "chromium is not installed (.ci/run installs it: apt-get install chromium)"
+        if os.environ.get("CI"):  # CI promises the real-browser check: no silent skip
+            pytest.fail(why)
+        pytest.skip(why)
     cal_path, data = session
     out = tmp_path / "report.html"
     assert (
@@ -175,3 +167,25 @@ def test_report_without_data_and_bad_data(session: tuple[Path, Path], tmp_path: 
     out2 = tmp_path / "r2.html"
     res = runner.invoke(app, ["report", str(cal_path), "--data", str(bad), "-o", str(out2)])
     assert res.exit_code == 2 and "bad.csv" in res.output and not out2.exists()
+
+
+def test_report_opens_with_a_summary_and_shows_the_stored_diagnostics(tmp_path: Path) -> None:
+    rec, cal = tmp_path / "hh.csv", tmp_path / "cal.json"
+    for args in (
+        ["simulate", "handheld", "-o", str(rec), "--poses", "10"],
+        ["calibrate", "field", str(rec), "-o", str(cal)],
+    ):
+        r = runner.invoke(app, args)
+        assert r.exit_code == 0, r.output
+    stored = json.loads(cal.read_text())["diagnostics"]
+    warned = [d["message"] for d in stored if d["level"] == "warning"]
+    assert warned, "10 poses is fewer than the 15 recommended: the run warns"
+    out = tmp_path / "r.html"
+    r = runner.invoke(app, ["report", str(cal), "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    page = out.read_text()
+    assert page.index("<h2>Summary</h2>") < page.index("Model <code>")
+    assert f"{len(warned)} warning" in page
+    for m in warned:
+        assert html.escape(m) in page
+    assert "Warnings</h2>\n<p>None.</p>" not in page

@@ -257,6 +257,30 @@ def test_compensate_seam_takes_temperature_and_refuses_without(tmp_path: Path) -
         compensate(cal, gyro=data[:, 4:7])
 
 
+def test_imu_calibration_compensate_takes_temperature(tmp_path: Path) -> None:
+    """ImuCalibration.compensate goes through the temperature model: SI out, flags per kind."""
+    from imukit.io.units import parse_unit
+    from imukit.thermal.apply import TemperatureRequiredError, compensate
+
+    _, cal = _fit_file(tmp_path)
+    data = np.loadtxt(_soak(tmp_path, low=-10.0, high=60.0, seed=9), delimiter=",", skiprows=1)
+    raw, temp = data[:, 4:7], data[:, 7]
+    out = cal.compensate(gyro=raw, temperature=temp)
+    seam = compensate(cal, gyro=raw, temperature=temp)
+    unit = parse_unit(cal["gyroscope"].input_unit, "gyro")
+    assert unit is not None and seam.gyro is not None and out.gyroscope is not None
+    np.testing.assert_allclose(out.gyroscope, unit.to_si(seam.gyro), rtol=0, atol=1e-15)
+    flags = out.temperature_flags["gyroscope"]
+    model = cal.temperature["gyroscope"].model  # type: ignore[index]
+    np.testing.assert_array_equal(flags, np.sign(temp - np.clip(temp, model.low, model.high)))
+    assert np.any(flags == -1) and np.any(flags == 1)
+    # The constant calibration alone would leave the temperature drift in.
+    inside = flags == 0
+    assert out.gyroscope[inside].std(axis=0).max() < 1.5 * SIGMA_G
+    with pytest.raises(TemperatureRequiredError, match="pass temperature="):
+        cal.compensate(gyro=raw)
+
+
 def test_simulate_thermal_feeds_calibrate_thermal(tmp_path: Path) -> None:
     csv_path = tmp_path / "sim.csv"
     res = runner.invoke(

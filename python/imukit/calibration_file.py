@@ -47,27 +47,34 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from imukit._arrays import FloatArray
 from imukit.calibrate.result import (
     KINDS,
     Calibration,
     GSensitivity,
-    Provenance,
     now_utc,
 )
-from imukit.calibrate.sensor_terms import TERM_NAMES, SensorTerms
+from imukit.calibrate.sensor_terms import TERM_NAMES
+from imukit.calibration_kind import CalibrationFileError
+from imukit.calibration_kind import array_field as _array
+from imukit.calibration_kind import get_field as _get
+from imukit.calibration_kind import kind_from_dict as _kind_from_dict
+from imukit.calibration_kind import kind_to_dict as _kind_to_dict
+from imukit.calibration_kind import nullable as _nullable
 from imukit.io.atomic import atomic_text
 from imukit.io.json_file import find_nonfinite, read_json
 
 if TYPE_CHECKING:
+    from imukit.compensation import CompensatedImu
+    from imukit.thermal.apply import StreamState
     from imukit.thermal.record import ThermalRecord
 
 FORMAT = "imukit.calibration"
@@ -77,8 +84,6 @@ THERMAL_VERSION = 2
 KNOWN_REQUIREMENTS = frozenset({"temperature"})
 EQUATION = "z_out = M z_in + b"
 G_SENSITIVITY_EQUATION = "raw_g = M_g w + S_g a + b_g"
-MAX_STORED_RESIDUALS = 100_000
-"""Residual tables with more numbers than this are not written (only their RMS)."""
 
 UNKNOWN_ORIENTATION_NOTE = (
     "Calibrated without known orientations: the body frame is defined by the sensor "
@@ -108,11 +113,13 @@ MODEL_BLOCK: dict[str, str] = {
 }
 
 
-class CalibrationFileError(ValueError):
-    """A calibration file is malformed, of another format, or of a future version."""
+_DEPRECATED_G_SENSITIVITY = (
+    "ImuCalibration.gyro_g_sensitivity is now g_sensitivity (the one name of S_g on every "
+    "result); the old name will be removed"
+)
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, init=False)
 class ImuCalibration:
     """Everything one calibration file holds.
 
@@ -120,9 +127,10 @@ class ImuCalibration:
     ----------
     accelerometer, gyroscope
         :class:`imukit.calibrate.Calibration` of each kind present (at least one).
-    gyro_g_sensitivity
+    g_sensitivity
         :class:`imukit.calibrate.result.GSensitivity`, the S_g of
-        ``raw_g = M_g w + S_g a + b_g``, when estimated.
+        ``raw_g = M_g w + S_g a + b_g``, when estimated (``gyro_g_sensitivity`` is
+        its deprecated name).
     noise
         Noise characterisation, a JSON-compatible mapping (finite numbers only).
     body_frame
@@ -130,18 +138,54 @@ class ImuCalibration:
         ``{"note": UNKNOWN_ORIENTATION_NOTE}``).
     extra
         Unknown top-level blocks of a file read (kept and written back).
+    created
+        When the calibration was first written (ISO 8601 UTC): kept from the
+        file it was read from; None for a new one (saving writes the time now).
     temperature
         Temperature models by kind (:class:`imukit.thermal.record.ThermalRecord`),
-        or None: the constant calibration holds at every temperature.
+        or None: the constant calibration holds at every temperature. A file
+        holding them is written as version 2 with ``"requires": ["temperature"]``.
     """
 
-    accelerometer: Calibration | None = None
-    gyroscope: Calibration | None = None
-    gyro_g_sensitivity: GSensitivity | None = None
-    noise: Mapping[str, Any] | None = None
-    body_frame: Mapping[str, Any] | None = None
-    extra: Mapping[str, Any] = field(default_factory=dict)
-    temperature: Mapping[str, ThermalRecord] | None = None
+    accelerometer: Calibration | None
+    gyroscope: Calibration | None
+    g_sensitivity: GSensitivity | None
+    noise: Mapping[str, Any] | None
+    body_frame: Mapping[str, Any] | None
+    extra: Mapping[str, Any]
+    created: str | None
+    temperature: Mapping[str, ThermalRecord] | None
+
+    def __init__(
+        self,
+        accelerometer: Calibration | None = None,
+        gyroscope: Calibration | None = None,
+        g_sensitivity: GSensitivity | None = None,
+        noise: Mapping[str, Any] | None = None,
+        body_frame: Mapping[str, Any] | None = None,
+        extra: Mapping[str, Any] | None = None,
+        *,
+        created: str | None = None,
+        temperature: Mapping[str, ThermalRecord] | None = None,
+        gyro_g_sensitivity: GSensitivity | None = None,
+    ) -> None:
+        if gyro_g_sensitivity is not None:
+            warnings.warn(_DEPRECATED_G_SENSITIVITY, DeprecationWarning, stacklevel=2)
+            if g_sensitivity is not None:
+                raise TypeError("give g_sensitivity or gyro_g_sensitivity, not both")
+            g_sensitivity = gyro_g_sensitivity
+        for name, value in (
+            ("accelerometer", accelerometer),
+            ("gyroscope", gyroscope),
+            ("g_sensitivity", g_sensitivity),
+            ("noise", noise),
+            ("body_frame", body_frame),
+            ("extra", {} if extra is None else extra),
+            ("created", created),
+            ("temperature", temperature),
+        ):
+            object.__setattr__(self, name, value)
+        self.__post_init__()
 
     def __post_init__(self) -> None:
         if self.accelerometer is None and self.gyroscope is None:
@@ -164,6 +208,79 @@ class ImuCalibration:
                 if not isinstance(rec, ThermalRecord) or rec.model.kind != kind:
                     raise ValueError(f"temperature[{kind!r}] must be a ThermalRecord of {kind!r}")
 
+    @property
+    def gyro_g_sensitivity(self) -> GSensitivity | None:
+        """Deprecated name of :attr:`g_sensitivity`."""
+        warnings.warn(_DEPRECATED_G_SENSITIVITY, DeprecationWarning, stacklevel=2)
+        return self.g_sensitivity
+
+    def compensate(
+        self,
+        accel: Any = None,
+        gyro: Any = None,
+        *,
+        specific_force: Any = None,
+        temperature: Any = None,
+        t: Any = None,
+        state: StreamState | None = None,
+    ) -> CompensatedImu:
+        """Apply the calibration: the one place it is applied, g-sensitivity included.
+
+        ``a = M_a^+ (raw_a - b_a)`` and ``w = M_g^+ (raw_g - S_g a - b_g)``, each
+        calibration's own inverse (:meth:`imukit.calibrate.Calibration.compensate`,
+        sensor terms included), returned in SI.
+
+        Parameters
+        ----------
+        accel
+            (n, N_a) raw accelerometer in the accelerometer calibration's
+            ``output_unit``, or None.
+        gyro
+            (n, N_g) raw gyroscope in the gyroscope calibration's ``output_unit``, or None.
+        specific_force
+            (n, 3) specific force, m/s^2, for the g-sensitivity when the compensated
+            ``accel`` is not to be used (e.g. a recording whose accelerometer is
+            not calibrated here). Default: the compensated ``accel``.
+        temperature
+            (n,) sensor temperature of every sample in the unit of the file's
+            temperature models (``temperature_unit``: deg C or counts); required
+            when the file holds a temperature model of a kind given (:attr:`temperature`).
+        t
+            (n,) time stamps, s; required by a temperature model with a thermal lag.
+        state
+            :class:`imukit.thermal.apply.StreamState` to compensate a stream chunk
+            by chunk (a lagged model's die temperature continues across chunks;
+            clamped samples are counted), or None for one batch.
+
+        Returns
+        -------
+        CompensatedImu
+            ``accelerometer`` (n, 3) m/s^2 and ``gyroscope`` (n, 3) rad/s, None
+            where no samples were given.
+
+        Raises
+        ------
+        KeyError
+            Samples of a kind the file does not calibrate.
+        ValueError
+            The g-sensitivity needs a specific force and none is available; units
+            the calibration states cannot be converted to SI.
+        imukit.thermal.apply.TemperatureRequiredError
+            (a ValueError) A temperature-dependent calibration without
+            ``temperature`` (or a lagged one without ``t``).
+        """
+        from imukit.compensation import compensate_imu
+
+        return compensate_imu(
+            self,
+            accel,
+            gyro,
+            specific_force=specific_force,
+            temperature=temperature,
+            t=t,
+            state=state,
+        )
+
     def __getitem__(self, kind: str) -> Calibration:
         """The calibration of ``kind``; KeyError naming what the file holds."""
         cal = getattr(self, kind, None) if kind in KINDS else None
@@ -182,8 +299,8 @@ class ImuCalibration:
         out: dict[str, Any] = {"format": FORMAT, "version": VERSION, "model": dict(MODEL_BLOCK)}
         for kind in self.kinds:
             out[kind] = _kind_to_dict(self[kind])
-        if self.gyro_g_sensitivity is not None:
-            g = self.gyro_g_sensitivity
+        if self.g_sensitivity is not None:
+            g = self.g_sensitivity
             out["gyroscope_g_sensitivity"] = {
                 "equation": G_SENSITIVITY_EQUATION,
                 "S": g.S.tolist(),
@@ -197,7 +314,7 @@ class ImuCalibration:
             out["body_frame"] = dict(self.body_frame)
         from imukit import __version__
 
-        out["created"] = now_utc()
+        out["created"] = self.created or now_utc()
         out["imukit_version"] = __version__
         if self.temperature:
             from imukit.thermal.record import BLOCK, block_to_dict
@@ -283,56 +400,6 @@ def load_calibration(path: str | PathLike[str]) -> ImuCalibration:
 # Writing ------------------------------------------------------------------
 
 
-def _nullable(a: FloatArray | None) -> Any:
-    if a is None or not np.all(np.isfinite(a)):
-        return None
-    return a.tolist()
-
-
-def _kind_to_dict(cal: Calibration) -> dict[str, Any]:
-    terms = None
-    if cal.sensor_terms is not None:
-        terms = [
-            {k: (v if math.isfinite(v) else None) for k, v in t.to_dict().items()}
-            for t in cal.sensor_terms
-        ]
-    store_res = 0 < cal.residuals.size <= MAX_STORED_RESIDUALS and np.all(
-        np.isfinite(cal.residuals)
-    )
-    unc = cal.uncertainty_known
-    return {
-        "M": cal.M.tolist(),
-        "b": cal.b.tolist(),
-        "covariance": cal.covariance.tolist() if unc else None,
-        "std_M": cal.std_M.tolist() if unc else None,
-        "std_b": cal.std_b.tolist() if unc else None,
-        "input_unit": cal.input_unit,
-        "output_unit": cal.output_unit,
-        "frame": cal.frame,
-        "sigma": _nullable(cal.sigma),
-        "sigma_given": cal.sigma_given,
-        "sensor_terms": terms,
-        "quality": {
-            "residual_rms": _nullable(cal.residual_rms),
-            "dof": cal.dof,
-            "condition_number": cal.condition_number
-            if math.isfinite(cal.condition_number)
-            else None,
-            "n_rows": cal.n_rows,
-            "downweighted": list(cal.downweighted),
-        },
-        "residuals": cal.residuals.tolist() if store_res else None,
-        "provenance": {
-            "method": cal.method,
-            "time": cal.provenance.time,
-            "imukit_version": cal.provenance.imukit_version,
-            "input_sha256": cal.provenance.input_sha256,
-            "source": cal.provenance.source,
-            "method_info": dict(cal.provenance.method_info),
-        },
-    }
-
-
 def _check_json(value: Any, where: str) -> None:
     """Refuse non-finite numbers and non-JSON types in a free-form block."""
     if isinstance(value, bool) or value is None or isinstance(value, str | int):
@@ -354,42 +421,6 @@ def _check_json(value: Any, where: str) -> None:
     if isinstance(value, np.ndarray | np.generic):
         raise ValueError(f"{where} holds a numpy value: convert it with .tolist() first")
     raise ValueError(f"{where} holds a {type(value).__name__}, which JSON cannot store")
-
-
-# Reading ------------------------------------------------------------------
-
-
-def _get(block: Mapping[str, Any], key: str, where: str) -> Any:
-    if key not in block:
-        raise CalibrationFileError(
-            f"missing field '{where}.{key}'" if where else f"missing field '{key}'"
-        )
-    return block[key]
-
-
-def _array(
-    value: Any, where: str, shape: tuple[int, ...] | None, *, nullable: bool = False
-) -> FloatArray | None:
-    if value is None:
-        if nullable:
-            return None
-        raise CalibrationFileError(f"'{where}' must not be null")
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise CalibrationFileError(f"'{where}' must be an array of numbers") from None
-    if any(isinstance(x, bool) for x in np.asarray(value, dtype=object).ravel()):
-        raise CalibrationFileError(f"'{where}' must hold numbers, not true/false")
-    if shape is not None and arr.shape != shape:
-        raise CalibrationFileError(f"'{where}' must have shape {shape}; got {arr.shape}")
-    return arr
-
-
-def _string(block: Mapping[str, Any], key: str, where: str) -> str:
-    v = _get(block, key, where)
-    if not isinstance(v, str):
-        raise CalibrationFileError(f"'{where}.{key}' must be a string")
-    return v
 
 
 def _from_dict(data: Any) -> ImuCalibration:
@@ -487,109 +518,13 @@ def _from_dict(data: Any) -> ImuCalibration:
     return ImuCalibration(
         accelerometer=cals.get("accelerometer"),
         gyroscope=cals.get("gyroscope"),
-        gyro_g_sensitivity=gsens,
+        g_sensitivity=gsens,
         noise=optional["noise"],
         body_frame=optional["body_frame"],
         extra=extra,
+        created=data["created"] if isinstance(data.get("created"), str) else None,
         temperature=temperature,
     )
-
-
-def _kind_from_dict(block: Any, kind: str) -> Calibration:
-    w = kind
-    if not isinstance(block, dict):
-        raise CalibrationFileError(f"'{w}' must be a JSON object")
-    m = _array(_get(block, "M", w), f"{w}.M", None)
-    assert m is not None
-    if m.ndim != 2 or m.shape[1] != 3 or m.shape[0] < 1:
-        raise CalibrationFileError(f"'{w}.M' must be (N, 3); got {m.shape}")
-    n = m.shape[0]
-    b = _array(_get(block, "b", w), f"{w}.b", (n,))
-    assert b is not None
-    cov = _array(_get(block, "covariance", w), f"{w}.covariance", (4 * n, 4 * n), nullable=True)
-    if cov is None:
-        cov = np.full((4 * n, 4 * n), math.nan)
-    elif block.get("std_M") is not None:
-        # std is redundant with the covariance: a hand edit of one but not the other is an error.
-        std_m = _array(block["std_M"], f"{w}.std_M", (n, 3))
-        assert std_m is not None
-        std_diag = np.sqrt(np.clip(np.diag(cov), 0, None)).reshape(n, 4)[:, :3]
-        if not np.allclose(std_m, std_diag, rtol=1e-9, atol=0.0):
-            raise CalibrationFileError(f"'{w}.std_M' does not match the covariance diagonal")
-    sigma = _array(_get(block, "sigma", w), f"{w}.sigma", (n,), nullable=True)
-    quality = _get(block, "quality", w)
-    if not isinstance(quality, dict):
-        raise CalibrationFileError(f"'{w}.quality' must be a JSON object")
-    dof = _get(quality, "dof", f"{w}.quality")
-    if isinstance(dof, bool) or not isinstance(dof, int):
-        raise CalibrationFileError(f"'{w}.quality.dof' must be an integer")
-    cond = _get(quality, "condition_number", f"{w}.quality")
-    if cond is not None and (isinstance(cond, bool) or not isinstance(cond, int | float)):
-        raise CalibrationFileError(f"'{w}.quality.condition_number' must be a number")
-    rms = _array(quality.get("residual_rms"), f"{w}.quality.residual_rms", (n,), nullable=True)
-    res = _array(block.get("residuals"), f"{w}.residuals", None, nullable=True)
-    if res is None or res.size == 0:
-        res = np.zeros((0, n))
-    elif res.ndim != 2 or res.shape[1] != n:
-        raise CalibrationFileError(f"'{w}.residuals' must be (K, {n}); got {res.shape}")
-    prov = _get(block, "provenance", w)
-    if not isinstance(prov, dict):
-        raise CalibrationFileError(f"'{w}.provenance' must be a JSON object")
-    pw = f"{w}.provenance"
-    method_info = prov.get("method_info", {})
-    if not isinstance(method_info, dict):
-        raise CalibrationFileError(f"'{pw}.method_info' must be a JSON object")
-    provenance = Provenance(
-        time=_string(prov, "time", pw),
-        imukit_version=_string(prov, "imukit_version", pw) or "unknown",
-        input_sha256=_string(prov, "input_sha256", pw),
-        source=str(prov.get("source", "")),
-        method_info=method_info,
-    )
-    terms = None
-    if block.get("sensor_terms") is not None:
-        raw_terms = block["sensor_terms"]
-        if not isinstance(raw_terms, list) or len(raw_terms) != n:
-            raise CalibrationFileError(f"'{w}.sensor_terms' must be a list of {n} objects")
-        parsed = []
-        for i, t in enumerate(raw_terms):
-            if not isinstance(t, dict):
-                raise CalibrationFileError(f"'{w}.sensor_terms[{i}]' must be a JSON object")
-            vals = {k: (math.nan if v is None and k.endswith("_std") else v) for k, v in t.items()}
-            try:
-                parsed.append(SensorTerms.from_dict(vals))
-            except (TypeError, ValueError) as exc:
-                raise CalibrationFileError(f"'{w}.sensor_terms[{i}]': {exc}") from None
-        terms = tuple(parsed)
-    downweighted = quality.get("downweighted", [])
-    if not isinstance(downweighted, list):
-        raise CalibrationFileError(f"'{w}.quality.downweighted' must be a list")
-    n_rows = quality.get("n_rows", -1)
-    if isinstance(n_rows, bool) or not isinstance(n_rows, int):
-        raise CalibrationFileError(f"'{w}.quality.n_rows' must be an integer")
-    try:
-        return Calibration(
-            M=m,
-            b=b,
-            covariance=cov,
-            residuals=res,
-            sigma=np.full(n, math.nan) if sigma is None else sigma,
-            dof=dof,
-            condition_number=math.nan if cond is None else float(cond),
-            kind=kind,  # type: ignore[arg-type]
-            input_unit=_string(block, "input_unit", w),
-            output_unit=_string(block, "output_unit", w),
-            frame=_string(block, "frame", w),
-            method=_string(prov, "method", pw),
-            provenance=provenance,
-            sensor_terms=terms,
-            sigma_given=bool(block.get("sigma_given", False)),
-            downweighted=tuple(str(x) for x in downweighted),
-            residual_rms=np.full(n, math.nan) if rms is None else rms,
-            n_rows=n_rows,
-        )
-    except ValueError as exc:
-        raise CalibrationFileError(f"'{w}': {exc}") from None
 
 
 __all__ = [

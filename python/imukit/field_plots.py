@@ -6,11 +6,7 @@ pyplot, no GUI); PNGs are written atomically.
 
 from __future__ import annotations
 
-import contextlib
-import os
-import tempfile
 from os import PathLike
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -25,23 +21,19 @@ def _figure(rows: int) -> tuple[Any, Any]:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
     except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise ImportError("plots need matplotlib: pip install imukit[plot]") from exc
+        raise ImportError(
+            "plots need matplotlib (a dependency of imukit): pip install matplotlib"
+        ) from exc
     fig = Figure(figsize=(10, 3.2 * rows), layout="constrained")
     FigureCanvasAgg(fig)
     return fig, fig.subplots(rows, 1, squeeze=False)[:, 0]
 
 
 def _save(fig: Any, path: str | PathLike[str]) -> None:
-    target = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".png", dir=target.parent or ".")
-    os.close(fd)
-    try:
+    from imukit.io.atomic import atomic_path
+
+    with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=110)
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
 
 
 def plot_static_intervals(
@@ -70,15 +62,15 @@ def plot_field_residuals(result: FieldCalibration, path: str | PathLike[str]) ->
     """PNG: ``|a| - g`` per rest with its 1-sigma band, and the direction error per motion."""
     rows = 2 if result.gyroscope is not None else 1
     fig, axes = _figure(rows)
-    acc = result.accelerometer
+    acc = result.accelerometer_fit
     k = np.arange(len(acc.norm_residuals))
     axes[0].errorbar(k, 1e3 * acc.norm_residuals, yerr=1e3 * acc.norm_std, fmt="o", ms=3)
     axes[0].axhline(0, color="k", lw=0.5)
     axes[0].set_xlabel("rest")
     axes[0].set_ylabel("|a| - g, mm/s^2")
     axes[0].set_title("accelerometer residual per rest (1-sigma from the noise)")
-    if result.gyroscope is not None:
-        ang = np.degrees(np.linalg.norm(result.gyroscope.motion_residuals, axis=1))
+    if result.gyroscope_fit is not None:
+        ang = np.degrees(np.linalg.norm(result.gyroscope_fit.motion_residuals, axis=1))
         axes[1].bar(np.arange(len(ang)), ang, color="tab:orange")
         axes[1].set_xlabel("motion")
         axes[1].set_ylabel("gravity direction error, deg")

@@ -66,7 +66,8 @@ def validate(
     accel: Any,
     gyro: Any = None,
     *,
-    g: float,
+    g: float | None = None,
+    latitude: float | None = None,
     start_fraction: float = 0.0,
     static_options: dict[str, Any] | None = None,
 ) -> Validation:
@@ -81,7 +82,11 @@ def validate(
     accel, gyro
         (n, 3) raw outputs in the units the calibration expects.
     g
-        Local gravity, m/s^2.
+        Local gravity, m/s^2. Default: normal gravity at ``latitude``, or standard
+        gravity (9.80665) when it is not given either, as in
+        :func:`~imukit.calibrate.calibrate_field`.
+    latitude
+        Site latitude, degrees (for the default ``g``).
     start_fraction
         Only rests starting after this fraction of the recording (e.g. 0.6 after
         calibrating on the first 60 %) are evaluated, and motions between them.
@@ -90,6 +95,9 @@ def validate(
         raise ValueError("calibration has no accelerometer; validation needs one")
     if not 0.0 <= start_fraction < 1.0:
         raise ValueError(f"start_fraction must be in [0, 1); got {start_fraction}")
+    from imukit.calibrate.field import local_gravity
+
+    g = local_gravity(g, latitude)
     tf = check_time(t)
     a_raw = as_rows("accel", accel, 3)
     w_raw = None if gyro is None else as_rows("gyro", gyro, 3)
@@ -103,17 +111,15 @@ def validate(
         raise ValidationError(
             f"no rest after {100 * start_fraction:.0f} % of the recording; nothing to validate on"
         )
-    acc = calibration.accelerometer
-    a_cal = acc.compensate(a_raw)
+    with_gyro = w_raw is not None and calibration.gyroscope is not None and len(groups) >= 2
+    comp = calibration.compensate(a_raw, w_raw if with_gyro else None)
+    a_cal = comp.accelerometer
+    assert a_cal is not None
     means = np.array([a_cal[idx].mean(axis=0) for idx in groups])
     norm_err = np.linalg.norm(means, axis=1) - g
     angles = np.zeros(0)
-    if w_raw is not None and calibration.gyroscope is not None and len(groups) >= 2:
-        gyr = calibration.gyroscope
-        y = w_raw - gyr.b
-        if calibration.gyro_g_sensitivity is not None:
-            y = y - a_cal @ calibration.gyro_g_sensitivity.S.T
-        w = (gyr.cluster.pinv @ y.T).T
+    if comp.gyroscope is not None:
+        w = comp.gyroscope
         motion = np.column_stack([spans[:-1, 1] - 1, spans[1:, 0]]).astype(np.int64)
         clean = np.array([not st.excluded[s : e + 1].any() for s, e in motion], dtype=bool)
         rots = _core.rotations_over(tf, w, motion[clean])

@@ -22,6 +22,7 @@ from imukit._arrays import FloatArray
 from imukit.calibrate.field import (
     ACCEL_UNITS,
     GYRO_UNITS,
+    M_ENTRIES,
     FieldCalibration,
     FieldCalibrationError,
     calibrate_field,
@@ -35,6 +36,8 @@ from imukit.calibrate.turns import (
     read_ferraris_session,
 )
 from imukit.cli.calibrate import calibrate_app
+from imukit.cli.options import finite, nonnegative, nonzero, positive
+from imukit.cli.outputs import check_outputs
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, fail
 from imukit.io.field import read_field_recording
 from imukit.units import TIME_UNITS
@@ -78,15 +81,14 @@ def _print_field(res: FieldCalibration) -> None:
         f"rests: {st.count} (threshold {st.threshold:g} x initial-rest level); "
         f"saturated samples excluded: {st.n_saturated}; gaps: {len(st.gaps)}"
     )
-    lower = [(0, 0), (1, 0), (1, 1), (2, 0), (2, 1), (2, 2)]
-    print_matrix(res.accelerometer.calibration, "accelerometer", lower)
+    print_matrix(res.accelerometer, "accelerometer", list(M_ENTRIES))
     typer.echo(
-        f"  gravity norm {res.accelerometer.g:.6g} m/s^2; 3 rotations unobservable, fixed by "
+        f"  gravity norm {res.accelerometer_fit.g:.6g} m/s^2; 3 rotations unobservable, fixed by "
         "convention (x along accel x, y in its xy plane)"
     )
     if res.gyroscope is not None:
-        print_matrix(res.gyroscope.calibration, "gyroscope")
-        gs = res.gyroscope.g_sensitivity
+        print_matrix(res.gyroscope, "gyroscope")
+        gs = res.g_sensitivity
         if gs is not None and gs.std is not None:
             typer.echo(f"  g-sensitivity S_g ({gs.output_unit} per m/s^2):")
             for i in range(3):
@@ -101,7 +103,7 @@ def _print_field(res: FieldCalibration) -> None:
 
 def _print_residuals(res: FieldCalibration) -> None:
     """Per rest: span, samples, |a| - g with its std; per motion: the direction error."""
-    st, acc = res.statics, res.accelerometer
+    st, acc = res.statics, res.accelerometer_fit
     typer.echo("residuals per rest (|a| - g, mm/s^2, and its std from the noise):")
     for k, (span, e, s) in enumerate(
         zip(st.group_spans(), acc.norm_residuals, acc.norm_std, strict=True)
@@ -109,8 +111,8 @@ def _print_residuals(res: FieldCalibration) -> None:
         typer.echo(
             f"  rest {k:3d}  samples {span[0]:7d}-{span[1]:7d}  {1e3 * e:+8.3f} +/- {1e3 * s:.3f}"
         )
-    if res.gyroscope is not None:
-        gy = res.gyroscope
+    if res.gyroscope_fit is not None:
+        gy = res.gyroscope_fit
         typer.echo("residuals per motion (gravity direction error, deg; angle turned, deg):")
         ang = np.degrees(np.linalg.norm(gy.motion_residuals, axis=1))
         for k, (span, a, turn) in enumerate(
@@ -139,7 +141,13 @@ def field(
         float | None, typer.Option(help="Sample rate, Hz (replaces the t column).")
     ] = None,
     time_unit: Annotated[str, typer.Option(help="Unit of the t column: s, ms, us, ns.")] = "s",
-    g: Annotated[float | None, typer.Option("--g", help="Local gravity, m/s^2.")] = None,
+    g: Annotated[
+        float | None,
+        typer.Option(
+            "--g",
+            help="Local gravity, m/s^2 (default: normal gravity at --latitude, else 9.80665).",
+        ),
+    ] = None,
     latitude: Annotated[
         float | None,
         typer.Option(help="Latitude, deg (normal gravity; vertical Earth rate removed)."),
@@ -177,6 +185,18 @@ def field(
     ] = None,
 ) -> None:
     """Calibrate accelerometer and gyroscope from a hand-held session (no known orientations)."""
+    check_outputs(
+        {"-o": output, "--plot-statics": plot_statics, "--plot-residuals": plot_residuals},
+        [recording],
+        plots=["--plot-statics", "--plot-residuals"],
+    )
+    positive("--rate", rate, "Hz")
+    positive("--g", g, "m/s^2")
+    finite("--latitude", latitude, "deg")
+    finite("--height", height, "m")
+    for flag, value in (("--window", window), ("--threshold-factor", threshold_factor)):
+        positive(flag, value)
+    nonnegative("--min-rest", min_rest, "s")
     if time_unit not in TIME_UNITS:
         fail(f"--time-unit must be one of {', '.join(TIME_UNITS)}; got {time_unit!r}", EXIT_USAGE)
     if accel_unit is not None and accel_unit not in (*ACCEL_UNITS, "counts"):
@@ -197,6 +217,12 @@ def field(
         gnorm = local_gravity(g, latitude, height)
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
+    if gyro is None:  # an accelerometer-only file is legal, but the user should know
+        typer.echo(
+            f"imukit: warning: {recording} has no gyroscope columns (gx, gy, gz): "
+            "calibrating the accelerometer only",
+            err=True,
+        )
     n = max(round(use_fraction * len(t)), 2)
     t, accel = t[:n], accel[:n]
     gyro = None if gyro is None else gyro[:n]
@@ -221,16 +247,19 @@ def field(
                 },
             )
     except FieldCalibrationError as exc:
-        fail(str(exc), EXIT_DATA)
+        fail(str(exc) + _six_position_hint(t, accel, gyro), EXIT_DATA)
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
-    if accel_unit is not None and accel_unit != res.accelerometer.raw_unit:
+    if accel_unit is not None and accel_unit != res.accelerometer_fit.raw_unit:
         typer.echo(
             f"warning: --accel-unit {accel_unit} but the data look like "
-            f"{res.accelerometer.raw_unit} "
-            f"({res.accelerometer.unit_message})",
+            f"{res.accelerometer_fit.raw_unit} "
+            f"({res.accelerometer_fit.unit_message})",
             err=True,
         )
+    gfit = res.gyroscope_fit
+    if gyro_unit is not None and gfit is not None and gyro_unit != gfit.raw_unit:
+        typer.echo(f"warning: --gyro-unit {gyro_unit}: {gfit.unit_message}", err=True)
     _print_field(res)
     _plots(t, accel, res, plot_statics, plot_residuals)
     from imukit.cli.calibrate_thermal import with_session_temperature
@@ -240,6 +269,33 @@ def field(
     except OSError as exc:
         fail(f"cannot write {output}: {exc}", EXIT_USAGE)
     typer.echo(f"wrote {output}")
+
+
+def _six_position_hint(t: FloatArray, accel: FloatArray, gyro: FloatArray | None) -> str:
+    """When the rests are the axis-aligned faces of the known-angle protocol, say which
+    command calibrates such a recording (the orientation-free fit needs many poses).
+    """
+    from imukit.statics import static_intervals
+
+    try:
+        rests = static_intervals(t, accel, gyro)
+    except ValueError:
+        return ""
+    faces = set()
+    for s, e in rests.intervals:
+        u = accel[s : e + 1].mean(axis=0)
+        norm = float(np.linalg.norm(u))
+        if not norm > 0:
+            continue
+        k = int(np.argmax(np.abs(u)))
+        if abs(u[k]) / norm > math.cos(math.radians(15)):  # within 15 deg of an axis
+            faces.add((k, bool(u[k] > 0)))
+    if len(faces) < 5:
+        return ""
+    return (
+        f". The rests look like the six axis-aligned positions ({len(faces)} of 6 faces) of "
+        "the known-angle protocol: calibrate such a recording with `imukit calibrate turns`"
+    )
 
 
 def _plots(
@@ -282,9 +338,21 @@ def turns(
     ] = None,
     rate: Annotated[
         float | None,
-        typer.Option(help="Sample rate, Hz (default 102.4 with --sections, 204.8 annotated)."),
+        typer.Option(
+            help="Sample rate, Hz (required: imucal recordings number their samples "
+            "but carry no time stamps)."
+        ),
     ] = None,
-    g: Annotated[float, typer.Option("--g", help="Local gravity, m/s^2.")] = 9.81,
+    g: Annotated[
+        float | None,
+        typer.Option(
+            "--g",
+            help="Local gravity, m/s^2 (default: normal gravity at --latitude, else 9.80665).",
+        ),
+    ] = None,
+    latitude: Annotated[
+        float | None, typer.Option(help="Latitude, deg (normal gravity when --g is not given).")
+    ] = None,
     angle: Annotated[
         float,
         typer.Option(help="Known turn angle, deg (the imucal protocol turns clockwise: -360)."),
@@ -301,16 +369,27 @@ def turns(
     ] = True,
 ) -> None:
     """Known-angle protocol: six static positions and a turn about each axis."""
+    check_outputs({"-o": output}, [recording, sections])
+    positive("--rate", rate, "Hz")
+    positive("--g", g, "m/s^2")
+    nonzero("--angle", angle, "deg")
+    if rate is None:  # no default: a guessed rate scales the gyro's M by the error
+        fail(
+            f"{recording}: give --rate (Hz): the recording numbers its samples but has no "
+            "time stamps, and the gyroscope's scale factor is only as right as the rate"
+        )
+    nonnegative("--angle-std", angle_std, "deg")
     try:
         if sections is not None:
-            session = read_ferraris_session(recording, sections, rate_hz=rate or 102.4)
+            session = read_ferraris_session(recording, sections, rate_hz=rate)
         else:
-            session = read_annotated_session(recording, rate_hz=rate or 204.8)
+            session = read_annotated_session(recording, rate_hz=rate)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             res = calibrate_turns(
                 session,
                 g=g,
+                latitude=latitude,
                 angle_deg=angle,
                 angle_std_deg=angle_std,
                 gyro_unit=gyro_unit,

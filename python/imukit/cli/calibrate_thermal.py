@@ -21,6 +21,8 @@ import typer
 
 from imukit._arrays import FloatArray
 from imukit.cli.calibrate import calibrate_app
+from imukit.cli.options import finite, numbers
+from imukit.cli.outputs import check_outputs
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, fail, read_calibration
 
 KIND_UNIT = {"accelerometer": "accel", "gyroscope": "gyro"}
@@ -80,7 +82,7 @@ temperature column: ``{"mean", "min", "max", "unit": "degC"}``."""
 
 def with_session_temperature(cal: Any, recording: Path) -> Any:
     """``cal`` with the recording's temperature summary (if it has a column)."""
-    from dataclasses import replace
+    from imukit.calibration_file import ImuCalibration
 
     try:
         temp, name = read_temperature_column(recording, None)
@@ -95,7 +97,16 @@ def with_session_temperature(cal: Any, recording: Path) -> Any:
         "unit": "degC",
         "column": name,
     }
-    return replace(cal, extra={**dict(cal.extra), SESSION_BLOCK: block})
+    return ImuCalibration(
+        cal.accelerometer,
+        cal.gyroscope,
+        cal.g_sensitivity,
+        cal.noise,
+        cal.body_frame,
+        {**dict(cal.extra), SESSION_BLOCK: block},
+        created=cal.created,
+        temperature=cal.temperature,
+    )
 
 
 def _fmt(value: float, std: float) -> str:
@@ -275,6 +286,13 @@ def thermal_command(
     from imukit.thermal.fit import thermal
     from imukit.thermal.record import ThermalRecord
 
+    plots = (
+        [plot.with_name(f"{plot.stem}_{k}{plot.suffix}") for k in ("accelerometer", "gyroscope")]
+        if plot is not None and kind is ThermalKind.both
+        else plot
+    )
+    check_outputs({"-o": output, "--plot": plots}, [recording, base], plots=["--plot"])
+    finite("--reference", reference, temperature_unit.value)
     if order < 0 or order > 6:
         fail(f"--order must be between 0 and 6; got {order}")
     base_cal = read_calibration(base) if base is not None else None
@@ -357,7 +375,7 @@ def thermal_command(
     cal = ImuCalibration(
         accelerometer=blocks.get("accelerometer"),
         gyroscope=blocks.get("gyroscope"),
-        gyro_g_sensitivity=base_cal.gyro_g_sensitivity if base_cal is not None else None,
+        g_sensitivity=base_cal.g_sensitivity if base_cal is not None else None,
         noise=base_cal.noise if base_cal is not None else None,
         body_frame=base_cal.body_frame if base_cal is not None else None,
         temperature=records,
@@ -400,12 +418,11 @@ def thermal_sessions(
     from imukit.calibration_file import ImuCalibration
     from imukit.thermal.sessions import combine_sessions
 
+    check_outputs({"-o": output}, calibrations)
+    finite("--reference", reference, "deg C")
     cals = [read_calibration(p) for p in calibrations]
     if temperatures is not None:
-        try:
-            temps = [float(x) for x in temperatures.split(",")]
-        except ValueError:
-            fail(f"--temperatures must be numbers separated by commas; got {temperatures!r}")
+        temps = numbers("--temperatures", temperatures)
         if len(temps) != len(cals):
             fail(f"--temperatures has {len(temps)} values for {len(cals)} calibrations")
     else:

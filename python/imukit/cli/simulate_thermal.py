@@ -16,6 +16,8 @@ from typing import Annotated
 import numpy as np
 import typer
 
+from imukit.cli.options import finite, memory_fits, positive
+from imukit.cli.outputs import check_outputs
 from imukit.cli.root import EXIT_USAGE, fail
 from imukit.cli.simulate import simulate_app
 
@@ -54,6 +56,19 @@ def thermal_sim(
     from imukit.io.atomic import atomic_text
     from imukit.sim import thermal as st
 
+    truth_path = truth if truth is not None else output.with_suffix(".truth.json")
+    check_outputs({"-o": output, "--truth": truth_path})
+    positive("--duration", duration, "s")
+    positive("--rate", rate_hz, "Hz")
+    positive("--tau", tau, "s")
+    for flag, value in (("--low", low), ("--high", high), ("--reference", reference)):
+        finite(flag, value, "deg C")
+    if not low < high:
+        fail(f"--low must be below --high; got {low:g} and {high:g} deg C")
+    if not 0.0 <= unevenness < 1.0:
+        fail(f"--unevenness must be in [0, 1); got {unevenness:g}")
+    # t, temperature, 3 accel and 3 gyro columns, with the simulator's copies.
+    memory_fits("--duration", duration * rate_hz * 8.0 * 8 * 4, "the recording")
     try:
         if profile is Profile.chamber:
             prof = st.chamber_cycle(duration, rate_hz, low=low, high=high, unevenness=unevenness)
@@ -79,7 +94,6 @@ def thermal_sim(
         )
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
-    truth_path = truth if truth is not None else output.with_suffix(".truth.json")
     if truth_path.resolve() == output.resolve():
         fail("--truth must differ from --output")
     rows = np.column_stack([prof.t, acc.z_out, gyr.z_out, prof.temperature])

@@ -16,11 +16,35 @@ import numpy as np
 import typer
 
 from imukit.calibrate.field import local_gravity
-from imukit.calibration_file import load_calibration
+from imukit.calibration_file import ImuCalibration
 from imukit.cli.calibrate_field import read_recording
-from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail
+from imukit.cli.options import finite, positive
+from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail, read_calibration
 from imukit.units import TIME_UNITS
 from imukit.validate import ValidationError, validate
+
+
+def _check_units(cal: ImuCalibration, accel: np.ndarray, recording: Path) -> None:
+    """Refuse (exit 2) a recording whose accelerometer is not in the calibration's raw
+    unit family, as ``imukit apply`` does: counts against a physical unit gives
+    figures that look like a bad calibration but are a unit mistake.
+    """
+    from imukit.units import likely_accel_unit
+
+    if cal.accelerometer is None:
+        return
+    want = cal.accelerometer.output_unit
+    looks, why = likely_accel_unit(np.linalg.norm(accel, axis=1))
+    if want == "counts" and looks is not None:
+        fail(
+            f"the calibration maps to raw counts but {recording}'s accelerometer reads like "
+            f"{looks} ({why}): validate it on the raw recording of the same sensor"
+        )
+    if want in ("m/s^2", "g") and looks is None:
+        fail(
+            f"the calibration maps to {want} but {recording}'s accelerometer is neither g nor "
+            f"m/s^2 ({why}): raw counts? validate with a calibration made from counts"
+        )
 
 
 @app.command("validate")
@@ -36,21 +60,33 @@ def validate_command(
         float | None, typer.Option(help="Sample rate, Hz (replaces the t column).")
     ] = None,
     time_unit: Annotated[str, typer.Option(help="Unit of the t column: s, ms, us, ns.")] = "s",
-    g: Annotated[float | None, typer.Option("--g", help="Local gravity, m/s^2.")] = None,
+    g: Annotated[
+        float | None,
+        typer.Option(
+            "--g",
+            help="Local gravity, m/s^2 (default: normal gravity at --latitude, else 9.80665).",
+        ),
+    ] = None,
     latitude: Annotated[
         float | None, typer.Option(help="Latitude, deg (for normal gravity).")
     ] = None,
     height: Annotated[float, typer.Option(help="Height, m.")] = 0.0,
 ) -> None:
     """Judge a calibration on (held-out) rests and the motions between them."""
+    positive("--rate", rate, "Hz")
+    positive("--g", g, "m/s^2")
+    finite("--latitude", latitude, "deg")
+    finite("--height", height, "m")
+    finite("--from-fraction", from_fraction)
+    cal = read_calibration(calibration)
     if time_unit not in TIME_UNITS:
         fail(f"--time-unit must be one of {', '.join(TIME_UNITS)}; got {time_unit!r}", EXIT_USAGE)
     try:
-        cal = load_calibration(calibration)
         t, accel, gyro = read_recording(recording, rate=rate, time_unit=time_unit)
         gnorm = local_gravity(g, latitude, height)
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
+    _check_units(cal, accel, recording)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -59,6 +95,12 @@ def validate_command(
         fail(str(exc), EXIT_DATA)
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
+    if not (math.isfinite(v.norm_rms) and np.all(np.isfinite(v.norm_errors))):
+        fail(
+            "the calibrated rest norms are not finite numbers (values beyond floating point): "
+            "check the recording's units and the calibration",
+            EXIT_DATA,
+        )
     typer.echo(
         f"evaluated {len(v.norm_errors)} rests after {100 * from_fraction:.0f} % of the recording"
     )

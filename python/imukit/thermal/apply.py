@@ -68,14 +68,27 @@ def compensate_stream(
 ) -> ThermalOutput:
     """Compensate one chunk ``raw`` (K, N) with ``model``; the die temperature
     of a lagged model continues from the previous chunk kept in ``state``.
+
+    ``temperature_k`` is the recording's temperature (K, as the readers give it).
     """
-    temp = model_temperature(model, temperature_k)
+    return _stream(model, raw, model_temperature(model, temperature_k), t, state)
+
+
+def _stream(
+    model: ThermalModel,
+    raw: FloatArray,
+    temp: FloatArray,
+    t: FloatArray | None,
+    state: StreamState | None,
+) -> ThermalOutput:
+    """:func:`compensate_stream` with ``temp`` already in the model's unit."""
     kind = model.kind
     if model.tau:
         if t is None:
             raise TemperatureRequiredError(
                 "this temperature model has a thermal lag: the recording needs time stamps"
             )
+        t = np.asarray(t, dtype=np.float64)
         lag = state.lag.setdefault(kind, LagState()) if state is not None else LagState()
         if lag.die is not None and lag.t is not None and lag.temperature is not None:
             tt = np.r_[lag.t, t]
@@ -113,10 +126,15 @@ def compensate(
     gyro: Any = None,
     temperature: Any = None,
     t: Any = None,
+    state: StreamState | None = None,
+    kelvin: bool = False,
 ) -> Compensated:
     """``z_in`` from raw outputs with a calibration file's contents, with temperature.
 
-    The seam for ``ImuCalibration.compensate(accel=, gyro=, temperature=)``.
+    The per-kind step of :meth:`imukit.ImuCalibration.compensate` (which adds the
+    g-sensitivity and the conversion to SI): each kind the file holds a
+    temperature model of is compensated with it, ``z_in = M(T)^+ (z_out - b(T))``,
+    the others with their constant calibration.
 
     Parameters
     ----------
@@ -126,14 +144,27 @@ def compensate(
         (K, N) raw outputs in the calibration's output units, or None.
     temperature
         (K,) sensor temperature in the unit of the temperature model (deg C or
-        counts); required when the file holds a temperature model of a kind given.
+        counts), or in K with ``kelvin=True``; required when the file holds a
+        temperature model of a kind given.
     t
         (K,) time, s; required for a model with a thermal lag.
+    state
+        Lag states and clamped-sample counts carried from one chunk of a stream
+        to the next (:class:`StreamState`), or None for a single batch.
+    kelvin
+        ``temperature`` is in K (as :mod:`imukit.io` readers give it) and is
+        converted to each model's unit.
 
     Returns
     -------
     Compensated
         Inputs (K, 3) in the calibration's input units, and the range flags.
+
+    Raises
+    ------
+    TemperatureRequiredError
+        A temperature-dependent kind without ``temperature`` (or a lagged model
+        without ``t``).
     """
     out: dict[str, FloatArray | None] = {"accelerometer": None, "gyroscope": None}
     flags: dict[str, npt.NDArray[np.int8]] = {}
@@ -142,11 +173,23 @@ def compensate(
             continue
         z = np.asarray(raw, dtype=np.float64)
         if cal.temperature and kind in cal.temperature:
-            if temperature is None:
-                require_temperature([kind], None)
             model = cal.temperature[kind].model
+            if temperature is None:
+                unit = "K" if kelvin else model.temperature_unit
+                raise TemperatureRequiredError(
+                    f"the {kind} calibration depends on temperature: pass temperature=, the "
+                    f"(K,) sensor temperature in {unit} of every sample, or apply a "
+                    "calibration without temperature terms"
+                )
+            if model.tau and t is None:
+                raise TemperatureRequiredError(
+                    f"the {kind} temperature model has a thermal lag (tau = {model.tau:.4g} s): "
+                    "pass t=, the (K,) time stamps in s, with the temperature"
+                )
             temp = np.asarray(temperature, dtype=np.float64)
-            res = model.compensate(z, temp, t)
+            if kelvin:
+                temp = model_temperature(model, temp)
+            res = _stream(model, z, temp, t, state)
             out[kind], flags[kind] = res.values, res.flags
         else:
             out[kind] = cal[kind].compensate(z)

@@ -83,6 +83,11 @@ def combine_sessions(
     for c in calibrations:
         if c.kind != kind or c.n_sensors != n:
             raise ValueError("every calibration must be of the same kind and number of sensors")
+        if np.linalg.matrix_rank(np.nan_to_num(np.asarray(c.M, dtype=np.float64))) < 3:
+            raise ValueError(
+                f"a {kind} calibration has an M of rank < 3 (the cluster cannot sense every "
+                "direction): it is no calibration to combine; recalibrate that session"
+            )
         if not np.all(np.isfinite(c.covariance)):
             raise ValueError(
                 "a calibration without a finite covariance cannot be weighted: recalibrate "

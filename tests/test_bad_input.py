@@ -94,6 +94,17 @@ COMMANDS: dict[str, Command] = {
         (),
         {"-o": "s.csv", "--truth": "s.truth.json"},
     ),
+    "store history": Command(
+        ("store", "history", "SN1", "--store", "{store}"),
+        ("store",),
+        {"-o": "h.csv", "--plot": "h.png"},
+    ),
+    "store certificate": Command(
+        ("store", "certificate", "1", "--store", "{store}"), ("store",), {"-o": "cert.html"}
+    ),
+    "store export": Command(
+        ("store", "export", "SN1", "--store", "{store}"), ("store",), {"-o": "e.json"}
+    ),
 }
 
 JSON_INPUTS = ("cal", "cal2", "noise")
@@ -134,10 +145,12 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
             "600",
         ],
         ["simulate", "thermal", "-o", str(d / "therm.csv"), "--duration", "600"],
+        ["store", "add", str(cal), "--serial", "SN1", "--store", str(d / "store.sqlite")],
     ):
         r = runner.invoke(app, args)
         assert r.exit_code == 0, r.output
     out = {"hh": hh, "cal": cal, "pairs": d / "pairs.csv", "static": static}
+    out["store"] = d / "store.sqlite"
     out["noise"], out["long"] = d / "noise.json", d / "long.csv"
     out["therm"], out["cal2"] = d / "therm.csv", d / "cal2.json"
     shutil.copyfile(cal, out["cal2"])  # the same session said to be at two temperatures
@@ -400,7 +413,7 @@ def _table() -> list[tuple[str, Case]]:
     with tempfile.TemporaryDirectory() as d:
         work = Path(d)
         (work / "inputs").mkdir()
-        names = (*JSON_INPUTS, "hh", "pairs", "static", "therm")
+        names = (*JSON_INPUTS, "hh", "pairs", "static", "store", "therm")
         fake = {k: work / "inputs" / f"{k}.x" for k in names}
         fake |= {"turns": work / "turns.x", "long": work / "long.x"}
         for p in fake.values():

@@ -259,8 +259,8 @@ def test_compensate_seam_takes_temperature_and_refuses_without(tmp_path: Path) -
 
 def test_imu_calibration_compensate_takes_temperature(tmp_path: Path) -> None:
     """ImuCalibration.compensate goes through the temperature model: SI out, flags per kind."""
-    from imukit.io.units import parse_unit
     from imukit.thermal.apply import TemperatureRequiredError, compensate
+    from imukit.units import parse_unit
 
     _, cal = _fit_file(tmp_path)
     data = np.loadtxt(_soak(tmp_path, low=-10.0, high=60.0, seed=9), delimiter=",", skiprows=1)

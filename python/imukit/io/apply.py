@@ -22,8 +22,8 @@ from typing import TYPE_CHECKING, Any
 
 from imukit._arrays import FloatArray
 from imukit.io.recording import KIND_FIELD, Recording
-from imukit.io.units import COUNTS, Unit, parse_unit
 from imukit.thermal.apply import StreamState, TemperatureRequiredError
+from imukit.units import COUNTS, Unit, parse_unit
 
 if TYPE_CHECKING:
     from imukit.calibrate.result import Calibration

@@ -35,7 +35,10 @@ __all__ = [
     "KalmanHistory",
     "KalmanOptions",
     "KalmanStats",
+    "MonitorChunk",
+    "MonitorDesign",
     "MonteCarloBlock",
+    "ParityMonitorCore",
     "PseudoInverse",
     "SensorMap",
     "StaticDetection",
@@ -48,11 +51,14 @@ __all__ = [
     "affine_rows",
     "allan_variance",
     "cluster_pinv",
+    "cusum_arl0",
+    "cusum_threshold",
     "field_estimate_gyroscope",
     "field_fit_accelerometer",
     "field_gyro_rest_fit",
     "gauss_markov",
     "modified_recursion",
+    "parity_basis",
     "rotations_over",
     "second_difference_squares",
     "second_difference_sums",
@@ -506,3 +512,56 @@ class ThermalMoments:
     def square(self) -> _F: ...
 
 def thermal_moments(x: _F, z: _F, group: _I, n_groups: int, order: int) -> ThermalMoments: ...
+
+# redundancy.rs: the parity monitor of a redundant cluster ------------------------------
+
+def parity_basis(m: _F) -> _F: ...
+def cusum_threshold(k: float, arl0: float) -> float: ...
+def cusum_arl0(k: float, h: float) -> float: ...
+
+@final
+class MonitorChunk:
+    @property
+    def statistic(self) -> _F: ...
+    @property
+    def tested(self) -> _B: ...
+    @property
+    def valid(self) -> _B: ...
+    @property
+    def abrupt(self) -> _B: ...
+    @property
+    def drift_statistic(self) -> _F: ...
+    @property
+    def drift(self) -> _B: ...
+    @property
+    def isolated(self) -> _I: ...
+    @property
+    def fault_size(self) -> _F: ...
+    @property
+    def start(self) -> int: ...
+
+@final
+class MonitorDesign:
+    def __new__(
+        cls,
+        *,
+        a: _F,
+        c: _F,
+        window: int,
+        threshold: float,
+        isolable: list[bool],
+        cusum_k: list[float],
+        cusum_h: list[float],
+    ) -> Self: ...
+    @property
+    def window(self) -> int: ...
+    @property
+    def threshold(self) -> float: ...
+
+@final
+class ParityMonitorCore:
+    def __new__(cls, design: MonitorDesign) -> Self: ...
+    def update(self, chunk: _F) -> MonitorChunk: ...
+    def reset(self) -> None: ...
+    @property
+    def samples(self) -> int: ...

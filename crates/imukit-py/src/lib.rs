@@ -13,6 +13,7 @@ mod convert;
 mod field;
 mod models;
 mod noise;
+mod redundancy;
 mod sim;
 mod statics;
 mod thermal;
@@ -28,5 +29,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     sim::register(m)?;
     statics::register(m)?;
     thermal::register(m)?;
+    redundancy::register(m)?;
     Ok(())
 }

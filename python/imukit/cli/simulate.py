@@ -133,9 +133,45 @@ GyroSgOpt = Annotated[
 ]
 
 
-def _imu(
-    imu: Imu, imu_from: Path | None, units: Units | None, seed: int, gyro_g_sensitivity: float
+LayoutOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--layout",
+        help="A redundant cluster of accelerometers and of gyroscopes: cone[:N], dodecahedron "
+        "or triads[:K] (CSV columns t,a1..aN,g1..gN). Default: one orthogonal triad.",
+    ),
+]
+
+
+def _redundant(
+    layout: str, imu: Imu, imu_from: Path | None, units: Units | None, seed: int, sg: float
 ) -> sim.ImuTruth:
+    from imukit.models import geometry
+    from imukit.sim.redundant import ideal_redundant, redundant_truth
+
+    if imu_from is not None or sg:
+        fail("--layout builds its own truth: drop --imu-from / --gyro-g-sensitivity")
+    try:
+        axes = geometry.by_name(layout)
+    except ValueError as exc:
+        fail(f"--layout: {exc}")
+    if imu is Imu.ideal:
+        if units is Units.counts:
+            fail("--units counts needs a sensor with a nominal LSB size: use --imu mems")
+        return ideal_redundant(axes)
+    return redundant_truth(axes, seed, units=(units or Units.si).value)
+
+
+def _imu(
+    imu: Imu,
+    imu_from: Path | None,
+    units: Units | None,
+    seed: int,
+    gyro_g_sensitivity: float,
+    layout: str | None = None,
+) -> sim.ImuTruth:
+    if layout is not None and layout.strip().lower() != "orthogonal":
+        return _redundant(layout, imu, imu_from, units, seed, gyro_g_sensitivity)
     if gyro_g_sensitivity and (imu_from is not None or imu is Imu.ideal):
         fail("--gyro-g-sensitivity goes with --imu mems (a truth file states its own S_g)")
     if imu_from is not None:
@@ -227,6 +263,31 @@ def _check(
     )
 
 
+FaultOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--fault",
+        help="Inject a fault, SENSOR:TYPE:TIME:SIZE (repeatable): SENSOR a<i> or g<i> (0-based), "
+        "TYPE bias-jump, bias-ramp (per s), scale-factor (relative), stuck, noise (std), "
+        "dropout (s, 0 = to the end) or saturation (limit); TIME in s; SIZE in output units. "
+        "Recorded in the truth JSON.",
+    ),
+]
+
+
+def _with_faults(run: Simulation, specs: list[str] | None, seed: int) -> Simulation:
+    if not specs:
+        return run
+    from imukit.sim.faults import Fault, inject
+
+    try:
+        faults = [Fault.parse(s) for s in specs]
+        faulted: Simulation = inject(run, faults, seed=seed)
+    except ValueError as exc:
+        fail(f"--fault: {exc}", EXIT_USAGE)
+    return faulted
+
+
 def _write(run: Simulation, output: Path, truth: Path | None) -> None:
     truth_path = truth if truth is not None else output.with_suffix(".truth.json")
     if truth_path.resolve() == output.resolve():
@@ -257,6 +318,8 @@ def handheld(
     imu_seed: ImuSeedOpt = None,
     imu_from: ImuTruthOpt = None,
     gyro_g_sensitivity: GyroSgOpt = 0.0,
+    fault: FaultOpt = None,
+    layout: LayoutOpt = None,
     poses: Annotated[
         int, typer.Option("--poses", min=1, help="Rest poses after the initial rest.")
     ] = 12,
@@ -277,7 +340,9 @@ def handheld(
     """Hand-held session: initial rest, then rests in many poses joined by smooth rotations."""
     _check(output, truth, None, imu_from, rate_hz, initial_rest_s + poses * (rest_s + rotation_s))
     lat, h = _site(latitude, latitude_deg, height, height_m)
-    t = _imu(imu, imu_from, units, seed if imu_seed is None else imu_seed, gyro_g_sensitivity)
+    t = _imu(
+        imu, imu_from, units, seed if imu_seed is None else imu_seed, gyro_g_sensitivity, layout
+    )
     try:
         run = sim.handheld(
             t,
@@ -293,7 +358,7 @@ def handheld(
         )
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
-    _write(run, output, truth)
+    _write(_with_faults(run, fault, seed), output, truth)
 
 
 @simulate_app.command("tumble")
@@ -306,6 +371,8 @@ def tumble(
     imu_seed: ImuSeedOpt = None,
     imu_from: ImuTruthOpt = None,
     gyro_g_sensitivity: GyroSgOpt = 0.0,
+    fault: FaultOpt = None,
+    layout: LayoutOpt = None,
     positions: Annotated[
         int,
         typer.Option(
@@ -329,7 +396,9 @@ def tumble(
     """Static multi-position tumble test at known orientations."""
     _check(output, truth, pairs, imu_from, rate_hz, positions * duration_s)
     lat, h = _site(latitude, latitude_deg, height, height_m)
-    t = _imu(imu, imu_from, units, seed if imu_seed is None else imu_seed, gyro_g_sensitivity)
+    t = _imu(
+        imu, imu_from, units, seed if imu_seed is None else imu_seed, gyro_g_sensitivity, layout
+    )
     try:
         run = sim.tumble(
             t,
@@ -343,7 +412,7 @@ def tumble(
         )
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
-    _write(run, output, truth)
+    _write(_with_faults(run, fault, seed), output, truth)
     _write_pairs(run, pairs, "accelerometer")
 
 
@@ -386,6 +455,8 @@ def rate_table(
     imu_seed: ImuSeedOpt = None,
     imu_from: ImuTruthOpt = None,
     gyro_g_sensitivity: GyroSgOpt = 0.0,
+    fault: FaultOpt = None,
+    layout: LayoutOpt = None,
     rates_deg_s: Annotated[
         str,
         typer.Option(
@@ -414,7 +485,9 @@ def rate_table(
     ax = _parse_axes(axes)
     _check(output, truth, pairs, imu_from, rate_hz, len(rates) * len(ax) * duration_s)
     lat, h = _site(latitude, latitude_deg, height, height_m)
-    t = _imu(imu, imu_from, units, seed if imu_seed is None else imu_seed, gyro_g_sensitivity)
+    t = _imu(
+        imu, imu_from, units, seed if imu_seed is None else imu_seed, gyro_g_sensitivity, layout
+    )
     try:
         run = sim.rate_table(
             t,
@@ -429,5 +502,5 @@ def rate_table(
         )
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
-    _write(run, output, truth)
+    _write(_with_faults(run, fault, seed), output, truth)
     _write_pairs(run, pairs, "gyroscope")

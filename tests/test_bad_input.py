@@ -84,6 +84,21 @@ COMMANDS: dict[str, Command] = {
         ("clcal", "clrec"),
         {"-o": "faults.json", "--plot": "faults.png"},
     ),
+    "calibrate thermal": Command(
+        ("calibrate", "thermal", "{therm}", "--reference", "25"),
+        ("therm",),
+        {"-o": "out.json", "--plot": "t.png"},
+    ),
+    "calibrate thermal-sessions": Command(
+        ("calibrate", "thermal-sessions", "{cal}", "{cal2}", "--temperatures", "10,40"),
+        ("cal", "cal2"),
+        {"-o": "out.json"},
+    ),
+    "simulate thermal": Command(
+        ("simulate", "thermal", "--duration", "300"),
+        (),
+        {"-o": "s.csv", "--truth": "s.truth.json"},
+    ),
     "store history": Command(
         ("store", "history", "SN1", "--store", "{store}"),
         ("store",),
@@ -97,7 +112,7 @@ COMMANDS: dict[str, Command] = {
     ),
 }
 
-JSON_INPUTS = ("cal", "noise", "clcal")
+JSON_INPUTS = ("cal", "cal2", "noise", "clcal")
 
 
 @pytest.fixture(scope="module")
@@ -134,6 +149,7 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
             "--duration-s",
             "600",
         ],
+        ["simulate", "thermal", "-o", str(d / "therm.csv"), "--duration", "600"],
         ["store", "add", str(cal), "--serial", "SN1", "--store", str(d / "store.sqlite")],
         [
             "simulate",
@@ -173,6 +189,8 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     out["store"] = d / "store.sqlite"
     out["clcal"], out["clrec"] = d / "clcal.json", d / "clrec.csv"
     out["noise"], out["long"] = d / "noise.json", d / "long.csv"
+    out["therm"], out["cal2"] = d / "therm.csv", d / "cal2.json"
+    shutil.copyfile(cal, out["cal2"])  # the same session said to be at two temperatures
     if (DATA / "annotated_session.csv").exists():
         out["turns"] = d / "turns.csv"
         shutil.copyfile(DATA / "annotated_session.csv", out["turns"])
@@ -388,6 +406,21 @@ CASES: list[Case] = [
     Case("turns-no-rate", _custom("calibrate turns", lambda f, w: _no_rate(f, w))),
     Case("pairs-input-unit-g-on-m/s^2", _option("calibrate pairs", "--input-unit", "g")),
     Case("pairs-all-zero-outputs", _custom("calibrate pairs", lambda f, w: _zero_pairs(f, w))),
+    Case("thermal-order-neg", _option("calibrate thermal", "--order", "-1")),
+    Case("thermal-reference-nan", _option("calibrate thermal", "--reference", "nan")),
+    Case("thermal-plot-format", _option("calibrate thermal", "--plot", "t.xyz")),
+    Case(
+        "sessions-temperatures-nan",
+        _option("calibrate thermal-sessions", "--temperatures", "nan,4"),
+    ),
+    Case(
+        "sessions-temperatures-one", _option("calibrate thermal-sessions", "--temperatures", "10")
+    ),
+    Case("sim-thermal-rate-0", _option("simulate thermal", "--rate", "0")),
+    Case("sim-thermal-duration-neg", _option("simulate thermal", "--duration", "-5")),
+    Case("sim-thermal-low-above-high", _option("simulate thermal", "--low", "70")),
+    Case("sim-thermal-tau-neg", _option("simulate thermal", "--tau", "-1")),
+    Case("sim-thermal-duration-huge", _option("simulate thermal", "--duration", "1e15")),
     Case("plan-g-huge", _option("plan", "--g", "1e300")),
     Case("plan-sigma-huge", _option("plan", "--sigma", "1e300")),
     Case("plan-samples-neg", _option("plan", "--samples", "-3")),
@@ -417,10 +450,8 @@ def _table() -> list[tuple[str, Case]]:
     with tempfile.TemporaryDirectory() as d:
         work = Path(d)
         (work / "inputs").mkdir()
-        fake = {
-            k: work / "inputs" / f"{k}.x"
-            for k in (*JSON_INPUTS, "hh", "pairs", "static", "store", "clrec")
-        }
+        names = (*JSON_INPUTS, "hh", "pairs", "static", "store", "therm", "clrec")
+        fake = {k: work / "inputs" / f"{k}.x" for k in names}
         fake |= {"turns": work / "turns.x", "long": work / "long.x"}
         for p in fake.values():
             p.write_text("{}")

@@ -44,6 +44,9 @@ __all__ = [
     "StaticDetection",
     "StaticOptions",
     "Strapdown",
+    "ThermalEvaluation",
+    "ThermalMoments",
+    "ThermalPolynomials",
     "__version__",
     "affine_rows",
     "allan_variance",
@@ -60,6 +63,9 @@ __all__ = [
     "second_difference_squares",
     "second_difference_sums",
     "static_intervals",
+    "thermal_evaluate",
+    "thermal_lag",
+    "thermal_moments",
 ]
 
 # field.rs: the field models and fits ------------------------------------------------
@@ -474,6 +480,38 @@ class StaticDetection:
 def static_intervals(
     t: _F, accel: _F, gyro: _F | None, valid: _B, options: StaticOptions
 ) -> StaticDetection: ...
+
+# thermal.rs: temperature models --------------------------------------------------
+
+@final
+class ThermalEvaluation:
+    @property
+    def values(self) -> _F: ...
+    @property
+    def flags(self) -> npt.NDArray[np.int8]: ...
+
+def thermal_evaluate(
+    temperature: _F, reference: float, low: float, high: float, coeffs: _F
+) -> ThermalEvaluation: ...
+
+@final
+class ThermalPolynomials:
+    def __new__(cls, reference: float, low: float, high: float, bias: _F, matrix: _F) -> Self: ...
+    def forward(self, z_in: _F, temperature: _F) -> ThermalEvaluation: ...
+    def compensate(self, z_out: _F, temperature: _F) -> ThermalEvaluation: ...
+
+def thermal_lag(t: _F, temperature: _F, tau: float, initial: float | None = None) -> _F: ...
+
+@final
+class ThermalMoments:
+    @property
+    def power(self) -> _F: ...
+    @property
+    def cross(self) -> _F: ...
+    @property
+    def square(self) -> _F: ...
+
+def thermal_moments(x: _F, z: _F, group: _I, n_groups: int, order: int) -> ThermalMoments: ...
 
 # redundancy.rs: the parity monitor of a redundant cluster ------------------------------
 

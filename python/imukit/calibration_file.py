@@ -32,6 +32,11 @@ save/load cycle returns every number bit for bit. ``null`` stands for a value
 that could not be estimated (e.g. the covariance with zero degrees of freedom);
 NaN and infinity are never written and are refused on load.
 
+Temperature terms (issue 12) live in a top-level ``"temperature"`` block
+(:mod:`imukit.thermal.record`); a file holding them is written as version 2 with
+``"requires": ["temperature"]``, so a version-1 reader refuses it rather than
+apply the constant part alone. Files without temperature terms stay version 1.
+
 Compatibility: a version-1 reader ignores keys it does not know (later issues
 add optional blocks without a version bump; unknown top-level blocks are kept
 in :attr:`ImuCalibration.extra` and written back). A file of a higher version
@@ -51,27 +56,34 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from imukit._arrays import FloatArray
 from imukit.calibrate.result import (
     KINDS,
     Calibration,
     GSensitivity,
-    Provenance,
     now_utc,
 )
-from imukit.calibrate.sensor_terms import TERM_NAMES, SensorTerms
+from imukit.calibrate.sensor_terms import TERM_NAMES
+from imukit.calibration_kind import CalibrationFileError
+from imukit.calibration_kind import array_field as _array
+from imukit.calibration_kind import get_field as _get
+from imukit.calibration_kind import kind_from_dict as _kind_from_dict
+from imukit.calibration_kind import kind_to_dict as _kind_to_dict
+from imukit.calibration_kind import nullable as _nullable
 from imukit.io.atomic import atomic_text
 from imukit.io.json_file import find_nonfinite, read_json
 
 if TYPE_CHECKING:
     from imukit.compensation import CompensatedImu
+    from imukit.thermal.apply import StreamState
+    from imukit.thermal.record import ThermalRecord
 
 FORMAT = "imukit.calibration"
 VERSION = 1
+THERMAL_VERSION = 2
+"""Version of files holding temperature terms (``requires: ["temperature"]``)."""
+KNOWN_REQUIREMENTS = frozenset({"temperature"})
 EQUATION = "z_out = M z_in + b"
 G_SENSITIVITY_EQUATION = "raw_g = M_g w + S_g a + b_g"
-MAX_STORED_RESIDUALS = 100_000
-"""Residual tables with more numbers than this are not written (only their RMS)."""
 
 UNKNOWN_ORIENTATION_NOTE = (
     "Calibrated without known orientations: the body frame is defined by the sensor "
@@ -99,10 +111,6 @@ MODEL_BLOCK: dict[str, str] = {
         "sensor by sensor; m_ij is row i, column j of M (1-based)."
     ),
 }
-
-
-class CalibrationFileError(ValueError):
-    """A calibration file is malformed, of another format, or of a future version."""
 
 
 _DEPRECATED_G_SENSITIVITY = (
@@ -133,6 +141,10 @@ class ImuCalibration:
     created
         When the calibration was first written (ISO 8601 UTC): kept from the
         file it was read from; None for a new one (saving writes the time now).
+    temperature
+        Temperature models by kind (:class:`imukit.thermal.record.ThermalRecord`),
+        or None: the constant calibration holds at every temperature. A file
+        holding them is written as version 2 with ``"requires": ["temperature"]``.
     """
 
     accelerometer: Calibration | None
@@ -142,6 +154,7 @@ class ImuCalibration:
     body_frame: Mapping[str, Any] | None
     extra: Mapping[str, Any]
     created: str | None
+    temperature: Mapping[str, ThermalRecord] | None
 
     def __init__(
         self,
@@ -153,6 +166,7 @@ class ImuCalibration:
         extra: Mapping[str, Any] | None = None,
         *,
         created: str | None = None,
+        temperature: Mapping[str, ThermalRecord] | None = None,
         gyro_g_sensitivity: GSensitivity | None = None,
     ) -> None:
         if gyro_g_sensitivity is not None:
@@ -168,6 +182,7 @@ class ImuCalibration:
             ("body_frame", body_frame),
             ("extra", {} if extra is None else extra),
             ("created", created),
+            ("temperature", temperature),
         ):
             object.__setattr__(self, name, value)
         self.__post_init__()
@@ -186,6 +201,12 @@ class ImuCalibration:
                     raise ValueError(f"{name} must be a mapping (a JSON object)")
                 _check_json(dict(value), name)
         _check_json(dict(self.extra), "extra")
+        if self.temperature is not None:
+            from imukit.thermal.record import ThermalRecord
+
+            for kind, rec in self.temperature.items():
+                if not isinstance(rec, ThermalRecord) or rec.model.kind != kind:
+                    raise ValueError(f"temperature[{kind!r}] must be a ThermalRecord of {kind!r}")
 
     @property
     def gyro_g_sensitivity(self) -> GSensitivity | None:
@@ -194,7 +215,14 @@ class ImuCalibration:
         return self.g_sensitivity
 
     def compensate(
-        self, accel: Any = None, gyro: Any = None, *, specific_force: Any = None
+        self,
+        accel: Any = None,
+        gyro: Any = None,
+        *,
+        specific_force: Any = None,
+        temperature: Any = None,
+        t: Any = None,
+        state: StreamState | None = None,
     ) -> CompensatedImu:
         """Apply the calibration: the one place it is applied, g-sensitivity included.
 
@@ -213,6 +241,16 @@ class ImuCalibration:
             (n, 3) specific force, m/s^2, for the g-sensitivity when the compensated
             ``accel`` is not to be used (e.g. a recording whose accelerometer is
             not calibrated here). Default: the compensated ``accel``.
+        temperature
+            (n,) sensor temperature of every sample in the unit of the file's
+            temperature models (``temperature_unit``: deg C or counts); required
+            when the file holds a temperature model of a kind given (:attr:`temperature`).
+        t
+            (n,) time stamps, s; required by a temperature model with a thermal lag.
+        state
+            :class:`imukit.thermal.apply.StreamState` to compensate a stream chunk
+            by chunk (a lagged model's die temperature continues across chunks;
+            clamped samples are counted), or None for one batch.
 
         Returns
         -------
@@ -227,10 +265,21 @@ class ImuCalibration:
         ValueError
             The g-sensitivity needs a specific force and none is available; units
             the calibration states cannot be converted to SI.
+        imukit.thermal.apply.TemperatureRequiredError
+            (a ValueError) A temperature-dependent calibration without
+            ``temperature`` (or a lagged one without ``t``).
         """
         from imukit.compensation import compensate_imu
 
-        return compensate_imu(self, accel, gyro, specific_force=specific_force)
+        return compensate_imu(
+            self,
+            accel,
+            gyro,
+            specific_force=specific_force,
+            temperature=temperature,
+            t=t,
+            state=state,
+        )
 
     def __getitem__(self, kind: str) -> Calibration:
         """The calibration of ``kind``; KeyError naming what the file holds."""
@@ -267,6 +316,12 @@ class ImuCalibration:
 
         out["created"] = self.created or now_utc()
         out["imukit_version"] = __version__
+        if self.temperature:
+            from imukit.thermal.record import BLOCK, block_to_dict
+
+            out["version"] = THERMAL_VERSION
+            out["requires"] = [BLOCK]
+            out[BLOCK] = block_to_dict(self.temperature)
         for key, value in self.extra.items():
             out.setdefault(key, value)
         return out
@@ -345,56 +400,6 @@ def load_calibration(path: str | PathLike[str]) -> ImuCalibration:
 # Writing ------------------------------------------------------------------
 
 
-def _nullable(a: FloatArray | None) -> Any:
-    if a is None or not np.all(np.isfinite(a)):
-        return None
-    return a.tolist()
-
-
-def _kind_to_dict(cal: Calibration) -> dict[str, Any]:
-    terms = None
-    if cal.sensor_terms is not None:
-        terms = [
-            {k: (v if math.isfinite(v) else None) for k, v in t.to_dict().items()}
-            for t in cal.sensor_terms
-        ]
-    store_res = 0 < cal.residuals.size <= MAX_STORED_RESIDUALS and np.all(
-        np.isfinite(cal.residuals)
-    )
-    unc = cal.uncertainty_known
-    return {
-        "M": cal.M.tolist(),
-        "b": cal.b.tolist(),
-        "covariance": cal.covariance.tolist() if unc else None,
-        "std_M": cal.std_M.tolist() if unc else None,
-        "std_b": cal.std_b.tolist() if unc else None,
-        "input_unit": cal.input_unit,
-        "output_unit": cal.output_unit,
-        "frame": cal.frame,
-        "sigma": _nullable(cal.sigma),
-        "sigma_given": cal.sigma_given,
-        "sensor_terms": terms,
-        "quality": {
-            "residual_rms": _nullable(cal.residual_rms),
-            "dof": cal.dof,
-            "condition_number": cal.condition_number
-            if math.isfinite(cal.condition_number)
-            else None,
-            "n_rows": cal.n_rows,
-            "downweighted": list(cal.downweighted),
-        },
-        "residuals": cal.residuals.tolist() if store_res else None,
-        "provenance": {
-            "method": cal.method,
-            "time": cal.provenance.time,
-            "imukit_version": cal.provenance.imukit_version,
-            "input_sha256": cal.provenance.input_sha256,
-            "source": cal.provenance.source,
-            "method_info": dict(cal.provenance.method_info),
-        },
-    }
-
-
 def _check_json(value: Any, where: str) -> None:
     """Refuse non-finite numbers and non-JSON types in a free-form block."""
     if isinstance(value, bool) or value is None or isinstance(value, str | int):
@@ -418,42 +423,6 @@ def _check_json(value: Any, where: str) -> None:
     raise ValueError(f"{where} holds a {type(value).__name__}, which JSON cannot store")
 
 
-# Reading ------------------------------------------------------------------
-
-
-def _get(block: Mapping[str, Any], key: str, where: str) -> Any:
-    if key not in block:
-        raise CalibrationFileError(
-            f"missing field '{where}.{key}'" if where else f"missing field '{key}'"
-        )
-    return block[key]
-
-
-def _array(
-    value: Any, where: str, shape: tuple[int, ...] | None, *, nullable: bool = False
-) -> FloatArray | None:
-    if value is None:
-        if nullable:
-            return None
-        raise CalibrationFileError(f"'{where}' must not be null")
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise CalibrationFileError(f"'{where}' must be an array of numbers") from None
-    if any(isinstance(x, bool) for x in np.asarray(value, dtype=object).ravel()):
-        raise CalibrationFileError(f"'{where}' must hold numbers, not true/false")
-    if shape is not None and arr.shape != shape:
-        raise CalibrationFileError(f"'{where}' must have shape {shape}; got {arr.shape}")
-    return arr
-
-
-def _string(block: Mapping[str, Any], key: str, where: str) -> str:
-    v = _get(block, key, where)
-    if not isinstance(v, str):
-        raise CalibrationFileError(f"'{where}.{key}' must be a string")
-    return v
-
-
 def _from_dict(data: Any) -> ImuCalibration:
     if not isinstance(data, dict):
         raise CalibrationFileError("not a calibration file: the top level must be a JSON object")
@@ -465,7 +434,15 @@ def _from_dict(data: Any) -> ImuCalibration:
     version = _get(data, "version", "")
     if isinstance(version, bool) or not isinstance(version, int):
         raise CalibrationFileError(f"'version' must be an integer; got {version!r}")
-    if version > VERSION:
+    requires = data.get("requires", [])
+    if not isinstance(requires, list) or not all(isinstance(r, str) for r in requires):
+        raise CalibrationFileError("'requires' must be a list of feature names")
+    unknown = sorted(set(requires) - KNOWN_REQUIREMENTS)
+    if unknown:
+        raise CalibrationFileError(
+            f"the file requires {unknown}, which this imukit does not know: upgrade imukit"
+        )
+    if version > (THERMAL_VERSION if requires else VERSION):
         raise CalibrationFileError(
             f"calibration file version {version} was written by a newer imukit; this imukit "
             f"reads version {VERSION}: upgrade imukit to read it"
@@ -522,9 +499,22 @@ def _from_dict(data: Any) -> ImuCalibration:
         "gyroscope_g_sensitivity",
         "noise",
         "body_frame",
+        "requires",
         *KINDS,
     }
+    if "temperature" in requires:
+        # Without "requires" a "temperature" key is an unknown block of a
+        # version-1 file: kept in extra, as every unknown block is.
+        known.add("temperature")
     extra = {k: v for k, v in data.items() if k not in known}
+    temperature = None
+    if "temperature" in requires:
+        from imukit.thermal.record import ThermalFileError, block_from_dict
+
+        try:
+            temperature = block_from_dict(data.get("temperature"))
+        except ThermalFileError as exc:
+            raise CalibrationFileError(str(exc)) from None
     return ImuCalibration(
         accelerometer=cals.get("accelerometer"),
         gyroscope=cals.get("gyroscope"),
@@ -533,104 +523,8 @@ def _from_dict(data: Any) -> ImuCalibration:
         body_frame=optional["body_frame"],
         extra=extra,
         created=data["created"] if isinstance(data.get("created"), str) else None,
+        temperature=temperature,
     )
-
-
-def _kind_from_dict(block: Any, kind: str) -> Calibration:
-    w = kind
-    if not isinstance(block, dict):
-        raise CalibrationFileError(f"'{w}' must be a JSON object")
-    m = _array(_get(block, "M", w), f"{w}.M", None)
-    assert m is not None
-    if m.ndim != 2 or m.shape[1] != 3 or m.shape[0] < 1:
-        raise CalibrationFileError(f"'{w}.M' must be (N, 3); got {m.shape}")
-    n = m.shape[0]
-    b = _array(_get(block, "b", w), f"{w}.b", (n,))
-    assert b is not None
-    cov = _array(_get(block, "covariance", w), f"{w}.covariance", (4 * n, 4 * n), nullable=True)
-    if cov is None:
-        cov = np.full((4 * n, 4 * n), math.nan)
-    elif block.get("std_M") is not None:
-        # std is redundant with the covariance: a hand edit of one but not the other is an error.
-        std_m = _array(block["std_M"], f"{w}.std_M", (n, 3))
-        assert std_m is not None
-        std_diag = np.sqrt(np.clip(np.diag(cov), 0, None)).reshape(n, 4)[:, :3]
-        if not np.allclose(std_m, std_diag, rtol=1e-9, atol=0.0):
-            raise CalibrationFileError(f"'{w}.std_M' does not match the covariance diagonal")
-    sigma = _array(_get(block, "sigma", w), f"{w}.sigma", (n,), nullable=True)
-    quality = _get(block, "quality", w)
-    if not isinstance(quality, dict):
-        raise CalibrationFileError(f"'{w}.quality' must be a JSON object")
-    dof = _get(quality, "dof", f"{w}.quality")
-    if isinstance(dof, bool) or not isinstance(dof, int):
-        raise CalibrationFileError(f"'{w}.quality.dof' must be an integer")
-    cond = _get(quality, "condition_number", f"{w}.quality")
-    if cond is not None and (isinstance(cond, bool) or not isinstance(cond, int | float)):
-        raise CalibrationFileError(f"'{w}.quality.condition_number' must be a number")
-    rms = _array(quality.get("residual_rms"), f"{w}.quality.residual_rms", (n,), nullable=True)
-    res = _array(block.get("residuals"), f"{w}.residuals", None, nullable=True)
-    if res is None or res.size == 0:
-        res = np.zeros((0, n))
-    elif res.ndim != 2 or res.shape[1] != n:
-        raise CalibrationFileError(f"'{w}.residuals' must be (K, {n}); got {res.shape}")
-    prov = _get(block, "provenance", w)
-    if not isinstance(prov, dict):
-        raise CalibrationFileError(f"'{w}.provenance' must be a JSON object")
-    pw = f"{w}.provenance"
-    method_info = prov.get("method_info", {})
-    if not isinstance(method_info, dict):
-        raise CalibrationFileError(f"'{pw}.method_info' must be a JSON object")
-    provenance = Provenance(
-        time=_string(prov, "time", pw),
-        imukit_version=_string(prov, "imukit_version", pw) or "unknown",
-        input_sha256=_string(prov, "input_sha256", pw),
-        source=str(prov.get("source", "")),
-        method_info=method_info,
-    )
-    terms = None
-    if block.get("sensor_terms") is not None:
-        raw_terms = block["sensor_terms"]
-        if not isinstance(raw_terms, list) or len(raw_terms) != n:
-            raise CalibrationFileError(f"'{w}.sensor_terms' must be a list of {n} objects")
-        parsed = []
-        for i, t in enumerate(raw_terms):
-            if not isinstance(t, dict):
-                raise CalibrationFileError(f"'{w}.sensor_terms[{i}]' must be a JSON object")
-            vals = {k: (math.nan if v is None and k.endswith("_std") else v) for k, v in t.items()}
-            try:
-                parsed.append(SensorTerms.from_dict(vals))
-            except (TypeError, ValueError) as exc:
-                raise CalibrationFileError(f"'{w}.sensor_terms[{i}]': {exc}") from None
-        terms = tuple(parsed)
-    downweighted = quality.get("downweighted", [])
-    if not isinstance(downweighted, list):
-        raise CalibrationFileError(f"'{w}.quality.downweighted' must be a list")
-    n_rows = quality.get("n_rows", -1)
-    if isinstance(n_rows, bool) or not isinstance(n_rows, int):
-        raise CalibrationFileError(f"'{w}.quality.n_rows' must be an integer")
-    try:
-        return Calibration(
-            M=m,
-            b=b,
-            covariance=cov,
-            residuals=res,
-            sigma=np.full(n, math.nan) if sigma is None else sigma,
-            dof=dof,
-            condition_number=math.nan if cond is None else float(cond),
-            kind=kind,  # type: ignore[arg-type]
-            input_unit=_string(block, "input_unit", w),
-            output_unit=_string(block, "output_unit", w),
-            frame=_string(block, "frame", w),
-            method=_string(prov, "method", pw),
-            provenance=provenance,
-            sensor_terms=terms,
-            sigma_given=bool(block.get("sigma_given", False)),
-            downweighted=tuple(str(x) for x in downweighted),
-            residual_rms=np.full(n, math.nan) if rms is None else rms,
-            n_rows=n_rows,
-        )
-    except ValueError as exc:
-        raise CalibrationFileError(f"'{w}': {exc}") from None
 
 
 __all__ = [

@@ -10,20 +10,26 @@ g-sensitivity from the compensated specific force::
     w = M_g^+ (raw_g - S_g a - b_g)
 
 then each calibration's ``input_unit`` converted to SI (``docs/model.md``, section 5).
+A kind the file holds a temperature model of is compensated with it instead
+(``z_in = M(T)^+ (z_out - b(T))``, :func:`imukit.thermal.apply.compensate`),
+which needs the sensor temperature (and the time stamps for a lagged model).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
 from imukit._arrays import FloatArray
 
 if TYPE_CHECKING:
     from imukit.calibrate.result import Calibration
     from imukit.calibration_file import ImuCalibration
+    from imukit.thermal.apply import StreamState
     from imukit.units import Unit
 
 
@@ -42,10 +48,15 @@ class CompensatedImu:
     gyroscope
         (n, 3) angular rate, rad/s (g-sensitivity removed when the file has one), or
         None when no gyroscope samples were given.
+    temperature_flags
+        (n,) int8 per kind compensated with a temperature model: -1 below the
+        fitted temperature range, +1 above (clamped to its end), 0 inside.
+        Empty for a calibration without temperature terms.
     """
 
     accelerometer: FloatArray | None
     gyroscope: FloatArray | None
+    temperature_flags: Mapping[str, npt.NDArray[np.int8]] = field(default_factory=dict)
 
 
 def _unit_of(text: str, quantity: str, what: str) -> Unit:
@@ -71,16 +82,44 @@ def _input_to_si(cal: Calibration, z: FloatArray) -> FloatArray:
 
 
 def compensate_imu(
-    cal: ImuCalibration, accel: Any = None, gyro: Any = None, *, specific_force: Any = None
+    cal: ImuCalibration,
+    accel: Any = None,
+    gyro: Any = None,
+    *,
+    specific_force: Any = None,
+    temperature: Any = None,
+    t: Any = None,
+    state: StreamState | None = None,
+    kelvin: bool = False,
 ) -> CompensatedImu:
-    """:meth:`imukit.ImuCalibration.compensate` (see there for the arguments)."""
+    """:meth:`imukit.ImuCalibration.compensate` (see there for the arguments).
+
+    ``state`` carries a lagged temperature model's die temperature and the
+    clamped-sample counts from one chunk of a stream to the next; ``kelvin``
+    says ``temperature`` is in K (as the :mod:`imukit.io` readers give it).
+    """
+    from imukit.thermal.apply import compensate as thermal_compensate
+
+    def kind_in(kind: str, raw: Any) -> FloatArray:
+        out = thermal_compensate(
+            cal,
+            **{KIND_ARG[kind]: raw},
+            temperature=temperature,
+            t=t,
+            state=state,
+            kelvin=kelvin,
+        )
+        flags.update(out.flags)
+        z = out.accel if kind == "accelerometer" else out.gyro
+        assert z is not None
+        return _input_to_si(cal[kind], z)
+
+    flags: dict[str, npt.NDArray[np.int8]] = {}
     a_si: FloatArray | None = None
     if accel is not None:
-        c = cal["accelerometer"]
-        a_si = _input_to_si(c, c.compensate(accel))
+        a_si = kind_in("accelerometer", accel)
     w_si: FloatArray | None = None
     if gyro is not None:
-        c = cal["gyroscope"]
         raw = np.asarray(gyro, dtype=np.float64)
         s = cal.g_sensitivity
         if s is not None:
@@ -94,5 +133,9 @@ def compensate_imu(
             if u.scale is None:
                 raise CompensationUnitError("the g-sensitivity input_unit must be physical")
             raw = raw - ((force - u.offset) / u.scale) @ s.S.T
-        w_si = _input_to_si(c, c.compensate(raw))
-    return CompensatedImu(a_si, w_si)
+        w_si = kind_in("gyroscope", raw)
+    return CompensatedImu(a_si, w_si, flags)
+
+
+KIND_ARG = {"accelerometer": "accel", "gyroscope": "gyro"}
+"""The keyword of each kind's samples in :func:`imukit.thermal.apply.compensate`."""

@@ -16,5 +16,6 @@ pub mod noise;
 pub mod redundancy;
 pub mod sim;
 pub mod statics;
+pub mod thermal;
 
 pub use error::CoreError;

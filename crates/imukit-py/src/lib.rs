@@ -16,6 +16,7 @@ mod noise;
 mod redundancy;
 mod sim;
 mod statics;
+mod thermal;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -27,6 +28,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     noise::register(m)?;
     sim::register(m)?;
     statics::register(m)?;
+    thermal::register(m)?;
     redundancy::register(m)?;
     Ok(())
 }

@@ -20,7 +20,7 @@ from imukit.cli.options import positive
 from imukit.cli.outputs import check_outputs
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail, read_calibration
 from imukit.io import iter_chunks
-from imukit.io.apply import CalibrationMismatchError, apply_chunks, header
+from imukit.io.apply import ApplyPlan, CalibrationMismatchError, apply_chunks, header
 from imukit.io.atomic import atomic_text
 from imukit.io.csv import DEFAULT_CHUNK_ROWS, CsvWriter
 from imukit.io.errors import ReadError
@@ -235,6 +235,7 @@ def apply_command(
         options["kind"] = pairs_kind
     notes = _units_from_calibration(cal, data, parse_format(fmt), options)
     written = 0
+    last_plan: ApplyPlan | None = None
     with ProgressBar(f"apply {data.name}", progress) as bar:
         try:
             chunks: Iterator[Recording] = iter_chunks(
@@ -247,6 +248,7 @@ def apply_command(
             with atomic_text(output) as f:
                 writer: CsvWriter | None = None
                 for rec, p in apply_chunks(cal, chunks, kinds):
+                    last_plan = p
                     if writer is None:
                         for w in (*notes, *rec.warnings):
                             typer.echo(f"imukit: warning: {w}", err=True)
@@ -262,3 +264,13 @@ def apply_command(
         except ValueError as exc:  # the calibration cannot compensate (e.g. rank-deficient M)
             fail(f"{calibration}: {exc}", EXIT_DATA)
     typer.echo(f"compensated {written} samples -> {output}")
+    if last_plan is not None and last_plan.state is not None:
+        for k in last_plan.thermal:
+            below = last_plan.state.below.get(k, 0)
+            above = last_plan.state.above.get(k, 0)
+            if below or above:
+                typer.echo(
+                    f"imukit: note: {k}: {below + above} samples outside the fitted temperature "
+                    f"range ({below} below, {above} above): clamped to the range end and flagged",
+                    err=True,
+                )

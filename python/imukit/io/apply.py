@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 
 from imukit._arrays import FloatArray
 from imukit.io.recording import KIND_FIELD, Recording
+from imukit.thermal.apply import StreamState, TemperatureRequiredError
 from imukit.units import COUNTS, Unit, parse_unit
 
 if TYPE_CHECKING:
@@ -41,6 +42,10 @@ class ApplyPlan:
     untouched: tuple[str, ...]
     g_sensitivity: bool
     notes: tuple[str, ...]
+    thermal: tuple[str, ...] = ()
+    """Kinds compensated with their temperature model (the file's temperature block)."""
+    state: StreamState | None = None
+    """Lag states and clamped-sample counts carried from chunk to chunk."""
 
 
 def _unit(text: str, quantity: str, what: str) -> Unit:
@@ -120,16 +125,42 @@ def plan(cal: ImuCalibration, first: Recording, kinds: Sequence[str] | None = No
             )
         if "accelerometer" not in present:
             notes.append("gyroscope g-sensitivity: used the uncompensated accelerometer (SI)")
-    return ApplyPlan(tuple(present), untouched, gs, tuple(notes))
+    thermal = tuple(k for k in present if cal.temperature and k in cal.temperature)
+    try:
+        from imukit.thermal.apply import require_temperature
+
+        require_temperature(thermal, first.temperature)
+    except TemperatureRequiredError as exc:
+        raise CalibrationMismatchError(str(exc)) from None
+    for k in thermal:
+        assert cal.temperature is not None
+        m = cal.temperature[k].model
+        if m.tau and first.t is None:
+            raise CalibrationMismatchError(
+                f"the {k} temperature model has a thermal lag (tau = {m.tau:.4g} s), which needs "
+                "time stamps, and the recording has none (give --rate or a time column)"
+            )
+        notes.append(
+            f"{k}: temperature model, T_0 = {m.reference:.6g} {m.temperature_unit}, fitted "
+            f"range [{m.low:.6g}, {m.high:.6g}] {m.temperature_unit}"
+            + (f", lag tau = {m.tau:.4g} s" if m.tau else "")
+            + f"; samples outside the range are clamped to its end and flagged in "
+            f"{k}_temperature_flag (-1 below, +1 above)"
+        )
+    state = StreamState() if thermal else None
+    return ApplyPlan(tuple(present), untouched, gs, tuple(notes), thermal, state)
 
 
 def compensate(cal: ImuCalibration, rec: Recording, p: ApplyPlan) -> Recording:
     """Compensate one chunk ``rec`` as ``p`` says; returns the chunk in SI.
 
     The compensation itself is :meth:`imukit.ImuCalibration.compensate`; this
-    puts the recording's samples in the calibration's units first.
+    puts the recording's samples in the calibration's units first. Kinds with a
+    temperature model (``p.thermal``) take the recording's temperature (K), the
+    lag state carried in ``p.state`` from chunk to chunk, and add their range
+    flags as ``{kind}_temperature_flag`` columns.
     """
-    from imukit.compensation import CompensationUnitError
+    from imukit.compensation import CompensationUnitError, compensate_imu
 
     units = dict(rec.units)
     raw: dict[str, FloatArray | None] = {"accelerometer": None, "gyroscope": None}
@@ -141,8 +172,17 @@ def compensate(cal: ImuCalibration, rec: Recording, p: ApplyPlan) -> Recording:
         # No accelerometer calibration applied: S_g gets the recording's own SI samples.
         force = rec.accel
     try:
-        out = cal.compensate(raw["accelerometer"], raw["gyroscope"], specific_force=force)
-    except CompensationUnitError as exc:
+        out = compensate_imu(
+            cal,
+            raw["accelerometer"],
+            raw["gyroscope"],
+            specific_force=force,
+            temperature=rec.temperature if p.thermal else None,
+            t=rec.t if p.thermal else None,
+            state=p.state,
+            kelvin=True,
+        )
+    except (CompensationUnitError, TemperatureRequiredError) as exc:
         raise CalibrationMismatchError(str(exc)) from exc
     changes: dict[str, Any] = {}
     if out.accelerometer is not None:
@@ -152,6 +192,11 @@ def compensate(cal: ImuCalibration, rec: Recording, p: ApplyPlan) -> Recording:
         changes["gyro"] = out.gyroscope
         units["gyro"] = "rad/s"
     changes["units"] = units
+    if p.thermal:
+        extra: dict[str, Any] = dict(rec.extra)
+        for kind in p.thermal:
+            extra[f"{kind}_temperature_flag"] = out.temperature_flags[kind]
+        changes["extra"] = extra
     return rec.replace(**changes)
 
 
@@ -191,6 +236,12 @@ def header(
         c = cal[k]
         out[f"{k}_calibration"] = (
             f"{c.method}, {c.provenance.time}, input sha256 {c.provenance.input_sha256 or '?'}"
+        )
+    if p.thermal:
+        out["temperature"] = (
+            "applied: z_in = M(T)^+ (z_out - b(T)) for "
+            + ", ".join(p.thermal)
+            + "; T clamped to the fitted range, flagged per sample (*_temperature_flag)"
         )
     if p.notes:
         out["notes"] = "\n".join(p.notes)

@@ -1,0 +1,565 @@
+//! Temperature models: polynomials of the sensor temperature about a
+//! reference, evaluated only inside the range they were fitted on.
+//!
+//! ```text
+//! b(T) = b_0 + sum_{k=1..p} b_k (T - T_0)^k          (N,)
+//! M(T) = M_0 + sum_{k=1..q} M_k (T - T_0)^k          (N, 3)
+//! z_out = M(T) z_in + b(T)                            (raw from true)
+//! z_in  = M(T)^+ (z_out - b(T))                       (compensation)
+//! ```
+//!
+//! A temperature outside `[low, high]` is clamped to the nearer end and its
+//! sample flagged (`-1` below, `+1` above, `0` inside): a cubic is never
+//! extrapolated. The die temperature of a sensor that lags its thermometer is
+//! [`lag_filter`], the first-order response with time constant `tau`.
+
+use nalgebra::{Matrix3, Vector3};
+use ndarray::{Array1, Array2, ArrayView1, ArrayView2, ArrayView3, Axis, Zip};
+
+use crate::CoreError;
+
+/// Reference temperature and the fitted range, in the temperature's own unit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Range {
+    /// T_0, the temperature the polynomials expand about.
+    pub reference: f64,
+    /// Lowest temperature the model was fitted on.
+    pub low: f64,
+    /// Highest temperature the model was fitted on.
+    pub high: f64,
+}
+
+impl Range {
+    /// Check the range is finite and ordered.
+    pub fn new(reference: f64, low: f64, high: f64) -> Result<Self, CoreError> {
+        if !(reference.is_finite() && low.is_finite() && high.is_finite()) || low > high {
+            return Err(CoreError::Parameter(format!(
+                "the temperature range must be finite with low <= high; got reference \
+                 {reference}, range [{low}, {high}]"
+            )));
+        }
+        Ok(Self {
+            reference,
+            low,
+            high,
+        })
+    }
+
+    /// `(T - T_0)` of the clamped temperature, and the flag of the sample.
+    #[inline]
+    fn offset(&self, t: f64) -> (f64, i8) {
+        // Branch-free: temperatures straddling a range end would otherwise
+        // cost a mispredicted branch per sample.
+        let flag = i8::from(t > self.high) - i8::from(t < self.low);
+        (t.max(self.low).min(self.high) - self.reference, flag)
+    }
+}
+
+/// Clamped offsets `T - T_0` (K,) and their flags (K,).
+pub fn offsets(
+    temperature: ArrayView1<'_, f64>,
+    range: Range,
+) -> Result<(Array1<f64>, Array1<i8>), CoreError> {
+    check_finite(temperature)?;
+    let mut dt = Array1::zeros(temperature.len());
+    let mut flags = Array1::zeros(temperature.len());
+    Zip::from(&mut dt)
+        .and(&mut flags)
+        .and(temperature)
+        .for_each(|d, f, &t| (*d, *f) = range.offset(t));
+    Ok((dt, flags))
+}
+
+fn check_finite(temperature: ArrayView1<'_, f64>) -> Result<(), CoreError> {
+    if let Some(k) = temperature.iter().position(|v| !v.is_finite()) {
+        return Err(CoreError::Parameter(format!(
+            "temperature must be finite; sample {k} is {}",
+            temperature[k]
+        )));
+    }
+    Ok(())
+}
+
+/// Horner evaluation of `sum_k c[k, j] x^k` for one `x`, into `out` (m,).
+#[inline]
+fn horner_row(coeffs: ArrayView2<'_, f64>, x: f64, out: &mut [f64]) {
+    let order = coeffs.nrows() - 1;
+    for (j, o) in out.iter_mut().enumerate() {
+        let mut acc = coeffs[[order, j]];
+        for k in (0..order).rev() {
+            acc = acc * x + coeffs[[k, j]];
+        }
+        *o = acc;
+    }
+}
+
+/// Evaluate the polynomials `coeffs` (order + 1, m) (row k: coefficient of
+/// `(T - T_0)^k`) at the clamped temperatures: values (K, m) and flags (K,).
+pub fn evaluate(
+    temperature: ArrayView1<'_, f64>,
+    range: Range,
+    coeffs: ArrayView2<'_, f64>,
+) -> Result<(Array2<f64>, Array1<i8>), CoreError> {
+    if coeffs.nrows() == 0 {
+        return Err(CoreError::Shape(
+            "coefficients must have at least one row (the value at T_0)".to_string(),
+        ));
+    }
+    check_finite(temperature)?;
+    let m = coeffs.ncols();
+    let rows = coeffs.nrows();
+    let flat: Vec<f64> = coeffs.iter().copied().collect();
+    let k = temperature.len();
+    let mut values = vec![0.0; k * m];
+    let mut flags = Array1::zeros(k);
+    for ((chunk, f), &t) in values
+        .chunks_exact_mut(m.max(1))
+        .zip(flags.iter_mut())
+        .zip(temperature.iter())
+    {
+        let (x, flag) = range.offset(t);
+        *f = flag;
+        horner_flat(&flat, rows, m, x, chunk);
+    }
+    let values =
+        Array2::from_shape_vec((k, m), values).map_err(|e| CoreError::Shape(e.to_string()))?;
+    Ok((values, flags))
+}
+
+/// The bias polynomials (p + 1, N) and the matrix polynomials (q + 1, N, 3) of
+/// one sensor kind.
+#[derive(Debug, Clone, Copy)]
+pub struct Polynomials<'a> {
+    /// Row k: b_k (N,).
+    pub bias: ArrayView2<'a, f64>,
+    /// Slice k: M_k (N, 3).
+    pub matrix: ArrayView3<'a, f64>,
+}
+
+impl Polynomials<'_> {
+    /// Check the shapes: returns N, the number of sensors.
+    pub fn check(&self) -> Result<usize, CoreError> {
+        let n = self.bias.ncols();
+        let (q1, mn, m3) = self.matrix.dim();
+        if self.bias.nrows() == 0 || q1 == 0 {
+            return Err(CoreError::Shape(
+                "bias and matrix polynomials need at least the term at T_0".to_string(),
+            ));
+        }
+        if mn != n || m3 != 3 || n < 3 {
+            return Err(CoreError::Shape(format!(
+                "matrix polynomials must be (q + 1, N, 3) with N = {n} >= 3 sensors; \
+                 got ({q1}, {mn}, {m3})"
+            )));
+        }
+        Ok(n)
+    }
+
+    /// M(dt) (N, 3) written into `m` (row-major) by Horner.
+    #[inline]
+    fn matrix_at(&self, dt: f64, m: &mut [f64]) {
+        let q = self.matrix.dim().0 - 1;
+        let n = self.bias.ncols();
+        for i in 0..n {
+            for j in 0..3 {
+                let mut acc = self.matrix[[q, i, j]];
+                for k in (0..q).rev() {
+                    acc = acc * dt + self.matrix[[k, i, j]];
+                }
+                m[3 * i + j] = acc;
+            }
+        }
+    }
+}
+
+/// Forward map `z_out = M(T) z_in + b(T)` with clamped temperatures: z_in
+/// (K, 3), temperature (K,) -> z_out (K, N) and flags (K,).
+pub fn forward(
+    z_in: ArrayView2<'_, f64>,
+    temperature: ArrayView1<'_, f64>,
+    range: Range,
+    poly: Polynomials<'_>,
+) -> Result<(Array2<f64>, Array1<i8>), CoreError> {
+    let n = poly.check()?;
+    let k = check_rows(z_in.dim(), 3, temperature.len(), "z_in")?;
+    let (dt, flags) = offsets(temperature, range)?;
+    let mut out = Array2::zeros((k, n));
+    let mut m = vec![0.0; 3 * n];
+    let mut b = vec![0.0; n];
+    for (s, mut row) in out.axis_iter_mut(Axis(0)).enumerate() {
+        poly.matrix_at(dt[s], &mut m);
+        horner_row(poly.bias, dt[s], &mut b);
+        for i in 0..n {
+            row[i] = b[i]
+                + m[3 * i] * z_in[[s, 0]]
+                + m[3 * i + 1] * z_in[[s, 1]]
+                + m[3 * i + 2] * z_in[[s, 2]];
+        }
+    }
+    Ok((out, flags))
+}
+
+fn check_rows(dim: (usize, usize), cols: usize, k: usize, name: &str) -> Result<usize, CoreError> {
+    if dim.1 != cols || dim.0 != k {
+        return Err(CoreError::Shape(format!(
+            "{name} must be (K, {cols}) with K = {k} temperatures; got ({}, {})",
+            dim.0, dim.1
+        )));
+    }
+    Ok(k)
+}
+
+/// Compensation `z_in = M(T)^+ (z_out - b(T))` with clamped temperatures:
+/// z_out (K, N), temperature (K,) -> z_in (K, 3) and flags (K,).
+///
+/// For N = 3 the 3x3 system is solved by its adjugate (M(T) is near a scaled
+/// identity, so this is as accurate as LU and several times faster per
+/// sample); for N > 3 by the normal equations (M^T M) z_in = M^T (z_out - b),
+/// the least-squares solution the pseudo-inverse gives for a full-rank M. A
+/// singular M(T) is refused naming the sample.
+pub fn compensate(
+    z_out: ArrayView2<'_, f64>,
+    temperature: ArrayView1<'_, f64>,
+    range: Range,
+    poly: Polynomials<'_>,
+) -> Result<(Array2<f64>, Array1<i8>), CoreError> {
+    let n = poly.check()?;
+    let k = check_rows(z_out.dim(), n, temperature.len(), "z_out")?;
+    check_finite(temperature)?;
+    // Contiguous row-major views (a copy only for other layouts): the loop
+    // below walks plain slices.
+    let z_std = z_out.as_standard_layout();
+    let z = z_std.as_slice().unwrap_or(&[]);
+    let t_std = temperature.as_standard_layout();
+    let temps = t_std.as_slice().unwrap_or(&[]);
+    let mut flags = vec![0i8; k];
+    let mut out = vec![0.0; 3 * k];
+    // Flat, contiguous copies of the coefficients.
+    let bias: Vec<f64> = poly.bias.iter().copied().collect();
+    let matrix: Vec<f64> = poly.matrix.iter().copied().collect();
+    let (pb, pq) = (poly.bias.nrows(), poly.matrix.dim().0);
+    if n == 3 {
+        let coeffs = FlatPolynomials {
+            bias: &bias,
+            bias_rows: pb,
+            matrix: &matrix,
+            matrix_rows: pq,
+        };
+        compensate_triad(z, temps, range, &coeffs, &mut out, &mut flags)?;
+        let out =
+            Array2::from_shape_vec((k, 3), out).map_err(|e| CoreError::Shape(e.to_string()))?;
+        return Ok((out, Array1::from_vec(flags)));
+    }
+    let mut m = vec![0.0; 3 * n];
+    let mut e = vec![0.0; n];
+    // Without temperature terms in M one inverse serves every sample.
+    let mut inv = Matrix3::zeros();
+    if pq == 1 {
+        horner_flat(&matrix, pq, 3 * n, 0.0, &mut m);
+        inv = left_inverse(&m, n, 0)?;
+    }
+    for (s, (((zrow, orow), f), &t)) in z
+        .chunks_exact(n)
+        .zip(out.chunks_exact_mut(3))
+        .zip(flags.iter_mut())
+        .zip(temps)
+        .enumerate()
+    {
+        let (x, flag) = range.offset(t);
+        *f = flag;
+        horner_flat(&bias, pb, n, x, &mut e);
+        for (ei, zi) in e.iter_mut().zip(zrow) {
+            *ei = zi - *ei;
+        }
+        if pq > 1 {
+            horner_flat(&matrix, pq, 3 * n, x, &mut m);
+            inv = left_inverse(&m, n, s)?;
+        }
+        let r = if n == 3 {
+            Vector3::new(e[0], e[1], e[2])
+        } else {
+            let mut r = Vector3::zeros();
+            for (row, ei) in m.chunks_exact(3).zip(&e) {
+                r[0] += row[0] * ei;
+                r[1] += row[1] * ei;
+                r[2] += row[2] * ei;
+            }
+            r
+        };
+        let v = inv * r;
+        orow.copy_from_slice(v.as_slice());
+    }
+    let out = Array2::from_shape_vec((k, 3), out).map_err(|e| CoreError::Shape(e.to_string()))?;
+    Ok((out, Array1::from_vec(flags)))
+}
+
+/// The N = 3 case on fixed-size arrays (the hot path of `imukit apply`): the
+/// same arithmetic as [`left_inverse`], unrolled, with the inverse reused while
+/// the clamped temperature repeats (temperature columns are often quantised).
+fn compensate_triad(
+    z: &[f64],
+    temps: &[f64],
+    range: Range,
+    coeffs: &FlatPolynomials<'_>,
+    out: &mut [f64],
+    flags: &mut [i8],
+) -> Result<(), CoreError> {
+    let (bias, pb) = (coeffs.bias, coeffs.bias_rows);
+    let (matrix, pq) = (coeffs.matrix, coeffs.matrix_rows);
+    let mut inv = [0.0f64; 9];
+    let mut last_x = f64::NAN;
+    for (s, (((zrow, orow), f), &t)) in z
+        .chunks_exact(3)
+        .zip(out.chunks_exact_mut(3))
+        .zip(flags.iter_mut())
+        .zip(temps)
+        .enumerate()
+    {
+        let (x, flag) = range.offset(t);
+        *f = flag;
+        let mut e = [0.0f64; 3];
+        horner_flat(bias, pb, 3, x, &mut e);
+        let r = [zrow[0] - e[0], zrow[1] - e[1], zrow[2] - e[2]];
+        // Bitwise equal offsets give the same M(T): reuse its inverse (and
+        // without temperature terms in M, compute it once).
+        let stale = if pq == 1 {
+            last_x.is_nan()
+        } else {
+            x.to_bits() != last_x.to_bits()
+        };
+        if stale {
+            let mut m = [0.0f64; 9];
+            horner_flat(matrix, pq, 9, x, &mut m);
+            inv = inverse3(&m).ok_or_else(|| {
+                CoreError::Parameter(format!(
+                    "M(T) is singular at sample {s}: the temperature model cannot be inverted there"
+                ))
+            })?;
+            last_x = x;
+        }
+        orow[0] = inv[0] * r[0] + inv[1] * r[1] + inv[2] * r[2];
+        orow[1] = inv[3] * r[0] + inv[4] * r[1] + inv[5] * r[2];
+        orow[2] = inv[6] * r[0] + inv[7] * r[1] + inv[8] * r[2];
+    }
+    Ok(())
+}
+
+/// Row-major coefficient slices: `bias_rows` rows of N, `matrix_rows` of 3N.
+struct FlatPolynomials<'a> {
+    bias: &'a [f64],
+    bias_rows: usize,
+    matrix: &'a [f64],
+    matrix_rows: usize,
+}
+
+/// Inverse of a row-major 3x3 by its adjugate, None when singular relative to
+/// the Hadamard bound (the same test as [`left_inverse`]).
+#[inline]
+fn inverse3(a: &[f64; 9]) -> Option<[f64; 9]> {
+    let adj = [
+        a[4] * a[8] - a[5] * a[7],
+        a[2] * a[7] - a[1] * a[8],
+        a[1] * a[5] - a[2] * a[4],
+        a[5] * a[6] - a[3] * a[8],
+        a[0] * a[8] - a[2] * a[6],
+        a[2] * a[3] - a[0] * a[5],
+        a[3] * a[7] - a[4] * a[6],
+        a[1] * a[6] - a[0] * a[7],
+        a[0] * a[4] - a[1] * a[3],
+    ];
+    let det = a[0] * adj[0] + a[1] * adj[3] + a[2] * adj[6];
+    let bound = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+        * (a[3] * a[3] + a[4] * a[4] + a[5] * a[5])
+        * (a[6] * a[6] + a[7] * a[7] + a[8] * a[8]);
+    if !(det.is_finite() && bound > 0.0 && det * det > 1e-24 * bound) {
+        return None;
+    }
+    let inv_det = 1.0 / det;
+    Some(adj.map(|v| v * inv_det))
+}
+
+/// Horner of `rows` stacked coefficient vectors of length `m` (row-major) at x.
+#[inline]
+fn horner_flat(c: &[f64], rows: usize, m: usize, x: f64, out: &mut [f64]) {
+    out.copy_from_slice(&c[(rows - 1) * m..rows * m]);
+    for k in (0..rows - 1).rev() {
+        let row = &c[k * m..(k + 1) * m];
+        for (o, &ck) in out.iter_mut().zip(row) {
+            *o = *o * x + ck;
+        }
+    }
+}
+
+/// For M (N, 3) row-major: the matrix that maps the residual to z_in: M^-1
+/// for N = 3 (adjugate over determinant), (M^T M)^-1 for N > 3 (then applied
+/// to M^T (z_out - b)).
+fn left_inverse(m: &[f64], n: usize, sample: usize) -> Result<Matrix3<f64>, CoreError> {
+    let singular = || {
+        CoreError::Parameter(format!(
+            "M(T) is singular at sample {sample}: the temperature model cannot be inverted there"
+        ))
+    };
+    let a = if n == 3 {
+        Matrix3::from_row_slice(m)
+    } else {
+        let mut a = Matrix3::zeros();
+        for i in 0..n {
+            for r in 0..3 {
+                for c in 0..3 {
+                    a[(r, c)] += m[3 * i + r] * m[3 * i + c];
+                }
+            }
+        }
+        a
+    };
+    let adj = Matrix3::new(
+        a[(1, 1)] * a[(2, 2)] - a[(1, 2)] * a[(2, 1)],
+        a[(0, 2)] * a[(2, 1)] - a[(0, 1)] * a[(2, 2)],
+        a[(0, 1)] * a[(1, 2)] - a[(0, 2)] * a[(1, 1)],
+        a[(1, 2)] * a[(2, 0)] - a[(1, 0)] * a[(2, 2)],
+        a[(0, 0)] * a[(2, 2)] - a[(0, 2)] * a[(2, 0)],
+        a[(0, 2)] * a[(1, 0)] - a[(0, 0)] * a[(1, 2)],
+        a[(1, 0)] * a[(2, 1)] - a[(1, 1)] * a[(2, 0)],
+        a[(0, 1)] * a[(2, 0)] - a[(0, 0)] * a[(2, 1)],
+        a[(0, 0)] * a[(1, 1)] - a[(0, 1)] * a[(1, 0)],
+    );
+    let det = a[(0, 0)] * adj[(0, 0)] + a[(0, 1)] * adj[(1, 0)] + a[(0, 2)] * adj[(2, 0)];
+    // Relative test against the Hadamard bound |det| <= prod of the row norms,
+    // squared so that the hot loop takes no square roots.
+    let bound: f64 = (0..3)
+        .map(|r| a[(r, 0)] * a[(r, 0)] + a[(r, 1)] * a[(r, 1)] + a[(r, 2)] * a[(r, 2)])
+        .product();
+    if !(det.is_finite() && bound > 0.0 && det * det > 1e-24 * bound) {
+        return Err(singular());
+    }
+    Ok(adj * (1.0 / det))
+}
+
+/// Die temperature of a sensor that follows its thermometer with time
+/// constant `tau` (s): `dT_die/dt = (T - T_die) / tau`, started at `T[0]`.
+///
+/// The thermometer reading is taken as linear between samples, so the
+/// response is exact for a piecewise-linear T and independent of the sample
+/// spacing (bursts with gaps are fine). `tau = 0` returns T itself.
+/// `initial` is the die temperature at `t[0]` (default `T[0]`): a stream
+/// processed in chunks passes the last die temperature of the previous chunk
+/// with that chunk's last sample prepended.
+pub fn lag_filter(
+    t: ArrayView1<'_, f64>,
+    temperature: ArrayView1<'_, f64>,
+    tau: f64,
+    initial: Option<f64>,
+) -> Result<Array1<f64>, CoreError> {
+    if t.len() != temperature.len() {
+        return Err(CoreError::Shape(format!(
+            "t and temperature must have the same length; got {} and {}",
+            t.len(),
+            temperature.len()
+        )));
+    }
+    if !(tau.is_finite() && tau >= 0.0) {
+        return Err(CoreError::Parameter(format!(
+            "the thermal time constant tau must be finite and >= 0 s; got {tau}"
+        )));
+    }
+    check_finite(temperature)?;
+    let mut out = Array1::zeros(t.len());
+    if t.is_empty() {
+        return Ok(out);
+    }
+    if tau == 0.0 {
+        out.assign(&temperature);
+        return Ok(out);
+    }
+    let mut y = initial.unwrap_or(temperature[0]);
+    if !y.is_finite() {
+        return Err(CoreError::Parameter(format!(
+            "the initial die temperature must be finite; got {y}"
+        )));
+    }
+    out[0] = y;
+    for k in 1..t.len() {
+        let h = t[k] - t[k - 1];
+        if !(h.is_finite() && h >= 0.0) {
+            return Err(CoreError::Parameter(format!(
+                "time must be finite and non-decreasing; t[{k}] - t[{}] = {h}",
+                k - 1
+            )));
+        }
+        let (u0, u1) = (temperature[k - 1], temperature[k]);
+        // Exact response to a ramp from u0 to u1 over h.
+        let a = (-h / tau).exp();
+        let slope = if h > 0.0 { (u1 - u0) / h } else { 0.0 };
+        y = u1 - slope * tau + a * (y - u0 + slope * tau);
+        out[k] = y;
+    }
+    Ok(out)
+}
+
+/// Sums of one group of samples that a polynomial fit needs: for `x` the
+/// scaled temperature and `z` (K, N) the outputs, per group g,
+/// `power[g, j] = sum x^j` (j = 0..2p), `cross[g, j, i] = sum x^j z_i`
+/// (j = 0..p), `square[g, i] = sum z_i^2`.
+#[derive(Debug, Clone)]
+pub struct Moments {
+    /// (G, 2p + 1).
+    pub power: Array2<f64>,
+    /// (G, p + 1, N).
+    pub cross: ndarray::Array3<f64>,
+    /// (G, N).
+    pub square: Array2<f64>,
+}
+
+/// Accumulate [`Moments`] of the samples by group in one pass.
+pub fn moments(
+    x: ArrayView1<'_, f64>,
+    z: ArrayView2<'_, f64>,
+    group: ArrayView1<'_, i64>,
+    n_groups: usize,
+    order: usize,
+) -> Result<Moments, CoreError> {
+    let (k, n) = z.dim();
+    if x.len() != k || group.len() != k {
+        return Err(CoreError::Shape(format!(
+            "x and group must have K = {k} values (rows of z); got {} and {}",
+            x.len(),
+            group.len()
+        )));
+    }
+    let mut power = Array2::zeros((n_groups, 2 * order + 1));
+    let mut cross = ndarray::Array3::zeros((n_groups, order + 1, n));
+    let mut square = Array2::zeros((n_groups, n));
+    let mut pw = vec![0.0; 2 * order + 1];
+    for s in 0..k {
+        let g = group[s];
+        if g < 0 || g as usize >= n_groups {
+            return Err(CoreError::Parameter(format!(
+                "group[{s}] = {g} is outside 0..{n_groups}"
+            )));
+        }
+        let g = g as usize;
+        let mut p = 1.0;
+        for v in pw.iter_mut() {
+            *v = p;
+            p *= x[s];
+        }
+        for (j, v) in pw.iter().enumerate() {
+            power[[g, j]] += v;
+        }
+        for i in 0..n {
+            let zi = z[[s, i]];
+            square[[g, i]] += zi * zi;
+            for j in 0..=order {
+                cross[[g, j, i]] += pw[j] * zi;
+            }
+        }
+    }
+    Ok(Moments {
+        power,
+        cross,
+        square,
+    })
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,7 +1,7 @@
 //! Tests of the calibration filter against least squares, and of the SRIF steps.
 use super::*;
 use crate::calibrate::srif::Srif;
-use ndarray::Array2;
+use ndarray::{Array1, Array2};
 
 /// Deterministic pseudo-random numbers (xorshift + Box-Muller), so the tests
 /// need no extra crate.

@@ -280,7 +280,7 @@ def test_times_are_written_in_shortest_round_trip_text(tmp_path: Path) -> None:
     from hypothesis import given, settings
     from hypothesis import strategies as st
 
-    t = np.array([0.0, 0.01, 0.02984, 1 / 3, 1e-300, 123456.789])
+    t = np.array([0.0, 1e-300, 0.01, 0.02984, 1 / 3, 123456.789])
     path = tmp_path / "t.csv"
     io.write_csv(path, Recording(t=t, accel=np.ones((len(t), 3)), units={"accel": "m/s^2"}))
     text = path.read_text()

@@ -236,3 +236,17 @@ def test_declared_unit_contradicted_by_values_is_flagged(tmp_path: Path) -> None
         np.column_stack([t, acc / STANDARD_GRAVITY, gyr]),
     )
     assert not any("declared" in w for w in io.read(ok).warnings)
+
+
+def test_time_that_runs_backwards_is_refused(tmp_path: Path) -> None:
+    # one corrupt digit in a time stamp (0.00 -> 1.00) must not pass as a recording
+    p = tmp_path / "back.csv"
+    rows = ["t,ax,ay,az"] + [f"{t},0,0,9.81" for t in (1.0, 0.01, 0.02, 0.03)]
+    p.write_text("\n".join(rows) + "\n")
+    with pytest.raises(
+        io.ReadError, match=r"time runs backwards at sample 2 \(t = 1 s, then 0.01 s\)"
+    ):
+        io.read(p)
+    equal = tmp_path / "equal.csv"  # repeated stamps are not backwards
+    equal.write_text("t,ax,ay,az\n0,0,0,9.81\n0,0,0,9.81\n0.01,0,0,9.81\n")
+    assert len(io.read(equal)) == 3

@@ -592,6 +592,19 @@ def _chunk(
             t = (sample_base + np.arange(vals.shape[0])) / rate
         units["t"] = "s"
         source["time_from"] = f"sample number / rate ({rate} Hz)"
+    if t is not None:
+        # time that runs backwards is a corrupt or unsorted file, never a recording: every
+        # rate, integral and rest found from it would be wrong
+        finite = np.flatnonzero(np.isfinite(t))
+        back = np.flatnonzero(np.diff(t[finite]) < 0)
+        if back.size:
+            i, j = finite[back[0]], finite[back[0] + 1]
+            raise ReadError(
+                p,
+                f"time runs backwards at sample {sample_base + j + 1} "
+                f"(t = {float(t[i]):.9g} s, then {float(t[j]):.9g} s): the time column is "
+                "corrupt or the rows are not in time order; sort or repair the file",
+            )
     temperature = None
     if plan.temperature is not None:
         temperature = units_final["temperature"].to_si(vals[:, pos[plan.temperature]])

@@ -132,7 +132,11 @@ def rows() -> list[dict[str, object]]:
     ref_x = numpy_filter(zs, ys, SIGMA, 0.0)
     assert np.allclose(f.estimate()[0], ref_x, rtol=1e-6, atol=1e-8)
     fb = _core.KalmanFilter(
-        SIGMA, np.zeros(4 * N), (False, False, False), np.zeros((0, 3)), mode="independent"
+        SIGMA,
+        np.zeros(4 * N),
+        [],
+        np.zeros((0, 3)),
+        options=_core.KalmanOptions(mode="independent"),
     )
     fb.update(zs[:5000], ys[:5000])
     ref_b = numpy_filter_blocks(zs[:5000], ys[:5000], SIGMA, 0.0)

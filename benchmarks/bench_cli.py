@@ -95,10 +95,18 @@ def rows() -> list[dict[str, Any]]:
         lines = rec.read_text().splitlines(keepends=True)
         head = next(i for i, ln in enumerate(lines) if ln[:1].isdigit())
         body = lines[head:]
+        # the session repeated, its time stamps (first column) running on across the copies
+        stamps = [ln.split(",", 1) for ln in body]
+        t0 = [float(ts) for ts, _ in stamps]
+        span = t0[-1] - t0[0] + (t0[1] - t0[0])
         with big.open("w") as f:
             f.write("".join(lines[:head]))
-            for _ in range(1_000_000 // len(body) + 1):
-                f.write("".join(body))
+            for k in range(1_000_000 // len(body) + 1):
+                f.write(
+                    "".join(
+                        f"{t + k * span!r},{rest}" for t, (_, rest) in zip(t0, stamps, strict=True)
+                    )
+                )
         n = sum(1 for _ in big.open()) - head
         cal = d / "c.json"
         args = [IMUKIT, "apply", str(cal), str(big), "-o", str(d / "o.csv"), "--no-progress"]

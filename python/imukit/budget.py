@@ -345,6 +345,23 @@ def _steps(duration: float, rate: FloatArray, steps: int | None) -> int:
     return max(200, math.ceil(turn / math.radians(1.0)))
 
 
+def _site(
+    latitude_deg: float | None,
+    latitude: float | None,
+    gravity: float | None,
+    g: float | None,
+    *,
+    where: str,
+) -> dict[str, Any]:
+    """``latitude`` (deg, default 45) and ``g`` (m/s^2 or None) from the new or the old names."""
+    return {
+        "latitude": renamed(
+            "latitude_deg", latitude_deg, "latitude", latitude, default=45.0, where=where
+        ),
+        "g": renamed("gravity", gravity, "g", g, default=None, where=where),
+    }
+
+
 def strapdown_budget(
     accelerometer: Calibration | None = None,
     gyroscope: Calibration | None = None,
@@ -404,15 +421,7 @@ def strapdown_budget(
         gyroscope,
         rate_dps=rate_dps,
         attitude_deg=attitude_deg,
-        latitude=renamed(
-            "latitude_deg",
-            latitude_deg,
-            "latitude",
-            latitude,
-            default=45.0,
-            where="strapdown_budget",
-        ),
-        g=renamed("gravity", gravity, "g", g, default=None, where="strapdown_budget"),
+        **_site(latitude_deg, latitude, gravity, g, where="strapdown_budget"),
         accel_noise_density=accel_noise_density,
         gyro_noise_density=gyro_noise_density,
     )
@@ -483,15 +492,7 @@ def monte_carlo_budget(
         gyroscope,
         rate_dps=rate_dps,
         attitude_deg=attitude_deg,
-        latitude=renamed(
-            "latitude_deg",
-            latitude_deg,
-            "latitude",
-            latitude,
-            default=45.0,
-            where="monte_carlo_budget",
-        ),
-        g=renamed("gravity", gravity, "g", g, default=None, where="monte_carlo_budget"),
+        **_site(latitude_deg, latitude, gravity, g, where="monte_carlo_budget"),
         accel_noise_density=accel_noise_density,
         gyro_noise_density=gyro_noise_density,
     )

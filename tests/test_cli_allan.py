@@ -137,11 +137,13 @@ def test_refusals_and_exit_codes(tmp_path: Path) -> None:
     _write(rec, 2000, header="ax,ay,az,gx,gy,gz,gz2", units_line=None)
     r = runner.invoke(app, ["allan", str(rec), "-o", str(out), "--columns", "gx,gy"])
     assert r.exit_code == 2 and "--rate" in r.output
-    # Accelerometer in g read as m/s^2: the unit mistake is named.
+    # Accelerometer in g, unit not stated: judged g as imukit.io.read judges it, said so.
     rec = tmp_path / "g.csv"
     _write(rec, 5000, accel_scale=1 / 9.80665, units_line=None)
-    r = runner.invoke(app, ["allan", str(rec), "-o", str(out)])
-    assert r.exit_code == 2 and "--accel-unit g" in r.output
+    r = runner.invoke(app, ["allan", str(rec), "-o", str(tmp_path / "g.json")])
+    assert r.exit_code == 0 and "read as g" in r.output and "--accel-unit" in r.output
+    nd = load_noise(tmp_path / "g.json").sensors["accelerometer"].terms
+    assert np.all(np.abs(nd.noise_density - N_ACC) <= 3 * nd.noise_density_std)
     # The noise terms need the Allan variance, not the modified one: exit 2.
     rec = tmp_path / "mod.csv"
     _write(rec, 2000)
@@ -189,13 +191,11 @@ def test_uneven_timestamps(tmp_path: Path) -> None:
         assert r.exit_code == 0, r.output
         terms = load_noise(out).sensors["gyroscope"].terms
         assert terms.rate == pytest.approx(RATE, rel=1e-12)
-        # Linear interpolation is a low-pass: the long-tau random walk is untouched.
         assert np.all(np.abs(terms.random_walk - K_GYRO) <= 4 * terms.random_walk_std)
-        if mode == "ignore":
-            # One late sample in 20 000 moves nothing: the noise density within its std.
-            # (Resampled half a step off the samples, white noise averages down by up to
-            # 1/sqrt(2): the short taus of a resampled record read low.)
-            assert np.all(np.abs(terms.noise_density - N_GYRO) <= 4 * terms.noise_density_std)
+        # One late sample in 20 000 moves nothing when ignored; resampled through the
+        # integral (the short taus it reads low dropped, with a note) neither.
+        assert np.all(np.abs(terms.noise_density - N_GYRO) <= 4 * terms.noise_density_std)
+        assert (mode == "resample") == ("dropped" in r.output)
 
 
 def test_nanosecond_timestamps_give_the_rate(tmp_path: Path) -> None:
@@ -272,7 +272,7 @@ def test_any_format_and_declared_units(tmp_path: Path) -> None:
     _write(rec, 5000, units_line=None)
     r = runner.invoke(app, ["allan", str(rec), "-o", str(out), "--accel-unit", "g"])
     assert r.exit_code == 2 and "--accel-unit m/s^2" in r.output
-    # deg/s data read as rad/s (the default): warned, not refused.
+    # deg/s data, unit not stated: judged deg/s (as imukit.io.read), said so with the flag.
     rec = tmp_path / "deg.csv"
     table = _write(rec, 5000, units_line=None)
     table[:, 4:] = np.degrees(table[:, 4:]) + 2.0  # a 2 deg/s bias
@@ -280,8 +280,12 @@ def test_any_format_and_declared_units(tmp_path: Path) -> None:
         f.write("t,ax,ay,az,gx,gy,gz\n")
         np.savetxt(f, table, delimiter=",", fmt="%.10g")
     r = runner.invoke(app, ["allan", str(rec), "-o", str(out)])
+    assert r.exit_code == 0 and "read as deg/s" in r.output and "--gyro-unit" in r.output
+    terms = load_noise(out).sensors["gyroscope"].terms
+    assert np.all(np.abs(terms.noise_density - N_GYRO) <= 3 * terms.noise_density_std)
+    # Said to be rad/s: read so, and the resting mean names the likely mistake.
+    r = runner.invoke(app, ["allan", str(rec), "-o", str(out), "--gyro-unit", "rad/s"])
     assert r.exit_code == 0 and "--gyro-unit deg/s" in r.output
-    # Read as rad/s, as said: the noise density is the deg/s figure, 57.3x the truth.
     nd = load_noise(out).sensors["gyroscope"].terms.noise_density
     assert np.all(np.abs(nd / np.degrees(N_GYRO) - 1) < 0.1), nd
 

@@ -11,8 +11,10 @@ finds the gyroscope, accelerometer, time and counter columns; other numeric
 columns form the sensor ``sensor`` (its unit given with ``--unit``). ``--columns``
 picks the columns to analyse by file name (or 0-based number); the time stamps
 give the rate when ``--rate`` is not given, and are checked for even sampling.
-Units the file does not state are rad/s and m/s^2 (not guessed: a static
-recording is where a wrong unit must be named, see :mod:`imukit.units`).
+Units the file does not state are judged as :func:`imukit.io.read` judges them
+(:mod:`imukit.units.judgement`, with a note naming the flag that overrides it);
+time stamps that cannot be seconds (float nanoseconds, epoch milliseconds) are
+read in the unit they look like, with a note.
 """
 
 from __future__ import annotations
@@ -147,7 +149,7 @@ def allan_command(
         typer.Option(
             "--gyro-unit",
             help=f"Unit of the gyroscope columns: {_one_of(GYRO_UNITS)} "
-            "(default: the unit the file states, else rad/s).",
+            "(default: the unit the file states, else judged from the data, with a note).",
         ),
     ] = None,
     accel_unit: Annotated[
@@ -155,7 +157,7 @@ def allan_command(
         typer.Option(
             "--accel-unit",
             help=f"Unit of the accelerometer columns: {_one_of(ACCEL_UNITS)} "
-            "(default: the unit the file states, else m/s^2).",
+            "(default: the unit the file states, else judged from the data, with a note).",
         ),
     ] = None,
     unit: Annotated[
@@ -177,8 +179,8 @@ def allan_command(
         Uneven,
         typer.Option(
             "--uneven",
-            help="Uneven timestamps: refuse (exit 1), resample "
-            "(linear interpolation onto 1/rate), or ignore (treat as even).",
+            help="Uneven timestamps: refuse (exit 1), resample (onto 1/rate through the "
+            "integrated signal, which keeps the noise terms), or ignore (treat as even).",
         ),
     ] = Uneven.refuse,
     confidence: Annotated[

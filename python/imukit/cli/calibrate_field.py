@@ -44,7 +44,7 @@ from imukit.units import TIME_UNITS
 
 
 def read_recording(
-    path: Path, *, rate: float | None = None, time_unit: str = "s"
+    path: Path, *, rate: float | None = None, time_unit: str | None = None
 ) -> tuple[FloatArray, FloatArray, FloatArray | None]:
     """:func:`imukit.io.field.read_field_recording`, its notes printed: (t s, accel, gyro)."""
     rec = read_field_recording(path, rate=rate, time_unit=time_unit)
@@ -140,7 +140,13 @@ def field(
     rate: Annotated[
         float | None, typer.Option(help="Sample rate, Hz (replaces the t column).")
     ] = None,
-    time_unit: Annotated[str, typer.Option(help="Unit of the t column: s, ms, us, ns.")] = "s",
+    time_unit: Annotated[
+        str | None,
+        typer.Option(
+            help="Unit of the t column: s, ms, us, ns (default: the file's # units: line, "
+            "else judged from the stamps, with a note)."
+        ),
+    ] = None,
     g: Annotated[
         float | None,
         typer.Option(
@@ -197,7 +203,7 @@ def field(
     for flag, value in (("--window", window), ("--threshold-factor", threshold_factor)):
         positive(flag, value)
     nonnegative("--min-rest", min_rest, "s")
-    if time_unit not in TIME_UNITS:
+    if time_unit is not None and time_unit not in TIME_UNITS:
         fail(f"--time-unit must be one of {', '.join(TIME_UNITS)}; got {time_unit!r}", EXIT_USAGE)
     if accel_unit is not None and accel_unit not in (*ACCEL_UNITS, "counts"):
         fail(

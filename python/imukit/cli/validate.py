@@ -59,7 +59,13 @@ def validate_command(
     rate: Annotated[
         float | None, typer.Option(help="Sample rate, Hz (replaces the t column).")
     ] = None,
-    time_unit: Annotated[str, typer.Option(help="Unit of the t column: s, ms, us, ns.")] = "s",
+    time_unit: Annotated[
+        str | None,
+        typer.Option(
+            help="Unit of the t column: s, ms, us, ns (default: the file's # units: line, "
+            "else judged from the stamps, with a note)."
+        ),
+    ] = None,
     g: Annotated[
         float | None,
         typer.Option(
@@ -79,7 +85,7 @@ def validate_command(
     finite("--height", height, "m")
     finite("--from-fraction", from_fraction)
     cal = read_calibration(calibration)
-    if time_unit not in TIME_UNITS:
+    if time_unit is not None and time_unit not in TIME_UNITS:
         fail(f"--time-unit must be one of {', '.join(TIME_UNITS)}; got {time_unit!r}", EXIT_USAGE)
     try:
         t, accel, gyro = read_recording(recording, rate=rate, time_unit=time_unit)

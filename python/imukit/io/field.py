@@ -1,11 +1,16 @@
 """Recordings for the field and turns calibrations: time, accelerometer, gyroscope.
 
 The plain layout ``t,ax,ay,az[,gx,gy,gz]`` (header required, ``#`` comments,
-comma-separated) is read here directly: the time column in ``time_unit``,
-integer nanosecond or microsecond stamps parsed as int64 (a float64 cannot hold
-1e18 ns exactly), the samples as they are (the calibration judges their unit).
-Any other layout goes to :func:`imukit.io.read` (EuRoC, imu_tk, imucal, CSV with
-other column names, bags, ULog), whose notes are passed back to the caller.
+comma-separated) is read here directly: the time column in ``time_unit``, else
+the unit a ``# units: t=ns, ...`` comment line states (the line
+:func:`imukit.io.read` reads), else the unit the stamps look like
+(:func:`imukit.units.judgement.likely_time_unit`, with a note); stamps that cannot
+be in the unit given or stated (:func:`imukit.units.judgement.time_unit_doubt`)
+are refused naming ``--time-unit``. Integer stamps are parsed as int64 (a float64
+cannot hold 1e18 ns exactly); the samples are kept as they are (the calibration
+judges their unit). Any other layout goes to :func:`imukit.io.read` (EuRoC,
+imu_tk, imucal, CSV with other column names, bags, ULog), whose notes are passed
+back to the caller; its time stamps are judged by the same rule.
 """
 
 from __future__ import annotations
@@ -13,13 +18,22 @@ from __future__ import annotations
 import csv
 import math
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from imukit._arrays import FloatArray
-from imukit.units import TIME_UNITS
+from imukit.io.recording import Recording
+from imukit.units import TIME_UNITS, parse_unit
+from imukit.units.judgement import implausible_seconds, likely_time_unit, time_unit_doubt
+
+_UNITS_LINE = re.compile(r"^\s*#\s*units\s*:(.*)$", re.IGNORECASE)
+_UNIT_ITEM = re.compile(r"([\w.\[\]]+)\s*=\s*([^\s,;]+)")
+_INTEGER = re.compile(r"[+-]?\d+")
+_FIX = "give the unit they are in with --time-unit s, ms, us or ns"
 
 
 @dataclass(frozen=True, eq=False)
@@ -35,7 +49,7 @@ class FieldRecording:
 
 
 def read_field_recording(
-    path: str | os.PathLike[str], *, rate: float | None = None, time_unit: str = "s"
+    path: str | os.PathLike[str], *, rate: float | None = None, time_unit: str | None = None
 ) -> FieldRecording:
     """Read a recording for the field calibration (module docstring).
 
@@ -46,7 +60,8 @@ def read_field_recording(
     rate
         Sample rate (Hz) replacing the time column, or standing in for a missing one.
     time_unit
-        Unit of the plain layout's ``t`` column: one of :data:`imukit.units.TIME_UNITS`.
+        Unit of the time column: one of :data:`imukit.units.TIME_UNITS`; None takes
+        the unit the file states, else judges it from the stamps (with a note).
 
     Returns
     -------
@@ -55,16 +70,20 @@ def read_field_recording(
     Raises
     ------
     ValueError
-        Unreadable or malformed file (naming what is wrong), no time without ``rate``.
+        Unreadable or malformed file (naming what is wrong), no time without ``rate``,
+        time stamps that cannot be in the unit given or stated.
     """
     path = Path(path)
-    if time_unit not in TIME_UNITS:
+    if time_unit is not None and time_unit not in TIME_UNITS:
         raise ValueError(f"time_unit must be one of {', '.join(TIME_UNITS)}; got {time_unit!r}")
+    if rate is not None and not (math.isfinite(rate) and rate > 0):
+        raise ValueError(f"--rate must be a positive sample rate in Hz; got {rate}")
     try:
         text = path.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
         raise ValueError(f"cannot read {path}: {exc}") from None
-    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    all_lines = text.splitlines()
+    lines = [ln for ln in all_lines if ln.strip() and not ln.lstrip().startswith("#")]
     if len(lines) < 2:
         raise ValueError(f"{path} has no data: expected a header t,ax,ay,az,gx,gy,gz and rows")
     header = [h.strip().lower() for h in next(csv.reader([lines[0]]))]
@@ -72,7 +91,7 @@ def read_field_recording(
     missing = [c for c in need if c not in header]
     if missing:
         # Not the plain layout: let the format readers (EuRoC, imu_tk, imucal, ...) try.
-        return _read_other(path, header, rate)
+        return _read_other(path, header, rate, time_unit)
     if "t" not in header and rate is None:
         raise ValueError(f"{path}: no t column; pass --rate (Hz)")
     try:
@@ -88,45 +107,121 @@ def read_field_recording(
         if all(c in col for c in ("gx", "gy", "gz"))
         else None
     )
+    notes: list[str] = []
     if rate is not None:
-        if not (math.isfinite(rate) and rate > 0):
-            raise ValueError(f"--rate must be a positive sample rate in Hz; got {rate}")
         t = np.arange(len(values)) / rate
-    elif time_unit in ("ns", "us"):
-        # Integer stamps of 1e18 ns do not fit a float64 exactly: parse them as int64 and
-        # keep only the offsets from the first (the project never holds float64 ns).
-        i = col["t"]
-        try:
-            stamps = np.array(
-                [next(csv.reader([ln]))[i].strip() for ln in lines[1:]], dtype=np.int64
-            )
-        except ValueError:
-            stamps = np.round(values[:, i]).astype(np.int64)
-        t = (stamps - stamps[0]).astype(np.float64) * TIME_UNITS[time_unit]
     else:
-        t = values[:, col["t"]] * TIME_UNITS[time_unit]
-    return FieldRecording(t, accel, gyro)
+        t = _plain_time(path, all_lines, lines, col["t"], values, time_unit, notes)
+    return FieldRecording(t, accel, gyro, tuple(notes))
 
 
-def _read_other(path: Path, header: list[str], rate: float | None) -> FieldRecording:
+def _plain_time(
+    path: Path,
+    all_lines: list[str],
+    lines: list[str],
+    i: int,
+    values: FloatArray,
+    time_unit: str | None,
+    notes: list[str],
+) -> FloatArray:
+    """(K,) s since the first sample of the plain layout's column ``i`` (module docstring)."""
+    tokens = [next(csv.reader([ln]))[i].strip() for ln in lines[1:]]
+    integer = all(_INTEGER.fullmatch(tok) for tok in tokens)
+    # Integer stamps of 1e18 ns do not fit a float64 exactly: parse them as int64 and keep
+    # only the offsets from the first (the project never holds float64 ns).
+    stamps: Any = np.array(tokens, dtype=np.int64) if integer else values[:, i]
+    stated = _stated_time_unit(path, all_lines)
+    unit = time_unit or stated
+    if unit is None:
+        unit, why = likely_time_unit(stamps, integer=integer)
+        if unit != "s":
+            notes.append(f"time unit not given: {why}: read as {unit} (give --time-unit)")
+    doubt = time_unit_doubt(stamps, unit, integer=integer)
+    if doubt is not None:
+        given = "--time-unit" if time_unit else "the # units: line" if stated else "judged"
+        raise ValueError(f"{path}: {doubt} ({given}); {_FIX}")
+    out: FloatArray = np.asarray((stamps - stamps[0]), dtype=np.float64) * TIME_UNITS[unit]
+    return out
+
+
+def _stated_time_unit(path: Path, lines: list[str]) -> str | None:
+    """The time unit a ``# units: t=ns, accel=g, ...`` comment line states, or None."""
+    for ln in lines:
+        m = _UNITS_LINE.match(ln)
+        if m is None:
+            continue
+        for name, text in _UNIT_ITEM.findall(m.group(1)):
+            if name.lower() in ("t", "time"):
+                u = parse_unit(text, "t")
+                if u is None or u.name not in TIME_UNITS:
+                    raise ValueError(
+                        f"{path}: the # units: line gives the time unit {text!r}; "
+                        f"use one of {', '.join(TIME_UNITS)}"
+                    )
+                return u.name
+    return None
+
+
+def _implausible(rec: Recording) -> str | None:
+    """Why a Recording's time stamps (as read) cannot be seconds, or None."""
+    if rec.t_ns is not None:
+        return implausible_seconds(rec.t_ns.astype(np.float64) * 1e-9)
+    return None if rec.t is None else implausible_seconds(rec.t)
+
+
+def _read_other(
+    path: Path, header: list[str], rate: float | None, time_unit: str | None
+) -> FieldRecording:
     from imukit.io import read
 
-    try:
-        rec = read(path) if rate is None else read(path, None, rate=rate)
-    except (ValueError, TypeError) as exc:
-        raise ValueError(
-            f"{path}: the header must be t,ax,ay,az,gx,gy,gz (got {','.join(header)}), "
-            f"and no other reader understood it ({exc})"
-        ) from None
+    options: dict[str, Any] = {}
+    if rate is not None:
+        options["rate"] = rate
+    if time_unit is not None:
+        options["time_unit"] = time_unit
+
+    def attempt() -> Recording:
+        try:
+            return read(path, None, **options)
+        except (ValueError, TypeError) as exc:
+            raise ValueError(
+                f"{path}: the header must be t,ax,ay,az,gx,gy,gz (got {','.join(header)}), "
+                f"and no other reader understood it ({exc})"
+            ) from None
+
+    rec = attempt()
+    notes: list[str] = []
+    why = None if rate is not None else _implausible(rec)
+    if why is not None:
+        # the same rule as imukit allan: stamps that cannot be seconds are read in the
+        # unit they look like, unless the user named the unit
+        if time_unit is not None:
+            raise ValueError(f"{path}: --time-unit {time_unit}: {why}; {_FIX}")
+        stamps = rec.t_ns.astype(np.float64) * 1e-9 if rec.t_ns is not None else rec.t
+        likely, _ = likely_time_unit(stamps, integer=False)
+        options["time_unit"] = likely
+        rec = attempt()
+        still = _implausible(rec)
+        if still is not None:
+            raise ValueError(
+                f"{path}: the time stamps cannot be seconds ({why}) nor {likely} ({still}); "
+                f"{_FIX}"
+            )
+        notes.append(
+            f"the time stamps cannot be seconds ({why}): read as {likely}; "
+            "give --time-unit if that is wrong"
+        )
     if rec.accel is None or rec.accel.shape[1] != 3:
         raise ValueError(f"{path}: no 3-axis accelerometer found")
     if rec.t_ns is not None:
         t = (rec.t_ns - rec.t_ns[0]).astype(np.float64) * 1e-9
     elif rec.t is not None:
-        t = np.asarray(rec.t, dtype=np.float64)
+        t = np.asarray(rec.t - rec.t[0], dtype=np.float64)
     elif rate is not None:
         t = np.arange(len(rec.accel)) / rate
     else:
         raise ValueError(f"{path}: no time stamps; pass --rate (Hz)")
     gyro = rec.gyro if rec.gyro is not None and rec.gyro.shape[1] == 3 else None
-    return FieldRecording(t, np.asarray(rec.accel, dtype=np.float64), gyro, tuple(rec.warnings))
+    return FieldRecording(
+        t, np.asarray(rec.accel, dtype=np.float64), gyro, (*rec.warnings, *notes)
+    )

@@ -7,9 +7,10 @@ accelerometer, and other numeric columns as the sensor ``sensor``), takes the ra
 from the time stamps unless given, checks the sampling is even (or resamples),
 streams every sensor's axes through :class:`imukit.noise.AllanStream` and fits the
 noise terms (:meth:`imukit.noise.AllanResult.fit`). Units the file does not state
-are rad/s and m/s^2 (not guessed: a static recording is where a wrong unit must be
-named, see :mod:`imukit.units`), and the mean of the recording is checked against
-them.
+are judged as :func:`imukit.io.read` judges them (the reader's note says so and
+names the flag), a stated unit is checked against the mean of the recording, and
+time stamps that cannot be seconds (:func:`imukit.units.judgement.implausible_seconds`:
+float nanoseconds, epoch milliseconds) are read in the unit they look like.
 
 Errors: :class:`AllanInputError` for what the user gives (file, columns, flags),
 :class:`AllanDataError` when the data cannot support the result.
@@ -18,11 +19,12 @@ Errors: :class:`AllanInputError` for what the user gives (file, columns, flags),
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import itertools
 import math
 from collections.abc import Callable, Generator, Iterator
 from contextlib import AbstractContextManager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, cast
 
@@ -30,16 +32,27 @@ import numpy as np
 
 from imukit._arrays import FloatArray
 from imukit.io import ReadError, Recording, iter_chunks
-from imukit.noise.allan import DEFAULT_MEMORY, ONE_SIGMA, AllanStream, Method, TauSpec
+from imukit.noise.allan import (
+    DEFAULT_MEMORY,
+    ONE_SIGMA,
+    AllanResult,
+    AllanStream,
+    Method,
+    TauSpec,
+)
 from imukit.noise.noise_file import NoiseFile, SensorNoise
 from imukit.noise.sampling import (
+    BridgeSpread,
+    RESAMPLE_LOSS,
     ReaderProgress,
     check_even,
     count_rows,
     resample_even,
+    resampled_count,
     seconds_since,
 )
 from imukit.units import likely_accel_unit, likely_gyro_unit, parse_unit
+from imukit.units.judgement import implausible_seconds, likely_time_unit
 
 POOR_FIT_CHI2 = 5.0
 """Reduced chi-square above which the fit is reported as poor."""
@@ -48,7 +61,6 @@ UNEVEN_CHOICES = ("refuse", "resample", "ignore")
 """What to do with uneven timestamps: refuse, resample onto 1/rate, or ignore."""
 
 _GROUP_FIELD = {"gyroscope": "gyro", "accelerometer": "accel"}
-_DEFAULT_UNIT = {"gyro": "rad/s", "accel": "m/s^2"}
 
 
 def _physical_memory() -> float:
@@ -71,10 +83,15 @@ class AllanDataError(ValueError):
 
 @dataclass(frozen=True)
 class RecordingNoise:
-    """What :func:`allan_recording` found: the noise file and the notes for the user."""
+    """What :func:`allan_recording` found: the noise file, the notes for the user, and
+    ``units``, the unit each quantity was read in (``{"gyro": "deg/s", "t": "ns", ...}``,
+    stated by the file or judged as :func:`imukit.io.read` judges it; empty for formats
+    whose units are fixed).
+    """
 
     noise: NoiseFile
     notes: tuple[str, ...]
+    units: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -171,6 +188,51 @@ def _open(
     return first, chunks
 
 
+@dataclass
+class _Opened:
+    """The reader opened on a recording: the first chunk, the rest, the row count."""
+
+    first: Recording
+    chunks: Iterator[Recording]
+    state: ReaderProgress
+    rows: int
+    ahead: list[Recording]
+
+    def close(self) -> None:
+        if isinstance(self.chunks, Generator):
+            self.chunks.close()  # the file of this pass
+
+
+def _open_counted(
+    reader: Callable[..., Iterator[Recording]], recording: Path, options: dict[str, Any]
+) -> _Opened:
+    state = ReaderProgress()
+    first, chunks = _open(reader, recording, state, options)
+    try:
+        rows, ahead = count_rows(first, chunks, state)
+    except ReadError as exc:
+        raise AllanInputError(str(exc)) from None
+    return _Opened(first, chunks, state, rows, ahead)
+
+
+def _stamps(rec: Recording) -> FloatArray | None:
+    """(K,) absolute time stamps of ``rec`` in seconds as read, None without time."""
+    if rec.t_ns is not None:
+        return np.asarray(rec.t_ns.astype(np.float64) * 1e-9)
+    if rec.t is not None:
+        return np.asarray(rec.t, dtype=np.float64)
+    return None
+
+
+def _time_doubt(opened: _Opened) -> str | None:
+    """Why the time stamps as read cannot be seconds (:func:`implausible_seconds`), or None.
+
+    The span is judged over the whole record (the row count), not the first chunk.
+    """
+    t = _stamps(opened.first)
+    return None if t is None else implausible_seconds(t, samples=opened.rows)
+
+
 class _NoBar:
     def update(self, n: int) -> None:
         pass
@@ -207,7 +269,8 @@ def allan_recording(
     rate
         Sample rate, Hz (default: the median step of the time stamps).
     gyro_unit, accel_unit, time_unit
-        Units of the columns, overriding what the file states (else rad/s, m/s^2).
+        Units of the columns, overriding what the file states (else judged from the
+        data, as :func:`imukit.io.read` does).
     unit
         Unit of the columns that are neither gyroscope nor accelerometer (the
         sensor ``sensor``); required when there are such columns.
@@ -216,8 +279,9 @@ def allan_recording(
     gauss_markov
         Also fit a Gauss-Markov term.
     uneven
-        Uneven timestamps: ``"refuse"`` (AllanDataError), ``"resample"`` (linear
-        interpolation onto 1/rate) or ``"ignore"``.
+        Uneven timestamps: ``"refuse"`` (AllanDataError), ``"resample"`` (onto
+        1/rate through the integral, :func:`imukit.noise.sampling.resample_even`) or
+        ``"ignore"``.
     on_note
         Called with every note as it arises (reader warnings, a doubtful unit, a
         poor fit); they are also returned.
@@ -256,26 +320,39 @@ def allan_recording(
     options: dict[str, Any] = {k: v for k, v in flags.items() if v is not None}
     # a single-axis sensor (t, rate) is a recording too: its columns form "sensor"
     options["require_imu"] = False
-    state = ReaderProgress()
-    first, chunks = _open(reader, recording, state, options)
-    # Units the file does not state are rad/s and m/s^2, not the reader's guess: the
-    # check after reading names the mistake and the flag that fixes it.
+    # Units the file does not state are the reader's judgement (imukit.units.judgement),
+    # the same as imukit.io.read gives: its note says what was read and the flag that
+    # overrides it; the check after reading names a stated unit the data contradicts.
+    opened = _open_counted(reader, recording, options)
+    why = _time_doubt(opened)
+    if why is not None:
+        if time_unit is not None:
+            raise AllanInputError(
+                f"{recording}: --time-unit {time_unit}: {why}; give the unit the stamps are in "
+                "(--time-unit s, ms, us or ns), or --rate and no time column"
+            )
+        likely, _ = likely_time_unit(_stamps(opened.first), integer=False)
+        opened.close()
+        options["time_unit"] = likely
+        opened = _open_counted(reader, recording, options)
+        still = _time_doubt(opened)
+        if still is not None:
+            opened.close()
+            raise AllanInputError(
+                f"{recording}: the time stamps cannot be seconds ({why}), nor {likely} "
+                f"({still}): give the unit they are in with --time-unit s, ms, us or ns"
+            )
+        note(
+            f"the time stamps cannot be seconds ({why}): read as {likely}; "
+            "give --time-unit if that is wrong"
+        )
+    first, chunks, state = opened.first, opened.chunks, opened.state
+    n_rows, ahead = opened.rows, opened.ahead
     decided = first.source.get("units_decided", {})
-    defaults = {
-        f"{q}_unit": _DEFAULT_UNIT[q]
-        for q in ("accel", "gyro")
-        if f"{q}_unit" not in options and str(decided.get(q, "")).startswith("guessed")
-    }
-    if defaults:
-        if isinstance(chunks, Generator):
-            chunks.close()  # the file of the first pass
-        options.update(defaults)
-        state = ReaderProgress()
-        first, chunks = _open(reader, recording, state, options)
-        decided = first.source.get("units_decided", {})
     for w in first.warnings:
         note(w)
     declared = {q: str(decided.get(q, first.units.get(q, ""))) for q in ("accel", "gyro")}
+    read_in = dict(first.source.get("units_in_file", {}))
     groups = _select(first, recording, columns)
     if not groups:
         raise AllanInputError(f"{recording}: no data columns to analyse ({first!r})")
@@ -320,10 +397,9 @@ def allan_recording(
 
     if uneven == "resample" and not has_time:
         raise AllanInputError("--uneven resample needs a time column")
-    try:
-        n_rows, ahead = count_rows(first, chunks, state)
-    except ReadError as exc:
-        raise AllanInputError(str(exc)) from None
+    if uneven == "resample" and first_t is not None:
+        # the resampled record spans the time stamps: its count, not the rows', places the taus
+        n_rows = resampled_count(float(first_t[-1]), len(first_t), n_rows, rate)
     if taus == "all":  # the fit weighs the taus with their (K, K) correlation: K ~ n / 2
         need = 4 * 8.0 * (n_rows / 2) ** 2
         if need > 0.5 * _physical_memory():
@@ -339,8 +415,9 @@ def allan_recording(
             yield (seconds_since(rec, t0) if has_time else None), _values(rec, order)
 
     stream: Iterator[tuple[Any, Any]] = all_chunks()
+    spread = BridgeSpread()
     if uneven == "resample":
-        stream = resample_even(stream, rate)
+        stream = resample_even(stream, rate, spread)
 
     try:
         streams = {
@@ -392,6 +469,8 @@ def allan_recording(
     for g, s in streams.items():
         try:
             res = s.result()
+            if uneven == "resample":
+                res = _faithful(res, spread, g, note)
             terms = res.fit(gauss_markov=gauss_markov)
         except ValueError as exc:
             raise AllanDataError(f"{recording} ({g}): {exc}") from None
@@ -404,7 +483,35 @@ def allan_recording(
                 f"to {worst:.3g}): the recording may not be static (motion, temperature "
                 "drift); the terms are not trustworthy"
             )
-    return RecordingNoise(NoiseFile(sensors=sensors, source=recording.name), tuple(notes))
+    return RecordingNoise(
+        NoiseFile(sensors=sensors, source=recording.name), tuple(notes), read_in
+    )
+
+
+def _faithful(
+    res: AllanResult, spread: BridgeSpread, group: str, note: Callable[[str], None]
+) -> AllanResult:
+    """``res`` without the taus at which the resampling reads white noise low."""
+    shortest = spread.shortest_tau()
+    keep = res.tau >= shortest * (1 - 1e-9)
+    if np.all(keep):
+        return res
+    note(
+        f"{group}: --uneven resample: averaging times under {shortest:.3g} s dropped "
+        f"({int(np.sum(~keep))} of {keep.size}): the uneven stamps' resampling reads the "
+        f"white noise more than {RESAMPLE_LOSS:.0%} low there"
+    )
+    return dataclasses.replace(
+        res,
+        tau=res.tau[keep],
+        adev=res.adev[keep],
+        lo=res.lo[keep],
+        hi=res.hi[keep],
+        n_terms=res.n_terms[keep],
+        edf=res.edf[keep],
+        alpha=res.alpha[keep],
+        m=res.m[keep],
+    )
 
 
 def _in_unit(si_value: float, quantity: str, unit: str) -> float:

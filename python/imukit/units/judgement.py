@@ -244,3 +244,136 @@ def guess_gyro_unit(gyro: FloatArray, accel_unit: Unit | None) -> tuple[Unit, st
     if likely == "deg/s":
         return parse_unit("deg/s", "gyro") or si("gyro"), f"{why}: read as deg/s"
     return si("gyro"), f"{why}: read as rad/s"
+
+
+# Time stamps ---------------------------------------------------------------
+
+MAX_STEP_S = 60.0
+"""s: a median sample interval above this (one sample a minute) is no IMU recording's."""
+
+MIN_STEP_S = 1e-6
+"""s: a median sample interval below this (faster than 1 MHz) is no IMU recording's."""
+
+MAX_STAMP_S = 1e11
+"""s: a time stamp beyond this (the year 5100 as Unix time) cannot be seconds."""
+
+SLOW_STEP_S = 2.0
+"""s: a median interval of this or more (under 0.5 Hz) over more than :data:`SLOW_SPAN_S`..."""
+
+SLOW_SPAN_S = 1e6
+"""s: ...(11.6 days) is milliseconds read as seconds: an IMU does not log that slowly that long."""
+
+_TIME_SCALE = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+
+
+def _step_unit(step: float) -> str:
+    """The unit of integer-valued stamps by their median step (what a reader guesses).
+
+    20 kHz or slower in each unit: a step of 5e4 or more is ns, 50 or more us, 1 or more ms.
+    """
+    if step >= 5e4:
+        return "ns"
+    if step >= 50:
+        return "us"
+    if step >= 1:
+        return "ms"
+    return "s"
+
+
+def implausible_seconds(t: Any, *, samples: int | None = None) -> str | None:
+    """Why time stamps in seconds cannot be an IMU recording's, or None when they can be.
+
+    Parameters
+    ----------
+    t
+        (K,) time stamps, s (absolute or from the first sample). Non-finite values
+        are ignored.
+    samples
+        Samples in the whole record when ``t`` is its first part: the span is then
+        judged as the median interval times ``samples - 1``.
+
+    Returns
+    -------
+    str or None
+        The sentence that says why (quoting the statistic): a median interval above
+        :data:`MAX_STEP_S` or (nonzero) below :data:`MIN_STEP_S`, a stamp beyond :data:`MAX_STAMP_S`, or a median interval of
+        :data:`SLOW_STEP_S` or more over a span above :data:`SLOW_SPAN_S`; None else.
+    """
+    x = np.atleast_1d(as_float_array("t", t))
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return None
+    top = float(np.max(np.abs(x)))
+    if top > MAX_STAMP_S:
+        return f"time stamps reach {top:.4g}, beyond {MAX_STAMP_S:g} s (the year 5100)"
+    if x.size < 2:
+        return None
+    step = float(np.median(np.diff(x)))
+    if step > MAX_STEP_S:
+        return f"the median interval is {step:.4g} s, longer than {MAX_STEP_S:g} s"
+    if 0 < step < MIN_STEP_S:
+        return f"the median interval is {step:.4g} s, shorter than {MIN_STEP_S:g} s"
+    span = float(x[-1] - x[0]) if samples is None else step * (max(samples, x.size) - 1)
+    if step >= SLOW_STEP_S and span > SLOW_SPAN_S:
+        return (
+            f"the median interval is {step:.4g} s over a span of {span:.4g} s "
+            f"({span / 86400:.3g} days)"
+        )
+    return None
+
+
+def likely_time_unit(stamps: Any, *, integer: bool) -> tuple[str, str]:
+    """The unit time stamps most likely are in: ``"s"``, ``"ms"``, ``"us"`` or ``"ns"``.
+
+    The one judgement of a time column's unit. Integer stamps are judged by their
+    median step (:func:`_step_unit`: 20 kHz or slower in each unit). Floating-point
+    stamps are seconds unless seconds are implausible (:func:`implausible_seconds`:
+    float nanoseconds such as 1.7e18 or a 1e7 step, epoch milliseconds), and then
+    judged by their step as integers are.
+
+    Parameters
+    ----------
+    stamps
+        (K,) time stamps in the file's own unit (absolute or relative).
+    integer
+        True when the column holds integers (written without a decimal point).
+
+    Returns
+    -------
+    unit, reason
+        The unit name and the reason in words (for the caller's message).
+    """
+    x = np.atleast_1d(as_float_array("stamps", stamps))
+    x = x[np.isfinite(x)]
+    d = np.diff(x)
+    step = float(np.median(d)) if d.size else math.nan
+    if integer:
+        name = _step_unit(step) if math.isfinite(step) else "s"
+        return name, f"integer stamps with median step {step:.6g}"
+    why = implausible_seconds(x)
+    if why is None:
+        return "s", f"median step {step:.6g} s is plausible"
+    name = _step_unit(step) if math.isfinite(step) else "ns"
+    if name == "s":
+        # a huge stamp with a small step: the largest unit that brings the stamps in range
+        name = next(
+            (u for u in ("ms", "us", "ns") if implausible_seconds(x * _TIME_SCALE[u]) is None),
+            "ns",
+        )
+    return name, f"read as seconds {why}; median step {step:.6g}"
+
+
+def time_unit_doubt(stamps: Any, unit: str, *, integer: bool) -> str | None:
+    """A sentence when stamps said (or assumed) to be in ``unit`` cannot be; else None.
+
+    ``stamps`` (K,) in the file's own unit; ``unit`` one of s, ms, us, ns. The sentence
+    names the likely unit (:func:`likely_time_unit`); the caller adds the fix.
+    """
+    if unit not in _TIME_SCALE:
+        raise ValueError(f"unit must be one of {', '.join(_TIME_SCALE)}; got {unit!r}")
+    x = np.atleast_1d(as_float_array("stamps", stamps))
+    why = implausible_seconds(x * _TIME_SCALE[unit])
+    if why is None:
+        return None
+    likely, _ = likely_time_unit(x, integer=integer)
+    return f"the time stamps read as {unit}: {why}; they look like {likely}"

@@ -131,9 +131,7 @@ def _field(path: Path, options: Mapping[str, Any]) -> Any:
     from imukit.calibrate.field import calibrate_field, local_gravity
     from imukit.io.field import read_field_recording
 
-    rec = read_field_recording(
-        path, rate=options.get("rate"), time_unit=options.get("time_unit")
-    )
+    rec = read_field_recording(path, rate=options.get("rate"), time_unit=options.get("time_unit"))
     t, accel, gyro = rec.t, rec.accel, rec.gyro
     g = local_gravity(options.get("g"), options.get("latitude"), options.get("height", 0.0))
     return calibrate_field(

@@ -136,7 +136,7 @@ def _plain_time(
         unit, why = likely_time_unit(stamps, integer=integer)
         if unit != "s":
             notes.append(f"time unit not given: {why}: read as {unit} (give --time-unit)")
-    doubt = time_unit_doubt(stamps, unit, integer=integer)
+    doubt = time_unit_doubt(stamps, unit, integer=integer, slow=time_unit is None)
     if doubt is not None:
         given = "--time-unit" if time_unit else "the # units: line" if stated else "judged"
         raise ValueError(f"{path}: {doubt} ({given}); {_FIX}")
@@ -162,11 +162,11 @@ def _stated_time_unit(path: Path, lines: list[str]) -> str | None:
     return None
 
 
-def _implausible(rec: Recording) -> str | None:
+def _implausible(rec: Recording, *, slow: bool = True) -> str | None:
     """Why a Recording's time stamps (as read) cannot be seconds, or None."""
     if rec.t_ns is not None:
-        return implausible_seconds(rec.t_ns.astype(np.float64) * 1e-9)
-    return None if rec.t is None else implausible_seconds(rec.t)
+        return implausible_seconds(rec.t_ns.astype(np.float64) * 1e-9, slow=slow)
+    return None if rec.t is None else implausible_seconds(rec.t, slow=slow)
 
 
 def _read_other(
@@ -191,7 +191,7 @@ def _read_other(
 
     rec = attempt()
     notes: list[str] = []
-    why = None if rate is not None else _implausible(rec)
+    why = None if rate is not None else _implausible(rec, slow=time_unit is None)
     if why is not None:
         # the same rule as imukit allan: stamps that cannot be seconds are read in the
         # unit they look like, unless the user named the unit
@@ -204,8 +204,7 @@ def _read_other(
         still = _implausible(rec)
         if still is not None:
             raise ValueError(
-                f"{path}: the time stamps cannot be seconds ({why}) nor {likely} ({still}); "
-                f"{_FIX}"
+                f"{path}: the time stamps cannot be seconds ({why}) nor {likely} ({still}); {_FIX}"
             )
         notes.append(
             f"the time stamps cannot be seconds ({why}): read as {likely}; "
@@ -222,6 +221,4 @@ def _read_other(
     else:
         raise ValueError(f"{path}: no time stamps; pass --rate (Hz)")
     gyro = rec.gyro if rec.gyro is not None and rec.gyro.shape[1] == 3 else None
-    return FieldRecording(
-        t, np.asarray(rec.accel, dtype=np.float64), gyro, (*rec.warnings, *notes)
-    )
+    return FieldRecording(t, np.asarray(rec.accel, dtype=np.float64), gyro, (*rec.warnings, *notes))

@@ -42,8 +42,8 @@ from imukit.noise.allan import (
 )
 from imukit.noise.noise_file import NoiseFile, SensorNoise
 from imukit.noise.sampling import (
-    BridgeSpread,
     RESAMPLE_LOSS,
+    BridgeSpread,
     ReaderProgress,
     check_even,
     count_rows,
@@ -224,13 +224,13 @@ def _stamps(rec: Recording) -> FloatArray | None:
     return None
 
 
-def _time_doubt(opened: _Opened) -> str | None:
+def _time_doubt(opened: _Opened, *, slow: bool = True) -> str | None:
     """Why the time stamps as read cannot be seconds (:func:`implausible_seconds`), or None.
 
     The span is judged over the whole record (the row count), not the first chunk.
     """
     t = _stamps(opened.first)
-    return None if t is None else implausible_seconds(t, samples=opened.rows)
+    return None if t is None else implausible_seconds(t, samples=opened.rows, slow=slow)
 
 
 class _NoBar:
@@ -324,12 +324,12 @@ def allan_recording(
     # the same as imukit.io.read gives: its note says what was read and the flag that
     # overrides it; the check after reading names a stated unit the data contradicts.
     opened = _open_counted(reader, recording, options)
-    why = _time_doubt(opened)
+    why = _time_doubt(opened, slow=time_unit is None)
     if why is not None:
         if time_unit is not None:
             raise AllanInputError(
                 f"{recording}: --time-unit {time_unit}: {why}; give the unit the stamps are in "
-                "(--time-unit s, ms, us or ns), or --rate and no time column"
+                "(--time-unit s, ms, us or ns)"
             )
         likely, _ = likely_time_unit(_stamps(opened.first), integer=False)
         opened.close()
@@ -483,9 +483,7 @@ def allan_recording(
                 f"to {worst:.3g}): the recording may not be static (motion, temperature "
                 "drift); the terms are not trustworthy"
             )
-    return RecordingNoise(
-        NoiseFile(sensors=sensors, source=recording.name), tuple(notes), read_in
-    )
+    return RecordingNoise(NoiseFile(sensors=sensors, source=recording.name), tuple(notes), read_in)
 
 
 def _faithful(

@@ -185,7 +185,8 @@ class BridgeSpread:
 
     def shortest_tau(self, loss: float = RESAMPLE_LOSS) -> float:
         """The shortest tau (s) at which the resampled white-noise variance is within
-        ``loss`` of the recording's: ``3 c / loss``."""
+        ``loss`` of the recording's: ``3 c / loss``.
+        """
         return 3.0 * self.seconds / loss
 
 

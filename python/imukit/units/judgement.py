@@ -260,8 +260,9 @@ MAX_STAMP_S = 1e11
 SLOW_STEP_S = 2.0
 """s: a median interval of this or more (under 0.5 Hz) over more than :data:`SLOW_SPAN_S`..."""
 
-SLOW_SPAN_S = 1e6
-"""s: ...(11.6 days) is milliseconds read as seconds: an IMU does not log that slowly that long."""
+SLOW_SPAN_S = 86400.0
+"""s: ...(a day) is milliseconds read as seconds: an IMU does not log that slowly that long
+(``--time-unit s`` says otherwise)."""
 
 _TIME_SCALE = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 
@@ -280,7 +281,7 @@ def _step_unit(step: float) -> str:
     return "s"
 
 
-def implausible_seconds(t: Any, *, samples: int | None = None) -> str | None:
+def implausible_seconds(t: Any, *, samples: int | None = None, slow: bool = True) -> str | None:
     """Why time stamps in seconds cannot be an IMU recording's, or None when they can be.
 
     Parameters
@@ -291,13 +292,17 @@ def implausible_seconds(t: Any, *, samples: int | None = None) -> str | None:
     samples
         Samples in the whole record when ``t`` is its first part: the span is then
         judged as the median interval times ``samples - 1``.
+    slow
+        False leaves out the slow-and-long rule (for a unit the user named: a slow
+        recording is possible, stamps beyond the year 5100 are not).
 
     Returns
     -------
     str or None
         The sentence that says why (quoting the statistic): a median interval above
-        :data:`MAX_STEP_S` or (nonzero) below :data:`MIN_STEP_S`, a stamp beyond :data:`MAX_STAMP_S`, or a median interval of
-        :data:`SLOW_STEP_S` or more over a span above :data:`SLOW_SPAN_S`; None else.
+        :data:`MAX_STEP_S` or (nonzero) below :data:`MIN_STEP_S`, a stamp beyond
+        :data:`MAX_STAMP_S`, or a median interval of :data:`SLOW_STEP_S` or more over a
+        span above :data:`SLOW_SPAN_S`; None else.
     """
     x = np.atleast_1d(as_float_array("t", t))
     x = x[np.isfinite(x)]
@@ -314,7 +319,7 @@ def implausible_seconds(t: Any, *, samples: int | None = None) -> str | None:
     if 0 < step < MIN_STEP_S:
         return f"the median interval is {step:.4g} s, shorter than {MIN_STEP_S:g} s"
     span = float(x[-1] - x[0]) if samples is None else step * (max(samples, x.size) - 1)
-    if step >= SLOW_STEP_S and span > SLOW_SPAN_S:
+    if slow and step >= SLOW_STEP_S and span > SLOW_SPAN_S:
         return (
             f"the median interval is {step:.4g} s over a span of {span:.4g} s "
             f"({span / 86400:.3g} days)"
@@ -360,19 +365,20 @@ def likely_time_unit(stamps: Any, *, integer: bool) -> tuple[str, str]:
             (u for u in ("ms", "us", "ns") if implausible_seconds(x * _TIME_SCALE[u]) is None),
             "ns",
         )
-    return name, f"read as seconds {why}; median step {step:.6g}"
+    return name, f"{why} if seconds; median step {step:.6g}"
 
 
-def time_unit_doubt(stamps: Any, unit: str, *, integer: bool) -> str | None:
+def time_unit_doubt(stamps: Any, unit: str, *, integer: bool, slow: bool = True) -> str | None:
     """A sentence when stamps said (or assumed) to be in ``unit`` cannot be; else None.
 
-    ``stamps`` (K,) in the file's own unit; ``unit`` one of s, ms, us, ns. The sentence
-    names the likely unit (:func:`likely_time_unit`); the caller adds the fix.
+    ``stamps`` (K,) in the file's own unit; ``unit`` one of s, ms, us, ns; ``slow`` as
+    :func:`implausible_seconds` takes it. The sentence names the likely unit
+    (:func:`likely_time_unit`); the caller adds the fix.
     """
     if unit not in _TIME_SCALE:
         raise ValueError(f"unit must be one of {', '.join(_TIME_SCALE)}; got {unit!r}")
     x = np.atleast_1d(as_float_array("stamps", stamps))
-    why = implausible_seconds(x * _TIME_SCALE[unit])
+    why = implausible_seconds(x * _TIME_SCALE[unit], slow=slow)
     if why is None:
         return None
     likely, _ = likely_time_unit(x, integer=integer)

@@ -370,6 +370,57 @@ def _zero_pairs(files: dict[str, Path], work: Path) -> list[str]:
     return ["calibrate", "pairs", str(bad), "-o", str(work / "z.json")]
 
 
+def _float_ns(path: Path, work: Path) -> Path:
+    """``path`` with its time column as float64 nanoseconds since 2023 (1.7e18)."""
+    out = []
+    for ln in path.read_text().splitlines():
+        if ln[:1].isdigit():
+            t, rest = ln.split(",", 1)
+            ln = f"{1.7e18 + float(t) * 1e9!r},{rest}"
+        out.append(ln.replace("t=s", "t=ns"))
+    bad = work / f"ns-{path.name}"
+    bad.write_text("\n".join(out) + "\n")
+    return bad
+
+
+def _time_unit_s_on_ns(command: str) -> Callable[[dict[str, Path], Path], list[str]]:
+    """The command on float-ns stamps (no # units: time) with --time-unit s: refused."""
+
+    def make(files: dict[str, Path], work: Path) -> list[str]:
+        src = files["static" if command == "allan" else "hh"]
+        lines = [ln for ln in src.read_text().splitlines() if not ln.startswith("#")]
+        plain = work / f"plain-{src.name}"
+        plain.write_text("\n".join(lines) + "\n")
+        bad = _float_ns(plain, work)
+        plain.unlink()
+        args = {
+            "allan": ["allan", str(bad), "-o", str(work / "n.json")],
+            "calibrate field": ["calibrate", "field", str(bad), "-o", str(work / "c.json")],
+            "validate": ["validate", str(files["cal"]), str(bad)],
+        }[command]
+        return [*args, "--time-unit", "s"]
+
+    return make
+
+
+def _one_row(command: str) -> Callable[[dict[str, Path], Path], list[str]]:
+    def make(files: dict[str, Path], work: Path) -> list[str]:
+        lines = files["hh"].read_text().splitlines()
+        head = next((i for i, ln in enumerate(lines) if ln.startswith("t,")), 0)
+        bad = work / "one-row.csv"
+        bad.write_text("\n".join(lines[: head + 2]) + "\n")
+        if command == "validate":
+            return ["validate", str(files["cal"]), str(bad)]
+        return ["calibrate", "field", str(bad), "-o", str(work / "c.json")]
+
+    return make
+
+
+def _huge_field(files: dict[str, Path], work: Path) -> list[str]:
+    bad = Path(_huge(files, work)[-1])
+    return ["calibrate", "field", str(bad), "-o", str(work / "c.json")]
+
+
 CASES: list[Case] = [
     Case("out-missing-folder", _bad_output(lambda w, c: str(w / "no" / "such" / "x.out"))),
     Case("out-directory", _bad_output(lambda w, c: str(w))),
@@ -434,6 +485,15 @@ CASES: list[Case] = [
             lambda f, w: ["allan", str(f["long"]), "-o", str(w / "n.json"), "--taus", "all"],
         ),
     ),
+    Case("allan-time-unit-s-on-float-ns", _custom("allan", _time_unit_s_on_ns("allan"))),
+    Case(
+        "field-time-unit-s-on-float-ns",
+        _custom("calibrate field", _time_unit_s_on_ns("calibrate field")),
+    ),
+    Case("validate-time-unit-s-on-float-ns", _custom("validate", _time_unit_s_on_ns("validate"))),
+    Case("field-one-row", _custom("calibrate field", _one_row("calibrate field"))),
+    Case("validate-one-row", _custom("validate", _one_row("validate"))),
+    Case("field-huge-values", _custom("calibrate field", _huge_field)),
 ]
 
 
@@ -633,3 +693,53 @@ def test_a_contradicted_pairs_output_unit_is_said(files: dict[str, Path], tmp_pa
         app, ["calibrate", "pairs", str(files["pairs"]), "--output-unit", "g", "-o", str(out)]
     )
     assert "--output-unit g, but the outputs look like m/s^2" in r.output, r.output
+
+
+# One rule for the columns a command does not use: an extra non-numeric column (a
+# note, a label) is set aside by every reader of a recording, never refused by one
+# and accepted by another; the time stamps every reader takes alike (float ns).
+
+
+def test_an_extra_text_column_is_accepted_by_every_recording_reader(
+    files: dict[str, Path], tmp_path: Path
+) -> None:
+    def with_note(src: Path) -> Path:
+        lines = src.read_text().splitlines()
+        head = next(i for i, ln in enumerate(lines) if ln.startswith("t,"))
+        out = [*lines[:head], lines[head] + ",note", *(ln + ",x" for ln in lines[head + 1 :])]
+        p = tmp_path / f"note-{src.name}"
+        p.write_text("\n".join(out) + "\n")
+        return p
+
+    hh, static = with_note(files["hh"]), with_note(files["static"])
+    for args in (
+        ["calibrate", "field", str(hh), "-o", str(tmp_path / "c.json")],
+        ["validate", str(files["cal"]), str(hh)],
+        ["apply", str(files["cal"]), str(hh), "-o", str(tmp_path / "o.csv"), "--no-progress"],
+        ["allan", str(static), "-o", str(tmp_path / "n.json")],
+    ):
+        r = runner.invoke(app, args)
+        assert r.exit_code == 0, (args, r.output)
+
+
+def test_float_ns_stamps_are_read_alike_by_allan_and_validate(
+    files: dict[str, Path], tmp_path: Path
+) -> None:
+    for key, args in (
+        ("static", ["allan", "{}", "-o", str(tmp_path / "n.json")]),
+        ("hh", ["validate", str(files["cal"]), "{}"]),
+    ):
+        plain, ns = files[key], _float_ns(files[key], tmp_path)
+        r0 = runner.invoke(app, [a.format(plain) for a in args])
+        r1 = runner.invoke(app, [a.format(ns) for a in args])
+        assert r0.exit_code == 0 and r1.exit_code == 0, r1.output
+
+        # the same figures, to the 256 ns rounding of float64 stamps at 1.7e18 (a part
+        # in 1e4 of a 10 ms step; the figures move by a part in 1e5)
+        def figures(out: str) -> list[float]:
+            import re
+
+            shown = [ln for ln in out.splitlines() if "imukit:" not in ln and "wrote" not in ln]
+            return [float(x) for x in re.findall(r"[-+]?\d+\.\d+(?:e[-+]?\d+)?", "\n".join(shown))]
+
+        assert figures(r1.output) == pytest.approx(figures(r0.output), rel=1e-3, abs=1e-9)

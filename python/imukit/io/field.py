@@ -16,6 +16,7 @@ back to the caller; its time stamps are judged by the same rule.
 from __future__ import annotations
 
 import csv
+import itertools
 import math
 import os
 import re
@@ -94,42 +95,58 @@ def read_field_recording(
         return _read_other(path, header, rate, time_unit)
     if "t" not in header and rate is None:
         raise ValueError(f"{path}: no t column; pass --rate (Hz)")
-    try:
-        values = np.loadtxt(lines[1:], delimiter=",", ndmin=2)
-    except ValueError as exc:
-        raise ValueError(f"{path}: a row is not numbers ({exc})") from None
-    if values.shape[1] != len(header):
-        raise ValueError(f"{path}: rows have {values.shape[1]} fields, the header {len(header)}")
+    body = lines[1:]
+    _check_fields(path, all_lines, body, len(header))
     col = {name: i for i, name in enumerate(header)}
+    # only the columns used are parsed: other columns (a note, a counter) are ignored,
+    # as imukit.io.read keeps them aside
+    names = [c for c in ("t", *need, "gx", "gy", "gz") if c in col]
+    if not all(c in col for c in ("gx", "gy", "gz")):
+        names = [c for c in names if c not in ("gx", "gy", "gz")]
+    try:
+        values = np.loadtxt(body, delimiter=",", ndmin=2, usecols=[col[c] for c in names])
+    except ValueError as exc:
+        raise ValueError(
+            f"{path}: a value in columns {','.join(names)} is not a number ({exc})"
+        ) from None
+    col = {name: j for j, name in enumerate(names)}
     accel = values[:, [col[c] for c in need]]
-    gyro = (
-        values[:, [col[c] for c in ("gx", "gy", "gz")]]
-        if all(c in col for c in ("gx", "gy", "gz"))
-        else None
-    )
+    gyro = values[:, [col[c] for c in ("gx", "gy", "gz")]] if "gx" in col else None
+    _check_values(path, accel, gyro)
     notes: list[str] = []
     if rate is not None:
         t = np.arange(len(values)) / rate
     else:
-        t = _plain_time(path, all_lines, lines, col["t"], values, time_unit, notes)
+        i = header.index("t")
+        t = _plain_time(path, all_lines, body, i, values[:, col["t"]], time_unit, notes)
     return FieldRecording(t, accel, gyro, tuple(notes))
 
 
 def _plain_time(
     path: Path,
     all_lines: list[str],
-    lines: list[str],
+    body: list[str],
     i: int,
-    values: FloatArray,
+    column: FloatArray,
     time_unit: str | None,
     notes: list[str],
 ) -> FloatArray:
-    """(K,) s since the first sample of the plain layout's column ``i`` (module docstring)."""
-    tokens = [next(csv.reader([ln]))[i].strip() for ln in lines[1:]]
-    integer = all(_INTEGER.fullmatch(tok) for tok in tokens)
-    # Integer stamps of 1e18 ns do not fit a float64 exactly: parse them as int64 and keep
-    # only the offsets from the first (the project never holds float64 ns).
-    stamps: Any = np.array(tokens, dtype=np.int64) if integer else values[:, i]
+    """(K,) s since the first sample of the plain layout's time column (module docstring).
+
+    ``body`` the data lines, ``i`` the time column's number in them, ``column`` its
+    values as float64.
+    """
+    # a time column written as integers is so throughout: its first and last lines tell
+    ends = [*body[:100], *body[-100:]]
+    integer = all(_INTEGER.fullmatch(ln.split(",", i + 1)[i].strip()) for ln in ends)
+    stamps: Any = column
+    if integer:
+        # Integer stamps of 1e18 ns do not fit a float64 exactly: parse them as int64 and
+        # keep only the offsets from the first (the project never holds float64 ns).
+        try:
+            stamps = np.loadtxt(body, delimiter=",", usecols=[i], dtype=np.int64, ndmin=1)
+        except (ValueError, OverflowError):
+            integer = False
     stated = _stated_time_unit(path, all_lines)
     unit = time_unit or stated
     if unit is None:
@@ -142,6 +159,43 @@ def _plain_time(
         raise ValueError(f"{path}: {doubt} ({given}); {_FIX}")
     out: FloatArray = np.asarray((stamps - stamps[0]), dtype=np.float64) * TIME_UNITS[unit]
     return out
+
+
+LARGEST_VALUE = 1e150
+"""Sample magnitudes beyond this are no sensor's output in any unit: their squares overflow."""
+
+
+def _check_values(path: Path, accel: FloatArray, gyro: FloatArray | None) -> None:
+    """Refuse a recording of one sample, or with values no sensor outputs (naming them)."""
+    if len(accel) < 2:
+        raise ValueError(
+            f"{path}: {len(accel)} data row: too few for a calibration or its "
+            "validation (record rests and the motions between them)"
+        )
+    for name, x in (("accelerometer", accel), ("gyroscope", gyro)):
+        if x is None:
+            continue
+        top = float(np.max(np.abs(x), initial=0.0, where=np.isfinite(x)))
+        if top > LARGEST_VALUE:
+            raise ValueError(
+                f"{path}: the {name} holds values up to {top:.3g}, beyond any sensor's "
+                "output in any unit (their squares overflow): check the file"
+            )
+
+
+def _check_fields(path: Path, all_lines: list[str], body: list[str], n: int) -> None:
+    """Refuse a data line with more or fewer fields than the header, naming it."""
+    if set(map(str.count, body, itertools.repeat(","))) == {n - 1}:
+        return  # every line (counted at C speed); else find the first that is not
+    for number, ln in enumerate(all_lines, start=1):
+        if not ln.strip() or ln.lstrip().startswith("#"):
+            continue
+        found = ln.count(",") + 1
+        if found != n:
+            raise ValueError(
+                f"{path}, line {number}: expected {n} fields (as in the header), found {found}"
+                + (" (truncated?)" if found < n else "")
+            )
 
 
 def _stated_time_unit(path: Path, lines: list[str]) -> str | None:

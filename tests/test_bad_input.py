@@ -605,6 +605,9 @@ def test_a_missing_gyro_column_is_said(files: dict[str, Path], tmp_path: Path) -
     r = runner.invoke(app, ["calibrate", "field", str(csv), "-o", str(tmp_path / "c.json")])
     assert r.exit_code == 0, r.output
     assert "no gyroscope columns" in r.output and "accelerometer only" in r.output
+    r = runner.invoke(app, ["validate", str(files["cal"]), str(csv)])
+    assert r.exit_code == 0, r.output
+    assert "no gyroscope columns" in r.output and "gyroscope is not validated" in r.output
 
 
 # Every float option of every command, given NaN: refused with a message, like any

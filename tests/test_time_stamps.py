@@ -113,6 +113,8 @@ def test_allan_reads_every_kind_of_stamp_as_the_seconds_file(
     np.testing.assert_allclose(terms.noise_density, ref.noise_density, rtol=1e-6)
     guessed = STAMPS[name][1] is None and not name.startswith("int-")
     assert guessed == any("cannot be seconds" in n for n in found.notes), found.notes
+    if guessed:
+        assert found.units["t"] == name.split("-")[1]
 
 
 @pytest.mark.parametrize("name", [n for n in STAMPS if n != "float-s"])

@@ -93,6 +93,12 @@ def validate_command(
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
     _check_units(cal, accel, recording)
+    if gyro is None and cal.gyroscope is not None:  # said, as calibrate field says it
+        typer.echo(
+            f"imukit: warning: {recording} has no gyroscope columns (gx, gy, gz): the "
+            "calibration's gyroscope is not validated (no gravity-direction angles)",
+            err=True,
+        )
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")

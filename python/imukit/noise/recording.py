@@ -84,9 +84,10 @@ class AllanDataError(ValueError):
 @dataclass(frozen=True)
 class RecordingNoise:
     """What :func:`allan_recording` found: the noise file, the notes for the user, and
-    ``units``, the unit each quantity was read in (``{"gyro": "deg/s", "t": "ns", ...}``,
-    stated by the file or judged as :func:`imukit.io.read` judges it; empty for formats
-    whose units are fixed).
+    ``units``, the unit each quantity was read in (``{"gyro": "deg/s", "accel": "g"}``,
+    stated by the file or judged as :func:`imukit.io.read` judges it; ``"t"`` when
+    given or judged from stamps that cannot be seconds; empty for formats whose units
+    are fixed).
     """
 
     noise: NoiseFile
@@ -353,6 +354,8 @@ def allan_recording(
         note(w)
     declared = {q: str(decided.get(q, first.units.get(q, ""))) for q in ("accel", "gyro")}
     read_in = dict(first.source.get("units_in_file", {}))
+    if "time_unit" in options:
+        read_in["t"] = str(options["time_unit"])
     groups = _select(first, recording, columns)
     if not groups:
         raise AllanInputError(f"{recording}: no data columns to analyse ({first!r})")

@@ -50,7 +50,7 @@ def test_one_failure_does_not_stop_the_batch_and_a_rerun_resumes(
         "field", sessions, store=store, serial_from=r"SN(\d+)", progress=seen.append
     )
     assert summary.done == 4 and [r.path for r in summary.failed] == [str(sessions[2])]
-    assert "rows have" in (summary.failed[0].error or "")
+    assert "expected 4 fields (as in the header)" in (summary.failed[0].error or "")
     assert len(seen) == 5 and len(store) == 4
     assert sorted(store.serials()) == ["000", "001", "002", "003"]
     e = store.entries("001")[0]

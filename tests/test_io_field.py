@@ -56,3 +56,27 @@ def test_other_layouts_go_to_the_format_readers_with_their_notes(tmp_path: Path)
     np.testing.assert_allclose(rec.t, t)
     np.testing.assert_allclose(rec.accel[:, 2], 9.80665)
     assert any("read as g" in note for note in rec.notes)
+
+
+def test_columns_in_any_order_extra_columns_set_aside_and_rows_counted(tmp_path: Path) -> None:
+    rng = np.random.default_rng(2)
+    n = 300
+    t, acc, gyr = np.arange(n) / 100.0, rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
+    rows = [
+        ",".join([*map(repr, a.tolist()), repr(float(ti)), f"note {k}", *map(repr, g.tolist())])
+        + f",{k}"
+        for k, (ti, a, g) in enumerate(zip(t, acc, gyr, strict=True))
+    ]
+    p = tmp_path / "mixed.csv"
+    p.write_text("ax,ay,az,t,note,gx,gy,gz,counter\n" + "\n".join(rows) + "\n")
+    rec = read_field_recording(p)
+    np.testing.assert_array_equal(rec.t, t)
+    np.testing.assert_array_equal(rec.accel, acc)
+    np.testing.assert_array_equal(rec.gyro, gyr)
+    # a row with more or fewer fields than the header, even beside unused columns
+    for k, cut in ((120, rows[120] + ",9"), (200, rows[200].rsplit(",", 1)[0])):
+        bad = rows.copy()
+        bad[k] = cut
+        p.write_text("ax,ay,az,t,note,gx,gy,gz,counter\n" + "\n".join(bad) + "\n")
+        with pytest.raises(ValueError, match=f"line {k + 2}: expected 9 fields"):
+            read_field_recording(p)

@@ -96,19 +96,28 @@ def read_field_recording(
     if "t" not in header and rate is None:
         raise ValueError(f"{path}: no t column; pass --rate (Hz)")
     body = lines[1:]
-    _check_fields(path, all_lines, body, len(header))
     col = {name: i for i, name in enumerate(header)}
     # only the columns used are parsed: other columns (a note, a counter) are ignored,
     # as imukit.io.read keeps them aside
     names = [c for c in ("t", *need, "gx", "gy", "gz") if c in col]
     if not all(c in col for c in ("gx", "gy", "gz")):
         names = [c for c in names if c not in ("gx", "gy", "gz")]
+    extra = len(names) < len(header)
+    if extra:  # numpy does not count the fields of rows read by usecols
+        _check_fields(path, all_lines, body, len(header))
     try:
-        values = np.loadtxt(body, delimiter=",", ndmin=2, usecols=[col[c] for c in names])
+        values = np.loadtxt(
+            body, delimiter=",", ndmin=2, usecols=[col[c] for c in names] if extra else None
+        )
     except ValueError as exc:
+        _check_fields(path, all_lines, body, len(header))
         raise ValueError(
             f"{path}: a value in columns {','.join(names)} is not a number ({exc})"
         ) from None
+    if not extra:  # every column read, in the file's order
+        if values.shape[1] != len(header):
+            _check_fields(path, all_lines, body, len(header))
+        values = values[:, [col[c] for c in names]]
     col = {name: j for j, name in enumerate(names)}
     accel = values[:, [col[c] for c in need]]
     gyro = values[:, [col[c] for c in ("gx", "gy", "gz")]] if "gx" in col else None
@@ -199,8 +208,13 @@ def _check_fields(path: Path, all_lines: list[str], body: list[str], n: int) -> 
 
 
 def _stated_time_unit(path: Path, lines: list[str]) -> str | None:
-    """The time unit a ``# units: t=ns, accel=g, ...`` comment line states, or None."""
+    """The time unit a ``# units: t=ns, accel=g, ...`` comment line states, or None.
+
+    The comment lines above the header are read (where imukit.io.read reads them).
+    """
     for ln in lines:
+        if ln.strip() and not ln.lstrip().startswith("#"):
+            break  # the header
         m = _UNITS_LINE.match(ln)
         if m is None:
             continue

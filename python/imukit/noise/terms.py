@@ -65,7 +65,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy import optimize
 
-from imukit._arrays import FloatArray
+from imukit._arrays import BoolArray, FloatArray
 from imukit.noise.allan import FLICKER_RATE, WHITE_RATE, IntArray, model_columns
 
 if TYPE_CHECKING:
@@ -288,7 +288,7 @@ def _fit_terms(
     corr = _correlation(tau, p)
     active = np.ones(cols.shape[1], dtype=bool)
 
-    def solve(mask: FloatArray) -> tuple[FloatArray, FloatArray, float, float]:
+    def solve(mask: BoolArray) -> tuple[FloatArray, FloatArray, float, float]:
         theta_m, cov_m, chi2_red = _weighted_nnls(cols[:, mask], tau, avar, dof, p, corr)
         free = int(np.sum(theta_m > 0))
         return theta_m, cov_m, chi2_red, chi2_red * max(len(avar) - free, 1)

@@ -173,6 +173,13 @@ def apply_command(
         typer.Option("--rate", help="Sample rate in Hz, for files with only sample numbers."),
     ] = None,
     topic: Annotated[str | None, typer.Option("--topic", help="ROS bag topic.")] = None,
+    temperature_topic: Annotated[
+        str | None,
+        typer.Option(
+            "--temperature-topic",
+            help="ROS bag sensor_msgs/Temperature topic (default: found by name).",
+        ),
+    ] = None,
     chunk_rows: Annotated[
         int, typer.Option("--chunk-rows", min=1, help="Samples per chunk.")
     ] = DEFAULT_CHUNK_ROWS,
@@ -225,6 +232,7 @@ def apply_command(
         ("delimiter", delimiter),
         ("rate", rate),
         ("topic", topic),
+        ("temperature_topic", temperature_topic),
     ):
         if value is not None:
             options[name] = value

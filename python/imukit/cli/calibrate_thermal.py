@@ -109,6 +109,20 @@ def with_session_temperature(cal: Any, recording: Path) -> Any:
     )
 
 
+def input_sha256(path: Path, file_sha256: Any) -> str:
+    """SHA-256 of a recording: of the file, or for a folder (a ROS 2 bag) of its
+    files' names and digests in name order.
+    """
+    if not path.is_dir():
+        return str(file_sha256(path))
+    import hashlib
+
+    h = hashlib.sha256()
+    for q in sorted(x for x in path.rglob("*") if x.is_file()):
+        h.update(f"{q.relative_to(path).as_posix()}\0{file_sha256(q)}\n".encode())
+    return h.hexdigest()
+
+
 def _fmt(value: float, std: float) -> str:
     return f"{value:+.4g}" if not math.isfinite(std) else f"{value:+.4g} +/- {std:.2g}"
 
@@ -278,6 +292,14 @@ def thermal_command(
         str | None,
         typer.Option("--columns", help="Column roles of the recording (see imukit apply)."),
     ] = None,
+    topic: Annotated[str | None, typer.Option("--topic", help="ROS bag IMU topic.")] = None,
+    temperature_topic: Annotated[
+        str | None,
+        typer.Option(
+            "--temperature-topic",
+            help="ROS bag sensor_msgs/Temperature topic (default: found by name).",
+        ),
+    ] = None,
 ) -> None:
     """Fit bias (and, with --base, its calibration at T_0) against temperature."""
     from imukit import io
@@ -296,13 +318,44 @@ def thermal_command(
     if order < 0 or order > 6:
         fail(f"--order must be between 0 and 6; got {order}")
     base_cal = read_calibration(base) if base is not None else None
+    read_options = {
+        k: v
+        for k, v in (
+            ("columns", columns),
+            ("topic", topic),
+            ("temperature_topic", temperature_topic),
+        )
+        if v is not None
+    }
     try:
-        rec = io.read(recording, columns=columns)
+        rec = io.read(recording, **read_options)
     except (OSError, ValueError) as exc:
         fail(f"cannot read {recording}: {exc}")
+    except TypeError as exc:  # a reader refused an option (e.g. --topic for a CSV)
+        fail(f"{recording}: {exc}")
+    for w in rec.warnings:
+        typer.echo(f"imukit: warning: {w}", err=True)
+    is_text = rec.source.get("format") == "csv"
     if rec.t is None:
         fail(f"{recording} has no time column: a thermal fit needs time (give --columns)")
-    if temperature_column is None and temperature_unit is TemperatureUnit.degC:
+    if not is_text and temperature_column is not None:
+        fail(
+            f"--temperature-column names a column of a CSV recording; {recording} is "
+            f"{rec.source.get('format')} (for a ROS bag give --temperature-topic)"
+        )
+    if not is_text and temperature_unit is TemperatureUnit.counts:
+        fail(
+            f"{recording} ({rec.source.get('format')}) states its temperature in deg C, not counts"
+        )
+    if not is_text:
+        if rec.temperature is None:
+            why = rec.source.get("temperature", {})
+            fail(
+                f"{recording} has no temperature"
+                + (f" ({why['why']})" if isinstance(why, dict) and why.get("why") else "")
+            )
+        temp = np.asarray(rec.temperature) - 273.15  # readers give K
+    elif temperature_column is None and temperature_unit is TemperatureUnit.degC:
         if rec.temperature is None:
             fail(f"{recording} has no temperature column: name it with --temperature-column")
         try:
@@ -325,7 +378,7 @@ def thermal_command(
             "(rows the reader skipped?); clean the file or give --columns"
         )
     kinds = ["accelerometer", "gyroscope"] if kind is ThermalKind.both else [kind.value]
-    sha = file_sha256(recording)
+    sha = input_sha256(recording, file_sha256)
     records = {}
     blocks: dict[str, Any] = {}
     for k in kinds:

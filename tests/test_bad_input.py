@@ -110,6 +110,7 @@ COMMANDS: dict[str, Command] = {
     "store export": Command(
         ("store", "export", "SN1", "--store", "{store}"), ("store",), {"-o": "e.json"}
     ),
+    "rezero": Command(("rezero", "{cal}", "{static}"), ("cal", "static"), {"-o": "out.json"}),
 }
 
 JSON_INPUTS = ("cal", "cal2", "noise", "clcal")
@@ -370,6 +371,16 @@ def _zero_pairs(files: dict[str, Path], work: Path) -> list[str]:
     return ["calibrate", "pairs", str(bad), "-o", str(work / "z.json")]
 
 
+def _rezero_thermal_no_temp(files: dict[str, Path], work: Path) -> list[str]:
+    """A calibration with temperature terms and a rest without temperature."""
+    th = work.parent / "th.json"  # beside the work folder: not a file the case leaves
+    # (on the placeholder files that decide the table this fails: the case still applies)
+    runner.invoke(
+        app, ["calibrate", "thermal", str(files["therm"]), "--reference", "25", "-o", str(th)]
+    )
+    return ["rezero", str(th), str(files["static"]), "-o", str(work / "z.json")]
+
+
 CASES: list[Case] = [
     Case("out-missing-folder", _bad_output(lambda w, c: str(w / "no" / "such" / "x.out"))),
     Case("out-directory", _bad_output(lambda w, c: str(w))),
@@ -433,6 +444,13 @@ CASES: list[Case] = [
             "allan",
             lambda f, w: ["allan", str(f["long"]), "-o", str(w / "n.json"), "--taus", "all"],
         ),
+    ),
+    Case("rezero-gravity-0", _option("rezero", "--gravity", "0")),
+    Case("rezero-gravity-nan", _option("rezero", "--gravity", "nan")),
+    Case("rezero-earth-rate-neg", _option("rezero", "--earth-rate", "-1e-5")),
+    Case(
+        "rezero-thermal-rest-without-temperature",
+        _custom("rezero", lambda f, w: _rezero_thermal_no_temp(f, w)),
     ),
 ]
 

@@ -281,6 +281,32 @@ class ImuCalibration:
             state=state,
         )
 
+    def rezero(
+        self,
+        accel: Any = None,
+        gyro: Any = None,
+        *,
+        t: Any = None,
+        temperature: Any = None,
+        **options: Any,
+    ) -> ImuCalibration:
+        """The calibration with the bias at T_0 re-estimated from a new rest.
+
+        ``M``, ``M(T)`` and the temperature shape ``b(T) - b(T_0)`` are kept; the
+        gyroscope bias is re-estimated on every axis (the earth's rate absorbed,
+        counted in its covariance), the accelerometer bias only along the gravity
+        direction of each pose at rest (across it a bias looks like a tilt of the
+        unknown pose: kept from this calibration). The covariance is propagated
+        from the rest's noise and this calibration's; the provenance records the
+        rezero. Arguments as :func:`imukit.rezero.rezero` (accel, gyro (K, N) raw
+        in the output units, t (K,) s, temperature (K,) in the models' unit,
+        ``intervals``, ``kinds``, ``gravity`` m/s^2, ``earth_rate`` rad/s), which
+        also returns what was done per kind.
+        """
+        from imukit.rezero import rezero
+
+        return rezero(self, accel, gyro, t=t, temperature=temperature, **options).calibration
+
     def __getitem__(self, kind: str) -> Calibration:
         """The calibration of ``kind``; KeyError naming what the file holds."""
         cal = getattr(self, kind, None) if kind in KINDS else None

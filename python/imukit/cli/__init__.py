@@ -35,6 +35,7 @@ COMMANDS: dict[str, tuple[str, ...]] = {
     "simulate": ("simulate", "simulate_thermal"),
     "store": ("store",),
     "validate": ("validate",),
+    "rezero": ("rezero",),
 }
 """Top-level command -> the modules of this package that register it."""
 

@@ -1,0 +1,159 @@
+"""``imukit rezero cal.json REST -o new.json``: a new bias from a new rest.
+
+Reads a recording at rest (any readable format: CSV, ROS bag, ULog, ...),
+re-estimates the bias at T_0 of the calibration's kinds (:mod:`imukit.rezero`:
+the gyroscope on every axis, the accelerometer along the gravity direction of
+each pose found), keeps M, M(T) and the temperature shape, and writes the
+calibration with the new bias, its covariance and the rezero in its provenance.
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from imukit.cli.options import nonnegative, positive
+from imukit.cli.outputs import check_outputs
+from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail, read_calibration
+from imukit.earth import EARTH_RATE, STANDARD_GRAVITY
+
+
+class Kind(StrEnum):
+    """Sensor kinds."""
+
+    accelerometer = "accelerometer"
+    gyroscope = "gyroscope"
+
+
+@app.command("rezero")
+def rezero_command(
+    calibration: Annotated[
+        Path, typer.Argument(help="Calibration file (imukit.calibration JSON) to re-zero.")
+    ],
+    rest: Annotated[
+        Path,
+        typer.Argument(help="Recording at rest (CSV, EuRoC, imu_tk, imucal, ROS bag, ULog)."),
+    ],
+    output: Annotated[
+        Path, typer.Option("-o", "--output", help="Calibration file to write.", dir_okay=False)
+    ],
+    kind: Annotated[
+        list[Kind] | None,
+        typer.Option(
+            "--kind",
+            help="Re-zero only this kind (repeatable). Default: every kind of the calibration "
+            "the recording has.",
+        ),
+    ] = None,
+    gravity: Annotated[
+        float, typer.Option("--gravity", help="Local gravity magnitude, m/s^2.")
+    ] = STANDARD_GRAVITY,
+    earth_rate: Annotated[
+        float,
+        typer.Option(
+            "--earth-rate",
+            help="Earth's rate, rad/s, counted in the gyro bias's uncertainty (0: leave it out).",
+        ),
+    ] = EARTH_RATE,
+    accel_unit: Annotated[
+        str | None,
+        typer.Option("--accel-unit", help="Unit of the accelerometer columns (m/s^2, g, counts)."),
+    ] = None,
+    gyro_unit: Annotated[
+        str | None,
+        typer.Option("--gyro-unit", help="Unit of the gyro columns (rad/s, deg/s, counts)."),
+    ] = None,
+    time_unit: Annotated[str | None, typer.Option("--time-unit", help="s, ms, us or ns.")] = None,
+    columns: Annotated[
+        str | None,
+        typer.Option("--columns", help="One role per column, e.g. t,ax,ay,az,gx,gy,gz (_ skips)."),
+    ] = None,
+    rate: Annotated[
+        float | None,
+        typer.Option("--rate", help="Sample rate in Hz, for files with only sample numbers."),
+    ] = None,
+    topic: Annotated[str | None, typer.Option("--topic", help="ROS bag IMU topic.")] = None,
+    temperature_topic: Annotated[
+        str | None,
+        typer.Option(
+            "--temperature-topic",
+            help="ROS bag sensor_msgs/Temperature topic (default: found by name).",
+        ),
+    ] = None,
+) -> None:
+    """Re-zero the bias from a new rest; keep M, M(T) and the temperature shape."""
+    from imukit.cli.calibrate_thermal import input_sha256
+    from imukit.io import ReadError, read
+    from imukit.io.apply import CalibrationMismatchError, file_sha256
+    from imukit.rezero import rezero_recording
+    from imukit.thermal.apply import TemperatureRequiredError
+
+    check_outputs({"-o": output}, [calibration, rest])
+    positive("--gravity", gravity, "m/s^2")
+    nonnegative("--earth-rate", earth_rate, "rad/s")
+    positive("--rate", rate, "Hz")
+    cal = read_calibration(calibration)
+    options: dict[str, Any] = {
+        k: v
+        for k, v in (
+            ("accel_unit", accel_unit),
+            ("gyro_unit", gyro_unit),
+            ("time_unit", time_unit),
+            ("columns", columns),
+            ("rate", rate),
+            ("topic", topic),
+            ("temperature_topic", temperature_topic),
+        )
+        if v is not None
+    }
+    try:
+        rec = read(rest, **options)
+    except ReadError as exc:
+        fail(str(exc), EXIT_USAGE)
+    except TypeError as exc:  # a reader refused an option (e.g. --topic for a CSV)
+        fail(f"{rest}: {exc}", EXIT_USAGE)
+    for w in rec.warnings:
+        typer.echo(f"imukit: warning: {w}", err=True)
+    kinds = [k.value for k in kind] if kind else None
+    for k in kinds or ():
+        if k not in cal.kinds:
+            fail(f"--kind {k}: the calibration has no {k} part (it holds {', '.join(cal.kinds)})")
+    try:
+        result = rezero_recording(
+            cal,
+            rec,
+            kinds,
+            gravity=gravity,
+            earth_rate=earth_rate,
+            source=rest.name,
+            input_sha256=input_sha256(rest, file_sha256),
+        )
+    except (CalibrationMismatchError, TemperatureRequiredError) as exc:
+        fail(f"{rest}: {exc}", EXIT_USAGE)
+    except ValueError as exc:  # the rest cannot give a bias (no rest found, ...)
+        fail(f"{rest}: {exc}", EXIT_DATA)
+    for k, s in result.kinds.items():
+        unit = cal[k].output_unit
+        where = "" if s.temperature is None else f" at a mean {s.temperature:.4g}"
+        if s.temperature is not None and cal.temperature:
+            where += f" {cal.temperature[k].model.temperature_unit}"
+        typer.echo(
+            f"{k}: {s.n_rests} rest{'s' if s.n_rests != 1 else ''}, {s.n_samples} samples"
+            f"{where}; bias re-estimated along {s.determined.shape[0]} of "
+            f"{s.new_bias.size} directions"
+        )
+        for i in range(s.new_bias.size):
+            typer.echo(
+                f"  b_{i + 1}: {s.old_bias[i]:+.6g} -> {s.new_bias[i]:+.6g} {unit} "
+                f"(shift {s.shift[i]:+.3g} +/- {s.std[i]:.2g})"
+            )
+        for note in s.notes:
+            typer.echo(f"imukit: note: {k}: {note}", err=True)
+    try:
+        result.calibration.save(output)
+    except OSError as exc:
+        fail(f"cannot write {output}: {exc.strerror or exc}", EXIT_USAGE)
+    typer.echo(f"wrote {output}")

@@ -1,0 +1,234 @@
+"""Re-zeroing the bias from a new rest (issue 12): the shift is recovered within
+its reported std, the temperature terms and M are kept, the accelerometer only
+along the gravity directions of the poses, the provenance records it."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from imukit.calibrate import Calibration, thermal
+from imukit.calibration_file import ImuCalibration, load_calibration
+from imukit.cli import app
+from imukit.cli.calibrate_thermal import reference_covariance
+from imukit.rezero import rezero
+from imukit.sim.thermal import chamber_cycle, mems_truth, static_soak
+from imukit.thermal import ThermalModel
+from imukit.thermal.record import ThermalRecord
+
+EARTH_RATE = np.array([0.0, 4.0e-5, 5.0e-5])
+SIGMA = 2e-4
+Z95 = 1.959964
+
+
+def _thermal_gyro(seed: int) -> tuple[ImuCalibration, ThermalModel]:
+    """A gyroscope calibration with temperature terms fitted on a simulated chamber
+    cycle, and the truth it was fitted on."""
+    truth = mems_truth("gyroscope", reference=25.0, seed=seed)
+    profile = chamber_cycle(1500.0, 4.0, low=0.0, high=50.0, unevenness=0.3)
+    run = static_soak(profile, truth, EARTH_RATE, sigma=SIGMA, seed=seed + 1000)
+    fit = thermal(run.t, run.temperature, run.z_out, kind="gyroscope", reference=25.0)
+    m = fit.model
+    base = Calibration(
+        np.asarray(m.matrix[0]),
+        np.asarray(m.bias[0]),
+        reference_covariance(m),
+        np.zeros((0, 3)),
+        fit.sigma,
+        fit.n_samples,
+        math.nan,
+        kind="gyroscope",
+        method="thermal-static",
+    )
+    cal = ImuCalibration(gyroscope=base, temperature={"gyroscope": ThermalRecord.from_fit(fit)})
+    return cal, truth
+
+
+def _rest(truth: ThermalModel, shift: np.ndarray, temp: float, n: int, seed: int) -> np.ndarray:
+    """Gyro outputs at rest, same pose, at ``temp`` deg C, the bias moved by ``shift``."""
+    moved = replace(truth, bias=truth.bias + np.vstack([shift, np.zeros((3, 3))]))
+    z = moved.forward(np.tile(EARTH_RATE, (n, 1)), np.full(n, temp)).values
+    return z + SIGMA * np.random.default_rng(seed).standard_normal((n, 3))
+
+
+def test_gyro_shift_is_recovered_within_its_std_and_the_temperature_terms_kept() -> None:
+    zs = []
+    for seed in range(60):
+        cal, truth = _thermal_gyro(seed)
+        shift = np.random.default_rng(seed).normal(0.0, 2e-3, 3)
+        temp = 40.0  # away from T_0 = 25: the temperature terms' uncertainty counts
+        n = 2000
+        res = rezero(
+            cal,
+            gyro=_rest(truth, shift, temp, n, seed + 5000),
+            temperature=np.full(n, temp),
+            earth_rate=0.0,  # same pose as the fit: the earth's rate cancels
+        )
+        s = res.kinds["gyroscope"]
+        # the truth's b_0 as the fit sees it at this pose (c_0 = b_0 + M_0 z_in)
+        old_c0 = cal.gyroscope.b if cal.gyroscope is not None else None
+        assert old_c0 is not None
+        true_new = truth.bias[0] + truth.matrix[0] @ EARTH_RATE + shift
+        zs.append((s.new_bias - true_new) / s.std)
+        old = cal.temperature["gyroscope"].model  # type: ignore[index]
+        new = res.calibration.temperature["gyroscope"].model  # type: ignore[index]
+        np.testing.assert_array_equal(new.bias[1:], old.bias[1:])
+        np.testing.assert_array_equal(new.matrix, old.matrix)
+        np.testing.assert_array_equal(new.bias[0], s.new_bias)
+        assert res.calibration.gyroscope is not None
+        np.testing.assert_array_equal(res.calibration.gyroscope.b, s.new_bias)
+        np.testing.assert_array_equal(res.calibration.gyroscope.M, cal.gyroscope.M)
+        assert s.determined.shape == (3, 3)
+    z = np.abs(np.array(zs))
+    cover = float(np.mean(z < Z95))
+    # 180 z-scores: the 95 % intervals cover 95 % within binomial scatter
+    assert 0.90 <= cover <= 0.99, cover
+    assert z.max() < 4.5
+
+
+def test_gyro_std_counts_the_temperature_terms_and_the_earth_rate() -> None:
+    cal, truth = _thermal_gyro(3)
+    n = 2000
+    rest = _rest(truth, np.zeros(3), 25.0, n, 1)
+    at_t0 = rezero(cal, gyro=rest, temperature=np.full(n, 25.0), earth_rate=0.0)
+    # at T_0 only the rest's noise counts: sigma / sqrt(n)
+    np.testing.assert_allclose(at_t0.kinds["gyroscope"].std, SIGMA / math.sqrt(n), rtol=0.1)
+    far = rezero(cal, gyro=rest, temperature=np.full(n, 45.0), earth_rate=0.0)
+    assert np.all(far.kinds["gyroscope"].std > at_t0.kinds["gyroscope"].std)
+    earth = rezero(cal, gyro=rest, temperature=np.full(n, 25.0))
+    np.testing.assert_allclose(
+        earth.kinds["gyroscope"].std,
+        np.sqrt((SIGMA**2 / n) + 7.292115e-5**2 / 3),
+        rtol=0.05,
+    )
+    with pytest.raises(ValueError, match="no temperature"):
+        rezero(cal, gyro=rest)
+
+
+def _accel_cal(seed: int) -> tuple[ImuCalibration, np.ndarray, np.ndarray]:
+    """A constant accelerometer calibration whose M is off from the truth by a
+    draw from its own covariance; returns it, the true M and b."""
+    rng = np.random.default_rng(seed)
+    m_true = np.eye(3) + rng.normal(0.0, 5e-3, (3, 3))
+    b_true = rng.normal(0.0, 0.05, 3)
+    sd_m, sd_b = 2e-4, 1e-3
+    cov = np.diag(np.tile([sd_m**2, sd_m**2, sd_m**2, sd_b**2], 3))
+    m_est = m_true + rng.normal(0.0, sd_m, (3, 3))
+    b_est = b_true + rng.normal(0.0, sd_b, 3)
+    c = Calibration(m_est, b_est, cov, np.zeros((0, 3)), np.full(3, 0.01), 100, 1.0)
+    return ImuCalibration(accelerometer=c), m_true, b_true
+
+
+def _poses(k: int, rng: np.random.Generator) -> np.ndarray:
+    u = rng.normal(size=(k, 3))
+    return 9.80665 * u / np.linalg.norm(u, axis=1, keepdims=True)
+
+
+def test_accel_one_pose_moves_the_bias_only_along_gravity_within_its_std() -> None:
+    zs = []
+    for seed in range(80):
+        rng = np.random.default_rng(seed)
+        cal, m_true, b_true = _accel_cal(seed)
+        shift = rng.normal(0.0, 0.03, 3)
+        g = _poses(1, rng)[0]
+        n = 1500
+        raw = (m_true @ g + b_true + shift) + 0.01 * rng.standard_normal((n, 3))
+        res = rezero(cal, accel=raw, intervals=[[0, n]])
+        s = res.kinds["accelerometer"]
+        assert s.determined.shape == (1, 3)
+        d = s.determined[0]
+        # the determined direction is the one gravity was felt in (M g)
+        felt = m_true @ g
+        assert abs(abs(d @ felt) / np.linalg.norm(felt) - 1.0) < 1e-3
+        # across it the old bias is kept exactly
+        old = cal["accelerometer"].b
+        across = (s.new_bias - old) - d * (d @ (s.new_bias - old))
+        np.testing.assert_allclose(across, 0.0, atol=1e-12)
+        # along it: the true new bias, within the std of that component
+        sd = math.sqrt(d @ s.covariance @ d)
+        zs.append(float(d @ (s.new_bias - (b_true + shift))) / sd)
+        assert any("tilt" in note for note in s.notes)
+    z = np.abs(np.array(zs))
+    assert 0.88 <= float(np.mean(z < Z95)) <= 0.995
+    assert z.max() < 4.5
+
+
+def _spread_poses(rng: np.random.Generator) -> np.ndarray:
+    """Four poses, the axes up and one down, turned by a random rotation."""
+    from scipy.spatial.transform import Rotation
+
+    rot = Rotation.random(random_state=int(rng.integers(2**31))).as_matrix()
+    axes = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0], [-1.0, 0, 0]])
+    return 9.80665 * axes @ rot.T
+
+
+def test_accel_three_poses_recover_the_whole_shift_within_its_std() -> None:
+    zs = []
+    for seed in range(80):
+        rng = np.random.default_rng(seed)
+        cal, m_true, b_true = _accel_cal(seed)
+        shift = rng.normal(0.0, 0.03, 3)
+        n = 1000
+        parts = [
+            (m_true @ g + b_true + shift) + 0.01 * rng.standard_normal((n, 3))
+            for g in _spread_poses(rng)
+        ]
+        raw = np.vstack(parts)
+        res = rezero(cal, accel=raw, intervals=[[k * n, (k + 1) * n] for k in range(4)])
+        s = res.kinds["accelerometer"]
+        assert s.determined.shape == (3, 3)
+        err = s.new_bias - (b_true + shift)
+        # Mahalanobis distance: chi2 with 3 dof
+        zs.append(float(err @ np.linalg.solve(s.covariance, err)))
+    from scipy.stats import chi2
+
+    inside = float(np.mean(np.array(zs) < chi2.ppf(0.95, 3)))
+    assert 0.88 <= inside <= 0.995, inside
+
+
+def _write_rest(path: Path, t: np.ndarray, gyro: np.ndarray, temp: np.ndarray) -> None:
+    table = np.column_stack([t, gyro, temp])
+    np.savetxt(
+        path, table, delimiter=",", header="t,gx,gy,gz,temperature", comments="", fmt="%.17g"
+    )
+
+
+def test_cli_rezero_writes_the_new_bias_and_records_it(tmp_path: Path) -> None:
+    cal, truth = _thermal_gyro(7)
+    path = tmp_path / "cal.json"
+    cal.save(path)
+    shift = np.array([1e-3, -2e-3, 5e-4])
+    n = 1000
+    rest = _rest(truth, shift, 30.0, n, 3)
+    rest_csv = tmp_path / "rest.csv"
+    _write_rest(rest_csv, np.arange(n) / 100.0, rest, np.full(n, 30.0))
+    out = tmp_path / "new.json"
+    res = CliRunner().invoke(app, ["rezero", str(path), str(rest_csv), "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "gyroscope: 1 rest" in res.output and "rad/s" in res.output
+    new = load_calibration(out)
+    assert new.gyroscope is not None and cal.gyroscope is not None
+    np.testing.assert_allclose(
+        new.gyroscope.b - cal.gyroscope.b, shift, atol=4 * SIGMA / math.sqrt(n) + 1e-4
+    )
+    info = new.gyroscope.provenance.method_info["rezero"]
+    assert len(info) == 1 and info[0]["source"] == "rest.csv" and len(info[0]["input_sha256"]) == 64
+    data = json.loads(out.read_text())
+    assert data["requires"] == ["temperature"]
+    assert new.temperature is not None
+    np.testing.assert_array_equal(
+        new.temperature["gyroscope"].model.bias[1:],
+        cal.temperature["gyroscope"].model.bias[1:],  # type: ignore[index]
+    )
+    # twice: the history keeps both
+    out2 = tmp_path / "new2.json"
+    res = CliRunner().invoke(app, ["rezero", str(out), str(rest_csv), "-o", str(out2)])
+    assert res.exit_code == 0, res.output
+    g2 = load_calibration(out2).gyroscope
+    assert g2 is not None and len(g2.provenance.method_info["rezero"]) == 2

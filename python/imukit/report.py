@@ -313,6 +313,10 @@ def html_report(
             f"<table>{rows}</table>",
         ]
     body += _allan_section(cal, plt, noise)
+    if cal.temperature:
+        from imukit.report_thermal import thermal_section
+
+        body += thermal_section(cal, recording, plt, _png, gravity)
     if recording is not None:
         body += _data_section(cal, recording, plt, warnings, gravity)
     stored = stored_diagnostics(cal)

@@ -358,3 +358,52 @@ def test_calibrate_thermal_and_apply_on_a_bag(tmp_path: Path) -> None:
         app, ["calibrate", "thermal", str(p), "--temperature-column", "temp", "-o", str(out)]
     )
     assert res.exit_code == 2 and "--temperature-topic" in res.output
+
+
+@pytest.mark.skipif(not REAL_ULOG.is_file(), reason="shared/data/px4_ulog not present")
+def test_apply_a_thermal_gyro_calibration_to_the_real_ulog(tmp_path: Path) -> None:
+    pytest.importorskip("pyulog")
+    from imukit.calibrate import Calibration
+    from imukit.calibration_file import ImuCalibration
+    from imukit.thermal import ThermalModel
+    from imukit.thermal.record import ThermalRecord
+
+    bias = np.array([[1e-3, -2e-3, 3e-3], [1e-4, 2e-4, -3e-4]])  # rad/s, per K
+    model = ThermalModel(bias, np.eye(3)[None], 40.0, 35.0, 45.0, kind="gyroscope")
+    nan = np.full(3, np.nan)
+    rec = ThermalRecord(model, nan, nan, nan, nan, nan, None, nan, nan, (), (), 0)
+    c = Calibration(
+        np.eye(3),
+        bias[0],
+        np.zeros((12, 12)),
+        np.zeros((0, 3)),
+        np.ones(3),
+        1,
+        1.0,
+        kind="gyroscope",
+    )
+    cal = tmp_path / "th.json"
+    ImuCalibration(gyroscope=c, temperature={"gyroscope": rec}).save(cal)
+    out = tmp_path / "out.csv"
+    res = CliRunner().invoke(app, ["apply", str(cal), str(REAL_ULOG), "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    raw = io.read(REAL_ULOG)
+    back = io.read(out)
+    assert raw.t_ns is not None and raw.gyro is not None and back.gyro is not None
+    # independent: the selected IMU's readings by np.interp, the bias polynomial by hand
+    from pyulog import ULog
+
+    log = ULog(str(REAL_ULOG), ["sensor_accel"])
+    acc = next(d for d in log.data_list if d.name == "sensor_accel" and d.multi_id == 0)
+    temp = np.interp(
+        raw.t_ns * 1e-9,
+        acc.data["timestamp_sample"].astype(np.int64) * 1e-6,
+        acc.data["temperature"].astype(np.float64),
+    )
+    expect = raw.gyro - (bias[0] + np.outer(temp - 40.0, bias[1]))
+    np.testing.assert_allclose(back.gyro, expect, atol=1e-12)
+    r = CliRunner().invoke(
+        app, ["report", str(cal), "--data", str(REAL_ULOG), "-o", str(tmp_path / "r.html")]
+    )
+    assert r.exit_code == 0, r.output
+    assert "<h2>Temperature</h2>" in (tmp_path / "r.html").read_text()

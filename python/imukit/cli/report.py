@@ -44,6 +44,14 @@ def report_command(
         Path | None,
         typer.Option("--noise", help="A noise file (imukit allan) whose Allan deviation to draw."),
     ] = None,
+    topic: Annotated[str | None, typer.Option("--topic", help="ROS bag IMU topic.")] = None,
+    temperature_topic: Annotated[
+        str | None,
+        typer.Option(
+            "--temperature-topic",
+            help="ROS bag sensor_msgs/Temperature topic (default: found by name).",
+        ),
+    ] = None,
 ) -> None:
     """Write an HTML report of a calibration (parameters, residuals, rests, Allan)."""
     from imukit.io import ReadError, read
@@ -57,13 +65,21 @@ def report_command(
     if data is not None:
         options: dict[str, Any] = {
             k: v
-            for k, v in (("accel_unit", accel_unit), ("gyro_unit", gyro_unit), ("rate", rate))
+            for k, v in (
+                ("accel_unit", accel_unit),
+                ("gyro_unit", gyro_unit),
+                ("rate", rate),
+                ("topic", topic),
+                ("temperature_topic", temperature_topic),
+            )
             if v is not None
         }
         try:
             rec = read(data, **options)
         except ReadError as exc:
             fail(str(exc), EXIT_USAGE)
+        except TypeError as exc:  # a reader refused an option (e.g. --topic for a CSV)
+            fail(f"{data}: {exc}", EXIT_USAGE)
     noise_data = None
     if noise is not None:
         import json

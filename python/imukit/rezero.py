@@ -355,6 +355,11 @@ def _rezero_kind(
     new_cov[:n, :n] += extra
     new_cov = 0.5 * (new_cov + new_cov.T)
     cov_b = new_cov[:n, :n]
+    if rec is not None and "b_0" in rec.model.fixed and kind == "accelerometer":
+        notes.append(
+            "the old b_0 was not estimated (a model of the change from T_0 alone): across "
+            "the determined directions the bias stays what the file held, not a bias estimate"
+        )
     if not v.uncertainty_known:
         notes.append(
             f"the old {kind} calibration's uncertainty is unknown: the new bias's std counts "
@@ -604,7 +609,10 @@ def rezero_recording(
             raise CalibrationMismatchError(
                 f"the calibration has no {k} part (it holds {', '.join(cal.kinds)})"
             )
-        data = rest.kind(k)
+        try:
+            data = rest.kind(k)
+        except ValueError as exc:
+            raise CalibrationMismatchError(str(exc)) from None
         if data.shape[1] != cal[k].n_sensors:
             raise CalibrationMismatchError(
                 f"the {k} calibration is for N = {cal[k].n_sensors} sensors but the rest has "

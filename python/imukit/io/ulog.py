@@ -49,7 +49,8 @@ def _instance(log: Any, topic: str, device_id: int | None) -> tuple[Any, str]:
             ids = d.data.get("device_id")
             if ids is not None and len(ids) and int(ids[0]) == device_id:
                 return d, f"{topic} {d.multi_id} (device {device_id}, selected)"
-    return found[0], f"{topic} {found[0].multi_id} (no sensor_selection: the first instance)"
+    why = "no sensor_selection" if device_id is None else f"no instance of device {device_id}"
+    return found[0], f"{topic} {found[0].multi_id} ({why}: the first instance)"
 
 
 def _selected(log: Any, field: str) -> int | None:

@@ -6,6 +6,7 @@ classes cannot be subclassed) and constructed through ``__new__``.
 (tests/test_lint.py).
 """
 
+from collections.abc import Sequence
 from typing import ClassVar, Protocol, Self, final
 
 import numpy as np
@@ -44,6 +45,9 @@ __all__ = [
     "StaticDetection",
     "StaticOptions",
     "Strapdown",
+    "TextError",
+    "TextLayout",
+    "TextRows",
     "ThermalEvaluation",
     "ThermalMoments",
     "ThermalPolynomials",
@@ -56,9 +60,11 @@ __all__ = [
     "field_estimate_gyroscope",
     "field_fit_accelerometer",
     "field_gyro_rest_fit",
+    "format_text",
     "gauss_markov",
     "modified_recursion",
     "parity_basis",
+    "parse_text",
     "rotations_over",
     "second_difference_squares",
     "second_difference_sums",
@@ -565,3 +571,36 @@ class ParityMonitorCore:
     def reset(self) -> None: ...
     @property
     def samples(self) -> int: ...
+
+# text.rs: delimited text parsed into arrays and formatted from them ---------------------
+
+class TextError(ValueError):
+    """args: (message, line, byte offset within the chunk or None)."""
+
+@final
+class TextLayout:
+    def __new__(cls, kinds: list[str], names: list[str], delimiter: str | None = None) -> Self: ...
+    @property
+    def n_fields(self) -> int: ...
+
+@final
+class TextRows:
+    @property
+    def floats(self) -> _F: ...
+    @property
+    def ints(self) -> _I: ...
+    @property
+    def texts(self) -> list[list[str]]: ...
+    @property
+    def rows(self) -> int: ...
+    @property
+    def consumed(self) -> int: ...
+    @property
+    def lines(self) -> int: ...
+
+def parse_text(
+    data: bytes, layout: TextLayout, first_line: int, max_rows: int, at_end: bool
+) -> TextRows: ...
+def format_text(
+    columns: Sequence[_F | _I | list[str]], delimiter: str = ",", precision: int | None = None
+) -> bytes: ...

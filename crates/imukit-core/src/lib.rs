@@ -16,6 +16,7 @@ pub mod noise;
 pub mod redundancy;
 pub mod sim;
 pub mod statics;
+pub mod text;
 pub mod thermal;
 
 pub use error::CoreError;

@@ -16,6 +16,7 @@ mod noise;
 mod redundancy;
 mod sim;
 mod statics;
+mod text;
 mod thermal;
 
 #[pymodule]
@@ -30,5 +31,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     statics::register(m)?;
     thermal::register(m)?;
     redundancy::register(m)?;
+    text::register(m)?;
     Ok(())
 }

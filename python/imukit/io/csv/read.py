@@ -9,13 +9,14 @@ import re
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 import numpy.typing as npt
 
 from imukit._arrays import FloatArray
-from imukit.io.csv.sniff import Column, CsvLayout, quantity_of, sniff, split_fields, squash
+from imukit._core import TextError, TextLayout, TextRows, parse_text
+from imukit.io.csv.sniff import Column, CsvLayout, quantity_of, sniff, squash
 from imukit.io.errors import ReadError
 from imukit.io.recording import KIND_FIELD, Recording
 from imukit.units import (
@@ -188,108 +189,88 @@ def _plan(
     return p
 
 
-def _locate(
-    path: Path,
-    lines: Sequence[str],
-    first_line: int,
-    delimiter: str | None,
-    layout: CsvLayout,
-    numeric: Sequence[int],
-) -> ReadError:
-    """The first malformed line of a chunk numpy refused, as a ReadError."""
-    n = len(layout.columns)
-    for j, ln in enumerate(lines):
-        if not ln.strip() or ln.lstrip().startswith("#"):
-            continue
-        parts = split_fields(ln.rstrip("\r"), delimiter)
-        if len(parts) != n:
-            more = " (truncated?)" if len(parts) < n else ""
-            return ReadError(
-                path, f"expected {n} fields, found {len(parts)}{more}", line=first_line + j
-            )
-        for k in numeric:
-            v = parts[k].strip()
-            try:
-                float(v)
-            except ValueError:
-                return ReadError(
-                    path,
-                    f"column {layout.columns[k].name!r}: {v[:40]!r} is not a number",
-                    line=first_line + j,
-                )
-            if k == _int_time_col(layout) and re.fullmatch(r"[+-]?\d+", v) is None:
-                return ReadError(
-                    path,
-                    f"time column {layout.columns[k].name!r}: {v[:40]!r} is not an integer "
-                    "like the rows before it",
-                    line=first_line + j,
-                )
-    return ReadError(path, "malformed rows", line=first_line)
-
-
 def _int_time_col(layout: CsvLayout) -> int | None:
     if not layout.int_time:
         return None
     return next(k for k, c in enumerate(layout.columns) if c.role == "t")
 
 
-def _decode(path: Path, raw: list[bytes], first_line: int, offset: int) -> list[str]:
-    blob = b"".join(raw)
-    try:
-        text = blob.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = first_line + blob.count(b"\n", 0, exc.start)
-        raise ReadError(
-            path, "is not UTF-8 text (binary or corrupt data)", line=line, offset=offset + exc.start
-        ) from None
-    lines = text.split("\n")
-    if lines and lines[-1] == "":
-        lines.pop()
-    return lines
+@dataclass
+class _Rows:
+    """The rows of one chunk as the core parsed them."""
+
+    floats: FloatArray
+    ints: npt.NDArray[np.int64]
+    texts: list[list[str]]
+    end: int  # byte offset just after the chunk
 
 
-def _parse(
-    path: Path,
-    lines: list[str],
-    first_line: int,
-    layout: CsvLayout,
-    usecols: list[int],
-    dtype: type[Any],
-) -> npt.NDArray[Any]:
-    if not usecols:
-        return np.empty((len(lines), 0))
-    try:
-        arr = np.loadtxt(
-            lines,
-            delimiter=layout.delimiter,
-            comments="#",
-            usecols=usecols,
-            dtype=dtype,
-            ndmin=2,
-            encoding=None,
-        )
-    except (ValueError, IndexError, OverflowError):
-        numeric = [
-            k
-            for k in range(len(layout.columns))
-            if k not in layout.string_columns and layout.columns[k].role != "skip"
-        ]
-        raise _locate(path, lines, first_line, layout.delimiter, layout, numeric) from None
-    # loadtxt reads the usecols of a row and ignores fields beyond them: a row longer
-    # than the header is as malformed as a short one (one count over the chunk's text).
-    d = layout.delimiter
-    if d and "\n".join(lines).count(d) != (len(layout.columns) - 1) * arr.shape[0]:
-        n = len(layout.columns)
-        for j, ln in enumerate(lines):
-            if ln.strip() and not ln.lstrip().startswith("#"):
-                parts = split_fields(ln.rstrip("\r"), d)
-                if len(parts) > n:
-                    raise ReadError(
-                        path,
-                        f"expected {n} fields (as in the header), found {len(parts)}",
-                        line=first_line + j,
-                    )
-    return arr
+def _merge(pieces: list[TextRows], end: int) -> _Rows:
+    if len(pieces) == 1:
+        c = pieces[0]
+        return _Rows(c.floats, c.ints, c.texts, end)
+    texts = [
+        list(itertools.chain.from_iterable(c.texts[k] for c in pieces))
+        for k in range(len(pieces[0].texts))
+    ]
+    return _Rows(
+        np.concatenate([c.floats for c in pieces]),
+        np.concatenate([c.ints for c in pieces]),
+        texts,
+        end,
+    )
+
+
+_ROW_BYTES_GUESS = 64
+"""Bytes per row assumed for the first read, until the first parse measures them."""
+
+
+def _text_chunks(
+    f: IO[bytes], path: Path, layout: TextLayout, chunk_rows: int, line: int, offset: int
+) -> Iterator[_Rows]:
+    """Chunks of ``chunk_rows`` rows (the last one shorter) parsed by the core.
+
+    Python reads the bytes; the core splits and parses whole lines and says how
+    many bytes it consumed, so that a block may end mid-line: the partial line
+    waits for the next block. Lines are numbered from ``line`` (the first data
+    line), byte offsets from ``offset`` (where ``f`` stands).
+    """
+    buf = b""
+    at_end = False
+    block = min(max(chunk_rows * _ROW_BYTES_GUESS, 1 << 16), 1 << 26)
+    pieces: list[TextRows] = []
+    got = 0
+    while True:
+        try:
+            c = parse_text(buf, layout, line, chunk_rows - got, at_end)
+        except TextError as exc:
+            message, at_line, at_byte = exc.args
+            raise ReadError(
+                path, message, line=at_line, offset=None if at_byte is None else offset + at_byte
+            ) from None
+        if c.lines and not pieces and got == 0 and c.consumed:
+            # blocks sized to about one chunk of rows from here on
+            block = min(max(int(1.05 * chunk_rows * c.consumed / c.lines) + 4096, 1 << 16), 1 << 26)
+        line += c.lines
+        offset += c.consumed
+        buf = buf[c.consumed :]
+        if c.rows:
+            pieces.append(c)
+            got += c.rows
+        if got == chunk_rows:
+            yield _merge(pieces, offset)
+            pieces, got = [], 0
+            continue
+        # the parse stopped short: every whole line of the buffer is consumed
+        if at_end:
+            if pieces:
+                yield _merge(pieces, offset)
+            return
+        more = f.read(block)
+        if more:
+            buf = buf + more if buf else more
+        else:
+            at_end = True
 
 
 def _time_unit(
@@ -423,37 +404,34 @@ def iter_csv(
         "metadata": dict(layout.metadata),
         **(extra_source or {}),
     }
-    sample_base = 0
+    kinds = [
+        "skip"
+        if c.role == "skip"
+        else "text"
+        if k in layout.string_columns
+        else "int"
+        if k == int_t
+        else "float"
+        for k, c in enumerate(layout.columns)
+    ]
+    try:
+        text_layout = TextLayout(kinds, [c.name for c in layout.columns], layout.delimiter)
+    except ValueError as exc:
+        raise ReadError(p, str(exc)) from None
+    carry = _Carry()
     with open(p, "rb") as f:
         f.seek(layout.data_offset)
-        offset = layout.data_offset
-        line_no = layout.data_line
-        while True:
-            raw = list(itertools.islice(f, chunk_rows))
-            if not raw:
-                break
-            lines = _decode(p, raw, line_no, offset)
-            body = [ln for ln in lines if ln.strip() and not ln.lstrip().startswith("#")]
-            if not body:
-                offset += sum(len(r) for r in raw)
-                line_no += len(raw)
-                continue
-            vals = _parse(p, lines, line_no, layout, float_cols, np.float64)
-            if vals.shape[0] != len(body):  # numpy skipped lines we did not
-                raise _locate(p, lines, line_no, layout.delimiter, layout, numeric)
-            t_int = (
-                _parse(p, lines, line_no, layout, [int_t], np.int64)[:, 0]
-                if int_t is not None
-                else None
-            )
-            strs = {
-                k: _parse(p, lines, line_no, layout, [k], str)[:, 0] for k in layout.string_columns
-            }
+        text_pos = {k: j for j, k in enumerate(sorted(layout.string_columns))}
+        for rows in _text_chunks(
+            f, p, text_layout, chunk_rows, layout.data_line, layout.data_offset
+        ):
+            strs = {k: np.array(rows.texts[j]) for k, j in text_pos.items()}
+            t_int = rows.ints[:, 0] if int_t is not None else None
             rec = _chunk(
                 p,
                 layout,
                 plan,
-                vals,
+                rows.floats,
                 pos,
                 t_int,
                 strs,
@@ -462,16 +440,22 @@ def iter_csv(
                 source,
                 out_field,
                 rate,
-                sample_base,
+                carry,
             )
-            sample_base += len(rec)
-            offset += sum(len(r) for r in raw)
-            line_no += len(raw)
+            carry.sample_base += len(rec)
             if progress is not None:
-                progress(offset, total)
+                progress(rows.end, total)
             yield rec
-    if sample_base == 0:
+    if carry.sample_base == 0:
         raise ReadError(p, "holds a header but no data rows", line=layout.data_line)
+
+
+@dataclass
+class _Carry:
+    """What one chunk passes to the next: samples so far, the last finite time (s)."""
+
+    sample_base: int = 0
+    last_t: float | None = None
 
 
 def _doubt(q: str, declared: Unit, data: FloatArray) -> str | None:
@@ -512,7 +496,7 @@ def _chunk(
     source: dict[str, Any],
     out_field: str | None,
     rate: float | None,
-    sample_base: int,
+    carry: _Carry,
 ) -> Recording:
     def cols(ks: list[int]) -> FloatArray:
         return vals[:, [pos[k] for k in ks]]
@@ -589,22 +573,31 @@ def _chunk(
         if plan.sample is not None:
             t = vals[:, pos[plan.sample]] / rate
         else:
-            t = (sample_base + np.arange(vals.shape[0])) / rate
+            t = (carry.sample_base + np.arange(vals.shape[0])) / rate
         units["t"] = "s"
         source["time_from"] = f"sample number / rate ({rate} Hz)"
     if t is not None:
         # time that runs backwards is a corrupt or unsorted file, never a recording: every
         # rate, integral and rest found from it would be wrong
+        # (across chunks too: the last time of the previous chunk comes first)
         finite = np.flatnonzero(np.isfinite(t))
-        back = np.flatnonzero(np.diff(t[finite]) < 0)
+        seq = t[finite]
+        if carry.last_t is not None and finite.size:
+            seq = np.concatenate([[carry.last_t], seq])
+        back = np.flatnonzero(np.diff(seq) < 0)
         if back.size:
-            i, j = finite[back[0]], finite[back[0] + 1]
+            b = back[0]
+            before = float(seq[b])
+            # seq[b + 1] is the later sample: finite[b + 1], or finite[b] after the carry
+            j = finite[b] if carry.last_t is not None else finite[b + 1]
             raise ReadError(
                 p,
-                f"time runs backwards at sample {sample_base + j + 1} "
-                f"(t = {float(t[i]):.9g} s, then {float(t[j]):.9g} s): the time column is "
+                f"time runs backwards at sample {carry.sample_base + j + 1} "
+                f"(t = {before:.9g} s, then {float(t[j]):.9g} s): the time column is "
                 "corrupt or the rows are not in time order; sort or repair the file",
             )
+        if finite.size:
+            carry.last_t = float(t[finite[-1]])
     temperature = None
     if plan.temperature is not None:
         temperature = units_final["temperature"].to_si(vals[:, pos[plan.temperature]])

@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
-import itertools
+import codecs
+import io
 import os
 from collections.abc import Mapping, Sequence
 from typing import IO, Any
 
+import numpy as np
+import numpy.typing as npt
+
+from imukit._core import format_text
 from imukit.io.recording import Recording
 from imukit.units import (
     si,
@@ -17,6 +22,15 @@ def _axis_names(prefix: str, n: int) -> list[str]:
     return [f"{prefix}{a}" for a in "xyz"] if n == 3 else [f"{prefix}{i + 1}" for i in range(n)]
 
 
+def _field(v: npt.NDArray[Any]) -> npt.NDArray[Any] | list[str]:
+    """An extra column as the core formats it: int64, float64, or text."""
+    if v.dtype.kind in "iu":
+        return np.asarray(v, dtype=np.int64)
+    if v.dtype.kind == "f":
+        return np.asarray(v, dtype=np.float64)
+    return [str(x) for x in v.tolist()]
+
+
 class CsvWriter:
     """Write recordings chunk by chunk as CSV with units in the header.
 
@@ -25,72 +39,82 @@ class CsvWriter:
     columns, ``ax [m/s^2], ay, az, gx [rad/s], ...`` and ``temperature [K]``;
     :func:`iter_csv` reads it back with its units. Floats are written as the
     shortest text that round-trips the float64 exactly (``precision`` < 17:
-    that many significant digits instead).
+    that many significant digits instead, as ``%.Ng``), integers exactly; the
+    rows are formatted by the core (:func:`imukit._core.format_text`) and end in a
+    line feed.
     """
 
     def __init__(
         self, f: IO[str], comments: Mapping[str, str] | None = None, *, precision: int = 17
     ) -> None:
+        if precision < 1:
+            raise ValueError(f"precision must be >= 1 significant digit; got {precision}")
         self._f = f
         self._comments = dict(comments or {})
         self._precision = precision
         self._names: list[str] | None = None
-        self._fmt = ""
         self.rows = 0
 
     def _start(self, rec: Recording) -> None:
         names: list[str] = []
-        fmts: list[str] = []
-        # repr is the shortest text that reads back as the same float64 (0.02984, not
-        # %.17g's 0.029839999999999998); fewer digits only when asked for.
-        g = "%r" if self._precision >= 17 else f"%.{self._precision}g"
         if rec.t_ns is not None:
             names.append("t [ns]")
-            fmts.append("%d")
         elif rec.t is not None:
             names.append("t [s]")
-            fmts.append(g)
-        for k, v in rec.extra.items():
-            names.append(k)
-            fmts.append("%s" if v.dtype.kind in "USO" else ("%d" if v.dtype.kind in "iu" else g))
+        names += list(rec.extra)
         for q, prefix in (("accel", "a"), ("gyro", "g")):
             v = getattr(rec, q)
             if v is not None:
-                axes = _axis_names(prefix, v.shape[1])
                 unit = rec.units.get(q, si(q).name)
-                names += [f"{a} [{unit}]" for a in axes]
-                fmts += [g] * len(axes)
+                names += [f"{a} [{unit}]" for a in _axis_names(prefix, v.shape[1])]
         if rec.temperature is not None:
             names.append("temperature [K]")
-            fmts.append(g)
         for key, value in self._comments.items():
             for line in str(value).splitlines() or [""]:
                 self._f.write(f"# {key}: {line}\n")
         self._f.write(",".join(names) + "\n")
         self._names = names
-        self._fmt = ",".join(fmts) + "\n"
+
+    def _emit(self, data: bytes) -> None:
+        buffer = getattr(self._f, "buffer", None)
+        if (
+            isinstance(self._f, io.TextIOWrapper)
+            and buffer is not None
+            and codecs.lookup(self._f.encoding).name == "utf-8"
+        ):
+            # the bytes as they are, past the text layer (no decode and re-encode)
+            self._f.flush()
+            buffer.write(data)
+        else:
+            self._f.write(data.decode("utf-8"))
 
     def write(self, rec: Recording) -> None:
         """Append the rows of ``rec`` (the first call writes the header)."""
         if self._names is None:
             self._start(rec)
-        cols: list[list[Any]] = []
+        assert self._names is not None
+        cols: list[npt.NDArray[Any] | list[str]] = []
         if rec.t_ns is not None:
-            cols.append(rec.t_ns.tolist())
+            cols.append(np.asarray(rec.t_ns, dtype=np.int64))
         elif rec.t is not None:
-            cols.append(rec.t.tolist())
-        for v in rec.extra.values():
-            cols.append(v.tolist())
+            cols.append(np.asarray(rec.t, dtype=np.float64))
+        cols += [_field(v) for v in rec.extra.values()]
         for q in ("accel", "gyro"):
             v = getattr(rec, q)
             if v is not None:
-                cols += [list(c) for c in v.T.tolist()]
+                cols.append(np.asarray(v, dtype=np.float64))
         if rec.temperature is not None:
-            cols.append(rec.temperature.tolist())
+            cols.append(np.asarray(rec.temperature, dtype=np.float64))
+        width = sum(c.shape[1] if isinstance(c, np.ndarray) and c.ndim == 2 else 1 for c in cols)
+        if width != len(self._names):
+            raise ValueError(
+                f"this chunk has {width} columns, the first had {len(self._names)} "
+                f"({', '.join(self._names)}): every chunk must have the same fields"
+            )
         if len(rec) == 0:
             return
-        flat = tuple(itertools.chain.from_iterable(zip(*cols, strict=True)))
-        self._f.write((self._fmt * len(rec)) % flat)
+        precision = None if self._precision >= 17 else self._precision
+        self._emit(format_text(cols, ",", precision))
         self.rows += len(rec)
 
 

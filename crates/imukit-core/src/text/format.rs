@@ -1,0 +1,170 @@
+//! Columns of float64, int64 or text into delimited rows of text.
+
+use std::io::Write;
+
+use ndarray::ArrayView1;
+
+use crate::CoreError;
+
+/// One output column.
+#[derive(Debug, Clone)]
+pub enum Column<'a> {
+    /// float64 values, written as [`FloatStyle`] says.
+    Float(ArrayView1<'a, f64>),
+    /// int64 values (nanosecond stamps, counters), written exactly.
+    Int(ArrayView1<'a, i64>),
+    /// Text, written as it is (it must not hold the delimiter or a line break).
+    Text(&'a [String]),
+}
+
+impl Column<'_> {
+    fn len(&self) -> usize {
+        match self {
+            Column::Float(v) => v.len(),
+            Column::Int(v) => v.len(),
+            Column::Text(v) => v.len(),
+        }
+    }
+}
+
+/// How floats are written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FloatStyle {
+    /// The shortest text that reads back as the same float64 (`0.02984`, not
+    /// `0.029839999999999998`), spelt as Python's `repr` (`7.06e-05`, `1e+16`).
+    Shortest,
+    /// This many significant digits (1..=17), as C's `%.Ng`.
+    Significant(u8),
+}
+
+/// `v` as C's `%.{digits}g` would write it: the exponent form when the decimal
+/// exponent is below -4 or at least `digits`, trailing zeros removed.
+fn write_significant(v: f64, digits: u8, out: &mut Vec<u8>) {
+    let p = usize::from(digits.clamp(1, 17));
+    if v == 0.0 {
+        out.extend_from_slice(if v.is_sign_negative() { b"-0" } else { b"0" });
+        return;
+    }
+    let sci = format!("{:.*e}", p - 1, v);
+    let (mantissa, exp) = sci.split_once('e').expect("the e format has an exponent");
+    let exp: i32 = exp.parse().expect("the e format's exponent is an integer");
+    let trim = |s: &str| -> String {
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s.to_string()
+        }
+    };
+    if exp < -4 || exp >= p as i32 {
+        let sign = if exp < 0 { '-' } else { '+' };
+        let _ = write!(out, "{}e{sign}{:02}", trim(mantissa), exp.abs());
+    } else {
+        let decimals = (p as i32 - 1 - exp) as usize;
+        out.extend_from_slice(trim(&format!("{v:.decimals$}")).as_bytes());
+    }
+}
+
+/// The shortest round-trip text of a finite `v`, spelt as Python's `repr`: ryu
+/// finds the digits; its spelling differs in [1e-5, 1e-4) (`0.0000706` for
+/// Python's `7.06e-05`) and in exponents (`1e16`, `1.5e-7` for `1e+16`, `1.5e-07`).
+fn write_shortest(v: f64, ryu: &mut ryu::Buffer, out: &mut Vec<u8>) {
+    let s = ryu.format_finite(v).as_bytes();
+    let (sign, body) = match s.split_first() {
+        Some((b'-', rest)) => (&s[..1], rest),
+        _ => (&s[..0], s),
+    };
+    if let Some(digits) = body.strip_prefix(b"0.0000") {
+        out.extend_from_slice(sign);
+        out.push(digits[0]);
+        if digits.len() > 1 {
+            out.push(b'.');
+            out.extend_from_slice(&digits[1..]);
+        }
+        out.extend_from_slice(b"e-05");
+    } else if let Some(e) = body.iter().position(|&b| b == b'e') {
+        out.extend_from_slice(sign);
+        out.extend_from_slice(&body[..=e]);
+        let (exp_sign, exp) = match body[e + 1] {
+            b'-' => (b'-', &body[e + 2..]),
+            _ => (b'+', &body[e + 1..]),
+        };
+        out.push(exp_sign);
+        if exp.len() < 2 {
+            out.push(b'0');
+        }
+        out.extend_from_slice(exp);
+    } else {
+        out.extend_from_slice(s);
+    }
+}
+
+fn write_float(v: f64, style: FloatStyle, ryu: &mut ryu::Buffer, out: &mut Vec<u8>) {
+    if v.is_nan() {
+        out.extend_from_slice(b"nan");
+    } else if v.is_infinite() {
+        out.extend_from_slice(if v > 0.0 { b"inf" } else { b"-inf" });
+    } else {
+        match style {
+            FloatStyle::Shortest => write_shortest(v, ryu, out),
+            FloatStyle::Significant(d) => write_significant(v, d, out),
+        }
+    }
+}
+
+/// Append the rows of `columns` (all of one length) to `out`, fields split by
+/// `delimiter`, each row ended by `\n`; returns the number of rows.
+///
+/// Non-finite floats are written `nan`, `inf`, `-inf`. Errors: columns of
+/// different lengths, no columns, a text field holding the delimiter or a line
+/// break (it would shift every later field of its row).
+pub fn format_rows(
+    columns: &[Column<'_>],
+    delimiter: u8,
+    style: FloatStyle,
+    out: &mut Vec<u8>,
+) -> Result<usize, CoreError> {
+    let Some(first) = columns.first() else {
+        return Err(CoreError::Shape("no columns to write".into()));
+    };
+    let rows = first.len();
+    if let Some((k, c)) = columns.iter().enumerate().find(|(_, c)| c.len() != rows) {
+        return Err(CoreError::Shape(format!(
+            "column {} has {} rows, column 1 has {rows}: all columns must have one length",
+            k + 1,
+            c.len()
+        )));
+    }
+    for (k, c) in columns.iter().enumerate() {
+        if let Column::Text(v) = c {
+            if let Some((r, s)) = v.iter().enumerate().find(|(_, s)| {
+                s.bytes()
+                    .any(|b| b == delimiter || b == b'\n' || b == b'\r')
+            }) {
+                return Err(CoreError::Parameter(format!(
+                    "column {}, row {}: the text {s:?} holds the delimiter or a line break",
+                    k + 1,
+                    r + 1
+                )));
+            }
+        }
+    }
+    // about the longest shortest float (-1.2345678901234567e-100) per field: reserved,
+    // not touched, so that the buffer is not copied as it grows
+    out.reserve(rows * columns.len() * 24);
+    let mut ryu = ryu::Buffer::new();
+    let mut itoa = itoa::Buffer::new();
+    for r in 0..rows {
+        for (k, c) in columns.iter().enumerate() {
+            if k > 0 {
+                out.push(delimiter);
+            }
+            match c {
+                Column::Float(v) => write_float(v[r], style, &mut ryu, out),
+                Column::Int(v) => out.extend_from_slice(itoa.format(v[r]).as_bytes()),
+                Column::Text(v) => out.extend_from_slice(v[r].as_bytes()),
+            }
+        }
+        out.push(b'\n');
+    }
+    Ok(rows)
+}

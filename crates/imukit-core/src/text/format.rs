@@ -111,6 +111,37 @@ fn write_float(v: f64, style: FloatStyle, ryu: &mut ryu::Buffer, out: &mut Vec<u
     }
 }
 
+/// Rows below which one thread formats a whole table (a thread's start costs more).
+const ROWS_PER_THREAD: usize = 10_000;
+
+/// The rows `range` of `columns` appended to `out` (the columns are checked).
+fn format_range(
+    columns: &[Column<'_>],
+    range: std::ops::Range<usize>,
+    delimiter: u8,
+    style: FloatStyle,
+    out: &mut Vec<u8>,
+) {
+    // about the longest shortest float (-1.2345678901234567e-100) per field: reserved,
+    // not touched, so that the buffer is not copied as it grows
+    out.reserve(range.len() * columns.len() * 24);
+    let mut ryu = ryu::Buffer::new();
+    let mut itoa = itoa::Buffer::new();
+    for r in range {
+        for (k, c) in columns.iter().enumerate() {
+            if k > 0 {
+                out.push(delimiter);
+            }
+            match c {
+                Column::Float(v) => write_float(v[r], style, &mut ryu, out),
+                Column::Int(v) => out.extend_from_slice(itoa.format(v[r]).as_bytes()),
+                Column::Text(v) => out.extend_from_slice(v[r].as_bytes()),
+            }
+        }
+        out.push(b'\n');
+    }
+}
+
 /// Append the rows of `columns` (all of one length) to `out`, fields split by
 /// `delimiter`, each row ended by `\n`; returns the number of rows.
 ///
@@ -148,23 +179,39 @@ pub fn format_rows(
             }
         }
     }
-    // about the longest shortest float (-1.2345678901234567e-100) per field: reserved,
-    // not touched, so that the buffer is not copied as it grows
-    out.reserve(rows * columns.len() * 24);
-    let mut ryu = ryu::Buffer::new();
-    let mut itoa = itoa::Buffer::new();
-    for r in 0..rows {
-        for (k, c) in columns.iter().enumerate() {
-            if k > 0 {
-                out.push(delimiter);
-            }
-            match c {
-                Column::Float(v) => write_float(v[r], style, &mut ryu, out),
-                Column::Int(v) => out.extend_from_slice(itoa.format(v[r]).as_bytes()),
-                Column::Text(v) => out.extend_from_slice(v[r].as_bytes()),
-            }
-        }
-        out.push(b'\n');
+    // Large tables are formatted in row blocks, one per core (each row's text
+    // depends only on the row), and joined in order.
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get().min(4));
+    let threads = if rows >= 4 * ROWS_PER_THREAD {
+        threads
+    } else {
+        1
+    };
+    let per = rows.div_ceil(threads.max(1));
+    if threads <= 1 {
+        format_range(columns, 0..rows, delimiter, style, out);
+        return Ok(rows);
+    }
+    let parts: Vec<Vec<u8>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (1..threads)
+            .map(|t| {
+                let range = (t * per).min(rows)..((t + 1) * per).min(rows);
+                scope.spawn(move || {
+                    let mut part = Vec::new();
+                    format_range(columns, range, delimiter, style, &mut part);
+                    part
+                })
+            })
+            .collect();
+        format_range(columns, 0..per.min(rows), delimiter, style, out);
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("a formatting thread does not panic"))
+            .collect()
+    });
+    out.reserve(parts.iter().map(Vec::len).sum());
+    for part in parts {
+        out.extend_from_slice(&part);
     }
     Ok(rows)
 }

@@ -284,8 +284,103 @@ pub fn parse_rows(
     let end = if at_end {
         text.len()
     } else {
-        text.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1)
+        memchr::memrchr(b'\n', text).map_or(0, |i| i + 1)
     };
+    // at most max_rows lines hold at most max_rows rows: that region can be parsed
+    // in parts, one per core, and joined in order
+    let region = memchr::memchr_iter(b'\n', &text[..end])
+        .nth(max_rows.saturating_sub(1))
+        .map_or(end, |i| i + 1);
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get().min(4));
+    if max_rows == 0 || threads < 2 || region < 2 * PARALLEL_BYTES {
+        return parse_seq(&text[..end], layout, first_line, max_rows);
+    }
+    let mut cuts = vec![0];
+    for t in 1..threads {
+        let at = (region * t / threads).max(*cuts.last().expect("cuts start at 0"));
+        let cut = memchr::memchr(b'\n', &text[at..region]).map_or(region, |i| at + i + 1);
+        cuts.push(cut);
+    }
+    cuts.push(region);
+    let parts: Vec<&[u8]> = cuts.windows(2).map(|w| &text[w[0]..w[1]]).collect();
+    // line numbers: every part but the last ends with a line break
+    let mut starts = vec![first_line];
+    for p in &parts[..parts.len() - 1] {
+        starts.push(starts.last().expect("starts") + memchr::memchr_iter(b'\n', p).count());
+    }
+    let results: Vec<Result<TextRows, TextError>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = parts[1..]
+            .iter()
+            .zip(&starts[1..])
+            .map(|(&p, &line)| scope.spawn(move || parse_seq(p, layout, line, max_rows)))
+            .collect();
+        let mut out = vec![parse_seq(parts[0], layout, first_line, max_rows)];
+        out.extend(
+            handles
+                .into_iter()
+                .map(|h| h.join().expect("a parsing thread does not panic")),
+        );
+        out
+    });
+    let mut pieces = Vec::with_capacity(results.len() + 1);
+    for (r, &cut) in results.into_iter().zip(&cuts) {
+        // the first error in file order; its byte offset counted from the chunk's start
+        pieces.push(r.map_err(|e| TextError {
+            offset: e.offset.map(|o| o + cut),
+            ..e
+        })?);
+    }
+    let rows: usize = pieces.iter().map(TextRows::rows).sum();
+    if rows < max_rows && region < end {
+        // comment or blank lines among the region's: the rest row by row
+        pieces.push(parse_seq(
+            &text[region..end],
+            layout,
+            first_line + pieces.iter().map(|p| p.lines).sum::<usize>(),
+            max_rows - rows,
+        )?);
+    }
+    Ok(join(pieces, layout))
+}
+
+/// Bytes per thread below which a chunk is parsed by one thread.
+const PARALLEL_BYTES: usize = 1 << 19;
+
+/// Consecutive parsed pieces as one.
+fn join(pieces: Vec<TextRows>, layout: &TextLayout) -> TextRows {
+    let rows: usize = pieces.iter().map(TextRows::rows).sum();
+    let mut floats = Vec::with_capacity(rows * layout.n_float);
+    let mut ints = Vec::with_capacity(rows * layout.n_int);
+    let mut texts: Vec<Vec<String>> = vec![Vec::with_capacity(rows); layout.n_text];
+    let (mut consumed, mut lines) = (0, 0);
+    for p in pieces {
+        floats.extend(p.floats.iter());
+        ints.extend(p.ints.iter());
+        for (all, part) in texts.iter_mut().zip(p.texts) {
+            all.extend(part);
+        }
+        consumed += p.consumed;
+        lines += p.lines;
+    }
+    TextRows {
+        floats: Array2::from_shape_vec((rows, layout.n_float), floats)
+            .expect("one float per float field per row"),
+        ints: Array2::from_shape_vec((rows, layout.n_int), ints)
+            .expect("one int per int field per row"),
+        texts,
+        consumed,
+        lines,
+    }
+}
+
+/// [`parse_rows`] of all of `text` (whole lines, the last one may lack its line end).
+fn parse_seq(
+    text: &[u8],
+    layout: &TextLayout,
+    first_line: usize,
+    max_rows: usize,
+) -> Result<TextRows, TextError> {
+    let end = text.len();
     let guess = (end / (8 * layout.kinds.len()).max(1)).min(max_rows);
     let mut sink = Sink {
         floats: Vec::with_capacity(guess * layout.n_float),
@@ -294,10 +389,7 @@ pub fn parse_rows(
     };
     let (mut pos, mut lines, mut rows) = (0usize, 0usize, 0usize);
     while pos < end && rows < max_rows {
-        let line_end = text[pos..end]
-            .iter()
-            .position(|&b| b == b'\n')
-            .map_or(end, |i| pos + i);
+        let line_end = memchr::memchr(b'\n', &text[pos..end]).map_or(end, |i| pos + i);
         let raw = &text[pos..line_end];
         let line_no = first_line + lines;
         if !raw.is_ascii() {

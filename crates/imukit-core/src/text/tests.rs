@@ -68,6 +68,34 @@ fn shortest_text_reads_back_bit_for_bit() {
 }
 
 #[test]
+fn threaded_blocks_join_in_row_order() {
+    // enough rows for several formatting threads: the text is the row-by-row text
+    let n = 50_003;
+    let v: Vec<f64> = (0..n).map(|k| k as f64 * 0.001).collect();
+    let a = Array1::from(v.clone());
+    let mut out = Vec::new();
+    format_rows(
+        &[Column::Float(a.view())],
+        b',',
+        FloatStyle::Shortest,
+        &mut out,
+    )
+    .unwrap();
+    let mut want = Vec::new();
+    for x in &v {
+        let one = Array1::from(vec![*x]);
+        format_rows(
+            &[Column::Float(one.view())],
+            b',',
+            FloatStyle::Shortest,
+            &mut want,
+        )
+        .unwrap();
+    }
+    assert_eq!(out, want);
+}
+
+#[test]
 fn shortest_text_is_spelt_as_python_repr() {
     let cases = [
         (7.062429592291545e-05, "7.062429592291545e-05"),
@@ -255,4 +283,74 @@ fn format_refuses_what_would_shift_fields() {
     assert!(format_rows(&cols, b',', FloatStyle::Shortest, &mut out).is_err());
     assert!(format_rows(&[], b',', FloatStyle::Shortest, &mut out).is_err());
     assert!(TextLayout::new(Some(b'#'), vec![FieldKind::Float], vec!["a".into()]).is_err());
+}
+
+/// A large text (several parallel parts) with comments and blank lines among the rows.
+fn big_text(lines: usize) -> Vec<u8> {
+    let mut text = Vec::new();
+    for k in 0..lines {
+        match k % 997 {
+            5 => text.extend_from_slice(b"# a comment line\n"),
+            9 => text.extend_from_slice(b"\n"),
+            _ => text.extend_from_slice(format!("{k},{},label{k}\n", k as f64 * 0.37).as_bytes()),
+        }
+    }
+    text
+}
+
+/// The same text parsed in small chunks (each below the parallel size), joined.
+fn in_small_chunks(text: &[u8], lay: &TextLayout, max_rows: usize) -> (Vec<f64>, usize, usize) {
+    let (mut floats, mut pos, mut lines) = (Vec::new(), 0, 0);
+    while pos < text.len() && floats.len() < max_rows {
+        let piece = &text[pos..(pos + 50_000).min(text.len())];
+        let at_end = pos + piece.len() == text.len();
+        let r = parse_rows(piece, lay, 1 + lines, max_rows - floats.len(), at_end).unwrap();
+        floats.extend(r.floats.iter());
+        pos += r.consumed;
+        lines += r.lines;
+    }
+    (floats, pos, lines)
+}
+
+#[test]
+fn parallel_parts_equal_the_sequential_parse() {
+    let text = big_text(120_000);
+    assert!(text.len() > 2_000_000);
+    let lay = layout(Some(b','), "ifs");
+    for max_rows in [usize::MAX, 70_000, 119_000] {
+        let whole = parse_rows(&text, &lay, 1, max_rows, true).unwrap();
+        let (floats, consumed, lines) = in_small_chunks(&text, &lay, max_rows);
+        assert_eq!(whole.floats.iter().copied().collect::<Vec<_>>(), floats);
+        assert_eq!(
+            (whole.consumed, whole.lines),
+            (consumed, lines),
+            "{max_rows}"
+        );
+        assert_eq!(whole.texts[0].len(), whole.rows());
+        let k = whole.ints[(whole.rows() - 1, 0)] as usize;
+        assert_eq!(whole.texts[0][whole.rows() - 1], format!("label{k}"));
+    }
+}
+
+#[test]
+fn parallel_parts_name_the_first_bad_line_of_the_file() {
+    let mut text = big_text(120_000);
+    let line_start = |text: &[u8], n: usize| -> usize {
+        memchr::memchr_iter(b'\n', text).nth(n - 2).unwrap() + 1
+    };
+    // a bad number on line 100000 and a bad byte on line 110000: the first is named
+    let at = line_start(&text, 100_000);
+    text.splice(at..at, b"x".iter().copied());
+    let at2 = line_start(&text, 110_000);
+    text.splice(at2..at2, [0xffu8]);
+    let e = parse_rows(&text, &layout(Some(b','), "ifs"), 3, usize::MAX, true).unwrap_err();
+    assert_eq!(e.line, 100_002);
+    assert!(
+        e.message.contains("column 'c0': 'x99999' is not a number"),
+        "{}",
+        e.message
+    );
+    text.remove(at);
+    let e = parse_rows(&text, &layout(Some(b','), "ifs"), 1, usize::MAX, true).unwrap_err();
+    assert_eq!((e.line, e.offset), (110_000, Some(at2 - 1)));
 }

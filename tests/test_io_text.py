@@ -109,3 +109,11 @@ def test_writer_refuses_text_that_would_shift_fields(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="holds the delimiter"):
         io.write_csv(tmp_path / "z.csv", r)
     assert not (tmp_path / "z.csv").exists()
+
+
+def test_crlf_and_a_byte_order_mark_before_headerless_rows(tmp_path: Path) -> None:
+    p = tmp_path / "bom.csv"
+    p.write_bytes(b"\xef\xbb\xbf0,0,0,9.8,0,0,0\r\n0.01,0,0,9.8,0,0,0\r\n0.02,0,0,9.8,0,0,0")
+    r = io.read(p, accel_unit="m/s^2", gyro_unit="rad/s")
+    assert r.t is not None
+    np.testing.assert_array_equal(r.t, [0.0, 0.01, 0.02])

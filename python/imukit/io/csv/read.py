@@ -419,12 +419,13 @@ def iter_csv(
     except ValueError as exc:
         raise ReadError(p, str(exc)) from None
     carry = _Carry()
+    start = layout.data_offset
     with open(p, "rb") as f:
-        f.seek(layout.data_offset)
+        if start == 0 and f.read(3) == b"\xef\xbb\xbf":
+            start = 3  # a byte order mark before a first data row (no header)
+        f.seek(start)
         text_pos = {k: j for j, k in enumerate(sorted(layout.string_columns))}
-        for rows in _text_chunks(
-            f, p, text_layout, chunk_rows, layout.data_line, layout.data_offset
-        ):
+        for rows in _text_chunks(f, p, text_layout, chunk_rows, layout.data_line, start):
             strs = {k: np.array(rows.texts[j]) for k, j in text_pos.items()}
             t_int = rows.ints[:, 0] if int_t is not None else None
             rec = _chunk(

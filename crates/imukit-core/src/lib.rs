@@ -2,7 +2,8 @@
 //!
 //! The crate holds what is sequential or hot: the sensor error models'
 //! elementwise maps, the cluster model's affine maps and its pseudo-inverse,
-//! and the stochastic processes the simulator needs. It does no I/O and knows
+//! the stochastic processes the simulator needs, and the parsing and formatting
+//! of delimited numeric text (bytes in, bytes out). It does no I/O and knows
 //! nothing of Python; the `imukit-py` crate exposes it as `imukit._core`.
 //!
 //! Conventions: SI units, arrays are (samples, axes), time runs along axis 0.

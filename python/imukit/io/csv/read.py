@@ -266,6 +266,8 @@ def _text_chunks(
             if pieces:
                 yield _merge(pieces, offset)
             return
+        if not c.consumed:
+            block *= 2  # a line longer than the block (or garbage without line breaks)
         more = f.read(block)
         if more:
             buf = buf + more if buf else more

@@ -19,10 +19,16 @@ Detection, from the first lines of the file:
   (``gx``, ``gyr_x``, ``gyro_x``, ``w_RS_S_x``, ``angular_velocity.x``;
   ``g1..gN``), temperature (``temp``, ``temperature``), pairs tables
   (``in_x, in_y, in_z, out_1..out_N``, optional ``condition``); any other column
-  is carried along in :attr:`Recording.extra`;
+  is carried along in :attr:`Recording.extra`: float64 when its first value is a
+  number, else text (str), so that a label column is kept, never refused;
 - **units**: from the name (``ax [g]``, ``gx (deg/s)``, ``t_ns``, ``acc_x_mps2``),
   else from ``# accel_unit: g``-style metadata, else guessed from the first chunk
   (:mod:`imukit.units`) with a warning that says how to override.
+
+Rows are parsed by the core (:func:`imukit._core.parse_text`) in blocks of bytes; a
+row with fewer or more fields than the header, a field that is not a number, and
+time that runs backwards (within a chunk or across chunks) are refused with the
+line or sample.
 
 Every detection can be overridden: ``delimiter``, ``columns`` (one role per file
 column, e.g. ``"t,ax,ay,az,gx,gy,gz"``, ``_`` to skip), ``accel_unit``,

@@ -20,7 +20,7 @@ FLOATS = st.floats(allow_nan=False, allow_infinity=False)
 @settings(max_examples=2000, deadline=None)
 @given(x=FLOATS)
 def test_shortest_text_is_python_repr_and_reads_back(x: float) -> None:
-    text = format_text([np.array([x])]).decode()
+    text = format_text([np.array([x])]).tobytes().decode()
     assert text == repr(x) + "\n"  # an independent reference: CPython's shortest repr
     back = parse_text(text.encode(), TextLayout(["float"], ["x"], ","), 1, 10, True)
     assert back.floats[0, 0] == x and math.copysign(1, back.floats[0, 0]) == math.copysign(1, x)
@@ -29,7 +29,8 @@ def test_shortest_text_is_python_repr_and_reads_back(x: float) -> None:
 @settings(max_examples=1000, deadline=None)
 @given(x=FLOATS, digits=st.integers(1, 16))
 def test_significant_digits_are_c_g_format(x: float, digits: int) -> None:
-    assert format_text([np.array([x])], precision=digits).decode() == f"%.{digits}g\n" % x
+    text = format_text([np.array([x])], precision=digits).tobytes().decode()
+    assert text == f"%.{digits}g\n" % x
 
 
 @settings(max_examples=500, deadline=None)
@@ -40,7 +41,7 @@ def test_significant_digits_are_c_g_format(x: float, digits: int) -> None:
 def test_rows_split_anywhere_read_as_written(values: list[tuple[int, float]], cut: int) -> None:
     ints = np.array([v[0] for v in values], dtype=np.int64)
     floats = np.array([v[1] for v in values])
-    data = format_text([ints, floats], ";")
+    data = format_text([ints, floats], ";").tobytes()
     layout = TextLayout(["int", "float"], ["t", "x"], ";")
     cut = min(cut, len(data))
     a = parse_text(data[:cut], layout, 1, 10**6, False)

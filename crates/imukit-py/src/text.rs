@@ -4,12 +4,11 @@
 use imukit_core::text::{
     format_rows, parse_rows, Column, FieldKind, FloatStyle, TextLayout, TextRows,
 };
-use ndarray::Axis;
-use numpy::{IntoPyArray, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
+use ndarray::{Array1, Axis};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::create_exception;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::PyBytes;
 
 use crate::convert::value_error;
 
@@ -120,6 +119,8 @@ enum Held<'py> {
 /// Rows of text from `columns`: 1-D float64 or int64 arrays, 2-D float64 arrays
 /// (one field per array column) or lists of str, any memory layout; floats as
 /// the shortest round-trip text (or `precision` significant digits, as `%.Ng`).
+/// Returns the UTF-8 bytes as a (n,) uint8 array (the core's buffer, not copied:
+/// `file.write` takes it as it is).
 #[pyfunction]
 #[pyo3(signature = (columns, delimiter=",", precision=None))]
 fn format_text<'py>(
@@ -127,7 +128,7 @@ fn format_text<'py>(
     columns: Vec<Bound<'py, PyAny>>,
     delimiter: &str,
     precision: Option<u8>,
-) -> PyResult<Bound<'py, PyBytes>> {
+) -> PyResult<Bound<'py, PyArray1<u8>>> {
     let d = delimiter_byte(Some(delimiter))?.expect("a delimiter was given");
     let style = match precision {
         None | Some(17..) => FloatStyle::Shortest,
@@ -168,7 +169,7 @@ fn format_text<'py>(
     let mut out = Vec::new();
     py.detach(|| format_rows(&cols, d, style, &mut out))
         .map_err(value_error)?;
-    Ok(PyBytes::new(py, &out))
+    Ok(Array1::from_vec(out).into_pyarray(py))
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

@@ -64,28 +64,29 @@ fn write_significant(v: f64, digits: u8, out: &mut Vec<u8>) {
     }
 }
 
-/// The shortest round-trip text of a finite `v`, spelt as Python's `repr`: ryu
+/// The shortest round-trip text of a finite `v`, spelt as Python's `repr`: żmij
 /// finds the digits; its spelling differs in [1e-5, 1e-4) (`0.0000706` for
-/// Python's `7.06e-05`) and in exponents (`1e16`, `1.5e-7` for `1e+16`, `1.5e-07`).
-fn write_shortest(v: f64, ryu: &mut ryu::Buffer, out: &mut Vec<u8>) {
-    let s = ryu.format_finite(v).as_bytes();
+/// Python's `7.06e-05`) and may in exponents (`1.5e-7` for `1.5e-07`).
+fn write_shortest(v: f64, digits: &mut zmij::Buffer, out: &mut Vec<u8>) {
+    let s = digits.format_finite(v).as_bytes();
     let (sign, body) = match s.split_first() {
         Some((b'-', rest)) => (&s[..1], rest),
         _ => (&s[..0], s),
     };
-    if let Some(digits) = body.strip_prefix(b"0.0000") {
+    if let Some(d) = body.strip_prefix(b"0.0000") {
         out.extend_from_slice(sign);
-        out.push(digits[0]);
-        if digits.len() > 1 {
+        out.push(d[0]);
+        if d.len() > 1 {
             out.push(b'.');
-            out.extend_from_slice(&digits[1..]);
+            out.extend_from_slice(&d[1..]);
         }
         out.extend_from_slice(b"e-05");
-    } else if let Some(e) = body.iter().position(|&b| b == b'e') {
+    } else if let Some(e) = memchr::memchr(b'e', body) {
         out.extend_from_slice(sign);
         out.extend_from_slice(&body[..=e]);
         let (exp_sign, exp) = match body[e + 1] {
             b'-' => (b'-', &body[e + 2..]),
+            b'+' => (b'+', &body[e + 2..]),
             _ => (b'+', &body[e + 1..]),
         };
         out.push(exp_sign);
@@ -98,14 +99,14 @@ fn write_shortest(v: f64, ryu: &mut ryu::Buffer, out: &mut Vec<u8>) {
     }
 }
 
-fn write_float(v: f64, style: FloatStyle, ryu: &mut ryu::Buffer, out: &mut Vec<u8>) {
+fn write_float(v: f64, style: FloatStyle, digits: &mut zmij::Buffer, out: &mut Vec<u8>) {
     if v.is_nan() {
         out.extend_from_slice(b"nan");
     } else if v.is_infinite() {
         out.extend_from_slice(if v > 0.0 { b"inf" } else { b"-inf" });
     } else {
         match style {
-            FloatStyle::Shortest => write_shortest(v, ryu, out),
+            FloatStyle::Shortest => write_shortest(v, digits, out),
             FloatStyle::Significant(d) => write_significant(v, d, out),
         }
     }
@@ -125,7 +126,7 @@ fn format_range(
     // about the longest shortest float (-1.2345678901234567e-100) per field: reserved,
     // not touched, so that the buffer is not copied as it grows
     out.reserve(range.len() * columns.len() * 24);
-    let mut ryu = ryu::Buffer::new();
+    let mut digits = zmij::Buffer::new();
     let mut itoa = itoa::Buffer::new();
     for r in range {
         for (k, c) in columns.iter().enumerate() {
@@ -133,7 +134,7 @@ fn format_range(
                 out.push(delimiter);
             }
             match c {
-                Column::Float(v) => write_float(v[r], style, &mut ryu, out),
+                Column::Float(v) => write_float(v[r], style, &mut digits, out),
                 Column::Int(v) => out.extend_from_slice(itoa.format(v[r]).as_bytes()),
                 Column::Text(v) => out.extend_from_slice(v[r].as_bytes()),
             }

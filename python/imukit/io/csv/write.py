@@ -75,7 +75,7 @@ class CsvWriter:
         self._f.write(",".join(names) + "\n")
         self._names = names
 
-    def _emit(self, data: bytes) -> None:
+    def _emit(self, data: npt.NDArray[np.uint8]) -> None:
         buffer = getattr(self._f, "buffer", None)
         if (
             isinstance(self._f, io.TextIOWrapper)
@@ -86,7 +86,7 @@ class CsvWriter:
             self._f.flush()
             buffer.write(data)
         else:
-            self._f.write(data.decode("utf-8"))
+            self._f.write(data.tobytes().decode("utf-8"))
 
     def write(self, rec: Recording) -> None:
         """Append the rows of ``rec`` (the first call writes the header)."""

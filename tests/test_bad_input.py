@@ -398,6 +398,7 @@ def _time_unit_s_on_ns(command: str) -> Callable[[dict[str, Path], Path], list[s
             "allan": ["allan", str(bad), "-o", str(work / "n.json")],
             "calibrate field": ["calibrate", "field", str(bad), "-o", str(work / "c.json")],
             "validate": ["validate", str(files["cal"]), str(bad)],
+            "apply": ["apply", str(files["cal"]), str(bad), "-o", str(work / "out.csv")],
         }[command]
         return [*args, "--time-unit", "s"]
 
@@ -502,6 +503,7 @@ CASES: list[Case] = [
         _custom("calibrate field", _time_unit_s_on_ns("calibrate field")),
     ),
     Case("validate-time-unit-s-on-float-ns", _custom("validate", _time_unit_s_on_ns("validate"))),
+    Case("apply-time-unit-s-on-float-ns", _custom("apply", _time_unit_s_on_ns("apply"))),
     Case("field-one-row", _custom("calibrate field", _one_row("calibrate field"))),
     Case("validate-one-row", _custom("validate", _one_row("validate"))),
     Case("field-huge-values", _custom("calibrate field", _huge_field)),

@@ -182,3 +182,23 @@ def test_a_declared_time_unit_is_honoured_by_calibrate_field_and_validate(
         got = float(r.output.split("RMS gravity-direction angle = ")[1].split()[0])
         # the same motions on the same time base (stamps rounded to 1 ns / 1 ms)
         assert got == pytest.approx(want, rel=0.05), r.output
+
+
+def test_apply_reads_float_ns_stamps_as_ns(tmp_path: Path) -> None:
+    """The CSV reader every streaming command uses judges float-ns stamps by their values."""
+    from imukit.io import read
+
+    n = 2000
+    rng = np.random.default_rng(3)
+    t_ns = 1.7e18 + np.arange(n) * 1e7  # 100 Hz as float nanoseconds since 1970
+    data = np.column_stack(
+        [t_ns, rng.normal(0, 0.01, (n, 3)) + np.array([0, 0, 9.81]), rng.normal(0, 1e-3, (n, 3))]
+    )
+    path = tmp_path / "fns.csv"
+    with path.open("w") as f:
+        f.write("t,ax,ay,az,gx,gy,gz\n")
+        np.savetxt(f, data, delimiter=",", fmt="%.17g")
+    rec = read(path)
+    # 1e7 ns = 10 ms per sample, to the float's rounding (1.7e18 has 256 ns spacing)
+    np.testing.assert_allclose(np.diff(rec.t), 0.01, atol=3e-7)
+    assert any("cannot be seconds" in w for w in rec.warnings)

@@ -87,6 +87,7 @@ def test_raw_counts_are_counts_to_both(tmp_path: Path) -> None:
     with path.open("w") as f:
         f.write("t,ax,ay,az,gx,gy,gz\n")
         np.savetxt(f, np.column_stack([np.arange(n) / RATE, a, g]), delimiter=",", fmt="%.12g")
-    assert read(path).source["units_in_file"] == {"accel": "counts", "gyro": "counts"}
+    in_file = read(path).source["units_in_file"]
+    assert in_file == {"accel": "counts", "gyro": "counts", "t": "s"}
     with pytest.raises(AllanInputError, match="raw counts"):
         allan_recording(path)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import itertools
-import math
 import os
 import re
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -31,6 +30,7 @@ from imukit.units import (
     require_unit,
     si,
 )
+from imukit.units.judgement import likely_time_unit, time_unit_doubt
 
 DEFAULT_CHUNK_ROWS = 200_000
 """Rows per chunk: about 30 MB of float64 for 7 columns plus the text it came from."""
@@ -278,27 +278,30 @@ def _text_chunks(
 def _time_unit(
     path: Path, plan: _Plan, layout: CsvLayout, t_raw: npt.NDArray[Any]
 ) -> tuple[Unit, str | None]:
+    """The time column's unit: the declared one (refused when the stamps contradict it),
+    else the one judgement of :func:`imukit.units.judgement.likely_time_unit`.
+
+    Float nanoseconds (1.7e18) read as seconds would make every rate, integral and
+    noise density wrong by 1e9, so the judgement looks at the stamps, not at the type.
+    """
     unit = plan.units.get("t")
     if unit is not None:
+        if unit.name in ("s", "ms", "us", "ns"):
+            doubt = time_unit_doubt(t_raw, unit.name, integer=layout.int_time, slow=False)
+            if doubt is not None:
+                raise ReadError(
+                    path,
+                    f"{doubt}; give the right unit with --time-unit / time_unit= "
+                    "(or correct the file's # units: line)",
+                )
         return unit, None
-    d = np.diff(t_raw.astype(np.float64))
-    step = float(np.median(d)) if d.size else math.nan
-    if layout.int_time and math.isfinite(step):
-        if step >= 5e4:
-            name = "ns"
-        elif step >= 50:
-            name = "us"
-        elif step >= 1:
-            name = "ms"
-        else:
-            name = "s"
-    else:
-        name = "s"
+    name, why = likely_time_unit(t_raw, integer=layout.int_time)
     u = parse_unit(name, "t")
     assert u is not None
+    if not layout.int_time and name != "s":
+        why = f"the time stamps cannot be seconds ({why})"
     return u, (
-        f"time unit not given: read as {name} (median step {step:.6g}); give time_unit= / "
-        "--time-unit if wrong"
+        f"time unit not given: read as {name} ({why}); give time_unit= / --time-unit if wrong"
     )
 
 
@@ -560,6 +563,8 @@ def _chunk(
         if first or "t" not in units_final:
             tu, t_why = _time_unit(p, plan, layout, raw_t)
             units_final["t"] = tu
+            if first:
+                source.setdefault("units_in_file", {})["t"] = tu.name
             if t_why:
                 warnings.append(t_why)
         tu = units_final["t"]

@@ -423,6 +423,11 @@ def _huge_field(files: dict[str, Path], work: Path) -> list[str]:
     return ["calibrate", "field", str(bad), "-o", str(work / "c.json")]
 
 
+def _huge_apply(files: dict[str, Path], work: Path) -> list[str]:
+    bad = Path(_huge(files, work)[-1])
+    return ["apply", str(files["cal"]), str(bad), "-o", str(work / "out.csv")]
+
+
 def _rezero_thermal_no_temp(files: dict[str, Path], work: Path) -> list[str]:
     """A calibration with temperature terms and a rest without temperature."""
     th = work.parent / "th.json"  # beside the work folder: not a file the case leaves
@@ -507,6 +512,7 @@ CASES: list[Case] = [
     Case("field-one-row", _custom("calibrate field", _one_row("calibrate field"))),
     Case("validate-one-row", _custom("validate", _one_row("validate"))),
     Case("field-huge-values", _custom("calibrate field", _huge_field)),
+    Case("apply-huge-values", _custom("apply", _huge_apply)),
     Case("rezero-gravity-0", _option("rezero", "--gravity", "0")),
     Case("rezero-gravity-nan", _option("rezero", "--gravity", "nan")),
     Case("rezero-earth-rate-neg", _option("rezero", "--earth-rate", "-1e-5")),

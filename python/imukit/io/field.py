@@ -29,7 +29,12 @@ import numpy as np
 from imukit._arrays import FloatArray
 from imukit.io.recording import Recording
 from imukit.units import TIME_UNITS, parse_unit
-from imukit.units.judgement import implausible_seconds, likely_time_unit, time_unit_doubt
+from imukit.units.judgement import (
+    LARGEST_VALUE,
+    implausible_seconds,
+    likely_time_unit,
+    time_unit_doubt,
+)
 
 _UNITS_LINE = re.compile(r"^\s*#\s*units\s*:(.*)$", re.IGNORECASE)
 _UNIT_ITEM = re.compile(r"([\w.\[\]]+)\s*=\s*([^\s,;]+)")
@@ -168,10 +173,6 @@ def _plain_time(
         raise ValueError(f"{path}: {doubt} ({given}); {_FIX}")
     out: FloatArray = np.asarray((stamps - stamps[0]), dtype=np.float64) * TIME_UNITS[unit]
     return out
-
-
-LARGEST_VALUE = 1e150
-"""Sample magnitudes beyond this are no sensor's output in any unit: their squares overflow."""
 
 
 def _check_values(path: Path, accel: FloatArray, gyro: FloatArray | None) -> None:

@@ -383,3 +383,7 @@ def time_unit_doubt(stamps: Any, unit: str, *, integer: bool, slow: bool = True)
         return None
     likely, _ = likely_time_unit(x, integer=integer)
     return f"the time stamps read as {unit}: {why}; they look like {likely}"
+
+
+LARGEST_VALUE = 1e150
+"""Sample magnitudes beyond this are no sensor's output in any unit: their squares overflow."""

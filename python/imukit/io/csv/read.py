@@ -30,7 +30,7 @@ from imukit.units import (
     require_unit,
     si,
 )
-from imukit.units.judgement import likely_time_unit, time_unit_doubt
+from imukit.units.judgement import LARGEST_VALUE, likely_time_unit, time_unit_doubt
 
 DEFAULT_CHUNK_ROWS = 200_000
 """Rows per chunk: about 30 MB of float64 for 7 columns plus the text it came from."""
@@ -514,6 +514,16 @@ def _chunk(
         accel = cols(plan.out)
     elif out_field == "gyro":
         gyro = cols(plan.out)
+    for name, x in (("accelerometer", accel), ("gyroscope", gyro)):
+        # checked on every chunk: values whose squares overflow would pass the unit
+        # judgement (its norm is inf) and come out as 1e300-scale "compensated" data
+        top = 0.0 if x is None else float(np.max(np.abs(x), initial=0.0, where=np.isfinite(x)))
+        if top > LARGEST_VALUE:
+            raise ReadError(
+                p,
+                f"the {name} holds values up to {top:.3g}, beyond any sensor's output in "
+                "any unit (their squares overflow): check the file",
+            )
     if first:
         found: dict[str, str] = {}
         for q, data in (("accel", accel), ("gyro", gyro)):

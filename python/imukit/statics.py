@@ -18,6 +18,7 @@ import numpy.typing as npt
 
 from imukit import _core
 from imukit._arrays import BoolArray, FloatArray, as_rows, finite_scalar
+from imukit._median import median
 
 IntArray = npt.NDArray[np.int64]
 
@@ -154,7 +155,7 @@ def saturated_samples(x: FloatArray, limit: float | None = None, *, run: int = 3
                 if length < run or s < 2 or e + 1 >= n:
                     continue
                 if step < 0:
-                    step = float(np.median(np.abs(np.diff(col)))) or 1e-300
+                    step = median(np.abs(np.diff(col))) or 1e-300
                 slope = min(abs(col[s - 1] - col[s - 2]), abs(col[e + 1] - col[e]))
                 if slope * length / 2.0 > max(5.0 * step, 0.01 * abs(rail)):
                     mask[s:e] = True
@@ -224,7 +225,7 @@ def static_intervals(
             raise ValueError(f"{name} holds NaN or inf at sample {i}; remove or repair that row")
     gap_factor = finite_scalar("gap_factor", gap_factor, minimum=1.0)
     dt = np.diff(tf)
-    med = float(np.median(dt))
+    med = median(dt)
     gap_at = np.flatnonzero(dt > gap_factor * med)
     excluded = np.zeros(n, dtype=np.bool_)
     excluded[gap_at] = True

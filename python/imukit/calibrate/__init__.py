@@ -13,23 +13,91 @@
 - :class:`Calibration`: the result (what the calibration file holds for one kind).
 """
 
-from imukit.calibrate.errors import (
-    CalibrationWarning,
-    ConditioningWarning,
-    LackOfFitWarning,
-    RobustWarning,
-    UncertaintyWarning,
-    UnitWarning,
-    UnobservableError,
-)
-from imukit.calibrate.field import calibrate_field, fit_accelerometer, fit_gyroscope
-from imukit.calibrate.kalman import KalmanCalibrator, kalman
-from imukit.calibrate.least_squares import least_squares
-from imukit.calibrate.quantization import quantization_step
-from imukit.calibrate.result import Calibration, GSensitivity, Provenance
-from imukit.calibrate.sensor_terms import SensorTerms
-from imukit.calibrate.turns import calibrate_turns
-from imukit.thermal.fit import ThermalFit, thermal
+from __future__ import annotations
+
+import importlib
+import sys
+import types
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from imukit.calibrate.errors import (
+        CalibrationWarning,
+        ConditioningWarning,
+        LackOfFitWarning,
+        RobustWarning,
+        UncertaintyWarning,
+        UnitWarning,
+        UnobservableError,
+    )
+    from imukit.calibrate.field import calibrate_field, fit_accelerometer, fit_gyroscope
+    from imukit.calibrate.kalman import KalmanCalibrator, kalman
+    from imukit.calibrate.least_squares import least_squares
+    from imukit.calibrate.quantization import quantization_step
+    from imukit.calibrate.result import Calibration, GSensitivity, Provenance
+    from imukit.calibrate.sensor_terms import SensorTerms
+    from imukit.calibrate.turns import calibrate_turns
+    from imukit.thermal.fit import ThermalFit, thermal
+
+# Loaded on first use: ``imukit calibrate field`` needs the field fit, not scipy
+# (least squares, the Kalman filter) nor the thermal models.
+_LAZY = {
+    **dict.fromkeys(
+        (
+            "CalibrationWarning",
+            "ConditioningWarning",
+            "LackOfFitWarning",
+            "RobustWarning",
+            "UncertaintyWarning",
+            "UnitWarning",
+            "UnobservableError",
+        ),
+        "imukit.calibrate.errors",
+    ),
+    **dict.fromkeys(
+        ("calibrate_field", "fit_accelerometer", "fit_gyroscope"), "imukit.calibrate.field"
+    ),
+    **dict.fromkeys(("KalmanCalibrator", "kalman"), "imukit.calibrate.kalman"),
+    "least_squares": "imukit.calibrate.least_squares",
+    "quantization_step": "imukit.calibrate.quantization",
+    **dict.fromkeys(("Calibration", "GSensitivity", "Provenance"), "imukit.calibrate.result"),
+    "SensorTerms": "imukit.calibrate.sensor_terms",
+    "calibrate_turns": "imukit.calibrate.turns",
+    **dict.fromkeys(("ThermalFit", "thermal"), "imukit.thermal.fit"),
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'imukit.calibrate' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
+
+_SAME_NAME = ("kalman", "least_squares")
+"""Functions named like the submodule that holds them."""
+
+
+class _Package(types.ModuleType):
+    """Keeps ``imukit.calibrate.kalman`` and ``.least_squares`` the functions: importing
+    the submodule of that name (which anyone may do first) binds the name on the
+    package, as an eager ``from .kalman import kalman`` in this file used to undo.
+    """
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name in _SAME_NAME and isinstance(value, types.ModuleType):
+            value = getattr(value, name)
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
+
 
 __all__ = [
     "Calibration",

@@ -3,8 +3,10 @@
 Each command lives in its own module of this package and registers itself on
 :data:`imukit.cli.root.app`. The modules are imported on demand: ``imukit
 demo`` loads only what the demo needs (scipy.stats, the report and the bag
-readers stay unloaded), which keeps a command's start-up short. Accessing
-:data:`app` here (as tests do) registers every command.
+readers stay unloaded), and ``imukit calibrate field`` only the module of
+``field`` (:data:`SUBCOMMANDS`), which keeps a command's start-up short: typer
+then builds the parameters of those commands only. Accessing :data:`app` here
+(as tests do) registers every command.
 
 Exit codes: 0 success, 1 the data cannot support the requested result,
 2 bad usage or unreadable input.
@@ -38,6 +40,24 @@ COMMANDS: dict[str, tuple[str, ...]] = {
 }
 """Top-level command -> the modules of this package that register it."""
 
+SUBCOMMANDS: dict[str, dict[str, tuple[str, ...]]] = {
+    "calibrate": {
+        "pairs": ("calibrate",),
+        "field": ("calibrate_field",),
+        "turns": ("calibrate_field",),
+        "board": ("calibrate_board",),
+        "thermal": ("calibrate_thermal",),
+        "thermal-sessions": ("calibrate_thermal",),
+    },
+    "simulate": {
+        "handheld": ("simulate",),
+        "tumble": ("simulate",),
+        "rate-table": ("simulate",),
+        "thermal": ("simulate_thermal",),
+    },
+}
+"""Group -> sub-command -> the module that registers it (a group's --help lists all)."""
+
 
 def _register(modules: tuple[str, ...] | None = None) -> typer.Typer:
     """Import the command modules (all when None) and return the root app."""
@@ -55,6 +75,22 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module 'imukit.cli' has no attribute {name!r}")
 
 
+def modules_for(args: list[str]) -> tuple[str, ...] | None:
+    """The command modules a command line needs (None: all of them).
+
+    The command is the first word (the root's only option, ``--version``, answers
+    before any command runs); a group's sub-command is the word after it. Help,
+    an unknown command or an option before the command registers everything, so
+    that the listing and the error messages name every command.
+    """
+    if not args or args[0] not in COMMANDS:
+        return None
+    subs = SUBCOMMANDS.get(args[0])
+    if subs is not None and len(args) > 1 and args[1] in subs:
+        return subs[args[1]]
+    return COMMANDS[args[0]]
+
+
 def main() -> None:
     """Entry point of the ``imukit`` script."""
     args = sys.argv[1:]
@@ -63,13 +99,10 @@ def main() -> None:
 
         print(f"imukit {imukit.__version__}")
         return
-    first = next((a for a in args if not a.startswith("-")), None)
-    if first in COMMANDS:
-        _register(COMMANDS[first])()
-    elif first is None and args and all(a == "--version" for a in args):
+    if args and all(a == "--version" for a in args):
         _register(())()
-    else:  # --help, no arguments or an unknown command: typer lists every command
-        _register()()
+    else:
+        _register(modules_for(args))()
 
 
-__all__ = ["COMMANDS", "app", "main"]
+__all__ = ["COMMANDS", "SUBCOMMANDS", "app", "main", "modules_for"]

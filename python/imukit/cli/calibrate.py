@@ -24,9 +24,10 @@ import typer
 from imukit._arrays import FloatArray
 from imukit.calibrate.errors import CalibrationWarning, UnobservableError
 from imukit.calibrate.result import DEFAULT_UNITS, Calibration
+from imukit.cli.groups import calibrate_app
 from imukit.cli.options import finite, nonnegative, positive
 from imukit.cli.outputs import check_outputs
-from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail
+from imukit.cli.root import EXIT_DATA, EXIT_USAGE, fail
 from imukit.io.csv import read_pairs
 from imukit.units import (
     ACCEL_SI,
@@ -38,13 +39,6 @@ from imukit.units import (
     likely_accel_unit,
     likely_gyro_unit,
 )
-
-calibrate_app = typer.Typer(
-    name="calibrate",
-    help="Calibrate a sensor cluster: z_out = M z_in + b (raw from true).",
-    no_args_is_help=True,
-)
-app.add_typer(calibrate_app, name="calibrate")
 
 
 class Kind(StrEnum):

@@ -14,7 +14,7 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from imukit.cli.calibrate import calibrate_app
+from imukit.cli.groups import calibrate_app
 from imukit.cli.outputs import check_outputs
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, fail
 

@@ -29,13 +29,7 @@ from imukit.calibrate.field import (
     local_gravity,
 )
 from imukit.calibrate.result import Calibration
-from imukit.calibrate.turns import (
-    TurnsCalibrationError,
-    calibrate_turns,
-    read_annotated_session,
-    read_ferraris_session,
-)
-from imukit.cli.calibrate import calibrate_app
+from imukit.cli.groups import calibrate_app
 from imukit.cli.options import finite, nonnegative, nonzero, positive
 from imukit.cli.outputs import check_outputs
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, fail
@@ -379,6 +373,14 @@ def turns(
             "time stamps, and the gyroscope's scale factor is only as right as the rate"
         )
     nonnegative("--angle-std", angle_std, "deg")
+    # here, not at the top: the known-angle fit needs least squares (scipy), the field fit not
+    from imukit.calibrate.turns import (
+        TurnsCalibrationError,
+        calibrate_turns,
+        read_annotated_session,
+        read_ferraris_session,
+    )
+
     try:
         if sections is not None:
             session = read_ferraris_session(recording, sections, rate_hz=rate)

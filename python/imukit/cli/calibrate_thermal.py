@@ -20,7 +20,7 @@ import numpy as np
 import typer
 
 from imukit._arrays import FloatArray
-from imukit.cli.calibrate import calibrate_app
+from imukit.cli.groups import calibrate_app
 from imukit.cli.options import finite, numbers
 from imukit.cli.outputs import check_outputs
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, fail, read_calibration

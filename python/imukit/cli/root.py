@@ -41,6 +41,13 @@ class RootGroup(TyperGroup):
     request larger than memory) into a message.
     """
 
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        # typer builds the sub-commands first: convert their values without pydantic
+        from imukit.cli.coercion import install
+
+        install(self)
+
     def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
         """Keep the raw words (:data:`RAW_ARGS`) before the parser converts them."""
         RAW_ARGS[:] = list(args)
@@ -76,6 +83,9 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    # plain click help and errors: rich markup would eat the ``[deg]``-style units of
+    # the help texts, and importing rich costs every --help and usage error ~0.1 s
+    rich_markup_mode=None,
 )
 
 EXIT_DATA = 1

@@ -18,9 +18,10 @@ import typer
 
 from imukit import sim
 from imukit.cli.aliases import renamed_flag
+from imukit.cli.groups import simulate_app
 from imukit.cli.options import memory_fits, positive
 from imukit.cli.outputs import check_outputs
-from imukit.cli.root import EXIT_USAGE, app, fail
+from imukit.cli.root import EXIT_USAGE, fail
 from imukit.sim.scenarios import DEFAULT_LATITUDE_DEG, DEFAULT_RATE_HZ, Simulation
 
 
@@ -37,13 +38,6 @@ class Imu(StrEnum):
     mems = "mems"
     ideal = "ideal"
 
-
-simulate_app = typer.Typer(
-    name="simulate",
-    help="Simulate a calibration session: CSV t,ax,ay,az,gx,gy,gz plus a truth JSON.",
-    no_args_is_help=True,
-)
-app.add_typer(simulate_app, name="simulate")
 
 OutputOpt = Annotated[
     Path,

@@ -16,10 +16,10 @@ from typing import Annotated
 import numpy as np
 import typer
 
+from imukit.cli.groups import simulate_app
 from imukit.cli.options import finite, memory_fits, positive
 from imukit.cli.outputs import check_outputs
 from imukit.cli.root import EXIT_USAGE, fail
-from imukit.cli.simulate import simulate_app
 
 
 class Profile(StrEnum):

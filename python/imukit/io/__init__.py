@@ -17,11 +17,59 @@ the field calibration).
 
 from __future__ import annotations
 
-from imukit.io.csv import CsvWriter, Pairs, Plan, read_pairs, read_plan, write_csv, write_pairs
-from imukit.io.errors import ReadError
-from imukit.io.field import FieldRecording, read_field_recording
-from imukit.io.recording import Recording
-from imukit.io.streaming import DEFAULT_CHUNK_ROWS, FORMATS, detect_format, iter_chunks, read
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from imukit.io.csv import (
+        CsvWriter,
+        Pairs,
+        Plan,
+        read_pairs,
+        read_plan,
+        write_csv,
+        write_pairs,
+    )
+    from imukit.io.errors import ReadError
+    from imukit.io.field import FieldRecording, read_field_recording
+    from imukit.io.recording import Recording
+    from imukit.io.streaming import (
+        DEFAULT_CHUNK_ROWS,
+        FORMATS,
+        detect_format,
+        iter_chunks,
+        read,
+    )
+
+# Loaded on first use: a command that reads one layout (``imukit calibrate field``
+# reads ``t,ax,ay,...`` directly) does not pay for every reader.
+_LAZY = {
+    **dict.fromkeys(
+        ("CsvWriter", "Pairs", "Plan", "read_pairs", "read_plan", "write_csv", "write_pairs"),
+        "imukit.io.csv",
+    ),
+    "ReadError": "imukit.io.errors",
+    **dict.fromkeys(("FieldRecording", "read_field_recording"), "imukit.io.field"),
+    "Recording": "imukit.io.recording",
+    **dict.fromkeys(
+        ("DEFAULT_CHUNK_ROWS", "FORMATS", "detect_format", "iter_chunks", "read"),
+        "imukit.io.streaming",
+    ),
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'imukit.io' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "DEFAULT_CHUNK_ROWS",

@@ -56,6 +56,7 @@ from typing import Any, Literal
 import numpy as np
 
 from imukit._arrays import FloatArray, as_float_array
+from imukit._median import median
 from imukit.earth import STANDARD_GRAVITY
 from imukit.units.registry import ACCEL_SI, COUNTS, Unit, parse_unit, si
 
@@ -125,7 +126,7 @@ def likely_accel_unit(norms: Any) -> tuple[str | None, str]:
     x = x[x > 0]
     if x.size == 0:
         return None, "no finite nonzero accelerometer norm to judge the unit by"
-    med = float(np.median(x))
+    med = median(x)
     if G_NORM_BAND[0] <= med <= G_NORM_BAND[1]:
         return "g", f"median accelerometer norm {med:.3g}, about 1 (g)"
     if MS2_NORM_BAND[0] <= med <= MS2_NORM_BAND[1]:
@@ -223,7 +224,7 @@ def guess_accel_unit(accel: FloatArray) -> tuple[Unit, str]:
     if likely == ACCEL_SI:
         return si("accel"), f"{why}: read as m/s^2"
     finite = norms[np.isfinite(norms)]
-    med = float(np.median(finite)) if finite.size else math.nan
+    med = median(finite)
     if are_whole_numbers(accel) or med > RAW_NORM:
         return Unit(COUNTS, "accel", None), f"{why}: read as raw counts"
     return si("accel"), f"{why}: assumed m/s^2; give the unit if that is wrong"

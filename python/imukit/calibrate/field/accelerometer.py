@@ -14,6 +14,7 @@ import numpy as np
 
 from imukit import _core
 from imukit._arrays import FloatArray
+from imukit._median import median
 from imukit.calibrate.field.errors import FieldCalibrationError
 from imukit.calibrate.field.rests import RestSummary
 from imukit.calibrate.result import Calibration, Provenance
@@ -207,7 +208,7 @@ def fit_accelerometer(
     a = fit.model.compensate(rests.means)
     u = a / np.linalg.norm(a, axis=1, keepdims=True)
     resid = (m @ (u * res[:, None]).T).T  # raw-unit residual of each rest mean
-    raw_norm = float(np.median(np.linalg.norm(rests.means - b, axis=1)))
+    raw_norm = median(np.linalg.norm(rests.means - b, axis=1))
     unit, msg = likely_raw_accel_unit(raw_norm * STANDARD_GRAVITY / g)
     with np.errstate(invalid="ignore"):
         jac = np.sqrt(np.clip(np.diag(fcov), 0, None))

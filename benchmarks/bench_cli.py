@@ -6,10 +6,18 @@ Whole-process targets on a 2-core machine: ``imukit --version`` under 0.1 s;
 under 1 s. Each figure is the median of several runs of the whole process; the
 interpreter's own start-up (``python -c pass``) and numpy's import are measured in
 the same run, so what start-up costs is visible beside what the work costs.
+
+The commands run interleaved (one of each per round, so a change of the machine's
+load hits all alike), with the bytecode cache a user's install has: a child
+inherits no ``PYTHONDONTWRITEBYTECODE`` and a warm-up run writes the cache. The
+field command is timed once more with ``PYTHONDONTWRITEBYTECODE=1`` (every module
+compiled from source on every run) to show what that setting costs. The ``target``
+column gives the measured time as a multiple of the target.
 """
 
 from __future__ import annotations
 
+import os
 import statistics
 import subprocess
 import sys
@@ -22,13 +30,37 @@ IMUKIT = str(Path(sys.executable).with_name("imukit"))
 RUNS = 7
 
 
+ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+"""The child's environment: a user's install keeps its bytecode cache."""
+
+
+def _run(cmd: list[str], env: dict[str, str] | None = None) -> float:
+    start = time.perf_counter()
+    subprocess.run(
+        cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env or ENV
+    )
+    return time.perf_counter() - start
+
+
 def _median(cmd: list[str], runs: int = RUNS) -> float:
-    times = []
+    return statistics.median(_run(cmd) for _ in range(runs))
+
+
+def _interleaved(
+    cmds: dict[str, tuple[list[str], dict[str, str] | None]], runs: int = RUNS
+) -> dict[str, float]:
+    """Median whole-process time of each command, run one of each per round after a warm-up."""
+    for cmd, env in cmds.values():
+        _run(cmd, env)
+    times: dict[str, list[float]] = {name: [] for name in cmds}
     for _ in range(runs):
-        start = time.perf_counter()
-        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+        for name, (cmd, env) in cmds.items():
+            times[name].append(_run(cmd, env))
+    return {name: statistics.median(ts) for name, ts in times.items()}
+
+
+def _against(t: float, target: float, label: str) -> str:
+    return f"{label}: {t / target:.2f}x target"
 
 
 def _session(d: Path, samples: int) -> Path:
@@ -58,39 +90,71 @@ def _session(d: Path, samples: int) -> Path:
 def rows() -> list[dict[str, Any]]:
     """The table rows: each command's median time beside the start-up references."""
     py = sys.executable
-    bare = _median([py, "-c", "pass"])
-    numpy = _median([py, "-c", "import numpy"])
-    out: list[dict[str, Any]] = [
-        {"figure": "python -c pass", "imukit": bare, "unit": "s"},
-        {"figure": "python -c 'import numpy'", "imukit": numpy, "unit": "s"},
-    ]
-    version = _median([IMUKIT, "--version"])
-    out.append(
-        {
-            "figure": "imukit --version (ref: python -c pass)",
-            "imukit": version,
-            "reference": bare,
-            "ratio": version / bare,
-            "unit": "s",
-            "target": "< 0.1 s",
-        }
-    )
+    load_before = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
-        for samples, target in ((51_000, "<= 0.29 s"), (30_000, "<= 0.17 s")):
-            rec = _session(d, samples)
-            t = _median([IMUKIT, "calibrate", "field", str(rec), "-o", str(d / "c.json")], 5)
+        sessions = {samples: _session(d, samples) for samples in (51_000, 30_000)}
+        cal = d / "c.json"
+        no_cache = {**ENV, "PYTHONDONTWRITEBYTECODE": "1"}
+        field = {
+            s: [IMUKIT, "calibrate", "field", str(r), "-o", str(cal)] for s, r in sessions.items()
+        }
+        med = _interleaved(
+            {
+                "pass": ([py, "-c", "pass"], None),
+                "numpy": ([py, "-c", "import numpy"], None),
+                "version": ([IMUKIT, "--version"], None),
+                "help": ([IMUKIT, "calibrate", "field", "--help"], None),
+                "field51": (field[51_000], None),
+                "field51-nocache": (field[51_000], no_cache),
+                "field30": (field[30_000], None),  # last: its calibration is the one applied
+            }
+        )
+        bare, numpy = med["pass"], med["numpy"]
+        out: list[dict[str, Any]] = [
+            {"figure": "python -c pass", "imukit": bare, "unit": "s"},
+            {"figure": "python -c 'import numpy'", "imukit": numpy, "unit": "s"},
+            {
+                "figure": "imukit --version (ref: python -c pass)",
+                "imukit": med["version"],
+                "reference": bare,
+                "ratio": med["version"] / bare,
+                "unit": "s",
+                "target": _against(med["version"], 0.1, "< 0.1 s"),
+            },
+            {
+                "figure": "imukit calibrate field --help (ref: import numpy)",
+                "imukit": med["help"],
+                "reference": numpy,
+                "ratio": med["help"] / numpy,
+                "unit": "s",
+            },
+        ]
+        for samples, target in ((51_000, 0.29), (30_000, 0.17)):
+            secs = med[f"field{samples // 1000}"]
             out.append(
                 {
                     "figure": f"imukit calibrate field, {samples // 1000}k raw-count samples "
                     "(ref: import numpy)",
-                    "imukit": t,
+                    "imukit": secs,
                     "reference": numpy,
-                    "ratio": t / numpy,
+                    "ratio": secs / numpy,
                     "unit": "s",
-                    "target": target,
+                    "target": _against(secs, target, f"<= {target} s"),
                 }
             )
+        secs = med["field51-nocache"]
+        out.append(
+            {
+                "figure": "imukit calibrate field, 51k, PYTHONDONTWRITEBYTECODE=1 "
+                "(ref: import numpy)",
+                "imukit": secs,
+                "reference": numpy,
+                "ratio": secs / numpy,
+                "unit": "s",
+            }
+        )
+        rec = sessions[30_000]
         big = d / "big.csv"
         lines = rec.read_text().splitlines(keepends=True)
         head = next(i for i, ln in enumerate(lines) if ln[:1].isdigit())
@@ -108,7 +172,6 @@ def rows() -> list[dict[str, Any]]:
                     )
                 )
         n = sum(1 for _ in big.open()) - head
-        cal = d / "c.json"
         args = [IMUKIT, "apply", str(cal), str(big), "-o", str(d / "o.csv"), "--no-progress"]
         t = _median(args, 3)
         out.append(
@@ -118,9 +181,17 @@ def rows() -> list[dict[str, Any]]:
                 "reference": numpy,
                 "ratio": t / numpy,
                 "unit": "s",
-                "target": "< 1 s",
+                "target": _against(t, 1.0, "< 1 s"),
             }
         )
+    out.append(
+        {
+            "figure": "load average (1 min) before / after",
+            "imukit": load_before,
+            "reference": os.getloadavg()[0],
+            "unit": "",
+        }
+    )
     return out
 
 

@@ -18,7 +18,7 @@ import numpy.typing as npt
 
 from imukit import _core
 from imukit._arrays import BoolArray, FloatArray, as_rows, finite_scalar
-from imukit._median import median
+from imukit._order import distinct, median
 
 IntArray = npt.NDArray[np.int64]
 
@@ -68,12 +68,12 @@ class StaticIntervals:
     @property
     def count(self) -> int:
         """Number of distinct rests (groups)."""
-        return len(np.unique(self.groups))
+        return len(distinct(self.groups))
 
     def group_samples(self) -> list[IntArray]:
         """Sample indices of each rest group (the parts of a split rest joined)."""
         out: list[IntArray] = []
-        for g in np.unique(self.groups):
+        for g in distinct(self.groups):
             parts = [np.arange(s, e) for s, e in self.intervals[self.groups == g]]
             out.append(np.concatenate(parts).astype(np.int64))
         return out
@@ -85,7 +85,7 @@ class StaticIntervals:
                 int(self.intervals[self.groups == g][0, 0]),
                 int(self.intervals[self.groups == g][-1, 1]),
             )
-            for g in np.unique(self.groups)
+            for g in distinct(self.groups)
         ]
         return np.array(rows, dtype=np.int64).reshape(-1, 2)
 

@@ -109,10 +109,11 @@ def _to_bool(value: Any, param: Any, ctx: Any) -> bool:
     raise typer.BadParameter(f"{value!r} is not a valid boolean.", ctx=ctx, param=param)
 
 
-def _number(kind: type, low: float | None, high: float | None) -> _Convert:
+def _number(kind: type[float] | type[int], low: float | None, high: float | None) -> _Convert:
     name = "integer" if kind is int else "float"
 
     def convert(value: Any, param: Any, ctx: Any) -> Any:
+        number: float | int
         if isinstance(value, kind) and not isinstance(value, bool):
             number = value
         elif kind is float and isinstance(value, int) and not isinstance(value, bool):

@@ -56,7 +56,7 @@ from typing import Any, Literal
 import numpy as np
 
 from imukit._arrays import FloatArray, as_float_array
-from imukit._median import median
+from imukit._order import median
 from imukit.earth import STANDARD_GRAVITY
 from imukit.units.registry import ACCEL_SI, COUNTS, Unit, parse_unit, si
 

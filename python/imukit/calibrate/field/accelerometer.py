@@ -14,7 +14,7 @@ import numpy as np
 
 from imukit import _core
 from imukit._arrays import FloatArray
-from imukit._median import median
+from imukit._order import median
 from imukit.calibrate.field.errors import FieldCalibrationError
 from imukit.calibrate.field.rests import RestSummary
 from imukit.calibrate.result import Calibration, Provenance

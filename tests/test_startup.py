@@ -12,9 +12,11 @@ import subprocess
 import sys
 import warnings
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
+import typer
 from hypothesis import given
 from hypothesis import strategies as st
 from typer.testing import CliRunner
@@ -193,3 +195,53 @@ def test_median_is_numpys(values: list[float]) -> None:
 def test_distinct_is_numpys_unique(values: list[int]) -> None:
     got, want = distinct(np.array(values, dtype=np.int64)), np.unique(np.array(values, np.int64))
     assert got.dtype == want.dtype and got.tolist() == want.tolist()
+
+
+WORDS: dict[type, list[object]] = {
+    int: ["4", "4.0", " 7 ", "-3", "1e3", "x", "", 5, True],
+    float: ["1", "1.5", " 2 ", "nan", "inf", "-inf", "1e999", "x", "", 3],
+    bool: ["1", "true", "yes", "no", "off", "x", True, False],
+    str: ["a", " b ", ""],
+    Path: ["", "/tmp", "x/y", "/nonexistent/file.csv"],
+}
+
+
+def test_direct_conversion_agrees_with_typers_own() -> None:
+    """Every simple annotation converts (or is refused) as typer's adapters would."""
+    coercion = pytest.importorskip("typer._coercion")
+    from typer.models import OptionInfo
+
+    from imukit.cli.coercion import _converter
+    from imukit.cli.simulate import Units
+
+    class Param:
+        multiple, nargs, name = False, 1, "x"
+
+    cases: list[tuple[type, Any, list[object]]] = [
+        *((kind, OptionInfo(), words) for kind, words in WORDS.items()),
+        (int, OptionInfo(min=4, max=10), ["3", "4", "10", "11", "4.0"]),
+        (float, OptionInfo(min=0.0), ["-1", "0", "nan", "inf"]),
+        (Units, OptionInfo(), ["si", "counts", "SI", "volts", Units.si]),
+    ]
+    for kind, info, words in cases:
+        theirs = coercion.build_runtime_param(coercion.resolve_type_descriptor(kind, info))
+        ours = _converter(kind, info)
+        assert ours is not None
+        for word in words:
+            got = _outcome(ours, word, Param())
+            want = _outcome(lambda w, p, c, t=theirs: t.coerce(w, param=p, ctx=c), word, Param())
+            assert got[0] == want[0], (kind, word, got, want)
+            assert got[0] == "refused" or _same(got[1], want[1]), (kind, word, got, want)
+
+
+def _outcome(convert: Any, word: object, param: object) -> tuple[str, object]:
+    try:
+        return "converted", convert(word, param, None)
+    except typer.BadParameter:
+        return "refused", None
+
+
+def _same(a: object, b: object) -> bool:
+    if isinstance(a, float) and isinstance(b, float) and np.isnan(a) and np.isnan(b):
+        return True
+    return type(a) is type(b) and a == b

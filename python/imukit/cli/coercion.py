@@ -13,6 +13,7 @@ anything is parsed. Any other parameter, and a typer without that mechanism
 from __future__ import annotations
 
 import os
+import re
 import stat
 from collections.abc import Callable
 from enum import Enum
@@ -109,6 +110,10 @@ def _to_bool(value: Any, param: Any, ctx: Any) -> bool:
     raise typer.BadParameter(f"{value!r} is not a valid boolean.", ctx=ctx, param=param)
 
 
+_WHOLE = re.compile(r"[+-]?\d+\.0*")
+"""An integer written with a zero fraction."""
+
+
 def _number(kind: type[float] | type[int], low: float | None, high: float | None) -> _Convert:
     name = "integer" if kind is int else "float"
 
@@ -119,13 +124,17 @@ def _number(kind: type[float] | type[int], low: float | None, high: float | None
         elif kind is float and isinstance(value, int) and not isinstance(value, bool):
             number = float(value)
         else:
+            text = value.strip() if isinstance(value, str) else value
+            if kind is int and isinstance(text, str) and _WHOLE.fullmatch(text):
+                text = text.split(".")[0]  # "4.0" is 4, as typer's own conversion has it
             try:
-                number = kind(value.strip() if isinstance(value, str) else value)
+                number = kind(text)
             except (TypeError, ValueError, OverflowError):
                 raise typer.BadParameter(
                     f"{value!r} is not a valid {name}.", ctx=ctx, param=param
                 ) from None
-        if (low is not None and number < low) or (high is not None and number > high):
+        # written so that NaN is outside any range (as typer's pydantic check has it)
+        if (low is not None and not number >= low) or (high is not None and not number <= high):
             raise typer.BadParameter(
                 f"{number} is not in the range {_range(low, high)}.", ctx=ctx, param=param
             )

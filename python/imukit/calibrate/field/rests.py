@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from imukit._arrays import FloatArray
+from imukit._order import distinct
 from imukit.statics import IntArray, StaticIntervals
 
 
@@ -35,9 +36,17 @@ class RestSummary:
 
 def rest_summary(x: FloatArray, statics: StaticIntervals) -> RestSummary:
     """Means and their covariance over every sample of every rest group of ``x`` (n, 3)."""
-    groups = statics.group_samples()
-    means = np.array([x[idx].mean(axis=0) for idx in groups]).reshape(-1, 3)
-    counts = np.array([idx.size for idx in groups], dtype=np.int64)
+    rows = []
+    for g in distinct(statics.groups):
+        parts = statics.intervals[statics.groups == g]
+        # a rest in one piece is a slice (no copy): the same samples as group_samples()
+        rows.append(
+            x[parts[0, 0] : parts[0, 1]]
+            if len(parts) == 1
+            else np.concatenate([x[s:e] for s, e in parts])
+        )
+    means = np.array([r.mean(axis=0) for r in rows]).reshape(-1, 3)
+    counts = np.array([len(r) for r in rows], dtype=np.int64)
     scatter = np.zeros((3, 3))
     # Pool within each interval (not across parts of a split rest, which may differ slightly).
     dof = 0
@@ -54,9 +63,11 @@ def rest_summary(x: FloatArray, statics: StaticIntervals) -> RestSummary:
 
 def distinct_poses(u: FloatArray, angle_deg: float = 10.0) -> int:
     """Number of clearly different gravity directions among unit vectors (K, 3)."""
-    centres: list[FloatArray] = []
     cos = math.cos(math.radians(angle_deg))
-    for v in u:
-        if all(float(v @ c) < cos for c in centres):
-            centres.append(v)
-    return len(centres)
+    centres = np.empty((len(u), 3))
+    n = 0
+    for v in u:  # greedy: a direction is a new pose when no earlier pose is within the angle
+        if n == 0 or float(np.max(centres[:n] @ v)) < cos:
+            centres[n] = v
+            n += 1
+    return n

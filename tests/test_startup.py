@@ -211,7 +211,7 @@ def test_direct_conversion_agrees_with_typers_own() -> None:
     coercion = pytest.importorskip("typer._coercion")
     from typer.models import OptionInfo
 
-    from imukit.cli.coercion import _converter
+    from imukit.cli.coercion import _converter, _each
     from imukit.cli.simulate import Units
 
     class Param:
@@ -232,6 +232,18 @@ def test_direct_conversion_agrees_with_typers_own() -> None:
             want = _outcome(lambda w, p, c, t=theirs: t.coerce(w, param=p, ctx=c), word, Param())
             assert got[0] == want[0], (kind, word, got, want)
             assert got[0] == "refused" or _same(got[1], want[1]), (kind, word, got, want)
+    # repeatable options: each value alike
+    for kind, words in WORDS.items():
+        theirs = coercion.build_runtime_param(
+            coercion.resolve_type_descriptor(list[kind], OptionInfo())  # type: ignore[valid-type]
+        )
+        every = _each(_converter(kind, OptionInfo()))
+        assert every is not None
+        for group in ((), tuple(w for w in words if isinstance(w, str))[:3]):
+            got = _outcome(every, group, Param())
+            want = _outcome(lambda w, p, c, t=theirs: t.coerce(w, param=p, ctx=c), group, Param())
+            assert got[0] == want[0], (kind, group, got, want)
+            assert got[0] == "refused" or got[1] == want[1], (kind, group, got, want)
 
 
 def _outcome(convert: Any, word: object, param: object) -> tuple[str, object]:

@@ -18,7 +18,7 @@ import stat
 from collections.abc import Callable
 from enum import Enum
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args, get_origin
 
 import typer
 
@@ -62,11 +62,28 @@ def _install_param(param: Any) -> None:
     desc = getattr(param, "type_descriptor", None)
     if desc is None or getattr(param, "_runtime_param", False) is not None:
         return  # not a typer parameter of this kind, or already converted
-    if param.multiple or param.nargs != 1:
-        return
-    convert = _converter(desc.validation_annotation, desc.parameter_info)
+    annotation = desc.validation_annotation
+    if param.nargs == 1 and not param.multiple:
+        convert = _converter(annotation, desc.parameter_info)
+    elif (param.multiple or param.nargs == -1) and get_origin(annotation) is list:
+        # a repeatable option or a variadic argument: each value converts alike
+        convert = _each(_converter(get_args(annotation)[0], desc.parameter_info))
+    else:
+        convert = None
     if convert is not None:
         param._runtime_param = _Direct(convert)
+
+
+def _each(convert: _Convert | None) -> _Convert | None:
+    if convert is None:
+        return None
+    one = convert
+
+    def every(values: Any, param: Any, ctx: Any) -> list[Any]:
+        items = values if isinstance(values, list | tuple) else [values]
+        return [one(v, param, ctx) for v in items]
+
+    return every
 
 
 def _converter(annotation: Any, info: Any) -> _Convert | None:

@@ -90,7 +90,7 @@ def calibrate_board(t: Any, accel: Any, gyro: Any = None, **field_options: Any) 
     k = acc.shape[1] // 3
     gyr = None if gyro is None else as_rows("gyro", gyro, acc.shape[1])
     first = calibrate_field(t, acc[:, :3], None if gyr is None else gyr[:, :3], **field_options)
-    options = dict(field_options, statics=first.statics)
+    options: dict[str, Any] = dict(field_options, statics=first.statics)
     fits = [first] + [
         calibrate_field(
             t,

@@ -314,7 +314,7 @@ def implausible_seconds(t: Any, *, samples: int | None = None, slow: bool = True
         return f"time stamps reach {top:.4g}, beyond {MAX_STAMP_S:g} s (the year 5100)"
     if x.size < 2:
         return None
-    step = float(np.median(np.diff(x)))
+    step = median(np.diff(x))
     if step > MAX_STEP_S:
         return f"the median interval is {step:.4g} s, longer than {MAX_STEP_S:g} s"
     if 0 < step < MIN_STEP_S:
@@ -352,7 +352,7 @@ def likely_time_unit(stamps: Any, *, integer: bool) -> tuple[str, str]:
     x = np.atleast_1d(as_float_array("stamps", stamps))
     x = x[np.isfinite(x)]
     d = np.diff(x)
-    step = float(np.median(d)) if d.size else math.nan
+    step = median(d)
     if integer:
         name = _step_unit(step) if math.isfinite(step) else "s"
         return name, f"integer stamps with median step {step:.6g}"

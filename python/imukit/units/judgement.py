@@ -56,6 +56,7 @@ from typing import Any, Literal
 import numpy as np
 
 from imukit._arrays import FloatArray, as_float_array
+from imukit._order import median
 from imukit.earth import STANDARD_GRAVITY
 from imukit.units.registry import ACCEL_SI, COUNTS, Unit, parse_unit, si
 
@@ -125,7 +126,7 @@ def likely_accel_unit(norms: Any) -> tuple[str | None, str]:
     x = x[x > 0]
     if x.size == 0:
         return None, "no finite nonzero accelerometer norm to judge the unit by"
-    med = float(np.median(x))
+    med = median(x)
     if G_NORM_BAND[0] <= med <= G_NORM_BAND[1]:
         return "g", f"median accelerometer norm {med:.3g}, about 1 (g)"
     if MS2_NORM_BAND[0] <= med <= MS2_NORM_BAND[1]:
@@ -223,7 +224,7 @@ def guess_accel_unit(accel: FloatArray) -> tuple[Unit, str]:
     if likely == ACCEL_SI:
         return si("accel"), f"{why}: read as m/s^2"
     finite = norms[np.isfinite(norms)]
-    med = float(np.median(finite)) if finite.size else math.nan
+    med = median(finite)
     if are_whole_numbers(accel) or med > RAW_NORM:
         return Unit(COUNTS, "accel", None), f"{why}: read as raw counts"
     return si("accel"), f"{why}: assumed m/s^2; give the unit if that is wrong"
@@ -313,7 +314,7 @@ def implausible_seconds(t: Any, *, samples: int | None = None, slow: bool = True
         return f"time stamps reach {top:.4g}, beyond {MAX_STAMP_S:g} s (the year 5100)"
     if x.size < 2:
         return None
-    step = float(np.median(np.diff(x)))
+    step = median(np.diff(x))
     if step > MAX_STEP_S:
         return f"the median interval is {step:.4g} s, longer than {MAX_STEP_S:g} s"
     if 0 < step < MIN_STEP_S:
@@ -351,7 +352,7 @@ def likely_time_unit(stamps: Any, *, integer: bool) -> tuple[str, str]:
     x = np.atleast_1d(as_float_array("stamps", stamps))
     x = x[np.isfinite(x)]
     d = np.diff(x)
-    step = float(np.median(d)) if d.size else math.nan
+    step = median(d)
     if integer:
         name = _step_unit(step) if math.isfinite(step) else "s"
         return name, f"integer stamps with median step {step:.6g}"

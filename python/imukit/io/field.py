@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from imukit._arrays import FloatArray
+from imukit._core import TextError, TextLayout, TextRows, parse_text
 from imukit.io.recording import Recording
 from imukit.units import TIME_UNITS, parse_unit
 from imukit.units.judgement import (
@@ -107,60 +108,84 @@ def read_field_recording(
     names = [c for c in ("t", *need, "gx", "gy", "gz") if c in col]
     if not all(c in col for c in ("gx", "gy", "gz")):
         names = [c for c in names if c not in ("gx", "gy", "gz")]
-    extra = len(names) < len(header)
-    if extra:  # numpy does not count the fields of rows read by usecols
-        _check_fields(path, all_lines, body, len(header))
-    try:
-        values = np.loadtxt(
-            body, delimiter=",", ndmin=2, usecols=[col[c] for c in names] if extra else None
-        )
-    except ValueError as exc:
-        _check_fields(path, all_lines, body, len(header))
-        raise ValueError(
-            f"{path}: a value in columns {','.join(names)} is not a number ({exc})"
-        ) from None
-    if not extra:  # every column read, in the file's order
-        if values.shape[1] != len(header):
-            _check_fields(path, all_lines, body, len(header))
-        values = values[:, [col[c] for c in names]]
-    col = {name: j for j, name in enumerate(names)}
-    accel = values[:, [col[c] for c in need]]
-    gyro = values[:, [col[c] for c in ("gx", "gy", "gz")]] if "gx" in col else None
+    # a time column written as integers is so throughout: its first and last lines tell;
+    # integer stamps of 1e18 ns do not fit a float64 exactly, so they are parsed as int64
+    it = col.get("t")
+    ends = [*body[:100], *body[-100:]]
+    integer = (
+        rate is None and it is not None and all(_INTEGER.fullmatch(_field(ln, it)) for ln in ends)
+    )
+    rows = _parse_body(path, all_lines, body, header, names, integer)
+    if integer and rows is None:  # an integer-looking column with a float further down
+        integer = False
+    if rows is None:
+        rows = _parse_body(path, all_lines, body, header, names, False)
+    assert rows is not None
+    values = rows.floats
+    # the core gives the float fields in the file's order
+    used = [h for h in header if h in names and not (integer and h == "t")]
+    fcol = {name: j for j, name in enumerate(used)}
+    accel = np.ascontiguousarray(values[:, [fcol[c] for c in need]])
+    gyro = (
+        np.ascontiguousarray(values[:, [fcol[c] for c in ("gx", "gy", "gz")]])
+        if "gx" in fcol
+        else None
+    )
     _check_values(path, accel, gyro)
     notes: list[str] = []
     if rate is not None:
         t = np.arange(len(values)) / rate
     else:
-        i = header.index("t")
-        t = _plain_time(path, all_lines, body, i, values[:, col["t"]], time_unit, notes)
+        stamps: Any = rows.ints[:, 0] if integer else values[:, fcol["t"]]
+        t = _plain_time(path, all_lines, stamps, integer, time_unit, notes)
     return FieldRecording(t, accel, gyro, tuple(notes))
+
+
+def _field(line: str, i: int) -> str:
+    """The ``i``-th comma-separated field of ``line``, stripped ("" when short)."""
+    parts = line.split(",", i + 1)
+    return parts[i].strip() if len(parts) > i else ""
+
+
+def _parse_body(
+    path: Path,
+    all_lines: list[str],
+    body: list[str],
+    header: list[str],
+    names: list[str],
+    integer: bool,
+) -> TextRows | None:
+    """The data lines parsed in the core: the used columns as float64 (``t`` as int64
+    when ``integer``), the others skipped; None when ``integer`` and a stamp is not one.
+    """
+    kinds = [("int" if integer and h == "t" else "float") if h in names else "skip" for h in header]
+    layout = TextLayout(kinds, header, ",")
+    data = "\n".join(body).encode()
+    try:
+        return parse_text(data, layout, 1, len(body), True)
+    except TextError as exc:
+        if integer and "integer" in str(exc.args[0]):
+            return None
+        # name the line in the file (comments and blank lines counted) where it is a
+        # field-count fault, else the core's message about the value
+        _check_fields(path, all_lines, body, len(header))
+        raise ValueError(
+            f"{path}: a value in columns {','.join(names)} is not a number ({exc.args[0]})"
+        ) from None
 
 
 def _plain_time(
     path: Path,
     all_lines: list[str],
-    body: list[str],
-    i: int,
-    column: FloatArray,
+    stamps: Any,
+    integer: bool,
     time_unit: str | None,
     notes: list[str],
 ) -> FloatArray:
     """(K,) s since the first sample of the plain layout's time column (module docstring).
 
-    ``body`` the data lines, ``i`` the time column's number in them, ``column`` its
-    values as float64.
+    ``stamps`` (K,) the column as parsed: int64 when ``integer``, else float64.
     """
-    # a time column written as integers is so throughout: its first and last lines tell
-    ends = [*body[:100], *body[-100:]]
-    integer = all(_INTEGER.fullmatch(ln.split(",", i + 1)[i].strip()) for ln in ends)
-    stamps: Any = column
-    if integer:
-        # Integer stamps of 1e18 ns do not fit a float64 exactly: parse them as int64 and
-        # keep only the offsets from the first (the project never holds float64 ns).
-        try:
-            stamps = np.loadtxt(body, delimiter=",", usecols=[i], dtype=np.int64, ndmin=1)
-        except (ValueError, OverflowError):
-            integer = False
     stated = _stated_time_unit(path, all_lines)
     unit = time_unit or stated
     if unit is None:
@@ -171,6 +196,8 @@ def _plain_time(
     if doubt is not None:
         given = "--time-unit" if time_unit else "the # units: line" if stated else "judged"
         raise ValueError(f"{path}: {doubt} ({given}); {_FIX}")
+    # offsets from the first stamp in the integer type, then seconds (the project never
+    # holds float64 ns)
     out: FloatArray = np.asarray((stamps - stamps[0]), dtype=np.float64) * TIME_UNITS[unit]
     return out
 

@@ -2,6 +2,7 @@
 
 use imukit_core::calibrate::kalman::{
     History, KalmanConfig, KalmanFilter as CoreFilter, Mode, Prior, Snapshot, Stats, Terms,
+    ThermalRows,
 };
 use imukit_core::CoreError;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
@@ -36,13 +37,39 @@ pub struct PyKalmanOptions {
     max_reported: usize,
     /// Force a layout ('shared', 'independent', 'joint'); None picks the fastest exact one.
     mode: Option<String>,
+    /// Temperature regressors (`z_out = M(T) z_in + b(T)`); None: `[z_in, 1]`.
+    thermal: Option<Py<PyKalmanThermal>>,
+}
+
+/// The temperature regressors of a filter: T_0 and the degrees of b(T) and M(T).
+#[pyclass(module = "imukit._core", name = "KalmanThermal", frozen, get_all)]
+pub struct PyKalmanThermal {
+    /// T_0, the temperature the polynomials expand about.
+    reference: f64,
+    /// Degree p of b(T).
+    bias_order: usize,
+    /// Degree q of M(T).
+    scale_order: usize,
+}
+
+#[pymethods]
+impl PyKalmanThermal {
+    #[new]
+    #[pyo3(signature = (reference, bias_order=3, scale_order=1))]
+    fn new(reference: f64, bias_order: usize, scale_order: usize) -> Self {
+        PyKalmanThermal {
+            reference,
+            bias_order,
+            scale_order,
+        }
+    }
 }
 
 #[pymethods]
 impl PyKalmanOptions {
     #[new]
     #[pyo3(signature = (*, gate_threshold=None, skip_nan=true, history_len=0, history_stride=1,
-                        max_reported=10000, mode=None))]
+                        max_reported=10000, mode=None, thermal=None))]
     fn new(
         gate_threshold: Option<f64>,
         skip_nan: bool,
@@ -50,6 +77,7 @@ impl PyKalmanOptions {
         history_stride: u64,
         max_reported: usize,
         mode: Option<String>,
+        thermal: Option<Py<PyKalmanThermal>>,
     ) -> PyResult<Self> {
         mode_arg(mode.as_deref())?;
         Ok(PyKalmanOptions {
@@ -59,6 +87,7 @@ impl PyKalmanOptions {
             history_stride,
             max_reported,
             mode,
+            thermal,
         })
     }
 }
@@ -184,6 +213,14 @@ impl PyKalmanFilter {
             cfg.history_stride = o.history_stride;
             cfg.max_reported = o.max_reported;
             cfg.force_mode = mode_arg(o.mode.as_deref())?;
+            cfg.thermal = o.thermal.as_ref().map(|th| {
+                let th = th.get();
+                ThermalRows {
+                    reference: th.reference,
+                    bias_order: th.bias_order,
+                    scale_order: th.scale_order,
+                }
+            });
         }
         let inner = match (&prior_mean, &prior_cov) {
             (Some(m), Some(c)) => CoreFilter::new(
@@ -204,16 +241,24 @@ impl PyKalmanFilter {
         Ok(PyKalmanFilter { inner })
     }
 
-    /// Fold in the rows of z_in (K, 3) and z_out (K, N).
+    /// Fold in the rows of z_in (K, 3) and z_out (K, N), with temperature (K,)
+    /// for a filter with temperature regressors.
+    #[pyo3(signature = (z_in, z_out, temperature=None))]
     fn update(
         &mut self,
         py: Python<'_>,
         z_in: PyReadonlyArray2<'_, f64>,
         z_out: PyReadonlyArray2<'_, f64>,
+        temperature: Option<PyReadonlyArray1<'_, f64>>,
     ) -> PyResult<()> {
         let (zi, zo) = (z_in.as_array(), z_out.as_array());
+        let temp = temperature.as_ref().map(|t| t.as_array());
         let inner = &mut self.inner;
-        py.detach(|| inner.update(zi, zo)).map_err(value_error)
+        py.detach(|| match temp {
+            Some(t) => inner.update_with_temperature(zi, zo, t),
+            None => inner.update(zi, zo),
+        })
+        .map_err(value_error)
     }
 
     /// (theta (N p,), covariance (N p, N p)).
@@ -325,6 +370,7 @@ impl PyKalmanFilter {
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyKalmanFilter>()?;
     m.add_class::<PyKalmanOptions>()?;
+    m.add_class::<PyKalmanThermal>()?;
     m.add_class::<PyKalmanStats>()?;
     m.add_class::<PyKalmanHistory>()?;
     Ok(())

@@ -131,12 +131,19 @@ def new_core_filter(
 ) -> _core.KalmanFilter:
     """The core filter of a checked configuration (the dict a calibrator saves)."""
     axes = np.asarray(config["axes"], dtype=np.float64).reshape(-1, 3)
+    th = config.get("thermal")
+    thermal = (
+        None
+        if th is None
+        else _core.KalmanThermal(float(th["reference"]), int(th["order"]), int(th["scale_order"]))
+    )
     options = _core.KalmanOptions(
         gate_threshold=config["gate_threshold"],
         skip_nan=config["nan_policy"] == "skip",
         history_len=int(config["history_length"]),
         history_stride=int(config["history_stride"]),
         max_reported=max_reported,
+        thermal=thermal,
     )
     return _core.KalmanFilter(
         np.asarray(config["sigma"], dtype=np.float64),

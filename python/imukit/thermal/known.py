@@ -15,10 +15,10 @@ from typing import Any
 import numpy as np
 
 from imukit._arrays import FloatArray
-from imukit.thermal.bands import DEFAULT_BANDS, bands
+from imukit.thermal.bands import DEFAULT_BANDS, Bands, bands
 from imukit.thermal.fit import ThermalFit
 from imukit.thermal.hysteresis import Hysteresis, direction, hysteresis
-from imukit.thermal.model import KINDS, ThermalModel
+from imukit.thermal.model import KINDS, ThermalModel, sensor_parameter_index
 
 
 def _design(x: FloatArray, z_in: FloatArray, order: int, scale_order: int) -> FloatArray:
@@ -113,12 +113,8 @@ def fit_known_inputs(
     # Covariance in the model's layout: b_c[i] at c * N + i, M_a[i, j] after the biases.
     n_params = n * pb + 3 * n * (scale_order + 1)
     cov = np.zeros((n_params, n_params))
-    index = np.empty((n, p_i), dtype=np.intp)
+    index = sensor_parameter_index(n, order, scale_order)
     for i in range(n):
-        index[i, :pb] = np.arange(pb) * n + i
-        for a_ in range(scale_order + 1):
-            for j in range(3):
-                index[i, pb + 3 * a_ + j] = n * pb + a_ * 3 * n + 3 * i + j
         cov_i = sand * np.outer(unscale, unscale) * sigma[i] ** 2
         cov[np.ix_(index[i], index[i])] = cov_i
     model = ThermalModel(
@@ -131,11 +127,27 @@ def fit_known_inputs(
         temperature_unit=temperature_unit,
         covariance=cov,
     )
-    if t is None:
-        d = np.zeros(k)
-    else:
-        d = direction(np.asarray(t, dtype=np.float64), temp)
-    group = band.index * 3 + (d.astype(np.intp) + 1)
+    d = np.zeros(k) if t is None else direction(np.asarray(t, dtype=np.float64), temp)
+    return summarise(model, r, sigma, band, d, weighting="bands")
+
+
+def summarise(
+    model: ThermalModel,
+    residuals: FloatArray,
+    sigma: FloatArray,
+    band: Bands,
+    heating: FloatArray,
+    *,
+    weighting: str,
+) -> ThermalFit:
+    """The :class:`ThermalFit` of a fitted model from its residuals (K, N):
+    residual RMS and worst per axis, the band-mean residuals (the temperature
+    residual), and heating against cooling (``heating`` (K,): +1 heating,
+    -1 cooling, 0 unknown, :func:`imukit.thermal.hysteresis.direction`).
+    """
+    r = residuals
+    k, n = r.shape
+    group = band.index * 3 + (heating.astype(np.intp) + 1)
     g_n = band.counts.size * 3
     sums = np.asarray(
         np.stack([np.bincount(group, weights=r[:, i], minlength=g_n) for i in range(n)], 1),
@@ -154,7 +166,7 @@ def fit_known_inputs(
         band_residual_rms=np.sqrt(np.mean(band_means**2, axis=0)),
         band_residual_worst=np.max(np.abs(band_means), axis=0),
         bands=band,
-        weighting="bands",
+        weighting=weighting,
         tau_std=None,
         hysteresis=hyst,
         undetermined=(),

@@ -93,6 +93,33 @@ def die_temperature(
     return _core.thermal_lag(t_, temp, float(tau), None if initial is None else float(initial))
 
 
+def parameter_names(n: int, order: int, scale_order: int) -> list[str]:
+    """One name per parameter of the vector :attr:`ThermalModel.params` of N
+    sensors with bias degree ``order`` and matrix degree ``scale_order``, e.g.
+    ``b_2[1]`` or ``M_1[0,2]`` (0-based sensor and axis).
+    """
+    names = [f"b_{k}[{i}]" for k in range(order + 1) for i in range(n)]
+    names += [f"M_{k}[{i},{j}]" for k in range(scale_order + 1) for i in range(n) for j in range(3)]
+    return names
+
+
+def sensor_parameter_index(n: int, order: int, scale_order: int) -> npt.NDArray[np.intp]:
+    """(N, P_i) positions in :attr:`ThermalModel.params` of each sensor's own
+    parameters, in the order of its regressor row: ``b_0[i] .. b_p[i]``, then
+    ``M_0[i, :]``, ..., ``M_q[i, :]`` (P_i = (p + 1) + 3 (q + 1)).
+
+    Every fit sensor by sensor (least squares, the Kalman filter) maps its
+    per-sensor parameters and their covariance into the model's layout with it.
+    """
+    pb = order + 1
+    index = np.empty((n, pb + 3 * (scale_order + 1)), dtype=np.intp)
+    for i in range(n):
+        index[i, :pb] = np.arange(pb) * n + i
+        for a in range(scale_order + 1):
+            index[i, pb + 3 * a : pb + 3 * a + 3] = n * pb + a * 3 * n + 3 * i + np.arange(3)
+    return index
+
+
 def _as_temperature(temperature: Any, k: int | None = None) -> FloatArray:
     temp = np.asarray(temperature, dtype=np.float64)
     if temp.ndim != 1:
@@ -222,15 +249,7 @@ class ThermalModel:
 
     def param_names(self) -> list[str]:
         """One name per parameter, e.g. ``b_2[1]`` or ``M_1[0,2]``."""
-        n = self.n_sensors
-        names = [f"b_{k}[{i}]" for k in range(self.bias_order + 1) for i in range(n)]
-        names += [
-            f"M_{k}[{i},{j}]"
-            for k in range(self.scale_order + 1)
-            for i in range(n)
-            for j in range(3)
-        ]
-        return names
+        return parameter_names(self.n_sensors, self.bias_order, self.scale_order)
 
     def with_params(self, params: Any, covariance: Any = None) -> ThermalModel:
         """A copy with the parameter vector (and covariance) replaced."""

@@ -23,6 +23,46 @@ impl Terms {
     }
 }
 
+/// Temperature regressors: the rows of `z_out = M(T) z_in + b(T)` with
+/// `b(T) = sum_{c=0..p} b_c (T - T_0)^c` and `M(T) = sum_{a=0..q} M_a (T - T_0)^a`.
+/// Sensor `i`'s states are then `[b_0, .., b_p, M_0[i, :], .., M_q[i, :]]`
+/// (no sensor-level terms), its row `[x^0, .., x^p, x^0 z_in, .., x^q z_in]`
+/// with `x = T - T_0`, the same for every sensor.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ThermalRows {
+    /// T_0, the temperature the polynomials expand about.
+    pub reference: f64,
+    /// p, the degree of the bias polynomial.
+    pub bias_order: usize,
+    /// q, the degree of the matrix polynomial.
+    pub scale_order: usize,
+}
+
+impl ThermalRows {
+    /// States per sensor, `(p + 1) + 3 (q + 1)`.
+    pub fn states(&self) -> usize {
+        self.bias_order + 1 + 3 * (self.scale_order + 1)
+    }
+
+    /// Fill the regressor row `h` for input `z` at temperature `t`.
+    #[inline]
+    pub(super) fn fill(&self, h: &mut [f64], z: &[f64; 3], t: f64) {
+        let x = t - self.reference;
+        let mut pw = 1.0;
+        for hc in h.iter_mut().take(self.bias_order + 1) {
+            *hc = pw;
+            pw *= x;
+        }
+        let mut pw = 1.0;
+        for chunk in h[self.bias_order + 1..].chunks_exact_mut(3) {
+            chunk[0] = pw * z[0];
+            chunk[1] = pw * z[1];
+            chunk[2] = pw * z[2];
+            pw *= x;
+        }
+    }
+}
+
 /// How the state is laid out (see the module documentation).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Mode {
@@ -85,6 +125,9 @@ pub struct KalmanConfig {
     pub max_reported: usize,
     /// Force a layout (tests compare them); `None` picks the fastest exact one.
     pub force_mode: Option<Mode>,
+    /// Temperature regressors instead of `[z_in, 1]` (then every sample needs
+    /// its temperature, see [`super::KalmanFilter::update_with_temperature`]).
+    pub thermal: Option<ThermalRows>,
 }
 
 impl KalmanConfig {
@@ -104,12 +147,16 @@ impl KalmanConfig {
             history_stride: 1,
             max_reported: 10_000,
             force_mode: None,
+            thermal: None,
         }
     }
 
-    /// States per sensor, `4 + terms`.
+    /// States per sensor, `4 + terms` (or those of [`ThermalRows::states`]).
     pub fn states_per_sensor(&self) -> usize {
-        4 + self.terms.count()
+        match self.thermal {
+            Some(th) => th.states(),
+            None => 4 + self.terms.count(),
+        }
     }
 
     pub(super) fn validate(&self) -> Result<(), CoreError> {
@@ -157,6 +204,21 @@ impl KalmanConfig {
                 return Err(CoreError::Parameter(
                     "sensor axes must be finite".to_string(),
                 ));
+            }
+        }
+        if let Some(th) = self.thermal {
+            if self.terms.count() > 0 {
+                return Err(CoreError::Parameter(
+                    "sensor-level terms cannot be combined with temperature regressors; \
+                     fit them at one temperature"
+                        .to_string(),
+                ));
+            }
+            if !th.reference.is_finite() {
+                return Err(CoreError::Parameter(format!(
+                    "the reference temperature must be finite; got {}",
+                    th.reference
+                )));
             }
         }
         if let Some(t) = self.gate_threshold {

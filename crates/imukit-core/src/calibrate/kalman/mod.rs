@@ -45,7 +45,9 @@ mod readout;
 #[cfg(test)]
 mod tests;
 
-pub use config::{Estimate, History, KalmanConfig, Mode, Prior, Snapshot, Stats, Terms};
+pub use config::{
+    Estimate, History, KalmanConfig, Mode, Prior, Snapshot, Stats, Terms, ThermalRows,
+};
 
 use ndarray::{Array2, ArrayView1, ArrayView2};
 
@@ -301,6 +303,47 @@ impl KalmanFilter {
         z_in: ArrayView2<'_, f64>,
         z_out: ArrayView2<'_, f64>,
     ) -> Result<(), CoreError> {
+        if self.cfg.thermal.is_some() {
+            return Err(CoreError::Parameter(
+                "this filter has temperature regressors: every sample needs its temperature \
+                 (update_with_temperature)"
+                    .to_string(),
+            ));
+        }
+        self.run(z_in, z_out, None)
+    }
+
+    /// [`KalmanFilter::update`] for a filter with temperature regressors
+    /// ([`KalmanConfig::thermal`]): `temperature` (K,) is each row's sensor
+    /// temperature, in the unit of the reference. A row whose temperature is
+    /// not finite is treated like one holding NaN.
+    pub fn update_with_temperature(
+        &mut self,
+        z_in: ArrayView2<'_, f64>,
+        z_out: ArrayView2<'_, f64>,
+        temperature: ArrayView1<'_, f64>,
+    ) -> Result<(), CoreError> {
+        if self.cfg.thermal.is_none() {
+            return Err(CoreError::Parameter(
+                "this filter has no temperature regressors: update without temperature".to_string(),
+            ));
+        }
+        if temperature.len() != z_in.nrows() {
+            return Err(CoreError::Shape(format!(
+                "temperature must have one value per row of z_in ({}); got {}",
+                z_in.nrows(),
+                temperature.len()
+            )));
+        }
+        self.run(z_in, z_out, Some(temperature))
+    }
+
+    fn run(
+        &mut self,
+        z_in: ArrayView2<'_, f64>,
+        z_out: ArrayView2<'_, f64>,
+        temperature: Option<ArrayView1<'_, f64>>,
+    ) -> Result<(), CoreError> {
         let n = self.cfg.n_sensors;
         if z_in.ncols() != 3 {
             return Err(CoreError::Shape(format!(
@@ -329,7 +372,9 @@ impl KalmanFilter {
             )));
         }
         let finite = |k: usize| {
-            z_in.row(k).iter().all(|v| v.is_finite()) && z_out.row(k).iter().all(|v| v.is_finite())
+            z_in.row(k).iter().all(|v| v.is_finite())
+                && z_out.row(k).iter().all(|v| v.is_finite())
+                && temperature.is_none_or(|t| t[k].is_finite())
         };
         if !self.cfg.skip_nan {
             if let Some(k) = (0..z_in.nrows()).find(|&k| !finite(k)) {
@@ -356,7 +401,8 @@ impl KalmanFilter {
                 self.stats.nan_skipped += 1;
             } else {
                 let zi = [z_in[[k, 0]], z_in[[k, 1]], z_in[[k, 2]]];
-                self.measure(index, &zi, z_out.row(k))?;
+                let temp = temperature.map_or(0.0, |t| t[k]);
+                self.measure(index, &zi, temp, z_out.row(k))?;
             }
             if self.cfg.history_len > 0 && (index + 1) % self.history.stride == 0 {
                 self.record(index);
@@ -403,6 +449,7 @@ impl KalmanFilter {
         &mut self,
         index: u64,
         z: &[f64; 3],
+        temperature: f64,
         out: ArrayView1<'_, f64>,
     ) -> Result<(), CoreError> {
         let n = self.cfg.n_sensors;
@@ -419,7 +466,10 @@ impl KalmanFilter {
         let mut nis = 0.0;
         match self.mode {
             Mode::Shared => {
-                Self::fill_row(&mut self.h, terms, None, z);
+                match self.cfg.thermal {
+                    Some(th) => th.fill(&mut self.h, z, temperature),
+                    None => Self::fill_row(&mut self.h, terms, None, z),
+                }
                 let a = &mut self.a[..p];
                 a.copy_from_slice(&self.h);
                 for (bl, v) in self.b.iter_mut().zip(out.iter()) {
@@ -438,7 +488,10 @@ impl KalmanFilter {
                     } else {
                         None
                     };
-                    Self::fill_row(&mut self.h, terms, axis, z);
+                    match self.cfg.thermal {
+                        Some(th) => th.fill(&mut self.h, z, temperature),
+                        None => Self::fill_row(&mut self.h, terms, axis, z),
+                    }
                     let s = sig[l];
                     let a = &mut self.a[..p];
                     for (aj, hj) in a.iter_mut().zip(&self.h) {
@@ -456,7 +509,10 @@ impl KalmanFilter {
                     } else {
                         None
                     };
-                    Self::fill_row(&mut self.h, terms, axis, z);
+                    match self.cfg.thermal {
+                        Some(th) => th.fill(&mut self.h, z, temperature),
+                        None => Self::fill_row(&mut self.h, terms, axis, z),
+                    }
                     let s = sig[l];
                     self.a.iter_mut().for_each(|v| *v = 0.0);
                     for (aj, hj) in self.a[l * p..(l + 1) * p].iter_mut().zip(&self.h) {

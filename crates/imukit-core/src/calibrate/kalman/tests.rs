@@ -309,3 +309,72 @@ fn random_walk_bias_is_tracked_within_its_std() {
     }
     assert!(worst < 4.5, "worst normalised bias error {worst}");
 }
+
+/// With temperature regressors and no process noise the filter is the least
+/// squares solution of `z_out = M(T) z_in + b(T)` (normal equations here, an
+/// independent route), in every layout, and chunking does not change it.
+#[test]
+fn thermal_rows_give_the_least_squares_solution() {
+    let mut rng = Rng(7);
+    let k = 400;
+    let th = ThermalRows {
+        reference: 20.0,
+        bias_order: 2,
+        scale_order: 1,
+    };
+    let p = th.states();
+    let zin = Array2::from_shape_fn((k, 3), |_| 9.81 * (rng.uniform() * 2.0 - 1.0));
+    let temp = Array1::from_shape_fn(k, |_| -10.0 + 60.0 * rng.uniform());
+    let mut zout = Array2::zeros((k, 3));
+    for r in 0..k {
+        let x = temp[r] - 20.0;
+        for i in 0..3 {
+            let m: f64 = (0..3)
+                .map(|j| (M[i][j] + 1e-4 * x * (i + j) as f64) * zin[[r, j]])
+                .sum();
+            zout[[r, i]] = m + B[i] + 1e-3 * x - 2e-5 * x * x + 1e-3 * rng.normal();
+        }
+    }
+    let mut h = vec![0.0; p];
+    let design = nalgebra::DMatrix::from_fn(k, p, |r, j| {
+        th.fill(&mut h, &[zin[[r, 0]], zin[[r, 1]], zin[[r, 2]]], temp[r]);
+        h[j]
+    });
+    let normal = (design.transpose() * &design).try_inverse().unwrap();
+    for mode in [Mode::Shared, Mode::Independent, Mode::Joint] {
+        let mut cfg = KalmanConfig::new(vec![1e-3; 3]);
+        cfg.thermal = Some(th);
+        cfg.process_std = vec![0.0; 3 * p];
+        cfg.force_mode = Some(mode);
+        let mut f = KalmanFilter::new(cfg.clone(), Prior::Diffuse).unwrap();
+        assert!(f.update(zin.view(), zout.view()).is_err(), "temperature is required");
+        f.update_with_temperature(
+            zin.slice(ndarray::s![..150, ..]),
+            zout.slice(ndarray::s![..150, ..]),
+            temp.slice(ndarray::s![..150]),
+        )
+        .unwrap();
+        f.update_with_temperature(
+            zin.slice(ndarray::s![150.., ..]),
+            zout.slice(ndarray::s![150.., ..]),
+            temp.slice(ndarray::s![150..]),
+        )
+        .unwrap();
+        let est = f.estimate().unwrap();
+        for i in 0..3 {
+            let y = nalgebra::DVector::from_fn(k, |r, _| zout[[r, i]]);
+            let want = &normal * (design.transpose() * y);
+            for j in 0..p {
+                let got = est.theta[i * p + j];
+                let std = 1e-3 * normal[(j, j)].sqrt();
+                assert!(
+                    (got - want[j]).abs() < 1e-6 * std,
+                    "{mode:?} sensor {i} state {j}: {got} vs {}",
+                    want[j]
+                );
+                let c = est.cov[[i * p + j, i * p + j]];
+                assert!((c / (std * std) - 1.0).abs() < 1e-8);
+            }
+        }
+    }
+}

@@ -6,8 +6,10 @@ calibration file.
 
 from __future__ import annotations
 
+import itertools
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -44,7 +46,9 @@ def truth_model(order: int = 2, scale_order: int = 1) -> ThermalModel:
     for k in range(1, order + 1):
         bias[k] = np.array([2e-3, -1e-3, 1.5e-3]) / 10.0 ** (k - 1) / k
     matrix = np.zeros((scale_order + 1, 3, 3))
-    matrix[0] = np.eye(3) + [[0.01, 2e-3, -1e-3], [1e-3, -0.02, 3e-3], [-2e-3, 1e-3, 0.015]]
+    matrix[0] = np.eye(3) + np.array(
+        [[0.01, 2e-3, -1e-3], [1e-3, -0.02, 3e-3], [-2e-3, 1e-3, 0.015]]
+    )
     for a in range(1, scale_order + 1):
         matrix[a] = np.array([[1.0, 0.2, -0.1], [0.1, -1.5, 0.3], [-0.2, 0.1, 0.8]]) * 1e-4 / a
     return ThermalModel(bias, matrix, 20.0, -10.0, 50.0, kind="accelerometer")
@@ -120,11 +124,11 @@ def test_chunked_and_resumed_calibrator_equals_one_call() -> None:
     one = kalman(z_in, z_out, sigma=SIGMA, temperature=temp, order=2, scale_order=1)
     cal = KalmanCalibrator(sigma=SIGMA, thermal=True, order=2, scale_order=1, reference=20.0)
     cuts = [0, 17, 40, 41, z_in.shape[0]]
-    for a, b in zip(cuts[:2], cuts[1:3], strict=True):
+    for a, b in itertools.pairwise(cuts[:3]):
         cal.update(z_in[a:b], z_out[a:b], temperature=temp[a:b])
     saved = json.loads(json.dumps(cal.state(), allow_nan=False))
     resumed = KalmanCalibrator.from_state(saved)
-    for a, b in zip(cuts[2:-1], cuts[3:], strict=True):
+    for a, b in itertools.pairwise(cuts[2:]):
         resumed.update(z_in[a:b], z_out[a:b], temperature=temp[a:b])
     got = resumed.result()
     assert isinstance(got, KalmanThermalFit)
@@ -145,7 +149,7 @@ def test_a_prior_in_the_model_layout_carries_the_first_half() -> None:
     half = z_in.shape[0] // 2
     order = rng.permutation(z_in.shape[0])  # both halves see every temperature
     first, second = order[:half], order[half:]
-    args = {"sigma": SIGMA, "order": 2, "scale_order": 1, "reference": 20.0}
+    args: dict[str, Any] = {"sigma": SIGMA, "order": 2, "scale_order": 1, "reference": 20.0}
     a = kalman(z_in[first], z_out[first], temperature=temp[first], **args)
     both = kalman(z_in[second], z_out[second], temperature=temp[second], prior=a.model, **args)
     whole = kalman(z_in, z_out, temperature=temp, **args)

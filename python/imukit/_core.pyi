@@ -508,10 +508,52 @@ def thermal_evaluate(
 ) -> ThermalEvaluation: ...
 
 @final
+class ThermalLag:
+    def __new__(
+        cls,
+        tau: float,
+        t: float | None = None,
+        temperature: float | None = None,
+        die: float | None = None,
+    ) -> Self: ...
+    @property
+    def tau(self) -> float: ...
+    @property
+    def t(self) -> float | None: ...
+    @property
+    def temperature(self) -> float | None: ...
+    @property
+    def die(self) -> float | None: ...
+
+@final
+class ThermalCompensation:
+    @property
+    def values(self) -> _F: ...
+    @property
+    def flags(self) -> npt.NDArray[np.int8]: ...
+    @property
+    def lag(self) -> ThermalLag | None: ...
+
+@final
 class ThermalPolynomials:
-    def __new__(cls, reference: float, low: float, high: float, bias: _F, matrix: _F) -> Self: ...
+    def __new__(
+        cls,
+        reference: float,
+        low: float,
+        high: float,
+        bias: _F,
+        matrix: _F,
+        sensors: list[SensorMap] | None = None,
+    ) -> Self: ...
     def forward(self, z_in: _F, temperature: _F) -> ThermalEvaluation: ...
-    def compensate(self, z_out: _F, temperature: _F) -> ThermalEvaluation: ...
+    def compensate(
+        self,
+        z_out: _F,
+        temperature: _F,
+        offset: float = 0.0,
+        t: _F | None = None,
+        lag: ThermalLag | None = None,
+    ) -> ThermalCompensation: ...
 
 def thermal_lag(t: _F, temperature: _F, tau: float, initial: float | None = None) -> _F: ...
 

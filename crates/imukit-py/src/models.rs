@@ -36,6 +36,13 @@ pub struct PySensorMap {
     quantizer: Quantizer,
 }
 
+impl PySensorMap {
+    /// The validated sensor (for kernels that apply it inside a larger pass).
+    pub(crate) fn sensor(&self) -> Sensor {
+        self.sensor
+    }
+}
+
 #[pymethods]
 impl PySensorMap {
     /// The parameter names, in the order of `SensorParams`.

@@ -2,13 +2,15 @@
 //! temperature model's forward map and compensation, and the lag filter.
 //! Results are named (`ThermalEvaluation`), never bare tuples.
 
-use imukit_core::thermal::{self, Polynomials, Range};
+use imukit_core::models::sensor::Sensor;
+use imukit_core::thermal::{self, Chain, Lag, LagState, Polynomials, Range};
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
 };
 use pyo3::prelude::*;
 
 use crate::convert::value_error;
+use crate::models::PySensorMap;
 
 /// Values (K, m) of a temperature model at clamped temperatures, and the flag
 /// of every sample: -1 below the fitted range, +1 above, 0 inside.
@@ -61,14 +63,97 @@ fn thermal_evaluate<'py>(
     result(py, r)
 }
 
+/// A first-order thermal lag: time constant `tau` (s) and the last sample of
+/// the previous chunk (`t` s, thermometer `temperature` and `die` temperature
+/// in the model's unit; all None at the start of a stream).
+#[pyclass(module = "imukit._core", name = "ThermalLag", frozen, get_all)]
+pub struct ThermalLag {
+    /// Time constant, s.
+    tau: f64,
+    /// Time stamp of the previous chunk's last sample, s.
+    t: Option<f64>,
+    /// Its thermometer reading (model unit).
+    temperature: Option<f64>,
+    /// Its die temperature (model unit).
+    die: Option<f64>,
+}
+
+#[pymethods]
+impl ThermalLag {
+    #[new]
+    #[pyo3(signature = (tau, t=None, temperature=None, die=None))]
+    fn new(tau: f64, t: Option<f64>, temperature: Option<f64>, die: Option<f64>) -> PyResult<Self> {
+        if !(t.is_some() == temperature.is_some() && t.is_some() == die.is_some()) {
+            return Err(pyo3::exceptions::PyValueError::new_err(
+                "the lag state is t, temperature and die together (or none of them)",
+            ));
+        }
+        Ok(ThermalLag {
+            tau,
+            t,
+            temperature,
+            die,
+        })
+    }
+}
+
+impl ThermalLag {
+    fn core(&self) -> Lag {
+        let state = match (self.t, self.temperature, self.die) {
+            (Some(t), Some(temperature), Some(die)) => Some(LagState {
+                t,
+                temperature,
+                die,
+            }),
+            _ => None,
+        };
+        Lag {
+            tau: self.tau,
+            state,
+        }
+    }
+}
+
+/// Compensated inputs (K, 3), the range flag of every sample (-1 below, +1
+/// above, 0 inside) and, with a lag, the lag to continue the stream with.
+#[pyclass(module = "imukit._core", name = "ThermalCompensation", frozen)]
+pub struct ThermalCompensation {
+    values: Py<PyArray2<f64>>,
+    flags: Py<PyArray1<i8>>,
+    lag: Option<Py<ThermalLag>>,
+}
+
+#[pymethods]
+impl ThermalCompensation {
+    /// z_in, (K, 3).
+    #[getter]
+    fn values<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        self.values.bind(py).clone()
+    }
+
+    /// -1 / 0 / +1 per sample, (K,).
+    #[getter]
+    fn flags<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<i8>> {
+        self.flags.bind(py).clone()
+    }
+
+    /// The lag with the state after the last sample (None without a lag).
+    #[getter]
+    fn lag<'py>(&self, py: Python<'py>) -> Option<Bound<'py, ThermalLag>> {
+        self.lag.as_ref().map(|l| l.bind(py).clone())
+    }
+}
+
 /// The polynomials of one sensor kind with their reference and fitted range:
 /// `bias` (p + 1, N), `matrix` (q + 1, N, 3) in `T - reference`, clamped to
-/// `[low, high]`.
+/// `[low, high]`, and optionally one `SensorMap` per sensor (its own inverse,
+/// applied with the bias b_i(T) joined to the sensor's).
 #[pyclass(module = "imukit._core", name = "ThermalPolynomials", frozen)]
 pub struct ThermalPolynomials {
     range: Range,
     bias: ndarray::Array2<f64>,
     matrix: ndarray::Array3<f64>,
+    sensors: Option<Vec<Sensor>>,
 }
 
 impl ThermalPolynomials {
@@ -83,20 +168,31 @@ impl ThermalPolynomials {
 #[pymethods]
 impl ThermalPolynomials {
     #[new]
+    #[pyo3(signature = (reference, low, high, bias, matrix, sensors=None))]
     fn new(
         reference: f64,
         low: f64,
         high: f64,
         bias: PyReadonlyArray2<'_, f64>,
         matrix: PyReadonlyArray3<'_, f64>,
+        sensors: Option<Vec<PyRef<'_, PySensorMap>>>,
     ) -> PyResult<Self> {
         let range = Range::new(reference, low, high).map_err(value_error)?;
         let out = Self {
             range,
             bias: bias.as_array().to_owned(),
             matrix: matrix.as_array().to_owned(),
+            sensors: sensors.map(|v| v.iter().map(|s| s.sensor()).collect()),
         };
-        out.view().check().map_err(value_error)?;
+        let n = out.view().check().map_err(value_error)?;
+        if let Some(s) = &out.sensors {
+            if s.len() != n {
+                return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                    "sensors must hold one SensorMap per sensor ({n}); got {}",
+                    s.len()
+                )));
+            }
+        }
         Ok(out)
     }
 
@@ -112,16 +208,49 @@ impl ThermalPolynomials {
         result(py, r)
     }
 
-    /// `z_in = M(T)^+ (z_out - b(T))`: z_out (K, N), temperature (K,).
+    /// `z_in = M(T)^+ sensor^-1(z_out; b(T))` in one pass: z_out (K, N), the
+    /// readings temperature (K,) plus `offset` in the model's unit, `t` (K,) s
+    /// and `lag` for a lagged model.
+    #[pyo3(signature = (z_out, temperature, offset=0.0, t=None, lag=None))]
     fn compensate<'py>(
         &self,
         py: Python<'py>,
         z_out: PyReadonlyArray2<'py, f64>,
         temperature: PyReadonlyArray1<'py, f64>,
-    ) -> PyResult<ThermalEvaluation> {
-        let (z, t) = (z_out.as_array(), temperature.as_array());
-        let r = py.detach(|| thermal::compensate(z, t, self.range, self.view()));
-        result(py, r)
+        offset: f64,
+        t: Option<PyReadonlyArray1<'py, f64>>,
+        lag: Option<PyRef<'py, ThermalLag>>,
+    ) -> PyResult<ThermalCompensation> {
+        let (z, temp) = (z_out.as_array(), temperature.as_array());
+        let times = t.as_ref().map(|v| v.as_array());
+        let tau = lag.as_ref().map(|l| l.tau);
+        let chain = Chain {
+            range: self.range,
+            poly: self.view(),
+            sensors: self.sensors.as_deref(),
+            offset,
+            lag: lag.as_ref().map(|l| l.core()),
+        };
+        let out = py
+            .detach(|| thermal::compensate_chain(z, temp, times, &chain))
+            .map_err(value_error)?;
+        let lag = match (tau, out.lag) {
+            (Some(tau), state) => Some(Py::new(
+                py,
+                ThermalLag {
+                    tau,
+                    t: state.map(|s| s.t),
+                    temperature: state.map(|s| s.temperature),
+                    die: state.map(|s| s.die),
+                },
+            )?),
+            (None, _) => None,
+        };
+        Ok(ThermalCompensation {
+            values: out.values.into_pyarray(py).unbind(),
+            flags: out.flags.into_pyarray(py).unbind(),
+            lag,
+        })
     }
 }
 
@@ -199,6 +328,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(thermal_moments, m)?)?;
     m.add_function(wrap_pyfunction!(thermal_evaluate, m)?)?;
     m.add_class::<ThermalPolynomials>()?;
+    m.add_class::<ThermalLag>()?;
+    m.add_class::<ThermalCompensation>()?;
     m.add_function(wrap_pyfunction!(thermal_lag, m)?)?;
     Ok(())
 }

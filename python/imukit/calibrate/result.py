@@ -315,6 +315,15 @@ class Calibration:
         )
         return CompositeModel(self.cluster, sensors)
 
+    @property
+    def applies_sensor_terms(self) -> bool:
+        """True when :meth:`compensate` applies each sensor's inverse before M^+
+        (fitted asymmetry, nonlinearity or dead zone; quantization alone is not inverted).
+        """
+        return self.sensor_terms is not None and any(
+            bool(t.fitted and set(t.fitted) - {"quantum"}) for t in self.sensor_terms
+        )
+
     def compensate(self, z_out: Any) -> FloatArray:
         """Compensated input ``z_in = M^+ (z_out - b)``, (K, 3) from (K, N).
 
@@ -322,9 +331,7 @@ class Calibration:
         inverse is applied first (:attr:`composite`); otherwise this is
         :meth:`imukit.ClusterModel.compensate`.
         """
-        if self.sensor_terms is not None and any(
-            t.fitted and set(t.fitted) - {"quantum"} for t in self.sensor_terms
-        ):
+        if self.applies_sensor_terms:
             arr = as_float_array("z_out", z_out)
             if arr.ndim == 1:
                 single: FloatArray = self.composite.compensate(arr[np.newaxis, :])[0]

@@ -9,13 +9,17 @@ column as they are (the readers pass numbers they cannot convert unchanged).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 
+from imukit import _core
 from imukit._arrays import FloatArray
-from imukit.thermal.model import ThermalModel, ThermalOutput, die_temperature
+from imukit.thermal.model import ThermalModel, ThermalOutput
+
+if TYPE_CHECKING:
+    from imukit.calibrate.result import Calibration
 
 KELVIN = 273.15
 
@@ -71,41 +75,65 @@ def compensate_stream(
 
     ``temperature_k`` is the recording's temperature (K, as the readers give it).
     """
-    return _stream(model, raw, model_temperature(model, temperature_k), t, state)
+    return _stream(model, raw, temperature_k, _offset(model, True), t, state, None)
+
+
+def _offset(model: ThermalModel, kelvin: bool) -> float:
+    """What the core adds to a reading to put it in the model's unit."""
+    return -KELVIN if kelvin and model.temperature_unit == "degC" else 0.0
 
 
 def _stream(
     model: ThermalModel,
-    raw: FloatArray,
-    temp: FloatArray,
-    t: FloatArray | None,
+    raw: Any,
+    reading: Any,
+    offset: float,
+    t: Any,
     state: StreamState | None,
+    sensors: list[_core.SensorMap] | None,
 ) -> ThermalOutput:
-    """:func:`compensate_stream` with ``temp`` already in the model's unit."""
+    """One pass of the core over the chunk: reading + ``offset`` (the model's
+    unit), the lag continued from ``state``, b(T), the sensors' inverses
+    (``sensors``, with b_i(T) joined to their bias) and M(T)^+.
+    """
     kind = model.kind
+    lag = None
+    lag_state = None
     if model.tau:
         if t is None:
             raise TemperatureRequiredError(
                 "this temperature model has a thermal lag: the recording needs time stamps"
             )
-        t = np.asarray(t, dtype=np.float64)
-        lag = state.lag.setdefault(kind, LagState()) if state is not None else LagState()
-        if lag.die is not None and lag.t is not None and lag.temperature is not None:
-            tt = np.r_[lag.t, t]
-            die = die_temperature(tt, np.r_[lag.temperature, temp], model.tau, lag.die)[1:]
-        else:
-            die = die_temperature(t, temp, model.tau)
-        if t.size:
-            lag.t, lag.temperature, lag.die = float(t[-1]), float(temp[-1]), float(die[-1])
-        from dataclasses import replace
-
-        out = replace(model, tau=None).compensate(raw, die)
-    else:
-        out = model.compensate(raw, temp)
+        lag_state = state.lag.setdefault(kind, LagState()) if state is not None else LagState()
+        lag = _core.ThermalLag(model.tau, lag_state.t, lag_state.temperature, lag_state.die)
+    res = model.polynomials(sensors).compensate(
+        np.asarray(raw, dtype=np.float64),
+        np.asarray(reading, dtype=np.float64),
+        offset,
+        None if t is None or lag is None else np.asarray(t, dtype=np.float64),
+        lag,
+    )
+    if lag_state is not None and res.lag is not None:
+        lag_state.t, lag_state.temperature, lag_state.die = (
+            res.lag.t,
+            res.lag.temperature,
+            res.lag.die,
+        )
+    out = ThermalOutput(res.values, res.flags)
     if state is not None:
         state.below[kind] = state.below.get(kind, 0) + out.below
         state.above[kind] = state.above.get(kind, 0) + out.above
     return out
+
+
+def sensor_maps(cal: Calibration) -> list[_core.SensorMap] | None:
+    """The sensor-level inverses a calibration applies before M^+ (None: none),
+    for the core pass (each with the sensor's own bias; b_i(T) joins it there).
+    """
+    if not cal.applies_sensor_terms:
+        return None
+    assert cal.sensor_terms is not None
+    return [_core.SensorMap(t.sensor_model()) for t in cal.sensor_terms]
 
 
 @dataclass(frozen=True)
@@ -133,8 +161,10 @@ def compensate(
 
     The per-kind step of :meth:`imukit.ImuCalibration.compensate` (which adds the
     g-sensitivity and the conversion to SI): each kind the file holds a
-    temperature model of is compensated with it, ``z_in = M(T)^+ (z_out - b(T))``,
-    the others with their constant calibration.
+    temperature model of is compensated with it, by the chain of its constant
+    calibration with M and b replaced by M(T) and b(T) (the sensor-level
+    inverses with b_i(T) joined to their bias, then ``M(T)^+``), in one pass
+    of the core over the samples; the others with their constant calibration.
 
     Parameters
     ----------
@@ -171,7 +201,7 @@ def compensate(
     for kind, raw in (("accelerometer", accel), ("gyroscope", gyro)):
         if raw is None:
             continue
-        z = np.asarray(raw, dtype=np.float64)
+        z = raw
         if cal.temperature and kind in cal.temperature:
             model = cal.temperature[kind].model
             if temperature is None:
@@ -186,10 +216,9 @@ def compensate(
                     f"the {kind} temperature model has a thermal lag (tau = {model.tau:.4g} s): "
                     "pass t=, the (K,) time stamps in s, with the temperature"
                 )
-            temp = np.asarray(temperature, dtype=np.float64)
-            if kelvin:
-                temp = model_temperature(model, temp)
-            res = _stream(model, z, temp, t, state)
+            res = _stream(
+                model, z, temperature, _offset(model, kelvin), t, state, sensor_maps(cal[kind])
+            )
             out[kind], flags[kind] = res.values, res.flags
         else:
             out[kind] = cal[kind].compensate(z)

@@ -272,8 +272,13 @@ class ThermalModel:
         return np.sqrt(np.clip(np.diag(self.covariance), 0.0, None))
 
     # --- maps ---------------------------------------------------------------
-    def _polynomials(self) -> _core.ThermalPolynomials:
-        return _core.ThermalPolynomials(self.reference, self.low, self.high, self.bias, self.matrix)
+    def polynomials(self, sensors: list[_core.SensorMap] | None = None) -> _core.ThermalPolynomials:
+        """The core's polynomials of this model (with the sensors' inverses to
+        apply before ``M(T)^+``, one :class:`imukit._core.SensorMap` per sensor).
+        """
+        return _core.ThermalPolynomials(
+            self.reference, self.low, self.high, self.bias, self.matrix, sensors
+        )
 
     def temperature_seen(self, temperature: Any, t: Any = None) -> FloatArray:
         """The temperature the polynomials take: the die temperature when the
@@ -309,18 +314,32 @@ class ThermalModel:
         z = np.asarray(z_in, dtype=np.float64)
         if z.ndim != 2 or z.shape != (temp.shape[0], 3):
             raise ValueError(f"z_in must be (K, 3) with K = {temp.shape[0]}; got {z.shape}")
-        ev = self._polynomials().forward(z, temp)
+        ev = self.polynomials().forward(z, temp)
         return ThermalOutput(ev.values, ev.flags)
 
     def compensate(self, z_out: Any, temperature: Any, t: Any = None) -> ThermalOutput:
         """``z_in = M(T)^+ (z_out - b(T))``: z_out (K, N) -> (K, 3), with range flags."""
-        temp = self.temperature_seen(temperature, t)
+        # One pass of the core: the lag (if any), the clamp, b(T), M(T)^+;
+        # the core refuses non-finite temperatures naming the sample.
+        temp = np.asarray(temperature, dtype=np.float64)
+        if temp.ndim != 1:
+            raise ValueError(f"temperature must be (K,); got shape {temp.shape}")
         z = np.asarray(z_out, dtype=np.float64)
         if z.ndim != 2 or z.shape != (temp.shape[0], self.n_sensors):
             raise ValueError(
                 f"z_out must be (K, {self.n_sensors}) with K = {temp.shape[0]}; got {z.shape}"
             )
-        ev = self._polynomials().compensate(z, temp)
+        lag = None
+        times = None
+        if self.tau:
+            if t is None:
+                raise ValueError(
+                    f"this temperature model has a thermal lag (tau = {self.tau:.4g} s): "
+                    "pass t, the time stamps in s, with the temperature"
+                )
+            lag = _core.ThermalLag(self.tau)
+            times = np.asarray(t, dtype=np.float64)
+        ev = self.polynomials().compensate(z, temp, 0.0, times, lag)
         return ThermalOutput(ev.values, ev.flags)
 
     def jacobian(self, z_in: Any, temperature: Any, t: Any = None) -> FloatArray:

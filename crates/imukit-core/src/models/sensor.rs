@@ -337,10 +337,17 @@ impl Sensor {
     /// bound of the magnitude). See [`Sensor::ambiguous_one`].
     #[inline]
     pub fn input_one(&self, y: f64) -> f64 {
+        self.input_with_bias(y, self.p.bias)
+    }
+
+    /// [`Sensor::input_one`] with `bias` in place of the model's own (the same
+    /// arithmetic): a temperature model supplies its bias sample by sample.
+    #[inline]
+    pub fn input_with_bias(&self, y: f64, bias: f64) -> f64 {
         if !y.is_finite() {
             return f64::NAN;
         }
-        let v = self.round_to_step(y) - self.p.bias;
+        let v = self.round_to_step(y) - bias;
         let u = self.invert_nonlinearity(v);
         let d = self.p.dead_zone;
         if u == 0.0 || d == 0.0 {

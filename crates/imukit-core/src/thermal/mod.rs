@@ -13,10 +13,13 @@
 //! extrapolated. The die temperature of a sensor that lags its thermometer is
 //! [`lag_filter`], the first-order response with time constant `tau`.
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Matrix3;
 use ndarray::{Array1, Array2, ArrayView1, ArrayView2, ArrayView3, Axis, Zip};
 
 use crate::CoreError;
+
+mod chain;
+pub use chain::{compensate_chain, Chain, Compensation, Lag, LagState};
 
 /// Reference temperature and the fitted range, in the temperature's own unit.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -216,166 +219,23 @@ fn check_rows(dim: (usize, usize), cols: usize, k: usize, name: &str) -> Result<
 /// identity, so this is as accurate as LU and several times faster per
 /// sample); for N > 3 by the normal equations (M^T M) z_in = M^T (z_out - b),
 /// the least-squares solution the pseudo-inverse gives for a full-rank M. A
-/// singular M(T) is refused naming the sample.
+/// singular M(T) is refused naming the sample. This is [`compensate_chain`]
+/// without sensor models, offset or lag.
 pub fn compensate(
     z_out: ArrayView2<'_, f64>,
     temperature: ArrayView1<'_, f64>,
     range: Range,
     poly: Polynomials<'_>,
 ) -> Result<(Array2<f64>, Array1<i8>), CoreError> {
-    let n = poly.check()?;
-    let k = check_rows(z_out.dim(), n, temperature.len(), "z_out")?;
-    check_finite(temperature)?;
-    // Contiguous row-major views (a copy only for other layouts): the loop
-    // below walks plain slices.
-    let z_std = z_out.as_standard_layout();
-    let z = z_std.as_slice().unwrap_or(&[]);
-    let t_std = temperature.as_standard_layout();
-    let temps = t_std.as_slice().unwrap_or(&[]);
-    let mut flags = vec![0i8; k];
-    let mut out = vec![0.0; 3 * k];
-    // Flat, contiguous copies of the coefficients.
-    let bias: Vec<f64> = poly.bias.iter().copied().collect();
-    let matrix: Vec<f64> = poly.matrix.iter().copied().collect();
-    let (pb, pq) = (poly.bias.nrows(), poly.matrix.dim().0);
-    if n == 3 {
-        let coeffs = FlatPolynomials {
-            bias: &bias,
-            bias_rows: pb,
-            matrix: &matrix,
-            matrix_rows: pq,
-        };
-        compensate_triad(z, temps, range, &coeffs, &mut out, &mut flags)?;
-        let out =
-            Array2::from_shape_vec((k, 3), out).map_err(|e| CoreError::Shape(e.to_string()))?;
-        return Ok((out, Array1::from_vec(flags)));
-    }
-    let mut m = vec![0.0; 3 * n];
-    let mut e = vec![0.0; n];
-    // Without temperature terms in M one inverse serves every sample.
-    let mut inv = Matrix3::zeros();
-    if pq == 1 {
-        horner_flat(&matrix, pq, 3 * n, 0.0, &mut m);
-        inv = left_inverse(&m, n, 0)?;
-    }
-    for (s, (((zrow, orow), f), &t)) in z
-        .chunks_exact(n)
-        .zip(out.chunks_exact_mut(3))
-        .zip(flags.iter_mut())
-        .zip(temps)
-        .enumerate()
-    {
-        let (x, flag) = range.offset(t);
-        *f = flag;
-        horner_flat(&bias, pb, n, x, &mut e);
-        for (ei, zi) in e.iter_mut().zip(zrow) {
-            *ei = zi - *ei;
-        }
-        if pq > 1 {
-            horner_flat(&matrix, pq, 3 * n, x, &mut m);
-            inv = left_inverse(&m, n, s)?;
-        }
-        let r = if n == 3 {
-            Vector3::new(e[0], e[1], e[2])
-        } else {
-            let mut r = Vector3::zeros();
-            for (row, ei) in m.chunks_exact(3).zip(&e) {
-                r[0] += row[0] * ei;
-                r[1] += row[1] * ei;
-                r[2] += row[2] * ei;
-            }
-            r
-        };
-        let v = inv * r;
-        orow.copy_from_slice(v.as_slice());
-    }
-    let out = Array2::from_shape_vec((k, 3), out).map_err(|e| CoreError::Shape(e.to_string()))?;
-    Ok((out, Array1::from_vec(flags)))
-}
-
-/// The N = 3 case on fixed-size arrays (the hot path of `imukit apply`): the
-/// same arithmetic as [`left_inverse`], unrolled, with the inverse reused while
-/// the clamped temperature repeats (temperature columns are often quantised).
-fn compensate_triad(
-    z: &[f64],
-    temps: &[f64],
-    range: Range,
-    coeffs: &FlatPolynomials<'_>,
-    out: &mut [f64],
-    flags: &mut [i8],
-) -> Result<(), CoreError> {
-    let (bias, pb) = (coeffs.bias, coeffs.bias_rows);
-    let (matrix, pq) = (coeffs.matrix, coeffs.matrix_rows);
-    let mut inv = [0.0f64; 9];
-    let mut last_x = f64::NAN;
-    for (s, (((zrow, orow), f), &t)) in z
-        .chunks_exact(3)
-        .zip(out.chunks_exact_mut(3))
-        .zip(flags.iter_mut())
-        .zip(temps)
-        .enumerate()
-    {
-        let (x, flag) = range.offset(t);
-        *f = flag;
-        let mut e = [0.0f64; 3];
-        horner_flat(bias, pb, 3, x, &mut e);
-        let r = [zrow[0] - e[0], zrow[1] - e[1], zrow[2] - e[2]];
-        // Bitwise equal offsets give the same M(T): reuse its inverse (and
-        // without temperature terms in M, compute it once).
-        let stale = if pq == 1 {
-            last_x.is_nan()
-        } else {
-            x.to_bits() != last_x.to_bits()
-        };
-        if stale {
-            let mut m = [0.0f64; 9];
-            horner_flat(matrix, pq, 9, x, &mut m);
-            inv = inverse3(&m).ok_or_else(|| {
-                CoreError::Parameter(format!(
-                    "M(T) is singular at sample {s}: the temperature model cannot be inverted there"
-                ))
-            })?;
-            last_x = x;
-        }
-        orow[0] = inv[0] * r[0] + inv[1] * r[1] + inv[2] * r[2];
-        orow[1] = inv[3] * r[0] + inv[4] * r[1] + inv[5] * r[2];
-        orow[2] = inv[6] * r[0] + inv[7] * r[1] + inv[8] * r[2];
-    }
-    Ok(())
-}
-
-/// Row-major coefficient slices: `bias_rows` rows of N, `matrix_rows` of 3N.
-struct FlatPolynomials<'a> {
-    bias: &'a [f64],
-    bias_rows: usize,
-    matrix: &'a [f64],
-    matrix_rows: usize,
-}
-
-/// Inverse of a row-major 3x3 by its adjugate, None when singular relative to
-/// the Hadamard bound (the same test as [`left_inverse`]).
-#[inline]
-fn inverse3(a: &[f64; 9]) -> Option<[f64; 9]> {
-    let adj = [
-        a[4] * a[8] - a[5] * a[7],
-        a[2] * a[7] - a[1] * a[8],
-        a[1] * a[5] - a[2] * a[4],
-        a[5] * a[6] - a[3] * a[8],
-        a[0] * a[8] - a[2] * a[6],
-        a[2] * a[3] - a[0] * a[5],
-        a[3] * a[7] - a[4] * a[6],
-        a[1] * a[6] - a[0] * a[7],
-        a[0] * a[4] - a[1] * a[3],
-    ];
-    let det = a[0] * adj[0] + a[1] * adj[3] + a[2] * adj[6];
-    let bound = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
-        * (a[3] * a[3] + a[4] * a[4] + a[5] * a[5])
-        * (a[6] * a[6] + a[7] * a[7] + a[8] * a[8]);
-    if !(det.is_finite() && bound > 0.0 && det * det > 1e-24 * bound) {
-        return None;
-    }
-    let inv_det = 1.0 / det;
-    Some(adj.map(|v| v * inv_det))
+    let chain = Chain {
+        range,
+        poly,
+        sensors: None,
+        offset: 0.0,
+        lag: None,
+    };
+    let out = compensate_chain(z_out, temperature, None, &chain)?;
+    Ok((out.values, out.flags))
 }
 
 /// Horner of `rows` stacked coefficient vectors of length `m` (row-major) at x.

@@ -129,3 +129,116 @@ fn moments_sum_by_group() {
     assert_abs_diff_eq!(m.square[[1, 0]], 9.0);
     assert!(moments(x.view(), z.view(), array![0_i64, 2, 0].view(), 2, 1).is_err());
 }
+
+/// The lag inside the pass equals the lag filter followed by the compensation,
+/// the reading offset equals shifting the temperatures, and a stream cut in
+/// two chunks (the state carried) equals one pass.
+#[test]
+fn chain_lag_offset_and_chunks_match_the_separate_steps() {
+    let (bias, m) = poly_arrays();
+    let p = Polynomials {
+        bias: bias.view(),
+        matrix: m.view(),
+    };
+    let k = 40;
+    let t = Array1::from_shape_fn(k, |s| 0.5 * s as f64 + if s > 20 { 3.0 } else { 0.0 });
+    let temp_c = Array1::from_shape_fn(k, |s| 5.0 + 1.5 * s as f64 - 0.01 * (s * s) as f64);
+    let kelvin = temp_c.mapv(|v| v + 273.15);
+    let z = Array2::from_shape_fn((k, 3), |(s, i)| (s as f64 * 0.3 + i as f64).sin() * 9.8);
+    let tau = 4.0;
+    let die = lag_filter(t.view(), temp_c.view(), tau, None).unwrap();
+    let (want, want_flags) = compensate(z.view(), die.view(), range(), p).unwrap();
+    let chain = |state| Chain {
+        range: range(),
+        poly: p,
+        sensors: None,
+        offset: -273.15,
+        lag: Some(Lag { tau, state }),
+    };
+    let one = compensate_chain(z.view(), kelvin.view(), Some(t.view()), &chain(None)).unwrap();
+    for (a, b) in one.values.iter().zip(want.iter()) {
+        assert_abs_diff_eq!(a, b, epsilon = 1e-12);
+    }
+    assert_eq!(one.flags, want_flags);
+    let cut = 17;
+    let first = compensate_chain(
+        z.slice(ndarray::s![..cut, ..]),
+        kelvin.slice(ndarray::s![..cut]),
+        Some(t.slice(ndarray::s![..cut])),
+        &chain(None),
+    )
+    .unwrap();
+    let second = compensate_chain(
+        z.slice(ndarray::s![cut.., ..]),
+        kelvin.slice(ndarray::s![cut..]),
+        Some(t.slice(ndarray::s![cut..])),
+        &chain(first.lag),
+    )
+    .unwrap();
+    let joined: Vec<f64> = first
+        .values
+        .iter()
+        .chain(second.values.iter())
+        .copied()
+        .collect();
+    assert_eq!(joined, one.values.iter().copied().collect::<Vec<_>>());
+    assert_eq!(second.lag, one.lag);
+    // Time running backwards is refused.
+    let mut back = t.clone();
+    back[5] = back[4] - 1.0;
+    assert!(compensate_chain(z.view(), kelvin.view(), Some(back.view()), &chain(None)).is_err());
+}
+
+/// With sensor models, each sensor's inverse takes the bias b_i(T) joined to
+/// its own: with the temperature terms zero that is the constant chain
+/// (sensor inverse with bias + b_0, then M_0^-1).
+#[test]
+fn chain_with_sensor_models_is_the_constant_chain_at_zero_temperature_terms() {
+    use crate::models::sensor::{Sensor, SensorParams};
+    let (mut bias, mut m) = poly_arrays();
+    bias.slice_mut(ndarray::s![1.., ..]).fill(0.0);
+    m.slice_mut(ndarray::s![1.., .., ..]).fill(0.0);
+    let p = Polynomials {
+        bias: bias.view(),
+        matrix: m.view(),
+    };
+    let sensors: Vec<Sensor> = (0..3)
+        .map(|i| {
+            Sensor::new(SensorParams {
+                bias: 0.01 * i as f64,
+                asymmetry: 2e-3,
+                k2: 1e-4 * (i as f64 - 1.0),
+                k3: -2e-6,
+                dead_zone: if i == 1 { 1e-3 } else { 0.0 },
+                ..SensorParams::default()
+            })
+            .unwrap()
+        })
+        .collect();
+    let z = Array2::from_shape_fn((30, 3), |(s, i)| ((s * 7 + i) as f64 * 0.37).sin() * 9.0);
+    let temps = Array1::from_shape_fn(30, |s| -20.0 + 3.0 * s as f64);
+    let chain = Chain {
+        range: range(),
+        poly: p,
+        sensors: Some(&sensors),
+        offset: 0.0,
+        lag: None,
+    };
+    let got = compensate_chain(z.view(), temps.view(), None, &chain).unwrap();
+    let m0 = nalgebra::Matrix3::from_fn(|i, j| m[[0, i, j]]);
+    let inv = m0.try_inverse().unwrap();
+    for s in 0..30 {
+        let u = nalgebra::Vector3::from_fn(|i, _| {
+            let applied = Sensor::new(SensorParams {
+                bias: sensors[i].params().bias + bias[[0, i]],
+                ..*sensors[i].params()
+            })
+            .unwrap();
+            applied.input_one(z[[s, i]])
+        });
+        let want = inv * u;
+        for i in 0..3 {
+            assert_abs_diff_eq!(got.values[[s, i]], want[i], epsilon = 1e-12 * 10.0);
+        }
+    }
+}

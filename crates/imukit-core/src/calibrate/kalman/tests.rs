@@ -347,7 +347,10 @@ fn thermal_rows_give_the_least_squares_solution() {
         cfg.process_std = vec![0.0; 3 * p];
         cfg.force_mode = Some(mode);
         let mut f = KalmanFilter::new(cfg.clone(), Prior::Diffuse).unwrap();
-        assert!(f.update(zin.view(), zout.view()).is_err(), "temperature is required");
+        assert!(
+            f.update(zin.view(), zout.view()).is_err(),
+            "temperature is required"
+        );
         f.update_with_temperature(
             zin.slice(ndarray::s![..150, ..]),
             zout.slice(ndarray::s![..150, ..]),

@@ -1,0 +1,362 @@
+//! Compensation with a temperature model in one pass over the samples: the
+//! thermometer reading (offset to the model's unit), the die temperature of a
+//! lagged sensor, the clamped offset `T - T_0` and its flag, `b(T)` by Horner,
+//! each sensor's own inverse (quantization, nonlinearity, dead zone) with the
+//! bias `b_i(T)` joined to the sensor's, and `M(T)^+`:
+//!
+//! ```text
+//! u_i  = sensor_i^-1(z_out,i ; bias = bias_i + b_i(T))     (or z_out,i - b_i(T))
+//! z_in = M(T)^+ u
+//! ```
+//!
+//! the chain of the constant compensation with `M`, `b` replaced by `M(T)`,
+//! `b(T)`. Nothing per sample is materialised: for N = 3 the adjugate and the
+//! determinant of `M(T)` are themselves polynomials in `T - T_0` (degrees 2q
+//! and 3q), expanded once per call, so a sample costs a few Horner steps and
+//! one division.
+
+use ndarray::{Array1, Array2, ArrayView1, ArrayView2};
+
+use super::{check_rows, horner_flat, left_inverse, Polynomials, Range};
+use crate::models::sensor::Sensor;
+use crate::CoreError;
+
+/// The last sample of a lagged stream: what the next chunk continues from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LagState {
+    /// Time stamp, s.
+    pub t: f64,
+    /// Thermometer reading, in the model's unit.
+    pub temperature: f64,
+    /// Die temperature, in the model's unit.
+    pub die: f64,
+}
+
+/// A first-order thermal lag: time constant `tau` (s, > 0) and where the
+/// previous chunk ended (None: start at the first reading).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Lag {
+    /// Time constant, s.
+    pub tau: f64,
+    /// The previous chunk's last sample.
+    pub state: Option<LagState>,
+}
+
+/// What one compensation pass needs besides the samples.
+#[derive(Debug, Clone, Copy)]
+pub struct Chain<'a> {
+    /// T_0 and the fitted range.
+    pub range: Range,
+    /// b(T) and M(T).
+    pub poly: Polynomials<'a>,
+    /// The sensors' own inverses (their own bias; b_i(T) is added), or None.
+    pub sensors: Option<&'a [Sensor]>,
+    /// Added to every reading to put it in the model's unit (e.g. -273.15 for K to deg C).
+    pub offset: f64,
+    /// The thermal lag, or None.
+    pub lag: Option<Lag>,
+}
+
+/// The compensated inputs (K, 3), the range flags (K,) and, with a lag, the
+/// state to continue from.
+#[derive(Debug, Clone)]
+pub struct Compensation {
+    /// z_in, (K, 3).
+    pub values: Array2<f64>,
+    /// -1 below the fitted range, +1 above (clamped), 0 inside, (K,).
+    pub flags: Array1<i8>,
+    /// The last sample of the lag (None without a lag or without samples).
+    pub lag: Option<LagState>,
+}
+
+/// Reading -> die temperature -> clamped offset, sample by sample.
+struct Reader<'a> {
+    temps: &'a [f64],
+    times: &'a [f64],
+    offset: f64,
+    range: Range,
+    lag: Option<(f64, Option<LagState>)>,
+    last_h: u64,
+    decay: f64,
+}
+
+impl Reader<'_> {
+    #[inline]
+    fn next(&mut self, s: usize) -> Result<(f64, i8), CoreError> {
+        let temp = self.temps[s] + self.offset;
+        if !temp.is_finite() {
+            return Err(CoreError::Parameter(format!(
+                "temperature must be finite; sample {s} is {}",
+                self.temps[s]
+            )));
+        }
+        let die = match &mut self.lag {
+            None => temp,
+            Some((tau, state)) => {
+                let t = self.times[s];
+                let die = match *state {
+                    None => temp,
+                    Some(prev) => {
+                        let h = t - prev.t;
+                        if !(h.is_finite() && h >= 0.0) {
+                            return Err(CoreError::Parameter(format!(
+                                "time must be finite and non-decreasing; sample {s} is \
+                                 {h} s after the previous one"
+                            )));
+                        }
+                        // The spacing is usually constant: one exp per change.
+                        if h.to_bits() != self.last_h {
+                            self.decay = (-h / *tau).exp();
+                            self.last_h = h.to_bits();
+                        }
+                        // Exact response to a ramp from the previous reading.
+                        let slope = if h > 0.0 {
+                            (temp - prev.temperature) / h
+                        } else {
+                            0.0
+                        };
+                        temp - slope * *tau
+                            + self.decay * (prev.die - prev.temperature + slope * *tau)
+                    }
+                };
+                *state = Some(LagState {
+                    t,
+                    temperature: temp,
+                    die,
+                });
+                die
+            }
+        };
+        Ok(self.range.offset(die))
+    }
+}
+
+/// Product of two polynomials (coefficients from the constant term up).
+fn poly_mul(a: &[f64], b: &[f64]) -> Vec<f64> {
+    let mut out = vec![0.0; a.len() + b.len() - 1];
+    for (i, x) in a.iter().enumerate() {
+        for (j, y) in b.iter().enumerate() {
+            out[i + j] += x * y;
+        }
+    }
+    out
+}
+
+fn poly_sub(a: &[f64], b: &[f64]) -> Vec<f64> {
+    a.iter().zip(b).map(|(x, y)| x - y).collect()
+}
+
+/// The adjugate (rows 2q + 1 of 9, row-major by power) and determinant
+/// (3q + 1) of the 3x3 matrix polynomial `matrix` (rows q + 1 of 9).
+fn adjugate_polynomials(matrix: &[f64], rows: usize) -> (Vec<f64>, Vec<f64>) {
+    let m =
+        |i: usize, j: usize| -> Vec<f64> { (0..rows).map(|k| matrix[k * 9 + 3 * i + j]).collect() };
+    let cof = |a: (usize, usize), b: (usize, usize), c: (usize, usize), d: (usize, usize)| {
+        poly_sub(
+            &poly_mul(&m(a.0, a.1), &m(b.0, b.1)),
+            &poly_mul(&m(c.0, c.1), &m(d.0, d.1)),
+        )
+    };
+    // The same cofactors as `inverse3`.
+    let adj = [
+        cof((1, 1), (2, 2), (1, 2), (2, 1)),
+        cof((0, 2), (2, 1), (0, 1), (2, 2)),
+        cof((0, 1), (1, 2), (0, 2), (1, 1)),
+        cof((1, 2), (2, 0), (1, 0), (2, 2)),
+        cof((0, 0), (2, 2), (0, 2), (2, 0)),
+        cof((0, 2), (1, 0), (0, 0), (1, 2)),
+        cof((1, 0), (2, 1), (1, 1), (2, 0)),
+        cof((0, 1), (2, 0), (0, 0), (2, 1)),
+        cof((0, 0), (1, 1), (0, 1), (1, 0)),
+    ];
+    let deg2 = 2 * rows - 1;
+    let mut flat = vec![0.0; deg2 * 9];
+    for (e, p) in adj.iter().enumerate() {
+        for (k, v) in p.iter().enumerate() {
+            flat[k * 9 + e] = *v;
+        }
+    }
+    let mut det = vec![0.0; 3 * rows - 2];
+    for (j, a) in [(0, 0), (0, 1), (0, 2)].iter().zip([0usize, 3, 6]) {
+        for (k, v) in poly_mul(&m(j.0, j.1), &adj[a]).iter().enumerate() {
+            det[k] += v;
+        }
+    }
+    (flat, det)
+}
+
+/// The smallest Hadamard bound (product of the squared row norms of M(x))
+/// over the clamped offsets: `det^2 <= 1e-24 bound` marks M(T) singular.
+fn least_bound(matrix: &[f64], rows: usize, n: usize, range: Range) -> f64 {
+    let points = if rows == 1 { 1 } else { 65 };
+    let (lo, hi) = (range.low - range.reference, range.high - range.reference);
+    let mut m = vec![0.0; 3 * n];
+    let mut least = f64::INFINITY;
+    for g in 0..points {
+        let x = if points == 1 {
+            0.0
+        } else {
+            lo + (hi - lo) * g as f64 / (points - 1) as f64
+        };
+        horner_flat(matrix, rows, 3 * n, x, &mut m);
+        let bound: f64 = if n == 3 {
+            m.chunks_exact(3)
+                .map(|r| r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
+                .product()
+        } else {
+            // Rows of M^T M.
+            (0..3)
+                .map(|r| {
+                    (0..3)
+                        .map(|c| {
+                            let v: f64 = m.chunks_exact(3).map(|row| row[r] * row[c]).sum();
+                            v * v
+                        })
+                        .sum::<f64>()
+                })
+                .product()
+        };
+        least = least.min(bound);
+    }
+    least
+}
+
+fn singular(s: usize) -> CoreError {
+    CoreError::Parameter(format!(
+        "M(T) is singular at sample {s}: the temperature model cannot be inverted there"
+    ))
+}
+
+/// Compensate `z_out` (K, N) read at `temperature` (K,) with `chain`; `t`
+/// (K,) s is required by a lag. Returns z_in (K, 3), the flags and the lag state.
+pub fn compensate_chain(
+    z_out: ArrayView2<'_, f64>,
+    temperature: ArrayView1<'_, f64>,
+    t: Option<ArrayView1<'_, f64>>,
+    chain: &Chain<'_>,
+) -> Result<Compensation, CoreError> {
+    let n = chain.poly.check()?;
+    let k = check_rows(z_out.dim(), n, temperature.len(), "z_out")?;
+    if let Some(sensors) = chain.sensors {
+        if sensors.len() != n {
+            return Err(CoreError::Shape(format!(
+                "one sensor model per sensor: {n}; got {}",
+                sensors.len()
+            )));
+        }
+    }
+    if !chain.offset.is_finite() {
+        return Err(CoreError::Parameter(format!(
+            "the temperature offset must be finite; got {}",
+            chain.offset
+        )));
+    }
+    let t_std = t.as_ref().map(|v| v.as_standard_layout());
+    if let Some(lag) = chain.lag {
+        if !(lag.tau.is_finite() && lag.tau > 0.0) {
+            return Err(CoreError::Parameter(format!(
+                "the thermal time constant tau must be finite and > 0 s; got {}",
+                lag.tau
+            )));
+        }
+        match &t_std {
+            Some(v) if v.len() == k => {}
+            _ => {
+                return Err(CoreError::Shape(format!(
+                    "a thermal lag needs the time stamps t, (K,) = ({k},)"
+                )))
+            }
+        }
+    }
+    let z_std = z_out.as_standard_layout();
+    let z = z_std.as_slice().unwrap_or(&[]);
+    let temp_std = temperature.as_standard_layout();
+    let mut reader = Reader {
+        temps: temp_std.as_slice().unwrap_or(&[]),
+        times: t_std.as_ref().and_then(|v| v.as_slice()).unwrap_or(&[]),
+        offset: chain.offset,
+        range: chain.range,
+        lag: chain.lag.map(|l| (l.tau, l.state)),
+        last_h: f64::NAN.to_bits(),
+        decay: 0.0,
+    };
+    let bias: Vec<f64> = chain.poly.bias.iter().copied().collect();
+    let matrix: Vec<f64> = chain.poly.matrix.iter().copied().collect();
+    let (pb, pq) = (chain.poly.bias.nrows(), chain.poly.matrix.dim().0);
+    let thr2 = 1e-24 * least_bound(&matrix, pq, n, chain.range);
+    let mut out = vec![0.0; 3 * k];
+    let mut flags = vec![0i8; k];
+    let sensors = chain.sensors;
+    if n == 3 {
+        let (adj, det) = adjugate_polynomials(&matrix, pq);
+        let (ra, rd) = (2 * pq - 1, 3 * pq - 2);
+        let mut a = [0.0f64; 9];
+        let mut inv_det = 0.0;
+        let mut last_x = f64::NAN;
+        for (s, (zrow, orow)) in z.chunks_exact(3).zip(out.chunks_exact_mut(3)).enumerate() {
+            let (x, flag) = reader.next(s)?;
+            flags[s] = flag;
+            let mut b = [0.0f64; 3];
+            horner_flat(&bias, pb, 3, x, &mut b);
+            let u = match sensors {
+                None => [zrow[0] - b[0], zrow[1] - b[1], zrow[2] - b[2]],
+                Some(sn) => {
+                    [0, 1, 2].map(|i| sn[i].input_with_bias(zrow[i], sn[i].params().bias + b[i]))
+                }
+            };
+            // Bitwise equal offsets give the same M(T) (quantised thermometers
+            // repeat): keep its adjugate and determinant.
+            if x.to_bits() != last_x.to_bits() {
+                horner_flat(&adj, ra, 9, x, &mut a);
+                let mut d = [0.0f64; 1];
+                horner_flat(&det, rd, 1, x, &mut d);
+                if !(d[0].is_finite() && d[0] * d[0] > thr2) {
+                    return Err(singular(s));
+                }
+                inv_det = 1.0 / d[0];
+                last_x = x;
+            }
+            orow[0] = (a[0] * u[0] + a[1] * u[1] + a[2] * u[2]) * inv_det;
+            orow[1] = (a[3] * u[0] + a[4] * u[1] + a[5] * u[2]) * inv_det;
+            orow[2] = (a[6] * u[0] + a[7] * u[1] + a[8] * u[2]) * inv_det;
+        }
+    } else {
+        // N > 3: the least-squares inverse (M^T M)^-1 M^T, refreshed when T changes.
+        let mut m = vec![0.0; 3 * n];
+        let mut e = vec![0.0; n];
+        let mut inv = nalgebra::Matrix3::zeros();
+        let mut last_x = f64::NAN;
+        for (s, (zrow, orow)) in z.chunks_exact(n).zip(out.chunks_exact_mut(3)).enumerate() {
+            let (x, flag) = reader.next(s)?;
+            flags[s] = flag;
+            horner_flat(&bias, pb, n, x, &mut e);
+            for (i, (ei, zi)) in e.iter_mut().zip(zrow).enumerate() {
+                *ei = match sensors {
+                    None => zi - *ei,
+                    Some(sn) => sn[i].input_with_bias(*zi, sn[i].params().bias + *ei),
+                };
+            }
+            if x.to_bits() != last_x.to_bits() {
+                horner_flat(&matrix, pq, 3 * n, x, &mut m);
+                inv = left_inverse(&m, n, s)?;
+                last_x = x;
+            }
+            let mut r = nalgebra::Vector3::zeros();
+            for (row, ei) in m.chunks_exact(3).zip(&e) {
+                r[0] += row[0] * ei;
+                r[1] += row[1] * ei;
+                r[2] += row[2] * ei;
+            }
+            let v = inv * r;
+            orow.copy_from_slice(v.as_slice());
+        }
+    }
+    let values =
+        Array2::from_shape_vec((k, 3), out).map_err(|e| CoreError::Shape(e.to_string()))?;
+    let lag = reader.lag.and_then(|(_, state)| state);
+    Ok(Compensation {
+        values,
+        flags: Array1::from_vec(flags),
+        lag,
+    })
+}

@@ -1,0 +1,156 @@
+"""Compensation with a temperature model is the constant compensation's chain
+with M and b replaced by M(T) and b(T): sensor-level terms and the
+g-sensitivity included, in one core pass (lag and unit offset inside it).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from imukit import CompositeModel
+from imukit.calibrate import least_squares
+from imukit.calibrate.result import GSensitivity
+from imukit.calibration_file import ImuCalibration
+from imukit.io import Recording
+from imukit.io.apply import apply_calibration
+from imukit.thermal.apply import StreamState, compensate
+from imukit.thermal.model import ThermalModel, die_temperature
+from imukit.thermal.record import ThermalRecord
+
+G = 9.80665
+
+
+def _record(model: ThermalModel) -> ThermalRecord:
+    nan = np.full(model.n_sensors, math.nan)
+    return ThermalRecord(
+        model=model,
+        sigma=nan,
+        residual_rms=nan,
+        residual_worst=nan,
+        band_residual_rms=nan,
+        band_residual_worst=nan,
+        tau_std=None,
+        hysteresis_difference=nan,
+        hysteresis_std=nan,
+        undetermined=(),
+        notes=(),
+        n_samples=0,
+    )
+
+
+def _calibrations() -> tuple[ImuCalibration, ImuCalibration]:
+    """An accelerometer with asymmetry and nonlinearity, a gyroscope with a
+    g-sensitivity; the same file with temperature models whose temperature
+    terms are all zero (b cubic, M linear).
+    """
+    rng = np.random.default_rng(0)
+    unit = rng.normal(size=(200, 3))
+    z_in = G * unit / np.linalg.norm(unit, axis=1, keepdims=True) * rng.uniform(0.3, 2.0, (200, 1))
+    m = np.eye(3) * 1000.0 + rng.normal(0.0, 5.0, (3, 3))
+    b = np.array([12.0, -7.0, 3.0])
+    raw = z_in @ m.T + b + 0.02 * (z_in @ m.T) ** 2 * 1e-3 + 0.5 * np.abs(z_in @ m.T) * 4e-3
+    raw += rng.normal(0.0, 0.05, raw.shape)
+    accel = least_squares(z_in, raw, sensor_terms=("asymmetry", "k2", "k3"), output_unit="counts")
+    assert accel.applies_sensor_terms
+    w_in = rng.normal(0.0, 1.0, (200, 3))
+    gyro = least_squares(w_in, w_in @ (np.eye(3) * 1.01).T + 0.01, kind="gyroscope")
+    s_g = GSensitivity(S=np.full((3, 3), 1e-4) + np.eye(3) * 3e-4, output_unit="rad/s")
+    plain = ImuCalibration(accelerometer=accel, gyroscope=gyro, g_sensitivity=s_g)
+
+    def flat(c: object, order: int = 3) -> ThermalModel:
+        cal = plain[c]  # type: ignore[index]
+        bias = np.zeros((order + 1, 3))
+        bias[0] = cal.b
+        matrix = np.zeros((2, 3, 3))
+        matrix[0] = cal.M
+        return ThermalModel(bias, matrix, 20.0, 0.0, 40.0, kind=str(c))
+
+    thermal = ImuCalibration(
+        accelerometer=accel,
+        gyroscope=gyro,
+        g_sensitivity=s_g,
+        temperature={
+            "accelerometer": _record(flat("accelerometer")),
+            "gyroscope": _record(flat("gyroscope")),
+        },
+    )
+    return plain, thermal
+
+
+def test_zero_temperature_terms_give_the_constant_compensation() -> None:
+    plain, thermal = _calibrations()
+    rng = np.random.default_rng(1)
+    k = 5000
+    composite: CompositeModel = plain.accelerometer.composite  # type: ignore[union-attr]
+    a_true = rng.normal(0.0, 12.0, (k, 3))
+    raw_a = composite.output(a_true)
+    raw_g = rng.normal(0.0, 1.0, (k, 3))
+    temp = rng.uniform(-20.0, 60.0, k)  # a third outside the range: clamped, flagged
+    want = plain.compensate(accel=raw_a, gyro=raw_g)
+    got = thermal.compensate(accel=raw_a, gyro=raw_g, temperature=temp)
+    assert want.accelerometer is not None and got.accelerometer is not None
+    assert want.gyroscope is not None and got.gyroscope is not None
+    # The same chain: only the 3x3 inverse differs (adjugate against the SVD
+    # pseudo-inverse), at rounding: 1e-12 of the magnitude.
+    scale_a = float(np.max(np.abs(want.accelerometer)))
+    np.testing.assert_allclose(got.accelerometer, want.accelerometer, rtol=0, atol=1e-12 * scale_a)
+    scale_g = float(np.max(np.abs(want.gyroscope)))
+    np.testing.assert_allclose(got.gyroscope, want.gyroscope, rtol=0, atol=1e-12 * scale_g)
+    # The sensor-level terms matter here: leaving them out is far off.
+    assert plain.accelerometer is not None
+    linear = plain.accelerometer.cluster.compensate(raw_a)
+    assert np.max(np.abs(linear - want.accelerometer)) > 1e6 * 1e-12 * scale_a
+    flags = got.temperature_flags["accelerometer"]
+    np.testing.assert_array_equal(flags, np.sign(temp - 40.0) * (temp > 40.0) - (temp < 0.0))
+
+
+def test_the_recording_path_in_kelvin_is_the_same_pass() -> None:
+    plain, thermal = _calibrations()
+    rng = np.random.default_rng(2)
+    k = 300
+    raw_a = plain.accelerometer.composite.output(rng.normal(0.0, 9.0, (k, 3)))  # type: ignore[union-attr]
+    raw_g = rng.normal(0.0, 1.0, (k, 3))
+    temp_c = np.linspace(5.0, 35.0, k)
+    rec = Recording(
+        t=np.arange(k, dtype=np.float64) * 0.01,
+        accel=raw_a,
+        gyro=raw_g,
+        temperature=temp_c + 273.15,
+        units={"t": "s", "accel": "counts", "gyro": "rad/s", "temperature": "K"},
+    )
+    out = apply_calibration(thermal, rec)
+    want = plain.compensate(accel=raw_a, gyro=raw_g)
+    assert out.accel is not None and want.accelerometer is not None
+    scale = float(np.max(np.abs(want.accelerometer)))
+    np.testing.assert_allclose(out.accel, want.accelerometer, rtol=0, atol=1e-12 * scale)
+
+
+def test_a_lagged_model_in_chunks_equals_the_lag_filter_then_compensation() -> None:
+    rng = np.random.default_rng(3)
+    bias = np.array([[0.1, -0.2, 0.3], [1e-3, 2e-3, -1e-3]])
+    matrix = np.stack([np.eye(3) * 1.01, np.eye(3) * 1e-4])
+    model = ThermalModel(bias, matrix, 20.0, 0.0, 40.0, kind="gyroscope", tau=30.0)
+    k = 2000
+    t = np.arange(k) * 0.1
+    temp = 10.0 + 20.0 * np.sin(t / 40.0)
+    raw = rng.normal(0.0, 1.0, (k, 3))
+    die = die_temperature(t, temp, 30.0)
+    from dataclasses import replace
+
+    want = replace(model, tau=None).compensate(raw, die)
+    one = model.compensate(raw, temp, t)
+    np.testing.assert_allclose(one.values, want.values, rtol=0, atol=1e-12)
+    cal = ImuCalibration(
+        gyroscope=least_squares(
+            rng.normal(size=(50, 3)), rng.normal(size=(50, 3)), kind="gyroscope"
+        ),
+        temperature={"gyroscope": _record(model)},
+    )
+    state = StreamState()
+    parts = [
+        compensate(cal, gyro=raw[a:b], temperature=temp[a:b], t=t[a:b], state=state).gyro
+        for a, b in ((0, 700), (700, 701), (701, k))
+    ]
+    np.testing.assert_array_equal(np.concatenate(parts), one.values)  # type: ignore[arg-type]

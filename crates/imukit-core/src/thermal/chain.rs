@@ -80,15 +80,45 @@ struct Reader<'a> {
     decay: f64,
 }
 
+#[cold]
+fn not_finite(s: usize, v: f64) -> CoreError {
+    CoreError::Parameter(format!("temperature must be finite; sample {s} is {v}"))
+}
+
 impl Reader<'_> {
+    /// Offsets and flags of the samples `s0 ..` (as many as `xs` holds).
+    #[inline]
+    fn block(&mut self, s0: usize, xs: &mut [f64], flags: &mut [i8]) -> Result<(), CoreError> {
+        if self.lag.is_some() {
+            for (l, (x, f)) in xs.iter_mut().zip(flags.iter_mut()).enumerate() {
+                (*x, *f) = self.next(s0 + l)?;
+            }
+            return Ok(());
+        }
+        // Without a lag the samples are independent: no branch per sample,
+        // a non-finite reading is looked for only when the block holds one.
+        let temps = &self.temps[s0..s0 + xs.len()];
+        let mut finite = true;
+        for ((x, f), &t) in xs.iter_mut().zip(flags.iter_mut()).zip(temps) {
+            let temp = t + self.offset;
+            finite &= temp.is_finite();
+            (*x, *f) = self.range.offset(temp);
+        }
+        if !finite {
+            let l = temps
+                .iter()
+                .position(|t| !(t + self.offset).is_finite())
+                .unwrap_or(0);
+            return Err(not_finite(s0 + l, temps[l]));
+        }
+        Ok(())
+    }
+
     #[inline]
     fn next(&mut self, s: usize) -> Result<(f64, i8), CoreError> {
         let temp = self.temps[s] + self.offset;
         if !temp.is_finite() {
-            return Err(CoreError::Parameter(format!(
-                "temperature must be finite; sample {s} is {}",
-                self.temps[s]
-            )));
+            return Err(not_finite(s, self.temps[s]));
         }
         let die = match &mut self.lag {
             None => temp,
@@ -221,6 +251,157 @@ fn least_bound(matrix: &[f64], rows: usize, n: usize, range: Range) -> f64 {
     least
 }
 
+/// Values per power of the N = 3 pass: b(T) (3), the adjugate of M(T) (9)
+/// and its determinant (1), evaluated together.
+const TRIAD: usize = 13;
+
+/// The N = 3 polynomials side by side, rows from the constant term up, each
+/// padded with leading zeros to the largest degree (which Horner passes
+/// through exactly).
+fn triad_coefficients(bias: &[f64], pb: usize, matrix: &[f64], pq: usize) -> Vec<[f64; TRIAD]> {
+    let (adj, det) = adjugate_polynomials(matrix, pq);
+    let rows = pb.max(det.len());
+    let mut coef = vec![[0.0f64; TRIAD]; rows];
+    for (k, row) in coef.iter_mut().enumerate() {
+        if k < pb {
+            row[..3].copy_from_slice(&bias[3 * k..3 * k + 3]);
+        }
+        if k < 2 * pq - 1 {
+            row[3..12].copy_from_slice(&adj[9 * k..9 * k + 9]);
+        }
+        if k < det.len() {
+            row[12] = det[k];
+        }
+    }
+    coef
+}
+
+/// The N = 3 pass's data: samples in and out, and the evaluated model.
+struct Triad<'a> {
+    z: &'a [f64],
+    out: &'a mut [f64],
+    flags: &'a mut [i8],
+    coef: &'a [[f64; TRIAD]],
+    thr2: f64,
+    sensors: Option<&'a [Sensor]>,
+}
+
+/// The N = 3 pass, compiled for AVX where the CPU has it (4 lanes per
+/// register). Only AVX, not FMA: the operations and their order per sample
+/// are those of the portable body, so the results are bit-identical.
+fn triad(p: &mut Triad<'_>, reader: &mut Reader<'_>) -> Result<(), CoreError> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: AVX support was just detected.
+            return unsafe { triad_avx(p, reader) };
+        }
+    }
+    triad_portable(p, reader)
+}
+
+/// [`triad_portable`] compiled with AVX.
+///
+/// # Safety
+/// The CPU must support AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn triad_avx(p: &mut Triad<'_>, reader: &mut Reader<'_>) -> Result<(), CoreError> {
+    triad_portable(p, reader)
+}
+
+#[inline(always)]
+fn triad_portable(p: &mut Triad<'_>, reader: &mut Reader<'_>) -> Result<(), CoreError> {
+    let (z, out, flags, coef, thr2, sensors) =
+        (p.z, &mut *p.out, &mut *p.flags, p.coef, p.thr2, p.sensors);
+    let mut v = [[0.0f64; LANES]; TRIAD];
+    let mut inv_det = [0.0f64; LANES];
+    let mut last_xs = [f64::NAN; LANES];
+    for (blk, (zb, ob)) in z
+        .chunks(3 * LANES)
+        .zip(out.chunks_mut(3 * LANES))
+        .enumerate()
+    {
+        let s0 = blk * LANES;
+        let len = zb.len() / 3;
+        let mut xs = [0.0f64; LANES];
+        reader.block(s0, &mut xs[..len], &mut flags[s0..s0 + len])?;
+        for l in len..LANES {
+            xs[l] = xs[0]; // a short last block repeats a sample already checked
+        }
+        // A thermometer slower than the IMU repeats its reading over many
+        // samples: a block of the same offsets as the last one reuses its values.
+        if xs
+            .iter()
+            .zip(&last_xs)
+            .any(|(x, y)| x.to_bits() != y.to_bits())
+        {
+            v = horner_lanes(coef, &xs);
+            let mut ok = true;
+            for (inv, d) in inv_det.iter_mut().zip(&v[TRIAD - 1]) {
+                ok &= d.is_finite() && d * d > thr2;
+                *inv = 1.0 / d;
+            }
+            if !ok {
+                let l = (0..len)
+                    .find(|&l| {
+                        let d = v[TRIAD - 1][l];
+                        !(d.is_finite() && d * d > thr2)
+                    })
+                    .unwrap_or(0);
+                return Err(singular(s0 + l));
+            }
+            last_xs = xs;
+        }
+        // Across the lanes again: u = sensor^-1(z; b) (or z - b), then adj u / det.
+        let mut u = [[0.0f64; LANES]; 3];
+        for l in 0..len.min(LANES) {
+            for i in 0..3 {
+                let zi = zb[3 * l + i];
+                u[i][l] = match sensors {
+                    None => zi - v[i][l],
+                    Some(sn) => sn[i].input_with_bias(zi, sn[i].params().bias + v[i][l]),
+                };
+            }
+        }
+        let mut o = [[0.0f64; LANES]; 3];
+        for (r, orow) in o.iter_mut().enumerate() {
+            let (a0, a1, a2) = (&v[3 + 3 * r], &v[4 + 3 * r], &v[5 + 3 * r]);
+            for l in 0..LANES {
+                orow[l] = (a0[l] * u[0][l] + a1[l] * u[1][l] + a2[l] * u[2][l]) * inv_det[l];
+            }
+        }
+        for l in 0..len.min(LANES) {
+            for (r, orow) in o.iter().enumerate() {
+                ob[3 * l + r] = orow[l];
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Samples evaluated together in the N = 3 pass.
+const LANES: usize = 8;
+
+/// Horner of [`triad_coefficients`] at the offsets `xs`: value j of lane l
+/// in `[j][l]` (loops of fixed length over the lanes, vectorised).
+#[inline(always)]
+fn horner_lanes(coef: &[[f64; TRIAD]], xs: &[f64; LANES]) -> [[f64; LANES]; TRIAD] {
+    let (top, rest) = coef.split_last().expect("at least the term at T_0");
+    let mut acc = [[0.0f64; LANES]; TRIAD];
+    for (a, c) in acc.iter_mut().zip(top) {
+        *a = [*c; LANES];
+    }
+    for row in rest.iter().rev() {
+        for (a, c) in acc.iter_mut().zip(row) {
+            for (al, x) in a.iter_mut().zip(xs) {
+                *al = *al * x + c;
+            }
+        }
+    }
+    acc
+}
+
 fn singular(s: usize) -> CoreError {
     CoreError::Parameter(format!(
         "M(T) is singular at sample {s}: the temperature model cannot be inverted there"
@@ -288,38 +469,16 @@ pub fn compensate_chain(
     let mut flags = vec![0i8; k];
     let sensors = chain.sensors;
     if n == 3 {
-        let (adj, det) = adjugate_polynomials(&matrix, pq);
-        let (ra, rd) = (2 * pq - 1, 3 * pq - 2);
-        let mut a = [0.0f64; 9];
-        let mut inv_det = 0.0;
-        let mut last_x = f64::NAN;
-        for (s, (zrow, orow)) in z.chunks_exact(3).zip(out.chunks_exact_mut(3)).enumerate() {
-            let (x, flag) = reader.next(s)?;
-            flags[s] = flag;
-            let mut b = [0.0f64; 3];
-            horner_flat(&bias, pb, 3, x, &mut b);
-            let u = match sensors {
-                None => [zrow[0] - b[0], zrow[1] - b[1], zrow[2] - b[2]],
-                Some(sn) => {
-                    [0, 1, 2].map(|i| sn[i].input_with_bias(zrow[i], sn[i].params().bias + b[i]))
-                }
-            };
-            // Bitwise equal offsets give the same M(T) (quantised thermometers
-            // repeat): keep its adjugate and determinant.
-            if x.to_bits() != last_x.to_bits() {
-                horner_flat(&adj, ra, 9, x, &mut a);
-                let mut d = [0.0f64; 1];
-                horner_flat(&det, rd, 1, x, &mut d);
-                if !(d[0].is_finite() && d[0] * d[0] > thr2) {
-                    return Err(singular(s));
-                }
-                inv_det = 1.0 / d[0];
-                last_x = x;
-            }
-            orow[0] = (a[0] * u[0] + a[1] * u[1] + a[2] * u[2]) * inv_det;
-            orow[1] = (a[3] * u[0] + a[4] * u[1] + a[5] * u[2]) * inv_det;
-            orow[2] = (a[6] * u[0] + a[7] * u[1] + a[8] * u[2]) * inv_det;
-        }
+        let coef = triad_coefficients(&bias, pb, &matrix, pq);
+        let mut pass = Triad {
+            z,
+            out: &mut out,
+            flags: &mut flags,
+            coef: &coef,
+            thr2,
+            sensors,
+        };
+        triad(&mut pass, &mut reader)?;
     } else {
         // N > 3: the least-squares inverse (M^T M)^-1 M^T, refreshed when T changes.
         let mut m = vec![0.0; 3 * n];

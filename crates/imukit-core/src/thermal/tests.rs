@@ -242,3 +242,23 @@ fn chain_with_sensor_models_is_the_constant_chain_at_zero_temperature_terms() {
         }
     }
 }
+
+/// Blocks of repeated readings (a thermometer slower than the IMU) reuse the
+/// evaluated model; a block, a tail and a change mid-block all invert forward.
+#[test]
+fn repeated_and_changing_temperatures_invert_forward() {
+    let (bias, m) = poly_arrays();
+    let p = Polynomials {
+        bias: bias.view(),
+        matrix: m.view(),
+    };
+    let k = 101;
+    let temps = Array1::from_shape_fn(k, |s| -5.0 + 7.0 * (s / 13) as f64);
+    let z_in = Array2::from_shape_fn((k, 3), |(s, i)| ((s * 3 + i) as f64 * 0.71).cos() * 9.8);
+    let (z_out, f1) = forward(z_in.view(), temps.view(), range(), p).unwrap();
+    let (back, f2) = compensate(z_out.view(), temps.view(), range(), p).unwrap();
+    assert_eq!(f1, f2);
+    for (a, b) in back.iter().zip(z_in.iter()) {
+        assert_abs_diff_eq!(a, b, epsilon = 1e-12);
+    }
+}

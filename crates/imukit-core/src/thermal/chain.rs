@@ -284,6 +284,8 @@ struct Triad<'a> {
     coef: &'a [[f64; TRIAD]],
     thr2: f64,
     sensors: Option<&'a [Sensor]>,
+    /// M has no temperature terms (q = 0).
+    const_matrix: bool,
 }
 
 /// The N = 3 pass, compiled for AVX where the CPU has it (4 lanes per
@@ -317,6 +319,24 @@ fn triad_portable(p: &mut Triad<'_>, reader: &mut Reader<'_>) -> Result<(), Core
     let mut v = [[0.0f64; LANES]; TRIAD];
     let mut inv_det = [0.0f64; LANES];
     let mut last_xs = [f64::NAN; LANES];
+    // Without temperature terms in M only b(T) changes from sample to sample.
+    let bias_only: Option<Vec<[f64; 3]>> = (p.const_matrix && !z.is_empty()).then(|| {
+        let top = coef.len() - 1;
+        let d = coef[0][TRIAD - 1];
+        for (j, vj) in v.iter_mut().enumerate().skip(3) {
+            *vj = [coef[0][j]; LANES];
+        }
+        inv_det = [1.0 / d; LANES];
+        let rows = (0..=top)
+            .rev()
+            .find(|&k| coef[k][..3] != [0.0; 3])
+            .unwrap_or(0)
+            + 1;
+        coef[..rows].iter().map(|r| [r[0], r[1], r[2]]).collect()
+    });
+    if bias_only.is_some() && !(inv_det[0].is_finite() && coef[0][TRIAD - 1].powi(2) > thr2) {
+        return Err(singular(0));
+    }
     for (blk, (zb, ob)) in z
         .chunks(3 * LANES)
         .zip(out.chunks_mut(3 * LANES))
@@ -331,27 +351,32 @@ fn triad_portable(p: &mut Triad<'_>, reader: &mut Reader<'_>) -> Result<(), Core
         }
         // A thermometer slower than the IMU repeats its reading over many
         // samples: a block of the same offsets as the last one reuses its values.
-        if xs
+        let changed = xs
             .iter()
             .zip(&last_xs)
-            .any(|(x, y)| x.to_bits() != y.to_bits())
-        {
-            v = horner_lanes(coef, &xs);
-            let mut ok = true;
-            for (inv, d) in inv_det.iter_mut().zip(&v[TRIAD - 1]) {
-                ok &= d.is_finite() && d * d > thr2;
-                *inv = 1.0 / d;
-            }
-            if !ok {
-                let l = (0..len)
-                    .find(|&l| {
-                        let d = v[TRIAD - 1][l];
-                        !(d.is_finite() && d * d > thr2)
-                    })
-                    .unwrap_or(0);
-                return Err(singular(s0 + l));
-            }
+            .any(|(x, y)| x.to_bits() != y.to_bits());
+        if changed {
             last_xs = xs;
+            if let Some(b) = &bias_only {
+                let vb = horner_lanes(b, &xs);
+                v[..3].copy_from_slice(&vb);
+            } else {
+                v = horner_lanes(coef, &xs);
+                let mut ok = true;
+                for (inv, d) in inv_det.iter_mut().zip(&v[TRIAD - 1]) {
+                    ok &= d.is_finite() && d * d > thr2;
+                    *inv = 1.0 / d;
+                }
+                if !ok {
+                    let l = (0..len)
+                        .find(|&l| {
+                            let d = v[TRIAD - 1][l];
+                            !(d.is_finite() && d * d > thr2)
+                        })
+                        .unwrap_or(0);
+                    return Err(singular(s0 + l));
+                }
+            }
         }
         // Across the lanes again: u = sensor^-1(z; b) (or z - b), then adj u / det.
         let mut u = [[0.0f64; LANES]; 3];
@@ -386,9 +411,9 @@ const LANES: usize = 8;
 /// Horner of [`triad_coefficients`] at the offsets `xs`: value j of lane l
 /// in `[j][l]` (loops of fixed length over the lanes, vectorised).
 #[inline(always)]
-fn horner_lanes(coef: &[[f64; TRIAD]], xs: &[f64; LANES]) -> [[f64; LANES]; TRIAD] {
+fn horner_lanes<const W: usize>(coef: &[[f64; W]], xs: &[f64; LANES]) -> [[f64; LANES]; W] {
     let (top, rest) = coef.split_last().expect("at least the term at T_0");
-    let mut acc = [[0.0f64; LANES]; TRIAD];
+    let mut acc = [[0.0f64; LANES]; W];
     for (a, c) in acc.iter_mut().zip(top) {
         *a = [*c; LANES];
     }
@@ -477,6 +502,7 @@ pub fn compensate_chain(
             coef: &coef,
             thr2,
             sensors,
+            const_matrix: pq == 1,
         };
         triad(&mut pass, &mut reader)?;
     } else {

@@ -262,3 +262,22 @@ fn repeated_and_changing_temperatures_invert_forward() {
         assert_abs_diff_eq!(a, b, epsilon = 1e-12);
     }
 }
+
+/// A constant M (q = 0) takes the path that evaluates only b(T).
+#[test]
+fn constant_matrix_inverts_forward() {
+    let (bias, m) = poly_arrays();
+    let m0 = m.slice(ndarray::s![..1, .., ..]).to_owned();
+    let p = Polynomials {
+        bias: bias.view(),
+        matrix: m0.view(),
+    };
+    let k = 37;
+    let temps = Array1::from_shape_fn(k, |s| -10.0 + 2.0 * s as f64);
+    let z_in = Array2::from_shape_fn((k, 3), |(s, i)| ((s * 5 + i) as f64 * 0.31).sin() * 9.8);
+    let (z_out, _) = forward(z_in.view(), temps.view(), range(), p).unwrap();
+    let (back, _) = compensate(z_out.view(), temps.view(), range(), p).unwrap();
+    for (a, b) in back.iter().zip(z_in.iter()) {
+        assert_abs_diff_eq!(a, b, epsilon = 1e-12);
+    }
+}

@@ -6,6 +6,8 @@ at most 1.5x), and the pan_tvac hold-out RMS against the autopilots' cubic."""
 from __future__ import annotations
 
 import sys
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +17,38 @@ from imukit.calibrate import thermal
 from imukit.sim.thermal import chamber_cycle, mems_truth, static_soak
 from imukit.thermal.holdout import holdout
 from timing import best_of
+
+
+def _paired(
+    with_t: Callable[[], object], without: Callable[[], object], repeat: int = 7
+) -> dict[str, float]:
+    """Best wall and thread-CPU time of each, the two calls alternated so that
+    a change of the machine's load hits both alike (the machine is shared: the
+    CPU time is the work itself, the wall time adds the waiting).
+    """
+    best = {"wall_with": np.inf, "wall_without": np.inf, "cpu_with": np.inf, "cpu_without": np.inf}
+    for _ in range(repeat):
+        for name, fn in (("with", with_t), ("without", without)):
+            w0, c0 = time.perf_counter(), time.thread_time()
+            fn()
+            best["wall_" + name] = min(best["wall_" + name], time.perf_counter() - w0)
+            best["cpu_" + name] = min(best["cpu_" + name], time.thread_time() - c0)
+    return best
+
+
+def _ratio_rows(figure: str, best: dict[str, float]) -> list[dict[str, object]]:
+    return [
+        {
+            "figure": f"{figure} ({clock})",
+            "imukit": best[f"{key}_with"],
+            "reference": best[f"{key}_without"],
+            "ratio": best[f"{key}_with"] / best[f"{key}_without"],
+            "unit": "s (ratio = with/without)",
+            "target": "ratio <= 1.5",
+        }
+        for key, clock in (("wall", "wall"), ("cpu", "thread CPU"))
+    ]
+
 
 K_FIT = 1_000_000
 K_APPLY = 5_000_000
@@ -59,18 +93,8 @@ def _apply_rows() -> list[dict[str, object]]:
     z = rng.normal(size=(K_APPLY, 3))
     temp = rng.uniform(-30.0, 70.0, K_APPLY)
     cluster = ClusterModel(np.asarray(truth.matrix[0]), np.asarray(truth.bias[0]))
-    t_with = best_of(lambda: model.compensate(z, temp), 3)
-    t_without = best_of(lambda: cluster.compensate(z), 3)
-    return [
-        {
-            "figure": "compensate 5e6x3 with temperature (b cubic, M linear) vs without",
-            "imukit": t_with,
-            "reference": t_without,
-            "ratio": t_with / t_without,
-            "unit": "s (ratio = with/without)",
-            "target": "ratio <= 1.5",
-        }
-    ]
+    best = _paired(lambda: model.compensate(z, temp), lambda: cluster.compensate(z))
+    return _ratio_rows("compensate 5e6x3 with temperature (b cubic, M linear) vs without", best)
 
 
 def _apply_file_rows() -> list[dict[str, object]]:
@@ -95,18 +119,10 @@ def _apply_file_rows() -> list[dict[str, object]]:
         temperature=run.temperature + 273.15,
         units={"t": "s", "gyro": "rad/s", "temperature": "K"},
     )
-    t_with = best_of(lambda: apply_calibration(with_t, rec), 3)
-    t_without = best_of(lambda: apply_calibration(plain, rec), 3)
-    return [
-        {
-            "figure": "io.apply_calibration 1e6 gyro samples, with temperature model vs without",
-            "imukit": t_with,
-            "reference": t_without,
-            "ratio": t_with / t_without,
-            "unit": "s (ratio = with/without)",
-            "target": "ratio <= 1.5",
-        }
-    ]
+    best = _paired(lambda: apply_calibration(with_t, rec), lambda: apply_calibration(plain, rec))
+    return _ratio_rows(
+        "io.apply_calibration 1e6 gyro samples, with temperature model vs without", best
+    )
 
 
 def _pan_tvac_rows() -> list[dict[str, object]]:

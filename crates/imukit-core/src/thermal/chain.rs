@@ -405,6 +405,68 @@ fn triad_portable(p: &mut Triad<'_>, reader: &mut Reader<'_>) -> Result<(), Core
     Ok(())
 }
 
+/// Row-major coefficients: `bias_rows` rows of b_k, then the matrix rows.
+struct Flat<'a> {
+    bias: &'a [f64],
+    bias_rows: usize,
+    matrix: &'a [f64],
+    thr2: f64,
+}
+
+/// N = 3 with a constant M and no sensor models: `z_in = M^-1 z_out - c(T)`
+/// with `c(T) = M^-1 b(T)` (its polynomial expanded once), so a sample costs
+/// the constant affine map plus one cubic per axis.
+fn constant_matrix(
+    z: &[f64],
+    out: &mut [f64],
+    flags: &mut [i8],
+    model: &Flat<'_>,
+    reader: &mut Reader<'_>,
+) -> Result<(), CoreError> {
+    let (bias, pb, thr2) = (model.bias, model.bias_rows, model.thr2);
+    let (adj, det) = adjugate_polynomials(model.matrix, 1);
+    if z.is_empty() {
+        return Ok(());
+    }
+    if !(det[0].is_finite() && det[0] * det[0] > thr2) {
+        return Err(singular(0));
+    }
+    let inv_det = 1.0 / det[0];
+    let inv: [f64; 9] = std::array::from_fn(|e| adj[e] * inv_det);
+    let c: Vec<[f64; 3]> = (0..pb)
+        .map(|k| {
+            let b = &bias[3 * k..3 * k + 3];
+            std::array::from_fn(|r| {
+                inv[3 * r] * b[0] + inv[3 * r + 1] * b[1] + inv[3 * r + 2] * b[2]
+            })
+        })
+        .collect();
+    let (top, rest) = c.split_last().expect("at least the bias at T_0");
+    for (blk, (zb, ob)) in z
+        .chunks(3 * LANES)
+        .zip(out.chunks_mut(3 * LANES))
+        .enumerate()
+    {
+        let s0 = blk * LANES;
+        let len = zb.len() / 3;
+        let mut xs = [0.0f64; LANES];
+        reader.block(s0, &mut xs[..len], &mut flags[s0..s0 + len])?;
+        for ((zrow, orow), x) in zb.chunks_exact(3).zip(ob.chunks_exact_mut(3)).zip(xs) {
+            let mut cx = *top;
+            for row in rest.iter().rev() {
+                for (a, ck) in cx.iter_mut().zip(row) {
+                    *a = *a * x + ck;
+                }
+            }
+            for (r, o) in orow.iter_mut().enumerate() {
+                *o = inv[3 * r] * zrow[0] + inv[3 * r + 1] * zrow[1] + inv[3 * r + 2] * zrow[2]
+                    - cx[r];
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Samples evaluated together in the N = 3 pass.
 const LANES: usize = 8;
 
@@ -493,7 +555,15 @@ pub fn compensate_chain(
     let mut out = vec![0.0; 3 * k];
     let mut flags = vec![0i8; k];
     let sensors = chain.sensors;
-    if n == 3 {
+    if n == 3 && pq == 1 && sensors.is_none() {
+        let model = Flat {
+            bias: &bias,
+            bias_rows: pb,
+            matrix: &matrix,
+            thr2,
+        };
+        constant_matrix(z, &mut out, &mut flags, &model, &mut reader)?;
+    } else if n == 3 {
         let coef = triad_coefficients(&bias, pb, &matrix, pq);
         let mut pass = Triad {
             z,

@@ -36,6 +36,7 @@ __all__ = [
     "KalmanHistory",
     "KalmanOptions",
     "KalmanStats",
+    "KalmanThermal",
     "MonitorChunk",
     "MonitorDesign",
     "MonteCarloBlock",
@@ -48,7 +49,9 @@ __all__ = [
     "TextError",
     "TextLayout",
     "TextRows",
+    "ThermalCompensation",
     "ThermalEvaluation",
+    "ThermalLag",
     "ThermalMoments",
     "ThermalPolynomials",
     "__version__",
@@ -248,6 +251,7 @@ class KalmanOptions:
         history_stride: int = 1,
         max_reported: int = 10000,
         mode: str | None = None,
+        thermal: KalmanThermal | None = None,
     ) -> Self: ...
     @property
     def gate_threshold(self) -> float | None: ...
@@ -261,6 +265,18 @@ class KalmanOptions:
     def max_reported(self) -> int: ...
     @property
     def mode(self) -> str | None: ...
+    @property
+    def thermal(self) -> KalmanThermal | None: ...
+
+@final
+class KalmanThermal:
+    def __new__(cls, reference: float, bias_order: int = 3, scale_order: int = 1) -> Self: ...
+    @property
+    def reference(self) -> float: ...
+    @property
+    def bias_order(self) -> int: ...
+    @property
+    def scale_order(self) -> int: ...
 
 @final
 class KalmanStats:
@@ -298,7 +314,7 @@ class KalmanFilter:
         prior_cov: _F | None = None,
         options: KalmanOptions | None = None,
     ) -> Self: ...
-    def update(self, z_in: _F, z_out: _F) -> None: ...
+    def update(self, z_in: _F, z_out: _F, temperature: _F | None = None) -> None: ...
     def estimate(self) -> tuple[_F, _F]: ...
     def undetermined(self) -> list[int]: ...
     def information(self) -> _F: ...
@@ -501,10 +517,52 @@ def thermal_evaluate(
 ) -> ThermalEvaluation: ...
 
 @final
+class ThermalLag:
+    def __new__(
+        cls,
+        tau: float,
+        t: float | None = None,
+        temperature: float | None = None,
+        die: float | None = None,
+    ) -> Self: ...
+    @property
+    def tau(self) -> float: ...
+    @property
+    def t(self) -> float | None: ...
+    @property
+    def temperature(self) -> float | None: ...
+    @property
+    def die(self) -> float | None: ...
+
+@final
+class ThermalCompensation:
+    @property
+    def values(self) -> _F: ...
+    @property
+    def flags(self) -> npt.NDArray[np.int8]: ...
+    @property
+    def lag(self) -> ThermalLag | None: ...
+
+@final
 class ThermalPolynomials:
-    def __new__(cls, reference: float, low: float, high: float, bias: _F, matrix: _F) -> Self: ...
+    def __new__(
+        cls,
+        reference: float,
+        low: float,
+        high: float,
+        bias: _F,
+        matrix: _F,
+        sensors: list[SensorMap] | None = None,
+    ) -> Self: ...
     def forward(self, z_in: _F, temperature: _F) -> ThermalEvaluation: ...
-    def compensate(self, z_out: _F, temperature: _F) -> ThermalEvaluation: ...
+    def compensate(
+        self,
+        z_out: _F,
+        temperature: _F,
+        offset: float = 0.0,
+        t: _F | None = None,
+        lag: ThermalLag | None = None,
+    ) -> ThermalCompensation: ...
 
 def thermal_lag(t: _F, temperature: _F, tau: float, initial: float | None = None) -> _F: ...
 

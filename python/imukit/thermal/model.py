@@ -93,6 +93,33 @@ def die_temperature(
     return _core.thermal_lag(t_, temp, float(tau), None if initial is None else float(initial))
 
 
+def parameter_names(n: int, order: int, scale_order: int) -> list[str]:
+    """One name per parameter of the vector :attr:`ThermalModel.params` of N
+    sensors with bias degree ``order`` and matrix degree ``scale_order``, e.g.
+    ``b_2[1]`` or ``M_1[0,2]`` (0-based sensor and axis).
+    """
+    names = [f"b_{k}[{i}]" for k in range(order + 1) for i in range(n)]
+    names += [f"M_{k}[{i},{j}]" for k in range(scale_order + 1) for i in range(n) for j in range(3)]
+    return names
+
+
+def sensor_parameter_index(n: int, order: int, scale_order: int) -> npt.NDArray[np.intp]:
+    """(N, P_i) positions in :attr:`ThermalModel.params` of each sensor's own
+    parameters, in the order of its regressor row: ``b_0[i] .. b_p[i]``, then
+    ``M_0[i, :]``, ..., ``M_q[i, :]`` (P_i = (p + 1) + 3 (q + 1)).
+
+    Every fit sensor by sensor (least squares, the Kalman filter) maps its
+    per-sensor parameters and their covariance into the model's layout with it.
+    """
+    pb = order + 1
+    index = np.empty((n, pb + 3 * (scale_order + 1)), dtype=np.intp)
+    for i in range(n):
+        index[i, :pb] = np.arange(pb) * n + i
+        for a in range(scale_order + 1):
+            index[i, pb + 3 * a : pb + 3 * a + 3] = n * pb + a * 3 * n + 3 * i + np.arange(3)
+    return index
+
+
 def _as_temperature(temperature: Any, k: int | None = None) -> FloatArray:
     temp = np.asarray(temperature, dtype=np.float64)
     if temp.ndim != 1:
@@ -222,15 +249,7 @@ class ThermalModel:
 
     def param_names(self) -> list[str]:
         """One name per parameter, e.g. ``b_2[1]`` or ``M_1[0,2]``."""
-        n = self.n_sensors
-        names = [f"b_{k}[{i}]" for k in range(self.bias_order + 1) for i in range(n)]
-        names += [
-            f"M_{k}[{i},{j}]"
-            for k in range(self.scale_order + 1)
-            for i in range(n)
-            for j in range(3)
-        ]
-        return names
+        return parameter_names(self.n_sensors, self.bias_order, self.scale_order)
 
     def with_params(self, params: Any, covariance: Any = None) -> ThermalModel:
         """A copy with the parameter vector (and covariance) replaced."""
@@ -253,8 +272,13 @@ class ThermalModel:
         return np.sqrt(np.clip(np.diag(self.covariance), 0.0, None))
 
     # --- maps ---------------------------------------------------------------
-    def _polynomials(self) -> _core.ThermalPolynomials:
-        return _core.ThermalPolynomials(self.reference, self.low, self.high, self.bias, self.matrix)
+    def polynomials(self, sensors: list[_core.SensorMap] | None = None) -> _core.ThermalPolynomials:
+        """The core's polynomials of this model (with the sensors' inverses to
+        apply before ``M(T)^+``, one :class:`imukit._core.SensorMap` per sensor).
+        """
+        return _core.ThermalPolynomials(
+            self.reference, self.low, self.high, self.bias, self.matrix, sensors
+        )
 
     def temperature_seen(self, temperature: Any, t: Any = None) -> FloatArray:
         """The temperature the polynomials take: the die temperature when the
@@ -290,18 +314,32 @@ class ThermalModel:
         z = np.asarray(z_in, dtype=np.float64)
         if z.ndim != 2 or z.shape != (temp.shape[0], 3):
             raise ValueError(f"z_in must be (K, 3) with K = {temp.shape[0]}; got {z.shape}")
-        ev = self._polynomials().forward(z, temp)
+        ev = self.polynomials().forward(z, temp)
         return ThermalOutput(ev.values, ev.flags)
 
     def compensate(self, z_out: Any, temperature: Any, t: Any = None) -> ThermalOutput:
         """``z_in = M(T)^+ (z_out - b(T))``: z_out (K, N) -> (K, 3), with range flags."""
-        temp = self.temperature_seen(temperature, t)
+        # One pass of the core: the lag (if any), the clamp, b(T), M(T)^+;
+        # the core refuses non-finite temperatures naming the sample.
+        temp = np.asarray(temperature, dtype=np.float64)
+        if temp.ndim != 1:
+            raise ValueError(f"temperature must be (K,); got shape {temp.shape}")
         z = np.asarray(z_out, dtype=np.float64)
         if z.ndim != 2 or z.shape != (temp.shape[0], self.n_sensors):
             raise ValueError(
                 f"z_out must be (K, {self.n_sensors}) with K = {temp.shape[0]}; got {z.shape}"
             )
-        ev = self._polynomials().compensate(z, temp)
+        lag = None
+        times = None
+        if self.tau:
+            if t is None:
+                raise ValueError(
+                    f"this temperature model has a thermal lag (tau = {self.tau:.4g} s): "
+                    "pass t, the time stamps in s, with the temperature"
+                )
+            lag = _core.ThermalLag(self.tau)
+            times = np.asarray(t, dtype=np.float64)
+        ev = self.polynomials().compensate(z, temp, 0.0, times, lag)
         return ThermalOutput(ev.values, ev.flags)
 
     def jacobian(self, z_in: Any, temperature: Any, t: Any = None) -> FloatArray:

@@ -25,6 +25,7 @@ import numpy as np
 import numpy.typing as npt
 
 from imukit._arrays import FloatArray
+from imukit._core import affine_rows
 
 if TYPE_CHECKING:
     from imukit.calibrate.result import Calibration
@@ -132,7 +133,11 @@ def compensate_imu(
             u = _unit_of(s.input_unit, "accel", "the g-sensitivity input_unit")
             if u.scale is None:
                 raise CompensationUnitError("the g-sensitivity input_unit must be physical")
-            raw = raw - ((force - u.offset) / u.scale) @ s.S.T
+            # S_g f in the core's row map: numpy's matmul of (K, 3) by (3, 3) wakes BLAS
+            # threads that spin for longer than the product takes
+            gain = np.asarray(s.S, dtype=np.float64) / u.scale
+            shift = -gain @ np.full(3, float(u.offset))
+            raw = raw - affine_rows(np.asarray(force, dtype=np.float64), gain, shift)
         w_si = kind_in("gyroscope", raw)
     return CompensatedImu(a_si, w_si, flags)
 

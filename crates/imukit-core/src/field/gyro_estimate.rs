@@ -25,6 +25,8 @@ use crate::CoreError;
 mod rest_fit;
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod delta_method;
 
 pub use rest_fit::{rest_fit, GSensitivityStatus, RestFit};
 

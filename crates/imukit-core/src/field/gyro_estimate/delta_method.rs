@@ -1,0 +1,277 @@
+//! The reported covariance of `vec(M_g)` against an independent delta-method
+//! propagation of the input noise through the whole estimate.
+//!
+//! The reference never looks at the estimate's own pieces: it is the finite-difference
+//! Jacobian of `vec(M_g)` with respect to every noisy input (each gyroscope and
+//! accelerometer rest mean, the accelerometer model's parameters), times that input's noise covariance, times its transpose.
+//! The inputs are independent, so `C_ref = sum_i (dM/dx_i) Var(x_i) (dM/dx_i)^T`.
+//! Central differences of half a thousandth of each input's std, around a point whose
+//! residuals are small against their std (about 0.5 %, so the fit's weights and the
+//! outlier screen do not move), leave a linearisation
+//! error of order (std / signal)^2 ~ 1e-7 and a convergence error of about 1e-4.
+
+use super::*;
+use ndarray::Array1;
+
+/// A small deterministic simulated field session: K motions of about 1 rad about
+/// varied axes, joined by short rests, an anisotropic `M_g` in counts.
+#[derive(Clone)]
+struct Session {
+    t: Array1<f64>,
+    gyro: Array2<f64>,
+    accel: Array2<f64>,
+    means: Array2<f64>,
+    counts: Array1<f64>,
+    sample_cov: Array2<f64>,
+    accel_means: Array2<f64>,
+    accel_cov: Array2<f64>,
+    spans: Vec<(usize, usize)>,
+    usable: Vec<bool>,
+    accel_params: Vec<f64>,
+    accel_fisher: DMatrix<f64>,
+}
+
+/// Deterministic noise in [-1, 1] (no random crate in the core).
+fn jitter(i: usize) -> f64 {
+    let x = ((i as f64 + 1.0) * 12.9898).sin() * 43758.5453;
+    2.0 * (x - x.floor()) - 1.0
+}
+
+const SCALE: f64 = 1e-3; // rad/s per count
+                         // The white noise of the gyroscope samples is left out (sample covariance zero): its
+                         // reference needs one estimate per sample (500 more, 0.1 s each in a debug build), and
+                         // it is not what this test is about (the rest term and the shared-rest correlations).
+const BASE_JITTER: f64 = 0.03; // counts, on every gyroscope sample: residuals ~0.5 % of their std
+const SIGMA_A: f64 = 0.06; // accelerometer sample noise, m/s^2
+const REST_SCATTER: f64 = 2.0; // spread of the gyroscope rest means about the fit, counts
+const G: f64 = 9.81;
+
+fn session(k: usize, per: usize) -> Session {
+    use super::super::gyro::rotations_over;
+    let gap = 3;
+    let seg = per + gap;
+    let n = k * seg + gap;
+    let dt = 0.01;
+    let t = Array1::from_shape_fn(n, |i| i as f64 * dt);
+    let w = Array2::from_shape_fn((n, 3), |(i, c)| {
+        let (m, pos) = (i / seg, i % seg);
+        if pos < gap || m >= k {
+            return 0.0;
+        }
+        let s = (pos - gap + 1) as f64 / (per + 1) as f64;
+        let mf = m as f64;
+        let axis =
+            Vector3::new((mf * 1.9).sin(), (mf * 1.1).cos(), 0.5 * (mf * 2.7).sin()).normalize();
+        (std::f64::consts::PI * s).sin() * 4.0 * axis[c]
+    });
+    let spans: Vec<(usize, usize)> = (0..k).map(|m| (m * seg + gap - 1, (m + 1) * seg)).collect();
+    let rots = rotations_over(t.view(), w.view(), &spans).unwrap();
+    let mut u = Vector3::new(0.2, -0.3, 1.0).normalize();
+    let mut ups = vec![u];
+    for rot in &rots {
+        u = rot.transpose() * u;
+        ups.push(u);
+    }
+    let ng = k + 1;
+    let model_params = vec![1.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.05, -0.03, 0.02];
+    let model = AccelModel::from_params(&model_params).unwrap();
+    let accel_means = Array2::from_shape_fn((ng, 3), |(r, c)| model.forward(&(ups[r] * G))[c]);
+    let accel = Array2::from_shape_fn((n, 3), |(i, c)| {
+        model.forward(&(ups[((i + seg / 2) / seg).min(k)] * G))[c]
+    });
+    // Anisotropic, non-orthogonal M_g in counts per rad/s.
+    let mtrue = Matrix3::new(1.03, 0.012, -0.02, -0.009, 0.96, 0.025, 0.015, -0.011, 1.05) / SCALE;
+    let btrue = Vector3::new(12.0, -7.0, 3.0);
+    let gyro = Array2::from_shape_fn((n, 3), |(i, c)| {
+        let wi = Vector3::new(w[[i, 0]], w[[i, 1]], w[[i, 2]]);
+        (mtrue * wi + btrue)[c] + BASE_JITTER * jitter(3 * i + c)
+    });
+    let counts = Array1::from_shape_fn(ng, |r| 150.0 + 40.0 * (r % 4) as f64);
+    // Rest means scattered about `btrue` orthogonally (in the rest fit's weights) to its
+    // design `[a_k, 1]`: the rest fit returns `btrue` and `S_g = 0` exactly, so the motions
+    // stay consistent, and a residual variance to propagate.
+    let x = design(&ups);
+    let wd = DMatrix::from_fn(ng, 3, |r, c| {
+        jitter(1000 + 3 * r + c) * (200.0 / counts[r]).sqrt()
+    });
+    let d = &wd - &x * weighted_solve(&x, &counts, &wd);
+    let means = Array2::from_shape_fn((ng, 3), |(r, c)| btrue[c] + REST_SCATTER * d[(r, c)]);
+    let iso = |v: f64| Array2::from_shape_fn((3, 3), |(i, j)| if i == j { v } else { 0.0 });
+    let mut fisher = DMatrix::from_fn(9, 9, |i, j| 0.2 * jitter(2000 + 9 * i + j));
+    fisher = &fisher * fisher.transpose() + DMatrix::identity(9, 9);
+    let fscale = DVector::from_vec(vec![1e-5, 1e-5, 1e-5, 1e-5, 1e-5, 1e-5, 1e-4, 1e-4, 1e-4]);
+    let accel_fisher = DMatrix::from_fn(9, 9, |i, j| fisher[(i, j)] * fscale[i] * fscale[j]);
+    Session {
+        t,
+        gyro,
+        accel,
+        means,
+        counts,
+        sample_cov: iso(0.0),
+        accel_means,
+        accel_cov: iso(SIGMA_A * SIGMA_A),
+        usable: vec![true; k],
+        spans,
+        accel_params: model_params,
+        accel_fisher,
+    }
+}
+
+/// The rest fit's design `[a_k, 1]` (G, 4), m/s^2.
+fn design(ups: &[Vector3<f64>]) -> DMatrix<f64> {
+    DMatrix::from_fn(ups.len(), 4, |r, c| if c < 3 { G * ups[r][c] } else { 1.0 })
+}
+
+/// Weighted least squares `argmin sum_k n_k |x_k c - y_k|^2` (4, 3), by the normal equations.
+fn weighted_solve(x: &DMatrix<f64>, n: &Array1<f64>, y: &DMatrix<f64>) -> DMatrix<f64> {
+    let w = DMatrix::from_fn(x.nrows(), x.nrows(), |i, j| if i == j { n[i] } else { 0.0 });
+    let xtw = x.transpose() * w;
+    (&xtw * x).try_inverse().unwrap() * xtw * y
+}
+
+impl Session {
+    fn estimate(&self) -> GyroEstimate {
+        let rests = GyroRests {
+            means: self.means.view(),
+            counts: self.counts.view(),
+            sample_covariance: self.sample_cov.view(),
+            accel_means: self.accel_means.view(),
+            accel_sample_covariance: self.accel_cov.view(),
+            spans: &self.spans,
+            usable: &self.usable,
+        };
+        let model = AccelModel::from_params(&self.accel_params).unwrap();
+        let accel_fit = AccelInput {
+            model: &model,
+            fisher_covariance: &self.accel_fisher,
+            covariance_scale: 1.0,
+            g: G,
+        };
+        let opts = GyroOptions {
+            unit_scale: Some(SCALE),
+            g_sensitivity: false,
+            earth_rate_gain: None,
+            max_iterations: 200,
+        };
+        estimate_gyroscope(
+            self.t.view(),
+            self.gyro.view(),
+            self.accel.view(),
+            &rests,
+            &accel_fit,
+            &opts,
+        )
+        .unwrap()
+    }
+
+    fn vec_m(&self) -> DVector<f64> {
+        let m = self.estimate().m;
+        DVector::from_fn(9, |i, _| m[(i / 3, i % 3)])
+    }
+}
+
+/// `C_ref`: the sum over inputs of (dM/dx) Var(x) (dM/dx)^T by central differences.
+fn delta_method(base: &Session, rest_s2: &Vector3<f64>) -> DMatrix<f64> {
+    let h = 1e-3;
+    let m0 = base.vec_m();
+    let mut cov = DMatrix::zeros(9, 9);
+    let mut add = |perturb: &dyn Fn(&mut Session, f64)| {
+        let mut moved = base.clone();
+        perturb(&mut moved, h);
+        let col = (moved.vec_m() - &m0) / h;
+        cov += &col * col.transpose();
+    };
+    for r in 0..base.counts.len() {
+        let n = base.counts[r];
+        for c in 0..3 {
+            // A rest mean's std: the per-sample-weight variance the rests show, over its samples.
+            let sg = (rest_s2[c] / n).sqrt();
+            add(&|s: &mut Session, e| s.means[[r, c]] += e * sg);
+            let sa = SIGMA_A / n.sqrt();
+            add(&|s: &mut Session, e| s.accel_means[[r, c]] += e * sa);
+        }
+    }
+    // The accelerometer parameters, along the columns of a square root of their covariance.
+    let l = base.accel_fisher.clone().cholesky().unwrap().l();
+    for j in 0..9 {
+        add(&|s: &mut Session, e| {
+            for i in 0..9 {
+                s.accel_params[i] += e * l[(i, j)];
+            }
+        });
+    }
+    cov
+}
+
+/// Eigenvalues of `ref^-1/2 reported ref^-T/2`: 1 everywhere when the two agree, in
+/// every direction of the 9-dimensional parameter space (diagonal and correlations).
+fn relative_eigenvalues(reported: &DMatrix<f64>, reference: &DMatrix<f64>) -> Vec<f64> {
+    let l = reference.clone().cholesky().unwrap().l();
+    let li = l.clone().try_inverse().unwrap();
+    let w = &li * reported * li.transpose();
+    let w = (&w + w.transpose()) * 0.5;
+    let mut ev: Vec<f64> = w.symmetric_eigen().eigenvalues.iter().copied().collect();
+    ev.sort_by(|a, b| a.total_cmp(b));
+    ev
+}
+
+#[test]
+fn reported_covariance_is_the_delta_method_propagation_of_every_input() {
+    let base = session(8, 40);
+    let est = base.estimate();
+    assert!(est.used.iter().all(|&u| u), "no motion may be screened out");
+    assert!(
+        est.chi2 < 1e-2,
+        "the point is nearly noise-free: chi2 {}",
+        est.chi2
+    );
+    assert_eq!(est.covariance_scale, 1.0);
+    // The rest fit's variance per sample-weight, from the rests alone: S_g is not
+    // estimated, so the bias is the weighted mean of the rest means, with G - 1 degrees
+    // of freedom.
+    let ng = base.counts.len();
+    let total: f64 = base.counts.sum();
+    let s2 = Vector3::from_fn(|c, _| {
+        let n = &base.counts;
+        let b: f64 = (0..ng).map(|r| n[r] * base.means[[r, c]]).sum::<f64>() / total;
+        let ss: f64 = (0..ng)
+            .map(|r| n[r] * (base.means[[r, c]] - b).powi(2))
+            .sum();
+        ss / (ng - 1) as f64
+    });
+    let reference = delta_method(&base, &s2);
+    // One known, conservative difference: each motion's sigma carries the rest bias's
+    // variance `b_var dur^2` as a floor for the chi-square test, so the sandwich counts it
+    // as independent noise on top of the rest term that propagates it exactly. Its share
+    // `f_k` of each motion's variance gives the excess `tcov J^T diag(f) J tcov`, in M.
+    let parts = &est.parts;
+    let tcov = parts.fisher_covariance.as_ref().unwrap();
+    let b_var = SCALE * SCALE * est.rest.b_covariance.trace() / 3.0;
+    let f = DVector::from_fn(2 * base.spans.len(), |r, _| {
+        let (s, e) = base.spans[r / 2];
+        b_var * (base.t[e] - base.t[s]).powi(2) / est.motion_sigma[r / 2].powi(2)
+    });
+    let excess_t =
+        tcov * parts.jacobian.transpose() * DMatrix::from_diagonal(&f) * &parts.jacobian * tcov;
+    let jm = -est.m.kronecker(&est.m.transpose());
+    let jm = DMatrix::from_fn(9, 9, |i, j| jm[(i, j)]);
+    let excess = &jm * excess_t * jm.transpose();
+    // Tolerance: the finite differences converge to ~1e-5 (the fit stops at a relative
+    // cost change of 1e-12) and the linearisation point is off the optimum by ~0.5 % of the
+    // noise, so the two agree to ~1e-4 in every direction (measured: 5e-5); 2e-3 leaves
+    // room for other platforms' rounding. Dropping the rest term moves the smallest
+    // eigenvalue to about 0.82, dropping the shared-rest correlations moves them to 0.5 - 2.
+    let ev = relative_eigenvalues(&est.m_covariance, &(&reference + &excess));
+    assert!(
+        ev[0] > 1.0 - 2e-3 && ev[8] < 1.0 + 2e-3,
+        "reported / (delta method + bias floor) eigenvalues {ev:?}"
+    );
+    // Without the correction the reported covariance is the conservative one, by at most
+    // the bias floor's share of the motions' variance.
+    let raw = relative_eigenvalues(&est.m_covariance, &reference);
+    assert!(
+        raw[0] > 1.0 - 2e-3 && raw[8] < 1.0 + f.max() * 2.0 + 2e-3,
+        "reported / delta method eigenvalues {raw:?}, bias floor share {}",
+        f.max()
+    );
+}

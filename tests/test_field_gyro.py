@@ -93,6 +93,8 @@ def test_raw_counts_without_a_unit_are_found_and_named() -> None:
     lsb_per_dps = gy.calibration.M[0, 0] * math.pi / 180.0
     assert lsb_per_dps == pytest.approx(16.4, rel=0.05)
     assert res.accelerometer_fit.raw_unit == "counts"
+    # The file's method field says how the calibration was made (a mutant wrote "FIELD").
+    assert gy.calibration.method == "field" == res.accelerometer_fit.calibration.method
 
 
 def test_a_wrong_unit_is_flagged() -> None:
@@ -126,7 +128,11 @@ def test_too_few_motions_is_refused() -> None:
     excl = st.excluded.copy()
     for s, e in run.rotations[4:]:
         excl[(s + e) // 2] = True
-    with pytest.raises(FieldCalibrationError, match="found 4 usable motions"):
+    with pytest.raises(
+        FieldCalibrationError,
+        match=r"found 4 usable motions between rests; the 9 gyroscope parameters need at least 5, "
+        r"15 or more recommended \(turn about every axis between rests\)",
+    ):
         calibrate_field(run.t, run.accel, run.gyro, statics=replace(st, excluded=excl))
 
 

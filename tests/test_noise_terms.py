@@ -319,3 +319,14 @@ def test_plot_writes_a_png(tmp_path) -> None:
     legend = " ".join(t.get_text() for t in ax.get_legend().get_texts())
     assert "deg/sqrt(h)" in legend and "T=" in legend
     assert list(tmp_path.iterdir()) == [tmp_path / "a.png"]  # no temporary left behind
+
+
+def test_random_walk_read_off_where_the_slope_is_one_half_before_a_ramp() -> None:
+    # White noise, then a random walk for about a decade and a half (white crosses it at
+    # sqrt(3) N / K = 17 s, the ramp at 2 K^2 / (3 R^2) = 740 s), then the ramp (slope
+    # towards +1). Mutation testing: reading K where the slope is nearest 3/2 instead of
+    # 1/2 went unseen. At the +1/2 point the other two terms add about 7 % to the curve
+    # (measured 1.075 K); read at the steepest tau instead, the ramp gives 1.9 K.
+    n_d, k, r = 1e-4, 1e-5, 3e-7
+    t = _exact_result(np.array([0.0, n_d, 0.0, k, r]) ** 2).fit()
+    assert t.readoff.random_walk[0] == pytest.approx(k, rel=0.2)

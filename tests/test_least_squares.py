@@ -166,9 +166,13 @@ def test_robust_fit_downweights_the_bad_condition() -> None:
     y = truth.output(z) + rng.normal(0, 0.01, (24, 3))
     y[7] += np.array([0.5, -0.4, 0.6])  # a wrong position: 50 sigma off
     plain = least_squares(z, y)
-    with pytest.warns(RobustWarning, match="7"):
+    with pytest.warns(RobustWarning, match="7") as record:
         robust = least_squares(z, y, robust=True)
     assert "7" in robust.downweighted
+    # The warning names the down-weighted conditions as the result lists them.
+    n_down = robust.provenance.method_info["n_downweighted"]
+    shown = ", ".join(robust.downweighted[:10]) + (" ..." if n_down > 10 else "")
+    assert str(record[0].message) == f"the robust fit down-weighted {n_down} condition(s): {shown}"
     err_plain = np.max(np.abs(plain.M - truth.M))
     err_robust = np.max(np.abs(robust.M - truth.M))
     assert err_robust < err_plain / 5
@@ -338,6 +342,13 @@ def test_sensor_terms_unobservable_with_too_few_levels() -> None:
     # Six positions: each sensor's own input takes -g, 0 and +g only, so |w| and w^2
     # are the same regressor; k2 alone is observable (three levels), not with asymmetry.
     with pytest.raises(UnobservableError, match=r"sensor 1: .*3 distinct level.*asymmetry_1.*k2_1"):
+        least_squares(SIX, SIX * 1.001 + 0.01, sensor_terms=["asymmetry", "k2"])
+    # ... and says what to do about it, for this kind of sensor.
+    with pytest.raises(
+        UnobservableError,
+        match=r"add conditions at more distinct input levels of that sensor, of both signs "
+        r"\(tilted positions between up and down\)",
+    ):
         least_squares(SIX, SIX * 1.001 + 0.01, sensor_terms=["asymmetry", "k2"])
     rng = np.random.default_rng(13)
     y = SIX * 1.001 + 1e-3 * (SIX / G) ** 2 + 0.01 + rng.normal(0, 1e-4, (6, 3))

@@ -22,11 +22,11 @@ use super::lm::covariance_scale;
 use super::model::AccelModel;
 use crate::CoreError;
 
+#[cfg(test)]
+mod delta_method;
 mod rest_fit;
 #[cfg(test)]
 mod tests;
-#[cfg(test)]
-mod delta_method;
 
 pub use rest_fit::{rest_fit, GSensitivityStatus, RestFit};
 

@@ -150,6 +150,17 @@ def test_diagnostics_name_the_missing_turn_and_the_remedy() -> None:
     gy = replace(res.gyroscope_fit, turned=np.array([0.2, 30.0, 30.0]))
     found = [d for d in diagnose(replace(res, gyroscope_fit=gy)) if d.code == "no-turn"]
     assert len(found) == 1 and "about x" in found[0].message and "x gyro" in found[0].message
+    # Motions left out are a warning that says why they can be (its text was unchecked).
+    assert "dropped-motions" not in codes
+    gy = replace(res.gyroscope_fit, dropped_motions=((100, 180), (900, 950)))
+    found = [d for d in diagnose(replace(res, gyroscope_fit=gy)) if d.code == "dropped-motions"]
+    assert [(d.level, d.message) for d in found] == [
+        (
+            "warning",
+            "2 motions not used (a gap or saturated sample inside, or a residual far beyond "
+            "the others)",
+        )
+    ]
     # Coverage: well spread rests score near 1/3, rests in one plane score 0.
     lam, _ = sphere_coverage(res.accelerometer_fit.directions)
     assert lam > 0.15

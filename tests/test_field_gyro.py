@@ -93,6 +93,8 @@ def test_raw_counts_without_a_unit_are_found_and_named() -> None:
     lsb_per_dps = gy.calibration.M[0, 0] * math.pi / 180.0
     assert lsb_per_dps == pytest.approx(16.4, rel=0.05)
     assert res.accelerometer_fit.raw_unit == "counts"
+    # The file's method field says how the calibration was made (a mutant wrote "FIELD").
+    assert gy.calibration.method == "field" == res.accelerometer_fit.calibration.method
 
 
 def test_a_wrong_unit_is_flagged() -> None:
@@ -126,7 +128,11 @@ def test_too_few_motions_is_refused() -> None:
     excl = st.excluded.copy()
     for s, e in run.rotations[4:]:
         excl[(s + e) // 2] = True
-    with pytest.raises(FieldCalibrationError, match="found 4 usable motions"):
+    with pytest.raises(
+        FieldCalibrationError,
+        match=r"found 4 usable motions between rests; the 9 gyroscope parameters need at least 5, "
+        r"15 or more recommended \(turn about every axis between rests\)",
+    ):
         calibrate_field(run.t, run.accel, run.gyro, statics=replace(st, excluded=excl))
 
 
@@ -144,6 +150,17 @@ def test_diagnostics_name_the_missing_turn_and_the_remedy() -> None:
     gy = replace(res.gyroscope_fit, turned=np.array([0.2, 30.0, 30.0]))
     found = [d for d in diagnose(replace(res, gyroscope_fit=gy)) if d.code == "no-turn"]
     assert len(found) == 1 and "about x" in found[0].message and "x gyro" in found[0].message
+    # Motions left out are a warning that says why they can be (its text was unchecked).
+    assert "dropped-motions" not in codes
+    gy = replace(res.gyroscope_fit, dropped_motions=((100, 180), (900, 950)))
+    found = [d for d in diagnose(replace(res, gyroscope_fit=gy)) if d.code == "dropped-motions"]
+    assert [(d.level, d.message) for d in found] == [
+        (
+            "warning",
+            "2 motions not used (a gap or saturated sample inside, or a residual far beyond "
+            "the others)",
+        )
+    ]
     # Coverage: well spread rests score near 1/3, rests in one plane score 0.
     lam, _ = sphere_coverage(res.accelerometer_fit.directions)
     assert lam > 0.15

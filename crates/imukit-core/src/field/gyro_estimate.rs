@@ -22,6 +22,8 @@ use super::lm::covariance_scale;
 use super::model::AccelModel;
 use crate::CoreError;
 
+#[cfg(test)]
+mod delta_method;
 mod rest_fit;
 #[cfg(test)]
 mod tests;

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 from pathlib import Path
 
@@ -118,3 +119,39 @@ def test_crlf_and_a_byte_order_mark_before_headerless_rows(tmp_path: Path) -> No
     r = io.read(p, accel_unit="m/s^2", gyro_unit="rad/s")
     assert r.t is not None
     np.testing.assert_array_equal(r.t, [0.0, 0.01, 0.02])
+
+
+def test_rows_written_in_chunks_on_the_worker_are_all_there_in_order(tmp_path: Path) -> None:
+    """The writer thread changes when bytes reach the file, never which or in what order."""
+    from imukit.io.csv.write import CsvWriter
+
+    rng = np.random.default_rng(5)
+    chunks = [
+        io.Recording(t=np.arange(k, k + 500) / 100.0, accel=rng.normal(size=(500, 3)))
+        for k in range(0, 5000, 500)
+    ]
+    out = tmp_path / "chunks.csv"
+    with out.open("w", encoding="utf-8") as f, CsvWriter(f) as w:
+        for c in chunks:
+            w.write(c)
+    back = io.read(out, accel_unit="m/s^2")
+    np.testing.assert_array_equal(back.accel, np.vstack([c.accel for c in chunks]))
+    assert w.rows == 5000
+
+
+def test_a_failed_write_on_the_worker_is_raised_to_the_caller() -> None:
+    """A full disk (``/dev/full``) is an OSError at the writer's close, not lost rows."""
+    from imukit.io.csv.write import CsvWriter
+
+    full = Path("/dev/full")
+    if not full.exists():
+        pytest.skip("no /dev/full on this system")
+    r = io.Recording(t=np.arange(20000) / 100.0, accel=np.zeros((20000, 3)))
+    f = full.open("w", encoding="utf-8")
+    w = CsvWriter(f)
+    with pytest.raises(OSError):
+        w.write(r)
+        w.close()
+    w.close()  # idempotent after the error
+    with contextlib.suppress(OSError):  # the text layer's own buffer fails alike
+        f.close()

@@ -255,13 +255,17 @@ def apply_command(
                 chunks = drop_columns(chunks, drop)
             with atomic_text(output) as f:
                 writer: CsvWriter | None = None
-                for rec, p in apply_chunks(cal, chunks, kinds):
-                    last_plan = p
-                    if writer is None:
-                        for w in (*notes, *rec.warnings):
-                            typer.echo(f"imukit: warning: {w}", err=True)
-                        writer = CsvWriter(f, header(calibration, cal, p, rec.source))
-                    writer.write(rec)
+                try:
+                    for rec, p in apply_chunks(cal, chunks, kinds):
+                        last_plan = p
+                        if writer is None:
+                            for w in (*notes, *rec.warnings):
+                                typer.echo(f"imukit: warning: {w}", err=True)
+                            writer = CsvWriter(f, header(calibration, cal, p, rec.source))
+                        writer.write(rec)
+                finally:
+                    if writer is not None:
+                        writer.close()  # every row in the file before it is kept or removed
                 if writer is None:
                     raise ReadError(data, "holds no samples")
                 written = writer.rows

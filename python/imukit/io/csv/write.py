@@ -6,6 +6,7 @@ import codecs
 import io
 import os
 from collections.abc import Mapping, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from typing import IO, Any
 
 import numpy as np
@@ -54,6 +55,11 @@ class CsvWriter:
         self._precision = precision
         self._names: list[str] | None = None
         self.rows = 0
+        # the bytes of one chunk are written (and flushed to disk) on a worker thread
+        # while the caller reads, compensates and formats the next: the write and the
+        # disk's writeback leave the critical path; one chunk in flight bounds memory
+        self._worker: ThreadPoolExecutor | None = None
+        self._in_flight: Future[None] | None = None
 
     def _start(self, rec: Recording) -> None:
         names: list[str] = []
@@ -83,10 +89,34 @@ class CsvWriter:
             and codecs.lookup(self._f.encoding).name == "utf-8"
         ):
             # the bytes as they are, past the text layer (no decode and re-encode)
+            self._wait()
             self._f.flush()
-            buffer.write(data)
+            if self._worker is None:
+                self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="csv-write")
+            self._in_flight = self._worker.submit(_write_through, buffer, data)
         else:
             self._f.write(data.tobytes().decode("utf-8"))
+
+    def _wait(self) -> None:
+        """Wait for the chunk in flight (its OSError, e.g. disk full, raised here)."""
+        if self._in_flight is not None:
+            pending, self._in_flight = self._in_flight, None
+            pending.result()
+
+    def close(self) -> None:
+        """Wait for every row to reach the file; call before closing it (idempotent)."""
+        try:
+            self._wait()
+        finally:
+            if self._worker is not None:
+                self._worker.shutdown(wait=True)
+                self._worker = None
+
+    def __enter__(self) -> CsvWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     def write(self, rec: Recording) -> None:
         """Append the rows of ``rec`` (the first call writes the header)."""
@@ -118,6 +148,18 @@ class CsvWriter:
         self.rows += len(rec)
 
 
+def _write_through(buffer: Any, data: npt.NDArray[np.uint8]) -> None:
+    """Write ``data`` and start the disk's writeback of it (the final fsync then has
+    little left to wait for).
+    """
+    buffer.write(data)
+    buffer.flush()
+    try:
+        os.fdatasync(buffer.fileno())
+    except (AttributeError, OSError, io.UnsupportedOperation):
+        pass  # not a disk file (a pipe, an in-memory buffer): nothing to write back
+
+
 def write_csv(
     path: str | os.PathLike[str],
     recording: Recording | Sequence[Recording],
@@ -127,7 +169,6 @@ def write_csv(
     from imukit.io.atomic import atomic_text
 
     chunks = [recording] if isinstance(recording, Recording) else list(recording)
-    with atomic_text(path) as f:
-        w = CsvWriter(f, comments)
+    with atomic_text(path) as f, CsvWriter(f, comments) as w:
         for c in chunks:
             w.write(c)

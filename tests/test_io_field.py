@@ -80,3 +80,11 @@ def test_columns_in_any_order_extra_columns_set_aside_and_rows_counted(tmp_path:
         p.write_text("ax,ay,az,t,note,gx,gy,gz,counter\n" + "\n".join(bad) + "\n")
         with pytest.raises(ValueError, match=f"line {k + 2}: expected 9 fields"):
             read_field_recording(p)
+
+
+def test_a_bad_value_is_named_by_its_line_in_the_file(tmp_path: Path) -> None:
+    """Comment and blank lines count: the line number is the one an editor shows."""
+    p = tmp_path / "bad.csv"
+    p.write_text("# units: t=s\n# a note\nt,ax,ay,az,gx,gy,gz\n0,0,0,1,0,0,0\n\n0.01,0,x,1,0,0,0\n")
+    with pytest.raises(ValueError, match=r"line 6: .*'ay': 'x' is not a number"):
+        read_field_recording(p)

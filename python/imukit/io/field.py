@@ -89,11 +89,14 @@ def read_field_recording(
         text = path.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
         raise ValueError(f"cannot read {path}: {exc}") from None
-    all_lines = text.splitlines()
-    lines = [ln for ln in all_lines if ln.strip() and not ln.lstrip().startswith("#")]
-    if len(lines) < 2:
+    # the header is the first line that is neither blank nor a comment; the rows after
+    # it go to the core as they are (it skips comment and blank lines itself), so a
+    # large file is not split into Python strings
+    top, header_line, body_text = _split_header(text)
+    if header_line is None or not _has_row(body_text):
         raise ValueError(f"{path} has no data: expected a header t,ax,ay,az,gx,gy,gz and rows")
-    header = [h.strip().lower() for h in next(csv.reader([lines[0]]))]
+    header_at = len(top) + 1  # the header's line number in the file
+    header = [h.strip().lower() for h in next(csv.reader([header_line]))]
     need = ["ax", "ay", "az"]
     missing = [c for c in need if c not in header]
     if missing:
@@ -101,7 +104,6 @@ def read_field_recording(
         return _read_other(path, header, rate, time_unit)
     if "t" not in header and rate is None:
         raise ValueError(f"{path}: no t column; pass --rate (Hz)")
-    body = lines[1:]
     col = {name: i for i, name in enumerate(header)}
     # only the columns used are parsed: other columns (a note, a counter) are ignored,
     # as imukit.io.read keeps them aside
@@ -111,15 +113,19 @@ def read_field_recording(
     # a time column written as integers is so throughout: its first and last lines tell;
     # integer stamps of 1e18 ns do not fit a float64 exactly, so they are parsed as int64
     it = col.get("t")
-    ends = [*body[:100], *body[-100:]]
+    ends = [
+        ln
+        for ln in (*body_text.split("\n", 100)[:100], *body_text.rsplit("\n", 100)[-100:])
+        if ln.strip() and not ln.lstrip().startswith("#")
+    ]
     integer = (
         rate is None and it is not None and all(_INTEGER.fullmatch(_field(ln, it)) for ln in ends)
     )
-    rows = _parse_body(path, all_lines, body, header, names, integer)
+    rows = _parse_body(path, text, body_text, header_at, header, names, integer)
     if integer and rows is None:  # an integer-looking column with a float further down
         integer = False
     if rows is None:
-        rows = _parse_body(path, all_lines, body, header, names, False)
+        rows = _parse_body(path, text, body_text, header_at, header, names, False)
     assert rows is not None
     values = rows.floats
     # the core gives the float fields in the file's order
@@ -137,7 +143,7 @@ def read_field_recording(
         t = np.arange(len(values)) / rate
     else:
         stamps: Any = rows.ints[:, 0] if integer else values[:, fcol["t"]]
-        t = _plain_time(path, all_lines, stamps, integer, time_unit, notes)
+        t = _plain_time(path, top, stamps, integer, time_unit, notes)
     return FieldRecording(t, accel, gyro, tuple(notes))
 
 
@@ -147,30 +153,60 @@ def _field(line: str, i: int) -> str:
     return parts[i].strip() if len(parts) > i else ""
 
 
+def _split_header(text: str) -> tuple[list[str], str | None, str]:
+    """(the comment and blank lines above the header, the header line or None, the rest)."""
+    top: list[str] = []
+    start = 0
+    while start < len(text):
+        end = text.find("\n", start)
+        end = len(text) if end < 0 else end
+        line = text[start:end].rstrip("\r")
+        if line.strip() and not line.lstrip().startswith("#"):
+            return top, line, text[end + 1 :]
+        top.append(line)
+        start = end + 1
+    return top, None, ""
+
+
+def _has_row(body: str) -> bool:
+    """Whether ``body`` holds a line that is neither blank nor a comment."""
+    return any(
+        ln.strip() and not ln.lstrip().startswith("#") for ln in body.split("\n", 1000)[:1000]
+    ) or any(ln.strip() and not ln.lstrip().startswith("#") for ln in body.splitlines())
+
+
 def _parse_body(
     path: Path,
-    all_lines: list[str],
-    body: list[str],
+    text: str,
+    body: str,
+    header_at: int,
     header: list[str],
     names: list[str],
     integer: bool,
 ) -> TextRows | None:
-    """The data lines parsed in the core: the used columns as float64 (``t`` as int64
-    when ``integer``), the others skipped; None when ``integer`` and a stamp is not one.
+    """The rows after the header parsed in the core: the used columns as float64 (``t``
+    as int64 when ``integer``), the others skipped; None when ``integer`` and a stamp is
+    not one. ``header_at`` is the header's line number (the core's messages then name
+    the file's lines).
     """
     kinds = [("int" if integer and h == "t" else "float") if h in names else "skip" for h in header]
     layout = TextLayout(kinds, header, ",")
-    data = "\n".join(body).encode()
+    data = body.encode()
     try:
-        return parse_text(data, layout, 1, len(body), True)
+        return parse_text(data, layout, header_at + 1, data.count(b"\n") + 1, True)
     except TextError as exc:
         if integer and "integer" in str(exc.args[0]):
             return None
         # name the line in the file (comments and blank lines counted) where it is a
         # field-count fault, else the core's message about the value
-        _check_fields(path, all_lines, body, len(header))
+        all_lines = text.splitlines()
+        rows = [
+            ln for ln in all_lines[header_at:] if ln.strip() and not ln.lstrip().startswith("#")
+        ]
+        _check_fields(path, all_lines, rows, len(header))
+        where = f"{path}, line {exc.args[1]}" if exc.args[1] is not None else str(path)
         raise ValueError(
-            f"{path}: a value in columns {','.join(names)} is not a number ({exc.args[0]})"
+            f"{where}: a value in columns {','.join(names)} is not a number ({exc.args[0]})"
         ) from None
 
 

@@ -302,12 +302,18 @@ pub fn static_intervals(
 }
 
 #[cfg(test)]
+mod grouping_tests;
+#[cfg(test)]
+mod refusal_tests;
+#[cfg(test)]
+mod rest_level_tests;
+#[cfg(test)]
 mod tests {
     use super::*;
     use ndarray::{Array1, Array2};
 
     /// Deterministic pseudo-noise (a small LCG), so the test needs no RNG crate.
-    fn noise(state: &mut u64) -> f64 {
+    pub(super) fn noise(state: &mut u64) -> f64 {
         let mut s = 0.0;
         for _ in 0..12 {
             *state = state
@@ -319,7 +325,7 @@ mod tests {
     }
 
     /// 100 Hz: rest 3 s, motion 1 s, rest 3 s with a bump at 5.5 s, motion 1 s, rest 2 s.
-    fn session() -> (Array1<f64>, Array2<f64>, Array2<f64>) {
+    pub(super) fn session() -> (Array1<f64>, Array2<f64>, Array2<f64>) {
         let n = 1000;
         let t = Array1::from_shape_fn(n, |i| i as f64 * 0.01);
         let mut st = 7u64;

@@ -580,3 +580,9 @@ impl KalmanFilter {
         Ok(f)
     }
 }
+
+#[cfg(test)]
+mod reference_tests;
+
+#[cfg(test)]
+mod history_tests;

@@ -242,3 +242,6 @@ mod tests {
         assert!(err.to_string().contains("found 7 rests"));
     }
 }
+
+#[cfg(test)]
+mod refusal_tests;

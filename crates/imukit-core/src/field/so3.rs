@@ -80,3 +80,6 @@ mod tests {
         }
     }
 }
+
+#[cfg(test)]
+mod series_tests;

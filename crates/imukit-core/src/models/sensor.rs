@@ -553,3 +553,6 @@ mod tests {
         .is_err());
     }
 }
+
+#[cfg(test)]
+mod inverse_tests;

@@ -204,3 +204,6 @@ mod tests {
         assert!((whole.value() - exact).abs() < 1e-10 * exact);
     }
 }
+
+#[cfg(test)]
+mod chunking_tests;

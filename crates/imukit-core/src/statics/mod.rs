@@ -308,6 +308,8 @@ mod refusal_tests;
 #[cfg(test)]
 mod rest_level_tests;
 #[cfg(test)]
+mod windowed_tests;
+#[cfg(test)]
 mod tests {
     use super::*;
     use ndarray::{Array1, Array2};

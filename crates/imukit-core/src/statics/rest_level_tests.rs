@@ -89,3 +89,78 @@ fn without_an_initial_rest_the_bias_comes_from_the_quiet_windows() {
     let level = r.gyro_level.unwrap();
     assert!((3.0e-5..1.5e-4).contains(&level), "{level}");
 }
+
+/// The trace of the accelerometer noise covariance of both sessions (0.01 per
+/// axis): the level should read it. A low quantile of window traces of ~50
+/// samples (relative std sqrt(2 / 150) = 0.12) stays within 3 of those std.
+const ACCEL_TRACE: f64 = 3e-4;
+
+#[test]
+fn accelerometer_alone_starting_in_motion_takes_the_level_from_the_quiet_windows() {
+    let (t, a, _) = starts_moving();
+    let valid = Array1::from_elem(t.len(), true);
+    let r = static_intervals(
+        t.view(),
+        a.view(),
+        None,
+        valid.view(),
+        &StaticOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(r.initial_rest, None);
+    assert_eq!(r.gyro_level, None);
+    let ratio = r.accel_level / ACCEL_TRACE;
+    assert!(
+        (ratio - 1.0).abs() < 0.36,
+        "accel level {} (ratio {ratio})",
+        r.accel_level
+    );
+    assert_eq!(r.intervals.len(), 2, "{:?}", r.intervals);
+}
+
+#[test]
+fn shaken_without_rotation_at_the_start_is_not_an_initial_rest() {
+    // The first 2 s the accelerometer is shaken (0.3 m/s^2 per axis, a variance
+    // 900 times the rest noise) while the gyroscope is quiet: the head is not a
+    // rest, so neither sensor's level may come from it.
+    let (t, mut a, g) = session();
+    let mut st = 5u64;
+    for i in 0..200 {
+        for c in 0..3 {
+            a[[i, c]] += 0.3 * noise(&mut st);
+        }
+    }
+    let valid = Array1::from_elem(t.len(), true);
+    let opts = StaticOptions {
+        min_rest: 0.5,
+        ..Default::default()
+    };
+    let r = static_intervals(t.view(), a.view(), Some(g.view()), valid.view(), &opts).unwrap();
+    assert_eq!(r.initial_rest, None);
+    let ratio = r.accel_level / ACCEL_TRACE;
+    assert!(
+        (ratio - 1.0).abs() < 0.36,
+        "accel level {} (ratio {ratio})",
+        r.accel_level
+    );
+    for &(s, _) in &r.intervals {
+        assert!(t[s] >= 2.0, "{:?}", r.intervals);
+    }
+}
+
+#[test]
+fn an_initial_rest_shorter_than_a_window_does_not_set_the_level() {
+    // initial_rest 0.3 s holds fewer samples than one 0.5 s window: the level
+    // comes from the quiet windows and no initial rest is reported, although the
+    // recording does start with a long rest.
+    let (t, a, g) = session();
+    let valid = Array1::from_elem(t.len(), true);
+    let opts = StaticOptions {
+        min_rest: 0.5,
+        initial_rest: 0.3,
+        ..Default::default()
+    };
+    let r = static_intervals(t.view(), a.view(), Some(g.view()), valid.view(), &opts).unwrap();
+    assert_eq!(r.intervals[0].0, 0, "{:?}", r.intervals);
+    assert_eq!(r.initial_rest, None);
+}

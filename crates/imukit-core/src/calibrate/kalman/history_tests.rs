@@ -25,13 +25,19 @@ fn no_history_is_kept_when_none_is_asked_for() {
 
 #[test]
 fn a_history_keeps_at_most_its_length_at_multiples_of_its_stride() {
-    let f = run(8);
-    let h = f.history();
-    let p = 4;
-    assert!(!h.index.is_empty() && h.index.len() <= 8, "{:?}", h.index);
-    assert_eq!(h.estimate.len(), h.index.len() * p);
-    assert_eq!(h.std.len(), h.index.len() * p);
-    // Records sit at samples whose count is a multiple of the stride, in order.
-    assert!(h.index.iter().all(|i| (i + 1) % h.stride == 0), "{:?}", h);
-    assert!(h.index.windows(2).all(|w| w[0] < w[1]));
+    // Odd and even lengths: the thinning happens at a multiple of the new stride
+    // (odd length) or between two (even length).
+    for len in [3, 5, 7, 8] {
+        let f = run(len);
+        let h = f.history();
+        let p = 4;
+        assert!(!h.index.is_empty() && h.index.len() <= len, "{:?}", h.index);
+        assert_eq!(h.estimate.len(), h.index.len() * p);
+        assert_eq!(h.std.len(), h.index.len() * p);
+        // Records sit at every sample whose count is a multiple of the stride
+        // (the thinning keeps every other record and the stride doubles): all
+        // of them, in order, up to the last sample.
+        let expect: Vec<u64> = (1..=1000 / h.stride).map(|k| k * h.stride - 1).collect();
+        assert_eq!(h.index, expect, "length {len}, stride {}", h.stride);
+    }
 }

@@ -586,3 +586,6 @@ mod reference_tests;
 
 #[cfg(test)]
 mod history_tests;
+
+#[cfg(test)]
+mod readout_tests;

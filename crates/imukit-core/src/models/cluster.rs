@@ -122,8 +122,7 @@ fn jacobi_svd(m: &DMatrix<f64>) -> ([f64; 3], [[f64; 3]; 3]) {
             }
             rotated = true;
             let zeta = (beta - alpha) / (2.0 * gamma);
-            let t = zeta.signum()
-                / (zeta.abs() * /* ~ changed by cargo-mutants ~ */ (1.0 + zeta * zeta).sqrt());
+            let t = zeta.signum() / (zeta.abs() + (1.0 + zeta * zeta).sqrt());
             let c = 1.0 / (1.0 + t * t).sqrt();
             let s = c * t;
             for row in a.iter_mut().chain(v.iter_mut()) {

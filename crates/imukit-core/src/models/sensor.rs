@@ -560,3 +560,6 @@ mod tests {
         .is_err());
     }
 }
+
+#[cfg(test)]
+mod inverse_tests;

@@ -636,3 +636,12 @@ impl KalmanFilter {
         Ok(f)
     }
 }
+
+#[cfg(test)]
+mod reference_tests;
+
+#[cfg(test)]
+mod history_tests;
+
+#[cfg(test)]
+mod readout_tests;

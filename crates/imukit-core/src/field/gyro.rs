@@ -199,6 +199,9 @@ struct Evaluation {
     rotations: Vec<Matrix3<f64>>,
 }
 
+/// One motion's rotation and the derivative of its right perturbation (3 x 9).
+type Integrated = (Matrix3<f64>, nalgebra::SMatrix<f64, 3, 9>);
+
 /// Inputs of the rotation fit, checked once.
 pub struct Motions<'a> {
     /// Time (s), (n,).
@@ -243,14 +246,46 @@ impl Motions<'_> {
         Ok(())
     }
 
+    /// Each motion's rotation and its Jacobian (as [`integrate_motion`]), over the
+    /// available cores when there are enough samples to integrate. The motions are
+    /// independent and each result keeps its slot, so the answer does not depend on
+    /// the number of threads.
+    fn integrate_all(&self, tm: &Matrix3<f64>, with_jacobian: bool) -> Vec<Integrated> {
+        const SAMPLES_PER_THREAD: usize = 4_000;
+        let work: usize = self.spans.iter().map(|&(s, e)| e.saturating_sub(s)).sum();
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get().min(4));
+        let threads = cores.min(work / SAMPLES_PER_THREAD).min(self.spans.len());
+        let one =
+            |&(s, e): &(usize, usize)| integrate_motion(&self.t, &self.y, tm, s, e, with_jacobian);
+        if threads <= 1 {
+            return self.spans.iter().map(one).collect();
+        }
+        let one = &one;
+        let per = self.spans.len().div_ceil(threads);
+        std::thread::scope(|scope| {
+            let parts: Vec<_> = self
+                .spans
+                .chunks(per)
+                .map(|c| scope.spawn(move || c.iter().map(one).collect::<Vec<_>>()))
+                .collect();
+            parts
+                .into_iter()
+                .flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+                .collect()
+        })
+    }
+
     fn evaluate(&self, theta: &[f64], with_jacobian: bool) -> Evaluation {
         let tm = Matrix3::from_row_slice(theta);
         let k = self.spans.len();
         let mut r = DVector::zeros(2 * k);
         let mut jac = DMatrix::zeros(if with_jacobian { 2 * k } else { 0 }, 9);
         let mut rots = Vec::with_capacity(k);
-        for (i, &(s, e)) in self.spans.iter().enumerate() {
-            let (rot, g) = integrate_motion(&self.t, &self.y, &tm, s, e, with_jacobian);
+        for (i, (rot, g)) in self
+            .integrate_all(&tm, with_jacobian)
+            .into_iter()
+            .enumerate()
+        {
             let uf = row(&self.u_from, i);
             let ut = row(&self.u_to, i);
             let v = rot.transpose() * uf;
@@ -274,6 +309,12 @@ impl Motions<'_> {
             jacobian: jac,
             rotations: rots,
         }
+    }
+
+    /// Whitened residuals (2K,) at `theta` (no Jacobian: a search needs only the cost).
+    pub fn residuals(&self, theta: &[f64]) -> Result<DVector<f64>, CoreError> {
+        self.check()?;
+        Ok(self.evaluate(theta, false).whitened)
     }
 
     /// Whitened residuals (2K,) and their Jacobian (2K, 9) at `theta`.

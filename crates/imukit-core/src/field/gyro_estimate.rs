@@ -281,7 +281,7 @@ impl Problem<'_> {
         let mut best = (f64::INFINITY, 1.0);
         for i in 0..81 {
             let s = 10f64.powf(-7.0 + i as f64 * (8.0 / 80.0));
-            let (r, _) = m.residuals_and_jacobian(&isotropic(s))?;
+            let r = m.residuals(&isotropic(s))?;
             let c = r.norm_squared();
             // The first of equal costs, as numpy's argmin.
             if c < best.0 {

@@ -8,6 +8,7 @@ has already imported would hide a regression) and asserts which packages are in
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import warnings
@@ -257,3 +258,17 @@ def _same(a: object, b: object) -> bool:
     if isinstance(a, float) and isinstance(b, float) and np.isnan(a) and np.isnan(b):
         return True
     return type(a) is type(b) and a == b
+
+
+def test_the_command_line_keeps_numpy_blas_to_one_thread_unless_told() -> None:
+    """The CLI sets OPENBLAS_NUM_THREADS=1 before numpy loads; a user's value wins."""
+    probe = (
+        "import os, sys; sys.argv = ['imukit', '--version']; "
+        "from imukit.cli import main; main(); print(os.environ['OPENBLAS_NUM_THREADS'])"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True)
+    assert out.stdout.split()[-1] == "1"
+    env["OPENBLAS_NUM_THREADS"] = "2"
+    out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True)
+    assert out.stdout.split()[-1] == "2"

@@ -15,6 +15,7 @@ Exit codes: 0 success, 1 the data cannot support the requested result,
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 from typing import TYPE_CHECKING, Any
 
@@ -95,6 +96,10 @@ def modules_for(args: list[str]) -> tuple[str, ...] | None:
 def main() -> None:
     """Entry point of the ``imukit`` script."""
     args = sys.argv[1:]
+    # Before numpy loads: the commands' numerics run in the core, and numpy's BLAS sees
+    # only (K, 3) x (3, 3) products, where its thread pool spins longer than the product
+    # takes (a user's own setting wins).
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     if args == ["--version"]:  # without typer: the answer a script asks for most, at once
         import imukit
 

@@ -18,6 +18,7 @@ import typer
 
 from imukit.cli.options import positive
 from imukit.cli.outputs import check_outputs
+from imukit.cli.recording_options import TemperatureTopicOption, TimeUnitOption, TopicOption
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail, read_calibration
 from imukit.io import iter_chunks
 from imukit.io.apply import ApplyPlan, CalibrationMismatchError, apply_chunks, header
@@ -162,7 +163,7 @@ def apply_command(
         str | None,
         typer.Option("--gyro-unit", help="Unit of the gyro columns (rad/s, deg/s, counts)."),
     ] = None,
-    time_unit: Annotated[str | None, typer.Option("--time-unit", help="s, ms, us or ns.")] = None,
+    time_unit: TimeUnitOption = None,
     columns: Annotated[
         str | None,
         typer.Option("--columns", help="One role per column, e.g. t,ax,ay,az,gx,gy,gz (_ skips)."),
@@ -172,14 +173,8 @@ def apply_command(
         float | None,
         typer.Option("--rate", help="Sample rate in Hz, for files with only sample numbers."),
     ] = None,
-    topic: Annotated[str | None, typer.Option("--topic", help="ROS bag topic.")] = None,
-    temperature_topic: Annotated[
-        str | None,
-        typer.Option(
-            "--temperature-topic",
-            help="ROS bag sensor_msgs/Temperature topic (default: found by name).",
-        ),
-    ] = None,
+    topic: TopicOption = None,
+    temperature_topic: TemperatureTopicOption = None,
     chunk_rows: Annotated[
         int, typer.Option("--chunk-rows", min=1, help="Samples per chunk.")
     ] = DEFAULT_CHUNK_ROWS,

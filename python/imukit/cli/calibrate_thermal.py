@@ -23,6 +23,7 @@ from imukit._arrays import FloatArray
 from imukit.cli.groups import calibrate_app
 from imukit.cli.options import finite, numbers
 from imukit.cli.outputs import check_outputs
+from imukit.cli.recording_options import TemperatureTopicOption, TopicOption
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, fail, read_calibration
 
 KIND_UNIT = {"accelerometer": "accel", "gyroscope": "gyro"}
@@ -292,14 +293,8 @@ def thermal_command(
         str | None,
         typer.Option("--columns", help="Column roles of the recording (see imukit apply)."),
     ] = None,
-    topic: Annotated[str | None, typer.Option("--topic", help="ROS bag IMU topic.")] = None,
-    temperature_topic: Annotated[
-        str | None,
-        typer.Option(
-            "--temperature-topic",
-            help="ROS bag sensor_msgs/Temperature topic (default: found by name).",
-        ),
-    ] = None,
+    topic: TopicOption = None,
+    temperature_topic: TemperatureTopicOption = None,
 ) -> None:
     """Fit bias (and, with --base, its calibration at T_0) against temperature."""
     from imukit import io

@@ -9,6 +9,7 @@ import typer
 
 from imukit.cli.options import positive
 from imukit.cli.outputs import check_outputs
+from imukit.cli.recording_options import TemperatureTopicOption, TopicOption
 from imukit.cli.root import EXIT_USAGE, app, fail, read_calibration
 from imukit.earth import STANDARD_GRAVITY
 from imukit.io.atomic import atomic_text
@@ -44,14 +45,8 @@ def report_command(
         Path | None,
         typer.Option("--noise", help="A noise file (imukit allan) whose Allan deviation to draw."),
     ] = None,
-    topic: Annotated[str | None, typer.Option("--topic", help="ROS bag IMU topic.")] = None,
-    temperature_topic: Annotated[
-        str | None,
-        typer.Option(
-            "--temperature-topic",
-            help="ROS bag sensor_msgs/Temperature topic (default: found by name).",
-        ),
-    ] = None,
+    topic: TopicOption = None,
+    temperature_topic: TemperatureTopicOption = None,
 ) -> None:
     """Write an HTML report of a calibration (parameters, residuals, rests, Allan)."""
     from imukit.io import ReadError, read

@@ -17,6 +17,7 @@ import typer
 
 from imukit.cli.options import nonnegative, positive
 from imukit.cli.outputs import check_outputs
+from imukit.cli.recording_options import TemperatureTopicOption, TimeUnitOption, TopicOption
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail, read_calibration
 from imukit.earth import EARTH_RATE, STANDARD_GRAVITY
 
@@ -66,7 +67,7 @@ def rezero_command(
         str | None,
         typer.Option("--gyro-unit", help="Unit of the gyro columns (rad/s, deg/s, counts)."),
     ] = None,
-    time_unit: Annotated[str | None, typer.Option("--time-unit", help="s, ms, us or ns.")] = None,
+    time_unit: TimeUnitOption = None,
     columns: Annotated[
         str | None,
         typer.Option("--columns", help="One role per column, e.g. t,ax,ay,az,gx,gy,gz (_ skips)."),
@@ -75,14 +76,8 @@ def rezero_command(
         float | None,
         typer.Option("--rate", help="Sample rate in Hz, for files with only sample numbers."),
     ] = None,
-    topic: Annotated[str | None, typer.Option("--topic", help="ROS bag IMU topic.")] = None,
-    temperature_topic: Annotated[
-        str | None,
-        typer.Option(
-            "--temperature-topic",
-            help="ROS bag sensor_msgs/Temperature topic (default: found by name).",
-        ),
-    ] = None,
+    topic: TopicOption = None,
+    temperature_topic: TemperatureTopicOption = None,
 ) -> None:
     """Re-zero the bias from a new rest; keep M, M(T) and the temperature shape."""
     from imukit.cli.calibrate_thermal import input_sha256

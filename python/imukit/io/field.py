@@ -16,6 +16,7 @@ back to the caller; its time stamps are judged by the same rule.
 from __future__ import annotations
 
 import csv
+import io
 import itertools
 import math
 import os
@@ -169,10 +170,10 @@ def _split_header(text: str) -> tuple[list[str], str | None, str]:
 
 
 def _has_row(body: str) -> bool:
-    """Whether ``body`` holds a line that is neither blank nor a comment."""
-    return any(
-        ln.strip() and not ln.lstrip().startswith("#") for ln in body.split("\n", 1000)[:1000]
-    ) or any(ln.strip() and not ln.lstrip().startswith("#") for ln in body.splitlines())
+    """Whether ``body`` holds a line that is neither blank nor a comment (read lazily:
+    it stops at the first row).
+    """
+    return any(ln.strip() and not ln.lstrip().startswith("#") for ln in io.StringIO(body))
 
 
 def _parse_body(

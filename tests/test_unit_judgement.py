@@ -6,7 +6,10 @@ import itertools
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from imukit.calibrate.field import GYRO_UNITS, gyro_unit_message, infer_gyro_unit
 from imukit.calibrate.sensor_terms import TERM_NAMES, sensor_terms_arg
@@ -20,6 +23,7 @@ from imukit.units import (
     likely_accel_unit,
     likely_raw_accel_unit,
 )
+from imukit.units.judgement import motion_evidence
 
 
 @pytest.mark.parametrize(
@@ -95,3 +99,32 @@ def test_strict_json_names_file_line_and_field(tmp_path: Path) -> None:
         read_json(p, error=FormatError)
     p.write_text('{"a": [1.5, 2]}')
     assert read_json(p) == {"a": [1.5, 2]}
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    direction=st.tuples(*(st.floats(-1, 1) for _ in range(3))).filter(
+        lambda v: math.hypot(*v) > 0.1
+    ),
+    scale=st.sampled_from([1.0, STANDARD_GRAVITY, 16384.0]),
+    noise=st.floats(0.0, 2e-3),
+    seed=st.integers(0, 2**16),
+)
+def test_motion_evidence_at_rest_and_turned(
+    direction: tuple[float, float, float], scale: float, noise: float, seed: int
+) -> None:
+    """At rest in any pose and unit (noise up to 0.2 % of g) the samples show no motion;
+    the same sensor turned by 90 deg for a fifth of the record does."""
+    rng = np.random.default_rng(seed)
+    d = np.asarray(direction) / math.hypot(*direction)
+    rest = scale * (d + noise * rng.standard_normal((2_000, 3)))
+    assert motion_evidence(rest) is None
+    other = np.cross(d, [1.0, 0.0, 0.0] if abs(d[0]) < 0.9 else [0.0, 1.0, 0.0])
+    turned = rest.copy()
+    turned[1_600:] = scale * other / np.linalg.norm(other)
+    assert motion_evidence(turned) is not None
+    # rates: a resting gyro (rad/s) shows none; rotation over a tenth of the record does
+    w = np.abs(5e-3 * rng.standard_normal(2_000))
+    assert motion_evidence(gyro_norms=w) is None
+    w[:200] = 1.0
+    assert motion_evidence(gyro_norms=w) is not None

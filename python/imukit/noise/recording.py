@@ -52,7 +52,7 @@ from imukit.noise.sampling import (
     seconds_since,
 )
 from imukit.units import likely_accel_unit, likely_gyro_unit, parse_unit
-from imukit.units.judgement import implausible_seconds, likely_time_unit
+from imukit.units.judgement import implausible_seconds, likely_time_unit, motion_evidence
 
 POOR_FIT_CHI2 = 5.0
 """Reduced chi-square above which the fit is reported as poor."""
@@ -438,6 +438,9 @@ def allan_recording(
     except ValueError as exc:
         raise AllanDataError(f"{recording}: {exc}") from None
     sums = {g: np.zeros(len(cols)) for g, cols in groups.items()}
+    strided = {
+        g: _Strided(n_rows) for g in ("accelerometer", "gyroscope") if len(groups.get(g, [])) == 3
+    }
     count = 0
     prev_t: Any = None
     nominal = 1.0 / rate
@@ -459,6 +462,8 @@ def allan_recording(
                     pos += len(cols)
                     streams[g].update(block)
                     sums[g] += np.sum(block, axis=0)
+                    if g in strided:
+                        strided[g].add(block, count)
                 count += len(v)
                 progress.update(state.done - shown)
                 shown = state.done
@@ -467,7 +472,7 @@ def allan_recording(
     except ValueError as exc:
         raise AllanDataError(f"{recording}: {exc}") from None
 
-    _check_units(groups, sums, count, declared, note)
+    _check_units(groups, sums, count, strided, declared, note)
     sensors: dict[str, SensorNoise] = {}
     for g, s in streams.items():
         try:
@@ -521,29 +526,67 @@ def _in_unit(si_value: float, quantity: str, unit: str) -> float:
     return si_value / u.scale if u is not None and u.scale else si_value
 
 
+class _Strided:
+    """The samples of a 3-axis sensor on a fixed stride of the whole record.
+
+    The unit judgement takes the median of per-sample norms (at rest and in
+    motion alike the specific force's norm is about 1 g), not the norm of the
+    mean, which a recording through many poses averages towards zero; the motion
+    judgement takes their spread. A stride keeps at most about
+    :data:`STRIDED_SAMPLES` of them whatever the length.
+    """
+
+    def __init__(self, n_rows: int) -> None:
+        self.stride = max(1, n_rows // STRIDED_SAMPLES)
+        self.parts: list[FloatArray] = []
+
+    def add(self, block: FloatArray, start: int) -> None:
+        """Keep the rows of ``block`` (K, 3) at record indices ``start + i`` on the stride."""
+        self.parts.append(block[(-start) % self.stride :: self.stride].copy())
+
+    def samples(self) -> FloatArray:
+        """(K', 3) the kept samples."""
+        return np.concatenate(self.parts) if self.parts else np.zeros((0, 3))
+
+    def norms(self) -> FloatArray:
+        """(K',) their norms."""
+        norms: FloatArray = np.linalg.norm(self.samples(), axis=1)
+        return norms
+
+
+STRIDED_SAMPLES = 65_536
+"""Samples kept per sensor for the unit and motion judgements (a stride over the record)."""
+
+
 def _check_units(
     groups: dict[str, list[_Channel]],
     sums: dict[str, Any],
     count: int,
+    strided: dict[str, _Strided],
     declared: dict[str, str],
     note: Callable[[str], None],
 ) -> None:
-    """Name a unit mistake (:mod:`imukit.units`) on the mean of the static recording."""
+    """Name a unit mistake (:mod:`imukit.units`): the accelerometer by its median
+    per-sample norm (right whether or not the sensor moves), the gyroscope by the
+    norm of its mean rate (a static recording's, the only kind Allan analysis is for).
+    """
     if count == 0:
         return
-    acc = groups.get("accelerometer", [])
     au = declared["accel"]
-    if len(acc) == 3 and au in ("m/s^2", "g"):
-        norm = _in_unit(float(np.linalg.norm(sums["accelerometer"] / count)), "accel", au)
-        likely, _ = likely_accel_unit([norm])
+    accel = strided.get("accelerometer")
+    if accel is not None and au in ("m/s^2", "g"):
+        norms = accel.norms() * _in_unit(1.0, "accel", au)
+        norms = norms[np.isfinite(norms)]
+        likely, _ = likely_accel_unit(norms)
+        med = float(np.median(norms)) if norms.size else math.nan
         if au == "m/s^2" and likely == "g":
             raise AllanInputError(
-                f"the accelerometer's mean norm is {norm:.3g} m/s^2, about 1: the data looks "
+                f"the accelerometer's median norm is {med:.3g} m/s^2, about 1: the data looks "
                 "like g, not m/s^2; pass --accel-unit g"
             )
         if au == "g" and likely == "m/s^2":
             raise AllanInputError(
-                f"the accelerometer's mean norm is {norm:.3g} g, about 9.8: "
+                f"the accelerometer's median norm is {med:.3g} g, about 9.8: "
                 "the data looks like m/s^2, not g; pass --accel-unit m/s^2"
             )
     if "gyroscope" in groups and declared["gyro"] == "rad/s":
@@ -554,3 +597,12 @@ def _check_units(
                 "a static recording reads ~0; if the data is in deg/s pass --gyro-unit deg/s, "
                 "and the Allan deviation assumes the sensor did not move"
             )
+    moved = motion_evidence(
+        accel.samples() if accel is not None else None,
+        strided["gyroscope"].norms() if "gyroscope" in strided else None,
+    )
+    if moved is not None:
+        note(
+            f"the sensor was not at rest ({moved}): the Allan deviation counts the motion "
+            "as noise; record at rest for noise terms"
+        )

@@ -208,6 +208,58 @@ def likely_gyro_unit(norms: Any, *, context: GyroContext = "recording") -> tuple
     return "rad/s", f"gyro norms ({stats}) fit rad/s"
 
 
+MOTION_SPREAD = 0.10
+"""Accelerometer samples whose 5th to 95th percentile spread (the norm of the three
+axes' spreads) passes this fraction of their median norm are no resting sensor's:
+at rest the specific force is constant within the noise (well under 1 % of g for
+any MEMS part at 100 Hz); a rotation turns it (a 10 % spread is a tilt of ~6 deg),
+hand-held translation changes its size by tens of %."""
+
+
+def motion_evidence(accel: Any = None, gyro_norms: Any = None) -> str | None:
+    """Why the samples show a sensor that moved, or None when they fit one at rest.
+
+    Parameters
+    ----------
+    accel
+        (K, 3) accelerometer samples in any one unit, or None.
+    gyro_norms
+        (K,) per-sample gyroscope norms in rad/s, or None.
+
+    Returns
+    -------
+    str or None
+        The statistic that shows motion: an accelerometer spread (5th to 95th
+        percentile per axis) beyond :data:`MOTION_SPREAD` of its median norm (the
+        sensor turned or was carried), or gyroscope rates whose 95th percentile passes
+        :data:`RESTING_RATE` while their median does not (rotation for part of the
+        record; a median above it is also a unit question, :func:`likely_gyro_unit`).
+        None for fewer than 20 samples.
+    """
+    if accel is not None:
+        a = np.asarray(accel, dtype=np.float64).reshape(-1, 3)
+        a = a[np.all(np.isfinite(a), axis=1)]
+        if len(a) >= 20:
+            lo, hi = np.percentile(a, [5, 95], axis=0)
+            spread = float(np.linalg.norm(hi - lo))
+            med = median(np.linalg.norm(a, axis=1))
+            if med > 0 and spread > MOTION_SPREAD * med:
+                return (
+                    f"the accelerometer's 5th to 95th percentile spread is {spread:.3g} "
+                    f"against a median norm of {med:.3g}"
+                )
+    if gyro_norms is not None:
+        w = _norms("gyro_norms", gyro_norms)
+        if w.size >= 20:
+            med, p95 = (float(v) for v in np.percentile(w, [50, 95]))
+            if med <= RESTING_RATE < p95:
+                return (
+                    f"gyroscope rates up to {p95:.3g} rad/s (95th percentile; median "
+                    f"{med:.3g}), beyond the {RESTING_RATE:g} rad/s of a sensor at rest"
+                )
+    return None
+
+
 def guess_accel_unit(accel: FloatArray) -> tuple[Unit, str]:
     """Guess the unit of accelerometer samples (K, 3) from their norm.
 

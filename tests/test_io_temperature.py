@@ -83,9 +83,12 @@ def write_ulog(
     temp_t_us: np.ndarray | None,
     temps: np.ndarray | None,
     device_id: int = 7,
+    switch: tuple[int, int] | None = None,
 ) -> None:
     """A ULog (spec version 1) with sensor_combined, one sensor_accel and
-    sensor_gyro instance with ``temps`` (deg C) at ``temp_t_us``, and sensor_selection."""
+    sensor_gyro instance with ``temps`` (deg C) at ``temp_t_us``, and sensor_selection
+    (``switch`` = (time us, device): a second selection message, the accelerometer
+    switched to that device)."""
     out = b"ULog\x01\x12\x35" + bytes([1]) + struct.pack("<Q", int(t_us[0]))
     out += _msg(b"B", bytes(8) + bytes(8) + bytes(24))
     out += _msg(
@@ -112,6 +115,8 @@ def write_ulog(
                 events.append(
                     (int(tt), struct.pack("<HQQIf", msg_id, int(tt) + 50, int(tt), device_id, c))
                 )
+    if switch is not None:
+        events.append((switch[0], struct.pack("<HQII", 3, switch[0], switch[1], device_id)))
     for _, payload in sorted(events, key=lambda e: e[0]):
         out += _msg(b"D", payload)
     path.write_bytes(out)
@@ -407,3 +412,20 @@ def test_apply_a_thermal_gyro_calibration_to_the_real_ulog(tmp_path: Path) -> No
     )
     assert r.exit_code == 0, r.output
     assert "<h2>Temperature</h2>" in (tmp_path / "r.html").read_text()
+
+
+def test_ulog_selection_switch_mid_log_is_said(tmp_path: Path) -> None:
+    """PX4 switching sensor_combined to another IMU mid-log: one calibration of the whole
+    log would mix two sensors, so the reader says when and which."""
+    pytest.importorskip("pyulog")
+    n = 200
+    t_us = 1_000_000 + 5_000 * np.arange(n, dtype=np.int64)
+    acc = np.tile(np.float32([0.0, 0.0, -9.81]), (n, 1))
+    gyr = np.zeros((n, 3), dtype=np.float32)
+    p = tmp_path / "log.ulg"
+    write_ulog(p, t_us, acc, gyr, None, None)
+    assert not any("switches" in w for w in io.read(p).warnings)
+    write_ulog(p, t_us, acc, gyr, None, None, switch=(1_500_000, 9))
+    said = [w for w in io.read(p).warnings if "switches" in w]
+    assert len(said) == 1
+    assert "from device 7 to 9 at 0.500 s" in said[0] and "accelerometer" in said[0]

@@ -17,6 +17,9 @@ given in K. When the gyroscope is another device, its own temperature is carried
 as the extra column ``gyro_temperature`` (K) and a warning says so. NaN readings
 are left out; a log without them has no temperature (``source["temperature"]``
 says why).
+
+A selection that changes during the log (PX4 switching to another IMU after a
+fault) is warned about: from then on ``sensor_combined`` is another sensor.
 """
 
 from __future__ import annotations
@@ -58,6 +61,28 @@ def _selected(log: Any, field: str) -> int | None:
     if not sel or field not in sel[0].data or not len(sel[0].data[field]):
         return None
     return int(sel[0].data[field][0])
+
+
+def _selection_changes(log: Any, first_us: int) -> list[str]:
+    """A sentence per switch of the selected IMU (``sensor_selection``) during the log.
+
+    PX4 switches ``sensor_combined`` to another IMU when the selected one fails or
+    degrades: the samples after the switch come from another sensor, with its own
+    errors, so one calibration of the whole log would mix two sensors.
+    """
+    said: list[str] = []
+    for d in (d for d in log.data_list if d.name == "sensor_selection"):
+        stamps = np.asarray(d.data.get("timestamp", ()), dtype=np.int64)
+        for field, kind in (("accel_device_id", "accelerometer"), ("gyro_device_id", "gyroscope")):
+            ids = np.asarray(d.data.get(field, ()), dtype=np.int64)
+            for k in np.flatnonzero(ids[1:] != ids[:-1]) + 1:
+                said.append(
+                    f"sensor_selection switches the {kind} from device {ids[k - 1]} to "
+                    f"{ids[k]} at {(stamps[k] - first_us) * 1e-6:.3f} s into sensor_combined: "
+                    "the samples after it come from another IMU; calibrate the parts before "
+                    "and after separately (the temperature is the first selection's)"
+                )
+    return said
 
 
 def _track(log: Any, topic: str, device_id: int | None) -> tuple[TemperatureTrack | None, str]:
@@ -161,6 +186,8 @@ def iter_ulog(
         if k.startswith(("CAL_ACC", "CAL_GYRO", "SENS_"))
     }
     temp, gyro_temp, temp_block, warnings = _temperature(log, ts * 1000)
+    if len(ts):
+        warnings = _selection_changes(log, int(ts[0])) + warnings
     source: dict[str, Any] = {
         "path": str(p),
         "format": "ulog",

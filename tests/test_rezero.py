@@ -232,3 +232,45 @@ def test_cli_rezero_writes_the_new_bias_and_records_it(tmp_path: Path) -> None:
     assert res.exit_code == 0, res.output
     g2 = load_calibration(out2).gyroscope
     assert g2 is not None and len(g2.provenance.method_info["rezero"]) == 2
+
+
+def test_accel_redundant_covariance_through_m_is_the_exact_derivative() -> None:
+    """N = 4 (M is 4 x 3): the new bias's covariance from M's is J Sigma_M J^T with J the
+    derivative of the new bias in M, here taken by central differences of the whole
+    rezero. The shift lies off the range of M (the parity space): the term that the
+    square-M derivative leaves out is then of the size |r| / |a| (2e-3 here; the old
+    code was off by 4e-6 relative). What remains is the turn of the undetermined
+    direction with M, second order in the shift within the range of M (zero here)."""
+    rng = np.random.default_rng(4)
+    n = 4
+    m = np.vstack([np.eye(3), np.ones((1, 3)) / math.sqrt(3.0)]) + rng.normal(0, 5e-3, (n, 3))
+    b = rng.normal(0.0, 0.05, n)
+    sd_m = 1e-3
+    per_sensor = [sd_m**2, sd_m**2, sd_m**2, 0.0]  # [m_i1, m_i2, m_i3, b_i] per sensor
+    cov = np.diag(np.tile(per_sensor, n))
+    c = Calibration(m, b, cov, np.zeros((0, n)), np.full(n, 0.01), 100, 1.0)
+    poses = _spread_poses(rng)
+    k = 400
+    parity = np.linalg.svd(m)[0][:, 3]  # the direction of R^4 off the range of M
+    shift = 0.02 * parity
+    noise = 1e-9 * rng.standard_normal((len(poses) * k, n))  # negligible beside sd_m
+    raw = np.vstack([np.tile(m @ g + b + shift, (k, 1)) for g in poses]) + noise
+    rests = [[j * k, (j + 1) * k] for j in range(len(poses))]
+
+    def new_bias(mat: np.ndarray) -> np.ndarray:
+        cal = ImuCalibration(accelerometer=replace(c, M=mat))
+        return rezero(cal, accel=raw, intervals=rests).kinds["accelerometer"].new_bias
+
+    got = rezero(ImuCalibration(accelerometer=c), accel=raw, intervals=rests).kinds["accelerometer"]
+    eps = 1e-6
+    jac = np.empty((n, n * 3))
+    for i in range(n):
+        for j in range(3):
+            e = np.zeros((n, 3))
+            e[i, j] = eps
+            jac[:, 3 * i + j] = (new_bias(m + e) - new_bias(m - e)) / (2 * eps)
+    expected = sd_m**2 * jac @ jac.T
+    # central differences with eps = 1e-6 on entries of size 1: truncation ~1e-12,
+    # rounding ~1e-16 / 1e-6 = 1e-10 of the derivative; the rest noise adds ~1e-22
+    err = np.max(np.abs(got.covariance - expected)) / np.max(np.abs(expected))
+    assert err < 1e-8, err

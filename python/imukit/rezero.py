@@ -327,11 +327,23 @@ def _rezero_kind(
         a[:, :n] = np.eye(n) - proj
         for k in range(1, p1):
             a[:, k * n : (k + 1) * n] = -upinv @ (w[:, k, None] * u_rows)
-        # M: d|M^+ y| / dM = -(u^T)(a^T) (square M), times the rest's power of T - T_0
+        # M: with a = M^+ y, r = y - M a and u = a / |a|, for M of full column rank
+        # d(M^+) = -M^+ dM M^+ + (M^T M)^-1 dM^T (I - M M^+), so
+        # d|a| / dM = -(u^T M^+)^T a^T + r ((M^T M)^-1 u)^T; the second term is zero
+        # for a square M (r = 0) and of the size |r| / |a| of the first for N > 3
+        # (the part of the rest off the range of M: noise and parity-space bias);
+        # each times the rest's power of T - T_0
+        resid = y - np.einsum("jab,jb->ja", mats, acc)
+        gram_u = np.stack(
+            [
+                np.linalg.solve(mj.T @ mj, aj / nj)
+                for mj, aj, nj in zip(mats, acc, norms, strict=True)
+            ]
+        )
         for k in range(q1):
             g = np.zeros((r, n, 3))
             for j in range(r):
-                g[j] = -vq[j, k] * np.outer(u_rows[j], acc[j])
+                g[j] = vq[j, k] * (np.outer(resid[j], gram_u[j]) - np.outer(u_rows[j], acc[j]))
             a[:, nb + k * 3 * n : nb + (k + 1) * 3 * n] = upinv @ g.reshape(r, -1)
         sig_f = np.diag([u_rows[j] @ noise[j] @ u_rows[j] for j in range(r)])
         extra = upinv @ sig_f @ upinv.T
@@ -343,11 +355,6 @@ def _rezero_kind(
                 "direction of each pose); across them it is kept from the old calibration (a "
                 "bias there looks like a tilt of the unknown pose: rest in 3 non-coplanar "
                 "poses to re-estimate it fully)"
-            )
-        if n > 3:
-            notes.append(
-                "a redundant accelerometer (N > 3): the uncertainty through M is first order "
-                "for a square M, approximate here"
             )
     transform = np.eye(size)
     transform[:n] = a

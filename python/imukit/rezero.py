@@ -332,7 +332,9 @@ def _rezero_kind(
         # d|a| / dM = -(u^T M^+)^T a^T + r ((M^T M)^-1 u)^T; the second term is zero
         # for a square M (r = 0) and of the size |r| / |a| of the first for N > 3
         # (the part of the rest off the range of M: noise and parity-space bias);
-        # each times the rest's power of T - T_0
+        # each times the rest's power of T - T_0. Left out for N > 3: the directions
+        # across which the old bias is kept turn with M, a covariance term of relative
+        # size ~(|shift| / |g|)^2 (2e-6 for a 0.01 m/s^2 shift, by central differences)
         resid = y - np.einsum("jab,jb->ja", mats, acc)
         gram_u = np.stack(
             [

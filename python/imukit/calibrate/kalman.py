@@ -22,9 +22,11 @@ chi-square test (``gate_probability``), non-finite rows skipped and counted.
 
 With ``temperature=T`` the model is ``z_out = M(T) z_in + b(T)``, the model
 and parameter layout of ``least_squares(..., temperature=T)``
-(:mod:`imukit.calibrate.kalman_thermal`); the result is a
-:class:`~imukit.calibrate.kalman_thermal.KalmanThermalFit`, stored in the
-calibration file like a least-squares fit.
+(:mod:`imukit.calibrate.kalman_thermal`), with its equal weight per
+temperature band by default (:mod:`imukit.calibrate.kalman_bands`); the result
+is a :class:`~imukit.calibrate.kalman_thermal.KalmanThermalFit`, stored in the
+calibration file like a least-squares fit (``KalmanCalibrator.thermal_result``
+when streaming).
 
 The pieces: :mod:`~imukit.calibrate.kalman_result` (result types),
 :mod:`~imukit.calibrate.kalman_calibrator` (the streaming filter),
@@ -86,6 +88,8 @@ def kalman(
     scale_order: int = 1,
     reference: float | None = None,
     temperature_unit: str = "degC",
+    weighting: str = "bands",
+    n_bands: int | None = None,
 ) -> KalmanCalibration: ...
 
 
@@ -114,6 +118,8 @@ def kalman(
     scale_order: int = 1,
     reference: float | None = None,
     temperature_unit: str = "degC",
+    weighting: str = "bands",
+    n_bands: int | None = None,
 ) -> KalmanThermalFit: ...
 
 
@@ -141,6 +147,8 @@ def kalman(
     scale_order: int = 1,
     reference: float | None = None,
     temperature_unit: str = "degC",
+    weighting: str = "bands",
+    n_bands: int | None = None,
 ) -> KalmanCalibration | KalmanThermalFit:
     """Estimate ``z_out = M z_in + b`` by Kalman filtering, with the parameter covariance.
 
@@ -181,13 +189,22 @@ def kalman(
         ``z_out = M(T) z_in + b(T)`` with b of degree ``order`` and M of degree
         ``scale_order`` in ``T - reference``, and return a
         :class:`~imukit.calibrate.kalman_thermal.KalmanThermalFit` (the model
-        with its covariance; every sample weighted by its noise). With no
-        process noise it equals ``least_squares(..., temperature=T)`` wherever
-        that gives every row the same weight (equally filled temperature bands).
+        with its covariance). With the default ``weighting="bands"`` and no
+        prior it equals ``least_squares(..., temperature=T)`` (estimate and
+        sandwich covariance, the noise given instead of estimated).
         ``process_std`` may then be (P,) and ``prior`` a ThermalModel or (mean,
         cov) in the temperature model's layout.
     order, scale_order, reference, temperature_unit
         p, q, T_0 (default: the middle of the temperature range) and the unit.
+    weighting, n_bands
+        With ``temperature``: ``"bands"`` (default, that of least squares:
+        each of ``n_bands`` (default ``imukit.thermal.bands.DEFAULT_BANDS``)
+        equal temperature bands over the range of the samples carries the
+        same total weight, so the slow part of a ramp does not dominate;
+        needs ``process_std = 0`` and ``history=False``) or
+        ``"samples"`` (every sample by its noise, the filter's posterior:
+        biased towards the slow parts of an uneven ramp when the model does not
+        fit exactly; process noise and the history allowed).
 
     Returns
     -------
@@ -225,6 +242,11 @@ def kalman(
         ok = temp[np.isfinite(temp)]
         if reference is None and ok.size:
             reference = 0.5 * (float(ok.min()) + float(ok.max()))
+        # The bands cut the range of the rows the filter can use (that of least
+        # squares), known here in advance: the calibrator then keeps no rows.
+        usable = temp[np.all(np.isfinite(z), axis=1) & np.all(np.isfinite(y), axis=1)]
+        usable = usable[np.isfinite(usable)]
+        span = (float(usable.min()), float(usable.max())) if usable.size else None
         tcal = KalmanCalibrator(
             sigma=sigma,
             n_sensors=y.shape[1],
@@ -244,6 +266,9 @@ def kalman(
             scale_order=scale_order,
             reference=reference,
             temperature_unit=temperature_unit,
+            weighting=weighting,
+            n_bands=n_bands,
+            temperature_range=span,
         )
         tcal.update(z, y, temp)
         return tcal.thermal_result((z, y, temp))

@@ -8,6 +8,7 @@ model; with ``thermal=True`` the model is ``z_out = M(T) z_in + b(T)``
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -41,6 +42,7 @@ from imukit.calibrate.result import KINDS, Calibration, Provenance
 from imukit.calibrate.sensor_terms import SensorTerms, sensor_terms_arg
 
 if TYPE_CHECKING:
+    from imukit.calibrate.kalman_bands import BandInformation
     from imukit.calibrate.kalman_thermal import KalmanThermalFit
 
 
@@ -83,7 +85,7 @@ class KalmanCalibrator:
         Recorded in the result.
     thermal
         True: estimate ``z_out = M(T) z_in + b(T)`` (every chunk then needs its
-        ``temperature``); :meth:`result` returns a
+        ``temperature``); read it with :meth:`thermal_result`, a
         :class:`~imukit.calibrate.kalman_thermal.KalmanThermalFit`. The states of
         sensor i are ``b_0[i] .. b_p[i], M_0[i, :] .. M_q[i, :]``; ``process_std``
         may also be (P,) and ``prior`` a :class:`~imukit.thermal.ThermalModel`
@@ -95,6 +97,22 @@ class KalmanCalibrator:
         temperature range (kept in :meth:`state`).
     temperature_unit
         ``"degC"`` or ``"counts"``, recorded in the model.
+    weighting
+        With ``thermal``: ``"bands"`` (default, as ``least_squares(...,
+        temperature=T)``: every temperature band of ``n_bands`` equal bands
+        carries the same total weight, so the slow part of a ramp does not
+        dominate; needs ``process_std = 0`` and no history) or ``"samples"``
+        (every sample by its noise, the filter's posterior; process noise and
+        the history allowed). See :mod:`imukit.calibrate.kalman_bands`.
+    n_bands
+        With ``weighting="bands"``: the number of equal temperature bands
+        (default: that of least squares, ``imukit.thermal.bands.DEFAULT_BANDS``).
+    temperature_range
+        With ``weighting="bands"``: (low, high) the bands cut, in
+        ``temperature_unit``. Given, memory stays O(n_bands) however long the
+        run (a sample outside the range is refused); None (default): the bands
+        cut the range of the samples seen, known only at the end, so the
+        accepted rows are kept (``4 + N`` numbers a row, also in :meth:`state`).
     """
 
     def __init__(
@@ -121,6 +139,9 @@ class KalmanCalibrator:
         scale_order: int = 1,
         reference: float | None = None,
         temperature_unit: str = "degC",
+        weighting: str = "bands",
+        n_bands: int | None = None,
+        temperature_range: tuple[float, float] | None = None,
     ) -> None:
         sigma = renamed(
             "measurement_std",
@@ -152,14 +173,23 @@ class KalmanCalibrator:
         self._terms = sensor_terms_arg(sensor_terms, allowed=KALMAN_TERMS, advice=OTHER_TERMS)
         self._thermal: dict[str, Any] | None = None
         if thermal:
-            from imukit.calibrate.kalman_thermal import settings
+            from imukit.calibrate.kalman_thermal import check_bands, settings
 
             if self._terms or nominal_M is not None:
                 raise ValueError(
                     "sensor_terms (and nominal_M) cannot be combined with temperature terms: "
                     "fit the sensor-level terms at one temperature"
                 )
-            self._thermal = settings(order, scale_order, reference, temperature_unit)
+            self._thermal = settings(
+                order,
+                scale_order,
+                reference,
+                temperature_unit,
+                weighting,
+                n_bands,
+                temperature_range,
+            )
+            check_bands(self._thermal, process_std, int(history_length))
         self._temperature_range = [math.inf, -math.inf]
         self._nominal_M_arg = nominal_M
         self._meta: dict[str, str] = {
@@ -170,6 +200,7 @@ class KalmanCalibrator:
             "source": source,
         }
         self._filter: _core.KalmanFilter | None = None
+        self._bands: BandInformation | None = None
         self._config: dict[str, Any] = {}
         self._condition_inputs: list[FloatArray] = []
         self._input_max_abs = np.zeros(3)
@@ -231,7 +262,16 @@ class KalmanCalibrator:
             "thermal": self._thermal,
             **self._meta,
         }
-        self._filter = new_core_filter(self._config, prior, max_reported=MAX_REPORTED)
+        banded = self._thermal is not None and self._thermal["weighting"] == "bands"
+        # The bands take the rows the gate accepts: with a gate every rejected
+        # index is kept (O(rejected) memory) to tell which rows those are.
+        reported = sys.maxsize if banded and gate is not None else MAX_REPORTED
+        self._filter = new_core_filter(self._config, prior, max_reported=reported)
+        if banded:
+            from imukit.calibrate.kalman_bands import BandInformation
+
+            assert self._thermal is not None
+            self._bands = BandInformation(n, self._thermal, prior)
 
     # Feeding ------------------------------------------------------------------------
 
@@ -254,6 +294,11 @@ class KalmanCalibrator:
             check_input_units(
                 z[np.all(np.isfinite(z), axis=1)], self._meta["kind"], self._meta["input_unit"]
             )
+        if self._thermal is not None and self._thermal["weighting"] == "bands":
+            from imukit.calibrate.kalman_bands import check_range
+
+            assert temp is not None
+            check_range(self._thermal, temp)  # before anything changes
         if self._filter is None:
             if self._thermal is not None and self._thermal["reference"] is None:
                 assert temp is not None
@@ -268,7 +313,11 @@ class KalmanCalibrator:
             raise ValueError(
                 f"z_out_chunk must have {n} columns (one per sensor); got {y.shape[1]}"
             )
+        before = self._filter.stats()
         self._filter.update(z, y, temp)
+        if self._bands is not None:
+            assert temp is not None
+            self._band_rows(before, z, y, temp)
         finite_rows = np.all(np.isfinite(z), axis=1)
         if temp is not None:
             used = finite_rows & np.all(np.isfinite(y), axis=1) & np.isfinite(temp)
@@ -286,6 +335,18 @@ class KalmanCalibrator:
         if len(self._condition_inputs) < 64:
             finite = z[np.all(np.isfinite(z), axis=1)][:4096]
             self._condition_inputs.append(np.unique(finite, axis=0)[:16])
+
+    def _band_rows(
+        self, before: _core.KalmanStats, z: FloatArray, y: FloatArray, temp: FloatArray
+    ) -> None:
+        """Give the bands the rows of a chunk the filter accepted (finite, not gated)."""
+        assert self._filter is not None and self._bands is not None
+        ok = np.all(np.isfinite(z), axis=1) & np.all(np.isfinite(y), axis=1) & np.isfinite(temp)
+        if int(self._filter.stats().rejected) > int(before.rejected):
+            first = int(before.samples)
+            gated = self._filter.rejected().astype(np.int64)
+            ok[gated[gated >= first] - first] = False
+        self._bands.add(z[ok], y[ok], temp[ok])
 
     def _temperature_arg(self, temperature: Any, k: int) -> FloatArray | None:
         if self._thermal is None:
@@ -324,15 +385,22 @@ class KalmanCalibrator:
 
         A streaming run keeps no data, so ``residuals`` is empty (K = 0) and
         ``residual_rms`` NaN; :func:`kalman` fills them in. A calibrator with
-        ``thermal`` returns its :meth:`thermal_result` instead.
+        ``thermal`` has no :class:`KalmanCalibration`: read its
+        :meth:`thermal_result` (a ``KalmanThermalFit``; each call is typed for
+        what it returns).
 
         Raises
         ------
         UnobservableError
             When the data so far does not determine every parameter.
+        ValueError
+            For a calibrator with ``thermal=True``.
         """
         if self._thermal is not None:
-            return self.thermal_result()  # type: ignore[return-value]
+            raise ValueError(
+                "this calibrator estimates a temperature model (thermal=True): read it with "
+                "thermal_result(), which returns a KalmanThermalFit"
+            )
         return self._result(None, "")
 
     def thermal_result(
@@ -375,7 +443,7 @@ class KalmanCalibrator:
             "used": int(stats.used),
         }
         lo, hi = self._temperature_range
-        return result(f, self._config, (lo, hi), run, data)
+        return result(f, self._config, (lo, hi), run, data, self._bands)
 
     def _result(self, residuals: FloatArray | None, input_sha256: str) -> KalmanCalibration:
         f = self._core_filter()
@@ -525,6 +593,7 @@ class KalmanCalibrator:
             "input_max_abs": self._input_max_abs.tolist(),
             "temperature_range": [x if math.isfinite(x) else None for x in self._temperature_range],
             "snapshot": plain,
+            "bands": None if self._bands is None else self._bands.state(),
         }
 
     @classmethod
@@ -587,6 +656,16 @@ class KalmanCalibrator:
             raise ValueError(f"state is incomplete or malformed: {exc}") from None
         f = out._core_filter()
         f.load_snapshot(snap)
+        if out._bands is not None:
+            saved_bands = state.get("bands")
+            if saved_bands is None:
+                raise ValueError(
+                    "state: a calibrator with weighting='bands' saved no band information"
+                )
+            try:
+                out._bands.load(saved_bands)
+            except (KeyError, TypeError) as exc:
+                raise ValueError(f"state: the band information is malformed: {exc}") from None
         return out
 
 
@@ -600,4 +679,8 @@ def _thermal_kwargs(th: Mapping[str, Any] | None) -> dict[str, Any]:
         "scale_order": th["scale_order"],
         "reference": th["reference"],
         "temperature_unit": th["temperature_unit"],
+        # States saved before the band weighting was a setting were per-sample fits.
+        "weighting": th.get("weighting", "samples"),
+        "n_bands": th.get("n_bands"),
+        "temperature_range": th.get("temperature_range"),
     }

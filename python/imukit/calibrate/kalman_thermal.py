@@ -5,10 +5,20 @@ The model, its parameter layout and its type are those of
 sensor by sensor the filter's states are ``[b_0[i], .., b_p[i], M_0[i, :], ..,
 M_q[i, :]]`` with the regressor row ``[x^0, .., x^p, x^0 z_in, .., x^q z_in]``,
 ``x = T - T_0`` (the Rust core's ``ThermalRows``), mapped to and from the
-model's vector by :func:`imukit.thermal.model.sensor_parameter_index`. With no
-process noise and a diffuse prior the square-root information filter is the
-least-squares solution of every sample weighted by its noise, with the
-covariance ``sigma^2 (X^T X)^-1``.
+model's vector by :func:`imukit.thermal.model.sensor_parameter_index`.
+
+Two weightings, as in least squares:
+
+- ``"bands"`` (the default, that of ``least_squares(..., temperature=T)``):
+  every temperature band carries the same total weight, so that the slow part
+  of a ramp does not dominate; the information of each band is kept apart and
+  combined at the end (:mod:`imukit.calibrate.kalman_bands`), the covariance
+  being the sandwich ``sigma_i^2 G^-1 H G^-1`` least squares reports. It needs
+  constant parameters (no process noise).
+- ``"samples"``: every sample by its noise, the filter's posterior. With no
+  process noise and a diffuse prior the square-root information filter is the
+  least-squares solution of the unweighted rows, with the covariance
+  ``sigma^2 (X^T X)^-1``; process noise (random-walk parameters) is allowed.
 
 Arguments given in the model's layout (a prior, process noise per parameter)
 are permuted to the filter's order here; the result is a
@@ -29,9 +39,10 @@ import numpy.typing as npt
 from imukit import _core
 from imukit._arrays import FloatArray, as_float_array
 from imukit.calibrate.errors import UnobservableError
+from imukit.calibrate.kalman_bands import BandInformation
 from imukit.calibrate.kalman_result import KalmanHistory
-from imukit.thermal.bands import Bands, bands
-from imukit.thermal.fit import ThermalFit
+from imukit.thermal.bands import DEFAULT_BANDS, Bands, bands
+from imukit.thermal.fit import WEIGHTINGS, ThermalFit
 from imukit.thermal.hysteresis import Hysteresis
 from imukit.thermal.known import summarise
 from imukit.thermal.model import (
@@ -50,9 +61,10 @@ class KalmanThermalFit(ThermalFit):
     The :class:`~imukit.thermal.ThermalFit` of ``kalman(..., temperature=T)``
     (the same model type and parameter layout as ``least_squares(...,
     temperature=T)``, so ``ThermalRecord.from_fit`` stores it in the
-    calibration file). ``weighting`` is ``"samples"``: every sample by its
-    noise, the filter's posterior. A streaming result (``KalmanCalibrator``)
-    keeps no samples: its residual figures are NaN.
+    calibration file). ``weighting`` is ``"bands"`` (equal weight per
+    temperature band, ``bands`` then holds the band counts) or ``"samples"``
+    (every sample by its noise, the filter's posterior). A streaming result
+    (``KalmanCalibrator``) keeps no samples: its residual figures are NaN.
 
     Keyword-only (beyond :class:`ThermalFit`)
     -----------------------------------------
@@ -71,12 +83,50 @@ class KalmanThermalFit(ThermalFit):
 
 
 def settings(
-    order: int, scale_order: int, reference: float | None, temperature_unit: str
+    order: int,
+    scale_order: int,
+    reference: float | None,
+    temperature_unit: str,
+    weighting: str = "bands",
+    n_bands: int | None = None,
+    temperature_range: Any = None,
 ) -> dict[str, Any]:
-    """The checked temperature settings as the calibrator's config keeps them."""
+    """The checked temperature settings as the calibrator's config keeps them
+    (``n_bands`` None: :data:`~imukit.thermal.bands.DEFAULT_BANDS`, as least squares).
+    """
+    if n_bands is None:
+        n_bands = DEFAULT_BANDS
+
+    def integer(v: Any) -> bool:
+        return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+
     for name, v in (("order", order), ("scale_order", scale_order)):
-        if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 0:
+        if not integer(v) or v < 0:
             raise ValueError(f"{name} must be an integer >= 0 (a polynomial degree); got {v!r}")
+    if not integer(n_bands) or n_bands < 1:
+        raise ValueError(
+            f"n_bands must be an integer >= 1 (the number of equal temperature bands); "
+            f"got {n_bands!r}"
+        )
+    if weighting not in WEIGHTINGS:
+        raise ValueError(
+            f"weighting must be one of {WEIGHTINGS} (equal weight per temperature band, or "
+            f"every sample by its noise); got {weighting!r}"
+        )
+    span = None
+    if temperature_range is not None:
+        try:
+            low, high = (float(v) for v in temperature_range)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"temperature_range must be (low, high) in the temperature unit; got "
+                f"{temperature_range!r}"
+            ) from None
+        if not (math.isfinite(low) and math.isfinite(high) and low <= high):
+            raise ValueError(
+                f"temperature_range must be finite with low <= high; got {temperature_range!r}"
+            )
+        span = [low, high]
     if temperature_unit not in TEMPERATURE_UNITS:
         raise ValueError(
             f"temperature_unit must be one of {TEMPERATURE_UNITS}; got {temperature_unit!r}"
@@ -88,7 +138,33 @@ def settings(
         "scale_order": int(scale_order),
         "reference": None if reference is None else float(reference),
         "temperature_unit": temperature_unit,
+        "weighting": weighting,
+        "n_bands": int(n_bands),
+        "temperature_range": span,
     }
+
+
+def check_bands(th: Mapping[str, Any], process_std: Any, history_length: int) -> None:
+    """Refuse what band weighting cannot do (see :mod:`~imukit.calibrate.kalman_bands`):
+    process noise (the bands cannot be re-weighted after the fact) and a history
+    (the band weights are known only at the end: there is no running estimate).
+    """
+    if th["weighting"] != "bands":
+        return
+    q = as_float_array("process_std", process_std, allow_nan=False)
+    if np.any(q != 0):
+        raise ValueError(
+            "weighting='bands' (equal weight per temperature band, the default with "
+            "temperature) needs constant parameters: with process noise the bands cannot be "
+            "re-weighted after the fact. Pass weighting='samples' (every sample by its noise, "
+            "random-walk parameters allowed) or process_std=0"
+        )
+    if history_length > 0:
+        raise ValueError(
+            "a history of the estimate needs weighting='samples': with weighting='bands' (the "
+            "default with temperature) the band weights are known only at the end, so there "
+            "is no running estimate to record. Pass weighting='samples' or drop the history"
+        )
 
 
 def states(th: Mapping[str, Any]) -> int:
@@ -199,20 +275,30 @@ def result(
     temperature_range: tuple[float, float],
     run: Mapping[str, Any],
     data: tuple[FloatArray, FloatArray, FloatArray] | None,
+    banded: BandInformation | None = None,
 ) -> KalmanThermalFit:
     """The fit of a filter with temperature regressors.
 
     ``run`` holds the filter's figures (``history``, ``rejected``,
     ``n_rejected``, ``n_nan_skipped``, ``nis_mean``, ``used``); ``data``
     (z_in, z_out, temperature) gives the residual figures (one call), None a
-    streaming result (NaN figures).
+    streaming result (NaN figures). ``banded``: the per-band information of
+    ``weighting="bands"`` (the estimate and covariance are then its band-weighted
+    combination); None: the filter's posterior (every sample by its noise).
     """
     n = int(cfg["n_sensors"])
     th = cfg["thermal"]
     weak = f.undetermined()
     if weak:
         raise unobservable(weak, n, th)
-    theta, cov = f.estimate()
+    sigma = np.asarray(cfg["sigma"], dtype=np.float64)
+    n_bands = int(th.get("n_bands", DEFAULT_BANDS))
+    weighting = "samples" if banded is None else "bands"
+    band: Bands | None = None
+    if banded is None:
+        theta, cov = f.estimate()
+    else:
+        theta, cov, band = banded.combine(sigma)
     idx = filter_order(n, th)
     size = idx.size
     params = np.empty(size)
@@ -232,7 +318,6 @@ def result(
         temperature_unit=str(th["temperature_unit"]),
         covariance=cov_m,
     )
-    sigma = np.asarray(cfg["sigma"], dtype=np.float64)
     if data is not None:
         z, y, temp = data
         ok = np.all(np.isfinite(z), axis=1) & np.all(np.isfinite(y), axis=1) & np.isfinite(temp)
@@ -240,9 +325,18 @@ def result(
             ok[np.asarray(run["rejected"], dtype=np.intp)] = False
         r = y[ok] - model.forward(z[ok], temp[ok]).values
         still = np.zeros(r.shape[0])  # no time stamps: heating and cooling not told apart
-        base = summarise(model, r, sigma, bands(temp[ok]), still, weighting="samples")
+        span = None if band is None else (float(band.edges[0]), float(band.edges[-1]))
+        base = summarise(
+            model, r, sigma, bands(temp[ok], n_bands, span), still, weighting=weighting
+        )
     else:
         nan = np.full(n, math.nan)
+        if band is None:
+            band = Bands(
+                np.array([low, high]),
+                np.zeros(0, dtype=np.intp),
+                np.array([int(run["used"])], dtype=np.intp),
+            )
         base = ThermalFit(
             model=model,
             sigma=sigma,
@@ -250,12 +344,8 @@ def result(
             residual_worst=nan,
             band_residual_rms=nan,
             band_residual_worst=nan,
-            bands=Bands(
-                np.array([low, high]),
-                np.zeros(0, dtype=np.intp),
-                np.array([int(run["used"])], dtype=np.intp),
-            ),
-            weighting="samples",
+            bands=band,
+            weighting=weighting,
             tau_std=None,
             hysteresis=Hysteresis(nan, nan, 0, 0),
             undetermined=(),

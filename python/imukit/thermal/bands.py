@@ -46,11 +46,21 @@ class Bands:
         return np.asarray(np.where(self.counts > 0, per, 0.0), dtype=np.float64)
 
 
-def bands(temperature: FloatArray, n: int = DEFAULT_BANDS) -> Bands:
-    """Cut the temperature range into ``n`` equal bands (``n >= 1``)."""
+def bands(
+    temperature: FloatArray, n: int = DEFAULT_BANDS, span: tuple[float, float] | None = None
+) -> Bands:
+    """Cut the temperature range into ``n`` equal bands (``n >= 1``).
+
+    ``span`` (low, high) fixes the range the bands cut (default: the data's
+    min and max); a stream that bands its samples as they come gives the range
+    in advance (samples outside it fall in the end bands).
+    """
     if n < 1:
         raise ValueError(f"the number of temperature bands must be >= 1; got {n}")
-    low, high = float(temperature.min()), float(temperature.max())
+    if span is None:
+        low, high = float(temperature.min()), float(temperature.max())
+    else:
+        low, high = float(span[0]), float(span[1])
     edges = np.linspace(low, high, n + 1)
     if high > low:
         idx = np.floor((temperature - low) * (n / (high - low))).astype(np.intp)

@@ -211,7 +211,9 @@ def kalman(
     KalmanCalibration
         A :class:`Calibration` (``M``, ``b``, ``covariance`` (4N, 4N), ``residuals``
         (K, N) of the final estimate, ``sigma``, ``dof``,
-        ``condition_number``, ``method = "kalman"``) with the run's figures.
+        ``condition_number``, ``method = "kalman"``) with the run's figures;
+        with ``temperature``, a ``KalmanThermalFit`` (the temperature model with
+        its covariance, ``weighting``, ``bands`` and the residual figures).
 
     Raises
     ------

@@ -88,3 +88,37 @@ def test_a_bad_value_is_named_by_its_line_in_the_file(tmp_path: Path) -> None:
     p.write_text("# units: t=s\n# a note\nt,ax,ay,az,gx,gy,gz\n0,0,0,1,0,0,0\n\n0.01,0,x,1,0,0,0\n")
     with pytest.raises(ValueError, match=r"line 6: .*'ay': 'x' is not a number"):
         read_field_recording(p)
+
+
+ULOG = Path(__file__).resolve().parents[2] / "shared" / "data" / "px4_ulog" / "sample_log_small.ulg"
+
+
+@pytest.mark.skipif(not ULOG.exists(), reason="../shared/data absent")
+def test_a_ulog_is_read_by_the_format_reader() -> None:
+    """A binary file is not taken for text: it goes to imukit.io.read whole."""
+    rec = read_field_recording(ULOG)
+    assert rec.t[0] == 0.0 and np.all(np.diff(rec.t) > 0) and rec.t[-1] < 60.0
+    assert rec.accel.shape == (len(rec.t), 3) and rec.gyro is not None
+    # about 1 g at rest on the bench, in m/s^2
+    assert 9.0 < float(np.median(np.linalg.norm(rec.accel, axis=1))) < 10.6
+
+
+def test_line_ends_and_a_byte_order_mark_read_alike(tmp_path: Path) -> None:
+    rows = ["# units: t=s", "t,ax,ay,az", "0,0.1,0.2,9.8", "0.5,0.1,0.2,9.7", "1,0.1,0.3,9.8"]
+    ref = None
+    for name, text in (
+        ("lf", "\n".join(rows) + "\n"),
+        ("crlf", "\r\n".join(rows) + "\r\n"),
+        ("cr", "\r".join(rows) + "\r"),
+        ("bom", "\ufeff" + "\n".join(rows)),
+    ):
+        p = tmp_path / f"{name}.csv"
+        p.write_bytes(text.encode())
+        rec = read_field_recording(p)
+        ref = ref or rec
+        np.testing.assert_array_equal(rec.t, [0.0, 0.5, 1.0])
+        np.testing.assert_array_equal(rec.accel, ref.accel)
+    p = tmp_path / "latin.csv"
+    p.write_bytes(("\n".join(rows) + "\n# caf\xe9\n").encode("latin-1"))
+    with pytest.raises(ValueError, match=r"cannot read .*utf-8"):
+        read_field_recording(p)

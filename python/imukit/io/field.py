@@ -10,26 +10,30 @@ are refused naming ``--time-unit``. Integer stamps are parsed as int64 (a float6
 cannot hold 1e18 ns exactly); the samples are kept as they are (the calibration
 judges their unit). Any other layout goes to :func:`imukit.io.read` (EuRoC,
 imu_tk, imucal, CSV with other column names, bags, ULog), whose notes are passed
-back to the caller; its time stamps are judged by the same rule.
+back to the caller: the text formats' time unit is judged by the CSV reader with the
+same rule, and stamps of a bag or a ULog (whose unit the format states) that cannot
+be seconds are refused.
+
+The file is read as bytes and its rows parsed by the core
+(:func:`imukit._core.parse_text`) without being split into Python strings.
 """
 
 from __future__ import annotations
 
+import codecs
 import csv
-import io
 import itertools
 import math
 import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from imukit._arrays import FloatArray
 from imukit._core import TextError, TextLayout, TextRows, parse_text
-from imukit.io.recording import Recording
 from imukit.units import TIME_UNITS, parse_unit
 from imukit.units.judgement import (
     LARGEST_VALUE,
@@ -38,9 +42,14 @@ from imukit.units.judgement import (
     time_unit_doubt,
 )
 
+if TYPE_CHECKING:
+    from imukit.io.recording import Recording
+
 _UNITS_LINE = re.compile(r"^\s*#\s*units\s*:(.*)$", re.IGNORECASE)
 _UNIT_ITEM = re.compile(r"([\w.\[\]]+)\s*=\s*([^\s,;]+)")
-_INTEGER = re.compile(r"[+-]?\d+")
+_INTEGER = re.compile(rb"[+-]?\d+")
+_ROW = re.compile(rb"^[ \t\r\f\v]*[^#\s]", re.MULTILINE)
+"""A line that is neither blank nor a comment."""
 _FIX = "give the unit they are in with --time-unit s, ms, us or ns"
 
 
@@ -86,15 +95,20 @@ def read_field_recording(
         raise ValueError(f"time_unit must be one of {', '.join(TIME_UNITS)}; got {time_unit!r}")
     if rate is not None and not (math.isfinite(rate) and rate > 0):
         raise ValueError(f"--rate must be a positive sample rate in Hz; got {rate}")
+    if path.suffix.lower() in BINARY_SUFFIXES or path.is_dir():  # a bag, a ULog, a folder
+        return _read_other(path, None, rate, time_unit)
     try:
-        text = path.read_text(encoding="utf-8-sig")
+        raw = path.read_bytes()
+        # the whole file must be text (decoding ASCII runs at memory speed); the rows
+        # go to the core as bytes, so a large file is never split into Python strings
+        raw.decode("utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise ValueError(f"cannot read {path}: {exc}") from None
-    # the header is the first line that is neither blank nor a comment; the rows after
-    # it go to the core as they are (it skips comment and blank lines itself), so a
-    # large file is not split into Python strings
-    top, header_line, body_text = _split_header(text)
-    if header_line is None or not _has_row(body_text):
+    raw = _universal_newlines(raw.removeprefix(codecs.BOM_UTF8))
+    # the header is the first line that is neither blank nor a comment; the core skips
+    # the comment and blank lines among the rows itself
+    top, header_line, body = _split_header(raw)
+    if header_line is None or _ROW.search(body) is None:
         raise ValueError(f"{path} has no data: expected a header t,ax,ay,az,gx,gy,gz and rows")
     header_at = len(top) + 1  # the header's line number in the file
     header = [h.strip().lower() for h in next(csv.reader([header_line]))]
@@ -116,17 +130,17 @@ def read_field_recording(
     it = col.get("t")
     ends = [
         ln
-        for ln in (*body_text.split("\n", 100)[:100], *body_text.rsplit("\n", 100)[-100:])
-        if ln.strip() and not ln.lstrip().startswith("#")
+        for ln in (*body.split(b"\n", 100)[:100], *body.rsplit(b"\n", 100)[-100:])
+        if ln.strip() and not ln.lstrip().startswith(b"#")
     ]
     integer = (
         rate is None and it is not None and all(_INTEGER.fullmatch(_field(ln, it)) for ln in ends)
     )
-    rows = _parse_body(path, text, body_text, header_at, header, names, integer)
+    rows = _parse_body(path, raw, body, header_at, header, names, integer)
     if integer and rows is None:  # an integer-looking column with a float further down
         integer = False
     if rows is None:
-        rows = _parse_body(path, text, body_text, header_at, header, names, False)
+        rows = _parse_body(path, raw, body, header_at, header, names, False)
     assert rows is not None
     values = rows.floats
     # the core gives the float fields in the file's order
@@ -148,38 +162,42 @@ def read_field_recording(
     return FieldRecording(t, accel, gyro, tuple(notes))
 
 
-def _field(line: str, i: int) -> str:
-    """The ``i``-th comma-separated field of ``line``, stripped ("" when short)."""
-    parts = line.split(",", i + 1)
-    return parts[i].strip() if len(parts) > i else ""
+def _field(line: bytes, i: int) -> bytes:
+    """The ``i``-th comma-separated field of ``line``, stripped (empty when short)."""
+    parts = line.split(b",", i + 1)
+    return parts[i].strip() if len(parts) > i else b""
 
 
-def _split_header(text: str) -> tuple[list[str], str | None, str]:
-    """(the comment and blank lines above the header, the header line or None, the rest)."""
+def _universal_newlines(raw: bytes) -> bytes:
+    """``raw`` with lone carriage returns (old Mac line ends) made line feeds, as a
+    file read as text has them; CRLF stays (the core reads it as one line end).
+    """
+    if b"\r" not in raw or raw.count(b"\r") == raw.count(b"\r\n"):
+        return raw
+    return raw.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
+
+
+def _split_header(raw: bytes) -> tuple[list[str], str | None, bytes]:
+    """(the comment and blank lines above the header, the header line or None, the
+    bytes after it). The lines returned are decoded (the caller checked the file is UTF-8).
+    """
     top: list[str] = []
     start = 0
-    while start < len(text):
-        end = text.find("\n", start)
-        end = len(text) if end < 0 else end
-        line = text[start:end].rstrip("\r")
+    while start < len(raw):
+        end = raw.find(b"\n", start)
+        end = len(raw) if end < 0 else end
+        line = raw[start:end].decode("utf-8").rstrip("\r")
         if line.strip() and not line.lstrip().startswith("#"):
-            return top, line, text[end + 1 :]
+            return top, line, raw[end + 1 :]
         top.append(line)
         start = end + 1
-    return top, None, ""
-
-
-def _has_row(body: str) -> bool:
-    """Whether ``body`` holds a line that is neither blank nor a comment (read lazily:
-    it stops at the first row).
-    """
-    return any(ln.strip() and not ln.lstrip().startswith("#") for ln in io.StringIO(body))
+    return top, None, b""
 
 
 def _parse_body(
     path: Path,
-    text: str,
-    body: str,
+    raw: bytes,
+    body: bytes,
     header_at: int,
     header: list[str],
     names: list[str],
@@ -188,19 +206,19 @@ def _parse_body(
     """The rows after the header parsed in the core: the used columns as float64 (``t``
     as int64 when ``integer``), the others skipped; None when ``integer`` and a stamp is
     not one. ``header_at`` is the header's line number (the core's messages then name
-    the file's lines).
+    the file's lines); ``raw`` the whole file, for the message naming a faulty line.
     """
     kinds = [("int" if integer and h == "t" else "float") if h in names else "skip" for h in header]
     layout = TextLayout(kinds, header, ",")
-    data = body.encode()
     try:
-        return parse_text(data, layout, header_at + 1, data.count(b"\n") + 1, True)
+        # no more rows than bytes: the bound costs no scan of the rows
+        return parse_text(body, layout, header_at + 1, len(body) + 1, True)
     except TextError as exc:
         if integer and "integer" in str(exc.args[0]):
             return None
         # name the line in the file (comments and blank lines counted) where it is a
         # field-count fault, else the core's message about the value
-        all_lines = text.splitlines()
+        all_lines = raw.decode("utf-8").splitlines()
         rows = [
             ln for ln in all_lines[header_at:] if ln.strip() and not ln.lstrip().startswith("#")
         ]
@@ -295,54 +313,51 @@ def _stated_time_unit(path: Path, lines: list[str]) -> str | None:
     return None
 
 
-def _implausible(rec: Recording, *, slow: bool = True) -> str | None:
+def _implausible(rec: Recording) -> str | None:
     """Why a Recording's time stamps (as read) cannot be seconds, or None."""
     if rec.t_ns is not None:
-        return implausible_seconds(rec.t_ns.astype(np.float64) * 1e-9, slow=slow)
-    return None if rec.t is None else implausible_seconds(rec.t, slow=slow)
+        return implausible_seconds(rec.t_ns.astype(np.float64) * 1e-9)
+    return None if rec.t is None else implausible_seconds(rec.t)
+
+
+BINARY_SUFFIXES = (".bag", ".db3", ".mcap", ".ulg")
+"""Files that are no text (ROS bags, PX4 ULog): read by :func:`imukit.io.read` alone."""
+
+TEXT_FORMATS = ("csv", "euroc", "imu_tk", "imucal")
+"""Formats read through the CSV reader, which judges the time unit itself (the one
+judgement, :func:`imukit.units.judgement.likely_time_unit`, or the declared unit checked)."""
 
 
 def _read_other(
-    path: Path, header: list[str], rate: float | None, time_unit: str | None
+    path: Path, header: list[str] | None, rate: float | None, time_unit: str | None
 ) -> FieldRecording:
-    from imukit.io import read
+    """A recording of another layout or format (``header``: the text file's, None for
+    a bag, a ULog or a folder) through :func:`imukit.io.read`.
+    """
+    from imukit.io.streaming import detect_format, read
 
     options: dict[str, Any] = {}
     if rate is not None:
         options["rate"] = rate
     if time_unit is not None:
         options["time_unit"] = time_unit
-
-    def attempt() -> Recording:
-        try:
-            return read(path, None, **options)
-        except (ValueError, TypeError) as exc:
-            raise ValueError(
-                f"{path}: the header must be t,ax,ay,az,gx,gy,gz (got {','.join(header)}), "
-                f"and no other reader understood it ({exc})"
-            ) from None
-
-    rec = attempt()
-    notes: list[str] = []
-    why = None if rate is not None else _implausible(rec, slow=time_unit is None)
+    try:
+        fmt = detect_format(path)
+        rec = read(path, fmt, **options)
+    except (ValueError, TypeError) as exc:
+        if header is None:
+            where = "" if str(exc).startswith(str(path)) else f"{path}: "  # named once
+            raise ValueError(f"cannot read {where}{exc}") from None
+        raise ValueError(
+            f"{path}: the header must be t,ax,ay,az,gx,gy,gz (got {','.join(header)}), "
+            f"and no other reader understood it ({exc})"
+        ) from None
+    # The text formats' time unit was judged (or the declared one checked) as it was
+    # read; the binary formats (bags, ULog) state theirs, so stamps that cannot be
+    # seconds there are a broken file, not a unit to guess.
+    why = None if rate is not None or fmt in TEXT_FORMATS else _implausible(rec)
     if why is not None:
-        # the same rule as imukit allan: stamps that cannot be seconds are read in the
-        # unit they look like, unless the user named the unit
-        if time_unit is not None:
-            raise ValueError(f"{path}: --time-unit {time_unit}: {why}; {_FIX}")
-        stamps = rec.t_ns.astype(np.float64) * 1e-9 if rec.t_ns is not None else rec.t
-        likely, _ = likely_time_unit(stamps, integer=False)
-        options["time_unit"] = likely
-        rec = attempt()
-        still = _implausible(rec)
-        if still is not None:
-            raise ValueError(
-                f"{path}: the time stamps cannot be seconds ({why}) nor {likely} ({still}); {_FIX}"
-            )
-        notes.append(
-            f"the time stamps cannot be seconds ({why}): read as {likely}; "
-            "give --time-unit if that is wrong"
-        )
+        raise ValueError(f"{path}: the {fmt} time stamps cannot be seconds ({why}): check the file")
     if rec.accel is None or rec.accel.shape[1] != 3:
         raise ValueError(f"{path}: no 3-axis accelerometer found")
     if rec.t_ns is not None:
@@ -354,4 +369,4 @@ def _read_other(
     else:
         raise ValueError(f"{path}: no time stamps; pass --rate (Hz)")
     gyro = rec.gyro if rec.gyro is not None and rec.gyro.shape[1] == 3 else None
-    return FieldRecording(t, np.asarray(rec.accel, dtype=np.float64), gyro, (*rec.warnings, *notes))
+    return FieldRecording(t, np.asarray(rec.accel, dtype=np.float64), gyro, tuple(rec.warnings))

@@ -122,3 +122,29 @@ def test_line_ends_and_a_byte_order_mark_read_alike(tmp_path: Path) -> None:
     p.write_bytes(("\n".join(rows) + "\n# caf\xe9\n").encode("latin-1"))
     with pytest.raises(ValueError, match=r"cannot read .*utf-8"):
         read_field_recording(p)
+
+
+def test_a_temperature_column_is_read_with_the_rest_and_left_out_when_not_numbers(
+    tmp_path: Path,
+) -> None:
+    p = tmp_path / "temp.csv"
+    rows = [f"{k * 0.01},0.1,0.2,9.8,{20 + k}" for k in range(4)]
+    p.write_text("t,ax,ay,az,Temp_C\n" + "\n".join(rows) + "\n")
+    rec = read_field_recording(p)
+    np.testing.assert_array_equal(rec.temperature, [20.0, 21.0, 22.0, 23.0])
+    assert rec.temperature_summary() == {
+        "mean": 21.5,
+        "min": 20.0,
+        "max": 23.0,
+        "unit": "degC",
+        "column": "Temp_C",
+    }
+    rows[2] = "0.02,0.1,0.2,9.8,warm"
+    p.write_text("t,ax,ay,az,Temp_C\n" + "\n".join(rows) + "\n")
+    rec = read_field_recording(p)
+    assert rec.temperature is None and rec.temperature_summary() is None
+    np.testing.assert_array_equal(rec.accel[:, 2], 9.8)
+    rows[2] = "0.02,0.1,oops,9.8,22"  # a bad value elsewhere is still an error
+    p.write_text("t,ax,ay,az,Temp_C\n" + "\n".join(rows) + "\n")
+    with pytest.raises(ValueError, match=r"line 4: .*'ay': 'oops' is not a number"):
+        read_field_recording(p)

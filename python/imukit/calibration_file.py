@@ -70,7 +70,6 @@ from imukit.calibration_kind import kind_from_dict as _kind_from_dict
 from imukit.calibration_kind import kind_to_dict as _kind_to_dict
 from imukit.calibration_kind import nullable as _nullable
 from imukit.io.atomic import atomic_text
-from imukit.io.json_file import find_nonfinite, read_json
 
 if TYPE_CHECKING:
     from imukit.compensation import CompensatedImu
@@ -91,6 +90,10 @@ UNKNOWN_ORIENTATION_NOTE = (
     "determined up to a rotation fixed by convention."
 )
 """Body-frame note for calibrations from unknown orientations (``body_frame`` block)."""
+
+SESSION_TEMPERATURE_BLOCK = "session_temperature"
+"""Top-level block a field calibration carries when its recording had a temperature
+column: ``{"mean", "min", "max", "unit": "degC", "column"}`` (kept in ``extra``)."""
 
 MODEL_BLOCK: dict[str, str] = {
     "equation": EQUATION,
@@ -415,6 +418,8 @@ def load_calibration(path: str | PathLike[str]) -> ImuCalibration:
         a non-finite number; the message names the field. OSError when the file
         cannot be read.
     """
+    from imukit.io.json_file import read_json
+
     p = Path(path)
     data = read_json(p, what="calibration file", error=CalibrationFileError)
     try:
@@ -475,6 +480,8 @@ def _from_dict(data: Any) -> ImuCalibration:
         )
     if version < 1:
         raise CalibrationFileError(f"unknown calibration file version {version} (expected 1)")
+    from imukit.io.json_file import find_nonfinite
+
     find_nonfinite(data, error=CalibrationFileError)
     model = _get(data, "model", "")
     if not isinstance(model, dict):

@@ -18,14 +18,16 @@ from collections.abc import Mapping
 from dataclasses import KW_ONLY, dataclass, field
 from datetime import UTC, datetime
 from os import PathLike
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
 from imukit._arrays import FloatArray, as_float_array
 from imukit.calibrate.sensor_terms import SensorTerms
-from imukit.models.cluster import ClusterModel
-from imukit.models.composite import CompositeModel
+
+if TYPE_CHECKING:  # loaded when a model is asked for (a field run needs none)
+    from imukit.models.cluster import ClusterModel
+    from imukit.models.composite import CompositeModel
 
 Kind = Literal["accelerometer", "gyroscope"]
 KINDS: tuple[str, ...] = ("accelerometer", "gyroscope")
@@ -298,6 +300,8 @@ class Calibration:
     @property
     def cluster(self) -> ClusterModel:
         """The estimate as an :class:`imukit.ClusterModel` (for compensation)."""
+        from imukit.models.cluster import ClusterModel
+
         return ClusterModel(self.M, self.b)
 
     @property
@@ -306,6 +310,7 @@ class Calibration:
 
         Without sensor-level terms, every sensor is ideal (equivalent to :attr:`cluster`).
         """
+        from imukit.models.composite import CompositeModel
         from imukit.models.sensor import SensorModel
 
         sensors = (

@@ -18,9 +18,10 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from imukit.models.sensor import SensorModel
+if TYPE_CHECKING:
+    from imukit.models.sensor import SensorModel
 
 TERM_NAMES = ("asymmetry", "k2", "k3", "dead_zone", "quantum")
 """Terms that :func:`imukit.calibrate.least_squares` can fit (``sensor_terms=``)."""
@@ -122,6 +123,8 @@ class SensorTerms:
 
         Feed it with the calibration's cluster to :class:`imukit.CompositeModel`.
         """
+        from imukit.models.sensor import SensorModel
+
         return SensorModel(
             asymmetry=self.asymmetry or 0.0,
             k2=self.k2 or 0.0,

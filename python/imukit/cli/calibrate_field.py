@@ -8,8 +8,9 @@ units inferred, and the diagnostics say what the data can and cannot support.
 an imucal-style recording.
 """
 
-from __future__ import annotations
-
+# No ``from __future__ import annotations`` here: typer reads the commands'
+# annotations at every run, and evaluated once at import (from the bytecode cache)
+# they cost nothing then, where strings are compiled and evaluated each time (4 ms).
 import math
 import warnings
 from pathlib import Path
@@ -33,18 +34,18 @@ from imukit.cli.groups import calibrate_app
 from imukit.cli.options import finite, nonnegative, nonzero, positive
 from imukit.cli.outputs import check_outputs
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, fail
-from imukit.io.field import read_field_recording
+from imukit.io.field import FieldRecording, read_field_recording
 from imukit.units import TIME_UNITS
 
 
 def read_recording(
     path: Path, *, rate: float | None = None, time_unit: str | None = None
-) -> tuple[FloatArray, FloatArray, FloatArray | None]:
-    """:func:`imukit.io.field.read_field_recording`, its notes printed: (t s, accel, gyro)."""
+) -> FieldRecording:
+    """:func:`imukit.io.field.read_field_recording`, its notes printed."""
     rec = read_field_recording(path, rate=rate, time_unit=time_unit)
     for note in rec.notes:
         typer.echo(f"note: {note}", err=True)
-    return rec.t, rec.accel, rec.gyro
+    return rec
 
 
 def _fmt(v: float, s: float) -> str:
@@ -213,7 +214,8 @@ def field(
     if not 0.1 <= use_fraction <= 1.0:
         fail(f"--use-fraction must be in [0.1, 1]; got {use_fraction}", EXIT_USAGE)
     try:
-        t, accel, gyro = read_recording(recording, rate=rate, time_unit=time_unit)
+        rec = read_recording(recording, rate=rate, time_unit=time_unit)
+        t, accel, gyro = rec.t, rec.accel, rec.gyro
         gnorm = local_gravity(g, latitude, height)
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)
@@ -262,10 +264,8 @@ def field(
         typer.echo(f"warning: --gyro-unit {gyro_unit}: {gfit.unit_message}", err=True)
     _print_field(res)
     _plots(t, accel, res, plot_statics, plot_residuals)
-    from imukit.cli.calibrate_thermal import with_session_temperature
-
     try:
-        with_session_temperature(res.to_file(), recording).save(output)
+        res.to_file(rec.temperature_summary()).save(output)
     except OSError as exc:
         fail(f"cannot write {output}: {exc}", EXIT_USAGE)
     typer.echo(f"wrote {output}")

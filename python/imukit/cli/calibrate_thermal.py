@@ -25,10 +25,9 @@ from imukit.cli.options import finite, numbers
 from imukit.cli.outputs import check_outputs
 from imukit.cli.recording_options import TemperatureTopicOption, TopicOption
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, fail, read_calibration
+from imukit.io.field import TEMPERATURE_NAMES  # the names the field reader looks for too
 
 KIND_UNIT = {"accelerometer": "accel", "gyroscope": "gyro"}
-TEMPERATURE_NAMES = ("temperature", "temp", "imu.temperature", "imu_temperature", "temp_c")
-"""Column names tried, in order, when --temperature-column is not given."""
 
 
 class ThermalKind(StrEnum):
@@ -74,40 +73,6 @@ def read_temperature_column(path: Path, name: str | None) -> tuple[FloatArray, s
                     f"{path}: line {k}: temperature {row[idx : idx + 1]} is not a number"
                 ) from None
     return np.asarray(values, dtype=np.float64), header[idx]
-
-
-SESSION_BLOCK = "session_temperature"
-"""Top-level block a field calibration carries when its recording had a
-temperature column: ``{"mean", "min", "max", "unit": "degC"}``."""
-
-
-def with_session_temperature(cal: Any, recording: Path) -> Any:
-    """``cal`` with the recording's temperature summary (if it has a column)."""
-    from imukit.calibration_file import ImuCalibration
-
-    try:
-        temp, name = read_temperature_column(recording, None)
-    except (OSError, ValueError):
-        return cal
-    if temp.size == 0 or not np.all(np.isfinite(temp)):
-        return cal
-    block = {
-        "mean": float(temp.mean()),
-        "min": float(temp.min()),
-        "max": float(temp.max()),
-        "unit": "degC",
-        "column": name,
-    }
-    return ImuCalibration(
-        cal.accelerometer,
-        cal.gyroscope,
-        cal.g_sensitivity,
-        cal.noise,
-        cal.body_frame,
-        {**dict(cal.extra), SESSION_BLOCK: block},
-        created=cal.created,
-        temperature=cal.temperature,
-    )
 
 
 def input_sha256(path: Path, file_sha256: Any) -> str:
@@ -463,7 +428,7 @@ def thermal_sessions(
     ] = None,
 ) -> None:
     """Combine calibrations at several temperatures by their covariances into M(T), b(T)."""
-    from imukit.calibration_file import ImuCalibration
+    from imukit.calibration_file import SESSION_TEMPERATURE_BLOCK, ImuCalibration
     from imukit.thermal.sessions import combine_sessions
 
     check_outputs({"-o": output}, calibrations)
@@ -476,7 +441,7 @@ def thermal_sessions(
     else:
         temps = []
         for p, c in zip(calibrations, cals, strict=True):
-            block = c.extra.get(SESSION_BLOCK)
+            block = c.extra.get(SESSION_TEMPERATURE_BLOCK)
             if not isinstance(block, dict) or "mean" not in block:
                 fail(f"{p} states no session temperature: give --temperatures")
             temps.append(float(block["mean"]))

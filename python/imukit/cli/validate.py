@@ -88,7 +88,8 @@ def validate_command(
     if time_unit is not None and time_unit not in TIME_UNITS:
         fail(f"--time-unit must be one of {', '.join(TIME_UNITS)}; got {time_unit!r}", EXIT_USAGE)
     try:
-        t, accel, gyro = read_recording(recording, rate=rate, time_unit=time_unit)
+        rec = read_recording(recording, rate=rate, time_unit=time_unit)
+        t, accel, gyro = rec.t, rec.accel, rec.gyro
         gnorm = local_gravity(g, latitude, height)
     except ValueError as exc:
         fail(str(exc), EXIT_USAGE)

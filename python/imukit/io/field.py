@@ -53,16 +53,41 @@ _ROW = re.compile(rb"^[ \t\r\f\v]*[^#\s]", re.MULTILINE)
 _FIX = "give the unit they are in with --time-unit s, ms, us or ns"
 
 
+TEMPERATURE_NAMES = ("temperature", "temp", "imu.temperature", "imu_temperature", "temp_c")
+"""Names of a temperature column (any case), tried in this order."""
+
+
 @dataclass(frozen=True, eq=False)
 class FieldRecording:
     """Samples of one recording: ``t`` (K,) s from the first sample, ``accel`` (K, 3),
     ``gyro`` (K, 3) or None, and ``notes`` the reader has for the user.
+
+    ``temperature`` (K,) is the plain layout's temperature column as written
+    (:data:`TEMPERATURE_NAMES`; None without one, or when a value in it is not a
+    number), ``temperature_column`` its name in the header.
     """
 
     t: FloatArray
     accel: FloatArray
     gyro: FloatArray | None
     notes: tuple[str, ...] = ()
+    temperature: FloatArray | None = None
+    temperature_column: str | None = None
+
+    def temperature_summary(self) -> dict[str, Any] | None:
+        """``{"mean", "min", "max", "unit": "degC", "column"}`` of the temperature
+        column, or None without one or when a value is not finite.
+        """
+        temp = self.temperature
+        if temp is None or temp.size == 0 or not np.all(np.isfinite(temp)):
+            return None
+        return {
+            "mean": float(temp.mean()),
+            "min": float(temp.min()),
+            "max": float(temp.max()),
+            "unit": "degC",
+            "column": self.temperature_column,
+        }
 
 
 def read_field_recording(
@@ -111,7 +136,8 @@ def read_field_recording(
     if header_line is None or _ROW.search(body) is None:
         raise ValueError(f"{path} has no data: expected a header t,ax,ay,az,gx,gy,gz and rows")
     header_at = len(top) + 1  # the header's line number in the file
-    header = [h.strip().lower() for h in next(csv.reader([header_line]))]
+    written = [h.strip() for h in next(csv.reader([header_line]))]
+    header = [h.lower() for h in written]
     need = ["ax", "ay", "az"]
     missing = [c for c in need if c not in header]
     if missing:
@@ -136,15 +162,23 @@ def read_field_recording(
     integer = (
         rate is None and it is not None and all(_INTEGER.fullmatch(_field(ln, it)) for ln in ends)
     )
-    rows = _parse_body(path, raw, body, header_at, header, names, integer)
-    if integer and rows is None:  # an integer-looking column with a float further down
-        integer = False
+    # the temperature column (a session's summary travels with the calibration) is
+    # parsed with the rest; one that does not parse is left out, not an error
+    temp = next((header.index(n) for n in TEMPERATURE_NAMES if n in header), None)
+    rows = None
+    if temp is not None:
+        try:
+            rows, integer = _parse_rows(
+                path, raw, body, header_at, header, [*names, header[temp]], integer
+            )
+        except ValueError:
+            temp = None
     if rows is None:
-        rows = _parse_body(path, raw, body, header_at, header, names, False)
-    assert rows is not None
+        rows, integer = _parse_rows(path, raw, body, header_at, header, names, integer)
+    wanted = names if temp is None else [*names, header[temp]]
     values = rows.floats
     # the core gives the float fields in the file's order
-    used = [h for h in header if h in names and not (integer and h == "t")]
+    used = [h for h in header if h in wanted and not (integer and h == "t")]
     fcol = {name: j for j, name in enumerate(used)}
     accel = np.ascontiguousarray(values[:, [fcol[c] for c in need]])
     gyro = (
@@ -159,7 +193,10 @@ def read_field_recording(
     else:
         stamps: Any = rows.ints[:, 0] if integer else values[:, fcol["t"]]
         t = _plain_time(path, top, stamps, integer, time_unit, notes)
-    return FieldRecording(t, accel, gyro, tuple(notes))
+    if temp is None:
+        return FieldRecording(t, accel, gyro, tuple(notes))
+    temperature = np.ascontiguousarray(values[:, fcol[header[temp]]])
+    return FieldRecording(t, accel, gyro, tuple(notes), temperature, written[temp])
 
 
 def _field(line: bytes, i: int) -> bytes:
@@ -192,6 +229,26 @@ def _split_header(raw: bytes) -> tuple[list[str], str | None, bytes]:
         top.append(line)
         start = end + 1
     return top, None, b""
+
+
+def _parse_rows(
+    path: Path,
+    raw: bytes,
+    body: bytes,
+    header_at: int,
+    header: list[str],
+    names: list[str],
+    integer: bool,
+) -> tuple[TextRows, bool]:
+    """:func:`_parse_body`, again with ``t`` as float64 when an integer-looking time
+    column holds a float further down; and whether ``t`` was read as int64.
+    """
+    rows = _parse_body(path, raw, body, header_at, header, names, integer)
+    if rows is not None:
+        return rows, integer
+    rows = _parse_body(path, raw, body, header_at, header, names, False)
+    assert rows is not None
+    return rows, False
 
 
 def _parse_body(

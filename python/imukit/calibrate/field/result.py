@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -56,10 +57,28 @@ class FieldCalibration:
         """S_g of ``raw_g = M_g w + S_g a + b_g`` when estimated, else None."""
         return None if self.gyroscope_fit is None else self.gyroscope_fit.g_sensitivity
 
-    def to_file(self) -> ImuCalibration:
-        """The :class:`imukit.ImuCalibration` to save (both kinds, S_g, the frame note)."""
-        from imukit.calibration_file import UNKNOWN_ORIENTATION_NOTE, ImuCalibration
+    def to_file(self, session_temperature: Mapping[str, Any] | None = None) -> ImuCalibration:
+        """The :class:`imukit.ImuCalibration` to save (both kinds, S_g, the frame note).
 
+        ``session_temperature``: the recording's temperature summary
+        (:meth:`imukit.io.field.FieldRecording.temperature_summary`), kept in the
+        file's ``session_temperature`` block (``imukit calibrate thermal-sessions``
+        reads it).
+        """
+        from imukit.calibration_file import (
+            SESSION_TEMPERATURE_BLOCK,
+            UNKNOWN_ORIENTATION_NOTE,
+            ImuCalibration,
+        )
+
+        extra: dict[str, Any] = {}
+        # what the run said about the data travels with the result (the report shows it)
+        if self.diagnostics:
+            extra["diagnostics"] = [
+                {"level": d.level, "code": d.code, "message": d.message} for d in self.diagnostics
+            ]
+        if session_temperature is not None:
+            extra[SESSION_TEMPERATURE_BLOCK] = dict(session_temperature)
         return ImuCalibration(
             accelerometer=self.accelerometer,
             gyroscope=self.gyroscope,
@@ -69,13 +88,5 @@ class FieldCalibration:
                 "note": UNKNOWN_ORIENTATION_NOTE,
                 "gyroscope": "expressed in the accelerometer's body frame",
             },
-            # what the run said about the data travels with the result (the report shows it)
-            extra={
-                "diagnostics": [
-                    {"level": d.level, "code": d.code, "message": d.message}
-                    for d in self.diagnostics
-                ]
-            }
-            if self.diagnostics
-            else {},
+            extra=extra,
         )

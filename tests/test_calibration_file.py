@@ -22,6 +22,7 @@ from imukit.calibration_file import (
     UNKNOWN_ORIENTATION_NOTE,
     CalibrationFileError,
     ImuCalibration,
+    dumps,
     load_calibration,
 )
 
@@ -297,3 +298,23 @@ def test_saving_a_loaded_file_keeps_its_creation_time(tmp_path: Path) -> None:
     load_calibration(first).save(second)
     assert json.loads(second.read_text())["created"] == "2001-02-03T04:05:06Z"
     assert cal.created is None and json.loads(first.read_text())["created"]
+
+
+_SCALARS = st.floats(allow_nan=False, allow_infinity=False) | st.integers() | st.booleans()
+_JSON = st.recursive(
+    _SCALARS | st.none() | st.text(alphabet='ab[], "{}', max_size=4),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=3), inner),
+    max_leaves=20,
+)
+
+
+@given(_JSON)
+def test_dumps_is_json_with_each_list_of_scalars_on_one_line(value: Any) -> None:
+    """The file's text: exact JSON; a list of scalars on one line, a matrix a row a line."""
+    text = dumps({"x": value})
+    assert json.loads(text) == {"x": value}
+    for line in text.splitlines():
+        body = line.strip().rstrip(",")
+        if body.startswith("[") and body.endswith("]") and body != "[]":
+            row = json.loads(body)  # a whole list on the line: of scalars only
+            assert all(not isinstance(v, list | dict) for v in row)

@@ -386,6 +386,13 @@ def dumps(value: Any, indent: str = "") -> str:
         if all(not isinstance(v, dict | list | tuple) for v in value):
             return _STRICT.encode(list(value))
         inner = indent + "  "
+        if value and all(type(v) is list for v in value):
+            # a matrix (a covariance, residuals): encoded in one call, then a row a line;
+            # one '[' a row and no string inside mean no row nests further
+            text = _STRICT.encode(value)
+            if text.count("[") == len(value) + 1 and '"' not in text:
+                rows = text[2:-2].split("], [")
+                return "[\n" + ",\n".join(f"{inner}[{r}]" for r in rows) + "\n" + indent + "]"
         return "[\n" + ",\n".join(inner + dumps(v, inner) for v in value) + "\n" + indent + "]"
     return _STRICT.encode(value)
 

@@ -70,23 +70,25 @@ class StaticIntervals:
         """Number of distinct rests (groups)."""
         return len(distinct(self.groups))
 
+    def group_members(self) -> list[list[int]]:
+        """For each rest group in order, the indices of its intervals (in time order)."""
+        members: dict[int, list[int]] = {}
+        for k, g in enumerate(self.groups.tolist()):
+            members.setdefault(g, []).append(k)
+        return [members[g] for g in sorted(members)]
+
     def group_samples(self) -> list[IntArray]:
         """Sample indices of each rest group (the parts of a split rest joined)."""
-        out: list[IntArray] = []
-        for g in distinct(self.groups):
-            parts = [np.arange(s, e) for s, e in self.intervals[self.groups == g]]
-            out.append(np.concatenate(parts).astype(np.int64))
-        return out
+        spans = self.intervals.tolist()
+        return [
+            np.concatenate([np.arange(*spans[k]) for k in parts]).astype(np.int64)
+            for parts in self.group_members()
+        ]
 
     def group_spans(self) -> IntArray:
         """(G, 2) first and one-past-last sample of each rest group."""
-        rows = [
-            (
-                int(self.intervals[self.groups == g][0, 0]),
-                int(self.intervals[self.groups == g][-1, 1]),
-            )
-            for g in distinct(self.groups)
-        ]
+        spans = self.intervals.tolist()
+        rows = [(spans[parts[0]][0], spans[parts[-1]][1]) for parts in self.group_members()]
         return np.array(rows, dtype=np.int64).reshape(-1, 2)
 
 

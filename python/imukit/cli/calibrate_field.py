@@ -52,12 +52,14 @@ def _fmt(v: float, s: float) -> str:
     return f"{v:.9g} +/- {s:.2g}" if math.isfinite(s) else f"{v:.9g} +/- (unknown)"
 
 
-def print_matrix(cal: Calibration, name: str, free: list[tuple[int, int]] | None = None) -> None:
-    """Print M and b of ``cal`` with their std (entries not in ``free`` are fixed by convention)."""
-    typer.echo(
+def matrix_lines(
+    cal: Calibration, name: str, free: list[tuple[int, int]] | None = None
+) -> list[str]:
+    """M and b of ``cal`` with their std (entries not in ``free`` are fixed by convention)."""
+    lines = [
         f"{name}: raw = M z + b, M in {cal.output_unit} per {cal.input_unit}, "
         f"b in {cal.output_unit}"
-    )
+    ]
     for i in range(3):
         cells = []
         for j in range(3):
@@ -65,55 +67,63 @@ def print_matrix(cal: Calibration, name: str, free: list[tuple[int, int]] | None
                 cells.append("0 (convention)")
             else:
                 cells.append(_fmt(cal.M[i, j], cal.std_M[i, j]))
-        typer.echo(
+        lines.append(
             f"  m_{i + 1}* = [{'; '.join(cells)}]   b_{i + 1} = {_fmt(cal.b[i], cal.std_b[i])}"
         )
+    return lines
+
+
+def print_matrix(cal: Calibration, name: str, free: list[tuple[int, int]] | None = None) -> None:
+    """Print :func:`matrix_lines`."""
+    typer.echo("\n".join(matrix_lines(cal, name, free)))
 
 
 def _print_field(res: FieldCalibration) -> None:
+    """The summary of a field calibration, written at once (one write, not one a line)."""
     st = res.statics
-    typer.echo(
+    lines = [
         f"rests: {st.count} (threshold {st.threshold:g} x initial-rest level); "
-        f"saturated samples excluded: {st.n_saturated}; gaps: {len(st.gaps)}"
-    )
-    print_matrix(res.accelerometer, "accelerometer", list(M_ENTRIES))
-    typer.echo(
+        f"saturated samples excluded: {st.n_saturated}; gaps: {len(st.gaps)}",
+        *matrix_lines(res.accelerometer, "accelerometer", list(M_ENTRIES)),
         f"  gravity norm {res.accelerometer_fit.g:.6g} m/s^2; 3 rotations unobservable, fixed by "
-        "convention (x along accel x, y in its xy plane)"
-    )
+        "convention (x along accel x, y in its xy plane)",
+    ]
     if res.gyroscope is not None:
-        print_matrix(res.gyroscope, "gyroscope")
+        lines += matrix_lines(res.gyroscope, "gyroscope")
         gs = res.g_sensitivity
         if gs is not None and gs.std is not None:
-            typer.echo(f"  g-sensitivity S_g ({gs.output_unit} per m/s^2):")
+            lines.append(f"  g-sensitivity S_g ({gs.output_unit} per m/s^2):")
             for i in range(3):
-                typer.echo(
+                lines.append(
                     "    [" + "; ".join(_fmt(gs.S[i, j], gs.std[i, j]) for j in range(3)) + "]"
                 )
-    _print_residuals(res)
-    typer.echo("diagnostics:")
-    for d in res.diagnostics:
-        typer.echo(f"  {d}")
+    lines += _residual_lines(res)
+    lines.append("diagnostics:")
+    lines += [f"  {d}" for d in res.diagnostics]
+    typer.echo("\n".join(lines))
 
 
-def _print_residuals(res: FieldCalibration) -> None:
+def _residual_lines(res: FieldCalibration) -> list[str]:
     """Per rest: span, samples, |a| - g with its std; per motion: the direction error."""
     st, acc = res.statics, res.accelerometer_fit
-    typer.echo("residuals per rest (|a| - g, mm/s^2, and its std from the noise):")
+    lines = ["residuals per rest (|a| - g, mm/s^2, and its std from the noise):"]
     for k, (span, e, s) in enumerate(
-        zip(st.group_spans(), acc.norm_residuals, acc.norm_std, strict=True)
+        zip(st.group_spans().tolist(), acc.norm_residuals, acc.norm_std, strict=True)
     ):
-        typer.echo(
+        lines.append(
             f"  rest {k:3d}  samples {span[0]:7d}-{span[1]:7d}  {1e3 * e:+8.3f} +/- {1e3 * s:.3f}"
         )
     if res.gyroscope_fit is not None:
         gy = res.gyroscope_fit
-        typer.echo("residuals per motion (gravity direction error, deg; angle turned, deg):")
+        lines.append("residuals per motion (gravity direction error, deg; angle turned, deg):")
         ang = np.degrees(np.linalg.norm(gy.motion_residuals, axis=1))
         for k, (span, a, turn) in enumerate(
-            zip(gy.spans, ang, np.degrees(gy.motion_angles), strict=True)
+            zip(gy.spans.tolist(), ang, np.degrees(gy.motion_angles), strict=True)
         ):
-            typer.echo(f"  motion {k:3d}  samples {span[0]:7d}-{span[1]:7d}  {a:8.4f}  {turn:6.1f}")
+            lines.append(
+                f"  motion {k:3d}  samples {span[0]:7d}-{span[1]:7d}  {a:8.4f}  {turn:6.1f}"
+            )
+    return lines
 
 
 @calibrate_app.command("field")

@@ -193,7 +193,10 @@ def fit_gyroscope(
     # Motions between consecutive rest groups, unless a gap or saturation lies inside.
     gspans = statics.group_spans()
     spans_all = np.column_stack([gspans[:-1, 1] - 1, gspans[1:, 0]]).astype(np.int64)
-    usable = np.array([not statics.excluded[s : e + 1].any() for s, e in spans_all], dtype=bool)
+    # excluded samples counted up to each sample: a motion [s, e] holds none when the
+    # counts at its ends agree
+    excluded = np.concatenate([[0], np.cumsum(statics.excluded, dtype=np.int64)])
+    usable = excluded[spans_all[:, 1] + 1] == excluded[spans_all[:, 0]]
     if usable.sum() < 5:
         raise FieldCalibrationError(
             f"found {int(usable.sum())} usable motions between rests; the 9 gyroscope parameters "

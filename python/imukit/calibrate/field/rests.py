@@ -8,7 +8,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from imukit._arrays import FloatArray
-from imukit._order import distinct
 from imukit.statics import IntArray, StaticIntervals
 
 
@@ -36,29 +35,33 @@ class RestSummary:
 
 def rest_summary(x: FloatArray, statics: StaticIntervals) -> RestSummary:
     """Means and their covariance over every sample of every rest group of ``x`` (n, 3)."""
-    rows = []
-    for g in distinct(statics.groups):
-        parts = statics.intervals[statics.groups == g]
-        # a rest in one piece is a slice (no copy): the same samples as group_samples()
-        rows.append(
-            x[parts[0, 0] : parts[0, 1]]
-            if len(parts) == 1
-            else np.concatenate([x[s:e] for s, e in parts])
-        )
-    means = np.array([r.mean(axis=0) for r in rows]).reshape(-1, 3)
-    counts = np.array([len(r) for r in rows], dtype=np.int64)
+    spans = statics.intervals.tolist()
+    # each interval's mean, once: a rest in one piece is a slice (no copy) and its
+    # mean is its group's (the same samples as group_samples(), the same sums)
+    part_means = [x[s:e].mean(axis=0) for s, e in spans]
+    means, counts = [], []
+    for parts in statics.group_members():
+        if len(parts) == 1:
+            s, e = spans[parts[0]]
+            means.append(part_means[parts[0]])
+            counts.append(e - s)
+        else:
+            r = np.concatenate([x[spans[k][0] : spans[k][1]] for k in parts])
+            means.append(r.mean(axis=0))
+            counts.append(len(r))
     scatter = np.zeros((3, 3))
     # Pool within each interval (not across parts of a split rest, which may differ slightly).
     dof = 0
-    for s, e in statics.intervals:
-        d = x[s:e] - x[s:e].mean(axis=0)
+    for (s, e), m in zip(spans, part_means, strict=True):
+        d = x[s:e] - m
         scatter += d.T @ d
-        dof += int(e - s) - 1
+        dof += e - s - 1
     cov = scatter / max(dof, 1)
     # A coarse quantizer can make a quiet axis read one code: keep a floor of 1/12 LSB^2-like size.
     floor = max(float(np.trace(cov)) / 3.0, 1e-300) * 1e-6
     cov = cov + np.eye(3) * floor
-    return RestSummary(means, cov[None, :, :] / counts[:, None, None], counts, cov)
+    n = np.array(counts, dtype=np.int64)
+    return RestSummary(np.array(means).reshape(-1, 3), cov[None, :, :] / n[:, None, None], n, cov)
 
 
 def distinct_poses(u: FloatArray, angle_deg: float = 10.0) -> int:

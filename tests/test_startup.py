@@ -30,6 +30,22 @@ HEAVY = ("scipy", "matplotlib", "sqlalchemy", "alembic", "pydantic", "rich", "nu
 """Packages the field calibration has no use for (each costs 10 to 200 ms to import)."""
 NOT_FIELD = ("imukit.calibrate.kalman", "imukit.calibrate.least_squares", "imukit.thermal")
 """imukit modules of other commands."""
+NOT_FIELD_RUN = (
+    "imukit.models",  # no model is built
+    "imukit.models.cluster",
+    "imukit.models.composite",
+    "imukit.models.sensor",
+    "imukit.io.recording",  # the other formats' readers: the plain layout is read directly
+    "imukit.io.streaming",
+    "imukit.io.csv",
+    "imukit.io.json_file",  # reading a calibration file, not writing one
+    "imukit.cli.calibrate_thermal",  # the session temperature comes with the recording
+    "imukit.cli.recording_options",
+    "imukit.cli.calibrate",
+    "csv",  # the header has no quotes
+)
+"""Modules a field run on a plain ``t,ax,...`` recording has no use for (each was on
+its path once; the figures are in benchmarks/bench_cli.py)."""
 
 _RUN = """
 import json, sys
@@ -87,6 +103,7 @@ def test_field_run_loads_no_heavy_package(recording: Path, tmp_path: Path) -> No
     assert code == 0, text
     assert out.exists() and "wrote" in text
     assert _heavy(modules, HEAVY + NOT_FIELD) == []
+    assert sorted(set(NOT_FIELD_RUN) & modules) == []
 
 
 def test_usage_error_loads_no_heavy_package(recording: Path, tmp_path: Path) -> None:

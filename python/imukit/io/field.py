@@ -21,7 +21,6 @@ The file is read as bytes and its rows parsed by the core
 from __future__ import annotations
 
 import codecs
-import csv
 import itertools
 import math
 import os
@@ -136,7 +135,7 @@ def read_field_recording(
     if header_line is None or _ROW.search(body) is None:
         raise ValueError(f"{path} has no data: expected a header t,ax,ay,az,gx,gy,gz and rows")
     header_at = len(top) + 1  # the header's line number in the file
-    written = [h.strip() for h in next(csv.reader([header_line]))]
+    written = [h.strip() for h in _header_fields(header_line)]
     header = [h.lower() for h in written]
     need = ["ax", "ay", "az"]
     missing = [c for c in need if c not in header]
@@ -203,6 +202,15 @@ def _field(line: bytes, i: int) -> bytes:
     """The ``i``-th comma-separated field of ``line``, stripped (empty when short)."""
     parts = line.split(b",", i + 1)
     return parts[i].strip() if len(parts) > i else b""
+
+
+def _header_fields(line: str) -> list[str]:
+    """The header's fields: split at commas, or as CSV when it quotes a name."""
+    if '"' not in line:
+        return line.split(",")  # what the csv module gives for a line without quotes
+    import csv
+
+    return next(csv.reader([line]))
 
 
 def _universal_newlines(raw: bytes) -> bytes:

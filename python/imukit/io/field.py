@@ -123,9 +123,10 @@ def read_field_recording(
         return _read_other(path, None, rate, time_unit)
     try:
         raw = path.read_bytes()
-        # the whole file must be text (decoding ASCII runs at memory speed); the rows
-        # go to the core as bytes, so a large file is never split into Python strings
-        raw.decode("utf-8")
+        # the whole file must be text; the rows go to the core as bytes, so a large
+        # file is never split into Python strings (nor decoded, when it is ASCII)
+        if not raw.isascii():
+            raw.decode("utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise ValueError(f"cannot read {path}: {exc}") from None
     raw = _universal_newlines(raw.removeprefix(codecs.BOM_UTF8))
@@ -153,11 +154,7 @@ def read_field_recording(
     # a time column written as integers is so throughout: its first and last lines tell;
     # integer stamps of 1e18 ns do not fit a float64 exactly, so they are parsed as int64
     it = col.get("t")
-    ends = [
-        ln
-        for ln in (*body.split(b"\n", 100)[:100], *body.rsplit(b"\n", 100)[-100:])
-        if ln.strip() and not ln.lstrip().startswith(b"#")
-    ]
+    ends = [ln for ln in _end_lines(body, 100) if ln.strip() and not ln.lstrip().startswith(b"#")]
     integer = (
         rate is None and it is not None and all(_INTEGER.fullmatch(_field(ln, it)) for ln in ends)
     )
@@ -179,12 +176,9 @@ def read_field_recording(
     # the core gives the float fields in the file's order
     used = [h for h in header if h in wanted and not (integer and h == "t")]
     fcol = {name: j for j, name in enumerate(used)}
-    accel = np.ascontiguousarray(values[:, [fcol[c] for c in need]])
-    gyro = (
-        np.ascontiguousarray(values[:, [fcol[c] for c in ("gx", "gy", "gz")]])
-        if "gx" in fcol
-        else None
-    )
+    # take() copies the columns once, into C order (fancy indexing gives F order)
+    accel = values.take([fcol[c] for c in need], axis=1)
+    gyro = values.take([fcol[c] for c in ("gx", "gy", "gz")], axis=1) if "gx" in fcol else None
     _check_values(path, accel, gyro)
     notes: list[str] = []
     if rate is not None:
@@ -202,6 +196,21 @@ def _field(line: bytes, i: int) -> bytes:
     """The ``i``-th comma-separated field of ``line``, stripped (empty when short)."""
     parts = line.split(b",", i + 1)
     return parts[i].strip() if len(parts) > i else b""
+
+
+def _end_lines(body: bytes, k: int) -> list[bytes]:
+    """The first ``k`` and the last ``k`` lines of ``body`` (the lines between not copied)."""
+    head = 0
+    for _ in range(k):
+        head = body.find(b"\n", head) + 1
+        if head == 0:  # k lines or fewer
+            return body.split(b"\n")
+    tail = len(body)
+    for _ in range(k):
+        tail = body.rfind(b"\n", 0, tail)
+        if tail < 0:
+            break
+    return [*body[:head].split(b"\n")[:k], *body[tail + 1 :].split(b"\n")[-k:]]
 
 
 def _header_fields(line: str) -> list[str]:
@@ -332,7 +341,9 @@ def _check_values(path: Path, accel: FloatArray, gyro: FloatArray | None) -> Non
     for name, x in (("accelerometer", accel), ("gyroscope", gyro)):
         if x is None:
             continue
-        top = float(np.max(np.abs(x), initial=0.0, where=np.isfinite(x)))
+        top = max(float(x.max(initial=0.0)), -float(x.min(initial=0.0)))
+        if not math.isfinite(top):  # NaN or inf are refused later, naming the sample
+            top = float(np.max(np.abs(x), initial=0.0, where=np.isfinite(x)))
         if top > LARGEST_VALUE:
             raise ValueError(
                 f"{path}: the {name} holds values up to {top:.3g}, beyond any sensor's "

@@ -35,6 +35,7 @@ NOT_FIELD_RUN = (
     "imukit.models.cluster",
     "imukit.models.composite",
     "imukit.models.sensor",
+    "imukit.calibrate.sensor_terms",  # a field calibration has no sensor-level terms
     "imukit.io.recording",  # the other formats' readers: the plain layout is read directly
     "imukit.io.streaming",
     "imukit.io.csv",

@@ -62,7 +62,6 @@ from imukit.calibrate.result import (
     GSensitivity,
     now_utc,
 )
-from imukit.calibrate.sensor_terms import TERM_NAMES
 from imukit.calibration_kind import CalibrationFileError
 from imukit.calibration_kind import array_field as _array
 from imukit.calibration_kind import get_field as _get
@@ -72,6 +71,7 @@ from imukit.calibration_kind import nullable as _nullable
 from imukit.io.atomic import atomic_text
 
 if TYPE_CHECKING:
+    from imukit.calibrate.sensor_terms import TERM_NAMES
     from imukit.compensation import CompensatedImu
     from imukit.thermal.apply import StreamState
     from imukit.thermal.record import ThermalRecord
@@ -395,6 +395,16 @@ def dumps(value: Any, indent: str = "") -> str:
                 return "[\n" + ",\n".join(f"{inner}[{r}]" for r in rows) + "\n" + indent + "]"
         return "[\n" + ",\n".join(inner + dumps(v, inner) for v in value) + "\n" + indent + "]"
     return _STRICT.encode(value)
+
+
+def __getattr__(name: str) -> Any:
+    # TERM_NAMES is re-exported from imukit.calibrate.sensor_terms, loaded on first use
+    # (a file without sensor terms, as every field calibration, needs no more)
+    if name == "TERM_NAMES":
+        from imukit.calibrate.sensor_terms import TERM_NAMES
+
+        return TERM_NAMES
+    raise AttributeError(f"module 'imukit.calibration_file' has no attribute {name!r}")
 
 
 def write_text_atomic(path: str | PathLike[str], text: str) -> None:

@@ -14,7 +14,6 @@ import numpy as np
 
 from imukit._arrays import FloatArray
 from imukit.calibrate.result import Calibration, Provenance
-from imukit.calibrate.sensor_terms import SensorTerms
 
 MAX_STORED_RESIDUALS = 100_000
 """Residual tables with more numbers than this are not written (only their RMS)."""
@@ -168,6 +167,8 @@ def kind_from_dict(block: Any, kind: str) -> Calibration:
     )
     terms = None
     if block.get("sensor_terms") is not None:
+        from imukit.calibrate.sensor_terms import SensorTerms
+
         raw_terms = block["sensor_terms"]
         if not isinstance(raw_terms, list) or len(raw_terms) != n:
             raise CalibrationFileError(f"'{w}.sensor_terms' must be a list of {n} objects")

@@ -23,9 +23,9 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 
 from imukit._arrays import FloatArray, as_float_array
-from imukit.calibrate.sensor_terms import SensorTerms
 
-if TYPE_CHECKING:  # loaded when a model is asked for (a field run needs none)
+if TYPE_CHECKING:  # loaded when a model or sensor terms are met (a field run has none)
+    from imukit.calibrate.sensor_terms import SensorTerms
     from imukit.models.cluster import ClusterModel
     from imukit.models.composite import CompositeModel
 
@@ -205,6 +205,8 @@ class Calibration:
         if self.kind not in KINDS:
             raise ValueError(f"kind must be one of {KINDS}; got {self.kind!r}")
         if self.sensor_terms is not None:
+            from imukit.calibrate.sensor_terms import SensorTerms
+
             terms = tuple(self.sensor_terms)
             if len(terms) != n or not all(isinstance(t, SensorTerms) for t in terms):
                 raise ValueError(f"sensor_terms must hold one SensorTerms per sensor ({n})")

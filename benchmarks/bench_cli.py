@@ -13,11 +13,21 @@ inherits no ``PYTHONDONTWRITEBYTECODE`` and a warm-up run writes the cache. The
 field command is timed once more with ``PYTHONDONTWRITEBYTECODE=1`` (every module
 compiled from source on every run) to show what that setting costs. The ``target``
 column gives the measured time as a multiple of the target.
+
+The floor of the field command is measured beside it, with the one BLAS thread the
+command line sets: ``import numpy, typer`` (what any typer command on numpy pays)
+and ``import imukit.cli.calibrate_field`` (everything the field command imports,
+before it reads a byte). The field rows also give the children's CPU time (user +
+system, median), steadier than the wall time on a loaded machine.
+
+``IMUKIT_BENCH_PEER=/path/to/venv`` times that venv's ``imukit calibrate field``
+in the same rounds (e.g. a build of main): its rows are marked ``peer``.
 """
 
 from __future__ import annotations
 
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -46,17 +56,30 @@ def _median(cmd: list[str], runs: int = RUNS) -> float:
     return statistics.median(_run(cmd) for _ in range(runs))
 
 
+def _children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
 def _interleaved(
     cmds: dict[str, tuple[list[str], dict[str, str] | None]], runs: int = RUNS
-) -> dict[str, float]:
-    """Median whole-process time of each command, run one of each per round after a warm-up."""
+) -> tuple[dict[str, float], dict[str, float]]:
+    """Median whole-process wall time and child CPU time of each command, run one of
+    each per round after a warm-up.
+    """
     for cmd, env in cmds.values():
         _run(cmd, env)
     times: dict[str, list[float]] = {name: [] for name in cmds}
+    cpu: dict[str, list[float]] = {name: [] for name in cmds}
     for _ in range(runs):
         for name, (cmd, env) in cmds.items():
+            before = _children_cpu()
             times[name].append(_run(cmd, env))
-    return {name: statistics.median(ts) for name, ts in times.items()}
+            cpu[name].append(_children_cpu() - before)
+    return (
+        {name: statistics.median(ts) for name, ts in times.items()},
+        {name: statistics.median(ts) for name, ts in cpu.items()},
+    )
 
 
 def _against(t: float, target: float, label: str) -> str:
@@ -99,14 +122,28 @@ def rows() -> list[dict[str, Any]]:
         field = {
             s: [IMUKIT, "calibrate", "field", str(r), "-o", str(cal)] for s, r in sessions.items()
         }
-        med = _interleaved(
+        one_blas = {**ENV, "OPENBLAS_NUM_THREADS": "1"}  # as the command line sets it
+        peer = os.environ.get("IMUKIT_BENCH_PEER")
+        peer_cmds: dict[str, tuple[list[str], dict[str, str] | None]] = {}
+        if peer:
+            peer_imukit = str(Path(peer) / "bin" / "imukit")
+            for samples, rec in sessions.items():
+                peer_cmds[f"peer{samples // 1000}"] = (
+                    [peer_imukit, "calibrate", "field", str(rec), "-o", str(d / "peer.json")],
+                    None,
+                )
+        med, cpu = _interleaved(
             {
                 "pass": ([py, "-c", "pass"], None),
                 "numpy": ([py, "-c", "import numpy"], None),
+                "numpy-typer": ([py, "-c", "import numpy, typer"], one_blas),
+                "field-imports": ([py, "-c", "import imukit.cli.calibrate_field"], one_blas),
                 "version": ([IMUKIT, "--version"], None),
                 "help": ([IMUKIT, "calibrate", "field", "--help"], None),
+                **{k: v for k, v in peer_cmds.items() if k == "peer51"},
                 "field51": (field[51_000], None),
                 "field51-nocache": (field[51_000], no_cache),
+                **{k: v for k, v in peer_cmds.items() if k == "peer30"},
                 "field30": (field[30_000], None),  # last: its calibration is the one applied
             }
         )
@@ -114,6 +151,18 @@ def rows() -> list[dict[str, Any]]:
         out: list[dict[str, Any]] = [
             {"figure": "python -c pass", "imukit": bare, "unit": "s"},
             {"figure": "python -c 'import numpy'", "imukit": numpy, "unit": "s"},
+            {
+                "figure": "floor: python -c 'import numpy, typer' (cpu)",
+                "imukit": med["numpy-typer"],
+                "reference": cpu["numpy-typer"],
+                "unit": "s",
+            },
+            {
+                "figure": "floor: python -c 'import imukit.cli.calibrate_field' (cpu)",
+                "imukit": med["field-imports"],
+                "reference": cpu["field-imports"],
+                "unit": "s",
+            },
             {
                 "figure": "imukit --version (ref: python -c pass)",
                 "imukit": med["version"],
@@ -131,11 +180,11 @@ def rows() -> list[dict[str, Any]]:
             },
         ]
         for samples, target in ((51_000, 0.29), (30_000, 0.17)):
-            secs = med[f"field{samples // 1000}"]
+            k = samples // 1000
+            secs = med[f"field{k}"]
             out.append(
                 {
-                    "figure": f"imukit calibrate field, {samples // 1000}k raw-count samples "
-                    "(ref: import numpy)",
+                    "figure": f"imukit calibrate field, {k}k raw-count samples (ref: import numpy)",
                     "imukit": secs,
                     "reference": numpy,
                     "ratio": secs / numpy,
@@ -143,6 +192,33 @@ def rows() -> list[dict[str, Any]]:
                     "target": _against(secs, target, f"<= {target} s"),
                 }
             )
+            out.append(
+                {
+                    "figure": "  its cpu (ref: import numpy, typer)",
+                    "imukit": cpu[f"field{k}"],
+                    "reference": cpu["numpy-typer"],
+                    "unit": "s",
+                }
+            )
+            if f"peer{k}" in med:
+                out.append(
+                    {
+                        "figure": f"  peer {peer}: wall (ref: this build's)",
+                        "imukit": med[f"peer{k}"],
+                        "reference": secs,
+                        "ratio": med[f"peer{k}"] / secs,
+                        "unit": "s",
+                    }
+                )
+                out.append(
+                    {
+                        "figure": "  peer: cpu (ref: this build's)",
+                        "imukit": cpu[f"peer{k}"],
+                        "reference": cpu[f"field{k}"],
+                        "ratio": cpu[f"peer{k}"] / cpu[f"field{k}"],
+                        "unit": "s",
+                    }
+                )
         secs = med["field51-nocache"]
         out.append(
             {

@@ -58,7 +58,9 @@ except SystemExit as exc:
     code = exc.code
 else:
     code = 0
-print(json.dumps({"code": code, "modules": sorted(sys.modules)}), file=sys.stderr)
+import gc
+print(json.dumps({"code": code, "modules": sorted(sys.modules), "gc": gc.isenabled()}),
+      file=sys.stderr)
 """
 
 
@@ -68,6 +70,8 @@ def _loaded(args: list[str]) -> tuple[int, set[str], str]:
         [sys.executable, "-c", _RUN, json.dumps(args)], capture_output=True, text=True, check=False
     )
     report = json.loads(res.stderr.strip().splitlines()[-1])
+    # the collector waits while the command's modules load, and runs for the command
+    assert report["gc"] is True
     return report["code"], set(report["modules"]), res.stdout
 
 

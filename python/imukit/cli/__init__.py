@@ -14,6 +14,7 @@ Exit codes: 0 success, 1 the data cannot support the requested result,
 
 from __future__ import annotations
 
+import gc
 import importlib
 import os
 import sys
@@ -105,10 +106,18 @@ def main() -> None:
 
         print(f"imukit {imukit.__version__}")
         return
-    if args and all(a == "--version" for a in args):
-        _register(())()
-    else:
-        _register(modules_for(args))()
+    modules = () if args and all(a == "--version" for a in args) else modules_for(args)
+    # The imports create some 100k objects and no garbage: the cyclic collector, which
+    # would walk them again and again as they appear, waits until they are in and then
+    # leaves them out of its rounds (they live as long as the process): 4 % of the
+    # instructions of a 30k-sample field run (callgrind: 1180 -> 1133 million).
+    gc.disable()
+    try:
+        app = _register(modules)
+    finally:
+        gc.enable()
+    gc.freeze()
+    app()
 
 
 __all__ = ["COMMANDS", "SUBCOMMANDS", "app", "main", "modules_for"]

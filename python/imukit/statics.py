@@ -143,17 +143,13 @@ def saturated_samples(x: FloatArray, limit: float | None = None, *, run: int = 3
         return np.asarray(np.any(np.abs(x) >= limit, axis=1), dtype=np.bool_)
     n = x.shape[0]
     mask = np.zeros(n, dtype=np.bool_)
-    # every channel's extremes and how often each is hit, in four passes over x: most
-    # channels touch their extremes fewer than ``run`` times and need no more look
-    highs, lows = x.max(axis=0), x.min(axis=0)
-    hits = np.stack([(x == highs).sum(axis=0), (x == lows).sum(axis=0)], axis=1)
-    for c in np.flatnonzero(np.any(hits >= run, axis=1)).tolist():
+    for c in range(x.shape[1]):
         col = x[:, c]
         step = -1.0
-        for rail, count in ((highs[c], hits[c, 0]), (lows[c], hits[c, 1])):
-            if count < run:
-                continue
+        for rail in (col.max(), col.min()):
             at = col == rail
+            if at.sum() < run:
+                continue
             edges = np.diff(np.concatenate([[0], at.astype(np.int8), [0]]))
             starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
             for s, e in zip(starts, ends, strict=True):

@@ -62,7 +62,6 @@ from imukit.calibrate.result import (
     GSensitivity,
     now_utc,
 )
-from imukit.calibrate.sensor_terms import TERM_NAMES
 from imukit.calibration_kind import CalibrationFileError
 from imukit.calibration_kind import array_field as _array
 from imukit.calibration_kind import get_field as _get
@@ -70,9 +69,9 @@ from imukit.calibration_kind import kind_from_dict as _kind_from_dict
 from imukit.calibration_kind import kind_to_dict as _kind_to_dict
 from imukit.calibration_kind import nullable as _nullable
 from imukit.io.atomic import atomic_text
-from imukit.io.json_file import find_nonfinite, read_json
 
 if TYPE_CHECKING:
+    from imukit.calibrate.sensor_terms import TERM_NAMES
     from imukit.compensation import CompensatedImu
     from imukit.thermal.apply import StreamState
     from imukit.thermal.record import ThermalRecord
@@ -91,6 +90,10 @@ UNKNOWN_ORIENTATION_NOTE = (
     "determined up to a rotation fixed by convention."
 )
 """Body-frame note for calibrations from unknown orientations (``body_frame`` block)."""
+
+SESSION_TEMPERATURE_BLOCK = "session_temperature"
+"""Top-level block a field calibration carries when its recording had a temperature
+column: ``{"mean", "min", "max", "unit": "degC", "column"}`` (kept in ``extra``)."""
 
 MODEL_BLOCK: dict[str, str] = {
     "equation": EQUATION,
@@ -383,8 +386,25 @@ def dumps(value: Any, indent: str = "") -> str:
         if all(not isinstance(v, dict | list | tuple) for v in value):
             return _STRICT.encode(list(value))
         inner = indent + "  "
+        if value and all(type(v) is list for v in value):
+            # a matrix (a covariance, residuals): encoded in one call, then a row a line;
+            # one '[' a row and no string inside mean no row nests further
+            text = _STRICT.encode(value)
+            if text.count("[") == len(value) + 1 and '"' not in text:
+                rows = text[2:-2].split("], [")
+                return "[\n" + ",\n".join(f"{inner}[{r}]" for r in rows) + "\n" + indent + "]"
         return "[\n" + ",\n".join(inner + dumps(v, inner) for v in value) + "\n" + indent + "]"
     return _STRICT.encode(value)
+
+
+def __getattr__(name: str) -> Any:
+    # TERM_NAMES is re-exported from imukit.calibrate.sensor_terms, loaded on first use
+    # (a file without sensor terms, as every field calibration, needs no more)
+    if name == "TERM_NAMES":
+        from imukit.calibrate.sensor_terms import TERM_NAMES
+
+        return TERM_NAMES
+    raise AttributeError(f"module 'imukit.calibration_file' has no attribute {name!r}")
 
 
 def write_text_atomic(path: str | PathLike[str], text: str) -> None:
@@ -415,6 +435,8 @@ def load_calibration(path: str | PathLike[str]) -> ImuCalibration:
         a non-finite number; the message names the field. OSError when the file
         cannot be read.
     """
+    from imukit.io.json_file import read_json
+
     p = Path(path)
     data = read_json(p, what="calibration file", error=CalibrationFileError)
     try:
@@ -475,6 +497,8 @@ def _from_dict(data: Any) -> ImuCalibration:
         )
     if version < 1:
         raise CalibrationFileError(f"unknown calibration file version {version} (expected 1)")
+    from imukit.io.json_file import find_nonfinite
+
     find_nonfinite(data, error=CalibrationFileError)
     model = _get(data, "model", "")
     if not isinstance(model, dict):

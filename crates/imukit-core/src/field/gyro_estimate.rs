@@ -10,7 +10,8 @@
 //!    once with the fitted `M_g`.
 //! 3. The covariance of `vec(M_g)`: the sandwich `(J^T J)^-1 J^T C J (J^T J)^-1`
 //!    (consecutive motions share a rest's gravity direction, so their residuals
-//!    are correlated through `C`), plus the accelerometer fit's covariance and
+//!    are correlated through `C`; `C` holds only each motion's own noise, not the
+//!    rest fit's share of its `sigma`), plus the accelerometer fit's covariance and
 //!    the rest fit's covariance, each propagated through the fit's gain
 //!    `-(J^T J)^-1 J^T dr/dp`.
 
@@ -132,6 +133,10 @@ struct Prepared {
     rest: RestFit,
     y: Array2<f64>,
     sigma: DVector<f64>,
+    /// The part of each motion's variance `sigma^2` that is its own (rad^2): the noise
+    /// of its two rests' gravity directions and of its samples, without the rest fit's
+    /// share, which is common to all the motions.
+    independent: DVector<f64>,
 }
 
 /// The used motions: gravity direction at each end, sample span.
@@ -207,26 +212,25 @@ impl Problem<'_> {
         let w_var = (t0 * sc * t0.transpose()).trace() / 3.0;
         let b_var = (t0 * rest.b_covariance * t0.transpose()).trace() / 3.0;
         let mut sigma = Vec::new();
+        let mut independent = Vec::new();
         for (g, (&(s, e), &ok)) in r.spans.iter().zip(used).enumerate() {
             if !ok {
                 continue;
             }
             let dur = self.t[e] - self.t[s];
             let dt2: f64 = (s..e).map(|j| (self.t[j + 1] - self.t[j]).powi(2)).sum();
-            // The bias term is a floor for the chi-square test only; its common effect on
-            // all motions is propagated into the covariance separately.
-            sigma.push(
-                (self.direction_variance[g]
-                    + self.direction_variance[g + 1]
-                    + w_var * dt2
-                    + b_var * dur * dur)
-                    .sqrt(),
-            );
+            let own = self.direction_variance[g] + self.direction_variance[g + 1] + w_var * dt2;
+            // The bias term is a floor for the chi-square test and the weights only: the
+            // rest fit's error is one error shared by all the motions, propagated into the
+            // covariance exactly through the rest term, so it is not in `independent`.
+            sigma.push((own + b_var * dur * dur).sqrt());
+            independent.push(own);
         }
         Ok(Prepared {
             rest,
             y,
             sigma: DVector::from_vec(sigma),
+            independent: DVector::from_vec(independent),
         })
     }
 
@@ -479,7 +483,7 @@ pub fn estimate_gyroscope<'a>(
             let gain = -tcov * jac.transpose() * d_res;
             // The bias and S_g of the rests enter every motion through y.
             let gain_rest = -tcov * jac.transpose() * &j_rest;
-            let c = residual_correlation(&pb, &idx, &rots, &bases, &prep.sigma);
+            let c = residual_correlation(&pb, &idx, &rots, &bases, &prep.sigma, &prep.independent);
             let sandwich = tcov * (jac.transpose() * c * &jac) * tcov;
             sandwich * scale
                 + &gain
@@ -576,7 +580,14 @@ fn direction_jacobian(
     out
 }
 
-/// (2K, 2K) covariance of the whitened motion residuals with the shared rests.
+/// (2K, 2K) covariance of the whitened motion residuals from the noise that is not
+/// propagated on its own (the gravity directions' and the samples'), the sandwich's `C`.
+///
+/// Its diagonal is each motion's `independent` variance over `sigma^2`, not 1: `sigma^2`
+/// also holds the rest fit's share `b_var dur^2`, but that error is one and the same for
+/// every motion and enters the covariance exactly through the rest term
+/// (`gain_rest joint gain_rest^T`); counting it here as well would count it twice, as
+/// if each motion had its own bias error.
 ///
 /// Motion k ends and motion k + 1 starts at the same rest when both are used and
 /// adjacent: the noise of that rest's direction (tangential covariance
@@ -588,9 +599,12 @@ fn residual_correlation(
     rots: &[Matrix3<f64>],
     bases: &[SMatrix<f64, 2, 3>],
     sig: &DVector<f64>,
+    independent: &DVector<f64>,
 ) -> DMatrix<f64> {
     let k = idx.len();
-    let mut c = DMatrix::identity(2 * k, 2 * k);
+    let mut c = DMatrix::from_diagonal(&DVector::from_fn(2 * k, |r, _| {
+        independent[r / 2] / (sig[r / 2] * sig[r / 2])
+    }));
     for r in 0..k.saturating_sub(1) {
         if idx[r + 1] != idx[r] + 1 {
             continue;

@@ -29,6 +29,7 @@ struct Session {
     usable: Vec<bool>,
     accel_params: Vec<f64>,
     accel_fisher: DMatrix<f64>,
+    g_sensitivity: bool,
 }
 
 /// Deterministic noise in [-1, 1] (no random crate in the core).
@@ -114,6 +115,7 @@ fn session(k: usize, per: usize) -> Session {
         spans,
         accel_params: model_params,
         accel_fisher,
+        g_sensitivity: false,
     }
 }
 
@@ -149,7 +151,7 @@ impl Session {
         };
         let opts = GyroOptions {
             unit_scale: Some(SCALE),
-            g_sensitivity: false,
+            g_sensitivity: self.g_sensitivity,
             earth_rate_gain: None,
             max_iterations: 200,
         };
@@ -215,10 +217,18 @@ fn relative_eigenvalues(reported: &DMatrix<f64>, reference: &DMatrix<f64>) -> Ve
     ev
 }
 
-#[test]
-fn reported_covariance_is_the_delta_method_propagation_of_every_input() {
-    let base = session(8, 40);
+/// The reported covariance and the delta method's, relative eigenvalues, on the session
+/// with `S_g` estimated or not.
+fn reported_against_delta_method(g_sensitivity: bool) -> Vec<f64> {
+    let mut base = session(8, 40);
+    base.g_sensitivity = g_sensitivity;
     let est = base.estimate();
+    let status = if g_sensitivity {
+        GSensitivityStatus::Estimated
+    } else {
+        GSensitivityStatus::Off
+    };
+    assert_eq!(est.rest.status, status);
     assert!(est.used.iter().all(|&u| u), "no motion may be screened out");
     assert!(
         est.chi2 < 1e-2,
@@ -226,10 +236,12 @@ fn reported_covariance_is_the_delta_method_propagation_of_every_input() {
         est.chi2
     );
     assert_eq!(est.covariance_scale, 1.0);
-    // The rest fit's variance per sample-weight, from the rests alone: S_g is not
-    // estimated, so the bias is the weighted mean of the rest means, with G - 1 degrees
-    // of freedom.
+    // The rest fit's variance per sample-weight, from the rests alone. The scatter is
+    // orthogonal to the design `[a_k, 1]`, so the residuals are the scatter itself whether
+    // S_g is fitted or not; only the degrees of freedom differ (G - 4 with S_g, G - 1
+    // for the weighted mean alone).
     let ng = base.counts.len();
+    let dof = if g_sensitivity { ng - 4 } else { ng - 1 };
     let total: f64 = base.counts.sum();
     let s2 = Vector3::from_fn(|c, _| {
         let n = &base.counts;
@@ -237,41 +249,35 @@ fn reported_covariance_is_the_delta_method_propagation_of_every_input() {
         let ss: f64 = (0..ng)
             .map(|r| n[r] * (base.means[[r, c]] - b).powi(2))
             .sum();
-        ss / (ng - 1) as f64
+        ss / dof as f64
     });
     let reference = delta_method(&base, &s2);
-    // One known, conservative difference: each motion's sigma carries the rest bias's
-    // variance `b_var dur^2` as a floor for the chi-square test, so the sandwich counts it
-    // as independent noise on top of the rest term that propagates it exactly. Its share
-    // `f_k` of each motion's variance gives the excess `tcov J^T diag(f) J tcov`, in M.
-    let parts = &est.parts;
-    let tcov = parts.fisher_covariance.as_ref().unwrap();
-    let b_var = SCALE * SCALE * est.rest.b_covariance.trace() / 3.0;
-    let f = DVector::from_fn(2 * base.spans.len(), |r, _| {
-        let (s, e) = base.spans[r / 2];
-        b_var * (base.t[e] - base.t[s]).powi(2) / est.motion_sigma[r / 2].powi(2)
-    });
-    let excess_t =
-        tcov * parts.jacobian.transpose() * DMatrix::from_diagonal(&f) * &parts.jacobian * tcov;
-    let jm = -est.m.kronecker(&est.m.transpose());
-    let jm = DMatrix::from_fn(9, 9, |i, j| jm[(i, j)]);
-    let excess = &jm * excess_t * jm.transpose();
-    // Tolerance: the finite differences converge to ~1e-5 (the fit stops at a relative
-    // cost change of 1e-12) and the linearisation point is off the optimum by ~0.5 % of the
-    // noise, so the two agree to ~1e-4 in every direction (measured: 5e-5); 2e-3 leaves
-    // room for other platforms' rounding. Dropping the rest term moves the smallest
-    // eigenvalue to about 0.82, dropping the shared-rest correlations moves them to 0.5 - 2.
-    let ev = relative_eigenvalues(&est.m_covariance, &(&reference + &excess));
+    let ev = relative_eigenvalues(&est.m_covariance, &reference);
+    // Shown with --nocapture, for the record in docs/testing.md.
+    println!("g_sensitivity {g_sensitivity}: reported / delta method eigenvalues {ev:?}");
+    ev
+}
+
+// Tolerance: the finite differences converge to ~1e-5 (the fit stops at a relative cost
+// change of 1e-12) and the linearisation point is off the optimum by ~0.5 % of the noise,
+// so the two agree to ~1e-4 in every direction; 2e-3 leaves room for other platforms'
+// rounding. Dropping the rest term moves the smallest eigenvalue to about 0.82, dropping
+// the shared-rest correlations moves them to 0.5 - 2.
+
+#[test]
+fn reported_covariance_is_the_delta_method_propagation_of_every_input() {
+    let ev = reported_against_delta_method(false);
     assert!(
         ev[0] > 1.0 - 2e-3 && ev[8] < 1.0 + 2e-3,
-        "reported / (delta method + bias floor) eigenvalues {ev:?}"
+        "reported / delta method eigenvalues {ev:?}"
     );
-    // Without the correction the reported covariance is the conservative one, by at most
-    // the bias floor's share of the motions' variance.
-    let raw = relative_eigenvalues(&est.m_covariance, &reference);
+}
+
+#[test]
+fn with_g_sensitivity_the_reported_covariance_is_the_delta_method_propagation() {
+    let ev = reported_against_delta_method(true);
     assert!(
-        raw[0] > 1.0 - 2e-3 && raw[8] < 1.0 + f.max() * 2.0 + 2e-3,
-        "reported / delta method eigenvalues {raw:?}, bias floor share {}",
-        f.max()
+        ev[0] > 1.0 - 2e-3 && ev[8] < 1.0 + 2e-3,
+        "reported / delta method eigenvalues {ev:?}"
     );
 }

@@ -63,7 +63,8 @@ fn session(k: usize, per: usize) -> Session {
         let mf = m as f64;
         let axis =
             Vector3::new((mf * 1.9).sin(), (mf * 1.1).cos(), 0.5 * (mf * 2.7).sin()).normalize();
-        (std::f64::consts::PI * s).sin() * 4.0 * axis[c]
+        // About 1 rad per motion whatever its length.
+        (std::f64::consts::PI * s).sin() * (160.0 / per as f64) * axis[c]
     });
     let spans: Vec<(usize, usize)> = (0..k).map(|m| (m * seg + gap - 1, (m + 1) * seg)).collect();
     let rots = rotations_over(t.view(), w.view(), &spans).unwrap();
@@ -280,4 +281,50 @@ fn with_g_sensitivity_the_reported_covariance_is_the_delta_method_propagation() 
         ev[0] > 1.0 - 2e-3 && ev[8] < 1.0 + 2e-3,
         "reported / delta method eigenvalues {ev:?}"
     );
+}
+
+/// What the rest fit's share of each motion's sigma (`b_var dur^2`) is for. The rest
+/// bias error is one error shared by every motion, propagated through the rest term; if
+/// the sigmas left it out, a bias off by its own std would push the chi-square of the
+/// motions beyond its 99 % quantile and the sandwich would be scaled up for it, counting
+/// it a second time.
+#[test]
+fn a_rest_bias_off_by_its_std_does_not_scale_the_covariance_up() {
+    // Long slow turns (3 s for about 1 rad) between short rests: the bias term dominates
+    // each motion's variance (about 90 % of sigma^2 here).
+    let mut base = session(10, 300);
+    // Rest means scattered three times wider about their (exact) weighted mean, the bias.
+    let total: f64 = base.counts.sum();
+    for c in 0..3 {
+        let b: f64 = (0..base.counts.len())
+            .map(|r| base.counts[r] * base.means[[r, c]])
+            .sum::<f64>()
+            / total;
+        base.means.column_mut(c).mapv_inplace(|m| b + 3.0 * (m - b));
+    }
+    let nominal = base.estimate();
+    assert!(nominal.chi2 < 1e-2 && nominal.rest.status == GSensitivityStatus::Off);
+    // Every rest mean moved by the same offset: the fitted bias moves by it, the motions
+    // see it integrated over their length. |T delta|^2 ~ b_var, a third of its expected
+    // value, so chi2 <= sum_k |T delta|^2 dur_k^2 / sigma_k^2 < K, under the 99 % quantile of
+    // chi-square(2K - 9) (24.7 for K = 10); measured 6.6. With a floor of b_var (no dur^2,
+    // the mutant of docs/testing.md) it is 36.
+    let b_std = (nominal.rest.b_covariance.trace() / 3.0).sqrt();
+    let delta = Vector3::new(1.0, -1.0, 1.0) * (b_std / 3f64.sqrt());
+    for r in 0..base.counts.len() {
+        for c in 0..3 {
+            base.means[[r, c]] += delta[c];
+        }
+    }
+    let est = base.estimate();
+    assert!((est.rest.b - nominal.rest.b - delta).abs().max() < 1e-9 * b_std.max(1.0));
+    let k = base.spans.len() as f64;
+    assert!(
+        est.chi2 > 0.1 * k && est.chi2 < k,
+        "chi2 {} of {} motions, dof {}",
+        est.chi2,
+        k,
+        est.dof
+    );
+    assert_eq!(est.covariance_scale, 1.0, "chi2 {}", est.chi2);
 }

@@ -21,6 +21,7 @@ use ndarray::{Array2, ArrayView1, ArrayView2};
 use super::gyro::{fit_gyroscope, rest_parameter_jacobian, GyroFit, Motions};
 use super::lm::covariance_scale;
 use super::model::AccelModel;
+use super::so3::skew;
 use crate::CoreError;
 
 #[cfg(test)]
@@ -28,6 +29,7 @@ mod delta_method;
 mod rest_fit;
 #[cfg(test)]
 mod tests;
+mod white_noise;
 
 pub use rest_fit::{rest_fit, GSensitivityStatus, RestFit};
 
@@ -133,10 +135,6 @@ struct Prepared {
     rest: RestFit,
     y: Array2<f64>,
     sigma: DVector<f64>,
-    /// The part of each motion's variance `sigma^2` that is its own (rad^2): the noise
-    /// of its two rests' gravity directions and of its samples, without the rest fit's
-    /// share, which is common to all the motions.
-    independent: DVector<f64>,
 }
 
 /// The used motions: gravity direction at each end, sample span.
@@ -212,25 +210,29 @@ impl Problem<'_> {
         let w_var = (t0 * sc * t0.transpose()).trace() / 3.0;
         let b_var = (t0 * rest.b_covariance * t0.transpose()).trace() / 3.0;
         let mut sigma = Vec::new();
-        let mut independent = Vec::new();
         for (g, (&(s, e), &ok)) in r.spans.iter().zip(used).enumerate() {
             if !ok {
                 continue;
             }
             let dur = self.t[e] - self.t[s];
             let dt2: f64 = (s..e).map(|j| (self.t[j + 1] - self.t[j]).powi(2)).sum();
-            let own = self.direction_variance[g] + self.direction_variance[g + 1] + w_var * dt2;
-            // The bias term is a floor for the chi-square test and the weights only: the
-            // rest fit's error is one error shared by all the motions, propagated into the
-            // covariance exactly through the rest term, so it is not in `independent`.
-            sigma.push((own + b_var * dur * dur).sqrt());
-            independent.push(own);
+            // A weight and a scale for the chi-square test, not the covariance (the
+            // sandwich is right for any weights; its C says what the noise is). The bias
+            // term is the rest fit's share: one error shared by all the motions, propagated
+            // exactly through the rest term, so it is not in C; without it here, a bias
+            // error would push the chi-square up and scale the sandwich for it again.
+            sigma.push(
+                (self.direction_variance[g]
+                    + self.direction_variance[g + 1]
+                    + w_var * dt2
+                    + b_var * dur * dur)
+                    .sqrt(),
+            );
         }
         Ok(Prepared {
             rest,
             y,
             sigma: DVector::from_vec(sigma),
-            independent: DVector::from_vec(independent),
         })
     }
 
@@ -483,7 +485,14 @@ pub fn estimate_gyroscope<'a>(
             let gain = -tcov * jac.transpose() * d_res;
             // The bias and S_g of the rests enter every motion through y.
             let gain_rest = -tcov * jac.transpose() * &j_rest;
-            let c = residual_correlation(&pb, &idx, &rots, &bases, &prep.sigma, &prep.independent);
+            let tm = Matrix3::from_row_slice(&fit.theta);
+            let q = Matrix3::from_fn(|a, b| rests.sample_covariance[[a, b]]);
+            let white: Vec<Matrix3<f64>> = motions
+                .spans
+                .iter()
+                .map(|&(s, e)| white_noise::rotation_noise(&t, &prep.y.view(), &tm, &q, s, e))
+                .collect();
+            let c = residual_correlation(&pb, &idx, &rots, &bases, &prep.sigma, &white);
             let sandwich = tcov * (jac.transpose() * c * &jac) * tcov;
             sandwich * scale
                 + &gain
@@ -581,13 +590,18 @@ fn direction_jacobian(
 }
 
 /// (2K, 2K) covariance of the whitened motion residuals from the noise that is not
-/// propagated on its own (the gravity directions' and the samples'), the sandwich's `C`.
+/// propagated on its own, the sandwich's `C`: each rest's gravity direction and each
+/// motion's samples (`white`, the covariance of each motion's rotation from them, end
+/// frame).
 ///
-/// Its diagonal is each motion's `independent` variance over `sigma^2`, not 1: `sigma^2`
+/// It is not the identity, although each residual is whitened by its `sigma`: `sigma^2`
 /// also holds the rest fit's share `b_var dur^2`, but that error is one and the same for
 /// every motion and enters the covariance exactly through the rest term
-/// (`gain_rest joint gain_rest^T`); counting it here as well would count it twice, as
-/// if each motion had its own bias error.
+/// (`gain_rest joint gain_rest^T`); counting it here as well would count it twice, as if
+/// each motion had its own bias error. Motion k's own block is the variance of its two
+/// gravity directions, `var_u (I - u u^T)` projected on its residual plane, plus its
+/// rotation's, `E [v]x W [v]x^T E^T` (`v = R^T u_from`, `E` the residual basis), over
+/// `sigma^2`.
 ///
 /// Motion k ends and motion k + 1 starts at the same rest when both are used and
 /// adjacent: the noise of that rest's direction (tangential covariance
@@ -599,12 +613,23 @@ fn residual_correlation(
     rots: &[Matrix3<f64>],
     bases: &[SMatrix<f64, 2, 3>],
     sig: &DVector<f64>,
-    independent: &DVector<f64>,
+    white: &[Matrix3<f64>],
 ) -> DMatrix<f64> {
     let k = idx.len();
-    let mut c = DMatrix::from_diagonal(&DVector::from_fn(2 * k, |r, _| {
-        independent[r / 2] / (sig[r / 2] * sig[r / 2])
-    }));
+    let mut c = DMatrix::zeros(2 * k, 2 * k);
+    for r in 0..k {
+        let (from, to) = (idx[r], idx[r] + 1);
+        let tangential = |j: usize| {
+            let u = pb.u_rest[j];
+            (Matrix3::identity() - u * u.transpose()) * pb.direction_variance[j]
+        };
+        // The start direction is carried to the end by R^T, the end direction enters as is.
+        let directions = rots[r].transpose() * tangential(from) * rots[r] + tangential(to);
+        let d = skew(&(rots[r].transpose() * pb.u_rest[from]));
+        let block = bases[r] * (directions + d * white[r] * d.transpose()) * bases[r].transpose()
+            / (sig[r] * sig[r]);
+        c.view_mut((2 * r, 2 * r), (2, 2)).copy_from(&block);
+    }
     for r in 0..k.saturating_sub(1) {
         if idx[r + 1] != idx[r] + 1 {
             continue;

@@ -39,9 +39,6 @@ fn jitter(i: usize) -> f64 {
 }
 
 const SCALE: f64 = 1e-3; // rad/s per count
-                         // The white noise of the gyroscope samples is left out (sample covariance zero): its
-                         // reference needs one estimate per sample (500 more, 0.1 s each in a debug build), and
-                         // it is not what this test is about (the rest term and the shared-rest correlations).
 const BASE_JITTER: f64 = 0.03; // counts, on every gyroscope sample: residuals ~0.5 % of their std
 const SIGMA_A: f64 = 0.06; // accelerometer sample noise, m/s^2
 const REST_SCATTER: f64 = 2.0; // spread of the gyroscope rest means about the fit, counts
@@ -194,6 +191,23 @@ fn delta_method(base: &Session, rest_s2: &Vector3<f64>) -> DMatrix<f64> {
             add(&|s: &mut Session, e| s.accel_means[[r, c]] += e * sa);
         }
     }
+    // Each gyroscope sample of a motion (the rest samples outside the spans are seen only
+    // through the rest means), along the columns of a square root of its covariance.
+    let q = DMatrix::from_fn(3, 3, |i, j| base.sample_cov[[i, j]]);
+    if q.iter().any(|&v| v != 0.0) {
+        let lq = q.cholesky().unwrap().l();
+        for &(s0, e0) in &base.spans {
+            for i in s0..=e0 {
+                for j in 0..3 {
+                    add(&|s: &mut Session, e| {
+                        for c in 0..3 {
+                            s.gyro[[i, c]] += e * lq[(c, j)];
+                        }
+                    });
+                }
+            }
+        }
+    }
     // The accelerometer parameters, along the columns of a square root of their covariance.
     let l = base.accel_fisher.clone().cholesky().unwrap().l();
     for j in 0..9 {
@@ -218,11 +232,26 @@ fn relative_eigenvalues(reported: &DMatrix<f64>, reference: &DMatrix<f64>) -> Ve
     ev
 }
 
+/// Anisotropic, correlated covariance of one gyroscope sample (counts^2) for the cases
+/// with white noise: its share of each motion's variance is about that of the gravity
+/// directions.
+const SAMPLE_COV: [[f64; 3]; 3] = [
+    [225.0, 40.0, 0.0],
+    [40.0, 400.0, -30.0],
+    [0.0, -30.0, 100.0],
+];
+
 /// The reported covariance and the delta method's, relative eigenvalues, on the session
-/// with `S_g` estimated or not.
-fn reported_against_delta_method(g_sensitivity: bool) -> Vec<f64> {
-    let mut base = session(8, 40);
+/// with `S_g` estimated or not, with the samples' white noise or without.
+///
+/// Without white noise the motions are of 40 samples; with it, of 10, because the reference
+/// then needs three estimates per motion sample.
+fn reported_against_delta_method(g_sensitivity: bool, white: bool) -> Vec<f64> {
+    let mut base = session(8, if white { 10 } else { 40 });
     base.g_sensitivity = g_sensitivity;
+    if white {
+        base.sample_cov = Array2::from_shape_fn((3, 3), |(i, j)| SAMPLE_COV[i][j]);
+    }
     let est = base.estimate();
     let status = if g_sensitivity {
         GSensitivityStatus::Estimated
@@ -255,7 +284,9 @@ fn reported_against_delta_method(g_sensitivity: bool) -> Vec<f64> {
     let reference = delta_method(&base, &s2);
     let ev = relative_eigenvalues(&est.m_covariance, &reference);
     // Shown with --nocapture, for the record in docs/testing.md.
-    println!("g_sensitivity {g_sensitivity}: reported / delta method eigenvalues {ev:?}");
+    println!(
+        "g_sensitivity {g_sensitivity}, white noise {white}: reported / delta method eigenvalues {ev:?}"
+    );
     ev
 }
 
@@ -267,7 +298,7 @@ fn reported_against_delta_method(g_sensitivity: bool) -> Vec<f64> {
 
 #[test]
 fn reported_covariance_is_the_delta_method_propagation_of_every_input() {
-    let ev = reported_against_delta_method(false);
+    let ev = reported_against_delta_method(false, false);
     assert!(
         ev[0] > 1.0 - 2e-3 && ev[8] < 1.0 + 2e-3,
         "reported / delta method eigenvalues {ev:?}"
@@ -276,7 +307,7 @@ fn reported_covariance_is_the_delta_method_propagation_of_every_input() {
 
 #[test]
 fn with_g_sensitivity_the_reported_covariance_is_the_delta_method_propagation() {
-    let ev = reported_against_delta_method(true);
+    let ev = reported_against_delta_method(true, false);
     assert!(
         ev[0] > 1.0 - 2e-3 && ev[8] < 1.0 + 2e-3,
         "reported / delta method eigenvalues {ev:?}"
@@ -327,4 +358,13 @@ fn a_rest_bias_off_by_its_std_does_not_scale_the_covariance_up() {
         est.dof
     );
     assert_eq!(est.covariance_scale, 1.0, "chi2 {}", est.chi2);
+}
+
+#[test]
+fn with_g_sensitivity_and_white_noise_the_reported_covariance_is_the_delta_method_propagation() {
+    let ev = reported_against_delta_method(true, true);
+    assert!(
+        ev[0] > 1.0 - 2e-3 && ev[8] < 1.0 + 2e-3,
+        "reported / delta method eigenvalues {ev:?}"
+    );
 }

@@ -26,20 +26,37 @@ def _true_gyro_in_field_frame(run: sim.HandheldResult) -> np.ndarray:
 
 def test_monte_carlo_spread_matches_reported_std_and_cramer_rao() -> None:
     # At the pole all of the Earth rate is vertical, so the model is exact; white noise only.
-    zm, zb, zs = [], [], []
-    for seed in range(40):
+    # S_g is estimated in every session (24 well spread poses), so this is the case where the
+    # rest fit's bias error is largest and must be counted once (docs/model.md, section 4).
+    sessions = 300
+    zm, zb, zs, err_m, std_m = [], [], [], [], []
+    for seed in range(sessions):
         run = _session(seed)
         res = calibrate_field(run.t, run.accel, run.gyro, latitude=90.0, gyro_unit="rad/s")
         gy = res.gyroscope_fit
         assert gy is not None and gy.g_sensitivity is not None and gy.g_sensitivity.std is not None
         cal = gy.calibration
-        zm.append(((cal.M - _true_gyro_in_field_frame(run)) / cal.std_M).ravel())
+        err = (cal.M - _true_gyro_in_field_frame(run)).ravel()
+        err_m.append(err)
+        std_m.append(cal.std_M.ravel())
+        zm.append(err / cal.std_M.ravel())
         zb.append((cal.b - run.truth.gyroscope.model.cluster.b) / cal.std_b)
         zs.append((gy.g_sensitivity.S / gy.g_sensitivity.std).ravel())  # true S_g = 0
-    for z, tol in ((zm, 0.2), (zb, 0.3), (zs, 0.2)):
-        rms = float(np.sqrt(np.mean(np.square(z))))
-        # 40 sessions: pooled RMS of z known to ~4 % (M, S) and ~7 % (b).
-        assert abs(rms - 1.0) < tol, rms
+    for z in (zm, zb, zs):
+        za = np.abs(np.array(z))
+        rms = float(np.sqrt(np.mean(np.square(za))))
+        # 300 sessions: pooled RMS of z known to ~2 % (several elements per session).
+        assert abs(rms - 1.0) < 0.1, rms
+        # 95 % intervals: each element covers within 4 binomial errors (1.3 % each) of 95 %,
+        # the pooled coverage of each parameter (M, b, S) within 91 - 98 %.
+        cover = np.mean(za < 1.96, axis=0)
+        assert np.all(np.abs(cover - 0.95) < 4 * math.sqrt(0.95 * 0.05 / sessions)), cover
+        assert 0.91 <= float(np.mean(cover)) <= 0.98, cover
+    # Not conservative either: the RMS reported std of each element of M_g is at most 1.15
+    # times its spread about the truth (the spread's sampling error is 1 / sqrt(2 * 300), 4 %).
+    ratio = np.sqrt(np.mean(np.square(std_m), axis=0) / np.mean(np.square(err_m), axis=0))
+    assert np.all(ratio < 1.15), ratio
+    assert float(np.mean(ratio)) < 1.08, ratio
 
 
 def test_earth_rate_at_mid_latitude_still_within_the_reported_std() -> None:

@@ -157,8 +157,22 @@ def test_core_gyro_covariance_equals_the_estimator_formulas(seed: int) -> None:
     d_res = np.zeros((2 * len(idx), 9))
     for row, kk in enumerate(idx):
         d_res[2 * row : 2 * row + 2] = bases[row] @ (rots[row].T @ du[kk] - du[kk + 1]) / sig[row]
+
+    # C: each motion's own noise, its two gravity directions (the start one carried by R^T)
+    # and its rotation's from the samples (the core's rotation_noise, checked against the
+    # delta method in the core); not the rest fit's share of its sigma, propagated below.
+    def tangential(j: int) -> np.ndarray:
+        return var_u[j] * (np.eye(3) - np.outer(u[j], u[j]))
+
+    c = np.zeros((2 * len(idx), 2 * len(idx)))
+    for row, kk in enumerate(idx):
+        v = rots[row].T @ u[kk]
+        vx = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+        own = rots[row].T @ tangential(kk) @ rots[row] + tangential(kk + 1)
+        own += vx @ est.rotation_noise[row] @ vx.T
+        blk = bases[row] @ own @ bases[row].T / sig[row] ** 2
+        c[2 * row : 2 * row + 2, 2 * row : 2 * row + 2] = blk
     # Consecutive used motions share a rest: correlated residuals.
-    c = np.eye(2 * len(idx))
     for row in range(len(idx) - 1):
         if idx[row + 1] == idx[row] + 1:
             j = idx[row] + 1

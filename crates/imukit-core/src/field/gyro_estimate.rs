@@ -127,6 +127,9 @@ pub struct CovarianceParts {
     pub rotations: Vec<Matrix3<f64>>,
     /// Tangent basis (rows e1, e2) of each motion's residual.
     pub bases: Vec<SMatrix<f64, 2, 3>>,
+    /// Covariance (rad^2) of each used motion's rotation from the gyroscope samples' white
+    /// noise (right perturbation, end frame), as the sandwich's `C` uses it.
+    pub rotation_noise: Vec<Matrix3<f64>>,
     /// Covariance of `vec(T)` (9 x 9) before the change to `vec(M_g)`.
     pub t_covariance: DMatrix<f64>,
 }
@@ -475,6 +478,13 @@ pub fn estimate_gyroscope<'a>(
         .covariance
         .as_ref()
         .map(|c| DMatrix::from_row_slice(9, 9, c));
+    let t_fit = Matrix3::from_row_slice(&fit.theta);
+    let q = Matrix3::from_fn(|a, b| rests.sample_covariance[[a, b]]);
+    let white: Vec<Matrix3<f64>> = motions
+        .spans
+        .iter()
+        .map(|&(s, e)| white_noise::rotation_noise(&t, &prep.y.view(), &t_fit, &q, s, e))
+        .collect();
     let tcov = match &fisher {
         None => DMatrix::from_element(9, 9, f64::NAN),
         Some(tcov) => {
@@ -485,13 +495,6 @@ pub fn estimate_gyroscope<'a>(
             let gain = -tcov * jac.transpose() * d_res;
             // The bias and S_g of the rests enter every motion through y.
             let gain_rest = -tcov * jac.transpose() * &j_rest;
-            let tm = Matrix3::from_row_slice(&fit.theta);
-            let q = Matrix3::from_fn(|a, b| rests.sample_covariance[[a, b]]);
-            let white: Vec<Matrix3<f64>> = motions
-                .spans
-                .iter()
-                .map(|&(s, e)| white_noise::rotation_noise(&t, &prep.y.view(), &tm, &q, s, e))
-                .collect();
             let c = residual_correlation(&pb, &idx, &rots, &bases, &prep.sigma, &white);
             let sandwich = tcov * (jac.transpose() * c * &jac) * tcov;
             sandwich * scale
@@ -555,6 +558,7 @@ pub fn estimate_gyroscope<'a>(
             rest_jacobian: j_rest,
             rotations: rots,
             bases,
+            rotation_noise: white,
             t_covariance: tcov,
         },
     })

@@ -301,6 +301,14 @@ impl PyGyroEstimate {
         let b = &self.inner.parts.bases;
         Array3::from_shape_fn((b.len(), 2, 3), |(k, i, j)| b[k][(i, j)]).into_pyarray(py)
     }
+
+    /// Covariance (K, 3, 3), rad^2, of each used motion's rotation from the gyroscope
+    /// samples' white noise (right perturbation, end frame).
+    #[getter]
+    fn rotation_noise<'py>(&self, py: Python<'py>) -> Arr3<'py> {
+        let w = &self.inner.parts.rotation_noise;
+        Array3::from_shape_fn((w.len(), 3, 3), |(k, i, j)| w[k][(i, j)]).into_pyarray(py)
+    }
 }
 
 /// The whole field gyroscope estimate: `t` (n,) s, `gyro` (n, 3) and `accel` (n, 3)

@@ -10,7 +10,8 @@
 //!    once with the fitted `M_g`.
 //! 3. The covariance of `vec(M_g)`: the sandwich `(J^T J)^-1 J^T C J (J^T J)^-1`
 //!    (consecutive motions share a rest's gravity direction, so their residuals
-//!    are correlated through `C`), plus the accelerometer fit's covariance and
+//!    are correlated through `C`; `C` holds only each motion's own noise, not the
+//!    rest fit's share of its `sigma`), plus the accelerometer fit's covariance and
 //!    the rest fit's covariance, each propagated through the fit's gain
 //!    `-(J^T J)^-1 J^T dr/dp`.
 
@@ -20,6 +21,7 @@ use ndarray::{Array2, ArrayView1, ArrayView2};
 use super::gyro::{fit_gyroscope, rest_parameter_jacobian, GyroFit, Motions};
 use super::lm::covariance_scale;
 use super::model::AccelModel;
+use super::so3::skew;
 use crate::CoreError;
 
 #[cfg(test)]
@@ -27,6 +29,7 @@ mod delta_method;
 mod rest_fit;
 #[cfg(test)]
 mod tests;
+mod white_noise;
 
 pub use rest_fit::{rest_fit, GSensitivityStatus, RestFit};
 
@@ -124,6 +127,9 @@ pub struct CovarianceParts {
     pub rotations: Vec<Matrix3<f64>>,
     /// Tangent basis (rows e1, e2) of each motion's residual.
     pub bases: Vec<SMatrix<f64, 2, 3>>,
+    /// Covariance (rad^2) of each used motion's rotation from the gyroscope samples' white
+    /// noise (right perturbation, end frame), as the sandwich's `C` uses it.
+    pub rotation_noise: Vec<Matrix3<f64>>,
     /// Covariance of `vec(T)` (9 x 9) before the change to `vec(M_g)`.
     pub t_covariance: DMatrix<f64>,
 }
@@ -213,8 +219,11 @@ impl Problem<'_> {
             }
             let dur = self.t[e] - self.t[s];
             let dt2: f64 = (s..e).map(|j| (self.t[j + 1] - self.t[j]).powi(2)).sum();
-            // The bias term is a floor for the chi-square test only; its common effect on
-            // all motions is propagated into the covariance separately.
+            // A weight and a scale for the chi-square test, not the covariance (the
+            // sandwich is right for any weights; its C says what the noise is). The bias
+            // term is the rest fit's share: one error shared by all the motions, propagated
+            // exactly through the rest term, so it is not in C; without it here, a bias
+            // error would push the chi-square up and scale the sandwich for it again.
             sigma.push(
                 (self.direction_variance[g]
                     + self.direction_variance[g + 1]
@@ -469,6 +478,13 @@ pub fn estimate_gyroscope<'a>(
         .covariance
         .as_ref()
         .map(|c| DMatrix::from_row_slice(9, 9, c));
+    let t_fit = Matrix3::from_row_slice(&fit.theta);
+    let q = Matrix3::from_fn(|a, b| rests.sample_covariance[[a, b]]);
+    let white: Vec<Matrix3<f64>> = motions
+        .spans
+        .iter()
+        .map(|&(s, e)| white_noise::rotation_noise(&t, &prep.y.view(), &t_fit, &q, s, e))
+        .collect();
     let tcov = match &fisher {
         None => DMatrix::from_element(9, 9, f64::NAN),
         Some(tcov) => {
@@ -479,7 +495,7 @@ pub fn estimate_gyroscope<'a>(
             let gain = -tcov * jac.transpose() * d_res;
             // The bias and S_g of the rests enter every motion through y.
             let gain_rest = -tcov * jac.transpose() * &j_rest;
-            let c = residual_correlation(&pb, &idx, &rots, &bases, &prep.sigma);
+            let c = residual_correlation(&pb, &idx, &rots, &bases, &prep.sigma, &white);
             let sandwich = tcov * (jac.transpose() * c * &jac) * tcov;
             sandwich * scale
                 + &gain
@@ -542,6 +558,7 @@ pub fn estimate_gyroscope<'a>(
             rest_jacobian: j_rest,
             rotations: rots,
             bases,
+            rotation_noise: white,
             t_covariance: tcov,
         },
     })
@@ -576,7 +593,19 @@ fn direction_jacobian(
     out
 }
 
-/// (2K, 2K) covariance of the whitened motion residuals with the shared rests.
+/// (2K, 2K) covariance of the whitened motion residuals from the noise that is not
+/// propagated on its own, the sandwich's `C`: each rest's gravity direction and each
+/// motion's samples (`white`, the covariance of each motion's rotation from them, end
+/// frame).
+///
+/// It is not the identity, although each residual is whitened by its `sigma`: `sigma^2`
+/// also holds the rest fit's share `b_var dur^2`, but that error is one and the same for
+/// every motion and enters the covariance exactly through the rest term
+/// (`gain_rest joint gain_rest^T`); counting it here as well would count it twice, as if
+/// each motion had its own bias error. Motion k's own block is the variance of its two
+/// gravity directions, `var_u (I - u u^T)` projected on its residual plane, plus its
+/// rotation's, `E [v]x W [v]x^T E^T` (`v = R^T u_from`, `E` the residual basis), over
+/// `sigma^2`.
 ///
 /// Motion k ends and motion k + 1 starts at the same rest when both are used and
 /// adjacent: the noise of that rest's direction (tangential covariance
@@ -588,9 +617,23 @@ fn residual_correlation(
     rots: &[Matrix3<f64>],
     bases: &[SMatrix<f64, 2, 3>],
     sig: &DVector<f64>,
+    white: &[Matrix3<f64>],
 ) -> DMatrix<f64> {
     let k = idx.len();
-    let mut c = DMatrix::identity(2 * k, 2 * k);
+    let mut c = DMatrix::zeros(2 * k, 2 * k);
+    for r in 0..k {
+        let (from, to) = (idx[r], idx[r] + 1);
+        let tangential = |j: usize| {
+            let u = pb.u_rest[j];
+            (Matrix3::identity() - u * u.transpose()) * pb.direction_variance[j]
+        };
+        // The start direction is carried to the end by R^T, the end direction enters as is.
+        let directions = rots[r].transpose() * tangential(from) * rots[r] + tangential(to);
+        let d = skew(&(rots[r].transpose() * pb.u_rest[from]));
+        let block = bases[r] * (directions + d * white[r] * d.transpose()) * bases[r].transpose()
+            / (sig[r] * sig[r]);
+        c.view_mut((2 * r, 2 * r), (2, 2)).copy_from(&block);
+    }
     for r in 0..k.saturating_sub(1) {
         if idx[r + 1] != idx[r] + 1 {
             continue;

@@ -17,6 +17,7 @@
 
 use ndarray::{Array1, Array2, ArrayView1, ArrayView2};
 
+use super::block::{compensate3, singular, Model3, TRIAD};
 use super::{check_rows, horner_flat, left_inverse, Polynomials, Range};
 use crate::models::sensor::Sensor;
 use crate::CoreError;
@@ -70,7 +71,7 @@ pub struct Compensation {
 }
 
 /// Reading -> die temperature -> clamped offset, sample by sample.
-struct Reader<'a> {
+pub(super) struct Reader<'a> {
     temps: &'a [f64],
     times: &'a [f64],
     offset: f64,
@@ -87,8 +88,15 @@ fn not_finite(s: usize, v: f64) -> CoreError {
 
 impl Reader<'_> {
     /// Offsets and flags of the samples `s0 ..` (as many as `xs` holds).
-    #[inline]
-    fn block(&mut self, s0: usize, xs: &mut [f64], flags: &mut [i8]) -> Result<(), CoreError> {
+    /// Inlined into the block pass so that it is compiled with its target
+    /// features.
+    #[inline(always)]
+    pub(super) fn block(
+        &mut self,
+        s0: usize,
+        xs: &mut [f64],
+        flags: &mut [i8],
+    ) -> Result<(), CoreError> {
         if self.lag.is_some() {
             for (l, (x, f)) in xs.iter_mut().zip(flags.iter_mut()).enumerate() {
                 (*x, *f) = self.next(s0 + l)?;
@@ -98,16 +106,28 @@ impl Reader<'_> {
         // Without a lag the samples are independent: no branch per sample,
         // a non-finite reading is looked for only when the block holds one.
         let temps = &self.temps[s0..s0 + xs.len()];
+        let (low, high, reference, offset) = (
+            self.range.low,
+            self.range.high,
+            self.range.reference,
+            self.offset,
+        );
         let mut finite = true;
         for ((x, f), &t) in xs.iter_mut().zip(flags.iter_mut()).zip(temps) {
-            let temp = t + self.offset;
+            let temp = t + offset;
             finite &= temp.is_finite();
-            (*x, *f) = self.range.offset(temp);
+            // `Range::offset` for a finite reading (a NaN is refused below),
+            // as comparisons the vector min and max instructions implement
+            // (`f64::max` and `min` also order NaN, which costs a blend).
+            let c = if temp < low { low } else { temp };
+            let c = if c > high { high } else { c };
+            *x = c - reference;
+            *f = i8::from(temp > high) - i8::from(temp < low);
         }
         if !finite {
             let l = temps
                 .iter()
-                .position(|t| !(t + self.offset).is_finite())
+                .position(|t| !(t + offset).is_finite())
                 .unwrap_or(0);
             return Err(not_finite(s0 + l, temps[l]));
         }
@@ -251,10 +271,6 @@ fn least_bound(matrix: &[f64], rows: usize, n: usize, range: Range) -> f64 {
     least
 }
 
-/// Values per power of the N = 3 pass: b(T) (3), the adjugate of M(T) (9)
-/// and its determinant (1), evaluated together.
-const TRIAD: usize = 13;
-
 /// The N = 3 polynomials side by side, rows from the constant term up, each
 /// padded with leading zeros to the largest degree (which Horner passes
 /// through exactly).
@@ -274,225 +290,6 @@ fn triad_coefficients(bias: &[f64], pb: usize, matrix: &[f64], pq: usize) -> Vec
         }
     }
     coef
-}
-
-/// The N = 3 pass's data: samples in and out, and the evaluated model.
-struct Triad<'a> {
-    z: &'a [f64],
-    out: &'a mut [f64],
-    flags: &'a mut [i8],
-    coef: &'a [[f64; TRIAD]],
-    thr2: f64,
-    sensors: Option<&'a [Sensor]>,
-    /// M has no temperature terms (q = 0).
-    const_matrix: bool,
-}
-
-/// The N = 3 pass, compiled for AVX where the CPU has it (4 lanes per
-/// register). Only AVX, not FMA: the operations and their order per sample
-/// are those of the portable body, so the results are bit-identical.
-fn triad(p: &mut Triad<'_>, reader: &mut Reader<'_>) -> Result<(), CoreError> {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: AVX support was just detected.
-            return unsafe { triad_avx(p, reader) };
-        }
-    }
-    triad_portable(p, reader)
-}
-
-/// [`triad_portable`] compiled with AVX.
-///
-/// # Safety
-/// The CPU must support AVX.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
-unsafe fn triad_avx(p: &mut Triad<'_>, reader: &mut Reader<'_>) -> Result<(), CoreError> {
-    triad_portable(p, reader)
-}
-
-#[inline(always)]
-fn triad_portable(p: &mut Triad<'_>, reader: &mut Reader<'_>) -> Result<(), CoreError> {
-    let (z, out, flags, coef, thr2, sensors) =
-        (p.z, &mut *p.out, &mut *p.flags, p.coef, p.thr2, p.sensors);
-    let mut v = [[0.0f64; LANES]; TRIAD];
-    let mut inv_det = [0.0f64; LANES];
-    let mut last_xs = [f64::NAN; LANES];
-    // Without temperature terms in M only b(T) changes from sample to sample.
-    let bias_only: Option<Vec<[f64; 3]>> = (p.const_matrix && !z.is_empty()).then(|| {
-        let top = coef.len() - 1;
-        let d = coef[0][TRIAD - 1];
-        for (j, vj) in v.iter_mut().enumerate().skip(3) {
-            *vj = [coef[0][j]; LANES];
-        }
-        inv_det = [1.0 / d; LANES];
-        let rows = (0..=top)
-            .rev()
-            .find(|&k| coef[k][..3] != [0.0; 3])
-            .unwrap_or(0)
-            + 1;
-        coef[..rows].iter().map(|r| [r[0], r[1], r[2]]).collect()
-    });
-    if bias_only.is_some() && !(inv_det[0].is_finite() && coef[0][TRIAD - 1].powi(2) > thr2) {
-        return Err(singular(0));
-    }
-    for (blk, (zb, ob)) in z
-        .chunks(3 * LANES)
-        .zip(out.chunks_mut(3 * LANES))
-        .enumerate()
-    {
-        let s0 = blk * LANES;
-        let len = zb.len() / 3;
-        let mut xs = [0.0f64; LANES];
-        reader.block(s0, &mut xs[..len], &mut flags[s0..s0 + len])?;
-        for l in len..LANES {
-            xs[l] = xs[0]; // a short last block repeats a sample already checked
-        }
-        // A thermometer slower than the IMU repeats its reading over many
-        // samples: a block of the same offsets as the last one reuses its values.
-        let changed = xs
-            .iter()
-            .zip(&last_xs)
-            .any(|(x, y)| x.to_bits() != y.to_bits());
-        if changed {
-            last_xs = xs;
-            if let Some(b) = &bias_only {
-                let vb = horner_lanes(b, &xs);
-                v[..3].copy_from_slice(&vb);
-            } else {
-                v = horner_lanes(coef, &xs);
-                let mut ok = true;
-                for (inv, d) in inv_det.iter_mut().zip(&v[TRIAD - 1]) {
-                    ok &= d.is_finite() && d * d > thr2;
-                    *inv = 1.0 / d;
-                }
-                if !ok {
-                    let l = (0..len)
-                        .find(|&l| {
-                            let d = v[TRIAD - 1][l];
-                            !(d.is_finite() && d * d > thr2)
-                        })
-                        .unwrap_or(0);
-                    return Err(singular(s0 + l));
-                }
-            }
-        }
-        // Across the lanes again: u = sensor^-1(z; b) (or z - b), then adj u / det.
-        let mut u = [[0.0f64; LANES]; 3];
-        for l in 0..len.min(LANES) {
-            for i in 0..3 {
-                let zi = zb[3 * l + i];
-                u[i][l] = match sensors {
-                    None => zi - v[i][l],
-                    Some(sn) => sn[i].input_with_bias(zi, sn[i].params().bias + v[i][l]),
-                };
-            }
-        }
-        let mut o = [[0.0f64; LANES]; 3];
-        for (r, orow) in o.iter_mut().enumerate() {
-            let (a0, a1, a2) = (&v[3 + 3 * r], &v[4 + 3 * r], &v[5 + 3 * r]);
-            for l in 0..LANES {
-                orow[l] = (a0[l] * u[0][l] + a1[l] * u[1][l] + a2[l] * u[2][l]) * inv_det[l];
-            }
-        }
-        for l in 0..len.min(LANES) {
-            for (r, orow) in o.iter().enumerate() {
-                ob[3 * l + r] = orow[l];
-            }
-        }
-    }
-    Ok(())
-}
-
-/// Row-major coefficients: `bias_rows` rows of b_k, then the matrix rows.
-struct Flat<'a> {
-    bias: &'a [f64],
-    bias_rows: usize,
-    matrix: &'a [f64],
-    thr2: f64,
-}
-
-/// N = 3 with a constant M and no sensor models: `z_in = M^-1 z_out - c(T)`
-/// with `c(T) = M^-1 b(T)` (its polynomial expanded once), so a sample costs
-/// the constant affine map plus one cubic per axis.
-fn constant_matrix(
-    z: &[f64],
-    out: &mut [f64],
-    flags: &mut [i8],
-    model: &Flat<'_>,
-    reader: &mut Reader<'_>,
-) -> Result<(), CoreError> {
-    let (bias, pb, thr2) = (model.bias, model.bias_rows, model.thr2);
-    let (adj, det) = adjugate_polynomials(model.matrix, 1);
-    if z.is_empty() {
-        return Ok(());
-    }
-    if !(det[0].is_finite() && det[0] * det[0] > thr2) {
-        return Err(singular(0));
-    }
-    let inv_det = 1.0 / det[0];
-    let inv: [f64; 9] = std::array::from_fn(|e| adj[e] * inv_det);
-    let c: Vec<[f64; 3]> = (0..pb)
-        .map(|k| {
-            let b = &bias[3 * k..3 * k + 3];
-            std::array::from_fn(|r| {
-                inv[3 * r] * b[0] + inv[3 * r + 1] * b[1] + inv[3 * r + 2] * b[2]
-            })
-        })
-        .collect();
-    let (top, rest) = c.split_last().expect("at least the bias at T_0");
-    for (blk, (zb, ob)) in z
-        .chunks(3 * LANES)
-        .zip(out.chunks_mut(3 * LANES))
-        .enumerate()
-    {
-        let s0 = blk * LANES;
-        let len = zb.len() / 3;
-        let mut xs = [0.0f64; LANES];
-        reader.block(s0, &mut xs[..len], &mut flags[s0..s0 + len])?;
-        for ((zrow, orow), x) in zb.chunks_exact(3).zip(ob.chunks_exact_mut(3)).zip(xs) {
-            let mut cx = *top;
-            for row in rest.iter().rev() {
-                for (a, ck) in cx.iter_mut().zip(row) {
-                    *a = *a * x + ck;
-                }
-            }
-            for (r, o) in orow.iter_mut().enumerate() {
-                *o = inv[3 * r] * zrow[0] + inv[3 * r + 1] * zrow[1] + inv[3 * r + 2] * zrow[2]
-                    - cx[r];
-            }
-        }
-    }
-    Ok(())
-}
-
-/// Samples evaluated together in the N = 3 pass.
-const LANES: usize = 8;
-
-/// Horner of [`triad_coefficients`] at the offsets `xs`: value j of lane l
-/// in `[j][l]` (loops of fixed length over the lanes, vectorised).
-#[inline(always)]
-fn horner_lanes<const W: usize>(coef: &[[f64; W]], xs: &[f64; LANES]) -> [[f64; LANES]; W] {
-    let (top, rest) = coef.split_last().expect("at least the term at T_0");
-    let mut acc = [[0.0f64; LANES]; W];
-    for (a, c) in acc.iter_mut().zip(top) {
-        *a = [*c; LANES];
-    }
-    for row in rest.iter().rev() {
-        for (a, c) in acc.iter_mut().zip(row) {
-            for (al, x) in a.iter_mut().zip(xs) {
-                *al = *al * x + c;
-            }
-        }
-    }
-    acc
-}
-
-fn singular(s: usize) -> CoreError {
-    CoreError::Parameter(format!(
-        "M(T) is singular at sample {s}: the temperature model cannot be inverted there"
-    ))
 }
 
 /// Compensate `z_out` (K, N) read at `temperature` (K,) with `chain`; `t`
@@ -555,26 +352,52 @@ pub fn compensate_chain(
     let mut out = vec![0.0; 3 * k];
     let mut flags = vec![0i8; k];
     let sensors = chain.sensors;
-    if n == 3 && pq == 1 && sensors.is_none() {
-        let model = Flat {
-            bias: &bias,
-            bias_rows: pb,
-            matrix: &matrix,
-            thr2,
-        };
-        constant_matrix(z, &mut out, &mut flags, &model, &mut reader)?;
-    } else if n == 3 {
+    if n == 3 {
         let coef = triad_coefficients(&bias, pb, &matrix, pq);
-        let mut pass = Triad {
-            z,
-            out: &mut out,
-            flags: &mut flags,
-            coef: &coef,
-            thr2,
-            sensors,
-            const_matrix: pq == 1,
+        let (adj, det) = (&coef[0][3..12], coef[0][TRIAD - 1]);
+        if pq == 1 && k > 0 && !(det.is_finite() && det * det > thr2) {
+            return Err(singular(0));
+        }
+        let adj: [f64; 9] = std::array::from_fn(|e| adj[e]);
+        let inv_det = 1.0 / det;
+        // Everything that does not depend on the sample, once per call.
+        let c: Vec<[f64; 3]>;
+        let bias_rows: Vec<[f64; 3]>;
+        let model = match (pq, sensors) {
+            (1, None) => {
+                let inv: [f64; 9] = std::array::from_fn(|e| adj[e] * inv_det);
+                c = bias
+                    .chunks_exact(3)
+                    .map(|b| {
+                        std::array::from_fn(|r| {
+                            inv[3 * r] * b[0] + inv[3 * r + 1] * b[1] + inv[3 * r + 2] * b[2]
+                        })
+                    })
+                    .collect();
+                Model3::Affine { inv, c: &c }
+            }
+            (1, Some(sensors)) => {
+                // Leading zero rows of b(T) pass through Horner exactly: skip them.
+                let rows = (0..coef.len())
+                    .rev()
+                    .find(|&r| coef[r][..3] != [0.0; 3])
+                    .unwrap_or(0)
+                    + 1;
+                bias_rows = coef[..rows].iter().map(|r| [r[0], r[1], r[2]]).collect();
+                Model3::BiasOnly {
+                    bias: &bias_rows,
+                    adj,
+                    inv_det,
+                    sensors,
+                }
+            }
+            _ => Model3::General {
+                coef: &coef,
+                thr2,
+                sensors,
+            },
         };
-        triad(&mut pass, &mut reader)?;
+        compensate3(z, &mut out, &mut flags, &model, &mut reader)?;
     } else {
         // N > 3: the least-squares inverse (M^T M)^-1 M^T, refreshed when T changes.
         let mut m = vec![0.0; 3 * n];

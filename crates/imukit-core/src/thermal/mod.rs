@@ -18,6 +18,7 @@ use ndarray::{Array1, Array2, ArrayView1, ArrayView2, ArrayView3, Axis, Zip};
 
 use crate::CoreError;
 
+mod block;
 mod chain;
 pub use chain::{compensate_chain, Chain, Compensation, Lag, LagState};
 
@@ -423,3 +424,6 @@ pub fn moments(
 
 #[cfg(test)]
 mod tests;
+
+#[cfg(test)]
+mod block_tests;

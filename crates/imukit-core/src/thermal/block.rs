@@ -1,0 +1,403 @@
+//! The N = 3 compensation over blocks of samples. A block's temperatures are
+//! read first (offset, lag, clamp, flag: [`Reader::block`]); then one loop
+//! over the block's samples evaluates everything a sample needs, every
+//! polynomial by Horner (b(T), or `c(T) = M^-1 b(T)` for a constant M, or
+//! b(T), adj M(T) and det M(T)), `u = z - b` (or the sensors' inverses) and
+//! `adj u / det`.
+//!
+//! For the common degrees (at most [`UNROLLED`] coefficients) the number of
+//! coefficients is a compile-time constant, so that each Horner is straight
+//! code and the compiler vectorises the loop across samples, four to an
+//! AVX2 register; higher degrees take the same loop with a loop per Horner.
+//! (Evaluating a block one polynomial at a time instead stores and reloads
+//! every value, which costs more than the arithmetic.) Nothing is allocated
+//! per sample or per block, and everything that does not depend on the
+//! sample (M^-1, the expanded adjugate polynomials, the singularity
+//! threshold) is computed once per call. The operations per sample and their
+//! order are those of a straightforward per-sample evaluation (Horner from
+//! the top coefficient, `adj u` row by row, times `1 / det`): a sample's
+//! result does not depend on the block, the degree's code path or the CPU
+//! (`block_tests.rs` compares with a scalar reference).
+
+use super::chain::Reader;
+use crate::models::sensor::Sensor;
+use crate::CoreError;
+
+/// Samples per block: the block's offsets and flags stay in L1.
+pub(super) const BLOCK: usize = 128;
+
+/// Values per power of the general N = 3 pass: b(T) (3), the adjugate of
+/// M(T) (9, row-major) and its determinant (1).
+pub(super) const TRIAD: usize = 13;
+
+/// The most coefficients per polynomial with an unrolled Horner (a cubic
+/// b(T) with a linear M(T) has 4, a quadratic M(T) 7).
+const UNROLLED: usize = 8;
+
+/// What the N = 3 pass evaluates per sample.
+pub(super) enum Model3<'a> {
+    /// Constant M, no sensor models: `z_in = M^-1 z - c(T)` with the rows of
+    /// `c(T) = M^-1 b(T)` (constant term first, at least one).
+    Affine { inv: [f64; 9], c: &'a [[f64; 3]] },
+    /// b(T) (rows of 3, constant term first), a constant adjugate and the
+    /// inverse of the determinant, with the sensors' inverses.
+    BiasOnly {
+        bias: &'a [[f64; 3]],
+        adj: [f64; 9],
+        inv_det: f64,
+        sensors: &'a [Sensor],
+    },
+    /// b(T), adj M(T), det M(T) as [`TRIAD`] columns (rows constant term
+    /// first), `det^2 <= thr2` singular, with or without sensor models.
+    General {
+        coef: &'a [[f64; TRIAD]],
+        thr2: f64,
+        sensors: Option<&'a [Sensor]>,
+    },
+}
+
+/// Compensate the N = 3 samples `z` (K x 3, row-major) into `out` (K x 3)
+/// and `flags` (K,), the temperatures read by `reader`.
+pub(super) fn compensate3(
+    z: &[f64],
+    out: &mut [f64],
+    flags: &mut [i8],
+    model: &Model3<'_>,
+    reader: &mut Reader<'_>,
+) -> Result<(), CoreError> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: AVX2 support was just detected.
+            return unsafe { compensate3_avx2(z, out, flags, model, reader) };
+        }
+    }
+    compensate3_portable(z, out, flags, model, reader)
+}
+
+/// [`compensate3_portable`] compiled for AVX2 (4 lanes per register). Not
+/// FMA: Rust never fuses a multiply and an add it was not told to, so the
+/// results are those of the portable build, bit for bit.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn compensate3_avx2(
+    z: &[f64],
+    out: &mut [f64],
+    flags: &mut [i8],
+    model: &Model3<'_>,
+    reader: &mut Reader<'_>,
+) -> Result<(), CoreError> {
+    compensate3_portable(z, out, flags, model, reader)
+}
+
+/// One polynomial in `T - T_0`: coefficients from the constant term up.
+trait Poly {
+    fn at(&self, x: f64) -> f64;
+}
+
+impl<const R: usize> Poly for [f64; R] {
+    #[inline(always)]
+    fn at(&self, x: f64) -> f64 {
+        let mut a = self[R - 1];
+        for k in (0..R - 1).rev() {
+            a = a * x + self[k];
+        }
+        a
+    }
+}
+
+impl Poly for Vec<f64> {
+    #[inline(always)]
+    fn at(&self, x: f64) -> f64 {
+        let (top, rest) = self.split_last().expect("at least the term at T_0");
+        let mut a = *top;
+        for c in rest.iter().rev() {
+            a = a * x + c;
+        }
+        a
+    }
+}
+
+/// The columns of `rows` (constant term first) as `W` polynomials.
+fn columns<P: Poly, const W: usize>(rows: &[[f64; W]], make: impl Fn(Vec<f64>) -> P) -> [P; W] {
+    std::array::from_fn(|j| make(rows.iter().map(|r| r[j]).collect()))
+}
+
+/// The columns of `rows` as polynomials with `R` coefficients (R rows).
+fn fixed<const R: usize, const W: usize>(rows: &[[f64; W]]) -> [[f64; R]; W] {
+    columns(rows, |v| {
+        let mut a = [0.0; R];
+        a.copy_from_slice(&v);
+        a
+    })
+}
+
+/// Call `$run` with the columns of `$rows` as fixed-size polynomials when
+/// they have at most [`UNROLLED`] coefficients, as vectors otherwise.
+macro_rules! by_degree {
+    ($rows:expr, $run:ident ( $($arg:expr),* )) => {
+        match $rows.len() {
+            1 => $run(&fixed::<1, _>($rows), $($arg),*),
+            2 => $run(&fixed::<2, _>($rows), $($arg),*),
+            3 => $run(&fixed::<3, _>($rows), $($arg),*),
+            4 => $run(&fixed::<4, _>($rows), $($arg),*),
+            5 => $run(&fixed::<5, _>($rows), $($arg),*),
+            6 => $run(&fixed::<6, _>($rows), $($arg),*),
+            7 => $run(&fixed::<7, _>($rows), $($arg),*),
+            UNROLLED => $run(&fixed::<UNROLLED, _>($rows), $($arg),*),
+            _ => $run(&columns($rows, |v| v), $($arg),*),
+        }
+    };
+}
+
+#[inline(always)]
+fn compensate3_portable(
+    z: &[f64],
+    out: &mut [f64],
+    flags: &mut [i8],
+    model: &Model3<'_>,
+    reader: &mut Reader<'_>,
+) -> Result<(), CoreError> {
+    let io = Samples { z, out, flags };
+    match *model {
+        Model3::Affine { inv, c } => by_degree!(c, affine(&inv, io, reader)),
+        Model3::BiasOnly {
+            bias,
+            adj,
+            inv_det,
+            sensors,
+        } => {
+            let b = columns(bias, |v| v);
+            let map = WithSensors {
+                b: &b,
+                adj: &adj,
+                inv_det,
+                sensors,
+            };
+            blocks(io, reader, &map)
+        }
+        Model3::General {
+            coef,
+            thr2,
+            sensors: None,
+        } => by_degree!(coef, general(thr2, io, reader)),
+        Model3::General {
+            coef,
+            thr2,
+            sensors: Some(sensors),
+        } => {
+            let v = columns(coef, |v| v);
+            let map = GeneralWithSensors {
+                v: &v,
+                thr2,
+                sensors,
+            };
+            blocks(io, reader, &map)
+        }
+    }
+}
+
+/// The samples of one pass: rows in (K x 3), rows out (K x 3), flags (K,).
+struct Samples<'a> {
+    z: &'a [f64],
+    out: &'a mut [f64],
+    flags: &'a mut [i8],
+}
+
+/// The pass over one block: its first sample `s0`, its offsets `x` (L,),
+/// rows in `zb` and out `ob` (L x 3). The method is inlined into [`blocks`]
+/// and so compiled with the target features of its caller (a closure would
+/// be compiled apart, without them).
+trait BlockMap {
+    fn block(&self, s0: usize, x: &[f64], zb: &[f64], ob: &mut [f64]) -> Result<(), CoreError>;
+}
+
+/// Each block of [`BLOCK`] samples: the temperatures read, then `map`.
+#[inline(always)]
+fn blocks(io: Samples<'_>, reader: &mut Reader<'_>, map: &impl BlockMap) -> Result<(), CoreError> {
+    let mut xs = [0.0f64; BLOCK];
+    for (blk, ((zb, ob), fb)) in
+        io.z.chunks(3 * BLOCK)
+            .zip(io.out.chunks_mut(3 * BLOCK))
+            .zip(io.flags.chunks_mut(BLOCK))
+            .enumerate()
+    {
+        let s0 = blk * BLOCK;
+        let x = &mut xs[..fb.len()];
+        reader.block(s0, x, fb)?;
+        map.block(s0, x, zb, ob)?;
+    }
+    Ok(())
+}
+
+/// [`Model3::Affine`] with the polynomials `c`.
+#[inline(always)]
+fn affine<P: Poly>(
+    c: &[P; 3],
+    inv: &[f64; 9],
+    io: Samples<'_>,
+    reader: &mut Reader<'_>,
+) -> Result<(), CoreError> {
+    blocks(io, reader, &Affine { c, inv })
+}
+
+struct Affine<'a, P> {
+    c: &'a [P; 3],
+    inv: &'a [f64; 9],
+}
+
+impl<P: Poly> BlockMap for Affine<'_, P> {
+    #[inline(always)]
+    fn block(&self, _: usize, x: &[f64], zb: &[f64], ob: &mut [f64]) -> Result<(), CoreError> {
+        let (c, inv) = (self.c, self.inv);
+        let (zb, ob) = (&zb[..3 * x.len()], &mut ob[..3 * x.len()]);
+        for (l, &x) in x.iter().enumerate() {
+            let (z0, z1, z2) = (zb[3 * l], zb[3 * l + 1], zb[3 * l + 2]);
+            let (c0, c1, c2) = (c[0].at(x), c[1].at(x), c[2].at(x));
+            ob[3 * l] = inv[0] * z0 + inv[1] * z1 + inv[2] * z2 - c0;
+            ob[3 * l + 1] = inv[3] * z0 + inv[4] * z1 + inv[5] * z2 - c1;
+            ob[3 * l + 2] = inv[6] * z0 + inv[7] * z1 + inv[8] * z2 - c2;
+        }
+        Ok(())
+    }
+}
+
+/// `(a u) * inv_det`, a the row-major adjugate.
+#[inline(always)]
+fn solve(a: [f64; 9], u: [f64; 3], inv_det: f64) -> [f64; 3] {
+    [
+        (a[0] * u[0] + a[1] * u[1] + a[2] * u[2]) * inv_det,
+        (a[3] * u[0] + a[4] * u[1] + a[5] * u[2]) * inv_det,
+        (a[6] * u[0] + a[7] * u[1] + a[8] * u[2]) * inv_det,
+    ]
+}
+
+/// Whether `d`, a determinant, is safely away from zero.
+#[inline(always)]
+fn regular(d: f64, thr2: f64) -> bool {
+    d.is_finite() & (d * d > thr2)
+}
+
+/// The first sample of the block (`x`, from `s0`) whose M(T) is singular:
+/// looked for only once the block's pass found one.
+#[cold]
+fn first_singular<P: Poly>(det: &P, thr2: f64, s0: usize, x: &[f64]) -> CoreError {
+    let l = x
+        .iter()
+        .position(|&x| !regular(det.at(x), thr2))
+        .unwrap_or(0);
+    singular(s0 + l)
+}
+
+/// [`Model3::General`] without sensor models, the polynomials `v`.
+#[inline(always)]
+fn general<P: Poly>(
+    v: &[P; TRIAD],
+    thr2: f64,
+    io: Samples<'_>,
+    reader: &mut Reader<'_>,
+) -> Result<(), CoreError> {
+    blocks(io, reader, &General { v, thr2 })
+}
+
+struct General<'a, P> {
+    v: &'a [P; TRIAD],
+    thr2: f64,
+}
+
+impl<P: Poly> BlockMap for General<'_, P> {
+    #[inline(always)]
+    fn block(&self, s0: usize, x: &[f64], zb: &[f64], ob: &mut [f64]) -> Result<(), CoreError> {
+        let (v, thr2) = (self.v, self.thr2);
+        let (zb, ob) = (&zb[..3 * x.len()], &mut ob[..3 * x.len()]);
+        let mut ok = true;
+        for (l, &x) in x.iter().enumerate() {
+            let d = v[TRIAD - 1].at(x);
+            ok &= regular(d, thr2);
+            let inv_det = 1.0 / d;
+            let u = [
+                zb[3 * l] - v[0].at(x),
+                zb[3 * l + 1] - v[1].at(x),
+                zb[3 * l + 2] - v[2].at(x),
+            ];
+            let a: [f64; 9] = std::array::from_fn(|e| v[3 + e].at(x));
+            let o = solve(a, u, inv_det);
+            ob[3 * l..3 * l + 3].copy_from_slice(&o);
+        }
+        if ok {
+            Ok(())
+        } else {
+            Err(first_singular(&v[TRIAD - 1], thr2, s0, x))
+        }
+    }
+}
+
+/// `u_i = sensor_i^-1(z_i; bias_i + b_i(T))` for one sample.
+#[inline(always)]
+fn sensor_inputs(z: &[f64], b: [f64; 3], sensors: &[Sensor]) -> [f64; 3] {
+    std::array::from_fn(|i| {
+        let s = &sensors[i];
+        s.input_with_bias(z[i], s.params().bias + b[i])
+    })
+}
+
+/// [`Model3::BiasOnly`]: the sensors' inverses branch per sample (dead zone,
+/// saturation), so this loop stays scalar.
+struct WithSensors<'a> {
+    b: &'a [Vec<f64>; 3],
+    adj: &'a [f64; 9],
+    inv_det: f64,
+    sensors: &'a [Sensor],
+}
+
+impl BlockMap for WithSensors<'_> {
+    #[inline(always)]
+    fn block(&self, _: usize, x: &[f64], zb: &[f64], ob: &mut [f64]) -> Result<(), CoreError> {
+        let b = self.b;
+        for ((zr, or), &x) in zb.chunks_exact(3).zip(ob.chunks_exact_mut(3)).zip(x) {
+            let u = sensor_inputs(zr, [b[0].at(x), b[1].at(x), b[2].at(x)], self.sensors);
+            or.copy_from_slice(&solve(*self.adj, u, self.inv_det));
+        }
+        Ok(())
+    }
+}
+
+/// [`Model3::General`] with sensor models (scalar, as [`WithSensors`]).
+struct GeneralWithSensors<'a> {
+    v: &'a [Vec<f64>; TRIAD],
+    thr2: f64,
+    sensors: &'a [Sensor],
+}
+
+impl BlockMap for GeneralWithSensors<'_> {
+    #[inline(always)]
+    fn block(&self, s0: usize, x: &[f64], zb: &[f64], ob: &mut [f64]) -> Result<(), CoreError> {
+        let v = self.v;
+        for (l, ((zr, or), &x)) in zb
+            .chunks_exact(3)
+            .zip(ob.chunks_exact_mut(3))
+            .zip(x)
+            .enumerate()
+        {
+            let d = v[TRIAD - 1].at(x);
+            if !regular(d, self.thr2) {
+                return Err(singular(s0 + l));
+            }
+            let u = sensor_inputs(zr, [v[0].at(x), v[1].at(x), v[2].at(x)], self.sensors);
+            let a: [f64; 9] = std::array::from_fn(|e| v[3 + e].at(x));
+            or.copy_from_slice(&solve(a, u, 1.0 / d));
+        }
+        Ok(())
+    }
+}
+
+/// M(T) cannot be inverted at sample `s`.
+#[cold]
+pub(super) fn singular(s: usize) -> CoreError {
+    CoreError::Parameter(format!(
+        "M(T) is singular at sample {s}: the temperature model cannot be inverted there"
+    ))
+}

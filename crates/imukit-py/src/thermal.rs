@@ -115,12 +115,19 @@ impl ThermalLag {
 }
 
 /// Compensated inputs (K, 3), the range flag of every sample (-1 below, +1
-/// above, 0 inside) and, with a lag, the lag to continue the stream with.
+/// above, 0 inside) with the number of each, and, with a lag, the lag to
+/// continue the stream with.
 #[pyclass(module = "imukit._core", name = "ThermalCompensation", frozen)]
 pub struct ThermalCompensation {
     values: Py<PyArray2<f64>>,
     flags: Py<PyArray1<i8>>,
     lag: Option<Py<ThermalLag>>,
+    /// Samples clamped at the low end of the range (flag -1).
+    #[pyo3(get)]
+    below: usize,
+    /// Samples clamped at the high end of the range (flag +1).
+    #[pyo3(get)]
+    above: usize,
 }
 
 #[pymethods]
@@ -250,6 +257,8 @@ impl ThermalPolynomials {
             values: out.values.into_pyarray(py).unbind(),
             flags: out.flags.into_pyarray(py).unbind(),
             lag,
+            below: out.below,
+            above: out.above,
         })
     }
 }

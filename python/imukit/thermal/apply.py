@@ -119,11 +119,11 @@ def _stream(
             res.lag.temperature,
             res.lag.die,
         )
-    out = ThermalOutput(res.values, res.flags)
     if state is not None:
-        state.below[kind] = state.below.get(kind, 0) + out.below
-        state.above[kind] = state.above.get(kind, 0) + out.above
-    return out
+        # the core's counts: ThermalOutput's would take two more passes per chunk
+        state.below[kind] = state.below.get(kind, 0) + res.below
+        state.above[kind] = state.above.get(kind, 0) + res.above
+    return ThermalOutput(res.values, res.flags)
 
 
 def sensor_maps(cal: Calibration) -> list[_core.SensorMap] | None:

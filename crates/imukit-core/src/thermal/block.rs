@@ -51,6 +51,11 @@ pub(super) enum Model3<'a> {
     /// first), `det^2 <= thr2` singular, with or without sensor models.
     General {
         coef: &'a [[f64; TRIAD]],
+        /// p + 1: the coefficients of b(T) (rows of `coef` beyond are zero
+        /// in its columns).
+        bias_rows: usize,
+        /// q + 1: the adjugate has 2q + 1 coefficients, the determinant 3q + 1.
+        matrix_rows: usize,
         thr2: f64,
         sensors: Option<&'a [Sensor]>,
     },
@@ -135,6 +140,15 @@ fn fixed<const R: usize, const W: usize>(rows: &[[f64; W]]) -> [[f64; R]; W] {
     })
 }
 
+/// Columns `first .. first + W` of `rows` as polynomials with their first
+/// `R` coefficients (the rows beyond are zero in those columns).
+fn fixed_columns<const R: usize, const W: usize>(
+    rows: &[[f64; TRIAD]],
+    first: usize,
+) -> [[f64; R]; W] {
+    std::array::from_fn(|j| std::array::from_fn(|k| rows[k][first + j]))
+}
+
 /// Call `$run` with the columns of `$rows` as fixed-size polynomials when
 /// they have at most [`UNROLLED`] coefficients, as vectors otherwise.
 macro_rules! by_degree {
@@ -181,13 +195,47 @@ fn compensate3_portable(
         }
         Model3::General {
             coef,
+            bias_rows,
+            matrix_rows,
             thr2,
             sensors: None,
-        } => by_degree!(coef, general(thr2, io, reader)),
+        } => {
+            // b(T), adj M(T) and det M(T) each with its own number of
+            // coefficients where those are small (a linear or quadratic M(T),
+            // b(T) at most cubic); else all with the largest.
+            macro_rules! split {
+                ($(($pb:literal, $pq:literal)),*) => {
+                    match (bias_rows, matrix_rows) {
+                        $(($pb, $pq) => blocks(
+                            io,
+                            reader,
+                            &General {
+                                b: fixed_columns::<$pb, 3>(coef, 0),
+                                a: fixed_columns::<{ 2 * $pq - 1 }, 9>(coef, 3),
+                                d: fixed_columns::<{ 3 * $pq - 2 }, 1>(coef, TRIAD - 1)[0],
+                                thr2,
+                            },
+                        ),)*
+                        _ => by_degree!(coef, general(thr2, io, reader)),
+                    }
+                };
+            }
+            split!(
+                (1, 2),
+                (2, 2),
+                (3, 2),
+                (4, 2),
+                (1, 3),
+                (2, 3),
+                (3, 3),
+                (4, 3)
+            )
+        }
         Model3::General {
             coef,
             thr2,
             sensors: Some(sensors),
+            ..
         } => {
             let v = columns(coef, |v| v);
             let map = GeneralWithSensors {
@@ -226,9 +274,15 @@ fn blocks(io: Samples<'_>, reader: &mut Reader<'_>, map: &impl BlockMap) -> Resu
             .enumerate()
     {
         let s0 = blk * BLOCK;
-        let x = &mut xs[..fb.len()];
-        reader.block(s0, x, fb)?;
-        map.block(s0, x, zb, ob)?;
+        reader.block(s0, &mut xs[..fb.len()], fb)?;
+        let x = &xs[..fb.len()];
+        if fb.len() == BLOCK {
+            // The same call with the lengths known at compile time: the
+            // vectorised loop then needs no scalar remainder.
+            map.block(s0, &xs, &zb[..3 * BLOCK], &mut ob[..3 * BLOCK])?;
+        } else {
+            map.block(s0, x, zb, ob)?;
+        }
     }
     Ok(())
 }
@@ -292,45 +346,55 @@ fn first_singular<P: Poly>(det: &P, thr2: f64, s0: usize, x: &[f64]) -> CoreErro
     singular(s0 + l)
 }
 
-/// [`Model3::General`] without sensor models, the polynomials `v`.
+/// [`Model3::General`] without sensor models, the polynomials `v` (b(T),
+/// adj M(T), det M(T), all with the same number of coefficients).
 #[inline(always)]
-fn general<P: Poly>(
+fn general<P: Poly + Clone>(
     v: &[P; TRIAD],
     thr2: f64,
     io: Samples<'_>,
     reader: &mut Reader<'_>,
 ) -> Result<(), CoreError> {
-    blocks(io, reader, &General { v, thr2 })
+    let map = General {
+        b: std::array::from_fn(|i| v[i].clone()),
+        a: std::array::from_fn(|e| v[3 + e].clone()),
+        d: v[TRIAD - 1].clone(),
+        thr2,
+    };
+    blocks(io, reader, &map)
 }
 
-struct General<'a, P> {
-    v: &'a [P; TRIAD],
+/// b(T), adj M(T) (row-major) and det M(T); `det^2 <= thr2` is singular.
+struct General<B, A, D> {
+    b: [B; 3],
+    a: [A; 9],
+    d: D,
     thr2: f64,
 }
 
-impl<P: Poly> BlockMap for General<'_, P> {
+impl<B: Poly, A: Poly, D: Poly> BlockMap for General<B, A, D> {
     #[inline(always)]
     fn block(&self, s0: usize, x: &[f64], zb: &[f64], ob: &mut [f64]) -> Result<(), CoreError> {
-        let (v, thr2) = (self.v, self.thr2);
+        let (b, a, thr2) = (&self.b, &self.a, self.thr2);
         let (zb, ob) = (&zb[..3 * x.len()], &mut ob[..3 * x.len()]);
         let mut ok = true;
         for (l, &x) in x.iter().enumerate() {
-            let d = v[TRIAD - 1].at(x);
+            let d = self.d.at(x);
             ok &= regular(d, thr2);
             let inv_det = 1.0 / d;
             let u = [
-                zb[3 * l] - v[0].at(x),
-                zb[3 * l + 1] - v[1].at(x),
-                zb[3 * l + 2] - v[2].at(x),
+                zb[3 * l] - b[0].at(x),
+                zb[3 * l + 1] - b[1].at(x),
+                zb[3 * l + 2] - b[2].at(x),
             ];
-            let a: [f64; 9] = std::array::from_fn(|e| v[3 + e].at(x));
-            let o = solve(a, u, inv_det);
+            let adj: [f64; 9] = std::array::from_fn(|e| a[e].at(x));
+            let o = solve(adj, u, inv_det);
             ob[3 * l..3 * l + 3].copy_from_slice(&o);
         }
         if ok {
             Ok(())
         } else {
-            Err(first_singular(&v[TRIAD - 1], thr2, s0, x))
+            Err(first_singular(&self.d, thr2, s0, x))
         }
     }
 }

@@ -163,6 +163,8 @@ fn every_variant_matches_the_per_sample_evaluation() {
                     let (want, flags) = reference(&bias, &m, sensors, lag, data);
                     let what = format!("K {k}, p {p}, q {q}, sensors {with_sensors}, lag {lag}");
                     assert_eq!(got.flags.to_vec(), flags, "{what}");
+                    let count = |v: i8| flags.iter().filter(|&&f| f == v).count();
+                    assert_eq!((got.below, got.above), (count(-1), count(1)), "{what}");
                     for ((s, i), w) in want.indexed_iter() {
                         // The adjugate over the determinant and LU of an M(T)
                         // within 2 % of the identity agree to a few ulps of

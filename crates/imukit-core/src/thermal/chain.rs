@@ -58,8 +58,8 @@ pub struct Chain<'a> {
     pub lag: Option<Lag>,
 }
 
-/// The compensated inputs (K, 3), the range flags (K,) and, with a lag, the
-/// state to continue from.
+/// The compensated inputs (K, 3), the range flags (K,) and their counts and,
+/// with a lag, the state to continue from.
 #[derive(Debug, Clone)]
 pub struct Compensation {
     /// z_in, (K, 3).
@@ -68,6 +68,10 @@ pub struct Compensation {
     pub flags: Array1<i8>,
     /// The last sample of the lag (None without a lag or without samples).
     pub lag: Option<LagState>,
+    /// Samples clamped at the low end (flag -1).
+    pub below: usize,
+    /// Samples clamped at the high end (flag +1).
+    pub above: usize,
 }
 
 /// Reading -> die temperature -> clamped offset, sample by sample.
@@ -292,6 +296,25 @@ fn triad_coefficients(bias: &[f64], pb: usize, matrix: &[f64], pq: usize) -> Vec
     coef
 }
 
+/// The numbers of flags -1 and +1: the counts a stream keeps, here where
+/// they cost one pass over bytes (numpy's would take two passes and two
+/// temporaries). Byte counters per run of 255 flags, so that the sums stay
+/// in vector registers of bytes (-1 is 0xff: its top bit and low bit are
+/// set, +1 has only the low bit).
+fn count_flags(flags: &[i8]) -> (usize, usize) {
+    let (mut below, mut clamped) = (0usize, 0usize);
+    for run in flags.chunks(255) {
+        let (mut b, mut n) = (0u8, 0u8);
+        for &f in run {
+            b += (f as u8) >> 7;
+            n += (f as u8) & 1;
+        }
+        below += usize::from(b);
+        clamped += usize::from(n);
+    }
+    (below, clamped - below)
+}
+
 /// Compensate `z_out` (K, N) read at `temperature` (K,) with `chain`; `t`
 /// (K,) s is required by a lag. Returns z_in (K, 3), the flags and the lag state.
 pub fn compensate_chain(
@@ -393,6 +416,8 @@ pub fn compensate_chain(
             }
             _ => Model3::General {
                 coef: &coef,
+                bias_rows: pb,
+                matrix_rows: pq,
                 thr2,
                 sensors,
             },
@@ -432,9 +457,12 @@ pub fn compensate_chain(
     let values =
         Array2::from_shape_vec((k, 3), out).map_err(|e| CoreError::Shape(e.to_string()))?;
     let lag = reader.lag.and_then(|(_, state)| state);
+    let (below, above) = count_flags(&flags);
     Ok(Compensation {
         values,
         flags: Array1::from_vec(flags),
         lag,
+        below,
+        above,
     })
 }

@@ -197,6 +197,28 @@ def test_gyro_deg_per_s_calibration_is_converted(tmp_path: Path) -> None:
         )
 
 
+def test_outputs_in_calibration_unit() -> None:
+    # SI outputs are taken as they are (no copy: apply, rezero and monitor pass
+    # whole recordings), deg/s are converted from the recording's rad/s, and a
+    # raw-counts calibration refuses physical samples (and the reverse)
+    from imukit.io.apply import outputs_in_calibration_unit
+
+    rng = np.random.default_rng(4)
+    data = rng.normal(0, 1, (20, 3))
+    si = _cal("gyroscope", np.eye(3), np.zeros(3), "rad/s")
+    assert outputs_in_calibration_unit(si, data, "rad/s") is data
+    deg = _cal("gyroscope", np.eye(3), np.zeros(3), "deg/s")
+    np.testing.assert_allclose(
+        outputs_in_calibration_unit(deg, data, "rad/s"), np.degrees(data), rtol=1e-15
+    )
+    counts = _cal("gyroscope", np.eye(3), np.zeros(3), "counts")
+    assert outputs_in_calibration_unit(counts, data, "counts") is data
+    with pytest.raises(CalibrationMismatchError, match="in 'counts' but the recording"):
+        outputs_in_calibration_unit(counts, data, "rad/s")
+    with pytest.raises(CalibrationMismatchError, match="samples are in 'counts'"):
+        outputs_in_calibration_unit(si, data, "counts")
+
+
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "imucal"
 
 

@@ -109,6 +109,9 @@ def test_apply_compensates_to_the_noise_inside_and_flags_outside(tmp_path: Path)
     high = loaded["gyroscope"].model.high
     assert np.count_nonzero(flags == 1) > 0
     np.testing.assert_array_equal(flags == 1, hot_t > high)
+    # the summary's counts (the core's, summed over the chunks) are the flags'
+    below, above = np.count_nonzero(flags == -1), np.count_nonzero(flags == 1)
+    assert f"({below} below, {above} above)" in res.output
 
 
 def test_apply_refuses_a_thermal_calibration_on_data_without_temperature(tmp_path: Path) -> None:

@@ -81,7 +81,7 @@ def _points(
     cal: ImuCalibration, kind: str, rec: Recording, gravity: float
 ) -> tuple[FloatArray, FloatArray] | None:
     """(B,) band temperatures and (B, N) implied biases from the recording, or None."""
-    from imukit.io.apply import _raw_in_cal_units
+    from imukit.io.apply import outputs_in_calibration_unit
     from imukit.io.recording import KIND_FIELD
     from imukit.thermal.apply import model_temperature
     from imukit.units import parse_unit
@@ -91,7 +91,7 @@ def _points(
     data = getattr(rec, KIND_FIELD[kind])
     if data is None or rec.temperature is None or data.shape[1] != model.n_sensors:
         return None
-    raw = _raw_in_cal_units(cal[kind], data, rec.units.get(KIND_FIELD[kind], "?"))
+    raw = outputs_in_calibration_unit(cal[kind], data, rec.units.get(KIND_FIELD[kind], "?"))
     temp = model.temperature_seen(model_temperature(model, rec.temperature), rec.t)
     rests = np.array([[0, len(rec)]], dtype=np.int64)
     if rec.accel is not None and rec.t is not None:

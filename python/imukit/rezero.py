@@ -594,7 +594,7 @@ def rezero_recording(
     (K) to the models' unit. ``kinds``: the kinds to re-zero (default: every
     kind both the calibration and the recording have).
     """
-    from imukit.io.apply import CalibrationMismatchError, _raw_in_cal_units
+    from imukit.io.apply import CalibrationMismatchError, outputs_in_calibration_unit
     from imukit.io.recording import KIND_FIELD
     from imukit.thermal.apply import model_temperature
 
@@ -618,10 +618,10 @@ def rezero_recording(
                 f"the {k} calibration is for N = {cal[k].n_sensors} sensors but the rest has "
                 f"{data.shape[1]} {KIND_FIELD[k]} columns"
             )
-        raw[k] = _raw_in_cal_units(cal[k], data, rest.units.get(KIND_FIELD[k], "?"))
+        raw[k] = outputs_in_calibration_unit(cal[k], data, rest.units.get(KIND_FIELD[k], "?"))
     if "gyroscope" in raw and cal.g_sensitivity is not None and rest.accel is not None:
         if "accelerometer" not in raw and "accelerometer" in cal.kinds:
-            raw["accelerometer"] = _raw_in_cal_units(
+            raw["accelerometer"] = outputs_in_calibration_unit(
                 cal["accelerometer"], rest.accel, rest.units.get("accel", "?")
             )
     temperature = None

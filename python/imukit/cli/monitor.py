@@ -22,7 +22,8 @@ from imukit.cli.options import positive
 from imukit.cli.outputs import check_outputs
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail, read_calibration
 from imukit.io import iter_chunks
-from imukit.io.apply import CalibrationMismatchError, _raw_in_cal_units, plan
+from imukit.io.apply import CalibrationMismatchError, plan
+from imukit.io.apply import outputs_in_calibration_unit as _raw_in_cal_units
 from imukit.io.csv import DEFAULT_CHUNK_ROWS
 from imukit.io.errors import ReadError
 from imukit.io.recording import KIND_FIELD, Recording

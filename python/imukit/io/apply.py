@@ -57,8 +57,10 @@ def _unit(text: str, quantity: str, what: str) -> Unit:
     return u
 
 
-def _raw_in_cal_units(cal: Calibration, data: FloatArray, data_unit: str) -> FloatArray:
-    """The recording's outputs of one kind expressed in the calibration's output unit."""
+def _output_unit(cal: Calibration, data_unit: str) -> Unit:
+    """The calibration's output unit, refused when the recording's samples of its
+    kind (in ``data_unit``) are not of the same family (raw counts or physical).
+    """
     q = KIND_FIELD[cal.kind]
     want = _unit(cal.output_unit, q, f"the {cal.kind} calibration's output_unit")
     if (want.name == COUNTS) != (data_unit == COUNTS):
@@ -67,10 +69,43 @@ def _raw_in_cal_units(cal: Calibration, data: FloatArray, data_unit: str) -> Flo
             f"recording's {q} samples are in {data_unit!r}: read the data in the calibration's "
             f"unit (--{q}-unit) or use a calibration made from data in {data_unit!r}"
         )
-    if want.name == COUNTS or want.scale is None:
+    return want
+
+
+def outputs_in_calibration_unit(cal: Calibration, data: FloatArray, data_unit: str) -> FloatArray:
+    """A recording's outputs of one kind expressed in its calibration's ``output_unit``.
+
+    Parameters
+    ----------
+    cal
+        The calibration of the kind (its ``kind`` and ``output_unit`` are used).
+    data
+        (K, N) the recording's samples of that kind as :mod:`imukit.io` gives them:
+        SI (m/s^2, rad/s), or raw ``counts`` when ``data_unit`` is ``"counts"``.
+    data_unit
+        The unit of ``data`` (the recording's ``units`` entry of the kind).
+
+    Returns
+    -------
+    FloatArray
+        (K, N) in ``cal.output_unit``: ``data`` itself (no copy) for counts or an
+        SI output unit, else one new array (e.g. deg/s from the recording's rad/s).
+
+    Raises
+    ------
+    CalibrationMismatchError
+        Raw counts against a physical output unit or the reverse (applying it would
+        silently give wrong numbers), or an output unit imukit does not know.
+    """
+    want = _output_unit(cal, data_unit)
+    if want.scale is None or want.is_si:
         return data
     # the recording holds SI; the calibration wants e.g. deg/s outputs
-    out: FloatArray = (data - want.offset) / want.scale
+    if want.offset == 0.0:
+        out: FloatArray = data / want.scale
+        return out
+    out = data - want.offset
+    out /= want.scale
     return out
 
 
@@ -102,7 +137,7 @@ def plan(cal: ImuCalibration, first: Recording, kinds: Sequence[str] | None = No
                 f"the {k} calibration is for N = {c.n_sensors} sensors but the recording has "
                 f"{data.shape[1]} {KIND_FIELD[k]} columns"
             )
-        _raw_in_cal_units(c, data[:1], first.units.get(KIND_FIELD[k], "?"))
+        _output_unit(c, first.units.get(KIND_FIELD[k], "?"))
     for k in wanted:
         if k not in present:
             notes.append(f"{k}: in the calibration but not in the recording")
@@ -166,7 +201,7 @@ def compensate(cal: ImuCalibration, rec: Recording, p: ApplyPlan) -> Recording:
     raw: dict[str, FloatArray | None] = {"accelerometer": None, "gyroscope": None}
     for kind in p.kinds:
         q = KIND_FIELD[kind]
-        raw[kind] = _raw_in_cal_units(cal[kind], rec.kind(kind), units.get(q, "?"))
+        raw[kind] = outputs_in_calibration_unit(cal[kind], rec.kind(kind), units.get(q, "?"))
     force = None
     if p.g_sensitivity and "accelerometer" not in p.kinds:
         # No accelerometer calibration applied: S_g gets the recording's own SI samples.

@@ -219,8 +219,8 @@ fn a_singular_m_names_its_sample() {
     }
 }
 
-/// A non-finite reading is refused naming its sample, in the last short
-/// block as in a full one.
+/// A non-finite reading, or (with a lag) time running backwards, is refused
+/// naming its sample, in the last short block as in a full one.
 #[test]
 fn a_non_finite_reading_names_its_sample() {
     let (bias, m) = model(3, 1);
@@ -234,5 +234,13 @@ fn a_non_finite_reading_names_its_sample() {
                 "{err}"
             );
         }
+        let (mut t, kelvin, z) = samples(k);
+        t[at] = t[at - 1] - 0.5;
+        let err = run(&bias, &m, None, true, (&t, &kelvin, &z)).unwrap_err();
+        assert!(
+            err.to_string()
+                .contains(&format!("sample {at} is -0.5 s after")),
+            "{err}"
+        );
     }
 }

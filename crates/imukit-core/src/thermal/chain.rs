@@ -90,6 +90,25 @@ fn not_finite(s: usize, v: f64) -> CoreError {
     CoreError::Parameter(format!("temperature must be finite; sample {s} is {v}"))
 }
 
+#[cold]
+fn backwards(s: usize, h: f64) -> CoreError {
+    CoreError::Parameter(format!(
+        "time must be finite and non-decreasing; sample {s} is {h} s after the previous one"
+    ))
+}
+
+/// The die temperature `h` s after `prev`, the reading now `temp` (decay
+/// `exp(-h / tau)`): the exact response to a ramp from the previous reading.
+#[inline(always)]
+fn ramp(temp: f64, h: f64, tau: f64, decay: f64, prev: LagState) -> f64 {
+    let slope = if h > 0.0 {
+        (temp - prev.temperature) / h
+    } else {
+        0.0
+    };
+    temp - slope * tau + decay * (prev.die - prev.temperature + slope * tau)
+}
+
 impl Reader<'_> {
     /// Offsets and flags of the samples `s0 ..` (as many as `xs` holds).
     /// Inlined into the block pass so that it is compiled with its target
@@ -101,10 +120,48 @@ impl Reader<'_> {
         xs: &mut [f64],
         flags: &mut [i8],
     ) -> Result<(), CoreError> {
-        if self.lag.is_some() {
-            for (l, (x, f)) in xs.iter_mut().zip(flags.iter_mut()).enumerate() {
-                (*x, *f) = self.next(s0 + l)?;
+        if let Some((tau, state)) = self.lag {
+            // The previous sample in locals, not behind `self`: kept in
+            // registers, it does not put a store and a reload into the chain
+            // from one die temperature to the next.
+            let mut prev = state;
+            let (mut last_h, mut decay) = (self.last_h, self.decay);
+            let temps = &self.temps[s0..s0 + xs.len()];
+            let times = &self.times[s0..s0 + xs.len()];
+            for (l, ((x, f), (&reading, &t))) in xs
+                .iter_mut()
+                .zip(flags.iter_mut())
+                .zip(temps.iter().zip(times))
+                .enumerate()
+            {
+                let temp = reading + self.offset;
+                if !temp.is_finite() {
+                    return Err(not_finite(s0 + l, reading));
+                }
+                let die = match prev {
+                    None => temp,
+                    Some(p) => {
+                        let h = t - p.t;
+                        if !(h.is_finite() && h >= 0.0) {
+                            return Err(backwards(s0 + l, h));
+                        }
+                        // The spacing is usually constant: one exp per change.
+                        if h.to_bits() != last_h {
+                            decay = (-h / tau).exp();
+                            last_h = h.to_bits();
+                        }
+                        ramp(temp, h, tau, decay, p)
+                    }
+                };
+                prev = Some(LagState {
+                    t,
+                    temperature: temp,
+                    die,
+                });
+                (*x, *f) = self.range.offset(die);
             }
+            self.lag = Some((tau, prev));
+            (self.last_h, self.decay) = (last_h, decay);
             return Ok(());
         }
         // Without a lag the samples are independent: no branch per sample,
@@ -153,24 +210,14 @@ impl Reader<'_> {
                     Some(prev) => {
                         let h = t - prev.t;
                         if !(h.is_finite() && h >= 0.0) {
-                            return Err(CoreError::Parameter(format!(
-                                "time must be finite and non-decreasing; sample {s} is \
-                                 {h} s after the previous one"
-                            )));
+                            return Err(backwards(s, h));
                         }
                         // The spacing is usually constant: one exp per change.
                         if h.to_bits() != self.last_h {
                             self.decay = (-h / *tau).exp();
                             self.last_h = h.to_bits();
                         }
-                        // Exact response to a ramp from the previous reading.
-                        let slope = if h > 0.0 {
-                            (temp - prev.temperature) / h
-                        } else {
-                            0.0
-                        };
-                        temp - slope * *tau
-                            + self.decay * (prev.die - prev.temperature + slope * *tau)
+                        ramp(temp, h, *tau, self.decay, prev)
                     }
                 };
                 *state = Some(LagState {

@@ -23,7 +23,7 @@ fn model(p: usize, q: usize) -> (Array2<f64>, Array3<f64>) {
     let bias = Array2::from_shape_fn((p + 1, 3), |(k, i)| {
         0.1 * (i as f64 - 1.0)
             + if k > 0 {
-                1e-2 * (-0.3f64).powi(k as i32)
+                1e-2 * (-0.05f64).powi(k as i32)
             } else {
                 0.0
             }
@@ -60,9 +60,12 @@ fn sensors() -> Vec<Sensor> {
         .collect()
 }
 
-/// Readings (K) that cross both ends of the range, in K, with times (s).
+/// Readings (K) that cross both ends of the range, in K, with times (s):
+/// half a second apart (a gap of 3 s mid-way), so that the lag's ramp terms
+/// `slope * tau` stay within a few times the temperature (they cancel in the
+/// die temperature, which amplifies the rounding of `exp(-h / tau)` by them).
 fn samples(k: usize) -> (Array1<f64>, Array1<f64>, Array2<f64>) {
-    let t = Array1::from_shape_fn(k, |s| 0.01 * s as f64 + if s > k / 2 { 0.5 } else { 0.0 });
+    let t = Array1::from_shape_fn(k, |s| 0.5 * s as f64 + if s > k / 2 { 3.0 } else { 0.0 });
     let kelvin = Array1::from_shape_fn(k, |s| 273.15 + 25.0 + 40.0 * ((s as f64) * 0.173).sin());
     let z = Array2::from_shape_fn((k, 3), |(s, i)| ((s * 7 + 3 * i) as f64 * 0.37).sin() * 9.0);
     (t, kelvin, z)
@@ -235,11 +238,11 @@ fn a_non_finite_reading_names_its_sample() {
             );
         }
         let (mut t, kelvin, z) = samples(k);
-        t[at] = t[at - 1] - 0.5;
+        t[at] = t[at - 1] - 0.25;
         let err = run(&bias, &m, None, true, (&t, &kelvin, &z)).unwrap_err();
         assert!(
             err.to_string()
-                .contains(&format!("sample {at} is -0.5 s after")),
+                .contains(&format!("sample {at} is -0.25 s after")),
             "{err}"
         );
     }

@@ -81,8 +81,49 @@ pub(super) struct Reader<'a> {
     offset: f64,
     range: Range,
     lag: Option<(f64, Option<LagState>)>,
-    last_h: u64,
-    decay: f64,
+    decay: Decay,
+}
+
+/// `exp(-h / tau)` for the spacing `h` of two samples, a function of `h`
+/// alone (so a stream gives the same numbers however it is cut in chunks)
+/// that takes one `exp` per change of `h`'s leading 26 mantissa bits: time
+/// stamps with a constant rate still differ in their last bits from one
+/// spacing to the next, which cost an `exp` per sample. With `h_0` the
+/// spacing cut to those bits, `exp(-h / tau) = exp(-h_0 / tau) exp(-e)`,
+/// `e = (h - h_0) / tau` (`h - h_0` exact, `|e| < 2^-26 h / tau`), and
+/// `exp(-e)` by its series to `e^3`, whose remainder `e^4 / 24` is far
+/// below the rounding of the result.
+#[derive(Debug, Clone, Copy)]
+struct Decay {
+    tau: f64,
+    inv_tau: f64,
+    /// Bits of the last `h_0`, and `exp(-h_0 / tau)`.
+    key: u64,
+    base: f64,
+}
+
+impl Decay {
+    const LOW: u64 = (1 << 26) - 1;
+
+    fn new(tau: f64) -> Self {
+        Self {
+            tau,
+            inv_tau: 1.0 / tau,
+            key: f64::NAN.to_bits(),
+            base: f64::NAN,
+        }
+    }
+
+    #[inline(always)]
+    fn at(&mut self, h: f64) -> f64 {
+        let h0 = f64::from_bits(h.to_bits() & !Self::LOW);
+        if h0.to_bits() != self.key {
+            self.base = (-h0 / self.tau).exp();
+            self.key = h0.to_bits();
+        }
+        let e = (h - h0) * self.inv_tau;
+        self.base * (1.0 - e * (1.0 - 0.5 * e * (1.0 - e * (1.0 / 3.0))))
+    }
 }
 
 #[cold]
@@ -98,7 +139,8 @@ fn backwards(s: usize, h: f64) -> CoreError {
 }
 
 /// The die temperature `h` s after `prev`, the reading now `temp` (decay
-/// `exp(-h / tau)`): the exact response to a ramp from the previous reading.
+/// `exp(-h / tau)`): the exact response to a ramp from the previous reading,
+/// as [`super::lag_filter`] computes it.
 #[inline(always)]
 fn ramp(temp: f64, h: f64, tau: f64, decay: f64, prev: LagState) -> f64 {
     let slope = if h > 0.0 {
@@ -125,7 +167,7 @@ impl Reader<'_> {
             // registers, it does not put a store and a reload into the chain
             // from one die temperature to the next.
             let mut prev = state;
-            let (mut last_h, mut decay) = (self.last_h, self.decay);
+            let mut decay = self.decay;
             let temps = &self.temps[s0..s0 + xs.len()];
             let times = &self.times[s0..s0 + xs.len()];
             for (l, ((x, f), (&reading, &t))) in xs
@@ -145,12 +187,7 @@ impl Reader<'_> {
                         if !(h.is_finite() && h >= 0.0) {
                             return Err(backwards(s0 + l, h));
                         }
-                        // The spacing is usually constant: one exp per change.
-                        if h.to_bits() != last_h {
-                            decay = (-h / tau).exp();
-                            last_h = h.to_bits();
-                        }
-                        ramp(temp, h, tau, decay, p)
+                        ramp(temp, h, tau, decay.at(h), p)
                     }
                 };
                 prev = Some(LagState {
@@ -161,7 +198,7 @@ impl Reader<'_> {
                 (*x, *f) = self.range.offset(die);
             }
             self.lag = Some((tau, prev));
-            (self.last_h, self.decay) = (last_h, decay);
+            self.decay = decay;
             return Ok(());
         }
         // Without a lag the samples are independent: no branch per sample,
@@ -212,12 +249,7 @@ impl Reader<'_> {
                         if !(h.is_finite() && h >= 0.0) {
                             return Err(backwards(s, h));
                         }
-                        // The spacing is usually constant: one exp per change.
-                        if h.to_bits() != self.last_h {
-                            self.decay = (-h / *tau).exp();
-                            self.last_h = h.to_bits();
-                        }
-                        ramp(temp, h, *tau, self.decay, prev)
+                        ramp(temp, h, *tau, self.decay.at(h), prev)
                     }
                 };
                 *state = Some(LagState {
@@ -412,8 +444,7 @@ pub fn compensate_chain(
         offset: chain.offset,
         range: chain.range,
         lag: chain.lag.map(|l| (l.tau, l.state)),
-        last_h: f64::NAN.to_bits(),
-        decay: 0.0,
+        decay: Decay::new(chain.lag.map_or(1.0, |l| l.tau)),
     };
     let bias: Vec<f64> = chain.poly.bias.iter().copied().collect();
     let matrix: Vec<f64> = chain.poly.matrix.iter().copied().collect();

@@ -1,13 +1,15 @@
 """Benchmark rows of the temperature issue: the thermal fit of 1e6 samples
 (target under 0.2 s; numpy's per-sample polyfit of the same data as the peer),
-compensation with temperature against the same compensation without it (target
-at most 1.5x), and the pan_tvac hold-out RMS against the autopilots' cubic."""
+compensation with temperature (with and without a thermal lag) against the same
+compensation without it (target at most 1.5x), and the pan_tvac hold-out RMS
+against the autopilots' cubic."""
 
 from __future__ import annotations
 
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -94,7 +96,13 @@ def _apply_rows() -> list[dict[str, object]]:
     temp = rng.uniform(-30.0, 70.0, K_APPLY)
     cluster = ClusterModel(np.asarray(truth.matrix[0]), np.asarray(truth.bias[0]))
     best = _paired(lambda: model.compensate(z, temp), lambda: cluster.compensate(z))
-    return _ratio_rows("compensate 5e6x3 with temperature (b cubic, M linear) vs without", best)
+    rows = _ratio_rows("compensate 5e6x3 with temperature (b cubic, M linear) vs without", best)
+    # The same with a thermal lag (tau = 30 s) at 200 Hz: the die temperature
+    # is a recurrence from sample to sample, the one step that cannot vectorise.
+    lagged = replace(model, tau=30.0)
+    t = np.arange(K_APPLY) * 0.005
+    best = _paired(lambda: lagged.compensate(z, temp, t), lambda: cluster.compensate(z))
+    return rows + _ratio_rows("compensate 5e6x3 with a lagged temperature model vs without", best)
 
 
 def _apply_file_rows() -> list[dict[str, object]]:

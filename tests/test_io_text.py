@@ -13,7 +13,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import imukit.io as io
-from imukit._core import TextError, TextLayout, format_text, parse_text
+from imukit._core import (
+    TextError,
+    TextLayout,
+    format_text,
+    format_text_bound,
+    format_text_into,
+    parse_text,
+)
 
 FLOATS = st.floats(allow_nan=False, allow_infinity=False)
 
@@ -155,3 +162,190 @@ def test_a_failed_write_on_the_worker_is_raised_to_the_caller() -> None:
     w.close()  # idempotent after the error
     with contextlib.suppress(OSError):  # the text layer's own buffer fails alike
         f.close()
+
+
+def _near(x: float) -> list[float]:
+    return [math.nextafter(x, -math.inf), x, math.nextafter(x, math.inf)]
+
+
+# where repr changes spelling (fixed below 1e16 and from 1e-4, exponent otherwise),
+# powers of ten either side, integers up to 2^53 (``.0``), the subnormals' ends
+EDGES = sorted(
+    {
+        v
+        for x in (1e-5, 1e-4, 1e15, 1e16, 1e17, 2.0**53, 5e-324, 2.2250738585072014e-308)
+        for v in _near(x)
+    }
+    | {10.0**k for k in range(-30, 31)}
+)
+EDGE_FLOATS = st.one_of(
+    FLOATS,
+    st.sampled_from(EDGES).map(lambda v: v),
+    st.sampled_from(EDGES).map(lambda v: -v),
+    st.integers(-(2**53), 2**53).map(float),
+    st.floats(min_value=-1e-300, max_value=1e-300),  # subnormals and tiny normals
+)
+
+
+@settings(max_examples=3000, deadline=None)
+@given(x=EDGE_FLOATS)
+def test_shortest_text_at_the_spelling_edges_is_python_repr(x: float) -> None:
+    assert format_text([np.array([x])]).tobytes().decode() == repr(x) + "\n"
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    xs=st.lists(st.one_of(EDGE_FLOATS, st.just(math.nan), st.just(-math.inf)), min_size=1),
+    ns=st.lists(st.integers(-(2**63), 2**63 - 1), min_size=1),
+    start=st.integers(0, 5000),
+)
+def test_format_into_a_buffer_is_the_same_text(xs: list[float], ns: list[int], start: int) -> None:
+    k = min(len(xs), len(ns))
+    cols = [np.array(ns[:k], dtype=np.int64), np.array(xs[:k]), np.array(xs[:k])[::-1]]
+    want = format_text(cols).tobytes()
+    buf = np.full(start + format_text_bound(cols) + 7, 0xAA, dtype=np.uint8)
+    end = format_text_into(cols, buf, start)
+    assert buf[start:end].tobytes() == want
+    assert (buf[:start] == 0xAA).all() and (buf[end:] == 0xAA).all()  # nothing else touched
+    with pytest.raises(ValueError, match="output buffer"):
+        format_text_into(cols, np.empty(format_text_bound(cols) - 1, np.uint8))
+
+
+# the reader's fast path for plain decimals (``-19``, ``0.01``): what Python's float() gives
+PLAIN = st.builds(
+    lambda sign, whole, frac: sign + whole + ("." + frac if frac else ""),
+    st.sampled_from(["", "-", "+"]),
+    st.text("0123456789", min_size=1, max_size=17),
+    st.one_of(st.just(""), st.text("0123456789", min_size=1, max_size=17)),
+)
+
+
+@settings(max_examples=3000, deadline=None)
+@given(s=st.one_of(PLAIN, st.sampled_from(["1.", ".5", "-.5", "1e5", "0x10", " 7 ", "-0"])))
+def test_plain_decimals_read_as_python_float(s: str) -> None:
+    layout = TextLayout(["float"], ["x"], ",")
+    try:
+        want = float(s)
+    except ValueError:
+        with pytest.raises(TextError):
+            parse_text(s.encode(), layout, 1, 10, True)
+        return
+    got = parse_text(s.encode(), layout, 1, 10, True).floats[0, 0]
+    assert got == want and math.copysign(1, got) == math.copysign(1, want), s
+
+
+def _reference_csv(header: str, rec: io.Recording) -> bytes:
+    """The rows of ``rec`` spelt by Python itself (repr, str of int): the plain path."""
+    cols: list[list[str]] = []
+    if rec.t_ns is not None:
+        cols.append([str(v) for v in rec.t_ns.tolist()])
+    for q in ("accel", "gyro"):
+        v = getattr(rec, q)
+        if v is not None:
+            cols += [[repr(x) for x in v[:, j].tolist()] for j in range(v.shape[1])]
+    rows = "".join(",".join(r) + "\n" for r in zip(*cols, strict=True))
+    return (header + rows).encode()
+
+
+def _awkward_recording(n: int) -> io.Recording:
+    rng = np.random.default_rng(11)
+    t_ns = 1_403_636_579_758_555_392 + 5_000_000 * np.arange(n, dtype=np.int64)
+    a = rng.normal(0, 9.8, (n, 3))
+    a[::97, 0] = np.nan
+    a[1::89, 1] = -0.0
+    a[2::83, 2] = 1e300 * rng.standard_normal(len(a[2::83, 2]))
+    a[3::79, 0] = 5e-324
+    a[4::73, 1] = 7.06e-05
+    g = rng.normal(0, 1e-3, (n, 3)) * 10.0 ** rng.integers(-20, 20, (n, 3))
+    g[::101, 2] = np.round(g[::101, 2] * 1e6)  # integral values: "123.0"
+    return io.Recording(t_ns=t_ns, t=t_ns * 1e-9, accel=a, gyro=g)
+
+
+def _write_streamed(out: Path, rec: io.Recording, chunk: int, comments: dict[str, str]) -> str:
+    """``rec`` written through CsvWriter in chunks of ``chunk`` rows; returns its sink."""
+    from imukit.io.atomic import atomic_text
+    from imukit.io.csv.write import CsvWriter
+
+    with atomic_text(out) as f, CsvWriter(f, comments) as w:
+        for k in range(0, len(rec), chunk):
+            w.write(
+                io.Recording(
+                    t_ns=rec.t_ns[k : k + chunk] if rec.t_ns is not None else None,
+                    accel=rec.accel[k : k + chunk] if rec.accel is not None else None,
+                    gyro=rec.gyro[k : k + chunk] if rec.gyro is not None else None,
+                )
+            )
+        sink = w._sink
+    return sink
+
+
+def _has_direct_io(folder: Path) -> bool:
+    import os
+
+    flag = getattr(os, "O_DIRECT", 0)
+    if not flag:
+        return False
+    try:
+        fd = os.open(folder / "probe", os.O_WRONLY | os.O_CREAT | flag, 0o600)
+    except OSError:
+        return False
+    os.close(fd)
+    return True
+
+
+@pytest.mark.parametrize(
+    ("n", "chunk", "direct_min", "sink"),
+    [
+        (60_000, 60_000, None, "direct"),  # a large first chunk: direct I/O
+        (60_000, 25_000, 0, "direct"),
+        (9_000, 777, 0, "direct"),  # many carried tails
+        (9_000, 4_096, None, "fd"),  # small chunks: through the page cache
+    ],
+)
+def test_streamed_csv_is_byte_identical_to_the_plain_path(
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    n: int,
+    chunk: int,
+    direct_min: int | None,
+    sink: str,
+) -> None:
+    """Whatever the chunking, buffers and direct I/O, the file holds Python's own spelling."""
+    import imukit.io.csv.write as write
+
+    if direct_min is not None:  # direct I/O for small chunks too: many carried tails
+        monkeypatch.setattr(write, "_DIRECT_MIN", direct_min)
+    rec = _awkward_recording(n)
+    out = tmp_path / "o.csv"
+    used = _write_streamed(out, rec, chunk, {"note": "x"})
+    head = "# note: x\nt [ns],ax [m/s^2],ay [m/s^2],az [m/s^2],gx [rad/s],gy [rad/s],gz [rad/s]\n"
+    assert out.read_bytes() == _reference_csv(head, rec)
+    assert used == (sink if _has_direct_io(tmp_path) else "fd")
+
+
+def test_a_refused_direct_write_falls_back_to_the_page_cache(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A file system that takes O_DIRECT but refuses a write (EINVAL): the same bytes."""
+    import errno
+    import os
+
+    import imukit.io.csv.write as write
+
+    monkeypatch.setattr(write, "_DIRECT_MIN", 0)
+    rec = _awkward_recording(30_000)
+    rec = io.Recording(t_ns=rec.t_ns, accel=rec.accel)
+    real = os.write
+    calls = {"n": 0}
+
+    def flaky(fd: int, data: object) -> int:
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise OSError(errno.EINVAL, "Invalid argument")
+        return real(fd, data)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(write.os, "write", flaky)
+    out = tmp_path / "o.csv"
+    _write_streamed(out, rec, 10_000, {})
+    assert calls["n"] > 3
+    assert out.read_bytes() == _reference_csv("t [ns],ax [m/s^2],ay [m/s^2],az [m/s^2]\n", rec)

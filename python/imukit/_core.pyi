@@ -64,6 +64,8 @@ __all__ = [
     "field_fit_accelerometer",
     "field_gyro_rest_fit",
     "format_text",
+    "format_text_bound",
+    "format_text_into",
     "gauss_markov",
     "modified_recursion",
     "parity_basis",
@@ -662,3 +664,11 @@ def parse_text(
 def format_text(
     columns: Sequence[_F | _I | list[str]], delimiter: str = ",", precision: int | None = None
 ) -> npt.NDArray[np.uint8]: ...
+def format_text_bound(columns: Sequence[_F | _I | list[str]]) -> int: ...
+def format_text_into(
+    columns: Sequence[_F | _I | list[str]],
+    out: npt.NDArray[np.uint8],
+    start: int = 0,
+    delimiter: str = ",",
+    precision: int | None = None,
+) -> int: ...

@@ -2,10 +2,13 @@
 //! columns formatted into text.
 
 use imukit_core::text::{
-    format_rows, parse_rows, Column, FieldKind, FloatStyle, TextLayout, TextRows,
+    format_bound, format_rows, format_rows_into, parse_rows, Column, FieldKind, FloatStyle,
+    TextLayout, TextRows,
 };
 use ndarray::{Array1, Axis};
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadwriteArray1,
+};
 use pyo3::create_exception;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -116,25 +119,17 @@ enum Held<'py> {
     Text(Vec<String>),
 }
 
-/// Rows of text from `columns`: 1-D float64 or int64 arrays, 2-D float64 arrays
-/// (one field per array column) or lists of str, any memory layout; floats as
-/// the shortest round-trip text (or `precision` significant digits, as `%.Ng`).
-/// Returns the UTF-8 bytes as a (n,) uint8 array (the core's buffer, not copied:
-/// `file.write` takes it as it is).
-#[pyfunction]
-#[pyo3(signature = (columns, delimiter=",", precision=None))]
-fn format_text<'py>(
-    py: Python<'py>,
-    columns: Vec<Bound<'py, PyAny>>,
-    delimiter: &str,
-    precision: Option<u8>,
-) -> PyResult<Bound<'py, PyArray1<u8>>> {
-    let d = delimiter_byte(Some(delimiter))?.expect("a delimiter was given");
-    let style = match precision {
-        None | Some(17..) => FloatStyle::Shortest,
-        Some(0) => return Err(PyValueError::new_err("precision must be >= 1")),
-        Some(p) => FloatStyle::Significant(p),
-    };
+fn style_of(precision: Option<u8>) -> PyResult<FloatStyle> {
+    match precision {
+        None | Some(17..) => Ok(FloatStyle::Shortest),
+        Some(0) => Err(PyValueError::new_err("precision must be >= 1")),
+        Some(p) => Ok(FloatStyle::Significant(p)),
+    }
+}
+
+/// The arrays and strings of `columns`, held (borrowed from numpy) while the core
+/// reads them.
+fn hold<'py>(columns: &[Bound<'py, PyAny>]) -> PyResult<Vec<Held<'py>>> {
     let mut held = Vec::with_capacity(columns.len());
     for (k, c) in columns.iter().enumerate() {
         held.push(if let Ok(a) = c.extract::<PyReadonlyArray1<f64>>() {
@@ -153,8 +148,13 @@ fn format_text<'py>(
             )));
         });
     }
+    Ok(held)
+}
+
+/// The core's columns over `held` (a 2-D array gives one column per array column).
+fn columns_of<'a>(held: &'a [Held<'_>]) -> Vec<Column<'a>> {
     let mut cols: Vec<Column<'_>> = Vec::new();
-    for h in &held {
+    for h in held {
         match h {
             Held::F1(a) => cols.push(Column::Float(a.as_array())),
             Held::F2(a) => {
@@ -166,10 +166,71 @@ fn format_text<'py>(
             Held::Text(s) => cols.push(Column::Text(s)),
         }
     }
+    cols
+}
+
+/// Rows of text from `columns`: 1-D float64 or int64 arrays, 2-D float64 arrays
+/// (one field per array column) or lists of str, any memory layout; floats as
+/// the shortest round-trip text (or `precision` significant digits, as `%.Ng`).
+/// Returns the UTF-8 bytes as a (n,) uint8 array (the core's buffer, not copied:
+/// `file.write` takes it as it is).
+#[pyfunction]
+#[pyo3(signature = (columns, delimiter=",", precision=None))]
+fn format_text<'py>(
+    py: Python<'py>,
+    columns: Vec<Bound<'py, PyAny>>,
+    delimiter: &str,
+    precision: Option<u8>,
+) -> PyResult<Bound<'py, PyArray1<u8>>> {
+    let d = delimiter_byte(Some(delimiter))?.expect("a delimiter was given");
+    let style = style_of(precision)?;
+    let held = hold(&columns)?;
+    let cols = columns_of(&held);
     let mut out = Vec::new();
     py.detach(|| format_rows(&cols, d, style, &mut out))
         .map_err(value_error)?;
     Ok(Array1::from_vec(out).into_pyarray(py))
+}
+
+/// The most bytes `format_text_into` writes for `columns` (as `format_text` takes
+/// them): the room to leave in its buffer.
+#[pyfunction]
+fn format_text_bound(columns: Vec<Bound<'_, PyAny>>) -> PyResult<usize> {
+    let held = hold(&columns)?;
+    Ok(format_bound(&columns_of(&held)))
+}
+
+/// The rows `format_text` would return, written into the contiguous uint8 array
+/// `out` from index `start` (a buffer the caller reuses: no allocation, and it may
+/// be aligned as direct I/O wants); returns the index just after the last byte.
+/// `out[start:]` must hold `format_text_bound(columns)` bytes.
+#[pyfunction]
+#[pyo3(signature = (columns, out, start=0, delimiter=",", precision=None))]
+fn format_text_into<'py>(
+    py: Python<'py>,
+    columns: Vec<Bound<'py, PyAny>>,
+    mut out: PyReadwriteArray1<'py, u8>,
+    start: usize,
+    delimiter: &str,
+    precision: Option<u8>,
+) -> PyResult<usize> {
+    let d = delimiter_byte(Some(delimiter))?.expect("a delimiter was given");
+    let style = style_of(precision)?;
+    let held = hold(&columns)?;
+    let cols = columns_of(&held);
+    let buf = out
+        .as_slice_mut()
+        .map_err(|_| PyValueError::new_err("out must be a contiguous uint8 array"))?;
+    let Some(room) = buf.get_mut(start..) else {
+        return Err(PyValueError::new_err(format!(
+            "start {start} is past the end of out ({} bytes)",
+            buf.len()
+        )));
+    };
+    let written = py
+        .detach(|| format_rows_into(&cols, d, style, room))
+        .map_err(value_error)?;
+    Ok(start + written)
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -178,5 +239,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyTextRows>()?;
     m.add_function(wrap_pyfunction!(parse_text, m)?)?;
     m.add_function(wrap_pyfunction!(format_text, m)?)?;
+    m.add_function(wrap_pyfunction!(format_text_bound, m)?)?;
+    m.add_function(wrap_pyfunction!(format_text_into, m)?)?;
     Ok(())
 }

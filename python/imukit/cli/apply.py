@@ -8,6 +8,7 @@ file renamed over OUT only when everything succeeded.
 
 from __future__ import annotations
 
+import gc
 import sys
 from collections.abc import Generator, Iterator
 from enum import StrEnum
@@ -197,6 +198,10 @@ def apply_command(
     ] = None,
 ) -> None:
     """Compensate a recording with a calibration file: z_in = M^+ (z_out - b)."""
+    # Every module is loaded: its objects live until the process ends, and the
+    # collector need not walk them again (at exit it would, ~0.1 s for the modules
+    # of numpy, typer and rich; the streaming below makes no cycles worth collecting).
+    gc.freeze()
     check_outputs({"-o": output}, [calibration, data])
     positive("--rate", rate, "Hz")
     cal = read_calibration(calibration)

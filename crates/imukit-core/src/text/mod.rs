@@ -13,7 +13,7 @@
 mod format;
 mod parse;
 
-pub use format::{format_rows, Column, FloatStyle};
+pub use format::{format_bound, format_rows, format_rows_into, Column, FloatStyle};
 pub use parse::{parse_rows, FieldKind, TextError, TextLayout, TextRows};
 
 #[cfg(test)]

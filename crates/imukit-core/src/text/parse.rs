@@ -188,19 +188,74 @@ struct Sink {
     texts: Vec<Vec<String>>,
 }
 
+/// Powers of ten that are exact float64 values (10^0 ..= 10^15).
+const POW10: [f64; 16] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
+];
+
+/// The value of a plain decimal, `[+-]digits` or `[+-]digits.digits` with at most
+/// 15 digits and no exponent or spaces (what recordings hold: `-19`, `0.01`), or
+/// None for anything else (left to the general parser).
+///
+/// Exact: the digits form an integer m < 10^15 < 2^53 and 10^k (k <= 15) is a
+/// float64 too, so m / 10^k is one correctly rounded division, the float64
+/// nearest the decimal, as the general parser gives it.
+#[inline]
+fn plain_decimal(s: &[u8]) -> Option<f64> {
+    let (neg, body) = match s.first()? {
+        b'-' => (true, &s[1..]),
+        b'+' => (false, &s[1..]),
+        _ => (false, s),
+    };
+    if body.len() > 16 {
+        return None;
+    }
+    let mut m: u64 = 0;
+    let mut i = 0;
+    while i < body.len() && body[i].is_ascii_digit() {
+        m = m * 10 + u64::from(body[i] - b'0');
+        i += 1;
+    }
+    let int_digits = i;
+    if int_digits == 0 {
+        return None;
+    }
+    let mut frac = 0;
+    if i < body.len() {
+        if body[i] != b'.' {
+            return None;
+        }
+        i += 1;
+        let from = i;
+        while i < body.len() && body[i].is_ascii_digit() {
+            m = m * 10 + u64::from(body[i] - b'0');
+            i += 1;
+        }
+        frac = i - from;
+        if frac == 0 || i != body.len() {
+            return None;
+        }
+    }
+    if int_digits + frac > 15 {
+        return None;
+    }
+    let v = m as f64 / POW10[frac];
+    Some(if neg { -v } else { v })
+}
+
 impl TextLayout {
-    /// Parse one line's fields into `sink`; Err(message) when the line is malformed.
-    fn parse_line(&self, data: &[u8], sink: &mut Sink) -> Result<(), String> {
-        let n = self.kinds.len();
-        let mut found = 0usize;
-        let mut bad: Option<String> = None;
-        let mut take = |field: &[u8], k: usize, bad: &mut Option<String>| {
-            if k >= n || bad.is_some() {
-                return;
-            }
-            let f = field.trim_ascii();
-            match self.kinds[k] {
-                FieldKind::Float => match fast_float2::parse::<f64, _>(f) {
+    /// One field `field` of kind `self.kinds[k]` into `sink`; the first malformed
+    /// field's message into `bad`.
+    #[inline]
+    fn take(&self, field: &[u8], k: usize, sink: &mut Sink, bad: &mut Option<String>) {
+        match self.kinds[k] {
+            FieldKind::Float => {
+                if let Some(v) = plain_decimal(field) {
+                    sink.floats.push(v);
+                    return;
+                }
+                let f = field.trim_ascii();
+                match fast_float2::parse::<f64, _>(f) {
                     Ok(v) => sink.floats.push(v),
                     Err(_) => {
                         *bad = Some(format!(
@@ -209,8 +264,11 @@ impl TextLayout {
                             quote(f)
                         ))
                     }
-                },
-                FieldKind::Int => match parse_i64(f) {
+                }
+            }
+            FieldKind::Int => {
+                let f = field.trim_ascii();
+                match parse_i64(f) {
                     Ok(v) => sink.ints.push(v),
                     Err(why) => {
                         let what = match why {
@@ -222,18 +280,34 @@ impl TextLayout {
                         };
                         *bad = Some(format!("column '{}': {} {what}", self.names[k], quote(f)));
                     }
-                },
-                FieldKind::Text => {
-                    sink.texts[self.text_slot[k]].push(String::from_utf8_lossy(f).into_owned())
                 }
-                FieldKind::Skip => {}
             }
-        };
+            FieldKind::Text => sink.texts[self.text_slot[k]]
+                .push(String::from_utf8_lossy(field.trim_ascii()).into_owned()),
+            FieldKind::Skip => {}
+        }
+    }
+
+    /// Parse one line's fields into `sink`; Err(message) when the line is malformed.
+    fn parse_line(&self, data: &[u8], sink: &mut Sink) -> Result<(), String> {
+        let n = self.kinds.len();
+        let mut found = 0usize;
+        let mut bad: Option<String> = None;
         match self.delimiter {
             Some(d) => {
-                for field in data.split(|&b| b == d) {
-                    take(field, found, &mut bad);
+                // fields are a few bytes: a plain scan beats memchr's set-up
+                let mut rest = data;
+                loop {
+                    let end = rest.iter().position(|&b| b == d);
+                    let field = end.map_or(rest, |e| &rest[..e]);
+                    if found < n && bad.is_none() {
+                        self.take(field, found, sink, &mut bad);
+                    }
                     found += 1;
+                    match end {
+                        Some(e) => rest = &rest[e + 1..],
+                        None => break,
+                    }
                 }
             }
             None => {
@@ -241,7 +315,9 @@ impl TextLayout {
                     .split(|b| b.is_ascii_whitespace())
                     .filter(|f| !f.is_empty())
                 {
-                    take(field, found, &mut bad);
+                    if found < n && bad.is_none() {
+                        self.take(field, found, sink, &mut bad);
+                    }
                     found += 1;
                 }
             }
@@ -354,8 +430,8 @@ fn join(pieces: Vec<TextRows>, layout: &TextLayout) -> TextRows {
     let mut texts: Vec<Vec<String>> = vec![Vec::with_capacity(rows); layout.n_text];
     let (mut consumed, mut lines) = (0, 0);
     for p in pieces {
-        floats.extend(p.floats.iter());
-        ints.extend(p.ints.iter());
+        floats.extend_from_slice(p.floats.as_slice().expect("a parsed buffer is contiguous"));
+        ints.extend_from_slice(p.ints.as_slice().expect("a parsed buffer is contiguous"));
         for (all, part) in texts.iter_mut().zip(p.texts) {
             all.extend(part);
         }
@@ -381,18 +457,22 @@ fn parse_seq(
     max_rows: usize,
 ) -> Result<TextRows, TextError> {
     let end = text.len();
-    let guess = (end / (8 * layout.kinds.len()).max(1)).min(max_rows);
+    // at most one row per line (the last may lack its line end): reserved at once
+    let guess = (memchr::memchr_iter(b'\n', text).count() + 1).min(max_rows);
     let mut sink = Sink {
         floats: Vec::with_capacity(guess * layout.n_float),
         ints: Vec::with_capacity(guess * layout.n_int),
         texts: vec![Vec::with_capacity(guess); layout.n_text],
     };
+    // what a line may hold that needs a look at each line, found once for the chunk
+    let ascii = text.is_ascii();
+    let marks = memchr::memchr2(b'#', b'\r', text).is_some();
     let (mut pos, mut lines, mut rows) = (0usize, 0usize, 0usize);
     while pos < end && rows < max_rows {
         let line_end = memchr::memchr(b'\n', &text[pos..end]).map_or(end, |i| pos + i);
         let raw = &text[pos..line_end];
         let line_no = first_line + lines;
-        if !raw.is_ascii() {
+        if !ascii && !raw.is_ascii() {
             if let Err(e) = std::str::from_utf8(raw) {
                 return Err(TextError {
                     line: line_no,
@@ -401,7 +481,7 @@ fn parse_seq(
                 });
             }
         }
-        let data = data_part(raw);
+        let data = if marks { data_part(raw) } else { raw };
         if !data.trim_ascii().is_empty() {
             layout
                 .parse_line(data, &mut sink)

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import codecs
+import contextlib
+import errno
 import io
 import os
 from collections.abc import Mapping, Sequence
@@ -12,7 +14,7 @@ from typing import IO, Any
 import numpy as np
 import numpy.typing as npt
 
-from imukit._core import format_text
+from imukit._core import format_text, format_text_bound, format_text_into
 from imukit.io.recording import Recording
 from imukit.units import (
     si,
@@ -32,6 +34,39 @@ def _field(v: npt.NDArray[Any]) -> npt.NDArray[Any] | list[str]:
     return [str(x) for x in v.tolist()]
 
 
+_ALIGN = 4096
+"""What direct I/O aligns its buffer addresses, file offsets and lengths to: a page, a
+multiple of the logical block size of the usual disks."""
+
+_DIRECT_MIN = 1 << 22
+"""Bytes of a first chunk below which the rows go through the page cache: a small
+file gains nothing from direct I/O."""
+
+
+def _aligned_buffer(size: int) -> npt.NDArray[np.uint8]:
+    """A writable (size,) uint8 array whose first byte sits on an :data:`_ALIGN` boundary."""
+    raw = np.empty(size + _ALIGN, dtype=np.uint8)
+    skip = -raw.ctypes.data % _ALIGN
+    return raw[skip : skip + size]
+
+
+def _set_direct(fd: int, on: bool) -> bool:
+    """Switch direct I/O (``O_DIRECT``) of ``fd`` on or off; False where the system or the
+    file system has none (Windows, macOS, tmpfs).
+    """
+    flag = getattr(os, "O_DIRECT", 0)
+    if not flag:
+        return False
+    try:
+        import fcntl
+
+        flags = fcntl.fcntl(fd, fcntl.F_GETFL)
+        fcntl.fcntl(fd, fcntl.F_SETFL, (flags | flag) if on else (flags & ~flag))
+    except (ImportError, OSError):
+        return False
+    return True
+
+
 class CsvWriter:
     """Write recordings chunk by chunk as CSV with units in the header.
 
@@ -41,8 +76,11 @@ class CsvWriter:
     :func:`iter_csv` reads it back with its units. Floats are written as the
     shortest text that round-trips the float64 exactly (``precision`` < 17:
     that many significant digits instead, as ``%.Ng``), integers exactly; the
-    rows are formatted by the core (:func:`imukit._core.format_text`) and end in a
-    line feed.
+    rows are formatted by the core (:func:`imukit._core.format_text_into`) and end
+    in a line feed.
+
+    From the first :meth:`write` to :meth:`close` the writer owns the file: write
+    nothing else to it in between, and call :meth:`close` before closing the file.
     """
 
     def __init__(
@@ -60,8 +98,23 @@ class CsvWriter:
         # disk's writeback leave the critical path; one chunk in flight bounds memory
         self._worker: ThreadPoolExecutor | None = None
         self._in_flight: Future[None] | None = None
+        # Where the bytes go: "text" (through the text layer: another encoding, an
+        # in-memory text file), "buffer" (the binary layer under it), "fd" (the file
+        # descriptor, each chunk written back to disk as soon as written) or
+        # "direct" (O_DIRECT: from the buffer to the disk, no copy into the page
+        # cache, which costs a large output as much CPU as formatting it).
+        self._sink = "text"
+        self._fd = -1
+        # The rows are formatted into two buffers reused from chunk to chunk (one
+        # written while the other is filled): no fresh pages to fault in per chunk.
+        self._buffers: list[npt.NDArray[np.uint8]] = []
+        self._turn = 0
+        # bytes formatted but not yet handed to the file: the header until the first
+        # chunk; when direct, the tail of the last chunk past an _ALIGN boundary
+        self._carry = b""
 
-    def _start(self, rec: Recording) -> None:
+    def _start(self, rec: Recording) -> str:
+        """The header's text (the column names decided from the first chunk)."""
         names: list[str] = []
         if rec.t_ns is not None:
             names.append("t [ns]")
@@ -75,27 +128,91 @@ class CsvWriter:
                 names += [f"{a} [{unit}]" for a in _axis_names(prefix, v.shape[1])]
         if rec.temperature is not None:
             names.append("temperature [K]")
-        for key, value in self._comments.items():
-            for line in str(value).splitlines() or [""]:
-                self._f.write(f"# {key}: {line}\n")
-        self._f.write(",".join(names) + "\n")
+        lines = [
+            f"# {key}: {line}\n"
+            for key, value in self._comments.items()
+            for line in str(value).splitlines() or [""]
+        ]
         self._names = names
+        return "".join(lines) + ",".join(names) + "\n"
 
-    def _emit(self, data: npt.NDArray[np.uint8]) -> None:
-        buffer = getattr(self._f, "buffer", None)
-        if (
-            isinstance(self._f, io.TextIOWrapper)
+    def _choose_sink(self, header: str, first_bytes: int) -> None:
+        """Decide where the bytes go (:attr:`_sink`); the header is written or carried."""
+        f = self._f
+        buffer = getattr(f, "buffer", None)
+        if not (
+            isinstance(f, io.TextIOWrapper)
             and buffer is not None
-            and codecs.lookup(self._f.encoding).name == "utf-8"
+            and codecs.lookup(f.encoding).name == "utf-8"
         ):
-            # the bytes as they are, past the text layer (no decode and re-encode)
-            self._wait()
-            self._f.flush()
+            f.write(header)
+            return
+        # the bytes as they are, past the text layer (no decode and re-encode); the
+        # header goes out with the first rows
+        f.flush()
+        self._carry = header.encode("utf-8")
+        self._sink = "buffer"
+        try:
+            fd = f.fileno()
+            at = os.lseek(fd, 0, os.SEEK_CUR)
+        except (AttributeError, OSError, io.UnsupportedOperation):
+            return
+        self._fd = fd
+        self._sink = "fd"
+        if first_bytes >= _DIRECT_MIN and at % _ALIGN == 0 and _set_direct(fd, True):
+            self._sink = "direct"
+
+    def _buffer(self, size: int) -> npt.NDArray[np.uint8]:
+        """The buffer of this turn (not the one in flight), at least ``size`` bytes."""
+        while len(self._buffers) <= self._turn:
+            self._buffers.append(_aligned_buffer(0))
+        if self._buffers[self._turn].size < size:
+            # room for somewhat larger chunks, so that a buffer is rarely replaced
+            self._buffers[self._turn] = _aligned_buffer(size + size // 8 + _ALIGN)
+        return self._buffers[self._turn]
+
+    def _emit(self, cols: list[npt.NDArray[Any] | list[str]]) -> None:
+        precision = None if self._precision >= 17 else self._precision
+        if self._sink == "text":
+            self._f.write(format_text(cols, ",", precision).tobytes().decode("utf-8"))
+            return
+        carry = len(self._carry)
+        buf = self._buffer(carry + format_text_bound(cols))
+        buf[:carry] = np.frombuffer(self._carry, dtype=np.uint8)
+        end = format_text_into(cols, buf, carry, ",", precision)
+        # direct I/O writes whole aligned blocks: the tail waits for the next chunk
+        cut = end - end % _ALIGN if self._sink == "direct" else end
+        self._carry = buf[cut:end].tobytes()
+        self._wait()
+        if cut:
             if self._worker is None:
                 self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="csv-write")
-            self._in_flight = self._worker.submit(_write_through, buffer, data)
-        else:
-            self._f.write(data.tobytes().decode("utf-8"))
+            self._in_flight = self._worker.submit(self._write_out, buf[:cut].data)
+        self._turn ^= 1
+
+    def _write_out(self, data: memoryview) -> None:
+        """Write ``data`` to the sink (on the worker thread)."""
+        if self._sink == "buffer":
+            buffer = self._f.buffer  # type: ignore[attr-defined]
+            buffer.write(data)
+            buffer.flush()
+            return
+        done = 0
+        while done < len(data):
+            try:
+                done += os.write(self._fd, data[done:])
+            except OSError as exc:
+                if self._sink != "direct" or exc.errno != errno.EINVAL:
+                    raise
+                # the file system refused this direct write after all: the rest,
+                # and every later chunk, through the page cache
+                _set_direct(self._fd, False)
+                self._sink = "fd"
+        if self._sink == "fd":
+            # start the disk's writeback of the chunk now (the final fsync then has
+            # little left to wait for)
+            with contextlib.suppress(OSError):
+                os.fdatasync(self._fd)
 
     def _wait(self) -> None:
         """Wait for the chunk in flight (its OSError, e.g. disk full, raised here)."""
@@ -105,8 +222,14 @@ class CsvWriter:
 
     def close(self) -> None:
         """Wait for every row to reach the file; call before closing it (idempotent)."""
+        carry, self._carry = self._carry, b""
         try:
             self._wait()
+            if self._sink == "direct":
+                _set_direct(self._fd, False)
+                self._sink = "fd"
+            if carry:
+                self._write_out(memoryview(carry))
         finally:
             if self._worker is not None:
                 self._worker.shutdown(wait=True)
@@ -120,9 +243,6 @@ class CsvWriter:
 
     def write(self, rec: Recording) -> None:
         """Append the rows of ``rec`` (the first call writes the header)."""
-        if self._names is None:
-            self._start(rec)
-        assert self._names is not None
         cols: list[npt.NDArray[Any] | list[str]] = []
         if rec.t_ns is not None:
             cols.append(np.asarray(rec.t_ns, dtype=np.int64))
@@ -135,6 +255,11 @@ class CsvWriter:
                 cols.append(np.asarray(v, dtype=np.float64))
         if rec.temperature is not None:
             cols.append(np.asarray(rec.temperature, dtype=np.float64))
+        if self._names is None:
+            header = self._start(rec)
+            first_bytes = format_text_bound(cols) if len(rec) else 0
+            self._choose_sink(header, first_bytes)
+        assert self._names is not None
         width = sum(c.shape[1] if isinstance(c, np.ndarray) and c.ndim == 2 else 1 for c in cols)
         if width != len(self._names):
             raise ValueError(
@@ -143,21 +268,8 @@ class CsvWriter:
             )
         if len(rec) == 0:
             return
-        precision = None if self._precision >= 17 else self._precision
-        self._emit(format_text(cols, ",", precision))
+        self._emit(cols)
         self.rows += len(rec)
-
-
-def _write_through(buffer: Any, data: npt.NDArray[np.uint8]) -> None:
-    """Write ``data`` and start the disk's writeback of it (the final fsync then has
-    little left to wait for).
-    """
-    buffer.write(data)
-    buffer.flush()
-    try:
-        os.fdatasync(buffer.fileno())
-    except (AttributeError, OSError, io.UnsupportedOperation):
-        pass  # not a disk file (a pipe, an in-memory buffer): nothing to write back
 
 
 def write_csv(

@@ -349,3 +349,51 @@ def test_a_refused_direct_write_falls_back_to_the_page_cache(
     _write_streamed(out, rec, 10_000, {})
     assert calls["n"] > 3
     assert out.read_bytes() == _reference_csv("t [ns],ax [m/s^2],ay [m/s^2],az [m/s^2]\n", rec)
+
+
+def _big_session(path: Path, rows: int) -> Path:
+    """A recording of ``rows`` rows, over the size the reader reads a chunk ahead."""
+    body = "".join(f"{k / 100!r},{k % 7 - 3},-2,2047,{k % 5},-3,2\n" for k in range(rows))
+    path.write_text("# units: t=s, accel=counts, gyro=counts\nt,ax,ay,az,gx,gy,gz\n" + body)
+    return path
+
+
+def test_chunks_read_ahead_are_the_chunks_read_in_turn(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import threading
+
+    import imukit.io.csv.read as read
+
+    p = _big_session(tmp_path / "big.csv", 30_000)
+    monkeypatch.setattr(read, "_AHEAD_BYTES", 0)
+    ahead = list(io.iter_chunks(p, chunk_rows=8_000))
+    it = io.iter_chunks(p, chunk_rows=8_000)
+    next(it)
+    it.close()  # type: ignore[attr-defined]
+    # a reader stopped after its first chunk leaves no thread behind
+    assert not [t for t in threading.enumerate() if t.name.startswith("csv-read")]
+    monkeypatch.setattr(read, "_AHEAD_BYTES", 1 << 62)
+    in_turn = list(io.iter_chunks(p, chunk_rows=8_000))
+    assert [len(c) for c in ahead] == [8_000, 8_000, 8_000, 6_000]
+    for a, b in zip(ahead, in_turn, strict=True):
+        assert a.t is not None and b.t is not None and a.accel is not None
+        np.testing.assert_array_equal(a.t, b.t)
+        np.testing.assert_array_equal(a.accel, b.accel)
+
+
+def test_a_bad_row_in_a_chunk_read_ahead_is_refused_with_its_line(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import imukit.io.csv.read as read
+
+    monkeypatch.setattr(read, "_AHEAD_BYTES", 0)
+    p = _big_session(tmp_path / "bad.csv", 30_000)
+    lines = p.read_text().splitlines(keepends=True)
+    lines[24_002] = "240.0,1,2,oops,4,5,6\n"  # file line 24003, in the fourth chunk
+    p.write_text("".join(lines))
+    got = 0
+    with pytest.raises(io.ReadError, match=r"line 24003: column 'az': 'oops' is not a number"):
+        for c in io.iter_chunks(p, chunk_rows=8_000):
+            got += len(c)
+    assert got == 24_000  # every chunk before the bad one was delivered

@@ -659,7 +659,11 @@ class TextRows:
     def lines(self) -> int: ...
 
 def parse_text(
-    data: bytes, layout: TextLayout, first_line: int, max_rows: int, at_end: bool
+    data: bytes | npt.NDArray[np.uint8],
+    layout: TextLayout,
+    first_line: int,
+    max_rows: int,
+    at_end: bool,
 ) -> TextRows: ...
 def format_text(
     columns: Sequence[_F | _I | list[str]], delimiter: str = ",", precision: int | None = None

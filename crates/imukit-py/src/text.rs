@@ -12,6 +12,7 @@ use numpy::{
 use pyo3::create_exception;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::types::PyBytes;
 
 use crate::convert::value_error;
 
@@ -85,21 +86,35 @@ pub struct PyTextRows {
     lines: usize,
 }
 
-/// Parse at most `max_rows` rows of `data`; unless `at_end`, the bytes after the
+/// Parse at most `max_rows` rows of `data` (bytes, or a contiguous uint8 array: a
+/// buffer the caller reads into and reuses); unless `at_end`, the bytes after the
 /// last line break are left for the next chunk (`consumed` says where).
 /// Raises TextError(message, line, offset) for a malformed row.
 #[pyfunction]
 fn parse_text(
     py: Python<'_>,
-    data: &[u8],
+    data: &Bound<'_, PyAny>,
     layout: &PyTextLayout,
     first_line: usize,
     max_rows: usize,
     at_end: bool,
 ) -> PyResult<PyTextRows> {
     let lay = &layout.inner;
+    let array;
+    let bytes: &[u8] = if let Ok(b) = data.cast::<PyBytes>() {
+        b.as_bytes()
+    } else if let Ok(a) = data.extract::<PyReadonlyArray1<'_, u8>>() {
+        array = a;
+        array
+            .as_slice()
+            .map_err(|_| PyValueError::new_err("data must be a contiguous uint8 array"))?
+    } else {
+        return Err(PyValueError::new_err(
+            "data must be bytes or a contiguous uint8 array",
+        ));
+    };
     let r: TextRows = py
-        .detach(|| parse_rows(data, lay, first_line, max_rows, at_end))
+        .detach(|| parse_rows(bytes, lay, first_line, max_rows, at_end))
         .map_err(|e| TextError::new_err((e.message, e.line, e.offset)))?;
     let rows = r.rows();
     Ok(PyTextRows {

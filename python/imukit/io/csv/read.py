@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import os
 import re
 from collections.abc import Callable, Iterator, Mapping, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -230,49 +232,88 @@ def _text_chunks(
 ) -> Iterator[_Rows]:
     """Chunks of ``chunk_rows`` rows (the last one shorter) parsed by the core.
 
-    Python reads the bytes; the core splits and parses whole lines and says how
-    many bytes it consumed, so that a block may end mid-line: the partial line
-    waits for the next block. Lines are numbered from ``line`` (the first data
-    line), byte offsets from ``offset`` (where ``f`` stands).
+    Python reads the bytes, into one buffer reused from chunk to chunk, enough for
+    a whole chunk of lines (so that one parse gives it); the core splits and parses
+    whole lines and says how many bytes it consumed, so that a block may end
+    mid-line: the partial line waits for the next block. Lines are numbered from
+    ``line`` (the first data line), byte offsets from ``offset`` (where ``f`` stands).
     """
-    buf = b""
+    buf = np.empty(0, dtype=np.uint8)
+    lo = hi = 0  # buf[lo:hi]: read, not parsed yet
     at_end = False
-    block = min(max(chunk_rows * _ROW_BYTES_GUESS, 1 << 16), 1 << 26)
+    per_line = float(_ROW_BYTES_GUESS)  # bytes per line, measured by the first parse
+    measured = False
+    short = False  # the last parse stopped short of its rows: read before the next
     pieces: list[TextRows] = []
     got = 0
     while True:
+        want = chunk_rows - got
+        have = hi - lo
+        need = int(1.05 * want * per_line) + 4096
+        if not at_end and (short or have < need):
+            # after a short parse at least the partial line again: a line longer
+            # than the block (or garbage without line breaks) doubles the read
+            size = max(need - have, have + (1 << 16) if short else 1 << 16)
+            if buf.size < have + size:
+                bigger = np.empty(have + size + (have + size) // 4, dtype=np.uint8)
+                bigger[:have] = buf[lo:hi]
+                buf = bigger
+            elif lo:
+                buf[:have] = buf[lo:hi]
+            lo, hi = 0, have
+            n = f.readinto(buf[hi : hi + size].data)  # type: ignore[attr-defined]
+            hi += n or 0
+            at_end = not n
         try:
-            c = parse_text(buf, layout, line, chunk_rows - got, at_end)
+            c = parse_text(buf[lo:hi], layout, line, want, at_end)
         except TextError as exc:
             message, at_line, at_byte = exc.args
             raise ReadError(
                 path, message, line=at_line, offset=None if at_byte is None else offset + at_byte
             ) from None
-        if c.lines and not pieces and got == 0 and c.consumed:
-            # blocks sized to about one chunk of rows from here on
-            block = min(max(int(1.05 * chunk_rows * c.consumed / c.lines) + 4096, 1 << 16), 1 << 26)
+        if c.lines and c.consumed and not measured:
+            per_line, measured = c.consumed / c.lines, True
         line += c.lines
         offset += c.consumed
-        buf = buf[c.consumed :]
+        lo += c.consumed
+        short = c.rows < want  # then every whole line of the buffer is consumed
         if c.rows:
             pieces.append(c)
             got += c.rows
         if got == chunk_rows:
             yield _merge(pieces, offset)
             pieces, got = [], 0
-            continue
-        # the parse stopped short: every whole line of the buffer is consumed
-        if at_end:
+        elif at_end:
             if pieces:
                 yield _merge(pieces, offset)
             return
-        if not c.consumed:
-            block *= 2  # a line longer than the block (or garbage without line breaks)
-        more = f.read(block)
-        if more:
-            buf = buf + more if buf else more
-        else:
-            at_end = True
+
+
+_AHEAD_BYTES = 1 << 22
+"""Files at least this large are read and parsed a chunk ahead, on a worker thread."""
+
+
+def _ahead(chunks: Iterator[_Rows]) -> Iterator[_Rows]:
+    """``chunks``, each read and parsed on a worker thread while the caller works on the
+    one before (the read and the core's parse release the GIL): on two cores the
+    parse leaves the caller's path. One chunk ahead bounds the memory.
+    """
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="csv-read")
+    pending: Future[_Rows | None] = pool.submit(next, chunks, None)
+    try:
+        while (rows := pending.result()) is not None:
+            pending = pool.submit(next, chunks, None)
+            yield rows
+    finally:
+        # stopped early, failed or interrupted: the chunk in flight is finished (and
+        # its error dropped) before the file closes
+        pending.cancel()
+        with contextlib.suppress(Exception):
+            pending.result()
+        pool.shutdown(wait=True)
+        close = getattr(chunks, "close", None)
+        if close is not None:
+            close()
 
 
 def _time_unit(
@@ -430,7 +471,8 @@ def iter_csv(
             start = 3  # a byte order mark before a first data row (no header)
         f.seek(start)
         text_pos = {k: j for j, k in enumerate(sorted(layout.string_columns))}
-        for rows in _text_chunks(f, p, text_layout, chunk_rows, layout.data_line, start):
+        chunks = _text_chunks(f, p, text_layout, chunk_rows, layout.data_line, start)
+        for rows in _ahead(chunks) if total - start >= _AHEAD_BYTES else chunks:
             strs = {k: np.array(rows.texts[j]) for k, j in text_pos.items()}
             t_int = rows.ints[:, 0] if int_t is not None else None
             rec = _chunk(

@@ -38,6 +38,10 @@ _ALIGN = 4096
 """What direct I/O aligns its buffer addresses, file offsets and lengths to: a page, a
 multiple of the logical block size of the usual disks."""
 
+_BLOCK_BYTES = 1 << 23
+"""Most bytes formatted into one buffer and written at once (a chunk's rows are
+formatted and written in blocks of this size)."""
+
 _DIRECT_MIN = 1 << 22
 """Bytes of a first chunk below which the rows go through the page cache: a small
 file gains nothing from direct I/O."""
@@ -93,11 +97,15 @@ class CsvWriter:
         self._precision = precision
         self._names: list[str] | None = None
         self.rows = 0
-        # the bytes of one chunk are written (and flushed to disk) on a worker thread
-        # while the caller reads, compensates and formats the next: the write and the
-        # disk's writeback leave the critical path; one chunk in flight bounds memory
-        self._worker: ThreadPoolExecutor | None = None
-        self._in_flight: Future[None] | None = None
+        # A chunk is formatted on one worker thread and written (and written back to
+        # disk) on another while the caller reads and compensates the next: the core
+        # releases the GIL, so on two cores formatting and the disk leave the caller's
+        # path. One chunk formatting and one writing bound the memory.
+        self._formatter: ThreadPoolExecutor | None = None
+        self._writer: ThreadPoolExecutor | None = None
+        self._formatting: Future[None] | None = None
+        self._writes: list[Future[None] | None] = [None, None]  # per buffer
+        self._failed = False
         # Where the bytes go: "text" (through the text layer: another encoding, an
         # in-memory text file), "buffer" (the binary layer under it), "fd" (the file
         # descriptor, each chunk written back to disk as soon as written) or
@@ -176,6 +184,30 @@ class CsvWriter:
         if self._sink == "text":
             self._f.write(format_text(cols, ",", precision).tobytes().decode("utf-8"))
             return
+        self._wait_formatted()
+        if self._formatter is None or self._writer is None:
+            self._formatter = ThreadPoolExecutor(max_workers=1, thread_name_prefix="csv-format")
+            self._writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="csv-write")
+        self._formatting = self._formatter.submit(self._format_out, cols, precision)
+
+    def _format_out(self, cols: list[npt.NDArray[Any] | list[str]], precision: int | None) -> None:
+        """Format one chunk, block by block, each queued for writing (formatting thread).
+
+        Blocks of about :data:`_BLOCK_BYTES` keep the disk busy from early on: the
+        first write starts once one block is formatted, not a whole chunk.
+        """
+        rows = len(cols[0])
+        step = max(1, rows * _BLOCK_BYTES // max(1, format_text_bound(cols)))
+        for lo in range(0, rows, step):
+            self._format_block([c[lo : lo + step] for c in cols], precision)
+
+    def _format_block(
+        self, cols: list[npt.NDArray[Any] | list[str]], precision: int | None
+    ) -> None:
+        """Format rows into the next buffer and queue their write (formatting thread)."""
+        assert self._writer is not None
+        turn = self._turn
+        self._wait_written(turn)
         carry = len(self._carry)
         buf = self._buffer(carry + format_text_bound(cols))
         buf[:carry] = np.frombuffer(self._carry, dtype=np.uint8)
@@ -183,15 +215,12 @@ class CsvWriter:
         # direct I/O writes whole aligned blocks: the tail waits for the next chunk
         cut = end - end % _ALIGN if self._sink == "direct" else end
         self._carry = buf[cut:end].tobytes()
-        self._wait()
         if cut:
-            if self._worker is None:
-                self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="csv-write")
-            self._in_flight = self._worker.submit(self._write_out, buf[:cut].data)
+            self._writes[turn] = self._writer.submit(self._write_out, buf[:cut].data)
         self._turn ^= 1
 
     def _write_out(self, data: memoryview) -> None:
-        """Write ``data`` to the sink (on the worker thread)."""
+        """Write ``data`` to the sink (writing thread; the last tail on the caller's)."""
         if self._sink == "buffer":
             buffer = self._f.buffer  # type: ignore[attr-defined]
             buffer.write(data)
@@ -214,26 +243,48 @@ class CsvWriter:
             with contextlib.suppress(OSError):
                 os.fdatasync(self._fd)
 
-    def _wait(self) -> None:
-        """Wait for the chunk in flight (its OSError, e.g. disk full, raised here)."""
-        if self._in_flight is not None:
-            pending, self._in_flight = self._in_flight, None
-            pending.result()
+    def _settle(self, pending: Future[None] | None) -> None:
+        """Wait for ``pending``; its error (e.g. disk full) raised here, and remembered."""
+        if pending is not None:
+            try:
+                pending.result()
+            except BaseException:
+                self._failed = True
+                raise
+
+    def _wait_formatted(self) -> None:
+        """Wait for the chunk being formatted (and the write it waited for)."""
+        pending, self._formatting = self._formatting, None
+        self._settle(pending)
+
+    def _wait_written(self, turn: int) -> None:
+        """Wait for the last write out of buffer ``turn``."""
+        pending, self._writes[turn] = self._writes[turn], None
+        self._settle(pending)
 
     def close(self) -> None:
-        """Wait for every row to reach the file; call before closing it (idempotent)."""
-        carry, self._carry = self._carry, b""
+        """Wait for every row to reach the file; call before closing it (idempotent).
+
+        After a failed write (raised by :meth:`write` or here) the rows still held
+        are dropped: the file is incomplete either way.
+        """
         try:
-            self._wait()
+            try:
+                self._wait_formatted()
+                self._wait_written(self._turn)  # the older write first (file order)
+                self._wait_written(self._turn ^ 1)
+            finally:
+                carry, self._carry = self._carry, b""
             if self._sink == "direct":
                 _set_direct(self._fd, False)
                 self._sink = "fd"
-            if carry:
+            if carry and not self._failed:
                 self._write_out(memoryview(carry))
         finally:
-            if self._worker is not None:
-                self._worker.shutdown(wait=True)
-                self._worker = None
+            for pool in (self._formatter, self._writer):
+                if pool is not None:
+                    pool.shutdown(wait=True)
+            self._formatter = self._writer = None
 
     def __enter__(self) -> CsvWriter:
         return self

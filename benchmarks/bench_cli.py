@@ -6,6 +6,8 @@ Whole-process targets on a 2-core machine: ``imukit --version`` under 0.1 s;
 under 1 s. Each figure is the median of several runs of the whole process; the
 interpreter's own start-up (``python -c pass``) and numpy's import are measured in
 the same run, so what start-up costs is visible beside what the work costs.
+``IMUKIT_REFERENCE=/path/to/other/bin/imukit`` times another install's apply
+interleaved with this one's, as the apply row's reference.
 
 The commands run interleaved (one of each per round, so a change of the machine's
 load hits all alike), with the bytecode cache a user's install has: a child
@@ -28,6 +30,10 @@ from typing import Any
 
 IMUKIT = str(Path(sys.executable).with_name("imukit"))
 RUNS = 7
+
+REFERENCE = os.environ.get("IMUKIT_REFERENCE")
+"""Another install's ``imukit`` (e.g. ``/work/venvs/main/bin/imukit``): the apply row
+then times it interleaved with this one, as the reference."""
 
 
 ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
@@ -173,13 +179,22 @@ def rows() -> list[dict[str, Any]]:
                 )
         n = sum(1 for _ in big.open()) - head
         args = [IMUKIT, "apply", str(cal), str(big), "-o", str(d / "o.csv"), "--no-progress"]
-        t = _median(args, 3)
+        if REFERENCE is None:
+            t = _median(args, 3)
+            ref, ref_label = numpy, "import numpy"
+        else:
+            # the other install's apply interleaved with this one's, each writing its
+            # own output over its previous one (as a user re-running it does)
+            other = [REFERENCE, "apply", str(cal), str(big), "-o", str(d / "o-ref.csv")]
+            other.append("--no-progress")
+            apply_med = _interleaved({"apply": (args, None), "ref": (other, None)}, RUNS)
+            t, ref, ref_label = apply_med["apply"], apply_med["ref"], REFERENCE
         out.append(
             {
-                "figure": f"imukit apply, {n / 1e6:.2g}e6-row CSV (ref: import numpy)",
+                "figure": f"imukit apply, {n / 1e6:.2g}e6-row CSV (ref: {ref_label})",
                 "imukit": t,
-                "reference": numpy,
-                "ratio": t / numpy,
+                "reference": ref,
+                "ratio": t / ref,
                 "unit": "s",
                 "target": _against(t, 1.0, "< 1 s"),
             }

@@ -60,8 +60,7 @@ def _setup(d: Path) -> tuple[Path, ImuCalibration]:
 
 def _copy(src: Path, dst: Path) -> float:
     t0 = time.perf_counter()
-    with atomic_text(dst) as f:
-        w = CsvWriter(f)
+    with atomic_text(dst) as f, CsvWriter(f) as w:
         for rec in iter_chunks(src):
             w.write(rec)
     return time.perf_counter() - t0
@@ -69,8 +68,7 @@ def _copy(src: Path, dst: Path) -> float:
 
 def _apply(src: Path, dst: Path, cal: ImuCalibration) -> float:
     t0 = time.perf_counter()
-    with atomic_text(dst) as f:
-        w = CsvWriter(f)
+    with atomic_text(dst) as f, CsvWriter(f) as w:
         for rec, _ in apply_chunks(cal, iter_chunks(src)):
             w.write(rec)
     return time.perf_counter() - t0

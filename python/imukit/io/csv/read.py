@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import itertools
+import math
 import os
 import re
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -559,7 +560,13 @@ def _chunk(
     for name, x in (("accelerometer", accel), ("gyroscope", gyro)):
         # checked on every chunk: values whose squares overflow would pass the unit
         # judgement (its norm is inf) and come out as 1e300-scale "compensated" data
-        top = 0.0 if x is None else float(np.max(np.abs(x), initial=0.0, where=np.isfinite(x)))
+        if x is None or x.size == 0:
+            continue
+        # the extremes first (two passes, no temporary arrays); only when they are not
+        # finite (nan, inf) the largest finite magnitude, which needs the masks
+        top = max(-float(np.min(x)), float(np.max(x)))
+        if not math.isfinite(top):
+            top = float(np.max(np.abs(x), initial=0.0, where=np.isfinite(x)))
         if top > LARGEST_VALUE:
             raise ReadError(
                 p,

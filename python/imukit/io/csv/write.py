@@ -85,6 +85,8 @@ class CsvWriter:
 
     From the first :meth:`write` to :meth:`close` the writer owns the file: write
     nothing else to it in between, and call :meth:`close` before closing the file.
+    A chunk's arrays are read on a worker thread after :meth:`write` returns, until
+    the next :meth:`write` or :meth:`close` returns: do not change them in between.
     """
 
     def __init__(

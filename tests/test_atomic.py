@@ -95,7 +95,17 @@ def test_apply_killed_by_sigterm_or_sighup_leaves_nothing(tmp_path: Path, sig: i
     lines = raw.read_text().splitlines(keepends=True)
     head = next(i for i, ln in enumerate(lines) if ln[:1].isdigit())
     big = tmp_path / "big.csv"
-    big.write_text("".join(lines[:head]) + "".join(lines[head:] * 100))  # 300k rows
+    # 300k rows, the time running on across the copies (a time that runs back ends the
+    # run with exit 2 after a few chunks, which a fast writer finishes before the signal)
+    stamps = [ln.split(",", 1) for ln in lines[head:]]
+    t0 = [float(t) for t, _ in stamps]
+    span = t0[-1] - t0[0] + (t0[1] - t0[0])
+    rows = "".join(
+        f"{t + k * span!r},{rest}"
+        for k in range(100)
+        for t, (_, rest) in zip(t0, stamps, strict=True)
+    )
+    big.write_text("".join(lines[:head]) + rows)
     out = tmp_path / "out.csv"
     code = "import sys; from imukit.cli import main; sys.argv[0] = 'imukit'; main()"
     proc = subprocess.Popen(

@@ -42,6 +42,9 @@ _BLOCK_BYTES = 1 << 23
 """Most bytes formatted into one buffer and written at once (a chunk's rows are
 formatted and written in blocks of this size)."""
 
+_SYNC_BYTES = 1 << 25
+"""Bytes written between two write-backs to the disk (fdatasync) on the writing thread."""
+
 _DIRECT_MIN = 1 << 22
 """Bytes of a first chunk below which the rows go through the page cache: a small
 file gains nothing from direct I/O."""
@@ -108,6 +111,7 @@ class CsvWriter:
         self._formatting: Future[None] | None = None
         self._writes: list[Future[None] | None] = [None, None]  # per buffer
         self._failed = False
+        self._unsynced = 0  # bytes written since the last fdatasync
         # Where the bytes go: "text" (through the text layer: another encoding, an
         # in-memory text file), "buffer" (the binary layer under it), "fd" (the file
         # descriptor, each chunk written back to disk as soon as written) or
@@ -239,9 +243,13 @@ class CsvWriter:
                 # and every later chunk, through the page cache
                 _set_direct(self._fd, False)
                 self._sink = "fd"
-        if self._sink == "fd":
-            # start the disk's writeback of the chunk now (the final fsync then has
-            # little left to wait for)
+        # Every _SYNC_BYTES, write back to the disk what was written: through the
+        # page cache, its writeback; direct, the disk's own cache (a virtual disk's
+        # host may otherwise hold the whole file in memory, and the final fsync
+        # waited ~0.1 s per 130 MB for it). The final fsync has little left to do.
+        self._unsynced += len(data)
+        if self._unsynced >= _SYNC_BYTES:
+            self._unsynced = 0
             with contextlib.suppress(OSError):
                 os.fdatasync(self._fd)
 

@@ -19,12 +19,117 @@
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use ndarray::{ArrayView1, ArrayView2};
 
-use super::lm::{fisher_covariance, levenberg_marquardt};
-use super::so3::{exp_and_right_jacobian, skew};
+use super::lm::{fisher_covariance, levenberg_marquardt_lazy, LazyModel, Linearised};
+use super::so3::{exp, exp_and_right_jacobian, skew};
 use crate::CoreError;
 
 fn row(a: &ArrayView2<'_, f64>, i: usize) -> Vector3<f64> {
     Vector3::new(a[[i, 0]], a[[i, 1]], a[[i, 2]])
+}
+
+/// The fourth-order Magnus vector of one step from rate `w0` to `w1` over `dt`.
+#[inline(always)]
+fn magnus(w0: &Vector3<f64>, w1: &Vector3<f64>, dt: f64) -> Vector3<f64> {
+    (w0 + w1) * (0.5 * dt) + w0.cross(w1) * (dt * dt / 12.0)
+}
+
+/// Rotation over samples `start..=end` of the rate `T y` (no derivative).
+fn rotation(
+    t: &ArrayView1<'_, f64>,
+    y: &ArrayView2<'_, f64>,
+    tm: &Matrix3<f64>,
+    start: usize,
+    end: usize,
+) -> Matrix3<f64> {
+    let mut r = Matrix3::identity();
+    if end <= start {
+        return r;
+    }
+    let mut w0 = tm * row(y, start);
+    for j in start..end {
+        let w1 = tm * row(y, j + 1);
+        r *= exp(&magnus(&w0, &w1, t[j + 1] - t[j]));
+        w0 = w1;
+    }
+    r
+}
+
+/// One step of the integration, as a derivative needs it.
+struct Step {
+    /// Sample index of the step's start.
+    j: usize,
+    dt: f64,
+    w0: Vector3<f64>,
+    w1: Vector3<f64>,
+    /// `R_{j+1} J_r(phi_j)`: maps a change of the step's Magnus vector onto the right
+    /// perturbation of the rotation so far, in the start frame.
+    a: Matrix3<f64>,
+}
+
+/// Rotation over samples `start..=end` of the rate `T y`, calling `each` after every
+/// step (the same rotation as [`rotation`], bit for bit).
+#[inline(always)]
+fn integrate_with<F: FnMut(&Step)>(
+    t: &ArrayView1<'_, f64>,
+    y: &ArrayView2<'_, f64>,
+    tm: &Matrix3<f64>,
+    start: usize,
+    end: usize,
+    mut each: F,
+) -> Matrix3<f64> {
+    let mut r = Matrix3::identity();
+    if end <= start {
+        return r;
+    }
+    let mut w0 = tm * row(y, start);
+    for j in start..end {
+        let w1 = tm * row(y, j + 1);
+        let dt = t[j + 1] - t[j];
+        let (e, jr) = exp_and_right_jacobian(&magnus(&w0, &w1, dt));
+        r *= e;
+        each(&Step {
+            j,
+            dt,
+            w0,
+            w1,
+            a: r * jr,
+        });
+        w0 = w1;
+    }
+    r
+}
+
+/// `acc[k] += A (m_k I + skew(v_k))` for `k = 0..3`, with `m_k = dt (s0_k + s1_k)/2`
+/// and `v_k = dt^2/12 (s1_k w0 - s0_k w1)`: the step's share of the derivative of the
+/// rotation with respect to anything that enters the rate as `w = ... + X s` (the
+/// derivative of `phi = dt (w0 + w1)/2 + dt^2/12 w0 x w1` along `X = e_i e_k^T` is
+/// `(m_k I + skew(v_k)) e_i`, and `A` carries it to the end of the motion).
+///
+/// Written as `m_k A + c s1_k A skew(w0) - c s0_k A skew(w1)`: the two products with
+/// a skew matrix are shared by the three `k`.
+#[inline(always)]
+fn accumulate(acc: &mut [Matrix3<f64>; 3], st: &Step, s0: &Vector3<f64>, s1: &Vector3<f64>) {
+    let c = st.dt * st.dt / 12.0;
+    let p = a_skew(&st.a, &st.w0);
+    let q = a_skew(&st.a, &st.w1);
+    for (k, out) in acc.iter_mut().enumerate() {
+        let m = 0.5 * st.dt * (s0[k] + s1[k]);
+        let (cp, cq) = (c * s1[k], -c * s0[k]);
+        for (o, ((a, p), q)) in out.iter_mut().zip(st.a.iter().zip(p.iter()).zip(q.iter())) {
+            *o += m * a + cp * p + cq * q;
+        }
+    }
+}
+
+/// `A skew(w)`, column by column: `(w_z A_1 - w_y A_2, w_x A_2 - w_z A_0, w_y A_0 - w_x A_1)`.
+#[inline(always)]
+fn a_skew(a: &Matrix3<f64>, w: &Vector3<f64>) -> Matrix3<f64> {
+    let (c0, c1, c2) = (a.column(0), a.column(1), a.column(2));
+    Matrix3::from_columns(&[
+        c1 * w.z - c2 * w.y,
+        c2 * w.x - c0 * w.z,
+        c0 * w.y - c1 * w.x,
+    ])
 }
 
 /// Rotation over samples `start..=end` (steps start -> end) of the rate `T y`, and
@@ -38,42 +143,22 @@ pub fn integrate_motion(
     end: usize,
     with_jacobian: bool,
 ) -> (Matrix3<f64>, nalgebra::SMatrix<f64, 3, 9>) {
-    let mut r = Matrix3::identity();
     let mut h = nalgebra::SMatrix::<f64, 3, 9>::zeros();
-    if end <= start {
-        return (r, h);
+    if !with_jacobian {
+        return (rotation(t, y, tm, start, end), h);
     }
-    let mut y0 = row(y, start);
-    let mut w0 = tm * y0;
-    for j in start..end {
-        let y1 = row(y, j + 1);
-        let w1 = tm * y1;
-        let dt = t[j + 1] - t[j];
-        let phi = (w0 + w1) * (0.5 * dt) + w0.cross(&w1) * (dt * dt / 12.0);
-        let (e, jr) = exp_and_right_jacobian(&phi);
-        r *= e;
-        if with_jacobian {
-            // d phi / d T_ab = dt/2 (y0_b + y1_b) e_a + dt^2/12 (y0_b e_a x w1 + y1_b w0 x e_a)
-            let rj = r * jr;
-            let c = dt * dt / 12.0;
-            for a in 0..3 {
-                let ea = Vector3::ith(a, 1.0);
-                let p = rj.column(a).into_owned();
-                let q1 = rj * ea.cross(&w1);
-                let q2 = rj * w0.cross(&ea);
-                for b in 0..3 {
-                    let col =
-                        p * (0.5 * dt * (y0[b] + y1[b])) + q1 * (c * y0[b]) + q2 * (c * y1[b]);
-                    let mut hc = h.column_mut(3 * a + b);
-                    hc += col;
-                }
-            }
+    // d phi / d T_ab = (m_b I + skew(v_b)) e_a with y as the input s: column a of
+    // acc[b] is column 3a + b of the derivative.
+    let mut acc = [Matrix3::zeros(); 3];
+    let r = integrate_with(t, y, tm, start, end, |st| {
+        accumulate(&mut acc, st, &row(y, st.j), &row(y, st.j + 1));
+    });
+    for (b, blk) in acc.iter().enumerate() {
+        for a in 0..3 {
+            h.set_column(3 * a + b, &blk.column(a));
         }
-        y0 = y1;
-        w0 = w1;
     }
-    let g = r.transpose() * h;
-    (r, g)
+    (r, r.transpose() * h)
 }
 
 /// Derivative (3 x 12) of the right perturbation of the rotation over `start..=end`
@@ -89,36 +174,24 @@ pub fn offset_jacobian(
     start: usize,
     end: usize,
 ) -> (Matrix3<f64>, nalgebra::SMatrix<f64, 3, 12>) {
-    let mut r = Matrix3::identity();
+    // dy_j = -(db + dS a_j), so dw_j = -T (db + dS a_j): the bias is the input s = 1 on
+    // every axis (one accumulator, m = dt, v = dt^2/12 (w0 - w1)), and S_ik the input
+    // s = a_k along T e_i; T multiplies every term on the right, so it is applied once
+    // at the end.
+    let mut acc = [Matrix3::zeros(); 3];
+    let mut bias = Matrix3::zeros();
+    let r = integrate_with(t, y, tm, start, end, |st| {
+        accumulate(&mut acc, st, &row(a, st.j), &row(a, st.j + 1));
+        let v = (st.w0 - st.w1) * (st.dt * st.dt / 12.0);
+        bias += st.a * Matrix3::new(st.dt, -v.z, v.y, v.z, st.dt, -v.x, -v.y, v.x, st.dt);
+    });
     let mut h = nalgebra::SMatrix::<f64, 3, 12>::zeros();
-    if end <= start {
-        return (r, h);
-    }
-    // B_j: dy_j = -B_j dp, with B_j = [I | e_i a_j,k]
-    let b_of = |j: usize| {
-        let mut b = nalgebra::SMatrix::<f64, 3, 12>::zeros();
+    h.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-bias * tm));
+    for (k, blk) in acc.iter().enumerate() {
+        let g = -blk * tm;
         for i in 0..3 {
-            b[(i, i)] = 1.0;
-            for k in 0..3 {
-                b[(i, 3 + 3 * i + k)] = a[[j, k]];
-            }
+            h.set_column(3 + 3 * i + k, &g.column(i));
         }
-        b
-    };
-    let mut w0 = tm * row(y, start);
-    let mut tb0 = tm * b_of(start);
-    for j in start..end {
-        let w1 = tm * row(y, j + 1);
-        let tb1 = tm * b_of(j + 1);
-        let dt = t[j + 1] - t[j];
-        let phi = (w0 + w1) * (0.5 * dt) + w0.cross(&w1) * (dt * dt / 12.0);
-        let (e, jr) = exp_and_right_jacobian(&phi);
-        r *= e;
-        let c = dt * dt / 12.0;
-        let dphi = -((tb0 + tb1) * (0.5 * dt) + (skew(&w0) * tb1 - skew(&w1) * tb0) * c);
-        h += r * jr * dphi;
-        w0 = w1;
-        tb0 = tb1;
     }
     (r, r.transpose() * h)
 }
@@ -275,6 +348,23 @@ impl Motions<'_> {
         })
     }
 
+    /// Motion `i`'s whitened residual at rotation `rot`, with `v = rot^T u_from` and the
+    /// tangent basis it is projected on (for the Jacobian).
+    #[inline]
+    fn residual_of(
+        &self,
+        i: usize,
+        rot: &Matrix3<f64>,
+    ) -> ([f64; 2], Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+        let uf = row(&self.u_from, i);
+        let ut = row(&self.u_to, i);
+        let v = rot.transpose() * uf;
+        let (e1, e2) = tangent_basis(&ut);
+        let d = v - ut;
+        let sg = self.sigma[i];
+        ([e1.dot(&d) / sg, e2.dot(&d) / sg], v, e1, e2)
+    }
+
     fn evaluate(&self, theta: &[f64], with_jacobian: bool) -> Evaluation {
         let tm = Matrix3::from_row_slice(theta);
         let k = self.spans.len();
@@ -286,15 +376,11 @@ impl Motions<'_> {
             .into_iter()
             .enumerate()
         {
-            let uf = row(&self.u_from, i);
-            let ut = row(&self.u_to, i);
-            let v = rot.transpose() * uf;
-            let (e1, e2) = tangent_basis(&ut);
-            let d = v - ut;
-            let sg = self.sigma[i];
-            r[2 * i] = e1.dot(&d) / sg;
-            r[2 * i + 1] = e2.dot(&d) / sg;
+            let (ri, v, e1, e2) = self.residual_of(i, &rot);
+            r[2 * i] = ri[0];
+            r[2 * i + 1] = ri[1];
             if with_jacobian {
+                let sg = self.sigma[i];
                 let dv = skew(&v) * g; // 3 x 9
                 for p in 0..9 {
                     let col = dv.column(p);
@@ -311,6 +397,58 @@ impl Motions<'_> {
         }
     }
 
+    /// Index of the first of the `candidates` (each `vec(T)`) with the least cost
+    /// `|residuals(theta)|^2`, `None` when no cost is finite: the answer of evaluating
+    /// them all, found without integrating most motions at most candidates.
+    ///
+    /// The candidates are tried in the order of their first motion's cost, and one is
+    /// dropped as soon as the cost of its motions so far exceeds the least full cost
+    /// found (the terms are non-negative, so the rest cannot bring it back; the margin
+    /// of 1e-9 relative covers the rounding between a running sum and the norm). The
+    /// full cost of every candidate that is not dropped is the norm of its residual
+    /// vector, as [`Motions::residuals`] gives it.
+    pub fn first_least_cost(&self, candidates: &[[f64; 9]]) -> Result<Option<usize>, CoreError> {
+        self.check()?;
+        let k = self.spans.len();
+        let tms: Vec<Matrix3<f64>> = candidates
+            .iter()
+            .map(|c| Matrix3::from_row_slice(c))
+            .collect();
+        let motion = |c: usize, i: usize| {
+            let (s, e) = self.spans[i];
+            self.residual_of(i, &rotation(&self.t, &self.y, &tms[c], s, e))
+                .0
+        };
+        let first: Vec<[f64; 2]> = if k == 0 {
+            vec![[0.0; 2]; candidates.len()]
+        } else {
+            (0..candidates.len()).map(|c| motion(c, 0)).collect()
+        };
+        let sq = |r: &[f64; 2]| r[0] * r[0] + r[1] * r[1];
+        let mut order: Vec<usize> = (0..candidates.len()).collect();
+        order.sort_by(|&a, &b| sq(&first[a]).total_cmp(&sq(&first[b])).then(a.cmp(&b)));
+        let (mut best_cost, mut best) = (f64::INFINITY, None::<usize>);
+        let mut r = DVector::zeros(2 * k);
+        'candidates: for &c in &order {
+            let mut partial = 0.0;
+            for i in 0..k {
+                let ri = if i == 0 { first[c] } else { motion(c, i) };
+                r[2 * i] = ri[0];
+                r[2 * i + 1] = ri[1];
+                partial += sq(&ri);
+                if partial > best_cost * (1.0 + 1e-9) {
+                    continue 'candidates;
+                }
+            }
+            let cost = r.norm_squared();
+            let earlier = best.is_some_and(|b| c < b);
+            if cost < best_cost || (cost == best_cost && cost.is_finite() && earlier) {
+                (best_cost, best) = (cost, Some(c));
+            }
+        }
+        Ok(best)
+    }
+
     /// Whitened residuals (2K,) at `theta` (no Jacobian: a search needs only the cost).
     pub fn residuals(&self, theta: &[f64]) -> Result<DVector<f64>, CoreError> {
         self.check()?;
@@ -325,6 +463,32 @@ impl Motions<'_> {
         self.check()?;
         let e = self.evaluate(theta, true);
         Ok((e.whitened, e.jacobian))
+    }
+}
+
+/// The rotation fit as the solver sees it: trial steps are judged on the rotations
+/// alone, the Jacobian integrated only where a step is taken.
+struct Fit<'m, 'a>(&'m Motions<'a>);
+
+impl LazyModel for Fit<'_, '_> {
+    type Extra = Vec<Matrix3<f64>>;
+    fn residuals(&mut self, theta: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
+        finite(self.0.evaluate(theta.as_slice(), false).whitened)
+    }
+    fn with_jacobian(
+        &mut self,
+        theta: &DVector<f64>,
+    ) -> Result<Linearised<Vec<Matrix3<f64>>>, CoreError> {
+        let e = self.0.evaluate(theta.as_slice(), true);
+        Ok((finite(e.whitened)?, e.jacobian, e.rotations))
+    }
+}
+
+fn finite(r: DVector<f64>) -> Result<DVector<f64>, CoreError> {
+    if r.iter().all(|x| x.is_finite()) {
+        Ok(r)
+    } else {
+        Err(CoreError::Parameter("non-finite residual".to_string()))
     }
 }
 
@@ -346,19 +510,13 @@ pub fn fit_gyroscope(
             m.spans.len()
         )));
     }
-    let res = levenberg_marquardt(DVector::from_column_slice(theta0), max_iterations, |th| {
-        let e = m.evaluate(th.as_slice(), true);
-        if e.whitened.iter().all(|x| x.is_finite()) {
-            Ok((e.whitened, e.jacobian))
-        } else {
-            Err(CoreError::Parameter("non-finite residual".to_string()))
-        }
-    })?;
-    let Evaluation {
-        whitened: r,
-        rotations: rots,
-        ..
-    } = m.evaluate(res.theta.as_slice(), false);
+    // The rotations at the optimum come back with it (no evaluation there again).
+    let (res, rots) = levenberg_marquardt_lazy(
+        DVector::from_column_slice(theta0),
+        max_iterations,
+        &mut Fit(m),
+    )?;
+    let r = &res.residuals;
     let covariance = fisher_covariance(&res.jacobian).map(|c| c.transpose().as_slice().to_vec());
     let residuals = (0..m.spans.len())
         .map(|i| [r[2 * i] * m.sigma[i], r[2 * i + 1] * m.sigma[i]])
@@ -616,5 +774,180 @@ mod tests {
             }
         }
         assert!(fit.covariance.is_some());
+    }
+
+    /// The straightforward evaluation the fast path restructures: each step's
+    /// `Exp` by the matrix power series, `R_j J_r(phi_j)` applied to every column of
+    /// `d phi_j / d T` as written, the offset derivative through `T B_j` with
+    /// `B_j = [I | e_i a_j^T]`.
+    fn reference(
+        t: &Array1<f64>,
+        y: &Array2<f64>,
+        a: &Array2<f64>,
+        tm: &Matrix3<f64>,
+        (start, end): (usize, usize),
+    ) -> (
+        Matrix3<f64>,
+        nalgebra::SMatrix<f64, 3, 9>,
+        nalgebra::SMatrix<f64, 3, 12>,
+    ) {
+        let series = |phi: &Vector3<f64>| {
+            let k = skew(phi);
+            let (mut term, mut sum) = (Matrix3::identity(), Matrix3::identity());
+            for n in 1..30 {
+                term = term * k / n as f64;
+                sum += term;
+            }
+            sum
+        };
+        let b_of = |j: usize| {
+            let mut b = nalgebra::SMatrix::<f64, 3, 12>::zeros();
+            for i in 0..3 {
+                b[(i, i)] = 1.0;
+                for k in 0..3 {
+                    b[(i, 3 + 3 * i + k)] = a[[j, k]];
+                }
+            }
+            b
+        };
+        let mut r = Matrix3::identity();
+        let mut h = nalgebra::SMatrix::<f64, 3, 9>::zeros();
+        let mut ho = nalgebra::SMatrix::<f64, 3, 12>::zeros();
+        for j in start..end {
+            let (y0, y1) = (row(&y.view(), j), row(&y.view(), j + 1));
+            let (w0, w1) = (tm * y0, tm * y1);
+            let dt = t[j + 1] - t[j];
+            let c = dt * dt / 12.0;
+            let phi = (w0 + w1) * (0.5 * dt) + w0.cross(&w1) * c;
+            r *= series(&phi);
+            let jr = exp_and_right_jacobian(&phi).1;
+            let rj = r * jr;
+            for p in 0..9 {
+                let (ai, b) = (p / 3, p % 3);
+                let ea = Vector3::ith(ai, 1.0);
+                let d = ea * (0.5 * dt * (y0[b] + y1[b]))
+                    + ea.cross(&w1) * (c * y0[b])
+                    + w0.cross(&ea) * (c * y1[b]);
+                let mut col = h.column_mut(p);
+                col += rj * d;
+            }
+            let (tb0, tb1) = (tm * b_of(j), tm * b_of(j + 1));
+            ho -= rj * ((tb0 + tb1) * (0.5 * dt) + (skew(&w0) * tb1 - skew(&w1) * tb0) * c);
+        }
+        (r, r.transpose() * h, r.transpose() * ho)
+    }
+
+    #[test]
+    fn fast_integration_matches_the_straightforward_reference() {
+        // Rounding only: the rotation to a few ulps over 340 steps, the derivatives
+        // (entries up to ~10) to 1e-12 of their largest entry.
+        let (t, y) = session();
+        let a = Array2::from_shape_fn(y.dim(), |(i, c)| 9.8 * ((i as f64) * 0.01 + c as f64).cos());
+        for tm in [
+            Matrix3::new(1.01, 0.02, -0.01, 0.005, 0.98, 0.015, -0.02, 0.01, 1.03),
+            Matrix3::identity() * 25.0, // steps beyond the series band (|phi| > 0.2 rad)
+        ] {
+            let (r_ref, g_ref, o_ref) = reference(&t, &y, &a, &tm, (10, 350));
+            let (r, g) = integrate_motion(&t.view(), &y.view(), &tm, 10, 350, true);
+            let (r_only, _) = integrate_motion(&t.view(), &y.view(), &tm, 10, 350, false);
+            let (r_off, o) = offset_jacobian(&t.view(), &y.view(), &a.view(), &tm, 10, 350);
+            assert_eq!(
+                r, r_only,
+                "the rotation must not depend on the Jacobian being asked"
+            );
+            assert_eq!(r, r_off);
+            assert!(
+                (r - r_ref).abs().max() < 1e-13,
+                "{}",
+                (r - r_ref).abs().max()
+            );
+            let scale = g_ref.abs().max();
+            assert!(
+                (g - g_ref).abs().max() < 1e-12 * scale,
+                "{}",
+                (g - g_ref).abs().max()
+            );
+            let scale = o_ref.abs().max();
+            assert!(
+                (o - o_ref).abs().max() < 1e-12 * scale,
+                "{}",
+                (o - o_ref).abs().max()
+            );
+        }
+    }
+
+    #[test]
+    fn least_cost_search_finds_the_argmin_of_all_costs() {
+        // Motions of the integrator's own rotations; candidates include exact ties
+        // (duplicates) and non-finite ones: the pruned search must name the first
+        // least full cost, as evaluating every candidate does.
+        let (t, w) = sampled(0.01, 1201);
+        let spans: Vec<(usize, usize)> = (0..6).map(|m| (m * 200, m * 200 + 150)).collect();
+        let rots = rotations_over(t.view(), w.view(), &spans).unwrap();
+        let k = spans.len();
+        let mut uf = Array2::zeros((k, 3));
+        let mut ut = Array2::zeros((k, 3));
+        for (m, rot) in rots.iter().enumerate() {
+            let u = Vector3::new(0.3 * m as f64, -0.2, 1.0).normalize();
+            let next = rot.transpose() * u;
+            for c in 0..3 {
+                uf[[m, c]] = u[c];
+                ut[[m, c]] = next[c];
+            }
+        }
+        let sigma = Array1::from_elem(k, 1e-2);
+        let motions = Motions {
+            t: t.view(),
+            y: w.view(),
+            spans,
+            u_from: uf.view(),
+            u_to: ut.view(),
+            sigma: sigma.view(),
+        };
+        let mut cands: Vec<[f64; 9]> = (0..41)
+            .map(|i| {
+                let s = 10f64.powf(-2.0 + i as f64 * 0.1);
+                [s, 0.0, 0.0, 0.0, s * 1.01, 0.0, 0.01 * s, 0.0, s]
+            })
+            .collect();
+        cands.push(cands[20]); // a tie after its first occurrence
+        cands.insert(3, [f64::NAN; 9]);
+        let brute = |cands: &[[f64; 9]]| {
+            let mut best = (f64::INFINITY, None);
+            for (i, c) in cands.iter().enumerate() {
+                let cost = motions.residuals(c).unwrap().norm_squared();
+                if cost < best.0 {
+                    best = (cost, Some(i));
+                }
+            }
+            best.1
+        };
+        let found = motions.first_least_cost(&cands).unwrap();
+        assert_eq!(found, brute(&cands));
+        assert!(found.is_some());
+        assert_eq!(motions.first_least_cost(&[[f64::NAN; 9]]).unwrap(), None);
+        // Near-optimal candidates whose first motion ranks them differently from their
+        // full cost: the bound must never drop the one that wins.
+        let mut state = 12345u64;
+        let mut uniform = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for _ in 0..30 {
+            let near: Vec<[f64; 9]> = (0..12)
+                .map(|_| {
+                    let mut c = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+                    c.iter_mut().for_each(|v| *v += 0.05 * uniform());
+                    c
+                })
+                .collect();
+            assert_eq!(motions.first_least_cost(&near).unwrap(), brute(&near));
+        }
+        // The tie resolved to the earlier index whichever comes first in the search.
+        let mut twice = vec![cands[21]; 2];
+        twice.insert(1, cands[30]);
+        assert_eq!(motions.first_least_cost(&twice).unwrap(), brute(&twice));
     }
 }

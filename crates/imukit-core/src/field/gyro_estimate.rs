@@ -278,17 +278,15 @@ impl Problem<'_> {
             u_to: ut,
             sigma: sig.view(),
         };
-        let mut best = (f64::INFINITY, 1.0);
-        for i in 0..81 {
-            let s = 10f64.powf(-7.0 + i as f64 * (8.0 / 80.0));
-            let r = m.residuals(&isotropic(s))?;
-            let c = r.norm_squared();
-            // The first of equal costs, as numpy's argmin.
-            if c < best.0 {
-                best = (c, s);
-            }
-        }
-        Ok(best.1)
+        let grid: Vec<f64> = (0..81)
+            .map(|i| 10f64.powf(-7.0 + i as f64 * (8.0 / 80.0)))
+            .collect();
+        let candidates: Vec<[f64; 9]> = grid
+            .iter()
+            .map(|&s| [s, 0.0, 0.0, 0.0, s, 0.0, 0.0, 0.0, s])
+            .collect();
+        // The first of equal costs, as numpy's argmin; 1 when no cost is finite.
+        Ok(m.first_least_cost(&candidates)?.map_or(1.0, |i| grid[i]))
     }
 }
 

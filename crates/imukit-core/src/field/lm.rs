@@ -25,17 +25,73 @@ pub struct LmResult {
 /// their Jacobian. Columns are scaled by their norm (Marquardt's scaling), so
 /// parameters of very different magnitude (counts per m/s^2 and offsets in counts)
 /// are handled alike. Stops when a step changes the cost by less than 1e-12
-/// relative and every parameter by less than 1e-10 of its scale.
+/// relative or every parameter by less than 1e-10 of its scale, or when a step
+/// that the linearised model says would gain less than 1e-12 relative fails to
+/// lower the cost (rounding decides it, not the data).
 pub fn levenberg_marquardt<F>(
     theta0: DVector<f64>,
     max_iterations: usize,
-    mut model: F,
+    model: F,
 ) -> Result<LmResult, CoreError>
 where
     F: FnMut(&DVector<f64>) -> Result<(DVector<f64>, DMatrix<f64>), CoreError>,
 {
+    levenberg_marquardt_lazy(theta0, max_iterations, &mut Joint { model, last: None })
+        .map(|(res, ())| res)
+}
+
+/// Whitened residuals, their Jacobian and a model's by-products at one point.
+pub type Linearised<E> = (DVector<f64>, DMatrix<f64>, E);
+
+/// A least-squares model whose Jacobian costs more than its residuals: the solver
+/// asks for the Jacobian only where it accepts a step.
+pub trait LazyModel {
+    /// By-products of an evaluation with the Jacobian, handed back for the optimum.
+    type Extra;
+    /// Whitened residuals at `theta`.
+    fn residuals(&mut self, theta: &DVector<f64>) -> Result<DVector<f64>, CoreError>;
+    /// Whitened residuals (the same numbers as [`LazyModel::residuals`]), their
+    /// Jacobian and the by-products at `theta`.
+    fn with_jacobian(&mut self, theta: &DVector<f64>)
+        -> Result<Linearised<Self::Extra>, CoreError>;
+}
+
+/// A model that returns residuals and Jacobian together, as a [`LazyModel`]: the
+/// Jacobian of the last trial is kept for the accepted step.
+struct Joint<F> {
+    model: F,
+    last: Option<(DVector<f64>, DVector<f64>, DMatrix<f64>)>,
+}
+
+impl<F> LazyModel for Joint<F>
+where
+    F: FnMut(&DVector<f64>) -> Result<(DVector<f64>, DMatrix<f64>), CoreError>,
+{
+    type Extra = ();
+    fn residuals(&mut self, theta: &DVector<f64>) -> Result<DVector<f64>, CoreError> {
+        let (r, j) = (self.model)(theta)?;
+        self.last = Some((theta.clone(), r.clone(), j));
+        Ok(r)
+    }
+    fn with_jacobian(&mut self, theta: &DVector<f64>) -> Result<Linearised<()>, CoreError> {
+        match self.last.take() {
+            Some((th, r, j)) if th == *theta => Ok((r, j, ())),
+            _ => (self.model)(theta).map(|(r, j)| (r, j, ())),
+        }
+    }
+}
+
+/// [`levenberg_marquardt`] for a [`LazyModel`]: trial steps are judged on the
+/// residuals alone and the Jacobian is evaluated at the accepted ones (the steps
+/// taken, and so the result, are those of the joint evaluation). Returns the
+/// model's by-products at the optimum beside the result.
+pub fn levenberg_marquardt_lazy<M: LazyModel>(
+    theta0: DVector<f64>,
+    max_iterations: usize,
+    model: &mut M,
+) -> Result<(LmResult, M::Extra), CoreError> {
     let mut theta = theta0;
-    let (mut r, mut j) = model(&theta)?;
+    let (mut r, mut j, mut extra) = model.with_jacobian(&theta)?;
     let mut cost = r.norm_squared();
     if !cost.is_finite() {
         return Err(CoreError::Parameter(
@@ -61,7 +117,7 @@ where
             };
             let step = -chol.solve(&g);
             let trial = &theta + &step;
-            let (rt, jt) = match model(&trial) {
+            let rt = match model.residuals(&trial) {
                 Ok(v) => v,
                 Err(_) => {
                     lambda *= 10.0;
@@ -70,6 +126,10 @@ where
             };
             let ct = rt.norm_squared();
             if ct.is_finite() && ct <= cost {
+                let Ok((_, jt, et)) = model.with_jacobian(&trial) else {
+                    lambda *= 10.0;
+                    continue;
+                };
                 let small_step = step
                     .iter()
                     .zip(scale.iter())
@@ -78,19 +138,30 @@ where
                 theta = trial;
                 r = rt;
                 j = jt;
+                extra = et;
                 cost = ct;
                 lambda = (lambda / 10.0).max(1e-12);
                 iterations += 1;
                 accepted = true;
                 if small_step || small_change {
-                    return Ok(LmResult {
-                        theta,
-                        residuals: r,
-                        jacobian: j,
-                        cost,
-                        iterations,
-                    });
+                    return Ok((
+                        LmResult {
+                            theta,
+                            residuals: r,
+                            jacobian: j,
+                            cost,
+                            iterations,
+                        },
+                        extra,
+                    ));
                 }
+                break;
+            }
+            // A step whose predicted gain is within the cost's own rounding cannot be judged
+            // by the cost: it rose by rounding, and more damping would only try smaller
+            // steps of the same noise. We are at the optimum to the stopping tolerance.
+            let predicted = -g.dot(&step) - 0.5 * step.dot(&(&jtj * &step));
+            if ct.is_finite() && predicted <= 1e-12 * cost {
                 break;
             }
             lambda *= 10.0;
@@ -100,13 +171,16 @@ where
             break;
         }
     }
-    Ok(LmResult {
-        theta,
-        residuals: r,
-        jacobian: j,
-        cost,
-        iterations,
-    })
+    Ok((
+        LmResult {
+            theta,
+            residuals: r,
+            jacobian: j,
+            cost,
+            iterations,
+        },
+        extra,
+    ))
 }
 
 /// Inverse of the Fisher information `J^T J`, or `None` when it is singular

@@ -1,4 +1,4 @@
-//! The small-angle branch of `exp_and_right_jacobian`: below 1e-4 rad the
+//! The series branch of `exp_and_right_jacobian`: below 0.2 rad the
 //! coefficients a = sin t / t, b = (1 - cos t) / t^2, c = (t - sin t) / t^3 come
 //! from their Taylor series. Compared here with the series one order longer,
 //! evaluated in the same arithmetic: the two differ by the next term, at most
@@ -46,17 +46,31 @@ fn small_angles_match_the_longer_series_to_rounding() {
     }
 }
 
+/// The closed forms, as an independent reference where they are accurate.
+fn closed(phi: &Vector3<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
+    let t2 = phi.norm_squared();
+    let t = t2.sqrt();
+    let (s, co) = t.sin_cos();
+    let (a, b, c) = (s / t, (1.0 - co) / t2, (t - s) / (t2 * t));
+    let k = skew(phi);
+    let k2 = k * k;
+    let id = Matrix3::identity();
+    (id + k * a + k2 * b, id - k * b + k2 * c)
+}
+
 #[test]
-fn the_closed_form_takes_over_continuously_at_the_threshold() {
-    // Just above 1e-4 rad the closed forms lose digits to cancellation: 1 - cos t
-    // carries an absolute error of about eps, so b is off by ~2 eps / t^2 relative,
-    // and b multiplies skew(phi) (entries <= t): ~2 eps / t, 4e-12 at 1e-4 rad.
+fn the_series_matches_the_closed_form_over_its_band() {
+    // The closed forms lose digits to cancellation at small angles: 1 - cos t carries
+    // an absolute error of about eps, so b is off by ~2 eps / t^2 relative, and b
+    // multiplies skew(phi) (entries <= t): ~2 eps / t; c's (t - sin t) / t^3 is off by
+    // ~eps / t^2 relative and multiplies skew^2 (entries <= t^2). Above the threshold
+    // the closed form is what is used: both sides agree to rounding there.
     let dir = Vector3::new(0.0, 0.6, -0.8);
-    for t in [1.0001e-4, 1.5e-4] {
+    for t in [1e-3, 1e-2, 0.05, 0.1, 0.15, 0.199_999, 0.2, 0.200_001, 0.3] {
         let phi = dir * t;
         let (r, jr) = exp_and_right_jacobian(&phi);
-        let (r_ref, jr_ref) = reference(&phi);
-        let tol = 4.0 * f64::EPSILON / t;
+        let (r_ref, jr_ref) = closed(&phi);
+        let tol = 4.0 * f64::EPSILON / t + 4.0 * f64::EPSILON;
         assert!(
             (r - r_ref).abs().max() <= tol,
             "t {t}: {:e}",
@@ -67,5 +81,6 @@ fn the_closed_form_takes_over_continuously_at_the_threshold() {
             "t {t}: {:e}",
             (jr - jr_ref).abs().max()
         );
+        assert_eq!(exp(&phi), r, "t {t}: exp and exp_and_right_jacobian differ");
     }
 }

@@ -54,6 +54,55 @@ def _best_of(f: Any, n: int = 5) -> float:
     return best
 
 
+def _gyro_core_row() -> dict[str, Any]:
+    """CPU time of the core gyroscope estimate alone, on the inputs a raw-count run gives it."""
+    from imukit import _core
+
+    # The issue's session: 10 s initial rest + 100 x (3 s rest + 2 s turn) at 100 Hz, raw counts.
+    run = sim.handheld(sim.ImuTruth.mems(seed=0, units="counts"), 100, seed=0)
+    captured: list[tuple[Any, ...]] = []
+    estimate = _core.field_estimate_gyroscope
+
+    def spy(*args: Any) -> Any:
+        captured.append(args)
+        return estimate(*args)
+
+    _core.field_estimate_gyroscope = spy  # type: ignore[assignment]  # capture its inputs once
+    try:
+        res = calibrate_field(run.t, run.accel, run.gyro)
+    finally:
+        _core.field_estimate_gyroscope = estimate
+    args = captured[0]
+    assert res.gyroscope_fit is not None
+    spans = np.ascontiguousarray(res.gyroscope_fit.spans, dtype=np.int64)
+    rate = np.ascontiguousarray(run.gyro * 1e-3)
+
+    def cpu_median(f: Any, n: int = 20) -> float:
+        times = []
+        for _ in range(n):
+            t0 = time.process_time()  # all threads of the process: the core may use several
+            f()
+            times.append(time.process_time() - t0)
+        return float(np.median(times))
+
+    ours = cpu_median(lambda: _core.field_estimate_gyroscope(*args))
+    one_pass = cpu_median(lambda: _core.rotations_over(run.t, rate, spans))
+    return {
+        "figure": (
+            f"core field_estimate_gyroscope alone, {len(run.t)}-sample raw-count session, "
+            f"{len(spans)} motions (process CPU, median of 20)"
+        ),
+        "imukit": ours,
+        "reference": one_pass,
+        "ratio": ours / one_pass,
+        "target": (
+            "<= 0.018 s, half of the 35-37 ms before (issue 11); reference: one integration "
+            "of every motion (rotations_over), so the ratio counts integration passes"
+        ),
+        "unit": "s",
+    }
+
+
 # The peer -------------------------------------------------------------------
 
 
@@ -288,7 +337,7 @@ def _counts_rows() -> list[dict[str, Any]]:
 
 def rows() -> list[dict[str, Any]]:
     """Field-calibration rows (IMUKIT_BENCH_SLOW=1 adds the raw-counts comparison)."""
-    out = _speed_rows() + _held_out_rows() + _held_out_rows(s_g=1e-4)
+    out = [_gyro_core_row(), *_speed_rows(), *_held_out_rows(), *_held_out_rows(s_g=1e-4)]
     if os.environ.get("IMUKIT_BENCH_SLOW") == "1":
         out += _counts_rows()
     return out

@@ -30,6 +30,23 @@ HEAVY = ("scipy", "matplotlib", "sqlalchemy", "alembic", "pydantic", "rich", "nu
 """Packages the field calibration has no use for (each costs 10 to 200 ms to import)."""
 NOT_FIELD = ("imukit.calibrate.kalman", "imukit.calibrate.least_squares", "imukit.thermal")
 """imukit modules of other commands."""
+NOT_FIELD_RUN = (
+    "imukit.models",  # no model is built
+    "imukit.models.cluster",
+    "imukit.models.composite",
+    "imukit.models.sensor",
+    "imukit.calibrate.sensor_terms",  # a field calibration has no sensor-level terms
+    "imukit.io.recording",  # the other formats' readers: the plain layout is read directly
+    "imukit.io.streaming",
+    "imukit.io.csv",
+    "imukit.io.json_file",  # reading a calibration file, not writing one
+    "imukit.cli.calibrate_thermal",  # the session temperature comes with the recording
+    "imukit.cli.recording_options",
+    "imukit.cli.calibrate",
+    "csv",  # the header has no quotes
+)
+"""Modules a field run on a plain ``t,ax,...`` recording has no use for (each was on
+its path once; the figures are in benchmarks/bench_cli.py)."""
 
 _RUN = """
 import json, sys
@@ -41,7 +58,9 @@ except SystemExit as exc:
     code = exc.code
 else:
     code = 0
-print(json.dumps({"code": code, "modules": sorted(sys.modules)}), file=sys.stderr)
+import gc
+print(json.dumps({"code": code, "modules": sorted(sys.modules), "gc": gc.isenabled()}),
+      file=sys.stderr)
 """
 
 
@@ -51,6 +70,8 @@ def _loaded(args: list[str]) -> tuple[int, set[str], str]:
         [sys.executable, "-c", _RUN, json.dumps(args)], capture_output=True, text=True, check=False
     )
     report = json.loads(res.stderr.strip().splitlines()[-1])
+    # the collector waits while the command's modules load, and runs for the command
+    assert report["gc"] is True
     return report["code"], set(report["modules"]), res.stdout
 
 
@@ -87,6 +108,7 @@ def test_field_run_loads_no_heavy_package(recording: Path, tmp_path: Path) -> No
     assert code == 0, text
     assert out.exists() and "wrote" in text
     assert _heavy(modules, HEAVY + NOT_FIELD) == []
+    assert sorted(set(NOT_FIELD_RUN) & modules) == []
 
 
 def test_usage_error_loads_no_heavy_package(recording: Path, tmp_path: Path) -> None:

@@ -327,11 +327,25 @@ def _rezero_kind(
         a[:, :n] = np.eye(n) - proj
         for k in range(1, p1):
             a[:, k * n : (k + 1) * n] = -upinv @ (w[:, k, None] * u_rows)
-        # M: d|M^+ y| / dM = -(u^T)(a^T) (square M), times the rest's power of T - T_0
+        # M: with a = M^+ y, r = y - M a and u = a / |a|, for M of full column rank
+        # d(M^+) = -M^+ dM M^+ + (M^T M)^-1 dM^T (I - M M^+), so
+        # d|a| / dM = -(u^T M^+)^T a^T + r ((M^T M)^-1 u)^T; the second term is zero
+        # for a square M (r = 0) and of the size |r| / |a| of the first for N > 3
+        # (the part of the rest off the range of M: noise and parity-space bias);
+        # each times the rest's power of T - T_0. Left out for N > 3: the directions
+        # across which the old bias is kept turn with M, a covariance term of relative
+        # size ~(|shift| / |g|)^2 (2e-6 for a 0.01 m/s^2 shift, by central differences)
+        resid = y - np.einsum("jab,jb->ja", mats, acc)
+        gram_u = np.stack(
+            [
+                np.linalg.solve(mj.T @ mj, aj / nj)
+                for mj, aj, nj in zip(mats, acc, norms, strict=True)
+            ]
+        )
         for k in range(q1):
             g = np.zeros((r, n, 3))
             for j in range(r):
-                g[j] = -vq[j, k] * np.outer(u_rows[j], acc[j])
+                g[j] = vq[j, k] * (np.outer(resid[j], gram_u[j]) - np.outer(u_rows[j], acc[j]))
             a[:, nb + k * 3 * n : nb + (k + 1) * 3 * n] = upinv @ g.reshape(r, -1)
         sig_f = np.diag([u_rows[j] @ noise[j] @ u_rows[j] for j in range(r)])
         extra = upinv @ sig_f @ upinv.T
@@ -343,11 +357,6 @@ def _rezero_kind(
                 "direction of each pose); across them it is kept from the old calibration (a "
                 "bias there looks like a tilt of the unknown pose: rest in 3 non-coplanar "
                 "poses to re-estimate it fully)"
-            )
-        if n > 3:
-            notes.append(
-                "a redundant accelerometer (N > 3): the uncertainty through M is first order "
-                "for a square M, approximate here"
             )
     transform = np.eye(size)
     transform[:n] = a
@@ -594,7 +603,7 @@ def rezero_recording(
     (K) to the models' unit. ``kinds``: the kinds to re-zero (default: every
     kind both the calibration and the recording have).
     """
-    from imukit.io.apply import CalibrationMismatchError, _raw_in_cal_units
+    from imukit.io.apply import CalibrationMismatchError, outputs_in_calibration_unit
     from imukit.io.recording import KIND_FIELD
     from imukit.thermal.apply import model_temperature
 
@@ -618,10 +627,10 @@ def rezero_recording(
                 f"the {k} calibration is for N = {cal[k].n_sensors} sensors but the rest has "
                 f"{data.shape[1]} {KIND_FIELD[k]} columns"
             )
-        raw[k] = _raw_in_cal_units(cal[k], data, rest.units.get(KIND_FIELD[k], "?"))
+        raw[k] = outputs_in_calibration_unit(cal[k], data, rest.units.get(KIND_FIELD[k], "?"))
     if "gyroscope" in raw and cal.g_sensitivity is not None and rest.accel is not None:
         if "accelerometer" not in raw and "accelerometer" in cal.kinds:
-            raw["accelerometer"] = _raw_in_cal_units(
+            raw["accelerometer"] = outputs_in_calibration_unit(
                 cal["accelerometer"], rest.accel, rest.units.get("accel", "?")
             )
     temperature = None

@@ -17,6 +17,7 @@
 
 use ndarray::{Array1, Array2, ArrayView1, ArrayView2};
 
+use super::block::{compensate3, singular, Model3, TRIAD};
 use super::{check_rows, horner_flat, left_inverse, Polynomials, Range};
 use crate::models::sensor::Sensor;
 use crate::CoreError;
@@ -57,8 +58,8 @@ pub struct Chain<'a> {
     pub lag: Option<Lag>,
 }
 
-/// The compensated inputs (K, 3), the range flags (K,) and, with a lag, the
-/// state to continue from.
+/// The compensated inputs (K, 3), the range flags (K,) and their counts and,
+/// with a lag, the state to continue from.
 #[derive(Debug, Clone)]
 pub struct Compensation {
     /// z_in, (K, 3).
@@ -67,17 +68,62 @@ pub struct Compensation {
     pub flags: Array1<i8>,
     /// The last sample of the lag (None without a lag or without samples).
     pub lag: Option<LagState>,
+    /// Samples clamped at the low end (flag -1).
+    pub below: usize,
+    /// Samples clamped at the high end (flag +1).
+    pub above: usize,
 }
 
 /// Reading -> die temperature -> clamped offset, sample by sample.
-struct Reader<'a> {
+pub(super) struct Reader<'a> {
     temps: &'a [f64],
     times: &'a [f64],
     offset: f64,
     range: Range,
     lag: Option<(f64, Option<LagState>)>,
-    last_h: u64,
-    decay: f64,
+    decay: Decay,
+}
+
+/// `exp(-h / tau)` for the spacing `h` of two samples, a function of `h`
+/// alone (so a stream gives the same numbers however it is cut in chunks)
+/// that takes one `exp` per change of `h`'s leading 26 mantissa bits: time
+/// stamps with a constant rate still differ in their last bits from one
+/// spacing to the next, which cost an `exp` per sample. With `h_0` the
+/// spacing cut to those bits, `exp(-h / tau) = exp(-h_0 / tau) exp(-e)`,
+/// `e = (h - h_0) / tau` (`h - h_0` exact, `|e| < 2^-26 h / tau`), and
+/// `exp(-e)` by its series to `e^3`, whose remainder `e^4 / 24` is far
+/// below the rounding of the result.
+#[derive(Debug, Clone, Copy)]
+struct Decay {
+    tau: f64,
+    inv_tau: f64,
+    /// Bits of the last `h_0`, and `exp(-h_0 / tau)`.
+    key: u64,
+    base: f64,
+}
+
+impl Decay {
+    const LOW: u64 = (1 << 26) - 1;
+
+    fn new(tau: f64) -> Self {
+        Self {
+            tau,
+            inv_tau: 1.0 / tau,
+            key: f64::NAN.to_bits(),
+            base: f64::NAN,
+        }
+    }
+
+    #[inline(always)]
+    fn at(&mut self, h: f64) -> f64 {
+        let h0 = f64::from_bits(h.to_bits() & !Self::LOW);
+        if h0.to_bits() != self.key {
+            self.base = (-h0 / self.tau).exp();
+            self.key = h0.to_bits();
+        }
+        let e = (h - h0) * self.inv_tau;
+        self.base * (1.0 - e * (1.0 - 0.5 * e * (1.0 - e * (1.0 / 3.0))))
+    }
 }
 
 #[cold]
@@ -85,29 +131,101 @@ fn not_finite(s: usize, v: f64) -> CoreError {
     CoreError::Parameter(format!("temperature must be finite; sample {s} is {v}"))
 }
 
+#[cold]
+fn backwards(s: usize, h: f64) -> CoreError {
+    CoreError::Parameter(format!(
+        "time must be finite and non-decreasing; sample {s} is {h} s after the previous one"
+    ))
+}
+
+/// The die temperature `h` s after `prev`, the reading now `temp` (decay
+/// `exp(-h / tau)`): the exact response to a ramp from the previous reading,
+/// as [`super::lag_filter`] computes it.
+#[inline(always)]
+fn ramp(temp: f64, h: f64, tau: f64, decay: f64, prev: LagState) -> f64 {
+    let slope = if h > 0.0 {
+        (temp - prev.temperature) / h
+    } else {
+        0.0
+    };
+    temp - slope * tau + decay * (prev.die - prev.temperature + slope * tau)
+}
+
 impl Reader<'_> {
     /// Offsets and flags of the samples `s0 ..` (as many as `xs` holds).
-    #[inline]
-    fn block(&mut self, s0: usize, xs: &mut [f64], flags: &mut [i8]) -> Result<(), CoreError> {
-        if self.lag.is_some() {
-            for (l, (x, f)) in xs.iter_mut().zip(flags.iter_mut()).enumerate() {
-                (*x, *f) = self.next(s0 + l)?;
+    /// Inlined into the block pass so that it is compiled with its target
+    /// features.
+    #[inline(always)]
+    pub(super) fn block(
+        &mut self,
+        s0: usize,
+        xs: &mut [f64],
+        flags: &mut [i8],
+    ) -> Result<(), CoreError> {
+        if let Some((tau, state)) = self.lag {
+            // The previous sample in locals, not behind `self`: kept in
+            // registers, it does not put a store and a reload into the chain
+            // from one die temperature to the next.
+            let mut prev = state;
+            let mut decay = self.decay;
+            let temps = &self.temps[s0..s0 + xs.len()];
+            let times = &self.times[s0..s0 + xs.len()];
+            for (l, ((x, f), (&reading, &t))) in xs
+                .iter_mut()
+                .zip(flags.iter_mut())
+                .zip(temps.iter().zip(times))
+                .enumerate()
+            {
+                let temp = reading + self.offset;
+                if !temp.is_finite() {
+                    return Err(not_finite(s0 + l, reading));
+                }
+                let die = match prev {
+                    None => temp,
+                    Some(p) => {
+                        let h = t - p.t;
+                        if !(h.is_finite() && h >= 0.0) {
+                            return Err(backwards(s0 + l, h));
+                        }
+                        ramp(temp, h, tau, decay.at(h), p)
+                    }
+                };
+                prev = Some(LagState {
+                    t,
+                    temperature: temp,
+                    die,
+                });
+                (*x, *f) = self.range.offset(die);
             }
+            self.lag = Some((tau, prev));
+            self.decay = decay;
             return Ok(());
         }
         // Without a lag the samples are independent: no branch per sample,
         // a non-finite reading is looked for only when the block holds one.
         let temps = &self.temps[s0..s0 + xs.len()];
+        let (low, high, reference, offset) = (
+            self.range.low,
+            self.range.high,
+            self.range.reference,
+            self.offset,
+        );
         let mut finite = true;
         for ((x, f), &t) in xs.iter_mut().zip(flags.iter_mut()).zip(temps) {
-            let temp = t + self.offset;
+            let temp = t + offset;
             finite &= temp.is_finite();
-            (*x, *f) = self.range.offset(temp);
+            // `Range::offset` for a finite reading (a NaN is refused below),
+            // as comparisons the vector min and max instructions implement
+            // (`f64::max` and `min` also order NaN, which costs a blend).
+            let c = if temp < low { low } else { temp };
+            let c = if c > high { high } else { c };
+            *x = c - reference;
+            *f = i8::from(temp > high) - i8::from(temp < low);
         }
         if !finite {
             let l = temps
                 .iter()
-                .position(|t| !(t + self.offset).is_finite())
+                .position(|t| !(t + offset).is_finite())
                 .unwrap_or(0);
             return Err(not_finite(s0 + l, temps[l]));
         }
@@ -129,24 +247,9 @@ impl Reader<'_> {
                     Some(prev) => {
                         let h = t - prev.t;
                         if !(h.is_finite() && h >= 0.0) {
-                            return Err(CoreError::Parameter(format!(
-                                "time must be finite and non-decreasing; sample {s} is \
-                                 {h} s after the previous one"
-                            )));
+                            return Err(backwards(s, h));
                         }
-                        // The spacing is usually constant: one exp per change.
-                        if h.to_bits() != self.last_h {
-                            self.decay = (-h / *tau).exp();
-                            self.last_h = h.to_bits();
-                        }
-                        // Exact response to a ramp from the previous reading.
-                        let slope = if h > 0.0 {
-                            (temp - prev.temperature) / h
-                        } else {
-                            0.0
-                        };
-                        temp - slope * *tau
-                            + self.decay * (prev.die - prev.temperature + slope * *tau)
+                        ramp(temp, h, *tau, self.decay.at(h), prev)
                     }
                 };
                 *state = Some(LagState {
@@ -251,10 +354,6 @@ fn least_bound(matrix: &[f64], rows: usize, n: usize, range: Range) -> f64 {
     least
 }
 
-/// Values per power of the N = 3 pass: b(T) (3), the adjugate of M(T) (9)
-/// and its determinant (1), evaluated together.
-const TRIAD: usize = 13;
-
 /// The N = 3 polynomials side by side, rows from the constant term up, each
 /// padded with leading zeros to the largest degree (which Horner passes
 /// through exactly).
@@ -276,223 +375,23 @@ fn triad_coefficients(bias: &[f64], pb: usize, matrix: &[f64], pq: usize) -> Vec
     coef
 }
 
-/// The N = 3 pass's data: samples in and out, and the evaluated model.
-struct Triad<'a> {
-    z: &'a [f64],
-    out: &'a mut [f64],
-    flags: &'a mut [i8],
-    coef: &'a [[f64; TRIAD]],
-    thr2: f64,
-    sensors: Option<&'a [Sensor]>,
-    /// M has no temperature terms (q = 0).
-    const_matrix: bool,
-}
-
-/// The N = 3 pass, compiled for AVX where the CPU has it (4 lanes per
-/// register). Only AVX, not FMA: the operations and their order per sample
-/// are those of the portable body, so the results are bit-identical.
-fn triad(p: &mut Triad<'_>, reader: &mut Reader<'_>) -> Result<(), CoreError> {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: AVX support was just detected.
-            return unsafe { triad_avx(p, reader) };
+/// The numbers of flags -1 and +1: the counts a stream keeps, here where
+/// they cost one pass over bytes (numpy's would take two passes and two
+/// temporaries). Byte counters per run of 255 flags, so that the sums stay
+/// in vector registers of bytes (-1 is 0xff: its top bit and low bit are
+/// set, +1 has only the low bit).
+fn count_flags(flags: &[i8]) -> (usize, usize) {
+    let (mut below, mut clamped) = (0usize, 0usize);
+    for run in flags.chunks(255) {
+        let (mut b, mut n) = (0u8, 0u8);
+        for &f in run {
+            b += (f as u8) >> 7;
+            n += (f as u8) & 1;
         }
+        below += usize::from(b);
+        clamped += usize::from(n);
     }
-    triad_portable(p, reader)
-}
-
-/// [`triad_portable`] compiled with AVX.
-///
-/// # Safety
-/// The CPU must support AVX.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
-unsafe fn triad_avx(p: &mut Triad<'_>, reader: &mut Reader<'_>) -> Result<(), CoreError> {
-    triad_portable(p, reader)
-}
-
-#[inline(always)]
-fn triad_portable(p: &mut Triad<'_>, reader: &mut Reader<'_>) -> Result<(), CoreError> {
-    let (z, out, flags, coef, thr2, sensors) =
-        (p.z, &mut *p.out, &mut *p.flags, p.coef, p.thr2, p.sensors);
-    let mut v = [[0.0f64; LANES]; TRIAD];
-    let mut inv_det = [0.0f64; LANES];
-    let mut last_xs = [f64::NAN; LANES];
-    // Without temperature terms in M only b(T) changes from sample to sample.
-    let bias_only: Option<Vec<[f64; 3]>> = (p.const_matrix && !z.is_empty()).then(|| {
-        let top = coef.len() - 1;
-        let d = coef[0][TRIAD - 1];
-        for (j, vj) in v.iter_mut().enumerate().skip(3) {
-            *vj = [coef[0][j]; LANES];
-        }
-        inv_det = [1.0 / d; LANES];
-        let rows = (0..=top)
-            .rev()
-            .find(|&k| coef[k][..3] != [0.0; 3])
-            .unwrap_or(0)
-            + 1;
-        coef[..rows].iter().map(|r| [r[0], r[1], r[2]]).collect()
-    });
-    if bias_only.is_some() && !(inv_det[0].is_finite() && coef[0][TRIAD - 1].powi(2) > thr2) {
-        return Err(singular(0));
-    }
-    for (blk, (zb, ob)) in z
-        .chunks(3 * LANES)
-        .zip(out.chunks_mut(3 * LANES))
-        .enumerate()
-    {
-        let s0 = blk * LANES;
-        let len = zb.len() / 3;
-        let mut xs = [0.0f64; LANES];
-        reader.block(s0, &mut xs[..len], &mut flags[s0..s0 + len])?;
-        for l in len..LANES {
-            xs[l] = xs[0]; // a short last block repeats a sample already checked
-        }
-        // A thermometer slower than the IMU repeats its reading over many
-        // samples: a block of the same offsets as the last one reuses its values.
-        let changed = xs
-            .iter()
-            .zip(&last_xs)
-            .any(|(x, y)| x.to_bits() != y.to_bits());
-        if changed {
-            last_xs = xs;
-            if let Some(b) = &bias_only {
-                let vb = horner_lanes(b, &xs);
-                v[..3].copy_from_slice(&vb);
-            } else {
-                v = horner_lanes(coef, &xs);
-                let mut ok = true;
-                for (inv, d) in inv_det.iter_mut().zip(&v[TRIAD - 1]) {
-                    ok &= d.is_finite() && d * d > thr2;
-                    *inv = 1.0 / d;
-                }
-                if !ok {
-                    let l = (0..len)
-                        .find(|&l| {
-                            let d = v[TRIAD - 1][l];
-                            !(d.is_finite() && d * d > thr2)
-                        })
-                        .unwrap_or(0);
-                    return Err(singular(s0 + l));
-                }
-            }
-        }
-        // Across the lanes again: u = sensor^-1(z; b) (or z - b), then adj u / det.
-        let mut u = [[0.0f64; LANES]; 3];
-        for l in 0..len.min(LANES) {
-            for i in 0..3 {
-                let zi = zb[3 * l + i];
-                u[i][l] = match sensors {
-                    None => zi - v[i][l],
-                    Some(sn) => sn[i].input_with_bias(zi, sn[i].params().bias + v[i][l]),
-                };
-            }
-        }
-        let mut o = [[0.0f64; LANES]; 3];
-        for (r, orow) in o.iter_mut().enumerate() {
-            let (a0, a1, a2) = (&v[3 + 3 * r], &v[4 + 3 * r], &v[5 + 3 * r]);
-            for l in 0..LANES {
-                orow[l] = (a0[l] * u[0][l] + a1[l] * u[1][l] + a2[l] * u[2][l]) * inv_det[l];
-            }
-        }
-        for l in 0..len.min(LANES) {
-            for (r, orow) in o.iter().enumerate() {
-                ob[3 * l + r] = orow[l];
-            }
-        }
-    }
-    Ok(())
-}
-
-/// Row-major coefficients: `bias_rows` rows of b_k, then the matrix rows.
-struct Flat<'a> {
-    bias: &'a [f64],
-    bias_rows: usize,
-    matrix: &'a [f64],
-    thr2: f64,
-}
-
-/// N = 3 with a constant M and no sensor models: `z_in = M^-1 z_out - c(T)`
-/// with `c(T) = M^-1 b(T)` (its polynomial expanded once), so a sample costs
-/// the constant affine map plus one cubic per axis.
-fn constant_matrix(
-    z: &[f64],
-    out: &mut [f64],
-    flags: &mut [i8],
-    model: &Flat<'_>,
-    reader: &mut Reader<'_>,
-) -> Result<(), CoreError> {
-    let (bias, pb, thr2) = (model.bias, model.bias_rows, model.thr2);
-    let (adj, det) = adjugate_polynomials(model.matrix, 1);
-    if z.is_empty() {
-        return Ok(());
-    }
-    if !(det[0].is_finite() && det[0] * det[0] > thr2) {
-        return Err(singular(0));
-    }
-    let inv_det = 1.0 / det[0];
-    let inv: [f64; 9] = std::array::from_fn(|e| adj[e] * inv_det);
-    let c: Vec<[f64; 3]> = (0..pb)
-        .map(|k| {
-            let b = &bias[3 * k..3 * k + 3];
-            std::array::from_fn(|r| {
-                inv[3 * r] * b[0] + inv[3 * r + 1] * b[1] + inv[3 * r + 2] * b[2]
-            })
-        })
-        .collect();
-    let (top, rest) = c.split_last().expect("at least the bias at T_0");
-    for (blk, (zb, ob)) in z
-        .chunks(3 * LANES)
-        .zip(out.chunks_mut(3 * LANES))
-        .enumerate()
-    {
-        let s0 = blk * LANES;
-        let len = zb.len() / 3;
-        let mut xs = [0.0f64; LANES];
-        reader.block(s0, &mut xs[..len], &mut flags[s0..s0 + len])?;
-        for ((zrow, orow), x) in zb.chunks_exact(3).zip(ob.chunks_exact_mut(3)).zip(xs) {
-            let mut cx = *top;
-            for row in rest.iter().rev() {
-                for (a, ck) in cx.iter_mut().zip(row) {
-                    *a = *a * x + ck;
-                }
-            }
-            for (r, o) in orow.iter_mut().enumerate() {
-                *o = inv[3 * r] * zrow[0] + inv[3 * r + 1] * zrow[1] + inv[3 * r + 2] * zrow[2]
-                    - cx[r];
-            }
-        }
-    }
-    Ok(())
-}
-
-/// Samples evaluated together in the N = 3 pass.
-const LANES: usize = 8;
-
-/// Horner of [`triad_coefficients`] at the offsets `xs`: value j of lane l
-/// in `[j][l]` (loops of fixed length over the lanes, vectorised).
-#[inline(always)]
-fn horner_lanes<const W: usize>(coef: &[[f64; W]], xs: &[f64; LANES]) -> [[f64; LANES]; W] {
-    let (top, rest) = coef.split_last().expect("at least the term at T_0");
-    let mut acc = [[0.0f64; LANES]; W];
-    for (a, c) in acc.iter_mut().zip(top) {
-        *a = [*c; LANES];
-    }
-    for row in rest.iter().rev() {
-        for (a, c) in acc.iter_mut().zip(row) {
-            for (al, x) in a.iter_mut().zip(xs) {
-                *al = *al * x + c;
-            }
-        }
-    }
-    acc
-}
-
-fn singular(s: usize) -> CoreError {
-    CoreError::Parameter(format!(
-        "M(T) is singular at sample {s}: the temperature model cannot be inverted there"
-    ))
+    (below, clamped - below)
 }
 
 /// Compensate `z_out` (K, N) read at `temperature` (K,) with `chain`; `t`
@@ -545,8 +444,7 @@ pub fn compensate_chain(
         offset: chain.offset,
         range: chain.range,
         lag: chain.lag.map(|l| (l.tau, l.state)),
-        last_h: f64::NAN.to_bits(),
-        decay: 0.0,
+        decay: Decay::new(chain.lag.map_or(1.0, |l| l.tau)),
     };
     let bias: Vec<f64> = chain.poly.bias.iter().copied().collect();
     let matrix: Vec<f64> = chain.poly.matrix.iter().copied().collect();
@@ -555,26 +453,54 @@ pub fn compensate_chain(
     let mut out = vec![0.0; 3 * k];
     let mut flags = vec![0i8; k];
     let sensors = chain.sensors;
-    if n == 3 && pq == 1 && sensors.is_none() {
-        let model = Flat {
-            bias: &bias,
-            bias_rows: pb,
-            matrix: &matrix,
-            thr2,
-        };
-        constant_matrix(z, &mut out, &mut flags, &model, &mut reader)?;
-    } else if n == 3 {
+    if n == 3 {
         let coef = triad_coefficients(&bias, pb, &matrix, pq);
-        let mut pass = Triad {
-            z,
-            out: &mut out,
-            flags: &mut flags,
-            coef: &coef,
-            thr2,
-            sensors,
-            const_matrix: pq == 1,
+        let (adj, det) = (&coef[0][3..12], coef[0][TRIAD - 1]);
+        if pq == 1 && k > 0 && !(det.is_finite() && det * det > thr2) {
+            return Err(singular(0));
+        }
+        let adj: [f64; 9] = std::array::from_fn(|e| adj[e]);
+        let inv_det = 1.0 / det;
+        // Everything that does not depend on the sample, once per call.
+        let c: Vec<[f64; 3]>;
+        let bias_rows: Vec<[f64; 3]>;
+        let model = match (pq, sensors) {
+            (1, None) => {
+                let inv: [f64; 9] = std::array::from_fn(|e| adj[e] * inv_det);
+                c = bias
+                    .chunks_exact(3)
+                    .map(|b| {
+                        std::array::from_fn(|r| {
+                            inv[3 * r] * b[0] + inv[3 * r + 1] * b[1] + inv[3 * r + 2] * b[2]
+                        })
+                    })
+                    .collect();
+                Model3::Affine { inv, c: &c }
+            }
+            (1, Some(sensors)) => {
+                // Leading zero rows of b(T) pass through Horner exactly: skip them.
+                let rows = (0..coef.len())
+                    .rev()
+                    .find(|&r| coef[r][..3] != [0.0; 3])
+                    .unwrap_or(0)
+                    + 1;
+                bias_rows = coef[..rows].iter().map(|r| [r[0], r[1], r[2]]).collect();
+                Model3::BiasOnly {
+                    bias: &bias_rows,
+                    adj,
+                    inv_det,
+                    sensors,
+                }
+            }
+            _ => Model3::General {
+                coef: &coef,
+                bias_rows: pb,
+                matrix_rows: pq,
+                thr2,
+                sensors,
+            },
         };
-        triad(&mut pass, &mut reader)?;
+        compensate3(z, &mut out, &mut flags, &model, &mut reader)?;
     } else {
         // N > 3: the least-squares inverse (M^T M)^-1 M^T, refreshed when T changes.
         let mut m = vec![0.0; 3 * n];
@@ -609,9 +535,12 @@ pub fn compensate_chain(
     let values =
         Array2::from_shape_vec((k, 3), out).map_err(|e| CoreError::Shape(e.to_string()))?;
     let lag = reader.lag.and_then(|(_, state)| state);
+    let (below, above) = count_flags(&flags);
     Ok(Compensation {
         values,
         flags: Array1::from_vec(flags),
         lag,
+        below,
+        above,
     })
 }

@@ -29,6 +29,7 @@ struct Session {
     usable: Vec<bool>,
     accel_params: Vec<f64>,
     accel_fisher: DMatrix<f64>,
+    g_sensitivity: bool,
 }
 
 /// Deterministic noise in [-1, 1] (no random crate in the core).
@@ -38,9 +39,6 @@ fn jitter(i: usize) -> f64 {
 }
 
 const SCALE: f64 = 1e-3; // rad/s per count
-                         // The white noise of the gyroscope samples is left out (sample covariance zero): its
-                         // reference needs one estimate per sample (500 more, 0.1 s each in a debug build), and
-                         // it is not what this test is about (the rest term and the shared-rest correlations).
 const BASE_JITTER: f64 = 0.03; // counts, on every gyroscope sample: residuals ~0.5 % of their std
 const SIGMA_A: f64 = 0.06; // accelerometer sample noise, m/s^2
 const REST_SCATTER: f64 = 2.0; // spread of the gyroscope rest means about the fit, counts
@@ -62,7 +60,8 @@ fn session(k: usize, per: usize) -> Session {
         let mf = m as f64;
         let axis =
             Vector3::new((mf * 1.9).sin(), (mf * 1.1).cos(), 0.5 * (mf * 2.7).sin()).normalize();
-        (std::f64::consts::PI * s).sin() * 4.0 * axis[c]
+        // About 1 rad per motion whatever its length.
+        (std::f64::consts::PI * s).sin() * (160.0 / per as f64) * axis[c]
     });
     let spans: Vec<(usize, usize)> = (0..k).map(|m| (m * seg + gap - 1, (m + 1) * seg)).collect();
     let rots = rotations_over(t.view(), w.view(), &spans).unwrap();
@@ -114,6 +113,7 @@ fn session(k: usize, per: usize) -> Session {
         spans,
         accel_params: model_params,
         accel_fisher,
+        g_sensitivity: false,
     }
 }
 
@@ -149,7 +149,7 @@ impl Session {
         };
         let opts = GyroOptions {
             unit_scale: Some(SCALE),
-            g_sensitivity: false,
+            g_sensitivity: self.g_sensitivity,
             earth_rate_gain: None,
             max_iterations: 200,
         };
@@ -191,6 +191,23 @@ fn delta_method(base: &Session, rest_s2: &Vector3<f64>) -> DMatrix<f64> {
             add(&|s: &mut Session, e| s.accel_means[[r, c]] += e * sa);
         }
     }
+    // Each gyroscope sample of a motion (the rest samples outside the spans are seen only
+    // through the rest means), along the columns of a square root of its covariance.
+    let q = DMatrix::from_fn(3, 3, |i, j| base.sample_cov[[i, j]]);
+    if q.iter().any(|&v| v != 0.0) {
+        let lq = q.cholesky().unwrap().l();
+        for &(s0, e0) in &base.spans {
+            for i in s0..=e0 {
+                for j in 0..3 {
+                    add(&|s: &mut Session, e| {
+                        for c in 0..3 {
+                            s.gyro[[i, c]] += e * lq[(c, j)];
+                        }
+                    });
+                }
+            }
+        }
+    }
     // The accelerometer parameters, along the columns of a square root of their covariance.
     let l = base.accel_fisher.clone().cholesky().unwrap().l();
     for j in 0..9 {
@@ -215,10 +232,33 @@ fn relative_eigenvalues(reported: &DMatrix<f64>, reference: &DMatrix<f64>) -> Ve
     ev
 }
 
-#[test]
-fn reported_covariance_is_the_delta_method_propagation_of_every_input() {
-    let base = session(8, 40);
+/// Anisotropic, correlated covariance of one gyroscope sample (counts^2) for the cases
+/// with white noise: its share of each motion's variance is about that of the gravity
+/// directions.
+const SAMPLE_COV: [[f64; 3]; 3] = [
+    [225.0, 40.0, 0.0],
+    [40.0, 400.0, -30.0],
+    [0.0, -30.0, 100.0],
+];
+
+/// The reported covariance and the delta method's, relative eigenvalues, on the session
+/// with `S_g` estimated or not, with the samples' white noise or without.
+///
+/// Without white noise the motions are of 40 samples; with it, of 10, because the reference
+/// then needs three estimates per motion sample.
+fn reported_against_delta_method(g_sensitivity: bool, white: bool) -> Vec<f64> {
+    let mut base = session(8, if white { 10 } else { 40 });
+    base.g_sensitivity = g_sensitivity;
+    if white {
+        base.sample_cov = Array2::from_shape_fn((3, 3), |(i, j)| SAMPLE_COV[i][j]);
+    }
     let est = base.estimate();
+    let status = if g_sensitivity {
+        GSensitivityStatus::Estimated
+    } else {
+        GSensitivityStatus::Off
+    };
+    assert_eq!(est.rest.status, status);
     assert!(est.used.iter().all(|&u| u), "no motion may be screened out");
     assert!(
         est.chi2 < 1e-2,
@@ -226,10 +266,12 @@ fn reported_covariance_is_the_delta_method_propagation_of_every_input() {
         est.chi2
     );
     assert_eq!(est.covariance_scale, 1.0);
-    // The rest fit's variance per sample-weight, from the rests alone: S_g is not
-    // estimated, so the bias is the weighted mean of the rest means, with G - 1 degrees
-    // of freedom.
+    // The rest fit's variance per sample-weight, from the rests alone. The scatter is
+    // orthogonal to the design `[a_k, 1]`, so the residuals are the scatter itself whether
+    // S_g is fitted or not; only the degrees of freedom differ (G - 4 with S_g, G - 1
+    // for the weighted mean alone).
     let ng = base.counts.len();
+    let dof = if g_sensitivity { ng - 4 } else { ng - 1 };
     let total: f64 = base.counts.sum();
     let s2 = Vector3::from_fn(|c, _| {
         let n = &base.counts;
@@ -237,41 +279,92 @@ fn reported_covariance_is_the_delta_method_propagation_of_every_input() {
         let ss: f64 = (0..ng)
             .map(|r| n[r] * (base.means[[r, c]] - b).powi(2))
             .sum();
-        ss / (ng - 1) as f64
+        ss / dof as f64
     });
     let reference = delta_method(&base, &s2);
-    // One known, conservative difference: each motion's sigma carries the rest bias's
-    // variance `b_var dur^2` as a floor for the chi-square test, so the sandwich counts it
-    // as independent noise on top of the rest term that propagates it exactly. Its share
-    // `f_k` of each motion's variance gives the excess `tcov J^T diag(f) J tcov`, in M.
-    let parts = &est.parts;
-    let tcov = parts.fisher_covariance.as_ref().unwrap();
-    let b_var = SCALE * SCALE * est.rest.b_covariance.trace() / 3.0;
-    let f = DVector::from_fn(2 * base.spans.len(), |r, _| {
-        let (s, e) = base.spans[r / 2];
-        b_var * (base.t[e] - base.t[s]).powi(2) / est.motion_sigma[r / 2].powi(2)
-    });
-    let excess_t =
-        tcov * parts.jacobian.transpose() * DMatrix::from_diagonal(&f) * &parts.jacobian * tcov;
-    let jm = -est.m.kronecker(&est.m.transpose());
-    let jm = DMatrix::from_fn(9, 9, |i, j| jm[(i, j)]);
-    let excess = &jm * excess_t * jm.transpose();
-    // Tolerance: the finite differences converge to ~1e-5 (the fit stops at a relative
-    // cost change of 1e-12) and the linearisation point is off the optimum by ~0.5 % of the
-    // noise, so the two agree to ~1e-4 in every direction (measured: 5e-5); 2e-3 leaves
-    // room for other platforms' rounding. Dropping the rest term moves the smallest
-    // eigenvalue to about 0.82, dropping the shared-rest correlations moves them to 0.5 - 2.
-    let ev = relative_eigenvalues(&est.m_covariance, &(&reference + &excess));
+    let ev = relative_eigenvalues(&est.m_covariance, &reference);
+    // Shown with --nocapture, for the record in docs/testing.md.
+    println!(
+        "g_sensitivity {g_sensitivity}, white noise {white}: reported / delta method eigenvalues {ev:?}"
+    );
+    ev
+}
+
+// Tolerance: the finite differences converge to ~1e-5 (the fit stops at a relative cost
+// change of 1e-12) and the linearisation point is off the optimum by ~0.5 % of the noise,
+// so the two agree to ~1e-4 in every direction; 2e-3 leaves room for other platforms'
+// rounding. Dropping the rest term moves the smallest eigenvalue to about 0.82, dropping
+// the shared-rest correlations moves them to 0.5 - 2.
+
+#[test]
+fn reported_covariance_is_the_delta_method_propagation_of_every_input() {
+    let ev = reported_against_delta_method(false, false);
     assert!(
         ev[0] > 1.0 - 2e-3 && ev[8] < 1.0 + 2e-3,
-        "reported / (delta method + bias floor) eigenvalues {ev:?}"
+        "reported / delta method eigenvalues {ev:?}"
     );
-    // Without the correction the reported covariance is the conservative one, by at most
-    // the bias floor's share of the motions' variance.
-    let raw = relative_eigenvalues(&est.m_covariance, &reference);
+}
+
+#[test]
+fn with_g_sensitivity_the_reported_covariance_is_the_delta_method_propagation() {
+    let ev = reported_against_delta_method(true, false);
     assert!(
-        raw[0] > 1.0 - 2e-3 && raw[8] < 1.0 + f.max() * 2.0 + 2e-3,
-        "reported / delta method eigenvalues {raw:?}, bias floor share {}",
-        f.max()
+        ev[0] > 1.0 - 2e-3 && ev[8] < 1.0 + 2e-3,
+        "reported / delta method eigenvalues {ev:?}"
+    );
+}
+
+/// What the rest fit's share of each motion's sigma (`b_var dur^2`) is for. The rest
+/// bias error is one error shared by every motion, propagated through the rest term; if
+/// the sigmas left it out, a bias off by its own std would push the chi-square of the
+/// motions beyond its 99 % quantile and the sandwich would be scaled up for it, counting
+/// it a second time.
+#[test]
+fn a_rest_bias_off_by_its_std_does_not_scale_the_covariance_up() {
+    // Long slow turns (3 s for about 1 rad) between short rests: the bias term dominates
+    // each motion's variance (about 90 % of sigma^2 here).
+    let mut base = session(10, 300);
+    // Rest means scattered three times wider about their (exact) weighted mean, the bias.
+    let total: f64 = base.counts.sum();
+    for c in 0..3 {
+        let b: f64 = (0..base.counts.len())
+            .map(|r| base.counts[r] * base.means[[r, c]])
+            .sum::<f64>()
+            / total;
+        base.means.column_mut(c).mapv_inplace(|m| b + 3.0 * (m - b));
+    }
+    let nominal = base.estimate();
+    assert!(nominal.chi2 < 1e-2 && nominal.rest.status == GSensitivityStatus::Off);
+    // Every rest mean moved by the same offset: the fitted bias moves by it, the motions
+    // see it integrated over their length. |T delta|^2 ~ b_var, a third of its expected
+    // value, so chi2 <= sum_k |T delta|^2 dur_k^2 / sigma_k^2 < K, under the 99 % quantile of
+    // chi-square(2K - 9) (24.7 for K = 10); measured 6.6. With a floor of b_var (no dur^2,
+    // the mutant of docs/testing.md) it is 36.
+    let b_std = (nominal.rest.b_covariance.trace() / 3.0).sqrt();
+    let delta = Vector3::new(1.0, -1.0, 1.0) * (b_std / 3f64.sqrt());
+    for r in 0..base.counts.len() {
+        for c in 0..3 {
+            base.means[[r, c]] += delta[c];
+        }
+    }
+    let est = base.estimate();
+    assert!((est.rest.b - nominal.rest.b - delta).abs().max() < 1e-9 * b_std.max(1.0));
+    let k = base.spans.len() as f64;
+    assert!(
+        est.chi2 > 0.1 * k && est.chi2 < k,
+        "chi2 {} of {} motions, dof {}",
+        est.chi2,
+        k,
+        est.dof
+    );
+    assert_eq!(est.covariance_scale, 1.0, "chi2 {}", est.chi2);
+}
+
+#[test]
+fn with_g_sensitivity_and_white_noise_the_reported_covariance_is_the_delta_method_propagation() {
+    let ev = reported_against_delta_method(true, true);
+    assert!(
+        ev[0] > 1.0 - 2e-3 && ev[8] < 1.0 + 2e-3,
+        "reported / delta method eigenvalues {ev:?}"
     );
 }

@@ -263,7 +263,7 @@ def rows() -> list[dict[str, Any]]:
             # own output over its previous one (as a user re-running it does)
             other = [REFERENCE, "apply", str(cal), str(big), "-o", str(d / "o-ref.csv")]
             other.append("--no-progress")
-            apply_med = _interleaved({"apply": (args, None), "ref": (other, None)}, RUNS)
+            apply_med, _ = _interleaved({"apply": (args, None), "ref": (other, None)}, RUNS)
             t, ref, ref_label = apply_med["apply"], apply_med["ref"], REFERENCE
         out.append(
             {

@@ -12,10 +12,10 @@ Sensor-level errors of one axis live in :class:`SensorModel`, the cluster in
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from imukit._core import __version__
+from imukit._lazy import Member, lazy_members
 
 if TYPE_CHECKING:
     from imukit import io
@@ -25,30 +25,17 @@ if TYPE_CHECKING:
 
 # Loaded on first use, so that ``import imukit`` (and every CLI command's
 # start-up) does not pay for scipy and the file readers it may not need.
-_LAZY = {
-    "ClusterModel": ("imukit.models", "ClusterModel"),
-    "CompositeModel": ("imukit.models", "CompositeModel"),
-    "SensorModel": ("imukit.models", "SensorModel"),
+_LAZY: dict[str, Member] = {
+    "ClusterModel": "imukit.models",
+    "CompositeModel": "imukit.models",
+    "SensorModel": "imukit.models",
     "io": ("imukit.io", None),
-    "ImuCalibration": ("imukit.calibration_file", "ImuCalibration"),
-    "load_calibration": ("imukit.calibration_file", "load_calibration"),
-    "StaticIntervals": ("imukit.statics", "StaticIntervals"),
-    "static_intervals": ("imukit.statics", "static_intervals"),
+    "ImuCalibration": "imukit.calibration_file",
+    "load_calibration": "imukit.calibration_file",
+    "StaticIntervals": "imukit.statics",
+    "static_intervals": "imukit.statics",
 }
-
-
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        module_name, attr = _LAZY[name]
-        module = importlib.import_module(module_name)
-        value = module if attr is None else getattr(module, attr)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'imukit' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_members(globals(), _LAZY)
 
 
 __all__ = [

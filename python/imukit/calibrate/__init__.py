@@ -15,10 +15,11 @@
 
 from __future__ import annotations
 
-import importlib
 import sys
 import types
 from typing import TYPE_CHECKING, Any
+
+from imukit._lazy import Member, lazy_members
 
 if TYPE_CHECKING:
     from imukit.calibrate.errors import (
@@ -41,7 +42,7 @@ if TYPE_CHECKING:
 
 # Loaded on first use: ``imukit calibrate field`` needs the field fit, not scipy
 # (least squares, the Kalman filter) nor the thermal models.
-_LAZY = {
+_LAZY: dict[str, Member] = {
     **dict.fromkeys(
         (
             "CalibrationWarning",
@@ -67,17 +68,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'imukit.calibrate' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_members(globals(), _LAZY)
 
 
 _SAME_NAME = ("kalman", "least_squares")

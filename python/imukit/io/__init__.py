@@ -17,8 +17,9 @@ the field calibration).
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from imukit._lazy import Member, lazy_members
 
 if TYPE_CHECKING:
     from imukit.io.csv import (
@@ -43,7 +44,7 @@ if TYPE_CHECKING:
 
 # Loaded on first use: a command that reads one layout (``imukit calibrate field``
 # reads ``t,ax,ay,...`` directly) does not pay for every reader.
-_LAZY = {
+_LAZY: dict[str, Member] = {
     **dict.fromkeys(
         ("CsvWriter", "Pairs", "Plan", "read_pairs", "read_plan", "write_csv", "write_pairs"),
         "imukit.io.csv",
@@ -58,17 +59,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'imukit.io' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_members(globals(), _LAZY)
 
 
 __all__ = [

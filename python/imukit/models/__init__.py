@@ -9,8 +9,9 @@
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from imukit._lazy import Member, lazy_members
 
 if TYPE_CHECKING:
     from imukit.models.cluster import ClusterModel
@@ -18,7 +19,7 @@ if TYPE_CHECKING:
     from imukit.models.sensor import Dither, Quantizer, SensorModel
 
 # Loaded on first use: importing one model (imukit.models.sensor) does not load the others.
-_LAZY = {
+_LAZY: dict[str, Member] = {
     "ClusterModel": "imukit.models.cluster",
     "CompositeModel": "imukit.models.composite",
     "Dither": "imukit.models.sensor",
@@ -27,17 +28,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'imukit.models' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+__getattr__, __dir__ = lazy_members(globals(), _LAZY)
 
 
 __all__ = ["ClusterModel", "CompositeModel", "Dither", "Quantizer", "SensorModel"]

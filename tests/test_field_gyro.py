@@ -59,6 +59,30 @@ def test_monte_carlo_spread_matches_reported_std_and_cramer_rao() -> None:
     assert float(np.mean(ratio)) < 1.08, ratio
 
 
+def test_long_slow_turns_keep_the_coverage() -> None:
+    # Turns of 10 s: a minimum-jerk turn starts and ends with a long slow ramp that the
+    # windowed statistic alone counted as rest (25 samples into each turn, up to 100 for a
+    # turn about gravity), so the rest means held motion and the integrals missed the ends
+    # of the turns: 79 % coverage of M_g, bias z RMS 1.6. The rests' edges are now pulled in
+    # to where the window mean leaves the rest's own (core statics, trim_edges).
+    sessions = 120
+    zm, zb = [], []
+    for seed in range(sessions):
+        truth = white_only(sim.ImuTruth.mems(seed=seed))
+        run = sim.handheld(truth, 24, seed=seed + 100, latitude=90.0, rotation_s=10.0)
+        cal = calibrate_field(
+            run.t, run.accel, run.gyro, latitude=90.0, gyro_unit="rad/s"
+        ).gyroscope
+        zm.append(((cal.M - _true_gyro_in_field_frame(run)) / cal.std_M).ravel())
+        zb.append((cal.b - run.truth.gyroscope.model.cluster.b) / cal.std_b)
+    for z in (zm, zb):
+        za = np.abs(np.array(z))
+        # 120 sessions, 9 (3) elements each: the pooled RMS of z is known to ~3 % (~4 %).
+        assert abs(float(np.sqrt(np.mean(np.square(za)))) - 1.0) < 0.12
+        # pooled 95 % coverage within 91 - 98 % (binomial error of the pool ~0.7 - 1.2 %)
+        assert 0.91 <= float(np.mean(za < 1.96)) <= 0.98, np.mean(za < 1.96, axis=0)
+
+
 def test_earth_rate_at_mid_latitude_still_within_the_reported_std() -> None:
     z = []
     for seed in range(10):

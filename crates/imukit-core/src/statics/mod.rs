@@ -9,7 +9,9 @@
 //! two is the normalised statistic: about 1 at rest, orders of magnitude more in
 //! motion. A sample is static where the statistic is below the threshold; since
 //! the window is centred, rest edges are trimmed by half a window and a bump
-//! inside a rest splits it. Slow drift hardly changes a windowed variance.
+//! inside a rest splits it. Slow drift hardly changes a windowed variance. The slow
+//! ends of a slow turn hardly change it either, so each rest's edges are then pulled
+//! in to where the window mean of either sensor leaves the rest's own (`trim_edges`).
 //!
 //! Runs of static samples shorter than `min_rest` are dropped; consecutive rests
 //! separated by less than `min_gap` seconds with mean accelerations within
@@ -117,6 +119,54 @@ fn quantile(values: &[f64], q: f64) -> Option<f64> {
     let k = ((v.len() - 1) as f64 * q).round() as usize;
     let (_, x, _) = v.select_nth_unstable_by(k, f64::total_cmp);
     Some(*x)
+}
+
+/// Pull the edges of the rest `[s, e)` in while, at an edge sample, some sensor's
+/// window mean departs from the run's centre by more than `threshold` times its
+/// noise (`|m_i - c|^2 w_i / level`, about 1 at rest: the window mean of `w_i`
+/// samples has the variance `level / w_i`). The centre is the per-axis median of the
+/// run's window means (robust while motion fills less than half of the run), taken
+/// again on the trimmed run until the edges stop moving. `stats` holds each sensor's
+/// window means and its per-sample rest level (trace of the covariance).
+fn trim_edges(
+    run: (usize, usize),
+    h: usize,
+    threshold: f64,
+    stats: &[(&[[f64; 3]], f64)],
+) -> (usize, usize) {
+    let n = stats.first().map_or(0, |(m, _)| m.len());
+    let (mut s, mut e) = run;
+    for _ in 0..8 {
+        let centres: Vec<[f64; 3]> = stats
+            .iter()
+            .map(|(m, _)| {
+                let mut c = [0.0; 3];
+                for (k, v) in c.iter_mut().enumerate() {
+                    let axis: Vec<f64> = m[s..e].iter().map(|row| row[k]).collect();
+                    *v = quantile(&axis, 0.5).unwrap_or(0.0);
+                }
+                c
+            })
+            .collect();
+        let moving = |i: usize| {
+            let w = ((i + h + 1).min(n) - i.saturating_sub(h)) as f64;
+            stats.iter().zip(&centres).any(|((m, level), c)| {
+                let d2: f64 = (0..3).map(|k| (m[i][k] - c[k]).powi(2)).sum();
+                d2 * w > threshold * level
+            })
+        };
+        let (s0, e0) = (s, e);
+        while s < e && moving(s) {
+            s += 1;
+        }
+        while e > s && moving(e - 1) {
+            e -= 1;
+        }
+        if (s, e) == (s0, e0) || e <= s {
+            break;
+        }
+    }
+    (s, e)
 }
 
 /// Find the rests of a recording.
@@ -259,6 +309,24 @@ pub fn static_intervals(
             _ => {}
         }
     }
+    // The windowed statistic lets the slow ends of a slow turn through (a minimum-jerk
+    // turn of 10 s starts with a rate ramp whose window variance stays under the
+    // threshold for tens of samples, and a turn about gravity is only seen through the
+    // lax mean-rate term): the rest mean then holds motion and the motion's integral
+    // misses its ends. So each rest's edges are pulled in while the window mean there
+    // departs from the rest's own central mean by more than its noise allows.
+    let mut edge_stats: Vec<(&[[f64; 3]], f64)> = vec![(&ma, accel_level)];
+    if let (Some((_, mg)), Some(level)) = (&gyro_stats, gyro_level) {
+        edge_stats.push((mg, level));
+    }
+    let mut refined = Vec::with_capacity(runs.len());
+    for &run in &runs {
+        let (s, e) = trim_edges(run, h, threshold, &edge_stats);
+        if e > s && t[e - 1] - t[s] >= opts.min_rest {
+            refined.push((s, e));
+        }
+    }
+    let runs = refined;
     let initial_rest = runs
         .first()
         .copied()
@@ -301,6 +369,8 @@ pub fn static_intervals(
     })
 }
 
+#[cfg(test)]
+mod edge_tests;
 #[cfg(test)]
 mod grouping_tests;
 #[cfg(test)]

@@ -101,7 +101,7 @@ pub fn levenberg_marquardt_lazy<M: LazyModel>(
     let mut lambda = 1e-3;
     let mut iterations = 0;
     let p = theta.len();
-    for _ in 0..max_iterations {
+    'iterate: for _ in 0..max_iterations {
         let jtj = j.transpose() * &j;
         let g = j.transpose() * &r;
         let scale: Vec<f64> = (0..p).map(|i| jtj[(i, i)].max(1e-300)).collect();
@@ -144,16 +144,7 @@ pub fn levenberg_marquardt_lazy<M: LazyModel>(
                 iterations += 1;
                 accepted = true;
                 if small_step || small_change {
-                    return Ok((
-                        LmResult {
-                            theta,
-                            residuals: r,
-                            jacobian: j,
-                            cost,
-                            iterations,
-                        },
-                        extra,
-                    ));
+                    break 'iterate;
                 }
                 break;
             }

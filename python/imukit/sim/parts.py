@@ -20,7 +20,7 @@ Data sheets (values as published):
   gyroscope in-run bias stability 8 deg/h, angle random walk 0.34 deg/sqrt(h);
   accelerometer in-run bias stability 13 ug, velocity random walk 0.037 m/s/sqrt(h).
   32-bit outputs (quantization negligible, not simulated).
-- **Analog Devices ADIS16495-1** (tactical grade; data sheet rev. B, table 1):
+- **Analog Devices ADIS16495-1** (tactical grade; data sheet rev. C, table 1):
   gyroscope in-run bias stability 0.8 deg/h, angle random walk 0.09 deg/sqrt(h);
   accelerometer in-run bias stability 3.2 ug, velocity random walk 0.008 m/s/sqrt(h).
   32-bit outputs. Its range is +/-125 deg/s: saturation is not simulated, so studies
@@ -190,7 +190,7 @@ PARTS: dict[str, Part] = {
     "ADIS16495": Part(
         "ADIS16495-1",
         "tactical-grade",
-        "Analog Devices ADIS16495 data sheet rev. B (ADIS16495-1, +/-125 deg/s)",
+        "Analog Devices ADIS16495 data sheet rev. C (ADIS16495-1, +/-125 deg/s)",
         gyro_white=0.09 * _ARW,
         gyro_floor=0.8 * _DEG_H,
         accel_white=0.008 * _VRW,

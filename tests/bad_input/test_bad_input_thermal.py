@@ -429,7 +429,8 @@ def test_a_file_with_malformed_dynamics_is_refused(soak: Path, tmp_path: Path) -
         load_calibration(bad)
     code, text = _run("apply", bad, src, "-o", tmp_path / "out.csv")
     assert code == 2 and "tau_rate" in text, text
-    # re-zeroing does not carry the dynamic terms yet: refused, not silently wrong
+    # re-zeroing carries the dynamic terms (a new b_0 does not touch them)
     code, text = _run("rezero", made, src, "-o", tmp_path / "rz.json")
-    assert code == 1 and "re-zeroing does not carry" in text, text
-    assert not (tmp_path / "rz.json").exists()
+    assert code == 0, text
+    kept = json.loads((tmp_path / "rz.json").read_text())["temperature"]["gyroscope"]
+    assert kept["dynamics"] == json.loads(made.read_text())["temperature"]["gyroscope"]["dynamics"]

@@ -275,3 +275,96 @@ def test_accel_redundant_covariance_through_m_is_the_exact_derivative() -> None:
     # rounding ~1e-16 / 1e-6 = 1e-10 of the derivative; the rest noise adds ~1e-22
     err = np.max(np.abs(got.covariance - expected)) / np.max(np.abs(expected))
     assert err < 1e-8, err
+
+
+def _dynamic_gyro() -> tuple[ImuCalibration, ThermalModel]:
+    """A gyroscope calibration whose temperature model has a lag and a gradient term
+    (what ``calibrate thermal --model lag+gradient`` fits), on a simulated chamber cycle
+    with gradient hysteresis, and the truth."""
+    from imukit.sim.thermal import gradient_truth
+    from imukit.thermal.dynamics_fit import fit_dynamics
+
+    truth = gradient_truth("gyroscope", reference=25.0, seed=4, tau=30.0, tau_slow=300.0)
+    profile = chamber_cycle(2400.0, 1.0, low=0.0, high=50.0, cycles=2)
+    run = static_soak(profile, truth, EARTH_RATE, sigma=SIGMA, seed=11)
+    fit = fit_dynamics(
+        run.t, run.temperature, run.z_out, kind="gyroscope", order=2, lag=True,
+        terms=("gradient",), reference=25.0,
+    )  # fmt: skip
+    m = fit.model
+    assert m.dynamics is not None and m.covariance is not None
+    base = Calibration(
+        np.asarray(m.matrix[0]), np.asarray(m.bias[0]), reference_covariance(m),
+        np.zeros((0, 3)), fit.sigma, fit.n_samples, math.nan, kind="gyroscope",
+        method="thermal-static",
+    )  # fmt: skip
+    cal = ImuCalibration(gyroscope=base, temperature={"gyroscope": ThermalRecord.from_fit(fit)})
+    return cal, truth
+
+
+def test_rezero_carries_the_dynamic_terms_and_moves_only_the_offset(tmp_path: Path) -> None:
+    """A model with dynamic terms (lag + gradient) is re-zeroed, not refused: the terms
+    are kept, the shift is recovered within its std from a rest that is still warming
+    (the gradient term nonzero there), and the compensation of a fresh soak by the new
+    model differs from the old one's by M(T)^+ (b_0' - b_0) alone."""
+    from imukit.calibration.apply import compensate
+
+    cal, truth = _dynamic_gyro()
+    shift = np.array([1.5e-3, -1e-3, 2e-3])
+    # the rest: a slow warm-up of 10 K, the gradient to the package state nonzero
+    n = 3000
+    t = np.arange(n) / 5.0
+    temp = 30.0 + 10.0 * (1.0 - np.exp(-t / 200.0))
+    moved = replace(truth, bias=truth.bias + np.vstack([shift, np.zeros((3, 3))]))
+    rng = np.random.default_rng(12)
+    rest = moved.forward(np.tile(EARTH_RATE, (n, 1)), temp, t).values
+    rest = rest + SIGMA * rng.standard_normal((n, 3))
+    old_model = cal.temperature["gyroscope"].model  # type: ignore[index]
+    assert old_model.dynamics is not None
+    gradient = old_model.dynamics.regressors(old_model.states(temp, t))
+    assert np.max(np.abs(gradient)) > 1.0  # K: the term matters at this rest
+    res = rezero(cal, gyro=rest, t=t, temperature=temp, earth_rate=0.0)
+    s = res.kinds["gyroscope"]
+    assert cal.gyroscope is not None
+    # the fitted model's own b_0 absorbed the same earth rate (same pose): the shift shows
+    assert np.all(np.abs(s.shift - shift) < 5 * s.std + 2e-4), (s.shift, shift, s.std)
+    new_model = res.calibration.temperature["gyroscope"].model  # type: ignore[index]
+    assert new_model.dynamics == old_model.dynamics and new_model.tau == old_model.tau
+    np.testing.assert_array_equal(new_model.bias[1:], old_model.bias[1:])
+    np.testing.assert_array_equal(new_model.matrix, old_model.matrix)
+    assert new_model.covariance is not None and new_model.covariance.shape == (
+        old_model.covariance.shape  # type: ignore[union-attr]
+    )
+    # the dynamic coefficients' uncertainty counts in the new bias's
+    assert np.all(np.isfinite(s.std)) and np.all(s.std > 0)
+    # a fresh soak, through the file: the two compensations differ by the offset only
+    save_calibration(res.calibration, tmp_path / "new.json")
+    new = load_calibration(tmp_path / "new.json")
+    soak = static_soak(chamber_cycle(1200.0, 2.0, low=5.0, high=45.0), truth, EARTH_RATE,
+                       sigma=SIGMA, seed=13)  # fmt: skip
+    old_w = compensate(cal, gyro=soak.z_out, temperature=soak.temperature, t=soak.t).gyroscope
+    new_w = compensate(new, gyro=soak.z_out, temperature=soak.temperature, t=soak.t).gyroscope
+    assert old_w is not None and new_w is not None
+    mats = old_model.matrix_at(soak.temperature, soak.t).values
+    expected = np.einsum("kij,j->ki", np.linalg.pinv(mats), s.new_bias - s.old_bias)
+    np.testing.assert_allclose(old_w - new_w, expected, rtol=0, atol=1e-12)
+
+
+def test_cli_rezero_takes_a_model_with_dynamic_terms(tmp_path: Path) -> None:
+    """``imukit rezero`` on a calibration with lag + gradient terms: exit 0, the terms in
+    the file written (it refused them with exit 1 before)."""
+    cal, truth = _dynamic_gyro()
+    path = tmp_path / "cal.json"
+    save_calibration(cal, path)
+    n = 1000
+    t, temp = np.arange(n) / 100.0, np.full(n, 30.0)
+    moved = replace(truth, bias=truth.bias + np.vstack([[1e-3, 0.0, -1e-3], np.zeros((3, 3))]))
+    rest = moved.forward(np.tile(EARTH_RATE, (n, 1)), temp, t).values
+    rest = rest + SIGMA * np.random.default_rng(5).standard_normal((n, 3))
+    rest_csv = tmp_path / "rest.csv"
+    _write_rest(rest_csv, t, rest, temp)
+    out = tmp_path / "new.json"
+    res = CliRunner().invoke(app, ["rezero", str(path), str(rest_csv), "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    model = load_calibration(out).temperature["gyroscope"].model  # type: ignore[index]
+    assert model.dynamics is not None and model.dynamics.terms == ("gradient",)

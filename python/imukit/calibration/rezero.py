@@ -3,7 +3,12 @@
 A bias moves after a calibration (power cycles, ageing, mounting stress) while
 the scale factor, the misalignment and the temperature shape hold. A short rest
 recording then gives a new bias at T_0, ``b_0``; ``M``, ``M(T)`` and the
-temperature terms ``b(T) - b(T_0)`` are kept.
+temperature terms ``b(T) - b(T_0)`` are kept. The dynamic terms of a temperature
+model (gradient, rate, branch: ``c_g (D - S) + c_r r + c_h h``, docs/model.md
+section 10) are added to the polynomial's bias and do not involve ``b_0``: they
+are kept too, and their part of the bias at the rest is taken off with the states
+the rest's own recording gives them (as compensating that recording computes them),
+their coefficients' uncertainty propagated like that of ``b_1..b_p``.
 
 What one rest can and cannot tell (the pose of the rest is unknown):
 
@@ -132,11 +137,13 @@ class RezeroResult:
 @dataclass(frozen=True)
 class _View:
     """One kind's parameters as polynomials: bias (p + 1, N), matrix (q + 1, N, 3),
-    and the covariance (P, P) over [bias.ravel(), matrix.ravel()].
+    the dynamic terms' coefficients (J, N) (J = 0 without them), and the covariance
+    (P, P) over [bias.ravel(), matrix.ravel(), dynamics.ravel()] (the model's layout).
     """
 
     bias: FloatArray
     matrix: FloatArray
+    dynamics: FloatArray
     covariance: FloatArray
     uncertainty_known: bool
 
@@ -156,14 +163,17 @@ def _view(cal: ImuCalibration, kind: str) -> _View:
     c = cal[kind]
     rec = cal.temperature.get(kind) if cal.temperature else None
     n = c.n_sensors
+    dynamics = np.zeros((0, n))
     if rec is None:
         bias = c.b[np.newaxis].copy()
         matrix = c.M[np.newaxis].copy()
     else:
         bias = np.array(rec.model.bias)
         matrix = np.array(rec.model.matrix)
+        if rec.model.dynamics is not None:
+            dynamics = np.array(rec.model.dynamics.coefficients)
     p1 = bias.shape[0]
-    size = bias.size + matrix.size
+    size = bias.size + matrix.size + dynamics.size
     cov = np.zeros((size, size))
     known = True
     model_cov = None if rec is None else rec.model.covariance
@@ -180,7 +190,7 @@ def _view(cal: ImuCalibration, kind: str) -> _View:
             cov[np.ix_(theta_pos, theta_pos)] = cc[np.ix_(theta_idx, theta_idx)]
         else:
             known = False
-    return _View(bias, matrix, cov, known)
+    return _View(bias, matrix, dynamics, cov, known)
 
 
 def _rest_noise(e: FloatArray) -> tuple[FloatArray, bool]:
@@ -230,12 +240,6 @@ def _rezero_kind(
     """(summary, new thermal covariance (P, P), new Calibration covariance (4N, 4N))."""
     c = cal[kind]
     rec = cal.temperature.get(kind) if cal.temperature else None
-    if rec is not None and rec.model.dynamics is not None:
-        raise DataError(
-            f"the {kind} temperature model has {'+'.join(rec.model.dynamics.terms)} terms, "
-            "which re-zeroing does not carry yet: refit the temperature model (imukit "
-            "calibrate thermal), or re-zero a calibration with polynomials only"
-        )
     v = _view(cal, kind)
     n = c.n_sensors
     p1, q1 = v.bias.shape[0], v.matrix.shape[0]
@@ -247,6 +251,7 @@ def _rezero_kind(
         raise BadInputError(f"the {kind} rest holds NaN or infinite samples")
     dt = np.zeros(raw.shape[0])
     t_mean = None
+    reg = np.zeros((raw.shape[0], 0))  # (K, J) the dynamic terms' states
     if rec is not None:
         m = rec.model
         if temperature is None:
@@ -265,7 +270,15 @@ def _rezero_kind(
             )
         dt = np.clip(seen, m.low, m.high) - m.reference
         t_mean = float(np.mean(seen))
+        if m.dynamics is not None:
+            # the gradient, rate and branch states of the rest, as compensating this
+            # recording computes them: their bias is taken off like the polynomial shape
+            reg = m.dynamics.regressors(m.states(temperature, t))
     r = len(rests)
+    coef = v.dynamics  # (J, N)
+    nd = nb + v.matrix.size  # where the dynamic coefficients start in the parameters
+    jd = coef.shape[0]
+    wd = np.empty((r, jd))  # mean states of the dynamic terms per rest
     w = np.empty((r, p1))  # mean powers (T - T_0)^l per rest
     vq = np.empty((r, q1))
     means = np.empty((r, n))
@@ -276,7 +289,9 @@ def _rezero_kind(
         d = dt[s:e]
         w[j] = [np.mean(d**k) for k in range(p1)]
         vq[j] = [np.mean(d**k) for k in range(q1)]
-        shape = (d[:, None] ** np.arange(p1)) @ v.bias  # b(T_k) (n_j, N)
+        wd[j] = reg[s:e].mean(axis=0)
+        # b(T_k) (n_j, N), the dynamic terms included
+        shape = (d[:, None] ** np.arange(p1)) @ v.bias + reg[s:e] @ coef
         resid = raw[s:e] - shape
         means[j] = raw[s:e].mean(axis=0)
         cov_j, blk = _rest_noise(resid)
@@ -288,13 +303,16 @@ def _rezero_kind(
             "the rest drifts more than white noise explains: the new bias's noise part is "
             f"from the spread of {BLOCKS} block means (larger than the white-noise figure)"
         )
-    size = nb + v.matrix.size
+    size = nd + coef.size
     a = np.zeros((n, size))  # d b_0' / d theta_old
+    dyn_rest = wd @ coef  # (R, N) the dynamic terms' mean bias at each rest
     if kind == "gyroscope":
         frac = counts / counts.sum()
-        new_b0 = frac @ (means - w[:, 1:] @ v.bias[1:])
+        new_b0 = frac @ (means - w[:, 1:] @ v.bias[1:] - dyn_rest)
         for k in range(1, p1):
             a[:, k * n : (k + 1) * n] = -float(frac @ w[:, k]) * np.eye(n)
+        for k in range(jd):
+            a[:, nd + k * n : nd + (k + 1) * n] = -float(frac @ wd[:, k]) * np.eye(n)
         extra = sum(f * f * cj for f, cj in zip(frac, noise, strict=True))
         if earth_rate > 0:
             om = _input_scale(c, earth_rate)
@@ -310,7 +328,8 @@ def _rezero_kind(
         mats = np.einsum("jk,kab->jab", vq, v.matrix)  # M at each rest's mean powers
         pinvs = [np.linalg.pinv(mj) for mj in mats]
         delta = np.zeros(n)
-        shape_rest = w[:, 1:] @ v.bias[1:]  # (R, N) the temperature shape at each rest
+        # (R, N) the temperature shape at each rest, the dynamic terms included
+        shape_rest = w[:, 1:] @ v.bias[1:] + dyn_rest
         for _ in range(8):  # Gauss-Newton; |a| is nearly linear in the bias
             y = means - v.bias[0] - delta - shape_rest
             acc = np.stack([pj @ yj for pj, yj in zip(pinvs, y, strict=True)])
@@ -334,6 +353,8 @@ def _rezero_kind(
         a[:, :n] = np.eye(n) - proj
         for k in range(1, p1):
             a[:, k * n : (k + 1) * n] = -upinv @ (w[:, k, None] * u_rows)
+        for k in range(jd):
+            a[:, nd + k * n : nd + (k + 1) * n] = -upinv @ (wd[:, k, None] * u_rows)
         # M: with a = M^+ y, r = y - M a and u = a / |a|, for M of full column rank
         # d(M^+) = -M^+ dM M^+ + (M^T M)^-1 dM^T (I - M M^+), so
         # d|a| / dM = -(u^T M^+)^T a^T + r ((M^T M)^-1 u)^T; the second term is zero

@@ -227,3 +227,54 @@ def test_plot_statics_is_drawn_when_the_fit_is_refused(tmp_path: Path) -> None:
     assert r.exit_code == 1, r.output
     assert not out.exists() and png.stat().st_size > 5_000
     assert "rests found: the fit was refused" in r.stderr
+
+
+def _in_kelvin(src: Path, dst: Path, *, header: bool) -> Path:
+    """``imukit simulate thermal``'s CSV with its temp_c column converted to K, the unit
+    stated through the ``# units:`` line (``temp_c=K``) or, with ``header``, the column's
+    header (``temp_c [K]``, the units line then silent on it)."""
+    lines = src.read_text().splitlines()
+    assert lines[0].startswith("# units:") and lines[0].endswith("temp_c=degC"), lines[0]
+    names = lines[1].split(",")
+    k = names.index("temp_c")
+    rows = []
+    for ln in lines[2:]:
+        cells = ln.split(",")
+        cells[k] = repr(float(cells[k]) + 273.15)
+        rows.append(",".join(cells))
+    if header:
+        units = lines[0].removesuffix(", temp_c=degC")
+        names[k] = "temp_c [K]"
+    else:
+        units = lines[0].replace("temp_c=degC", "temp_c=K")
+    dst.write_text("\n".join([units, ",".join(names), *rows]) + "\n")
+    return dst
+
+
+@pytest.mark.parametrize("header", [False, True])
+def test_validate_reads_a_temperature_in_kelvin_by_the_stated_unit(
+    tmp_path: Path, header: bool
+) -> None:
+    """A recording whose temperature is in K (stated by the units line or the header)
+    validates a deg C temperature model exactly as the same recording in deg C does:
+    converted, as imukit apply and calibrate thermal read it, not clamped as deg C."""
+    soak = tmp_path / "soak.csv"
+    r = runner.invoke(app, ["simulate", "thermal", "-o", str(soak), "--duration", "600"])
+    assert r.exit_code == 0, r.output
+    cal = tmp_path / "cal.json"
+    r = runner.invoke(
+        app,
+        ["calibrate", "thermal", str(soak), "-o", str(cal), "--kind", "both",
+         "--model", "polynomial", "--order", "2"],
+    )  # fmt: skip
+    assert r.exit_code == 0, r.output
+    kelvin = _in_kelvin(soak, tmp_path / "soak_k.csv", header=header)
+    c = runner.invoke(app, ["validate", str(cal), str(soak)])
+    k = runner.invoke(app, ["validate", str(cal), str(kelvin)])
+    assert c.exit_code == 0 and k.exit_code == 0, c.output + k.output
+
+    def figures(out: str) -> list[str]:
+        return [ln for ln in out.splitlines() if "|a| - g" in ln]
+
+    assert figures(c.output) and figures(k.output) == figures(c.output), k.output
+    assert "temperature unit not given" not in k.output  # the stated unit was taken

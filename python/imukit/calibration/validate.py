@@ -73,6 +73,7 @@ def validate(
     start_fraction: float = 0.0,
     static_options: dict[str, Any] | None = None,
     temperature: Any = None,
+    kelvin: bool = False,
 ) -> Validation:
     """Evaluate ``calibration`` on the rests (and motions) after ``start_fraction``.
 
@@ -99,6 +100,9 @@ def validate(
         (n,) sensor temperature of every sample, in the unit of the file's temperature
         models; required when it holds one of the accelerometer or the gyroscope
         (applied as :func:`~imukit.calibration.apply.compensate` applies it).
+    kelvin
+        ``temperature`` is in K (as the :mod:`imukit.io` readers give it), converted to
+        the models' unit as :func:`~imukit.calibration.apply.compensate` converts it.
     """
     if calibration.accelerometer is None:
         raise BadInputError("calibration has no accelerometer; validation needs one")
@@ -127,6 +131,7 @@ def validate(
         w_raw if with_gyro else None,
         temperature=temperature,
         t=None if temperature is None else tf,
+        kelvin=kelvin,
     )
     a_cal = comp.accelerometer
     assert a_cal is not None

@@ -19,12 +19,13 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
+from imukit._arrays import FloatArray
 from imukit.calibration.result import ImuCalibration
 from imukit.calibration.validate import validate
 from imukit.cli.calibrate_field import read_recording
 from imukit.cli.options import finite
 from imukit.cli.recording_options import MagUnitOption, RateOption, TimeUnitOption
-from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail, read_calibration
+from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail, read_calibration, warn
 from imukit.cli.site_options import GravityOption, HeightOption, LatitudeOption
 from imukit.earth import local_gravity
 
@@ -50,6 +51,41 @@ def _check_units(cal: ImuCalibration, accel: np.ndarray, recording: Path) -> Non
             f"the calibration maps to {want} but {recording}'s accelerometer is neither g nor "
             f"m/s^2 ({why}): raw counts? validate with a calibration made from counts"
         )
+
+
+def _temperature(
+    cal: ImuCalibration, recording: Path, n: int, *, rate: float | None, time_unit: str | None
+) -> FloatArray | None:
+    """(n,) the recording's temperature as ``imukit apply`` reads it: in K, by the unit
+    its ``# units:`` line or column header states (judged, with a note, when neither
+    does), in counts when the calibration's models read counts; None when the
+    calibration has no temperature model of the accelerometer or the gyroscope, or the
+    recording no temperature.
+    """
+    from imukit.io import read
+    from imukit.units import COUNTS
+
+    models = [r.model for k, r in (cal.temperature or {}).items() if k != "magnetometer"]
+    if not models:
+        return None
+    options: dict[str, Any] = {
+        k: v for k, v in (("rate", rate), ("time_unit", time_unit)) if v is not None
+    }
+    if all(m.temperature_unit == COUNTS for m in models) and recording.suffix.lower() == ".csv":
+        options["temperature_unit"] = COUNTS  # the thermometer's counts, not judged as K
+    whole = read(recording, **options)
+    for w in whole.warnings:
+        if "temperature" in w:  # the reader's other notes were said with the samples
+            warn(w)
+    if whole.temperature is None:
+        return None
+    if whole.temperature.shape != (n,):
+        fail(
+            f"{recording}: {whole.temperature.shape[0]} temperature values for {n} samples "
+            "(rows a reader skipped?): clean the file"
+        )
+    out: FloatArray = np.asarray(whole.temperature, dtype=np.float64)
+    return out
 
 
 OFF_PLANE = 3.0
@@ -109,16 +145,18 @@ def validate_command(
             "calibration's gyroscope is not validated (no gravity-direction angles)",
             err=True,
         )
-    for kind, record in (cal.temperature or {}).items():
-        if kind != "magnetometer" and record.model.temperature_unit != "degC":
-            fail(  # the field reader gives the temperature column as written, deg C
-                f"the {kind} temperature model is in {record.model.temperature_unit}; "
-                f"imukit validate reads {recording}'s temperature column as deg C"
-            )
+    temperature = _temperature(cal, recording, len(t), rate=rate, time_unit=time_unit)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         v = validate(
-            cal, t, accel, gyro, g=gnorm, start_fraction=from_fraction, temperature=rec.temperature
+            cal,
+            t,
+            accel,
+            gyro,
+            g=gnorm,
+            start_fraction=from_fraction,
+            temperature=temperature,
+            kelvin=True,
         )
 
     if not (math.isfinite(v.norm_rms) and np.all(np.isfinite(v.norm_errors))):

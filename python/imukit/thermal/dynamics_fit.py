@@ -35,6 +35,8 @@ from imukit.thermal.fit import (
     _groups,
     _require_span,
     _undetermined,
+    band_means,
+    residual_figures,
 )
 from imukit.thermal.hysteresis import direction, hysteresis
 from imukit.thermal.model import KINDS, ThermalModel
@@ -342,9 +344,6 @@ def _result(
     group_count = np.bincount(groups.index, minlength=g).astype(float)
     hyst = hysteresis(group_sum, group_count, sigma)
     band = prob.band
-    sums = group_sum.reshape(-1, 3, n).sum(axis=1)
-    occupied = band.counts > 0
-    band_means = sums[occupied] / band.counts[occupied, None]
     notes = list(hyst.notes(tau is not None))
     words = {"gradient": "the gradient to a slow state", "rate": "the rate", "branch": "the branch"}
     if prob.terms:
@@ -357,10 +356,7 @@ def _result(
     return ThermalFit(
         model=model,
         sigma=sigma,
-        residual_rms=np.sqrt(rss / k),
-        residual_worst=np.max(np.abs(r), axis=0),
-        band_residual_rms=np.sqrt(np.mean(band_means**2, axis=0)),
-        band_residual_worst=np.max(np.abs(band_means), axis=0),
+        **residual_figures(r, band_means(group_sum, band)),
         bands=band,
         weighting=weighting,
         tau_std=None,

@@ -420,8 +420,6 @@ def thermal(
         covariance=cov,
         fixed=fixed,
     )
-    r = poly.residuals
-    band_means = _band_means(poly, band)
     hyst = hysteresis(poly.group_sum, poly.group_count, poly.sigma)
     notes = list(hyst.notes(lag))
     if weighting == "samples":
@@ -429,10 +427,7 @@ def thermal(
     return ThermalFit(
         model=model,
         sigma=poly.sigma,
-        residual_rms=np.sqrt(poly.rss / r.shape[0]),
-        residual_worst=np.maximum(r.max(axis=0), -r.min(axis=0)),
-        band_residual_rms=np.sqrt(np.mean(band_means**2, axis=0)),
-        band_residual_worst=np.max(np.abs(band_means), axis=0),
+        **residual_figures(poly.residuals, band_means(poly.group_sum, band)),
         bands=band,
         weighting=weighting,
         tau_std=None if tau_var is None else math.sqrt(max(tau_var, 0.0)),
@@ -443,10 +438,26 @@ def thermal(
     )
 
 
-def _band_means(poly: _Poly, band: Bands) -> FloatArray:
-    sums = poly.group_sum.reshape(-1, 3, poly.group_sum.shape[1]).sum(axis=1)
+def band_means(group_sum: FloatArray, band: Bands) -> FloatArray:
+    """(B', N) the mean residual of every occupied band, from the (3 B, N) residual
+    sums per band and direction (cooling, unknown, heating: ``3 band + direction + 1``).
+    """
+    sums = group_sum.reshape(-1, 3, group_sum.shape[1]).sum(axis=1)
     occupied = band.counts > 0
     return np.asarray(sums[occupied] / band.counts[occupied, None])
+
+
+def residual_figures(r: FloatArray, means: FloatArray) -> dict[str, FloatArray]:
+    """The residual fields of a :class:`ThermalFit` (each (N,), output units): the RMS
+    and worst of the residuals ``r`` (K, N) and of the band means ``means`` (B', N)
+    (:func:`band_means`), by the names of the fields.
+    """
+    return {
+        "residual_rms": np.sqrt(np.einsum("ki,ki->i", r, r) / r.shape[0]),
+        "residual_worst": np.maximum(r.max(axis=0), -r.min(axis=0)),
+        "band_residual_rms": np.sqrt(np.mean(means**2, axis=0)),
+        "band_residual_worst": np.max(np.abs(means), axis=0),
+    }
 
 
 def _undetermined(kind: str, has_base: bool) -> tuple[str, ...]:

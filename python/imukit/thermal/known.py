@@ -17,7 +17,7 @@ import numpy as np
 from imukit._arrays import FloatArray
 from imukit.errors import BadInputError, DataError
 from imukit.thermal.bands import DEFAULT_BANDS, Bands, bands
-from imukit.thermal.fit import ThermalFit
+from imukit.thermal.fit import ThermalFit, band_means, residual_figures
 from imukit.thermal.hysteresis import Hysteresis, direction, hysteresis
 from imukit.thermal.model import KINDS, ThermalModel, sensor_parameter_index
 
@@ -156,16 +156,10 @@ def summarise(
     )
     counts = np.bincount(group, minlength=g_n).astype(np.float64)
     hyst: Hysteresis = hysteresis(sums, counts, sigma)
-    band_sum = sums.reshape(-1, 3, n).sum(axis=1)
-    occ = band.counts > 0
-    band_means = band_sum[occ] / band.counts[occ, None]
     return ThermalFit(
         model=model,
         sigma=sigma,
-        residual_rms=np.sqrt(np.mean(r**2, axis=0)),
-        residual_worst=np.max(np.abs(r), axis=0),
-        band_residual_rms=np.sqrt(np.mean(band_means**2, axis=0)),
-        band_residual_worst=np.max(np.abs(band_means), axis=0),
+        **residual_figures(r, band_means(sums, band)),
         bands=band,
         weighting=weighting,
         tau_std=None,

@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -288,6 +289,41 @@ def _judge(
     return Candidate(order, lag, np.sqrt(sq / count), "", terms, tuple(folds))
 
 
+@dataclass(frozen=True)
+class _Run:
+    """The record the candidates are judged on, its sweeps labelled (:func:`sweeps`)."""
+
+    t: FloatArray
+    temp: FloatArray
+    z: FloatArray
+    label: npt.NDArray[np.intp]
+    n_sweeps: int
+    kind: str
+    temperature_unit: str
+
+    @classmethod
+    def of(cls, t: Any, temperature: Any, z_out: Any, kind: str, unit: str) -> _Run:
+        tt = np.asarray(t, dtype=np.float64)
+        temp = np.asarray(temperature, dtype=np.float64)
+        label, n_sweeps = _labels(tt, temp)
+        return cls(tt, temp, np.asarray(z_out, dtype=np.float64), label, n_sweeps, kind, unit)
+
+    def judge(self, order: int, lag: bool = False, terms: Sequence[str] = ()) -> Candidate:
+        """:func:`_judge` of one candidate on this record."""
+        return _judge(
+            self.t,
+            self.temp,
+            self.z,
+            self.label,
+            self.n_sweeps,
+            kind=self.kind,
+            order=order,
+            lag=lag,
+            terms=tuple(terms),
+            temperature_unit=self.temperature_unit,
+        )
+
+
 def _labels(t: FloatArray, temp: FloatArray) -> tuple[npt.NDArray[np.intp], int]:
     label = sweeps(t, temp)
     n_sweeps = int(label.max()) + 1
@@ -351,28 +387,10 @@ def cross_validate(
     DataError
         Fewer than two sweeps (nothing to hold out), or no candidate fitted.
     """
-    tt = np.asarray(t, dtype=np.float64)
-    temp = np.asarray(temperature, dtype=np.float64)
-    z = np.asarray(z_out, dtype=np.float64)
-    label, n_sweeps = _labels(tt, temp)
+    run = _Run.of(t, temperature, z_out, kind, temperature_unit)
     combos = [(lag, ()) for lag in lags] + [f for f in families if f not in [(x, ()) for x in lags]]
-    found = [
-        _judge(
-            tt,
-            temp,
-            z,
-            label,
-            n_sweeps,
-            kind=kind,
-            order=order,
-            lag=lag,
-            terms=tuple(terms),
-            temperature_unit=temperature_unit,
-        )
-        for lag, terms in combos
-        for order in orders
-    ]
-    return _chosen(found, n_sweeps)
+    found = [run.judge(order, lag, terms) for lag, terms in combos for order in orders]
+    return _chosen(found, run.n_sweeps)
 
 
 def choose(
@@ -398,63 +416,19 @@ def choose(
     DataError
         Fewer than two sweeps, or no candidate fitted.
     """
-    tt = np.asarray(t, dtype=np.float64)
-    temp = np.asarray(temperature, dtype=np.float64)
-    z = np.asarray(z_out, dtype=np.float64)
+    run = _Run.of(t, temperature, z_out, kind, temperature_unit)
+    n_sweeps = run.n_sweeps
     first = cross_validate(
-        tt, temp, z, kind=kind, orders=(1, 2, 3, 4, 5), temperature_unit=temperature_unit
+        run.t, run.temp, run.z, kind=kind, orders=(1, 2, 3, 4, 5), temperature_unit=temperature_unit
     )
     p = first.chosen.order if order is None else order
-    label, n_sweeps = _labels(tt, temp)
-    found = list(first.candidates) + [
-        _judge(
-            tt,
-            temp,
-            z,
-            label,
-            n_sweeps,
-            kind=kind,
-            order=p,
-            lag=lag,
-            terms=tuple(terms),
-            temperature_unit=temperature_unit,
-        )
-        for lag, terms in families
-    ]
+    found = list(first.candidates) + [run.judge(p, lag, terms) for lag, terms in families]
     if order not in (None, 1, 2, 3, 4, 5):
-        found.append(
-            _judge(
-                tt,
-                temp,
-                z,
-                label,
-                n_sweeps,
-                kind=kind,
-                order=p,
-                lag=False,
-                terms=(),
-                temperature_unit=temperature_unit,
-            )
-        )
+        found.append(run.judge(p))
     overall = _chosen(found, n_sweeps)
     if order is None and (overall.chosen.lag or overall.chosen.terms):
         lag, terms = overall.chosen.lag, overall.chosen.terms
-        found += [
-            _judge(
-                tt,
-                temp,
-                z,
-                label,
-                n_sweeps,
-                kind=kind,
-                order=q,
-                lag=lag,
-                terms=terms,
-                temperature_unit=temperature_unit,
-            )
-            for q in (1, 2, 3, 4, 5)
-            if q != overall.chosen.order
-        ]
+        found += [run.judge(q, lag, terms) for q in (1, 2, 3, 4, 5) if q != overall.chosen.order]
         overall = _chosen(found, n_sweeps)
     if order is None:
         return overall

@@ -26,7 +26,7 @@ from imukit.calibrate.errors import CalibrationWarning
 from imukit.calibration.result import DEFAULT_UNITS, Calibration
 from imukit.cli.groups import calibrate_app
 from imukit.cli.options import finite, nonnegative, positive
-from imukit.cli.outputs import CalibrationOutputOption, check_outputs
+from imukit.cli.outputs import CalibrationOutputOption, check_outputs, write_calibration
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, fail, warn
 from imukit.errors import NotDeterminedError
 from imukit.io.csv import read_pairs
@@ -335,13 +335,7 @@ def pairs(
         ),
     )
     print_calibration(cal, labels, z_in)
-    try:
-        from imukit.calibration.file import save_calibration
-
-        save_calibration(cal, output)
-    except OSError as exc:
-        fail(f"cannot write {output}: {exc.strerror or exc}", EXIT_USAGE)
-    typer.echo(f"wrote {output}")
+    write_calibration(cal, output)
 
 
 def _estimate(

@@ -15,7 +15,7 @@ import numpy as np
 import typer
 
 from imukit.cli.groups import calibrate_app
-from imukit.cli.outputs import CalibrationOutputOption, check_outputs
+from imukit.cli.outputs import CalibrationOutputOption, check_outputs, write_calibration
 from imukit.cli.recording_options import ImusOption, read_imus
 from imukit.cli.root import EXIT_USAGE, fail, warn
 from imukit.cli.site_options import HeightOption, LatitudeOption
@@ -69,13 +69,8 @@ def board(
             f"  IMU {i}: turned {angle:.3f} deg from IMU 0; aligned rests differ by "
             f"{np.degrees(res.rotation_residual_rad[i]) * 3600:.1f} arcsec RMS"
         )
-    try:
-        from imukit.calibration.file import save_calibration
-
-        save_calibration(res.to_file(), output)
-    except OSError as exc:
-        fail(f"cannot write {output}: {exc.strerror or exc}", EXIT_USAGE)
-    typer.echo(
-        f"wrote {output} ({3 * k} accelerometers"
-        + (f", {3 * k} gyroscopes)" if res.gyroscope else ")")
+    write_calibration(
+        res.to_file(),
+        output,
+        f" ({3 * k} accelerometers" + (f", {3 * k} gyroscopes)" if res.gyroscope else ")"),
     )

@@ -30,7 +30,7 @@ from imukit.calibrate.field import (
 from imukit.calibration.result import Calibration
 from imukit.cli.groups import calibrate_app
 from imukit.cli.options import finite, nonnegative, nonzero, positive
-from imukit.cli.outputs import CalibrationOutputOption, check_outputs
+from imukit.cli.outputs import CalibrationOutputOption, check_outputs, write_calibration
 from imukit.cli.recording_options import (
     AccelUnitOption,
     GyroUnitOption,
@@ -339,13 +339,7 @@ def field(
             (field_norm, latitude, longitude, height, date),
             until=float(t[-1]) if use_fraction < 1.0 else None,
         )
-    try:
-        from imukit.calibration.file import save_calibration
-
-        save_calibration(out, output)
-    except OSError as exc:
-        fail(f"cannot write {output}: {exc}", EXIT_USAGE)
-    typer.echo(f"wrote {output}")
+    write_calibration(out, output)
 
 
 def _with_magnetometer(
@@ -532,14 +526,4 @@ def turns(
     print_matrix(res.gyroscope, "gyroscope")
     for m in res.gyroscope_messages:
         typer.echo(f"  {m}")
-    _save(res.to_file(), output)
-
-
-def _save(cal: Any, output: Path) -> None:
-    try:
-        from imukit.calibration.file import save_calibration
-
-        save_calibration(cal, output)
-    except OSError as exc:
-        fail(f"cannot write {output}: {exc}", EXIT_USAGE)
-    typer.echo(f"wrote {output}")
+    write_calibration(res.to_file(), output)

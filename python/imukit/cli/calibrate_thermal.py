@@ -25,7 +25,7 @@ import typer
 from imukit._arrays import FloatArray
 from imukit.cli.groups import calibrate_app
 from imukit.cli.options import finite
-from imukit.cli.outputs import CalibrationOutputOption, check_outputs
+from imukit.cli.outputs import CalibrationOutputOption, check_outputs, write_calibration
 from imukit.cli.recording_options import (
     ColumnsOption,
     TemperatureTopicOption,
@@ -194,13 +194,7 @@ def pairs_with_temperature(
     base = replace(base, input_unit=input_unit, output_unit=output_unit)
     cal = ImuCalibration(**{kind: base}, temperature={kind: ThermalRecord.from_fit(fit)})
     if output is not None:
-        try:
-            from imukit.calibration.file import save_calibration
-
-            save_calibration(cal, output)
-        except OSError as exc:
-            fail(f"cannot write {output}: {exc.strerror or exc}", EXIT_USAGE)
-        typer.echo(f"wrote {output}")
+        write_calibration(cal, output)
 
 
 SI_OUTPUT = {"accelerometer": "m/s^2", "gyroscope": "rad/s", "magnetometer": "T"}
@@ -601,10 +595,4 @@ def thermal_command(
         ),
     )
     if output is not None:
-        try:
-            from imukit.calibration.file import save_calibration
-
-            save_calibration(cal, output)
-        except OSError as exc:
-            fail(f"cannot write {output}: {exc.strerror or exc}", EXIT_USAGE)
-        typer.echo(f"wrote {output}")
+        write_calibration(cal, output)

@@ -14,7 +14,7 @@ import typer
 from imukit.cli.calibrate_thermal import ThermalKind, _fmt, reference_covariance
 from imukit.cli.groups import calibrate_app
 from imukit.cli.options import finite, numbers
-from imukit.cli.outputs import CalibrationOutputOption, check_outputs
+from imukit.cli.outputs import CalibrationOutputOption, check_outputs, write_calibration
 from imukit.cli.root import EXIT_DATA, EXIT_USAGE, fail, read_calibration
 from imukit.errors import ImukitError, MismatchError
 
@@ -139,10 +139,4 @@ def thermal_sessions(
         temperature=records,
     )
     if output is not None:
-        try:
-            from imukit.calibration.file import save_calibration
-
-            save_calibration(cal, output)
-        except OSError as exc:
-            fail(f"cannot write {output}: {exc.strerror or exc}", EXIT_USAGE)
-        typer.echo(f"wrote {output}")
+        write_calibration(cal, output)

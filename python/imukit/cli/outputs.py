@@ -24,13 +24,16 @@ import errno
 import os
 from collections.abc import Iterable, Mapping
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from imukit.cli.root import RAW_ARGS, fail
+from imukit.cli.root import EXIT_USAGE, RAW_ARGS, fail
 from imukit.errors import error_source
 from imukit.io.atomic import NAME_MAX, figure_format, temporary_name
+
+if TYPE_CHECKING:
+    from imukit.calibration.result import Calibration, ImuCalibration
 
 PATH_MAX = 4096
 """Longest path in bytes (Linux)."""
@@ -154,4 +157,18 @@ def check_outputs(
             seen[key2] = flag
 
 
-__all__ = ["check_outputs"]
+def write_calibration(cal: ImuCalibration | Calibration, output: Path, said: str = "") -> None:
+    """Write the calibration file ``output`` (whole or not at all:
+    :func:`imukit.calibration.file.save_calibration`) and say ``wrote OUTPUT`` (with
+    ``said`` after it); exit 2 naming the file when it cannot be written.
+    """
+    from imukit.calibration.file import save_calibration
+
+    try:
+        save_calibration(cal, output)
+    except OSError as exc:
+        fail(f"cannot write {output}: {exc.strerror or exc}", EXIT_USAGE)
+    typer.echo(f"wrote {output}{said}")
+
+
+__all__ = ["check_outputs", "write_calibration"]

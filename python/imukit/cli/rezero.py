@@ -16,7 +16,7 @@ from typing import Annotated, Any
 import typer
 
 from imukit.cli.options import nonnegative
-from imukit.cli.outputs import CalibrationOutputOption, check_outputs
+from imukit.cli.outputs import CalibrationOutputOption, check_outputs, write_calibration
 from imukit.cli.recording_options import (
     AccelUnitOption,
     ColumnsOption,
@@ -27,7 +27,7 @@ from imukit.cli.recording_options import (
     TopicOption,
     refuse_option,
 )
-from imukit.cli.root import EXIT_DATA, EXIT_USAGE, app, fail, read_calibration, warn
+from imukit.cli.root import EXIT_DATA, app, fail, read_calibration, warn
 from imukit.cli.site_options import GravityOption, HeightOption, LatitudeOption
 from imukit.earth import EARTH_RATE
 from imukit.errors import NotDeterminedError, error_source
@@ -139,10 +139,4 @@ def rezero_command(
             )
         for note in s.notes:
             typer.echo(f"imukit: note: {k}: {note}", err=True)
-    try:
-        from imukit.calibration.file import save_calibration
-
-        save_calibration(result.calibration, output)
-    except OSError as exc:
-        fail(f"cannot write {output}: {exc.strerror or exc}", EXIT_USAGE)
-    typer.echo(f"wrote {output}")
+    write_calibration(result.calibration, output)

@@ -368,3 +368,23 @@ def test_cli_rezero_takes_a_model_with_dynamic_terms(tmp_path: Path) -> None:
     assert res.exit_code == 0, res.output
     model = load_calibration(out).temperature["gyroscope"].model  # type: ignore[index]
     assert model.dynamics is not None and model.dynamics.terms == ("gradient",)
+
+
+def test_cli_rezero_without_temperature_offers_its_columns_flag(tmp_path: Path) -> None:
+    """A rest without a temperature column for a calibration with temperature terms: exit
+    2, the message naming both ways in, the column and ``--columns`` (rezero takes it; the
+    check of the running command's flags missed every sub-command under typer's own click)."""
+    cal, truth = _thermal_gyro(3)
+    path = tmp_path / "cal.json"
+    save_calibration(cal, path)
+    n = 500
+    rest = _rest(truth, np.zeros(3), 30.0, n, 4)
+    bare = tmp_path / "bare.csv"
+    np.savetxt(bare, np.column_stack([np.arange(n) / 100.0, rest]), delimiter=",",
+               header="t,gx,gy,gz", comments="", fmt="%.17g")  # fmt: skip
+    res = CliRunner().invoke(app, ["rezero", str(path), str(bare), "-o", str(tmp_path / "n.json")])
+    assert res.exit_code == 2, res.output
+    assert "give a temperature column in the recording (or --columns with a temp role)" in (
+        res.output
+    )
+    assert not (tmp_path / "n.json").exists()

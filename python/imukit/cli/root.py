@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import re
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, NoReturn
 
@@ -39,6 +40,72 @@ printed after the command's own context was left read its flags from."""
 RAW_ARGS: list[str] = []
 """The words of the running command line as typed (``Path`` drops a trailing ``/``
 and turns ``""`` into ``.``; the output check needs both)."""
+
+
+_ClickFormatter: Any = typer.Context.formatter_class
+"""click's help formatter (typer's own click from typer 0.26 on)."""
+
+
+def _wrap(text: str, width: int) -> list[str]:
+    """``text`` in lines of at most ``width`` characters, broken at spaces only: a flag
+    (``--raw-scale``), a number or an example to copy is never cut in two (a word
+    longer than the line stands alone on its line). Blank lines separate paragraphs.
+    """
+    import textwrap
+
+    lines: list[str] = []
+    for k, para in enumerate(re.split(r"\n\s*\n", text.strip())):
+        if k:
+            lines.append("")
+        joined = " ".join(line.strip() for line in para.splitlines())  # as click joins them
+        lines += textwrap.wrap(joined, width, break_on_hyphens=False, break_long_words=False) or [
+            ""
+        ]
+    return lines
+
+
+class HelpFormatter(_ClickFormatter):  # type: ignore[misc]
+    """click's help formatter, its definition lists (options, commands) wrapped at
+    spaces only (:func:`_wrap`): click breaks at hyphens and cuts long words, which
+    split ``--raw-scale`` into ``--raw-`` and ``scale`` and a ``--frame`` example
+    mid-number, at whatever column the terminal ends.
+    """
+
+    def write_dl(
+        self, rows: Sequence[tuple[str, str]], col_max: int = 30, col_spacing: int = 2
+    ) -> None:
+        """The rows ``(term, help)`` as click writes them, the help wrapped by :func:`_wrap`."""
+        rows = list(rows)
+        first_col = min(max((len(term) for term, _ in rows), default=0), col_max) + col_spacing
+        indent = self.current_indent
+        for term, text in rows:
+            self.write(f"{'':>{indent}}{term}")
+            if not text:
+                self.write("\n")
+                continue
+            if len(term) <= first_col - col_spacing:
+                self.write(" " * (first_col - len(term)))
+            else:
+                self.write("\n" + " " * (first_col + indent))
+            lines = _wrap(text, max(self.width - first_col - 2, 10))
+            self.write(lines[0] + "\n")
+            for line in lines[1:]:
+                self.write(f"{'':>{first_col + indent}}{line}\n" if line else "\n")
+
+
+class HelpContext(typer.Context):
+    """The context of every imukit command: its help written by :class:`HelpFormatter`."""
+
+    formatter_class = HelpFormatter
+
+
+def _help_contexts(command: Any) -> None:
+    """Give ``command`` and its sub-commands :class:`HelpContext` (each command makes
+    its own context, of its own ``context_class``).
+    """
+    command.context_class = HelpContext
+    for sub in getattr(command, "commands", {}).values():
+        _help_contexts(sub)
 
 
 class Group(TyperGroup):
@@ -78,6 +145,7 @@ class RootGroup(Group):
         from imukit.cli.coercion import install
 
         install(self)
+        _help_contexts(self)
 
     def format_commands(self, ctx: Any, formatter: Any) -> None:
         """Every command from :data:`imukit.cli.SUMMARIES`: ``imukit --help`` imports
@@ -142,16 +210,18 @@ def _takes(flag: str) -> bool:
     """True when the running command takes ``flag`` (or no command runs).
 
     The command is found from the words typed (a message may be printed after its
-    context was left, by the root group).
+    context was left, by the root group), from the root context the root group keeps
+    while a command runs (:data:`RUNNING`). Groups are known by their ``get_command``:
+    typer 0.26 and later build the commands from a click of their own, whose classes
+    ``click.Group`` does not name.
     """
-    import click
-
-    ctx = click.get_current_context(silent=True) or (RUNNING[0] if RUNNING else None)
-    if ctx is None:
+    if not RUNNING:
         return True
+    ctx = RUNNING[0]
     cmd = ctx.find_root().command
     for word in RAW_ARGS:
-        sub = cmd.get_command(ctx, word) if isinstance(cmd, click.Group) else None
+        get = getattr(cmd, "get_command", None)
+        sub = get(ctx, word) if get is not None else None
         if sub is None:
             break
         cmd = sub

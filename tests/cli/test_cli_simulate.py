@@ -327,3 +327,16 @@ def test_the_default_handheld_session_calibrates_without_a_warning(
     assert "recommended" not in r.output, r.output
     if units == "si":
         assert "warning" not in r.output.lower(), r.output
+
+
+def test_simulate_thermal_help_names_the_header_it_writes(tmp_path: Path) -> None:
+    """The -o help says the columns the file has (it said ``t, temperature, ax..az``, a
+    name and an order the file never had) and the rate the command uses."""
+    out = tmp_path / "soak.csv"
+    r = CliRunner().invoke(app, ["simulate", "thermal", "-o", str(out), "--duration", "60"])
+    assert r.exit_code == 0, r.output
+    lines = out.read_text().splitlines()
+    assert lines[0].startswith("# units:")
+    help_text = CliRunner().invoke(app, ["simulate", "thermal", "--help"]).output
+    assert lines[1] in help_text.split() and len(lines) - 2 == 600  # 60 s at 10 Hz
+    assert "At 10 Hz unless --rate says otherwise" in help_text

@@ -45,7 +45,9 @@ def thermal_sim(
         typer.Option(
             "-o",
             "--output",
-            help="CSV to write: t, temperature, ax..az, gx..gz, one row per sample.",
+            help="CSV to write: '# units:' line, header t,ax,ay,az,gx,gy,gz,temp_c (s, "
+            "m/s^2, rad/s, degC; thermometer_counts after it with --thermometer-scale), "
+            "one row per sample.",
             dir_okay=False,
         ),
     ],
@@ -56,7 +58,7 @@ def thermal_sim(
         Profile.chamber
     ),
     duration: Annotated[float, typer.Option("--duration", help="Duration [s].")] = 1800.0,
-    rate: SampleRateOption = 10.0,
+    rate: SampleRateOption = None,
     low: Annotated[float, typer.Option("--low", help="Lowest temperature [degC].")] = -20.0,
     high: Annotated[float, typer.Option("--high", help="Highest temperature [degC].")] = 60.0,
     unevenness: Annotated[
@@ -93,7 +95,10 @@ def thermal_sim(
         ),
     ] = None,
 ) -> None:
-    """Static IMU (z up) through a temperature profile, with its truth polynomials."""
+    """Static IMU (z up) through a temperature profile, with its truth polynomials.
+
+    At 10 Hz unless --rate says otherwise.
+    """
     from imukit.io.atomic import atomic_text
     from imukit.sim import thermal as st
 

@@ -278,3 +278,29 @@ def test_validate_reads_a_temperature_in_kelvin_by_the_stated_unit(
 
     assert figures(c.output) and figures(k.output) == figures(c.output), k.output
     assert "temperature unit not given" not in k.output  # the stated unit was taken
+
+
+def test_calibrate_field_keeps_the_session_temperature_in_deg_c_from_a_kelvin_column(
+    tmp_path: Path,
+) -> None:
+    """``imukit record`` writes the temperature in K (``# units: ... temperature=K``);
+    calibrate field on that file keeps the session temperature in deg C, as its block
+    says (it kept the K numbers labelled deg C: 298 "degC" for thermal-sessions)."""
+    from imukit.live.samples import Block
+    from imukit.live.writer import RecordingWriter
+
+    run = sim.handheld(sim.ImuTruth.mems(seed=5), 16, seed=5)
+    celsius = 20.0 + 5.0 * run.t / run.t[-1]
+    path = tmp_path / "rec.csv"
+    writer = RecordingWriter(path)
+    writer.add(Block(run.t, run.accel, run.gyro, celsius + 273.15, 0.0))
+    writer.close()
+    assert "temperature=K" in path.read_text().splitlines()[0]
+    out = tmp_path / "cal.json"
+    r = runner.invoke(app, ["calibrate", "field", str(path), "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    block = imukit.load_calibration(out).extra["session_temperature"]
+    assert block["unit"] == "degC"
+    # K -> deg C moves the numbers by the rounding of a 300 K value: 1e-13 deg C
+    assert abs(block["mean"] - celsius.mean()) < 1e-9, block
+    assert abs(block["min"] - celsius.min()) < 1e-9 and abs(block["max"] - celsius.max()) < 1e-9

@@ -40,10 +40,12 @@ from imukit.units.judgement import (
     guess_accel_unit,
     guess_gyro_unit,
     implausible_seconds,
+    temperature_unit_not_given,
     time_unit_doubt,
     time_unit_not_given,
     unit_not_given,
 )
+from imukit.units.registry import ZERO_CELSIUS
 
 if TYPE_CHECKING:
     from imukit.io.recording import Recording
@@ -67,7 +69,11 @@ class FieldRecording:
 
     ``temperature`` (K,) is the plain layout's temperature column as written
     (:data:`TEMPERATURE_NAMES`; None without one, or when a value in it is not a
-    number), ``temperature_column`` its name in the header.
+    number), ``temperature_column`` its name in the header, ``temperature_unit`` its
+    unit: the one a ``# units:`` line gives it (by its name or as ``temperature``, as
+    :func:`imukit.io.read` takes it), else judged as that reader judges it
+    (:func:`imukit.units.judgement.temperature_unit_not_given`); None when the line
+    names a unit no temperature has.
     """
 
     t: FloatArray
@@ -76,14 +82,25 @@ class FieldRecording:
     notes: tuple[str, ...] = ()
     temperature: FloatArray | None = None
     temperature_column: str | None = None
+    temperature_unit: str | None = "degC"
 
     def temperature_summary(self) -> dict[str, Any] | None:
         """``{"mean", "min", "max", "unit": "degC", "column"}`` of the temperature
-        column, or None without one or when a value is not finite.
+        column in deg C, or None without one, when a value is not finite, or when its
+        unit has no conversion to deg C (a thermometer's counts).
         """
         temp = self.temperature
         if temp is None or temp.size == 0 or not np.all(np.isfinite(temp)):
             return None
+        if self.temperature_unit != "degC":  # the column's own numbers when in deg C
+            u = (
+                None
+                if self.temperature_unit is None
+                else parse_unit(self.temperature_unit, "temperature")
+            )
+            if u is None or u.scale is None:
+                return None
+            temp = u.to_si(temp) - ZERO_CELSIUS
         return {
             "mean": float(temp.mean()),
             "min": float(temp.min()),
@@ -193,7 +210,24 @@ def read_field_recording(
     if temp is None:
         return FieldRecording(t, accel, gyro, tuple(notes))
     temperature = np.ascontiguousarray(values[:, fcol[header[temp]]])
-    return FieldRecording(t, accel, gyro, tuple(notes), temperature, written[temp])
+    unit = _temperature_unit(top, header[temp], temperature)
+    return FieldRecording(t, accel, gyro, tuple(notes), temperature, written[temp], unit)
+
+
+def _temperature_unit(lines: list[str], column: str, values: FloatArray) -> str | None:
+    """The unit of the temperature column ``column`` (lower case): the one a ``# units:``
+    line above the header gives it, by its name or as ``temperature`` (None when no
+    temperature has that unit), else :func:`temperature_unit_not_given`'s.
+    """
+    for ln in lines:
+        m = _UNITS_LINE.match(ln)
+        if m is None:
+            continue
+        for name, text in _UNIT_ITEM.findall(m.group(1)):
+            if name.lower() in (column, "temperature"):
+                u = parse_unit(text, "temperature")
+                return None if u is None else u.name
+    return temperature_unit_not_given(values)[0]
 
 
 def _field(line: bytes, i: int) -> bytes:

@@ -271,6 +271,20 @@ def time_unit_not_given(stamps: Any, *, integer: bool) -> tuple[str, str]:
     return name, f"time unit not given: read as {name} ({why}); give time_unit= if wrong"
 
 
+KELVIN_ABOVE = 150.0
+"""A temperature column no unit was given for whose median is above this is in K (no
+sensor works at 150 deg C; 150 K is -123 deg C), else deg C."""
+
+
+def temperature_unit_not_given(values: Any) -> tuple[str, str]:
+    """The unit of a temperature column no unit was given for (``"K"`` or ``"degC"``,
+    :data:`KELVIN_ABOVE`), and the note a reader gives for it: ``(unit, note)``.
+    """
+    med = float(np.nanmedian(np.asarray(values, dtype=np.float64)))
+    name = "K" if med > KELVIN_ABOVE else "degC"
+    return name, f"temperature unit not given: read as {name} (median {med:.4g})"
+
+
 def override_hint(quantity: str) -> str:
     """The end of :func:`unit_not_given`'s note: how to give ``quantity``'s unit."""
     return f" (give {quantity}_unit= to override)"

@@ -36,6 +36,7 @@ from imukit.units import (
 )
 from imukit.units.judgement import (
     LARGEST_VALUE,
+    temperature_unit_not_given,
     time_unit_doubt,
     time_unit_not_given,
     unit_not_given,
@@ -598,10 +599,10 @@ def _chunk(
         if plan.temperature is not None:
             u = plan.units.get("temperature")
             if u is None:
-                med = float(np.nanmedian(vals[:, pos[plan.temperature]]))
-                u = parse_unit("K" if med > 150 else "degC", "temperature")
+                name, note = temperature_unit_not_given(vals[:, pos[plan.temperature]])
+                u = parse_unit(name, "temperature")
                 assert u is not None
-                warnings.append(f"temperature unit not given: read as {u.name} (median {med:.4g})")
+                warnings.append(note)
             units_final["temperature"] = u
         source["units_in_file"] = {q: u.name for q, u in units_final.items()}
         source["units_decided"] = found

@@ -121,6 +121,16 @@ ROWS: dict[str, tuple[Row, int, str]] = {
         2,
         "--fault: a fault is SENSOR:TYPE:TIME:SIZE",
     ),
+    "validate-from-fraction-out-of-range-names-the-flag": (
+        lambda f, w: ["validate", str(f["cal"]), str(f["hh"]), "--from-fraction", "1.5"],
+        2,
+        "--from-fraction must be in [0, 1); got 1.5",
+    ),
+    "validate-a-missing-recording-says-why-not-errno": (
+        lambda f, w: ["validate", str(f["cal"]), str(w / "missing.csv")],
+        2,
+        "missing.csv: No such file or directory",
+    ),
     "rates-not-numbers": (
         lambda f, w: ["simulate", "rate-table", "-o", str(w / "s.csv"), "--rates", "fast"],
         2,

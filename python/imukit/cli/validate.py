@@ -121,6 +121,8 @@ def validate_command(
 ) -> None:
     """Judge a calibration on (held-out) rests and the motions between them."""
     finite("--from-fraction", from_fraction)
+    if not 0.0 <= from_fraction < 1.0:
+        fail(f"--from-fraction must be in [0, 1); got {from_fraction:g}")
     cal = read_calibration(calibration)
     mag_rec = None
     if cal.magnetometer is not None:

@@ -149,7 +149,8 @@ def read_field_recording(
         if not raw.isascii():
             raw.decode("utf-8")
     except (OSError, UnicodeDecodeError) as exc:
-        raise BadInputError(f"cannot read {path}: {exc}") from None
+        why = getattr(exc, "strerror", None) or exc  # "No such file or directory", not its repr
+        raise BadInputError(f"cannot read {path}: {why}") from None
     raw = _universal_newlines(raw.removeprefix(codecs.BOM_UTF8))
     # the header is the first line that is neither blank nor a comment; the core skips
     # the comment and blank lines among the rows itself

@@ -320,3 +320,17 @@ def test_raw_counts_without_an_output_unit_are_labelled_counts(tmp_path: Path) -
     assert result.exit_code == 0, result.output
     assert "raw counts" not in result.output
     assert imukit.load_calibration(out).accelerometer.output_unit == "m/s^2"
+
+
+def test_calibrate_thermal_says_what_is_not_determined_in_its_flags(tmp_path: Path) -> None:
+    """The fit's "not determined" lines and notes name the API's keywords (``base=``):
+    the command line shows its flag (``--base``), as its other messages do."""
+    soak = tmp_path / "soak.csv"
+    r = CliRunner().invoke(app, ["simulate", "thermal", "-o", str(soak), "--duration", "300"])
+    assert r.exit_code == 0, r.output
+    args = ["calibrate", "thermal", str(soak), "-o", str(tmp_path / "t.json"), "--kind", "both"]
+    r = CliRunner().invoke(app, [*args, "--model", "polynomial", "--order", "2"])
+    assert r.exit_code == 0, r.output
+    said = [ln for ln in r.output.splitlines() if "not determined" in ln]
+    assert len(said) == 4 and any("(--base)" in ln for ln in said), r.output
+    assert "base=" not in r.output

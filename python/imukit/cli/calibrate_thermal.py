@@ -32,7 +32,7 @@ from imukit.cli.recording_options import (
     TopicOption,
     refuse_option,
 )
-from imukit.cli.root import EXIT_DATA, EXIT_USAGE, fail, read_calibration, warn
+from imukit.cli.root import EXIT_DATA, EXIT_USAGE, fail, plain, read_calibration, warn
 from imukit.cli.thermometer_scale import (
     check_reference_option,
     fitted_scale,
@@ -321,10 +321,10 @@ def _print(kind: str, fit: Any, output_unit: str) -> None:
     band = ", ".join(f"{x:.3g}" for x in fit.band_residual_worst)
     echo(f"  residual RMS per axis [{output_unit}]: {rms}; worst: {worst}")
     echo(f"  temperature residual (worst band mean) per axis [{output_unit}]: {band}")
-    for w in fit.undetermined:
-        echo(f"  not determined: {w}")
+    for w in fit.undetermined:  # the fit's words name the API's keywords: shown as flags
+        echo(f"  not determined: {plain(w)}")
     for note in fit.notes:
-        echo(f"imukit: note: {note}", err=True)
+        echo(f"imukit: note: {plain(note)}", err=True)
 
 
 @calibrate_app.command("thermal")

@@ -131,6 +131,20 @@ ROWS: dict[str, tuple[Row, int, str]] = {
         2,
         "missing.csv: No such file or directory",
     ),
+    "simulate-thermal-of-less-than-two-samples": (
+        lambda f, w: [
+            "simulate",
+            "thermal",
+            "-o",
+            str(w / "s.csv"),
+            "--duration",
+            "1",
+            "--rate",
+            "0.5",
+        ],
+        2,
+        "gives 0 sample(s): a temperature profile needs two or more",
+    ),
     "rates-not-numbers": (
         lambda f, w: ["simulate", "rate-table", "-o", str(w / "s.csv"), "--rates", "fast"],
         2,

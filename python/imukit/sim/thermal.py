@@ -53,7 +53,13 @@ class TemperatureProfile:
 def _times(duration: float, rate: float) -> FloatArray:
     if not (duration > 0 and rate > 0):
         raise BadInputError(f"duration and rate must be > 0; got {duration} s, {rate} Hz")
-    return np.arange(round(duration * rate)) / rate
+    n = round(duration * rate)
+    if n < 2:  # a profile is a change of temperature over time: two samples at least
+        raise BadInputError(
+            f"duration {duration:g} s at rate {rate:g} Hz gives {n} sample(s): a temperature "
+            "profile needs two or more (a longer duration or a higher rate)"
+        )
+    return np.arange(n) / rate
 
 
 def warm_up(

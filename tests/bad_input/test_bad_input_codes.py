@@ -145,6 +145,16 @@ ROWS: dict[str, tuple[Row, int, str]] = {
         2,
         "gives 0 sample(s): a temperature profile needs two or more",
     ),
+    "simulate-a-rest-of-no-sample-names-its-flag": (
+        lambda f, w: ["simulate", "handheld", "-o", str(w / "s.csv"), "--rate", "0.1"],
+        2,
+        "--rest 3 s gives no sample at 0.1 Hz",
+    ),
+    "simulate-tremor-below-zero-in-its-unit": (
+        lambda f, w: ["simulate", "handheld", "-o", str(w / "s.csv"), "--tremor", "-1"],
+        2,
+        "--tremor must be >= 0 mrad/s; got -1",
+    ),
     "rates-not-numbers": (
         lambda f, w: ["simulate", "rate-table", "-o", str(w / "s.csv"), "--rates", "fast"],
         2,

@@ -17,7 +17,7 @@ import numpy as np
 import typer
 
 from imukit.cli.groups import simulate_app
-from imukit.cli.options import memory_fits
+from imukit.cli.options import memory_fits, nonnegative
 from imukit.cli.outputs import check_outputs
 from imukit.cli.recording_options import SampleRateOption
 from imukit.cli.root import EXIT_USAGE, fail
@@ -102,6 +102,20 @@ def _site(latitude: float | None, rate: float | None) -> tuple[float, float]:
         site_latitude(latitude),
         DEFAULT_RATE_HZ if rate is None else rate,
     )
+
+
+def _sampled(rate_hz: float, spans: dict[str, float]) -> None:
+    """Refuse (exit 2) a time option that gives no sample at ``rate_hz``, naming its flag
+    (the simulator names its keyword: ``rest_s`` for ``--rest``).
+    """
+    if not (math.isfinite(rate_hz) and rate_hz > 0):
+        return  # the simulator refuses the rate itself
+    for flag, seconds in spans.items():
+        if math.isfinite(seconds) and round(seconds * rate_hz) < 1:
+            fail(
+                f"{flag} {seconds:g} s gives no sample at {rate_hz:g} Hz: give a longer time "
+                "or a higher --rate"
+            )
 
 
 GyroSgOpt = Annotated[
@@ -359,9 +373,13 @@ def handheld(
     from imukit import sim
 
     _check(output, truth, None, imu_from, rate_hz, initial_rest_s + poses * (rest_s + rotation_s))
+    _sampled(
+        rate_hz, {"--initial-rest": initial_rest_s, "--rest": rest_s, "--rotation": rotation_s}
+    )
     t = _imu(
         imu, imu_from, units, seed if imu_seed is None else imu_seed, gyro_g_sensitivity, layout
     )
+    nonnegative("--tremor", tremor, "mrad/s")  # here: the library sees it in rad/s
     band = _band(tremor_band)
     run = sim.handheld(
         t,
@@ -443,6 +461,7 @@ def tumble(
     from imukit import sim
 
     _check(output, truth, pairs, imu_from, rate_hz, positions * duration)
+    _sampled(rate_hz, {"--duration": duration})
     t = _imu(
         imu, imu_from, units, seed if imu_seed is None else imu_seed, gyro_g_sensitivity, layout
     )
@@ -532,6 +551,7 @@ def rate_table(
     rates = np.radians(_parse_rates(rates_deg_s))
     ax = _parse_axes(axes)
     _check(output, truth, pairs, imu_from, rate_hz, len(rates) * len(ax) * duration)
+    _sampled(rate_hz, {"--duration": duration})
     t = _imu(
         imu, imu_from, units, seed if imu_seed is None else imu_seed, gyro_g_sensitivity, layout
     )

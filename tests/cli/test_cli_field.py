@@ -304,3 +304,35 @@ def test_calibrate_field_keeps_the_session_temperature_in_deg_c_from_a_kelvin_co
     # K -> deg C moves the numbers by the rounding of a 300 K value: 1e-13 deg C
     assert abs(block["mean"] - celsius.mean()) < 1e-9, block
     assert abs(block["min"] - celsius.min()) < 1e-9 and abs(block["max"] - celsius.max()) < 1e-9
+
+
+def test_calibrate_field_does_not_judge_the_units_it_is_given(
+    session, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """With --accel-unit and --gyro-unit the reader neither judges those units nor says
+    "unit not given ... (give --accel-unit to override)" (it did both, flags given or
+    not); without them each note is said once, from one judgement each."""
+    import imukit.io.field as field_reader
+
+    csv, _ = session
+    calls: list[str] = []
+    for name in ("guess_accel_unit", "guess_gyro_unit"):
+        real = getattr(field_reader, name)
+
+        def counted(*args: object, _real: object = real, _name: str = name) -> object:
+            calls.append(_name)
+            return _real(*args)  # type: ignore[operator]
+
+        monkeypatch.setattr(field_reader, name, counted)
+    out = tmp_path / "cal.json"
+    r = runner.invoke(app, ["calibrate", "field", str(csv), "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    assert sorted(calls) == ["guess_accel_unit", "guess_gyro_unit"]
+    for q in ("accel", "gyro"):
+        assert r.output.count(f"{q} unit not given") == 1, r.output
+    calls.clear()
+    flags = ["--accel-unit", "counts", "--gyro-unit", "counts"]
+    r = runner.invoke(app, ["calibrate", "field", str(csv), "-o", str(out), *flags])
+    assert r.exit_code == 0, r.output
+    assert calls == [] and "accel unit not given" not in r.output
+    assert "gyro unit not given" not in r.output and "time unit not given" in r.output

@@ -50,16 +50,19 @@ def read_recording(
     rate: float | None = None,
     time_unit: str | None = None,
     unit_flags: bool = True,
+    given: tuple[str, ...] = (),
 ) -> FieldRecording:
     """:func:`imukit.io.field.read_field_recording`, its notes printed as warnings (in
     the command line's words, as every command that reads a recording prints them).
 
     ``unit_flags`` False: the command has no ``--accel-unit``/``--gyro-unit`` (the
     calibration's raw unit decides), so the judged units' notes do not offer them.
+    ``given``: the quantities whose unit flag the user gave (``"accel"``, ``"gyro"``):
+    not judged, no "unit not given" note for them.
     """
     from imukit.units.judgement import override_hint
 
-    rec = read_field_recording(path, rate=rate, time_unit=time_unit)
+    rec = read_field_recording(path, rate=rate, time_unit=time_unit, given=given)
     for note in rec.notes:
         if not unit_flags:
             for q in ("accel", "gyro"):
@@ -266,7 +269,8 @@ def field(
     nonnegative("--min-rest", min_rest, "s")
     if not 0.1 <= use_fraction <= 1.0:
         fail(f"--use-fraction must be in [0.1, 1]; got {use_fraction}", EXIT_USAGE)
-    rec = read_recording(recording, rate=rate, time_unit=time_unit)
+    given = tuple(q for q, u in (("accel", accel_unit), ("gyro", gyro_unit)) if u is not None)
+    rec = read_recording(recording, rate=rate, time_unit=time_unit, given=given)
     t, accel, gyro = rec.t, rec.accel, rec.gyro
     gnorm = local_gravity(g, latitude=latitude, height=height)
     if gyro is None:  # an accelerometer-only file is legal, but the user should know

@@ -25,7 +25,7 @@ import itertools
 import math
 import os
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -111,7 +111,11 @@ class FieldRecording:
 
 
 def read_field_recording(
-    path: str | os.PathLike[str], *, rate: float | None = None, time_unit: str | None = None
+    path: str | os.PathLike[str],
+    *,
+    rate: float | None = None,
+    time_unit: str | None = None,
+    given: tuple[str, ...] = (),
 ) -> FieldRecording:
     """Read a recording for the field calibration (module docstring).
 
@@ -124,6 +128,9 @@ def read_field_recording(
     time_unit
         Unit of the time column: one of :data:`imukit.units.TIME_UNITS`; None takes
         the unit the file states, else judges it from the stamps (with a note).
+    given
+        The quantities (``"accel"``, ``"gyro"``) whose unit the caller was given: not
+        judged, no note for them (the samples stay raw either way).
 
     Returns
     -------
@@ -141,7 +148,7 @@ def read_field_recording(
     if rate is not None and not (math.isfinite(rate) and rate > 0):
         raise BadInputError(f"--rate must be a positive sample rate in Hz; got {rate}")
     if path.suffix.lower() in BINARY_SUFFIXES or path.is_dir():  # a bag, a ULog, a folder
-        return _read_other(path, None, rate, time_unit)
+        return _without_notes(_read_other(path, None, rate, time_unit), given)
     try:
         raw = path.read_bytes()
         # the whole file must be text; the rows go to the core as bytes, so a large
@@ -164,7 +171,7 @@ def read_field_recording(
     missing = [c for c in need if c not in header]
     if missing:
         # Not the plain layout: let the format readers (EuRoC, imu_tk, imucal, ...) try.
-        return _read_other(path, header, rate, time_unit)
+        return _without_notes(_read_other(path, header, rate, time_unit), given)
     if "t" not in header and rate is None:
         raise BadInputError(f"{path}: no t column; pass rate= (Hz)")
     col = {name: i for i, name in enumerate(header)}
@@ -202,7 +209,7 @@ def read_field_recording(
     accel = values.take([fcol[c] for c in need], axis=1)
     gyro = values.take([fcol[c] for c in ("gx", "gy", "gz")], axis=1) if "gx" in fcol else None
     _check_values(path, accel, gyro)
-    notes = _unit_notes(top, accel, gyro)
+    notes = _unit_notes(top, accel, gyro, given)
     if rate is not None:
         t = np.arange(len(values)) / rate
     else:
@@ -404,12 +411,22 @@ def _check_fields(path: Path, all_lines: list[str], body: list[str], n: int) -> 
             )
 
 
-def _unit_notes(lines: list[str], accel: FloatArray, gyro: FloatArray | None) -> list[str]:
-    """The notes :func:`imukit.io.read` gives for the samples' units the ``# units:``
-    line does not state (judged as that reader judges them; the samples stay raw, the
-    calibration judges them again).
+def _without_notes(rec: FieldRecording, given: tuple[str, ...]) -> FieldRecording:
+    """``rec`` without the other readers' notes on judging a unit the caller was given."""
+    said = tuple(f"{q} unit not given" for q in given)
+    if not said:
+        return rec
+    return replace(rec, notes=tuple(n for n in rec.notes if not n.startswith(said)))
+
+
+def _unit_notes(
+    lines: list[str], accel: FloatArray, gyro: FloatArray | None, given: tuple[str, ...] = ()
+) -> list[str]:
+    """The notes :func:`imukit.io.read` gives for the samples' units neither the
+    ``# units:`` line states nor the caller was ``given`` (judged as that reader judges
+    them; the samples stay raw, the calibration judges them again from its fit).
     """
-    stated: set[str] = set()
+    stated: set[str] = set(given)
     for ln in lines:
         m = _UNITS_LINE.match(ln)
         if m is not None:

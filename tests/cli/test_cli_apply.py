@@ -287,3 +287,41 @@ def test_a_field_calibration_applied_to_its_own_recording_takes_its_units(
     # compensated rests: the specific force's norm is gravity to the calibration's accuracy
     norms = np.linalg.norm(back.accel, axis=1)
     assert abs(float(np.median(norms)) - 9.81) < 0.05
+
+
+def test_apply_refuses_a_deg_c_column_for_models_in_counts(tmp_path: Path) -> None:
+    """Models fitted on the thermometer's counts (``--temperature-column
+    thermometer_counts --temperature-unit counts``) applied to the simulator's file: its
+    temperature column is temp_c, stated in deg C. It was read as counts (-20 "counts"
+    inside the fitted [-2000, 6000]): silently wrong; now refused, exit 2, nothing
+    written, and ``--columns`` naming the thermometer applies it."""
+    soak = tmp_path / "soak.csv"
+    r = runner.invoke(
+        app,
+        ["simulate", "thermal", "-o", str(soak), "--duration", "300",
+         "--thermometer-scale", "0.01,0"],
+    )  # fmt: skip
+    assert r.exit_code == 0, r.output
+    cal = tmp_path / "cal.json"
+    r = runner.invoke(
+        app,
+        ["calibrate", "thermal", str(soak), "-o", str(cal), "--model", "polynomial",
+         "--order", "2", "--temperature-unit", "counts",
+         "--temperature-column", "thermometer_counts"],
+    )  # fmt: skip
+    assert r.exit_code == 0, r.output
+    out = tmp_path / "out.csv"
+    r = runner.invoke(app, ["apply", str(cal), str(soak), "-o", str(out), "--no-progress"])
+    assert r.exit_code == 2 and "states its temperature column in degC" in r.output, r.output
+    assert "--columns" in r.output and not out.exists()
+    v = runner.invoke(app, ["validate", str(cal), str(soak)])
+    assert v.exit_code == 2 and "--columns" not in v.output, v.output  # validate has none
+    cols = "t,ax,ay,az,gx,gy,gz,_,temp"
+    r = runner.invoke(
+        app, ["apply", str(cal), str(soak), "-o", str(out), "--no-progress", "--columns", cols]
+    )
+    assert r.exit_code == 0, r.output
+    written = io.read(out)
+    counts = np.loadtxt(soak, delimiter=",", skiprows=2)[:, 8]
+    assert written.temperature is not None
+    np.testing.assert_array_equal(written.temperature, counts)

@@ -104,6 +104,46 @@ def _temperature_in_counts(cal: ImuCalibration) -> bool:
     return bool(models) and all(m.temperature_unit == COUNTS for m in models)
 
 
+def counts_temperature(
+    cal: ImuCalibration,
+    data: Path,
+    fmt: str | None,
+    options: dict[str, object],
+    fix: str = "name the thermometer's column with --columns (its role temp, _ for the other)",
+) -> None:
+    """For a calibration whose temperature models read a thermometer in counts: read the
+    CSV recording's temperature column in counts (not judged as K or deg C) when the file
+    states no unit for it; refuse (exit 2) a column the file states in another unit, which
+    is not the thermometer the models were fitted on (``imukit simulate thermal
+    --thermometer-scale`` writes ``temp_c`` in deg C beside ``thermometer_counts``);
+    ``fix`` says what to do then.
+    """
+    if (
+        not _temperature_in_counts(cal)
+        or data.suffix.lower() != ".csv"
+        or fmt not in (None, "csv")
+        or "temperature_unit" in options
+    ):
+        return
+    try:
+        probe = iter_chunks(data, fmt, chunk_rows=2000, progress=None, **options)
+        first = next(probe, None)
+        if isinstance(probe, Generator):
+            probe.close()
+    except (ImukitError, TypeError):
+        first = None  # the real pass reports it, with the context of the whole read
+    if first is not None and first.temperature is not None:
+        stated = not any(str(w).startswith("temperature unit not given") for w in first.warnings)
+        unit = first.source.get("units_in_file", {}).get("temperature")
+        if stated and unit not in (None, COUNTS):
+            fail(
+                f"the calibration's temperature models read the thermometer in counts, but "
+                f"{data} states its temperature column in {unit}: that is not the thermometer "
+                f"they were fitted on; {fix}"
+            )
+    options["temperature_unit"] = COUNTS
+
+
 def _units_from_calibration(
     cal: ImuCalibration, data: Path, fmt: str | None, options: dict[str, object]
 ) -> list[str]:
@@ -274,9 +314,7 @@ def apply_command(
     if data.suffix.lower() == ".csv" and fmt in (None, "csv"):
         _magnetometer_only(cal, data, options)
     notes = _units_from_calibration(cal, data, parse_format(fmt), options)
-    if _temperature_in_counts(cal) and data.suffix.lower() == ".csv" and fmt in (None, "csv"):
-        # the models read the thermometer in counts: so is the column read, not judged as K
-        options.setdefault("temperature_unit", COUNTS)
+    counts_temperature(cal, data, parse_format(fmt), options)
     written = 0
     last_plan: ApplyPlan | None = None
     with ProgressBar(f"apply {data.name}", not no_progress) as bar:

@@ -62,8 +62,8 @@ def _temperature(
     calibration has no temperature model of the accelerometer or the gyroscope, or the
     recording no temperature.
     """
+    from imukit.cli.apply import counts_temperature
     from imukit.io import read
-    from imukit.units import COUNTS
 
     models = [r.model for k, r in (cal.temperature or {}).items() if k != "magnetometer"]
     if not models:
@@ -71,8 +71,13 @@ def _temperature(
     options: dict[str, Any] = {
         k: v for k, v in (("rate", rate), ("time_unit", time_unit)) if v is not None
     }
-    if all(m.temperature_unit == COUNTS for m in models) and recording.suffix.lower() == ".csv":
-        options["temperature_unit"] = COUNTS  # the thermometer's counts, not judged as K
+    counts_temperature(  # models in counts: the column read as apply reads it
+        cal,
+        recording,
+        None,
+        options,
+        "validate on a recording whose temperature column is the thermometer's counts",
+    )
     whole = read(recording, **options)
     for w in whole.warnings:
         if "temperature" in w:  # the reader's other notes were said with the samples

@@ -388,3 +388,61 @@ def test_cli_rezero_without_temperature_offers_its_columns_flag(tmp_path: Path) 
         res.output
     )
     assert not (tmp_path / "n.json").exists()
+
+
+def _accel_dynamic(cal: ImuCalibration, b0: np.ndarray, c_g: np.ndarray) -> ImuCalibration:
+    """``cal`` with an accelerometer model of a gradient term (coefficients ``c_g``,
+    m/s^2 per K of die-to-package gradient, package 300 s), b_0 = ``b0``, b_1 = 1e-3 per
+    K, M its constant M; the covariance in the model's layout (b_0, b_1, M_0, c_g): the
+    old b_0 and M_0 as uncertain as :func:`_accel_cal` drew them, b_1 and c_g nearly exact.
+    """
+    from imukit.thermal.dynamics import Dynamics
+
+    acc = cal["accelerometer"]
+    var = np.r_[np.full(3, 1e-6), np.full(3, 1e-14), np.full(9, 4e-8), np.full(3, 1e-14)]
+    model = ThermalModel(
+        np.vstack([b0, np.full(3, 1e-3)]),
+        acc.M[None],
+        25.0,
+        0.0,
+        60.0,
+        kind="accelerometer",
+        covariance=np.diag(var),
+        dynamics=Dynamics(("gradient",), c_g[None, :], tau_slow=300.0),
+    )
+    nan3 = np.full(3, np.nan)
+    rec = ThermalRecord(model, nan3, nan3, nan3, nan3, nan3, None, nan3, nan3, (), (), 1)
+    return replace(cal, temperature={"accelerometer": rec})
+
+
+def test_accel_rezero_takes_off_the_gradient_term_at_warming_rests() -> None:
+    """An accelerometer model with a gradient term, rests in four poses while the sensor
+    warms (the gradient to the slow state nonzero at every rest): the whole shift is
+    recovered within its std; the same calibration with the term's coefficients set
+    to zero misses it by far more (the term is what the rest's bias holds besides b_0)."""
+    from scipy.stats import chi2
+
+    inside = []
+    c_g = np.array([4e-3, -3e-3, 5e-3])
+    for seed in range(12):
+        rng = np.random.default_rng(seed)
+        cal, m_true, b_true = _accel_cal(seed)
+        b_old = cal["accelerometer"].b
+        shift = rng.normal(0.0, 0.03, 3)
+        truth_cal = _accel_dynamic(cal, b_true + shift, c_g)
+        truth = replace(truth_cal.temperature["accelerometer"].model, matrix=m_true[None])  # type: ignore[index]
+        n = 800
+        t = np.arange(4 * n) / 10.0
+        temp = 30.0 + 15.0 * (1.0 - np.exp(-t / 100.0))
+        z_in = np.repeat(_spread_poses(rng), n, axis=0)
+        raw = truth.forward(z_in, temp, t).values + 0.01 * rng.standard_normal((4 * n, 3))
+        spans = [[k * n, (k + 1) * n] for k in range(4)]
+        options = {"t": t, "temperature": temp, "intervals": spans}
+        with_term = rezero(_accel_dynamic(cal, b_old, c_g), accel=raw, **options)
+        without = rezero(_accel_dynamic(cal, b_old, np.zeros(3)), accel=raw, **options)
+        s = with_term.kinds["accelerometer"]
+        err = s.new_bias - (b_true + shift)
+        inside.append(float(err @ np.linalg.solve(s.covariance, err)))
+        miss = without.kinds["accelerometer"].new_bias - (b_true + shift)
+        assert np.linalg.norm(miss) > 5 * np.linalg.norm(err), (miss, err)
+    assert float(np.mean(np.array(inside) < chi2.ppf(0.99, 3))) >= 10 / 12, inside

@@ -104,6 +104,21 @@ def _temperature_in_counts(cal: ImuCalibration) -> bool:
     return bool(models) and all(m.temperature_unit == COUNTS for m in models)
 
 
+def _first_chunk(data: Path, fmt: str | None, options: dict[str, object]) -> Recording | None:
+    """The recording's first 2000 samples as the reader gives them with ``options`` (its
+    units decided), or None when it cannot be read: the real pass reports that, with the
+    context of the whole read.
+    """
+    try:
+        probe = iter_chunks(data, fmt, chunk_rows=2000, progress=None, **options)
+        first = next(probe, None)
+        if isinstance(probe, Generator):
+            probe.close()
+    except (ImukitError, TypeError):
+        return None
+    return first
+
+
 def counts_temperature(
     cal: ImuCalibration,
     data: Path,
@@ -125,13 +140,7 @@ def counts_temperature(
         or "temperature_unit" in options
     ):
         return
-    try:
-        probe = iter_chunks(data, fmt, chunk_rows=2000, progress=None, **options)
-        first = next(probe, None)
-        if isinstance(probe, Generator):
-            probe.close()
-    except (ImukitError, TypeError):
-        first = None  # the real pass reports it, with the context of the whole read
+    first = _first_chunk(data, fmt, options)
     if first is not None and first.temperature is not None:
         stated = not any(str(w).startswith("temperature unit not given") for w in first.warnings)
         unit = first.source.get("units_in_file", {}).get("temperature")
@@ -168,13 +177,7 @@ def _units_from_calibration(
     }
     if not wanted:
         return []
-    try:
-        probe = iter_chunks(data, fmt, chunk_rows=2000, progress=None, **options)
-        first = next(probe, None)
-        if isinstance(probe, Generator):
-            probe.close()
-    except (ImukitError, TypeError):
-        return []  # the real pass reports it, with the context of the whole read
+    first = _first_chunk(data, fmt, options)
     if first is None:
         return []
     decided = first.source.get("units_decided", {})

@@ -11,9 +11,10 @@ from __future__ import annotations
 import gc
 import sys
 from collections.abc import Generator, Iterator
+from contextlib import nullcontext
 from enum import StrEnum
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import IO, TYPE_CHECKING, Annotated
 
 import typer
 
@@ -43,6 +44,7 @@ from imukit.units.registry import COUNTS, parse_unit
 
 if TYPE_CHECKING:
     from imukit.calibration.result import ImuCalibration
+    from imukit.io.magnetometer import UlogMagnetometer
 
 
 class Kind(StrEnum):
@@ -173,6 +175,66 @@ def _magnetometer_only(cal: ImuCalibration, data: Path, options: dict[str, objec
         )
 
 
+def _beside(output: Path) -> Path:
+    """Where a ULog's magnetometer stream goes by default: ``OUT.magnetometer.csv``."""
+    return output.with_name(f"{output.stem}.magnetometer{output.suffix or '.csv'}")
+
+
+def _ulog_magnetometer(
+    cal: ImuCalibration, data: Path, fmt: str | None, kinds: list[str] | None
+) -> UlogMagnetometer | None:
+    """A ULog's magnetometer stream to compensate beside its IMU (None: none to).
+
+    A ULog holds the magnetometer as a topic of its own (``sensor_mag``, its own rate and
+    stamps), not as columns of ``sensor_combined``: it is compensated as a
+    magnetometer-only CSV is, into a file of its own. A log without one is said: a
+    refusal when only the magnetometer was to be compensated, a warning otherwise.
+    """
+    if cal.magnetometer is None or (kinds and "magnetometer" not in kinds):
+        return None
+    from imukit.io.streaming import detect_format
+
+    if data.is_dir() or (fmt or detect_format(data)) != "ulog":
+        return None
+    from imukit.io.magnetometer import no_ulog_magnetometer, ulog_magnetometer
+
+    found = ulog_magnetometer(data)
+    if found is None:
+        if not [k for k in (kinds or cal.kinds) if k != "magnetometer"]:
+            fail(f"{no_ulog_magnetometer(data)}: nothing to compensate with this calibration")
+        warn(f"{no_ulog_magnetometer(data)}: only the IMU is compensated")
+    return found
+
+
+def _write(
+    f: IO[str],
+    calibration: Path,
+    cal: ImuCalibration,
+    chunks: Iterator[Recording],
+    kinds: list[str] | None,
+    mag_unit: str | None,
+    notes: list[str],
+    more: dict[str, str],
+) -> tuple[int, ApplyPlan | None]:
+    """Compensate ``chunks`` into the CSV ``f`` (its header first, ``more`` added to it);
+    (rows written, the plan).
+    """
+    writer: CsvWriter | None = None
+    last: ApplyPlan | None = None
+    try:
+        for rec, p in apply_chunks(cal, chunks, kinds, mag_unit=mag_unit):
+            last = p
+            if writer is None:
+                for w in (*notes, *rec.warnings):
+                    warn(w)
+                writer = CsvWriter(f, {**header(calibration, cal, p, rec.source), **more})
+            writer.write(rec)
+    finally:
+        if writer is not None:
+            writer.close()  # every row in the file before it is kept or removed
+    return (0 if writer is None else writer.rows), last
+
+
 @app.command("apply")
 def apply_command(
     calibration: Annotated[
@@ -225,11 +287,22 @@ def apply_command(
             "--exclude-faulty", help="Exclude the sensors a faults file (imukit monitor) names."
         ),
     ] = None,
+    magnetometer_output: Annotated[
+        Path | None,
+        typer.Option(
+            "--magnetometer-output",
+            help="A ULog's magnetometer (sensor_mag, its own rate) compensated to this CSV "
+            "(default: OUT.magnetometer.csv beside -o).",
+        ),
+    ] = None,
 ) -> None:
     """Compensate a recording with a calibration file: z_in = M^+ (z_out - b).
 
     The magnetometer (mx,my,mz columns, with a calibration's magnetometer block) is
     written as mx,my,mz [T], in the IMU's frame when the file knows the alignment.
+    A ULog's magnetometer topic (sensor_mag, at its own rate and stamps) is written so
+    to a CSV of its own (--magnetometer-output), or to OUT when it is all there is to
+    compensate.
     """
     # Every module is loaded: its objects live until the process ends, and the
     # collector need not walk them again (at exit it would, ~0.1 s for the modules
@@ -277,38 +350,86 @@ def apply_command(
     if _temperature_in_counts(cal) and data.suffix.lower() == ".csv" and fmt in (None, "csv"):
         # the models read the thermometer in counts: so is the column read, not judged as K
         options.setdefault("temperature_unit", COUNTS)
+    stream = _ulog_magnetometer(cal, data, parse_format(fmt), kinds)
+    imu_kinds_wanted = (
+        [k for k in (kinds or cal.kinds) if k != "magnetometer"] if stream is not None else None
+    )
+    mag_out: Path | None = None
+    if stream is not None:
+        mag_out = output if not imu_kinds_wanted else (magnetometer_output or _beside(output))
+        if mag_out != output:
+            check_outputs({"-o": output, "--magnetometer-output": mag_out}, [calibration, data])
+        elif magnetometer_output is not None:
+            fail(
+                "--magnetometer-output: only the magnetometer is compensated (the calibration "
+                "or --kind has no accelerometer or gyroscope): it is written to -o"
+            )
+    elif magnetometer_output is not None:
+        fail(
+            "--magnetometer-output is for a ULog's magnetometer stream (sensor_mag) with a "
+            "calibration that has a magnetometer block"
+        )
     written = 0
+    mag_written = 0
     last_plan: ApplyPlan | None = None
     with ProgressBar(f"apply {data.name}", not no_progress) as bar:
         try:
-            chunks: Iterator[Recording] = iter_chunks(
-                data, parse_format(fmt), chunk_rows=chunk_rows, progress=bar.update, **options
-            )
-            if drop:
-                from imukit.redundancy.exclude import drop_columns
-
-                chunks = drop_columns(chunks, drop)
             with atomic_text(output) as f:
-                writer: CsvWriter | None = None
-                try:
-                    for rec, p in apply_chunks(cal, chunks, kinds, mag_unit=mag_unit):
-                        last_plan = p
-                        if writer is None:
-                            for w in (*notes, *rec.warnings):
-                                warn(w)
-                            writer = CsvWriter(f, header(calibration, cal, p, rec.source))
-                        writer.write(rec)
-                finally:
-                    if writer is not None:
-                        writer.close()  # every row in the file before it is kept or removed
-                if writer is None:
-                    raise ReadError(data, "holds no samples")
-                written = writer.rows
+                if stream is None or imu_kinds_wanted:
+                    chunks: Iterator[Recording] = iter_chunks(
+                        data,
+                        parse_format(fmt),
+                        chunk_rows=chunk_rows,
+                        progress=bar.update,
+                        **options,
+                    )
+                    if drop:
+                        from imukit.redundancy.exclude import drop_columns
+
+                        chunks = drop_columns(chunks, drop)
+                    more = (
+                        {} if mag_out is None else {"magnetometer_stream": str(mag_out.resolve())}
+                    )
+                    written, last_plan = _write(
+                        f,
+                        calibration,
+                        cal,
+                        chunks,
+                        imu_kinds_wanted or kinds,
+                        mag_unit,
+                        notes,
+                        more,
+                    )
+                    if written == 0:
+                        raise ReadError(data, "holds no samples")
+                if stream is not None:
+                    assert mag_out is not None
+                    from imukit.io.magnetometer import ulog_chunks
+
+                    # alone, the magnetometer is OUT itself; beside the IMU, a file of its own
+                    same = mag_out == output
+                    with nullcontext(f) if same else atomic_text(mag_out) as g:
+                        mag_written, _ = _write(
+                            g,
+                            calibration,
+                            cal,
+                            ulog_chunks(stream, data, chunk_rows),
+                            ["magnetometer"],
+                            mag_unit,
+                            [],
+                            {},
+                        )
         except TypeError as exc:  # a reader refused an option (e.g. --topic for a CSV)
             refuse_option(data, exc)
         except DataError as exc:  # the calibration cannot compensate (e.g. rank-deficient M)
             fail(f"{calibration}: {exc}", EXIT_DATA)
-    typer.echo(f"compensated {written} samples -> {output}")
+    if written or stream is None:
+        typer.echo(f"compensated {written} samples -> {output}")
+    if stream is not None:
+        typer.echo(
+            f"compensated {mag_written} magnetometer samples ({stream.topic}, at their own rate) "
+            f"-> {mag_out}"
+        )
     if last_plan is not None and last_plan.state is not None:
         for k in last_plan.thermal:
             below = last_plan.state.below.get(k, 0)

@@ -8,8 +8,9 @@ field is 22 to 67 uT; a note says so). Units: ``T``, ``mT``, ``uT``, ``nT``, ``G
 ``mG`` (:data:`imukit.units.MAG_UNITS`) and ``counts``.
 
 A PX4 ULog's ``sensor_mag`` topic (instance 0: ``x, y, z`` in gauss, ``timestamp_sample``
-in us) and a ROS bag's ``sensor_msgs/msg/MagneticField`` messages (``magnetic_field`` in
-tesla, the header's stamp) are read too.
+in us; ``vehicle_magnetometer`` when the log has no ``sensor_mag``) and a ROS bag's
+``sensor_msgs/msg/MagneticField`` messages (``magnetic_field`` in tesla, the header's
+stamp) are read too.
 """
 
 from __future__ import annotations
@@ -20,12 +21,15 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
 from imukit._arrays import FloatArray
 from imukit.errors import BadInputError
 from imukit.units import MAG_UNITS, parse_unit
 
 if TYPE_CHECKING:
+    from collections.abc import Iterator
+
     from imukit.io.recording import Recording
 
 NAMES: tuple[tuple[str, str, str], ...] = (
@@ -199,25 +203,113 @@ def decide_unit(
     return (u.name if u.scale is not None else "counts"), tuple(notes)
 
 
+ULOG_TOPICS: tuple[tuple[str, tuple[str, str, str]], ...] = (
+    ("sensor_mag", ("x", "y", "z")),
+    ("vehicle_magnetometer", ("magnetometer_ga[0]", "magnetometer_ga[1]", "magnetometer_ga[2]")),
+)
+"""A ULog's magnetometer topics, tried in this order, with their field names (gauss)."""
+
+
+@dataclass(frozen=True, eq=False)
+class UlogMagnetometer:
+    """A ULog's magnetometer stream at its own rate: ``t_ns`` (m,) int64 ns on the log's
+    clock (the one ``sensor_combined``'s stamps are on), ``mag`` (m, 3) in gauss,
+    ``temperature`` (m,) K or None (no finite reading), the ``topic`` and ``instance``
+    read, and ``notes`` saying which and why.
+    """
+
+    t_ns: npt.NDArray[np.int64]
+    mag: FloatArray
+    temperature: FloatArray | None
+    topic: str
+    instance: int
+    notes: tuple[str, ...]
+
+
+def ulog_magnetometer(path: Path) -> UlogMagnetometer | None:
+    """The magnetometer of a PX4 ULog: ``sensor_mag`` (instance 0, ``timestamp_sample``),
+    else ``vehicle_magnetometer`` (``magnetometer_ga``: PX4's own calibration applied, so
+    a calibration of it is a residual correction on top of PX4's); None when the log has
+    neither topic.
+
+    Raises
+    ------
+    ReadError
+        pyulog is missing, or the file is no readable ULog.
+    """
+    from imukit.io.ulog_file import open_ulog
+
+    log = open_ulog(path, [name for name, _ in ULOG_TOPICS])
+    for topic, fields in ULOG_TOPICS:
+        found = sorted((d for d in log.data_list if d.name == topic), key=lambda d: d.multi_id)
+        if not found or not all(f in found[0].data for f in fields):
+            continue
+        d = found[0].data
+        stamp = np.asarray(d.get("timestamp_sample", d["timestamp"]), dtype=np.int64)
+        mag = np.column_stack([np.asarray(d[f], dtype=np.float64) for f in fields])
+        notes = [
+            f"{topic} instance {found[0].multi_id}"
+            + (f" of {len(found)}" if len(found) > 1 else "")
+        ]
+        if topic != "sensor_mag":
+            notes.append(
+                f"the log has no sensor_mag topic: read {topic}, the field after PX4's own "
+                "calibration (a calibration of it is a correction on top of PX4's)"
+            )
+        temp = None
+        if "temperature" in d:
+            c = np.asarray(d["temperature"], dtype=np.float64)
+            if np.all(np.isfinite(c)):
+                temp = c + 273.15  # PX4 logs deg C
+        return UlogMagnetometer(
+            stamp * 1000, mag, temp, topic, int(found[0].multi_id), tuple(notes)
+        )
+    return None
+
+
+def no_ulog_magnetometer(path: Path) -> str:
+    """The sentence for a ULog without a magnetometer topic."""
+    names = " or ".join(name for name, _ in ULOG_TOPICS)
+    return f"{path}: the ULog has no magnetometer ({names} topic)"
+
+
 def _read_ulog(path: Path, unit: str | None) -> MagnetometerRecording:
-    try:
-        from pyulog import ULog  # type: ignore[import-untyped]
-    except ImportError:
-        raise BadInputError(
-            "reading ULog needs the pyulog package: pip install 'imukit[px4]'"
-        ) from None
-    try:
-        log = ULog(str(path), ["sensor_mag"])
-    except Exception as exc:  # pyulog raises plain exceptions on corrupt files
-        raise BadInputError(f"{path}: not a readable ULog ({exc})") from None
-    data = [d for d in log.data_list if d.name == "sensor_mag"]
-    if not data:
-        raise BadInputError(f"{path}: the ULog has no sensor_mag topic")
-    d = min(data, key=lambda x: x.multi_id).data
-    stamp = d.get("timestamp_sample", d["timestamp"]).astype(np.int64)
-    mag = np.column_stack([np.asarray(d[a], dtype=np.float64) for a in "xyz"])
-    notes = (f"sensor_mag instance 0 of {len(data)}",) if len(data) > 1 else ()
-    return MagnetometerRecording((stamp - stamp[0]) * 1e-6, mag, unit or "Gauss", notes)
+    found = ulog_magnetometer(path)
+    if found is None:
+        raise BadInputError(no_ulog_magnetometer(path))
+    t = (found.t_ns - found.t_ns[:1].sum()) * 1e-9
+    return MagnetometerRecording(t, found.mag, unit or "Gauss", found.notes)
+
+
+def ulog_chunks(found: UlogMagnetometer, path: Path, chunk_rows: int) -> Iterator[Recording]:
+    """A ULog's magnetometer stream as recordings of ``chunk_rows`` samples: ``t`` s and
+    ``t_ns`` on the log's clock, the columns ``mx,my,mz`` in gauss (said in
+    ``source["metadata"]["units"]``, as a CSV's ``# units:`` line says it), the
+    temperature in K where the topic has finite readings. What
+    :func:`imukit.calibration.stream.apply_chunks` takes, as a magnetometer-only CSV.
+    """
+    from imukit.io.recording import Recording
+
+    source = {
+        "path": str(path),
+        "format": "ulog",
+        "topic": found.topic,
+        "multi_id": found.instance,
+        "metadata": {"units": "mx=Gauss, my=Gauss, mz=Gauss"},
+    }
+    units = {"t": "s"} if found.temperature is None else {"t": "s", "temperature": "K"}
+    n = len(found.t_ns)
+    for start in range(0, n, chunk_rows):
+        sl = slice(start, min(n, start + chunk_rows))
+        yield Recording(
+            t=found.t_ns[sl].astype(np.float64) * 1e-9,
+            t_ns=found.t_ns[sl],
+            temperature=None if found.temperature is None else found.temperature[sl],
+            units=units,
+            source=source,
+            extra={a: found.mag[sl, i] for i, a in enumerate(("mx", "my", "mz"))},
+            warnings=found.notes,
+        )
 
 
 def _read_bag(path: Path, unit: str | None) -> MagnetometerRecording:

@@ -8,6 +8,10 @@ temperature T_s. The model is theta(T) = sum_k theta_k (T - T_0)^k with
 degree ``order`` for the biases and ``scale_order`` for M. Generalised least
 squares, weights C_s^-1; the chi-square of the sessions about the model says
 whether their scatter is what their covariances claim.
+
+A magnetometer's calibrations (hard iron ``b``, symmetric soft iron ``M``, sphere frame)
+enter in the same layout through :func:`magnetometer_rows`; the model at T_0 goes back
+to the file's magnetometer block through :func:`magnetometer_at`.
 """
 
 from __future__ import annotations
@@ -62,7 +66,8 @@ def combine_sessions(
     ----------
     calibrations
         S :class:`~imukit.calibrate.Calibration` of one kind with finite
-        covariance (4N, 4N).
+        covariance (4N, 4N), or S :class:`KindRows` of magnetometer calibrations
+        (:func:`magnetometer_rows`).
     temperatures
         (S,) the mean sensor temperature of each session.
     order, scale_order
@@ -132,19 +137,23 @@ def combine_sessions(
     a = np.zeros((p, p))
     rhs = np.zeros(p)
     designs = []
+    ranks = 0
     for c, xs in zip(calibrations, x, strict=True):
         d = np.zeros((4 * n, p))
         for col, (j, k) in enumerate(cols):
             d[j, col] = xs**k
-        w = np.linalg.pinv(np.asarray(c.covariance), hermitian=True)
+        w, rank = _pinv(np.asarray(c.covariance, dtype=np.float64))
+        ranks += rank
         th = np.where(fixed, 0.0, np.asarray(c.theta))
         a += d.T @ w @ d
         rhs += d.T @ w @ th
         designs.append((d, w, th))
-    cov_x = np.linalg.pinv(a, hermitian=True)
+    cov_x, rank_a = _pinv(a)
     beta = cov_x @ rhs
     chi2 = float(sum((th - d @ beta) @ w @ (th - d @ beta) for d, w, th in designs))
-    dof = n_s * int(np.count_nonzero(~fixed)) - p
+    # the ranks, not the counts: a magnetometer's theta holds its symmetric m_ij twice
+    # (rank 9 of 12), and the model's m_ij(T), m_ji(T) are one polynomial
+    dof = ranks - rank_a
     unscale = np.array([s**-k for _, k in cols])
     beta_t = beta * unscale
     cov_t = cov_x * np.outer(unscale, unscale)
@@ -196,6 +205,23 @@ def combine_sessions(
     return SessionFit(model, chi2 if math.isfinite(chi2) else math.nan, dof, temps, tuple(notes))
 
 
+def _pinv(c: FloatArray) -> tuple[FloatArray, int]:
+    """The pseudo-inverse of a symmetric positive semi-definite ``c`` and its rank, taken
+    on its equilibrated form (unit diagonal): the entries of a covariance span many
+    decades (a hard iron in T^2 beside a soft iron's 1), which would put the rounding of
+    its null directions (a magnetometer's m_ij - m_ji) above the cut-off of a plain
+    pseudo-inverse and weigh it as information.
+    """
+    d = np.sqrt(np.clip(np.diag(c), 0.0, None))
+    inv = np.where(d > 0, 1.0 / np.where(d > 0, d, 1.0), 0.0)
+    e = c * np.outer(inv, inv)
+    rank = int(
+        np.linalg.matrix_rank(e, tol=1e-10 * max(float(np.abs(e).max()), 1e-300), hermitian=True)
+    )
+    out: FloatArray = np.linalg.pinv(e, rcond=1e-10, hermitian=True) * np.outer(inv, inv)
+    return out, rank
+
+
 def _distinct_temperatures(temps: FloatArray) -> int:
     """Number of distinct session temperatures: ones closer than 1e-9 of their
     magnitude (a file's rounding) count as one.
@@ -203,3 +229,83 @@ def _distinct_temperatures(temps: FloatArray) -> int:
     ordered = np.sort(temps)
     tol = 1e-9 * max(1.0, float(np.max(np.abs(ordered))))
     return 1 + int(np.count_nonzero(np.diff(ordered) > tol))
+
+
+@dataclass(frozen=True, eq=False)
+class KindRows:
+    """A magnetometer calibration seen as a kind's calibration is: ``theta`` (12,) =
+    ``[m_i1, m_i2, m_i3, b_i]`` per axis (the :class:`imukit.calibrate.Calibration`
+    layout, sphere frame; raw unit per tesla and raw unit), its ``covariance`` (12, 12)
+    (rank 9: ``m_ij`` and ``m_ji`` are the one symmetric entry), what
+    :func:`combine_sessions` weighs by.
+    """
+
+    kind: str
+    n_sensors: int
+    input_unit: str
+    output_unit: str
+    M: FloatArray
+    theta: FloatArray
+    covariance: FloatArray
+
+
+def _rows_map() -> FloatArray:
+    """(12, 9) theta from the magnetometer's 9 parameters: a linear map, its columns
+    read off the model itself (the layout stays the model's own).
+    """
+    from imukit._core import MagnetometerModel
+
+    def theta(params: FloatArray) -> FloatArray:
+        m = MagnetometerModel(params)
+        return np.column_stack([np.asarray(m.M), np.asarray(m.b)]).ravel()
+
+    # about the identity (a model refuses a singular M): the map is linear, so the
+    # difference of each parameter's half step either side is its column
+    one = np.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    steps = 0.5 * np.eye(9)
+    return np.array([theta(one + e) - theta(one - e) for e in steps]).T
+
+
+def magnetometer_rows(cal: Any) -> KindRows:
+    """A :class:`~imukit.calibrate.magnetometer.MagnetometerCalibration` as
+    :class:`KindRows`, for :func:`combine_sessions`.
+
+    Raises
+    ------
+    NotDeterminedError
+        A level-turn calibration (it does not determine M: turns through the sphere
+        at each temperature do), or one without a covariance.
+    """
+    if cal.mode != "full" or cal.covariance is None:
+        raise NotDeterminedError(
+            f"a {cal.mode} magnetometer calibration does not determine the soft iron M "
+            "(its null directions): M(T) needs calibrations through the whole sphere at "
+            "each temperature",
+            parameters=("M",),
+        )
+    j = _rows_map()
+    return KindRows(
+        "magnetometer",
+        3,
+        "T" if cal.norm_known else "norm",
+        cal.raw_unit,
+        np.asarray(cal.M, dtype=np.float64),
+        j @ np.asarray(cal.params, dtype=np.float64),
+        j @ np.asarray(cal.covariance, dtype=np.float64) @ j.T,
+    )
+
+
+def magnetometer_at(base: Any, theta: FloatArray, covariance: FloatArray) -> Any:
+    """``base`` (a magnetometer calibration: its alignment, field, flags) with the 9
+    parameters and covariance of ``theta`` (12,) and ``covariance`` (12, 12) in the
+    :class:`KindRows` layout (the model at T_0): the least-squares inverse of the map,
+    which averages ``m_ij`` and ``m_ji``.
+    """
+    from dataclasses import replace
+
+    back = np.linalg.pinv(_rows_map())
+    return replace(
+        base,
+        params=back @ np.asarray(theta, dtype=np.float64),
+        covariance=back @ np.asarray(covariance, dtype=np.float64) @ back.T,
+    )

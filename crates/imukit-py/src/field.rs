@@ -4,6 +4,7 @@
 
 use imukit_core::field::accel::{fit_accelerometer, AccelFit};
 use imukit_core::field::model::{AccelModel, GyroModel};
+use imukit_core::models::rows::AffineRows;
 use ndarray::Array1;
 use numpy::{
     AllowTypeChange, IntoPyArray, PyArrayLike1, PyArrayLike2, PyReadonlyArray1, PyReadonlyArray2,
@@ -11,6 +12,7 @@ use numpy::{
 };
 use pyo3::prelude::*;
 
+use crate::affine_model::affine_model_methods;
 use crate::arrays::{mat3, mat3_py, square_py, vec3, vec_py, Arr1, Arr2, Arr3};
 use crate::convert::value_error;
 
@@ -23,102 +25,46 @@ pub struct PyAccelModel {
     inner: AccelModel,
 }
 
-#[pymethods]
-impl PyAccelModel {
-    #[new]
-    fn new(params: PyArrayLike1<'_, f64, AllowTypeChange>) -> PyResult<Self> {
-        let p: Vec<f64> = params.as_array().to_vec();
-        Ok(PyAccelModel {
-            inner: AccelModel::from_params(&p).map_err(value_error)?,
-        })
-    }
+affine_model_methods!(
+    PyAccelModel,
+    AccelModel,
+    a,
+    raw,
+    "Raw output (n, 3) from the true specific force `a` (n, 3).",
+    "True specific force (n, 3) from the raw output (n, 3): `M^-1 (raw - b)`.",
+    "`d forward / d params` (n, 3, 9) at each row of the true specific force `a` (n, 3).",
+    {
+        /// The model of a lower-triangular `M` (3, 3) and `b` (3,).
+        #[staticmethod]
+        #[pyo3(name = "from_matrix")]
+        fn from_matrix(
+            m: PyArrayLike2<'_, f64, AllowTypeChange>,
+            b: PyArrayLike1<'_, f64, AllowTypeChange>,
+        ) -> PyResult<Self> {
+            let m = mat3(m.as_array(), "M")?;
+            let b = vec3(b.as_array(), "b")?;
+            Ok(PyAccelModel {
+                inner: AccelModel::new(m, b).map_err(value_error)?,
+            })
+        }
 
-    /// The model of a lower-triangular `M` (3, 3) and `b` (3,).
-    #[staticmethod]
-    #[pyo3(name = "from_matrix")]
-    fn from_matrix(
-        m: PyArrayLike2<'_, f64, AllowTypeChange>,
-        b: PyArrayLike1<'_, f64, AllowTypeChange>,
-    ) -> PyResult<Self> {
-        let m = mat3(m.as_array(), "M")?;
-        let b = vec3(b.as_array(), "b")?;
-        Ok(PyAccelModel {
-            inner: AccelModel::new(m, b).map_err(value_error)?,
-        })
-    }
+        /// (row, column) in `M` of the 6 free entries, in parameter order.
+        #[classattr]
+        #[pyo3(name = "M_ENTRIES")]
+        fn m_entries() -> Vec<(usize, usize)> {
+            AccelModel::M_ENTRIES.to_vec()
+        }
 
-    /// Names of the 9 parameters, in vector order.
-    #[classattr]
-    #[pyo3(name = "PARAMETER_NAMES")]
-    fn parameter_names() -> Vec<&'static str> {
-        AccelModel::PARAMETER_NAMES.to_vec()
-    }
+        #[getter]
+        fn params<'py>(&self, py: Python<'py>) -> Arr1<'py> {
+            Array1::from_vec(self.inner.params().to_vec()).into_pyarray(py)
+        }
 
-    /// (row, column) in `M` of the 6 free entries, in parameter order.
-    #[classattr]
-    #[pyo3(name = "M_ENTRIES")]
-    fn m_entries() -> Vec<(usize, usize)> {
-        AccelModel::M_ENTRIES.to_vec()
+        fn __repr__(&self) -> String {
+            format!("AccelerometerModel(params={:?})", self.inner.params())
+        }
     }
-
-    #[getter]
-    fn params<'py>(&self, py: Python<'py>) -> Arr1<'py> {
-        Array1::from_vec(self.inner.params().to_vec()).into_pyarray(py)
-    }
-
-    #[getter(M)]
-    fn m<'py>(&self, py: Python<'py>) -> Arr2<'py> {
-        mat3_py(py, self.inner.m())
-    }
-
-    #[getter]
-    fn b<'py>(&self, py: Python<'py>) -> Arr1<'py> {
-        vec_py(py, self.inner.b().as_slice())
-    }
-
-    /// Raw output (n, 3) from the true specific force `a` (n, 3).
-    fn forward<'py>(
-        &self,
-        py: Python<'py>,
-        a: PyArrayLike2<'py, f64, AllowTypeChange>,
-    ) -> PyResult<Arr2<'py>> {
-        let a = a.as_array();
-        let out = py
-            .detach(|| self.inner.forward_rows(a))
-            .map_err(value_error)?;
-        Ok(out.into_pyarray(py))
-    }
-
-    /// True specific force (n, 3) from the raw output (n, 3): `M^-1 (raw - b)`.
-    fn compensate<'py>(
-        &self,
-        py: Python<'py>,
-        raw: PyArrayLike2<'py, f64, AllowTypeChange>,
-    ) -> PyResult<Arr2<'py>> {
-        let raw = raw.as_array();
-        let out = py
-            .detach(|| self.inner.compensate_rows(raw))
-            .map_err(value_error)?;
-        Ok(out.into_pyarray(py))
-    }
-
-    /// `d forward / d params` (n, 3, 9) at each row of the true specific force `a` (n, 3).
-    fn jacobian<'py>(
-        &self,
-        py: Python<'py>,
-        a: PyArrayLike2<'py, f64, AllowTypeChange>,
-    ) -> PyResult<Arr3<'py>> {
-        let a = a.as_array();
-        let out = py
-            .detach(|| self.inner.jacobian_rows(a))
-            .map_err(value_error)?;
-        Ok(out.into_pyarray(py))
-    }
-
-    fn __repr__(&self) -> String {
-        format!("AccelerometerModel(params={:?})", self.inner.params())
-    }
-}
+);
 
 /// The gyroscope model of a field calibration, raw from true:
 /// `raw_g = M_g w + S_g a + b_g`; parameters `[vec(M_g) (9), b_g (3), vec(S_g) (9, with S_g)]`.

@@ -7,6 +7,7 @@
 
 use pyo3::prelude::*;
 
+mod affine_model;
 mod arrays;
 mod budget;
 mod calibrate;

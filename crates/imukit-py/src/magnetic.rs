@@ -6,12 +6,14 @@ use imukit_core::magnetic::ellipsoid::ellipsoid;
 use imukit_core::magnetic::fit::{fit_magnetometer, MagFit, MagFitOptions};
 use imukit_core::magnetic::model::MagModel;
 use imukit_core::magnetic::planar::{fit_level_turns, scatter_shape, PlanarFit, ScatterShape};
+use imukit_core::models::rows::AffineRows;
 use imukit_core::CoreError;
 use nalgebra::{Matrix3, Vector3};
 use ndarray::Array2;
 use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArrayLike1, PyArrayLike2, PyArrayLike3};
 use pyo3::prelude::*;
 
+use crate::affine_model::affine_model_methods;
 use crate::arrays::{bools_py, mat3, mat3_py, square_py, vec3, vec_py, Arr1, Arr2, Arr3};
 use crate::convert::value_error;
 
@@ -23,103 +25,92 @@ pub struct PyMagModel {
     inner: MagModel,
 }
 
-#[pymethods]
-impl PyMagModel {
-    #[new]
-    fn new(params: PyArrayLike1<'_, f64, AllowTypeChange>) -> PyResult<Self> {
-        let p: Vec<f64> = params.as_array().to_vec();
-        Ok(PyMagModel {
-            inner: MagModel::from_params(&p).map_err(value_error)?,
-        })
-    }
+affine_model_methods!(
+    PyMagModel,
+    MagModel,
+    h,
+    z,
+    "Raw output (n, 3) from the true field `h` (n, 3).",
+    "True field (n, 3) from the raw output `z` (n, 3): `M^-1 (z - b)`.",
+    "`d forward / d params` (n, 3, 9) at each row of the true field `h` (n, 3).",
+    {
+        /// The model of a general `M` (3, 3) and `b` (3,).
+        #[staticmethod]
+        fn from_matrix(
+            m: PyArrayLike2<'_, f64, AllowTypeChange>,
+            b: PyArrayLike1<'_, f64, AllowTypeChange>,
+        ) -> PyResult<Self> {
+            let (m, b) = (mat3(m.as_array(), "M")?, vec3(b.as_array(), "b")?);
+            let inner = MagModel::new(m, b).map_err(value_error)?;
+            Ok(PyMagModel { inner })
+        }
 
-    /// The model of a general `M` (3, 3) and `b` (3,).
-    #[staticmethod]
-    fn from_matrix(
-        m: PyArrayLike2<'_, f64, AllowTypeChange>,
-        b: PyArrayLike1<'_, f64, AllowTypeChange>,
-    ) -> PyResult<Self> {
-        let (m, b) = (mat3(m.as_array(), "M")?, vec3(b.as_array(), "b")?);
-        let inner = MagModel::new(m, b).map_err(value_error)?;
-        Ok(PyMagModel { inner })
-    }
+        /// The 9 parameters (refused for a model not in the sphere frame).
+        #[getter]
+        fn params<'py>(&self, py: Python<'py>) -> PyResult<Arr1<'py>> {
+            Ok(vec_py(py, &self.inner.params().map_err(value_error)?))
+        }
 
-    /// Names of the 9 parameters, in vector order.
-    #[classattr]
-    #[pyo3(name = "PARAMETER_NAMES")]
-    fn parameter_names() -> Vec<&'static str> {
-        MagModel::PARAMETER_NAMES.to_vec()
-    }
+        /// The model in the IMU frame, `M C`, `C` (3, 3) the rotation from the IMU frame.
+        fn aligned(&self, c: PyArrayLike2<'_, f64, AllowTypeChange>) -> PyResult<Self> {
+            let c = mat3(c.as_array(), "C")?;
+            let inner = self.inner.aligned(&c).map_err(value_error)?;
+            Ok(PyMagModel { inner })
+        }
 
-    /// The 9 parameters (refused for a model not in the sphere frame).
-    #[getter]
-    fn params<'py>(&self, py: Python<'py>) -> PyResult<Arr1<'py>> {
-        Ok(vec_py(py, &self.inner.params().map_err(value_error)?))
+        fn __repr__(&self) -> String {
+            format!(
+                "MagnetometerModel(M={:?}, b={:?})",
+                self.inner.m(),
+                self.inner.b()
+            )
+        }
     }
+);
 
-    #[getter(M)]
-    fn m<'py>(&self, py: Python<'py>) -> Arr2<'py> {
-        mat3_py(py, self.inner.m())
-    }
-
-    #[getter]
-    fn b<'py>(&self, py: Python<'py>) -> Arr1<'py> {
-        vec_py(py, self.inner.b().as_slice())
-    }
-
-    /// The model in the IMU frame, `M C`, `C` (3, 3) the rotation from the IMU frame.
-    fn aligned(&self, c: PyArrayLike2<'_, f64, AllowTypeChange>) -> PyResult<Self> {
-        let c = mat3(c.as_array(), "C")?;
-        let inner = self.inner.aligned(&c).map_err(value_error)?;
-        Ok(PyMagModel { inner })
-    }
-
-    /// Raw output (n, 3) from the true field `h` (n, 3).
-    fn forward<'py>(
-        &self,
-        py: Python<'py>,
-        h: PyArrayLike2<'py, f64, AllowTypeChange>,
-    ) -> PyResult<Arr2<'py>> {
-        let h = h.as_array();
-        let out = py
-            .detach(|| self.inner.forward_rows(h))
-            .map_err(value_error)?;
-        Ok(out.into_pyarray(py))
-    }
-
-    /// True field (n, 3) from the raw output `z` (n, 3): `M^-1 (z - b)`.
-    fn compensate<'py>(
-        &self,
-        py: Python<'py>,
-        z: PyArrayLike2<'py, f64, AllowTypeChange>,
-    ) -> PyResult<Arr2<'py>> {
-        let z = z.as_array();
-        let out = py
-            .detach(|| self.inner.compensate_rows(z))
-            .map_err(value_error)?;
-        Ok(out.into_pyarray(py))
-    }
-
-    /// `d forward / d params` (n, 3, 9) at each row of the true field `h` (n, 3).
-    fn jacobian<'py>(
-        &self,
-        py: Python<'py>,
-        h: PyArrayLike2<'py, f64, AllowTypeChange>,
-    ) -> PyResult<Arr3<'py>> {
-        let h = h.as_array();
-        let out = py
-            .detach(|| self.inner.jacobian_rows(h))
-            .map_err(value_error)?;
-        Ok(out.into_pyarray(py))
-    }
-
-    fn __repr__(&self) -> String {
-        format!(
-            "MagnetometerModel(M={:?}, b={:?})",
-            self.inner.m(),
-            self.inner.b()
-        )
-    }
+/// The getters the two fit classes share, over the core's fields of the same names
+/// (`theta`, `covariance` of `$p` x `$p`, `sigma`, `residuals`, `flagged`, `chi2`,
+/// `dof`), with each class's own getters (`$($own)*`) in the one `#[pymethods]` block.
+macro_rules! fit_getters {
+    ($ty:ident, $p:expr, $params_doc:literal, $cov_doc:literal, { $($own:tt)* }) => {
+        #[pymethods]
+        impl $ty {
+            #[doc = $params_doc]
+            #[getter]
+            fn params<'py>(&self, py: Python<'py>) -> Arr1<'py> {
+                vec_py(py, &self.fit.theta)
+            }
+            #[doc = $cov_doc]
+            #[getter]
+            fn covariance<'py>(&self, py: Python<'py>) -> Option<Arr2<'py>> {
+                square_py(py, self.fit.covariance.as_ref(), $p)
+            }
+            /// Noise std per axis, raw units.
+            #[getter]
+            fn sigma(&self) -> f64 {
+                self.fit.sigma
+            }
+            /// The norm residual of every sample (n,), NaN where not finite.
+            #[getter]
+            fn residuals<'py>(&self, py: Python<'py>) -> Arr1<'py> {
+                vec_py(py, &self.fit.residuals)
+            }
+            /// Samples left out (n,): disturbed or not finite.
+            #[getter]
+            fn flagged<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+                bools_py(py, &self.fit.flagged)
+            }
+            #[getter]
+            fn chi2(&self) -> f64 {
+                self.fit.chi2
+            }
+            #[getter]
+            fn dof(&self) -> usize {
+                self.fit.dof
+            }
+            $($own)*
+        }
+    };
 }
 
 /// The maximum-likelihood magnetometer fit.
@@ -128,90 +119,62 @@ pub struct PyMagFit {
     fit: MagFit,
 }
 
-#[pymethods]
-impl PyMagFit {
-    /// The fitted model (sphere frame).
-    #[getter]
-    fn model(&self) -> PyResult<PyMagModel> {
-        Ok(PyMagModel {
-            inner: self.fit.model().map_err(value_error)?,
-        })
+fit_getters!(
+    PyMagFit,
+    9,
+    "The 9 parameters.",
+    "Their covariance (9, 9), scaled; None when singular.",
+    {
+        /// The fitted model (sphere frame).
+        #[getter]
+        fn model(&self) -> PyResult<PyMagModel> {
+            Ok(PyMagModel {
+                inner: self.fit.model().map_err(value_error)?,
+            })
+        }
+        #[getter]
+        fn sigma_estimated(&self) -> bool {
+            self.fit.sigma_estimated
+        }
+        /// The field norm fitted to (1 when unknown).
+        #[getter]
+        fn field_norm(&self) -> f64 {
+            self.fit.field_norm
+        }
+        /// False when the norm was unknown: M is then known up to a scale.
+        #[getter]
+        fn norm_known(&self) -> bool {
+            self.fit.norm_known
+        }
+        /// Finite samples (n,).
+        #[getter]
+        fn finite<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
+            bools_py(py, &self.fit.finite)
+        }
+        #[getter]
+        fn iterations(&self) -> usize {
+            self.fit.iterations
+        }
+        #[getter]
+        fn rounds(&self) -> usize {
+            self.fit.rounds
+        }
+        #[getter]
+        fn covariance_scale(&self) -> f64 {
+            self.fit.covariance_scale
+        }
+        /// Fraction of 128 equal-area cells of the sphere the kept directions fell in.
+        #[getter]
+        fn coverage(&self) -> f64 {
+            self.fit.coverage
+        }
+        /// The ellipsoid fit the fit started from (9,).
+        #[getter]
+        fn start<'py>(&self, py: Python<'py>) -> Arr1<'py> {
+            vec_py(py, &self.fit.start)
+        }
     }
-    /// The 9 parameters.
-    #[getter]
-    fn params<'py>(&self, py: Python<'py>) -> Arr1<'py> {
-        vec_py(py, &self.fit.theta)
-    }
-    /// Their covariance (9, 9), scaled; None when singular.
-    #[getter]
-    fn covariance<'py>(&self, py: Python<'py>) -> Option<Arr2<'py>> {
-        square_py(py, self.fit.covariance.as_ref(), 9)
-    }
-    /// Noise std per axis, raw units.
-    #[getter]
-    fn sigma(&self) -> f64 {
-        self.fit.sigma
-    }
-    #[getter]
-    fn sigma_estimated(&self) -> bool {
-        self.fit.sigma_estimated
-    }
-    /// The field norm fitted to (1 when unknown).
-    #[getter]
-    fn field_norm(&self) -> f64 {
-        self.fit.field_norm
-    }
-    /// False when the norm was unknown: M is then known up to a scale.
-    #[getter]
-    fn norm_known(&self) -> bool {
-        self.fit.norm_known
-    }
-    /// `|h_k| - F` of every sample (n,), NaN where not finite.
-    #[getter]
-    fn residuals<'py>(&self, py: Python<'py>) -> Arr1<'py> {
-        vec_py(py, &self.fit.residuals)
-    }
-    /// Samples left out (n,): disturbed or not finite.
-    #[getter]
-    fn flagged<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
-        bools_py(py, &self.fit.flagged)
-    }
-    /// Finite samples (n,).
-    #[getter]
-    fn finite<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
-        bools_py(py, &self.fit.finite)
-    }
-    #[getter]
-    fn chi2(&self) -> f64 {
-        self.fit.chi2
-    }
-    #[getter]
-    fn dof(&self) -> usize {
-        self.fit.dof
-    }
-    #[getter]
-    fn iterations(&self) -> usize {
-        self.fit.iterations
-    }
-    #[getter]
-    fn rounds(&self) -> usize {
-        self.fit.rounds
-    }
-    #[getter]
-    fn covariance_scale(&self) -> f64 {
-        self.fit.covariance_scale
-    }
-    /// Fraction of 128 equal-area cells of the sphere the kept directions fell in.
-    #[getter]
-    fn coverage(&self) -> f64 {
-        self.fit.coverage
-    }
-    /// The ellipsoid fit the fit started from (9,).
-    #[getter]
-    fn start<'py>(&self, py: Python<'py>) -> Arr1<'py> {
-        vec_py(py, &self.fit.start)
-    }
-}
+);
 
 /// Maximum-likelihood fit of raw magnetometer samples `z` (n, 3).
 #[pyfunction]
@@ -306,82 +269,59 @@ pub struct PyPlanarFit {
     fit: PlanarFit,
 }
 
-#[pymethods]
-impl PyPlanarFit {
-    /// The 3-D model with what is not determined set to its prior.
-    #[getter]
-    fn model(&self) -> PyResult<PyMagModel> {
-        Ok(PyMagModel {
-            inner: MagModel::from_params(&self.fit.model_params).map_err(value_error)?,
-        })
+fit_getters!(
+    PyPlanarFit,
+    5,
+    "`[m_11, m_22, m_12, c_1, c_2]` in the plane's coordinates.",
+    "Their covariance (5, 5); None when singular.",
+    {
+        /// The 3-D model with what is not determined set to its prior.
+        #[getter]
+        fn model(&self) -> PyResult<PyMagModel> {
+            Ok(PyMagModel {
+                inner: MagModel::from_params(&self.fit.model_params).map_err(value_error)?,
+            })
+        }
+        /// The plane's two axes (2, 3), raw frame.
+        #[getter]
+        fn plane<'py>(&self, py: Python<'py>) -> Arr2<'py> {
+            Array2::from_shape_fn((2, 3), |(i, j)| self.fit.plane[i][j]).into_pyarray(py)
+        }
+        /// The turn axis (3,), raw frame.
+        #[getter]
+        fn normal<'py>(&self, py: Python<'py>) -> Arr1<'py> {
+            vec_py(py, &self.fit.normal)
+        }
+        #[getter]
+        fn origin<'py>(&self, py: Python<'py>) -> Arr1<'py> {
+            vec_py(py, &self.fit.origin)
+        }
+        #[getter]
+        fn radius(&self) -> f64 {
+            self.fit.radius
+        }
+        #[getter]
+        fn radius_known(&self) -> bool {
+            self.fit.radius_known
+        }
+        /// What the data do not determine, in words.
+        #[getter]
+        fn undetermined(&self) -> Vec<String> {
+            self.fit.undetermined.clone()
+        }
+        /// Covariance (9, 9) of the 3-D model's parameters lifted from the ellipse (rank 5),
+        /// or None.
+        #[getter]
+        fn sphere_covariance<'py>(&self, py: Python<'py>) -> Option<Arr2<'py>> {
+            square_py(py, self.fit.sphere_covariance.as_ref(), 9)
+        }
+        /// The 4 directions (4, 9) of the parameter space the data do not determine.
+        #[getter]
+        fn null_directions<'py>(&self, py: Python<'py>) -> Arr2<'py> {
+            Array2::from_shape_fn((4, 9), |(i, j)| self.fit.null_directions[i][j]).into_pyarray(py)
+        }
     }
-    /// `[m_11, m_22, m_12, c_1, c_2]` in the plane's coordinates.
-    #[getter]
-    fn params<'py>(&self, py: Python<'py>) -> Arr1<'py> {
-        vec_py(py, &self.fit.theta)
-    }
-    #[getter]
-    fn covariance<'py>(&self, py: Python<'py>) -> Option<Arr2<'py>> {
-        square_py(py, self.fit.covariance.as_ref(), 5)
-    }
-    /// The plane's two axes (2, 3), raw frame.
-    #[getter]
-    fn plane<'py>(&self, py: Python<'py>) -> Arr2<'py> {
-        Array2::from_shape_fn((2, 3), |(i, j)| self.fit.plane[i][j]).into_pyarray(py)
-    }
-    /// The turn axis (3,), raw frame.
-    #[getter]
-    fn normal<'py>(&self, py: Python<'py>) -> Arr1<'py> {
-        vec_py(py, &self.fit.normal)
-    }
-    #[getter]
-    fn origin<'py>(&self, py: Python<'py>) -> Arr1<'py> {
-        vec_py(py, &self.fit.origin)
-    }
-    #[getter]
-    fn sigma(&self) -> f64 {
-        self.fit.sigma
-    }
-    #[getter]
-    fn radius(&self) -> f64 {
-        self.fit.radius
-    }
-    #[getter]
-    fn radius_known(&self) -> bool {
-        self.fit.radius_known
-    }
-    #[getter]
-    fn residuals<'py>(&self, py: Python<'py>) -> Arr1<'py> {
-        vec_py(py, &self.fit.residuals)
-    }
-    #[getter]
-    fn flagged<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<bool>> {
-        bools_py(py, &self.fit.flagged)
-    }
-    #[getter]
-    fn chi2(&self) -> f64 {
-        self.fit.chi2
-    }
-    #[getter]
-    fn dof(&self) -> usize {
-        self.fit.dof
-    }
-    /// What the data do not determine, in words.
-    #[getter]
-    fn undetermined(&self) -> Vec<String> {
-        self.fit.undetermined.clone()
-    }
-    /// Covariance (9, 9) of the 3-D model's parameters lifted from the ellipse (rank 5), or None.
-    #[getter]
-    fn sphere_covariance<'py>(&self, py: Python<'py>) -> Option<Arr2<'py>> {
-        square_py(py, self.fit.sphere_covariance.as_ref(), 9)
-    }
-    /// The 4 directions (4, 9) of the parameter space the data do not determine.
-    #[getter]
-    fn null_directions<'py>(&self, py: Python<'py>) -> Arr2<'py> {
-        Array2::from_shape_fn((4, 9), |(i, j)| self.fit.null_directions[i][j]).into_pyarray(py)
-    }
-}
+);
 
 /// The level-turn fit of `z` (n, 3), `radius` the field across the turn axis.
 #[pyfunction]

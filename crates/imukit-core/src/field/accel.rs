@@ -13,6 +13,7 @@
 //! direction is absorbed by the unknown orientation), so the Fisher information
 //! of the 9 parameters is `J^T J` of the whitened residuals.
 
+use crate::models::rows::AffineRows;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use ndarray::{ArrayView2, ArrayView3};
 

@@ -15,6 +15,7 @@
 //!    the rest fit's covariance, each propagated through the fit's gain
 //!    `-(J^T J)^-1 J^T dr/dp`.
 
+use crate::models::rows::AffineRows;
 use nalgebra::{DMatrix, DVector, Matrix3, SMatrix, Vector3};
 use ndarray::{Array2, ArrayView1, ArrayView2};
 

@@ -12,7 +12,7 @@
 use nalgebra::{DMatrix, Matrix3, SMatrix, Vector3};
 use ndarray::{Array2, Array3, ArrayView2};
 
-use crate::models::rows::{check_rows, jacobian_rows, map_rows, row};
+use crate::models::rows::{check_rows, map_rows, row, AffineRows};
 use crate::CoreError;
 
 /// The accelerometer of a field calibration: `raw = M a + b`, `M` lower triangular.
@@ -82,34 +82,27 @@ impl AccelModel {
         out[6..].copy_from_slice(self.b.as_slice());
         out
     }
+}
+
+impl AffineRows<9> for AccelModel {
+    const INPUT: &'static str = "a";
+    const OUTPUT: &'static str = "raw";
 
     /// `M` (lower triangular).
-    pub fn m(&self) -> &Matrix3<f64> {
+    fn m(&self) -> &Matrix3<f64> {
         &self.m
     }
 
-    /// `b`.
-    pub fn b(&self) -> &Vector3<f64> {
+    fn b(&self) -> &Vector3<f64> {
         &self.b
     }
 
-    /// `M^-1`.
-    pub fn m_inverse(&self) -> &Matrix3<f64> {
+    fn m_inverse(&self) -> &Matrix3<f64> {
         &self.minv
     }
 
-    /// Raw output from the true specific force: `M a + b`.
-    pub fn forward(&self, a: &Vector3<f64>) -> Vector3<f64> {
-        self.m * a + self.b
-    }
-
-    /// True specific force from the raw output: `M^-1 (raw - b)`.
-    pub fn compensate(&self, raw: &Vector3<f64>) -> Vector3<f64> {
-        self.minv * (raw - self.b)
-    }
-
     /// `d forward(a) / d params` (3 x 9) at the true specific force `a`.
-    pub fn jacobian(&self, a: &Vector3<f64>) -> SMatrix<f64, 3, 9> {
+    fn jacobian(&self, a: &Vector3<f64>) -> SMatrix<f64, 3, 9> {
         let mut j = SMatrix::<f64, 3, 9>::zeros();
         for (k, &(i, c)) in Self::M_ENTRIES.iter().enumerate() {
             j[(i, k)] = a[c];
@@ -118,23 +111,6 @@ impl AccelModel {
             j[(i, 6 + i)] = 1.0;
         }
         j
-    }
-
-    /// `forward` of every row of `a` (n, 3).
-    pub fn forward_rows(&self, a: ArrayView2<'_, f64>) -> Result<Array2<f64>, CoreError> {
-        check_rows("a", &a)?;
-        Ok(map_rows(&a, |_, v| self.forward(&v)))
-    }
-
-    /// `compensate` of every row of `raw` (n, 3).
-    pub fn compensate_rows(&self, raw: ArrayView2<'_, f64>) -> Result<Array2<f64>, CoreError> {
-        check_rows("raw", &raw)?;
-        Ok(map_rows(&raw, |_, v| self.compensate(&v)))
-    }
-
-    /// `jacobian` at every row of `a` (n, 3): (n, 3, 9).
-    pub fn jacobian_rows(&self, a: ArrayView2<'_, f64>) -> Result<Array3<f64>, CoreError> {
-        jacobian_rows("a", &a, |v| self.jacobian(v))
     }
 }
 

@@ -260,20 +260,23 @@ pub fn align_to_imu(
         .filter(|&i| has_rotation[i])
         .map(|i| (i, Matrix3::from_fn(|a, b| rotations[[i, a, b]])))
         .collect();
-    let mut keep = vec![true; k];
+    let every = vec![true; k];
+    let mut keep = every.clone();
+    // the rests and motions of every problem below; each takes its own keep and a0
+    let all = Problem {
+        u: &u,
+        v: &v,
+        su: &su,
+        sv: &sv,
+        motions: &motions,
+        keep: &every,
+        a0: Matrix3::identity(),
+    };
     let start =
         |a0: Matrix3<f64>| u.iter().zip(&v).map(|(x, y)| x.dot(&(a0 * y))).sum::<f64>() / k as f64;
     let mut best: Option<(f64, Matrix3<f64>)> = None;
     for a0 in signed_permutations(proper) {
-        let p = Problem {
-            u: &u,
-            v: &v,
-            su: &su,
-            sv: &sv,
-            motions: &motions,
-            keep: &keep,
-            a0,
-        };
+        let p = Problem { a0, ..all };
         let th0 = DVector::from_vec(vec![0.0, 0.0, 0.0, start(a0)]);
         let Ok(res) = levenberg_marquardt(th0, 50, |th| {
             let l = p.eval(th);
@@ -292,13 +295,9 @@ pub fn align_to_imu(
     let mut last = None;
     for _ in 0..4 {
         let p = Problem {
-            u: &u,
-            v: &v,
-            su: &su,
-            sv: &sv,
-            motions: &motions,
             keep: &keep,
             a0,
+            ..all
         };
         let th0 = DVector::from_vec(vec![0.0, 0.0, 0.0, start(a0)]);
         let lin0 = p.eval(&th0);
@@ -312,15 +311,7 @@ pub fn align_to_imu(
             Ok((DVector::from_column_slice(r.as_slice()), whiten(&l, &lin.j)))
         })?;
         a0 = exp(&Vector3::new(res.theta[0], res.theta[1], res.theta[2])) * a0;
-        let p = Problem {
-            u: &u,
-            v: &v,
-            su: &su,
-            sv: &sv,
-            motions: &motions,
-            keep: &keep,
-            a0,
-        };
+        let p = Problem { a0, ..p };
         let th = DVector::from_vec(vec![0.0, 0.0, 0.0, res.theta[3]]);
         let lin = p.eval(&th);
         let l = p.noise_factor(&lin.g)?;

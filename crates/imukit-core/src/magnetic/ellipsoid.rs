@@ -9,7 +9,7 @@
 //! radius `F`. It minimises an algebraic distance, not the noise's likelihood, and is
 //! biased by noise and uneven coverage. [`conic`] is the same in two dimensions.
 
-use nalgebra::{DMatrix, DVector, Matrix2, Matrix3, SMatrix, SVector, Vector2, Vector3};
+use nalgebra::{DMatrix, DVector, SMatrix, SVector, Vector2, Vector3};
 
 use crate::CoreError;
 
@@ -68,47 +68,70 @@ fn centre_and_scale<const D: usize>(z: &[SVector<f64, D>]) -> (SVector<f64, D>, 
     (mu, if s > 0.0 { s } else { 1.0 })
 }
 
-/// The ellipsoid fit of raw samples `z` to the sphere of radius `field_norm`: the
-/// symmetric `M` and `b` of `z = M h + b`, as the 9 parameters of
-/// [`super::model::MagModel`]. Refused when the samples do not determine an ellipsoid.
-pub fn ellipsoid(z: &[Vector3<f64>], field_norm: f64) -> Result<[f64; 9], CoreError> {
-    if z.len() < 9 {
+/// The quadric fit [`ellipsoid`] and [`conic`] share, in `D` dimensions with `P`
+/// unknowns: `design` is the row of a centred, scaled sample `x`, `quadric` the fitted
+/// unknowns as `(A, g)` of `x^T A x + 2 g^T x = 1`. Returns the symmetric `M` (D x D)
+/// and the centre `b` of `z = M u + b` with `|u| = radius`.
+fn quadric_fit<const D: usize, const P: usize>(
+    z: &[SVector<f64, D>],
+    radius: f64,
+    what: &str,
+    design: impl Fn(&SVector<f64, D>) -> [f64; P],
+    quadric: impl Fn(&SVector<f64, P>) -> (DMatrix<f64>, DVector<f64>),
+) -> Result<(DMatrix<f64>, DVector<f64>), CoreError> {
+    if z.len() < P {
         return Err(CoreError::NotEnoughData(format!(
-            "the ellipsoid fit needs at least 9 samples; got {}",
+            "the {what} fit needs at least {P} samples; got {}",
             z.len()
         )));
     }
     let (mu, s) = centre_and_scale(z);
-    let (a, y, _) = normal_equations(z.iter().map(|v| {
-        let x = (v - mu) / s;
-        [
-            x.x * x.x,
-            x.y * x.y,
-            x.z * x.z,
-            2.0 * x.x * x.y,
-            2.0 * x.x * x.z,
-            2.0 * x.y * x.z,
-            2.0 * x.x,
-            2.0 * x.y,
-            2.0 * x.z,
-        ]
-    }));
-    let th = solve(a, y)?;
-    let q = Matrix3::new(
-        th[0], th[3], th[4], th[3], th[1], th[5], th[4], th[5], th[2],
-    );
-    let g = Vector3::new(th[6], th[7], th[8]);
-    let qinv = q.try_inverse().ok_or_else(not_determined)?;
-    let c = -qinv * g;
-    let k = 1.0 + c.dot(&(q * c));
+    let (a, y, _) = normal_equations(z.iter().map(|v| design(&((v - mu) / s))));
+    let (q, g) = quadric(&solve(a, y)?);
+    let qinv = q.clone().try_inverse().ok_or_else(not_determined)?;
+    let c = -(&qinv * &g);
+    let k = 1.0 + c.dot(&(&q * &c));
     let eig = (q / k).symmetric_eigen();
     if !(k > 0.0 && eig.eigenvalues.iter().all(|&l| l > 0.0 && l.is_finite())) {
         return Err(not_determined());
     }
     // M' = (F sqrtm(A/k))^-1 in the scaled coordinates; M = s M', b = s c + mu.
-    let d = Matrix3::from_diagonal(&eig.eigenvalues.map(|l| s / (field_norm * l.sqrt())));
-    let m = eig.eigenvectors * d * eig.eigenvectors.transpose();
-    let b = c * s + mu;
+    let d = DMatrix::from_diagonal(&eig.eigenvalues.map(|l| s / (radius * l.sqrt())));
+    let m = &eig.eigenvectors * d * eig.eigenvectors.transpose();
+    Ok((m, c * s + DVector::from_column_slice(mu.as_slice())))
+}
+
+/// The ellipsoid fit of raw samples `z` to the sphere of radius `field_norm`: the
+/// symmetric `M` and `b` of `z = M h + b`, as the 9 parameters of
+/// [`super::model::MagModel`]. Refused when the samples do not determine an ellipsoid.
+pub fn ellipsoid(z: &[Vector3<f64>], field_norm: f64) -> Result<[f64; 9], CoreError> {
+    let (m, b) = quadric_fit(
+        z,
+        field_norm,
+        "ellipsoid",
+        |x| {
+            [
+                x.x * x.x,
+                x.y * x.y,
+                x.z * x.z,
+                2.0 * x.x * x.y,
+                2.0 * x.x * x.z,
+                2.0 * x.y * x.z,
+                2.0 * x.x,
+                2.0 * x.y,
+                2.0 * x.z,
+            ]
+        },
+        |th| {
+            let q = [
+                th[0], th[3], th[4], th[3], th[1], th[5], th[4], th[5], th[2],
+            ];
+            (
+                DMatrix::from_row_slice(3, 3, &q),
+                DVector::from_column_slice(&[th[6], th[7], th[8]]),
+            )
+        },
+    )?;
     Ok([
         m[(0, 0)],
         m[(1, 1)],
@@ -116,45 +139,33 @@ pub fn ellipsoid(z: &[Vector3<f64>], field_norm: f64) -> Result<[f64; 9], CoreEr
         0.5 * (m[(0, 1)] + m[(1, 0)]),
         0.5 * (m[(0, 2)] + m[(2, 0)]),
         0.5 * (m[(1, 2)] + m[(2, 1)]),
-        b.x,
-        b.y,
-        b.z,
+        b[0],
+        b[1],
+        b[2],
     ])
 }
 
 /// The conic (ellipse) fit of planar points `p` to the circle of radius `radius`:
 /// `[m_11, m_22, m_12, c_1, c_2]` of `p = M2 q + c` with `M2` symmetric.
 pub fn conic(p: &[Vector2<f64>], radius: f64) -> Result<[f64; 5], CoreError> {
-    if p.len() < 5 {
-        return Err(CoreError::NotEnoughData(format!(
-            "the ellipse fit needs at least 5 samples; got {}",
-            p.len()
-        )));
-    }
-    let (mu, s) = centre_and_scale(p);
-    let (a, y, _) = normal_equations(p.iter().map(|v| {
-        let x = (v - mu) / s;
-        [x.x * x.x, x.y * x.y, 2.0 * x.x * x.y, 2.0 * x.x, 2.0 * x.y]
-    }));
-    let th = solve(a, y)?;
-    let q = Matrix2::new(th[0], th[2], th[2], th[1]);
-    let g = Vector2::new(th[3], th[4]);
-    let qinv = q.try_inverse().ok_or_else(not_determined)?;
-    let c = -qinv * g;
-    let k = 1.0 + c.dot(&(q * c));
-    let eig = (q / k).symmetric_eigen();
-    if !(k > 0.0 && eig.eigenvalues.iter().all(|&l| l > 0.0 && l.is_finite())) {
-        return Err(not_determined());
-    }
-    let d = Matrix2::from_diagonal(&eig.eigenvalues.map(|l| s / (radius * l.sqrt())));
-    let m = eig.eigenvectors * d * eig.eigenvectors.transpose();
-    let b = c * s + mu;
+    let (m, b) = quadric_fit(
+        p,
+        radius,
+        "ellipse",
+        |x| [x.x * x.x, x.y * x.y, 2.0 * x.x * x.y, 2.0 * x.x, 2.0 * x.y],
+        |th| {
+            (
+                DMatrix::from_row_slice(2, 2, &[th[0], th[2], th[2], th[1]]),
+                DVector::from_column_slice(&[th[3], th[4]]),
+            )
+        },
+    )?;
     Ok([
         m[(0, 0)],
         m[(1, 1)],
         0.5 * (m[(0, 1)] + m[(1, 0)]),
-        b.x,
-        b.y,
+        b[0],
+        b[1],
     ])
 }
 
@@ -162,6 +173,8 @@ pub fn conic(p: &[Vector2<f64>], radius: f64) -> Result<[f64; 5], CoreError> {
 mod tests {
     use super::*;
     use crate::magnetic::model::MagModel;
+    use crate::models::rows::AffineRows;
+    use nalgebra::Matrix2;
 
     pub(crate) fn sphere(k: usize) -> Vec<Vector3<f64>> {
         let ga = std::f64::consts::PI * (3.0 - 5f64.sqrt());

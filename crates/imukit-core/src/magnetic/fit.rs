@@ -19,6 +19,7 @@
 //! noise of a mean, is flagged and left out, and the fit is repeated until the
 //! flags settle.
 
+use crate::models::rows::AffineRows;
 use nalgebra::{DMatrix, DVector, SMatrix, SVector, Vector3};
 use ndarray::ArrayView2;
 

@@ -8,9 +8,8 @@
 //! ([`MagModel::aligned`]); it has a general `M`.
 
 use nalgebra::{Matrix3, SMatrix, Vector3};
-use ndarray::{Array2, Array3, ArrayView2};
 
-use crate::models::rows::{check_rows, jacobian_rows, map_rows};
+use crate::models::rows::AffineRows;
 use crate::CoreError;
 
 /// The magnetometer model `z_out = M z_in + b`.
@@ -86,39 +85,32 @@ impl MagModel {
         Ok(out)
     }
 
-    /// `M`.
-    pub fn m(&self) -> &Matrix3<f64> {
-        &self.m
-    }
-
-    /// `b`, the hard iron.
-    pub fn b(&self) -> &Vector3<f64> {
-        &self.b
-    }
-
-    /// `M^-1`.
-    pub fn m_inverse(&self) -> &Matrix3<f64> {
-        &self.minv
-    }
-
     /// The model in the IMU frame, `M C`, with `C` the rotation from the IMU frame to
     /// this model's frame (`h_model = C h_imu`).
     pub fn aligned(&self, c: &Matrix3<f64>) -> Result<Self, CoreError> {
         Self::new(self.m * c, self.b)
     }
+}
 
-    /// Raw output from the true field: `M h + b`.
-    pub fn forward(&self, h: &Vector3<f64>) -> Vector3<f64> {
-        self.m * h + self.b
+impl AffineRows<9> for MagModel {
+    const INPUT: &'static str = "h";
+    const OUTPUT: &'static str = "z";
+
+    fn m(&self) -> &Matrix3<f64> {
+        &self.m
     }
 
-    /// True field from the raw output: `M^-1 (z - b)`.
-    pub fn compensate(&self, z: &Vector3<f64>) -> Vector3<f64> {
-        self.minv * (z - self.b)
+    /// `b`, the hard iron.
+    fn b(&self) -> &Vector3<f64> {
+        &self.b
+    }
+
+    fn m_inverse(&self) -> &Matrix3<f64> {
+        &self.minv
     }
 
     /// `d forward(h) / d params` (3 x 9) of the symmetric layout at the true field `h`.
-    pub fn jacobian(&self, h: &Vector3<f64>) -> SMatrix<f64, 3, 9> {
+    fn jacobian(&self, h: &Vector3<f64>) -> SMatrix<f64, 3, 9> {
         let mut j = SMatrix::<f64, 3, 9>::zeros();
         for (k, &(i, c)) in Self::M_ENTRIES.iter().enumerate() {
             j[(i, k)] = h[c];
@@ -130,23 +122,6 @@ impl MagModel {
             j[(i, 6 + i)] = 1.0;
         }
         j
-    }
-
-    /// `forward` of every row of `h` (n, 3).
-    pub fn forward_rows(&self, h: ArrayView2<'_, f64>) -> Result<Array2<f64>, CoreError> {
-        check_rows("h", &h)?;
-        Ok(map_rows(&h, |_, v| self.forward(&v)))
-    }
-
-    /// `compensate` of every row of `z` (n, 3).
-    pub fn compensate_rows(&self, z: ArrayView2<'_, f64>) -> Result<Array2<f64>, CoreError> {
-        check_rows("z", &z)?;
-        Ok(map_rows(&z, |_, v| self.compensate(&v)))
-    }
-
-    /// `jacobian` at every row of the true field `h` (n, 3): (n, 3, 9).
-    pub fn jacobian_rows(&self, h: ArrayView2<'_, f64>) -> Result<Array3<f64>, CoreError> {
-        jacobian_rows("h", &h, |v| self.jacobian(v))
     }
 }
 

@@ -325,6 +325,7 @@ pub fn fit_level_turns(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::models::rows::AffineRows;
     use ndarray::Array2;
 
     #[test]

@@ -1,8 +1,10 @@
 //! Rows of an (n, 3) array as vectors: the shape check, the map and the stacked
 //! Jacobians that every 3-axis model's `*_rows` methods share (the field models, the
-//! magnetometer model).
+//! magnetometer model), and [`AffineRows`], the trait that gives an affine 3-axis model
+//! (`z = M x + b`) its forward map, inverse and `*_rows` methods from its `M`, `b`,
+//! `M^-1` and Jacobian.
 
-use nalgebra::{SMatrix, Vector3};
+use nalgebra::{Matrix3, SMatrix, Vector3};
 use ndarray::{Array2, Array3, ArrayView2};
 
 use crate::CoreError;
@@ -51,6 +53,56 @@ pub fn jacobian_rows<const P: usize, F: Fn(&Vector3<f64>) -> SMatrix<f64, 3, P>>
         jk.indexed_iter_mut().for_each(|((i, p), v)| *v = j[(i, p)]);
     }
     Ok(out)
+}
+
+/// A 3-axis affine model `z = M x + b` with `P` parameters: the forward map, the
+/// inverse and their `*_rows` forms come from `M`, `b` and `M^-1`, so the models
+/// ([`crate::field::AccelModel`], [`crate::magnetic::MagModel`]) write only their
+/// layout and Jacobian.
+pub trait AffineRows<const P: usize> {
+    /// Name of the true input in messages (`a`, `h`).
+    const INPUT: &'static str;
+    /// Name of the raw output in messages (`raw`, `z`).
+    const OUTPUT: &'static str;
+
+    /// `M`.
+    fn m(&self) -> &Matrix3<f64>;
+
+    /// `b`.
+    fn b(&self) -> &Vector3<f64>;
+
+    /// `M^-1`.
+    fn m_inverse(&self) -> &Matrix3<f64>;
+
+    /// `d forward(x) / d params` (3 x P) at the true input `x`.
+    fn jacobian(&self, x: &Vector3<f64>) -> SMatrix<f64, 3, P>;
+
+    /// Raw output from the true input: `M x + b`.
+    fn forward(&self, x: &Vector3<f64>) -> Vector3<f64> {
+        self.m() * x + self.b()
+    }
+
+    /// True input from the raw output: `M^-1 (z - b)`.
+    fn compensate(&self, z: &Vector3<f64>) -> Vector3<f64> {
+        self.m_inverse() * (z - self.b())
+    }
+
+    /// `forward` of every row of `x` (n, 3).
+    fn forward_rows(&self, x: ArrayView2<'_, f64>) -> Result<Array2<f64>, CoreError> {
+        check_rows(Self::INPUT, &x)?;
+        Ok(map_rows(&x, |_, v| self.forward(&v)))
+    }
+
+    /// `compensate` of every row of `z` (n, 3).
+    fn compensate_rows(&self, z: ArrayView2<'_, f64>) -> Result<Array2<f64>, CoreError> {
+        check_rows(Self::OUTPUT, &z)?;
+        Ok(map_rows(&z, |_, v| self.compensate(&v)))
+    }
+
+    /// `jacobian` at every row of the true input `x` (n, 3): (n, 3, P).
+    fn jacobian_rows(&self, x: ArrayView2<'_, f64>) -> Result<Array3<f64>, CoreError> {
+        jacobian_rows(Self::INPUT, &x, |v| self.jacobian(v))
+    }
 }
 
 #[cfg(test)]

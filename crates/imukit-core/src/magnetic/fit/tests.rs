@@ -1,5 +1,6 @@
 use super::*;
 use crate::magnetic::test_support::Rng;
+use crate::models::rows::AffineRows;
 use ndarray::Array2;
 
 const TRUTH: [f64; 9] = [1.08, 0.94, 1.03, 0.03, -0.02, 0.05, 12.0, -30.0, 4.5];

@@ -1,8 +1,11 @@
 """The magnetometer under bad input (issue 23): a clear message or a flagged result.
 
-Rows: a planar-only session (the reduced fit, saying what it does not determine), a
-strong disturbance over most of the session, a unit mismatch, NaN samples, backwards
-stamps, a sensor at rest, a recording without magnetometer columns. Each CLI case ends
+Rows: a planar-only session (the reduced fit, saying what it does not determine; no
+M(T) from it), a strong disturbance over most of the session, a unit mismatch, NaN
+samples, backwards stamps, a sensor at rest, a recording without magnetometer columns;
+the same through ``apply``, ``validate`` and ``thermal-sessions``. (A ULog's
+``sensor_mag`` without the topic or with stamps that run backwards: in
+``tests/realdata/test_cli_apply_ulog_magnetometer.py``, on the real log.) Each CLI case ends
 with its exit code, a message and no traceback, no output left behind, the input
 unchanged.
 """
@@ -167,47 +170,130 @@ def mag_files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
     z = np.random.default_rng(9).normal(size=(30, 3))
     save_calibration(least_squares(z, z + 0.1).to_file(), imu)
-    return {"rec": rec, "mag": cal, "imu": imu, "no_mag": no_mag(d / "no_mag.csv")}
+    files = {"rec": rec, "mag": cal, "imu": imu, "no_mag": no_mag(d / "no_mag.csv")}
+    files["gauss_as_ut"] = gauss_as_ut(d / "gauss_as_ut.csv")
+    files["backwards"] = backwards(d / "backwards.csv")
+    # a second session, and a level turn's calibration (the reduced fit: M not determined)
+    for key, make in (("mag2", lambda p: _write(p, *_tumble(10))), ("planar_cal", planar)):
+        src = make(d / f"{key}.csv")
+        files[key] = d / f"{key}.json"
+        res = runner.invoke(
+            app,
+            ["calibrate", "magnetometer", str(src), "-o", str(files[key]), "--field-norm", "50"],
+        )
+        assert res.exit_code == 0, res.output
+    return files
 
 
-OTHER_CASES: list[tuple[str, tuple[str, ...], str]] = [
-    # name, command (files by key), what the message says; each exits 2 and writes nothing
+OTHER_CASES: list[tuple[str, tuple[str, ...], int, str]] = [
+    # name, command (files by key), exit code, what the message says; none writes anything
     (
         "apply: magnetometer-only recording, no block",
         ("apply", "imu", "rec", "-o"),
+        2,
         "holds only a magnetometer",
     ),
     (
         "apply: block, no magnetometer columns",
         ("apply", "mag", "no_mag", "-o"),
+        2,
         "no magnetometer columns",
     ),
     (
         "apply: counts against a calibration in T",
         ("apply", "mag", "rec", "--mag-unit", "counts", "-o"),
+        2,
         "raw unit is T",
+    ),
+    (
+        "apply: unit mismatch (gauss stated as uT)",
+        ("apply", "mag", "gauss_as_ut", "-o"),
+        2,
+        "the samples look like Gauss; give --mag-unit",
+    ),
+    (
+        "apply: backwards stamps",
+        ("apply", "mag", "backwards", "-o"),
+        2,
+        "time runs backwards at sample 1002",
     ),
     (
         "validate: counts against a calibration in T",
         ("validate", "mag", "rec", "--mag-unit", "counts"),
+        2,
         "raw unit is T",
+    ),
+    (
+        "validate: unit mismatch (gauss stated as uT)",
+        ("validate", "mag", "gauss_as_ut"),
+        2,
+        "the samples look like Gauss; give --mag-unit",
+    ),
+    (
+        "validate: backwards stamps",
+        ("validate", "mag", "backwards"),
+        2,
+        "time runs backwards at sample 1002",
     ),
     (
         "report: --magnetometer without a block",
         ("report", "imu", "--magnetometer", "rec", "-o"),
+        2,
         "has no magnetometer block",
     ),
     (
         "thermal: magnetometer without --base",
         ("calibrate", "thermal", "rec", "--kind", "magnetometer", "-o"),
+        2,
         "needs --base",
+    ),
+    (
+        "thermal-sessions: a planar-only session has no M(T)",
+        (
+            "calibrate",
+            "thermal-sessions",
+            "mag",
+            "mag2",
+            "planar_cal",
+            "--kind",
+            "magnetometer",
+            "--temperatures",
+            "0,20,40",
+            "-o",
+        ),
+        1,
+        "does not determine the soft iron M",
+    ),
+    (
+        "thermal-sessions: a session without a magnetometer block",
+        (
+            "calibrate",
+            "thermal-sessions",
+            "mag",
+            "mag2",
+            "imu",
+            "--kind",
+            "magnetometer",
+            "--temperatures",
+            "0,20,40",
+            "-o",
+        ),
+        2,
+        "no magnetometer block in",
     ),
 ]
 
 
-@pytest.mark.parametrize(("name", "command", "says"), OTHER_CASES, ids=[c[0] for c in OTHER_CASES])
+@pytest.mark.parametrize(
+    ("name", "command", "code", "says"), OTHER_CASES, ids=[c[0] for c in OTHER_CASES]
+)
 def test_other_commands_refuse_a_magnetometer_mismatch(
-    tmp_path: Path, mag_files: dict[str, Path], name: str, command: tuple[str, ...], says: str
+    tmp_path: Path,
+    mag_files: dict[str, Path],
+    name: str,
+    command: tuple[str, ...],
+    code: int,
+    says: str,
 ) -> None:
     out = tmp_path / "out"
     args = [str(mag_files[a]) if a in mag_files else a for a in command]
@@ -216,7 +302,7 @@ def test_other_commands_refuse_a_magnetometer_mismatch(
     before = {k: hashlib.sha256(p.read_bytes()).hexdigest() for k, p in mag_files.items()}
     res = runner.invoke(app, args)
     text = res.output + (res.stderr if res.stderr_bytes is not None else "")
-    assert res.exit_code == 2, text
+    assert res.exit_code == code, text
     assert res.exception is None or isinstance(res.exception, SystemExit), res.exception
     assert "Traceback" not in text and says in text, text
     assert not out.exists() and list(tmp_path.iterdir()) == []

@@ -10,6 +10,7 @@ its ``sensor_mag``, or without its magnetometer topics.
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -26,6 +27,7 @@ from imukit.io import read
 from imukit.io.magnetometer import read_magnetometer
 from imukit.sim.magnetic import field_frame, handheld_magnetometer
 from imukit.units import MAG_UNITS
+from support.bad_input import check_row
 from support.realdata import PX4_ULOG
 from support.ulog import rewrite_ulog
 
@@ -72,6 +74,24 @@ def session(tmp_path_factory: pytest.TempPathFactory) -> dict[str, object]:
     paths["sim"] = sim_log
     paths["no_sensor_mag"] = d / "no_sensor_mag.ulg"
     rewrite_ulog(PX4_ULOG, paths["no_sensor_mag"], drop=("sensor_mag",))
+    # sensor_mag's timestamp_sample running backwards over five samples (its timestamp,
+    # which pyulog's writer orders the messages by, in order)
+    back = stamp.copy()
+    back[300:305] = back[300:305][::-1]
+    paths["backwards"] = d / "backwards.ulg"
+    rewrite_ulog(
+        PX4_ULOG,
+        paths["backwards"],
+        replace={
+            ("sensor_mag", 0): {
+                "timestamp": stamp + 40,
+                "timestamp_sample": back,
+                "x": gauss[:, 0],
+                "y": gauss[:, 1],
+                "z": gauss[:, 2],
+            }
+        },
+    )
     paths["no_mag"] = d / "no_mag.ulg"
     rewrite_ulog(PX4_ULOG, paths["no_mag"], drop=("sensor_mag", "vehicle_magnetometer"))
     return {"run": run, "ms": ms, "aligned": aligned, "gauss": gauss, "paths": paths, "dir": d}
@@ -160,3 +180,25 @@ def test_a_log_without_a_magnetometer_is_said(session: dict) -> None:
     assert res.exit_code == 2, res.output
     assert "the ULog has no magnetometer" in res.output and "Traceback" not in res.output
     assert not refused.exists()
+
+
+@pytest.mark.parametrize("command", ["apply", "calibrate magnetometer"])
+def test_sensor_mag_stamps_that_run_backwards_are_refused(
+    session: dict, tmp_path: Path, command: str
+) -> None:
+    """A bad-input row: exit 2, the topic, the sample and what to do; nothing written."""
+    p = session["paths"]
+    made = {"cal": p["all"], "log": p["backwards"]}
+
+    def build(f: dict[str, Path], w: Path) -> list[str]:
+        if command == "apply":
+            return ["apply", str(f["cal"]), str(f["log"]), "-o", str(w / "out.csv")]
+        return ["calibrate", "magnetometer", str(f["log"]), "-o", str(w / "c.json")]
+
+    check_row(
+        build,
+        2,
+        "sensor_mag instance 0: timestamp_sample goes backwards at sample 302",
+        made,
+        tmp_path,
+    )

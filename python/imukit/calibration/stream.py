@@ -120,6 +120,12 @@ def _magnetometer_plan(
             f"{m.raw_unit}: apply a calibration made from samples in the same unit family "
             "(counts with counts, a physical unit with a physical unit), or give --mag-unit"
         )
+    if read_unit != COUNTS:
+        from imukit.io.magnetometer import check_raw_norm
+
+        # a unit that is wrong (gauss stated as uT) would be compensated to a field 100
+        # times off without a word: the first chunk's norm says so before any row is written
+        check_raw_norm(mag * MAG_UNITS[read_unit], read_unit)
     frame = "sphere" if m.alignment is None else "imu"
     return MagnetometerPlan(found.keys, read_unit, frame, "T" if m.norm_known else "norm")
 

@@ -203,6 +203,9 @@ def _ulog_magnetometer(
         if not [k for k in (kinds or cal.kinds) if k != "magnetometer"]:
             fail(f"{no_ulog_magnetometer(data)}: nothing to compensate with this calibration")
         warn(f"{no_ulog_magnetometer(data)}: only the IMU is compensated")
+        return None
+    for note in found.notes:
+        typer.echo(f"imukit: note: magnetometer: {note}", err=True)
     return found
 
 

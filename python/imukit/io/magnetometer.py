@@ -102,6 +102,51 @@ def judge_unit(mag: FloatArray) -> str | None:
     return None
 
 
+EARTH_NORM_UT = (20.0, 70.0)
+"""The Earth's field magnitude at the surface spans about 22 to 67 uT."""
+
+RAW_NORM_UT = (5.0, 2000.0)
+"""Plausible raw norms, uT, hard iron included: outside, the unit is wrong."""
+
+
+def _likely_unit(median_norm_si: float, stated: str) -> str | None:
+    """The unit in which the raw norm would be an Earth field, if not the stated one."""
+    scale = MAG_UNITS[stated]
+    raw = median_norm_si / scale
+    for name, f in MAG_UNITS.items():
+        if EARTH_NORM_UT[0] * 0.5 <= raw * f * 1e6 <= EARTH_NORM_UT[1] * 2 and name != stated:
+            return name
+    return None
+
+
+def check_raw_norm(z_si: FloatArray, unit: str) -> None:
+    """Refuse raw samples whose median norm is no magnetometer's in ``unit``.
+
+    ``z_si`` (n, 3) are the raw samples read in ``unit`` (a :data:`MAG_UNITS` name) and
+    converted to tesla. Their median norm, hard iron included, must lie in
+    :data:`RAW_NORM_UT`: outside, the unit is wrong (gauss read as uT gives a field of
+    0.5 uT), and the message names the unit the samples look like. Samples without a
+    finite row are not judged (their count is the caller's to say).
+
+    Raises
+    ------
+    BadInputError
+        The median norm is no Earth field's in ``unit``.
+    """
+    norms = np.linalg.norm(z_si[np.all(np.isfinite(z_si), axis=1)], axis=1)
+    if norms.size == 0:
+        return
+    med = float(np.median(norms))
+    if not RAW_NORM_UT[0] <= med * 1e6 <= RAW_NORM_UT[1]:
+        guess = _likely_unit(med, unit)
+        hint = f": the samples look like {guess}" if guess else ""
+        raise BadInputError(
+            f"the magnetometer's median norm is {med * 1e6:.4g} uT read as {unit}, not an Earth "
+            f"field (22 to 67 uT){hint}; give the magnetometer unit "
+            f"({', '.join(MAG_UNITS)} or counts) the samples are in"
+        )
+
+
 def read_magnetometer(
     path: str | Path, *, unit: str | None = None, time_unit: str | None = None
 ) -> MagnetometerRecording:
@@ -235,17 +280,18 @@ def ulog_magnetometer(path: Path) -> UlogMagnetometer | None:
     Raises
     ------
     ReadError
-        pyulog is missing, or the file is no readable ULog.
+        pyulog is missing, the file is no readable ULog, or the topic's stamps run
+        backwards.
     """
-    from imukit.io.ulog_file import open_ulog
+    from imukit.io.ulog_file import open_ulog, stamps_ns
 
     log = open_ulog(path, [name for name, _ in ULOG_TOPICS])
     for topic, fields in ULOG_TOPICS:
         found = sorted((d for d in log.data_list if d.name == topic), key=lambda d: d.multi_id)
         if not found or not all(f in found[0].data for f in fields):
             continue
+        t_ns = stamps_ns(path, found[0])  # refused when they run backwards
         d = found[0].data
-        stamp = np.asarray(d.get("timestamp_sample", d["timestamp"]), dtype=np.int64)
         mag = np.column_stack([np.asarray(d[f], dtype=np.float64) for f in fields])
         notes = [
             f"{topic} instance {found[0].multi_id}"
@@ -261,9 +307,7 @@ def ulog_magnetometer(path: Path) -> UlogMagnetometer | None:
             c = np.asarray(d["temperature"], dtype=np.float64)
             if np.all(np.isfinite(c)):
                 temp = c + 273.15  # PX4 logs deg C
-        return UlogMagnetometer(
-            stamp * 1000, mag, temp, topic, int(found[0].multi_id), tuple(notes)
-        )
+        return UlogMagnetometer(t_ns, mag, temp, topic, int(found[0].multi_id), tuple(notes))
     return None
 
 
@@ -282,11 +326,12 @@ def _read_ulog(path: Path, unit: str | None) -> MagnetometerRecording:
 
 
 def ulog_chunks(found: UlogMagnetometer, path: Path, chunk_rows: int) -> Iterator[Recording]:
-    """A ULog's magnetometer stream as recordings of ``chunk_rows`` samples: ``t`` s and
-    ``t_ns`` on the log's clock, the columns ``mx,my,mz`` in gauss (said in
-    ``source["metadata"]["units"]``, as a CSV's ``# units:`` line says it), the
-    temperature in K where the topic has finite readings. What
-    :func:`imukit.calibration.stream.apply_chunks` takes, as a magnetometer-only CSV.
+    """A ULog's magnetometer stream as recordings of ``chunk_rows`` samples (the notes
+    of ``found`` are the caller's to say): ``t`` s and ``t_ns`` on the log's clock, the
+    columns ``mx,my,mz`` in gauss (said in ``source["metadata"]["units"]``, as a CSV's
+    ``# units:`` line says it), the temperature in K where the topic has finite
+    readings. What :func:`imukit.calibration.stream.apply_chunks` takes, as a
+    magnetometer-only CSV.
     """
     from imukit.io.recording import Recording
 
@@ -308,7 +353,6 @@ def ulog_chunks(found: UlogMagnetometer, path: Path, chunk_rows: int) -> Iterato
             units=units,
             source=source,
             extra={a: found.mag[sl, i] for i, a in enumerate(("mx", "my", "mz"))},
-            warnings=found.notes,
         )
 
 

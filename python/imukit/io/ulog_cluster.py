@@ -20,7 +20,7 @@ import numpy as np
 
 from imukit.io.errors import ReadError
 from imukit.io.recording import Recording
-from imukit.io.ulog_file import open_ulog
+from imukit.io.ulog_file import open_ulog, stamps_ns
 
 TOPICS = ("sensor_accel", "sensor_gyro")
 
@@ -62,7 +62,7 @@ def read_ulog_cluster(
             f"has {len(found['sensor_accel'])} sensor_accel and {len(found['sensor_gyro'])} "
             "sensor_gyro instances: cannot pair them into IMUs",
         )
-    ref_t = _times(p, found["sensor_accel"][0])
+    ref_t = stamps_ns(p, found["sensor_accel"][0])
     if ref_t.size < 2:
         raise ReadError(p, "sensor_accel instance 0 has fewer than 2 samples")
     tol_ns = (
@@ -72,7 +72,7 @@ def read_ulog_cluster(
     instances: list[dict[str, Any]] = []
     for topic in TOPICS:
         for d in found[topic]:
-            t = _times(p, d)
+            t = stamps_ns(p, d)
             xyz = np.column_stack([np.asarray(d.data[c], dtype=np.float64) for c in "xyz"])
             idx = np.clip(np.searchsorted(t, ref_t), 1, max(t.size - 1, 1))
             left = np.clip(idx - 1, 0, t.size - 1)
@@ -110,11 +110,3 @@ def read_ulog_cluster(
             "note": "board frame, before PX4's own calibration; columns IMU by IMU (x, y, z)",
         },
     )
-
-
-def _times(p: Path, d: Any) -> np.ndarray:
-    field = "timestamp_sample" if "timestamp_sample" in d.data else "timestamp"
-    t = np.asarray(d.data[field], dtype=np.int64) * 1000  # us -> ns
-    if np.any(np.diff(t) < 0):
-        raise ReadError(p, f"{d.name} instance {d.multi_id}: {field} goes backwards")
-    return t

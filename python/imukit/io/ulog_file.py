@@ -15,6 +15,8 @@ import io
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from imukit.io.errors import ReadError
 
 HEADER_BYTES = 16
@@ -98,4 +100,27 @@ def open_ulog(path: Path, topics: list[str]) -> Any:
         ) from None
 
 
-__all__ = ["HEADER_BYTES", "MAGIC", "damage_offset", "is_ulog", "open_ulog"]
+def stamps_ns(path: Path, d: Any) -> np.ndarray:
+    """The (m,) int64 ns stamps of a ULog data set ``d`` (pyulog's): its
+    ``timestamp_sample`` (us), else its ``timestamp``.
+
+    Raises
+    ------
+    ReadError
+        The stamps go backwards (a damaged log: no rate or alignment holds on them).
+    """
+    field = "timestamp_sample" if "timestamp_sample" in d.data else "timestamp"
+    t = np.asarray(d.data[field], dtype=np.int64) * 1000  # us -> ns
+    back = np.flatnonzero(np.diff(t) < 0)
+    if back.size:
+        k = int(back[0]) + 1
+        raise ReadError(
+            path,
+            f"{d.name} instance {d.multi_id}: {field} goes backwards at sample {k + 1} "
+            f"({t[k - 1] // 1000} us, then {t[k] // 1000} us): the log's stamps are damaged; "
+            "copy the log from the vehicle again",
+        )
+    return t
+
+
+__all__ = ["HEADER_BYTES", "MAGIC", "damage_offset", "is_ulog", "open_ulog", "stamps_ns"]

@@ -36,7 +36,8 @@ from imukit.calibrate.magnetometer.result import (
     MagnetometerCalibration,
 )
 from imukit.errors import BadInputError, DataError
-from imukit.units import COUNTS, MAG_UNITS, require_unit
+from imukit.io.magnetometer import check_raw_norm
+from imukit.units import COUNTS, require_unit
 
 PLANAR_RATIO = 0.1
 """Below this ratio of the samples' smallest to largest spread the session is taken as
@@ -56,40 +57,9 @@ MOSTLY_DISTURBED = 0.5
 LOW_COVERAGE = 0.3
 """Coverage of the sphere below which the result says the fit leans on the model."""
 
-EARTH_NORM_UT = (20.0, 70.0)
-"""The Earth's field magnitude at the surface spans about 22 to 67 uT."""
-
-RAW_NORM_UT = (5.0, 2000.0)
-"""Plausible raw norms, uT, hard iron included: outside, the unit is wrong."""
-
 
 class MagnetometerError(DataError):
     """The data cannot support the magnetometer calibration asked for (exit code 1)."""
-
-
-def _likely_unit(median_norm_si: float, stated: str) -> str | None:
-    """The unit in which the raw norm would be an Earth field, if not the stated one."""
-    scale = MAG_UNITS[stated]
-    raw = median_norm_si / scale
-    for name, f in MAG_UNITS.items():
-        if EARTH_NORM_UT[0] * 0.5 <= raw * f * 1e6 <= EARTH_NORM_UT[1] * 2 and name != stated:
-            return name
-    return None
-
-
-def _check_unit(z_si: FloatArray, unit: str) -> None:
-    norms = np.linalg.norm(z_si[np.all(np.isfinite(z_si), axis=1)], axis=1)
-    if norms.size == 0:
-        raise MagnetometerError("no finite magnetometer samples")
-    med = float(np.median(norms))
-    if not RAW_NORM_UT[0] <= med * 1e6 <= RAW_NORM_UT[1]:
-        guess = _likely_unit(med, unit)
-        hint = f": the samples look like {guess}" if guess else ""
-        raise BadInputError(
-            f"the magnetometer's median norm is {med * 1e6:.4g} uT read as {unit}, not an Earth "
-            f"field (22 to 67 uT){hint}; give the magnetometer unit "
-            f"({', '.join(MAG_UNITS)} or counts) the samples are in"
-        )
 
 
 def noise_floor(z: FloatArray) -> float:
@@ -206,7 +176,7 @@ def magnetometer(
     if left_out is not None:
         notes.append(left_out)
     if u.scale is not None:
-        _check_unit(z, u.name)
+        check_raw_norm(z, u.name)
     tt: FloatArray | None = None
     if t is not None:
         tt = np.asarray(t, dtype=np.float64).reshape(-1)

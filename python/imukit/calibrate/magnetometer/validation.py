@@ -26,6 +26,7 @@ import numpy.typing as npt
 
 from imukit._arrays import FloatArray, as_rows
 from imukit.errors import BadInputError, DataError
+from imukit.io.magnetometer import check_raw_norm
 from imukit.units import require_unit
 
 IntArray = npt.NDArray[np.int64]
@@ -158,6 +159,8 @@ def _raw_in_calibration_unit(cal: Any, mag: Any, unit: str) -> FloatArray:
             f"the samples are in {u.name} but the calibration's raw unit is {cal.raw_unit}"
         )
     out: FloatArray = raw if u.scale is None else raw * u.scale
+    if u.scale is not None:
+        check_raw_norm(out, u.name)  # a wrong unit: said, not judged as a bad calibration
     return out
 
 

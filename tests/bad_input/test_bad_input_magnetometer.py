@@ -182,6 +182,19 @@ def mag_files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
             ["calibrate", "magnetometer", str(src), "-o", str(files[key]), "--field-norm", "50"],
         )
         assert res.exit_code == 0, res.output
+    # the IMU and a magnetometer in gauss stated as uT in one recording (calibrate field)
+    from imukit import sim
+    from imukit.sim.magnetic import handheld_magnetometer
+
+    run = sim.handheld(sim.ImuTruth.mems(seed=11), 14, seed=11)
+    ms = handheld_magnetometer(run, seed=11, rate_hz=50.0)
+    k = np.clip(np.searchsorted(ms.t, run.t), 0, len(ms.t) - 1)
+    files["field_gauss"] = d / "field_gauss.csv"
+    with open(files["field_gauss"], "w", encoding="utf-8") as fh:
+        fh.write("# units: t=s, accel=m/s^2, gyro=rad/s, mx=uT, my=uT, mz=uT\n")
+        fh.write("t,ax,ay,az,gx,gy,gz,mx,my,mz\n")
+        for row in zip(run.t, run.accel, run.gyro, ms.mag[k] * 0.01, strict=True):
+            fh.write(",".join(repr(float(v)) for v in np.hstack(row)) + "\n")
     return files
 
 
@@ -208,6 +221,12 @@ OTHER_CASES: list[tuple[str, tuple[str, ...], int, str]] = [
     (
         "apply: unit mismatch (gauss stated as uT)",
         ("apply", "mag", "gauss_as_ut", "-o"),
+        2,
+        "the samples look like Gauss; give --mag-unit",
+    ),
+    (
+        "calibrate field: magnetometer columns in gauss stated as uT",
+        ("calibrate", "field", "field_gauss", "--field-norm", "50", "-o"),
         2,
         "the samples look like Gauss; give --mag-unit",
     ),

@@ -12,15 +12,13 @@
 use nalgebra::{DMatrix, Matrix3, SMatrix, Vector3};
 use ndarray::{Array2, Array3, ArrayView2};
 
-use crate::models::rows::{check_rows, map_rows, row, AffineRows};
+use crate::models::rows::{check_rows, map_rows, row, Affine3, AffineRows};
 use crate::CoreError;
 
 /// The accelerometer of a field calibration: `raw = M a + b`, `M` lower triangular.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AccelModel {
-    m: Matrix3<f64>,
-    b: Vector3<f64>,
-    minv: Matrix3<f64>,
+    affine: Affine3,
 }
 
 impl AccelModel {
@@ -70,17 +68,14 @@ impl AccelModel {
         let minv = m
             .try_inverse()
             .ok_or_else(|| CoreError::Parameter("the accelerometer M is singular".to_string()))?;
-        Ok(AccelModel { m, b, minv })
+        Ok(AccelModel {
+            affine: Affine3 { m, b, minv },
+        })
     }
 
     /// The 9 parameters.
     pub fn params(&self) -> [f64; 9] {
-        let mut out = [0.0; 9];
-        for (k, &(i, j)) in Self::M_ENTRIES.iter().enumerate() {
-            out[k] = self.m[(i, j)];
-        }
-        out[6..].copy_from_slice(self.b.as_slice());
-        out
+        self.affine.params(&Self::M_ENTRIES)
     }
 }
 
@@ -88,17 +83,9 @@ impl AffineRows<9> for AccelModel {
     const INPUT: &'static str = "a";
     const OUTPUT: &'static str = "raw";
 
-    /// `M` (lower triangular).
-    fn m(&self) -> &Matrix3<f64> {
-        &self.m
-    }
-
-    fn b(&self) -> &Vector3<f64> {
-        &self.b
-    }
-
-    fn m_inverse(&self) -> &Matrix3<f64> {
-        &self.minv
+    /// `M` (lower triangular), `b`, `M^-1`.
+    fn affine(&self) -> &Affine3 {
+        &self.affine
     }
 
     /// `d forward(a) / d params` (3 x 9) at the true specific force `a`.

@@ -9,15 +9,13 @@
 
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
-use crate::models::rows::AffineRows;
+use crate::models::rows::{Affine3, AffineRows};
 use crate::CoreError;
 
 /// The magnetometer model `z_out = M z_in + b`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MagModel {
-    m: Matrix3<f64>,
-    b: Vector3<f64>,
-    minv: Matrix3<f64>,
+    affine: Affine3,
 }
 
 impl MagModel {
@@ -44,7 +42,9 @@ impl MagModel {
             .ok_or_else(|| {
                 CoreError::Parameter("the magnetometer soft-iron matrix M is singular".to_string())
             })?;
-        Ok(MagModel { m, b, minv })
+        Ok(MagModel {
+            affine: Affine3 { m, b, minv },
+        })
     }
 
     /// The model of the 9 parameters of the symmetric layout.
@@ -65,8 +65,9 @@ impl MagModel {
 
     /// True when `M` is symmetric (the sphere frame's layout).
     pub fn is_symmetric(&self) -> bool {
-        let s = self.m.abs().max().max(1e-300);
-        (self.m - self.m.transpose()).abs().max() <= 1e-12 * s
+        let m = self.m();
+        let s = m.abs().max().max(1e-300);
+        (m - m.transpose()).abs().max() <= 1e-12 * s
     }
 
     /// The 9 parameters of the symmetric layout; refused for a model in another frame.
@@ -77,18 +78,13 @@ impl MagModel {
                     .to_string(),
             ));
         }
-        let mut out = [0.0; 9];
-        for (k, &(i, j)) in Self::M_ENTRIES.iter().enumerate() {
-            out[k] = self.m[(i, j)];
-        }
-        out[6..].copy_from_slice(self.b.as_slice());
-        Ok(out)
+        Ok(self.affine.params(&Self::M_ENTRIES))
     }
 
     /// The model in the IMU frame, `M C`, with `C` the rotation from the IMU frame to
     /// this model's frame (`h_model = C h_imu`).
     pub fn aligned(&self, c: &Matrix3<f64>) -> Result<Self, CoreError> {
-        Self::new(self.m * c, self.b)
+        Self::new(self.m() * c, *self.b())
     }
 }
 
@@ -96,17 +92,8 @@ impl AffineRows<9> for MagModel {
     const INPUT: &'static str = "h";
     const OUTPUT: &'static str = "z";
 
-    fn m(&self) -> &Matrix3<f64> {
-        &self.m
-    }
-
-    /// `b`, the hard iron.
-    fn b(&self) -> &Vector3<f64> {
-        &self.b
-    }
-
-    fn m_inverse(&self) -> &Matrix3<f64> {
-        &self.minv
+    fn affine(&self) -> &Affine3 {
+        &self.affine
     }
 
     /// `d forward(h) / d params` (3 x 9) of the symmetric layout at the true field `h`.

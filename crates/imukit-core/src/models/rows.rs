@@ -55,24 +55,57 @@ pub fn jacobian_rows<const P: usize, F: Fn(&Vector3<f64>) -> SMatrix<f64, 3, P>>
     Ok(out)
 }
 
-/// A 3-axis affine model `z = M x + b` with `P` parameters: the forward map, the
-/// inverse and their `*_rows` forms come from `M`, `b` and `M^-1`, so the models
-/// ([`crate::field::AccelModel`], [`crate::magnetic::MagModel`]) write only their
-/// layout and Jacobian.
+/// `M`, `b` and `M^-1` of a 3-axis affine model `z = M x + b`: the inner struct the
+/// models ([`crate::field::model::AccelModel`], [`crate::magnetic::model::MagModel`])
+/// hold, each checking its own `M` before it makes one.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Affine3 {
+    /// `M`.
+    pub m: Matrix3<f64>,
+    /// `b`.
+    pub b: Vector3<f64>,
+    /// `M^-1`.
+    pub minv: Matrix3<f64>,
+}
+
+impl Affine3 {
+    /// The 9 parameters of a layout: the six `entries` (row, column) of `M`, then `b`.
+    pub fn params(&self, entries: &[(usize, usize); 6]) -> [f64; 9] {
+        let mut out = [0.0; 9];
+        for (k, &(i, j)) in entries.iter().enumerate() {
+            out[k] = self.m[(i, j)];
+        }
+        out[6..].copy_from_slice(self.b.as_slice());
+        out
+    }
+}
+
+/// A 3-axis affine model `z = M x + b` with `P` parameters: `M`, `b`, `M^-1`, the
+/// forward map, the inverse and their `*_rows` forms come from its [`Affine3`], so the
+/// models write only their layout and Jacobian.
 pub trait AffineRows<const P: usize> {
     /// Name of the true input in messages (`a`, `h`).
     const INPUT: &'static str;
     /// Name of the raw output in messages (`raw`, `z`).
     const OUTPUT: &'static str;
 
+    /// The model's `M`, `b` and `M^-1`.
+    fn affine(&self) -> &Affine3;
+
     /// `M`.
-    fn m(&self) -> &Matrix3<f64>;
+    fn m(&self) -> &Matrix3<f64> {
+        &self.affine().m
+    }
 
     /// `b`.
-    fn b(&self) -> &Vector3<f64>;
+    fn b(&self) -> &Vector3<f64> {
+        &self.affine().b
+    }
 
     /// `M^-1`.
-    fn m_inverse(&self) -> &Matrix3<f64>;
+    fn m_inverse(&self) -> &Matrix3<f64> {
+        &self.affine().minv
+    }
 
     /// `d forward(x) / d params` (3 x P) at the true input `x`.
     fn jacobian(&self, x: &Vector3<f64>) -> SMatrix<f64, 3, P>;

@@ -8,17 +8,14 @@
 //! ([`MagModel::aligned`]); it has a general `M`.
 
 use nalgebra::{Matrix3, SMatrix, Vector3};
-use ndarray::{Array2, Array3, ArrayView2};
 
-use crate::models::rows::{check_rows, jacobian_rows, map_rows};
+use crate::models::rows::{Affine3, AffineRows};
 use crate::CoreError;
 
 /// The magnetometer model `z_out = M z_in + b`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MagModel {
-    m: Matrix3<f64>,
-    b: Vector3<f64>,
-    minv: Matrix3<f64>,
+    affine: Affine3,
 }
 
 impl MagModel {
@@ -45,7 +42,9 @@ impl MagModel {
             .ok_or_else(|| {
                 CoreError::Parameter("the magnetometer soft-iron matrix M is singular".to_string())
             })?;
-        Ok(MagModel { m, b, minv })
+        Ok(MagModel {
+            affine: Affine3 { m, b, minv },
+        })
     }
 
     /// The model of the 9 parameters of the symmetric layout.
@@ -66,8 +65,9 @@ impl MagModel {
 
     /// True when `M` is symmetric (the sphere frame's layout).
     pub fn is_symmetric(&self) -> bool {
-        let s = self.m.abs().max().max(1e-300);
-        (self.m - self.m.transpose()).abs().max() <= 1e-12 * s
+        let m = self.m();
+        let s = m.abs().max().max(1e-300);
+        (m - m.transpose()).abs().max() <= 1e-12 * s
     }
 
     /// The 9 parameters of the symmetric layout; refused for a model in another frame.
@@ -78,47 +78,26 @@ impl MagModel {
                     .to_string(),
             ));
         }
-        let mut out = [0.0; 9];
-        for (k, &(i, j)) in Self::M_ENTRIES.iter().enumerate() {
-            out[k] = self.m[(i, j)];
-        }
-        out[6..].copy_from_slice(self.b.as_slice());
-        Ok(out)
-    }
-
-    /// `M`.
-    pub fn m(&self) -> &Matrix3<f64> {
-        &self.m
-    }
-
-    /// `b`, the hard iron.
-    pub fn b(&self) -> &Vector3<f64> {
-        &self.b
-    }
-
-    /// `M^-1`.
-    pub fn m_inverse(&self) -> &Matrix3<f64> {
-        &self.minv
+        Ok(self.affine.params(&Self::M_ENTRIES))
     }
 
     /// The model in the IMU frame, `M C`, with `C` the rotation from the IMU frame to
     /// this model's frame (`h_model = C h_imu`).
     pub fn aligned(&self, c: &Matrix3<f64>) -> Result<Self, CoreError> {
-        Self::new(self.m * c, self.b)
+        Self::new(self.m() * c, *self.b())
     }
+}
 
-    /// Raw output from the true field: `M h + b`.
-    pub fn forward(&self, h: &Vector3<f64>) -> Vector3<f64> {
-        self.m * h + self.b
-    }
+impl AffineRows<9> for MagModel {
+    const INPUT: &'static str = "h";
+    const OUTPUT: &'static str = "z";
 
-    /// True field from the raw output: `M^-1 (z - b)`.
-    pub fn compensate(&self, z: &Vector3<f64>) -> Vector3<f64> {
-        self.minv * (z - self.b)
+    fn affine(&self) -> &Affine3 {
+        &self.affine
     }
 
     /// `d forward(h) / d params` (3 x 9) of the symmetric layout at the true field `h`.
-    pub fn jacobian(&self, h: &Vector3<f64>) -> SMatrix<f64, 3, 9> {
+    fn jacobian(&self, h: &Vector3<f64>) -> SMatrix<f64, 3, 9> {
         let mut j = SMatrix::<f64, 3, 9>::zeros();
         for (k, &(i, c)) in Self::M_ENTRIES.iter().enumerate() {
             j[(i, k)] = h[c];
@@ -130,23 +109,6 @@ impl MagModel {
             j[(i, 6 + i)] = 1.0;
         }
         j
-    }
-
-    /// `forward` of every row of `h` (n, 3).
-    pub fn forward_rows(&self, h: ArrayView2<'_, f64>) -> Result<Array2<f64>, CoreError> {
-        check_rows("h", &h)?;
-        Ok(map_rows(&h, |_, v| self.forward(&v)))
-    }
-
-    /// `compensate` of every row of `z` (n, 3).
-    pub fn compensate_rows(&self, z: ArrayView2<'_, f64>) -> Result<Array2<f64>, CoreError> {
-        check_rows("z", &z)?;
-        Ok(map_rows(&z, |_, v| self.compensate(&v)))
-    }
-
-    /// `jacobian` at every row of the true field `h` (n, 3): (n, 3, 9).
-    pub fn jacobian_rows(&self, h: ArrayView2<'_, f64>) -> Result<Array3<f64>, CoreError> {
-        jacobian_rows("h", &h, |v| self.jacobian(v))
     }
 }
 

@@ -33,6 +33,7 @@ from imukit.earth import local_gravity
 from imukit.live.guidance.coverage import FACE_AXES, face_of
 from imukit.live.guidance.targets import plan_layout
 from imukit.statics import StaticIntervals, static_intervals
+from imukit.units.registry import ZERO_CELSIUS
 
 
 @dataclass(frozen=True, eq=False)
@@ -247,7 +248,7 @@ def fit_thermal(
     if st.count == 0 or not np.all(np.isfinite(temp)):
         return _none("thermal", at, "needs rests with a temperature column")
     rest = np.concatenate(st.group_samples())
-    celsius = temp[rest] - 273.15
+    celsius = temp[rest] - ZERO_CELSIUS
     vals, stds = [], []
     for x, kind in ((a, "accelerometer"), (g, "gyroscope")):
         try:

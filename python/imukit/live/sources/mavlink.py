@@ -26,6 +26,7 @@ import numpy as np
 
 from imukit.live.samples import Block
 from imukit.live.sources.base import Source, SourceError, SourceOptions
+from imukit.units.registry import ZERO_CELSIUS
 
 MESSAGES = ("HIGHRES_IMU", "SCALED_IMU", "SCALED_IMU2", "SCALED_IMU3", "RAW_IMU")
 """The IMU messages read."""
@@ -140,13 +141,13 @@ class MavlinkSource(Source):
             t = msg.time_usec * 1e-6
             a: tuple[float, ...] = (msg.xacc, msg.yacc, msg.zacc)
             g: tuple[float, ...] = (msg.xgyro, msg.ygyro, msg.zgyro)
-            temp = float(msg.temperature) + 273.15
+            temp = float(msg.temperature) + ZERO_CELSIUS
         elif family == "SCALED_IMU":
             t = msg.time_boot_ms * 1e-3
             a = tuple(v * MG for v in (msg.xacc, msg.yacc, msg.zacc))
             g = tuple(v * 1e-3 for v in (msg.xgyro, msg.ygyro, msg.zgyro))
             c = getattr(msg, "temperature", None)
-            temp = math.nan if not c else c * 0.01 + 273.15
+            temp = math.nan if not c else c * 0.01 + ZERO_CELSIUS
         else:
             assert self.raw_scale is not None
             sa, sg = self.raw_scale
@@ -154,7 +155,7 @@ class MavlinkSource(Source):
             a = tuple(v * sa for v in (msg.xacc, msg.yacc, msg.zacc))
             g = tuple(v * sg for v in (msg.xgyro, msg.ygyro, msg.zgyro))
             c = getattr(msg, "temperature", None)
-            temp = math.nan if not c else c * 0.01 + 273.15
+            temp = math.nan if not c else c * 0.01 + ZERO_CELSIUS
         return (t, *a, *g, temp)
 
     def read(self, timeout: float) -> Block | None:

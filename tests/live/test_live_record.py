@@ -181,6 +181,33 @@ def test_a_replayed_file_is_recorded_as_it_is_and_calibrates_as_the_original(
     assert np.array_equal(got.accelerometer.M, want.accelerometer.M)
 
 
+def test_a_replayed_thermal_soak_keeps_its_temperature_in_its_unit(tmp_path: Path) -> None:
+    """``imukit simulate thermal`` writes ``temp_c`` under ``# units: ... temp_c=degC``: the
+    replay must find that column (the CSV reader's names) and take its unit from the units
+    line. It was refused ("the first line ... is numbers"), and with the column named
+    ``temperature`` its deg C numbers were written as K."""
+    soak, out = tmp_path / "soak.csv", tmp_path / "rec.csv"
+    r = runner.invoke(app, ["simulate", "thermal", "-o", str(soak), "--duration", "60"])
+    assert r.exit_code == 0, r.output
+    r = runner.invoke(app, ["record", f"file:{soak}", "-o", str(out), "--view", "none"])
+    assert r.exit_code in (0, 1), r.output
+    src, rec = read(soak), read(out)
+    assert src.temperature is not None and rec.temperature is not None
+    np.testing.assert_allclose(rec.temperature, src.temperature, rtol=0, atol=1e-9)
+    assert np.array_equal(src.accel, rec.accel)
+    assert rec.temperature.min() > 200.0  # -20 degC is 253.15 K, not -20 K
+
+
+def test_a_header_with_an_unknown_column_says_which(tmp_path: Path) -> None:
+    rec = tmp_path / "odd.csv"
+    rec.write_text("t,ax,ay,az,gx,gy,gz,tmp_x\n0,0,0,9.8,0,0,0,20\n0.01,0,0,9.8,0,0,0,20\n")
+    out = tmp_path / "rec.csv"
+    r = runner.invoke(app, ["record", f"file:{rec}", "-o", str(out), "--view", "none"])
+    assert r.exit_code == 2, r.output
+    assert "'tmp_x' unknown" in r.output and "--columns" in r.output
+    assert "Traceback" not in r.output
+
+
 def test_a_followed_file_that_stops_growing_ends_the_session_and_keeps_all(
     handheld_csv: Path, tmp_path: Path
 ) -> None:

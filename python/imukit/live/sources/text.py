@@ -23,6 +23,7 @@ import numpy as np
 
 from imukit._core import TextError, TextLayout, parse_text
 from imukit.errors import BadInputError
+from imukit.io.field import TEMPERATURE_NAMES
 from imukit.live.samples import ArrivalClock, Block
 from imukit.units import Unit, parse_unit, si
 
@@ -31,8 +32,7 @@ _ALIASES = {
     "time": "t",
     "timestamp": "t",
     "t": "t",
-    "temp": "temperature",
-    "temperature": "temperature",
+    **{n: "temperature" for n in TEMPERATURE_NAMES},  # the CSV reader's names (temp_c, ...)
     "_": "_",
     "skip": "_",
     **{a: a for a in AXES},
@@ -100,7 +100,9 @@ class Columns:
                 f"columns {', '.join(missing)} missing among {', '.join(names)}: the lines need "
                 "ax, ay, az, gx, gy, gz (give --columns, e.g. t,ax,ay,az,gx,gy,gz)"
             )
-        for name, unit_text in (stated or {}).items():
+        for stated_name, unit_text in (stated or {}).items():
+            # a column's own name (temp_c=degC) or a quantity's (accel=g, temperature=K)
+            name = _ALIASES.get(stated_name, stated_name)
             targets = [name] if name in names else [n for n in names if quantity(n) == name]
             for target in targets:
                 units.setdefault(target, _unit(target, unit_text))
@@ -159,6 +161,7 @@ class TextDecoder:
         self.columns = None if columns is None else Columns.parse(columns)
         self._given = columns is not None
         self._stated: dict[str, str] = {}
+        self._header_error: str | None = None  # why a header-like line was not one
         self._layout: TextLayout | None = None
         self._delimiter: str | None = None
         self._buffer = b""
@@ -244,6 +247,11 @@ class TextDecoder:
             elif line and not line.startswith("#"):
                 if _is_numeric_row(line):
                     if self._spec is None:
+                        if self._header_error is not None:
+                            raise BadInputError(
+                                f"{self._header_error}; or give --columns "
+                                "(e.g. t,ax,ay,az,gx,gy,gz)"
+                            )
                         raise BadInputError(
                             f"the first line {line[:60]!r} is numbers, not a header naming the "
                             "columns: give --columns (e.g. t,ax,ay,az,gx,gy,gz)"
@@ -254,8 +262,9 @@ class TextDecoder:
                     return buf  # the line is a sample: leave it to the parser
                 try:
                     cols = Columns.parse(line, self._stated)
-                except ValueError:
+                except ValueError as exc:
                     if self.columns is None:
+                        self._header_error = f"the header line {line[:60]!r}: {exc}"
                         self.bad_lines += 1
                         buf = buf[end + 1 :]
                         self._line += 1

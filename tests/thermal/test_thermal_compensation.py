@@ -22,6 +22,20 @@ from imukit.thermal.model import ThermalModel, die_temperature
 G = 9.80665
 
 
+def _lag_rounding(h: float, tau: float, y_max: float) -> float:
+    """How far (model unit) the die temperatures of a stream cut into chunks can
+    be from those of one pass, for steps of ``h`` s and ``|T|, |T_die| <=
+    y_max / 2``: the core runs the lag's recurrence ``y_k = d_k y_(k-1) + c_k``
+    (``d = exp(-h / tau)``) by a scan over runs of 128 samples from where a
+    chunk starts, so the same sums in another order. Each rounding (at most
+    ``eps y_max``) reaches later samples multiplied by the decays, which sum to
+    at most ``1 / (1 - d)``; the scan rounds at most 9.5 times a step, the
+    sample-by-sample chain twice (``scan_tolerance`` in
+    ``crates/imukit-core/src/thermal/block_tests.rs``)."""
+    total = 1.0 / (1.0 - math.exp(-h / tau))
+    return 12.0 * float(np.finfo(float).eps) * y_max * (total + 1.0)
+
+
 def _record(model: ThermalModel) -> ThermalRecord:
     nan = np.full(model.n_sensors, math.nan)
     return ThermalRecord(
@@ -153,14 +167,19 @@ def test_a_lagged_model_in_chunks_equals_the_lag_filter_then_compensation() -> N
         compensate(cal, gyro=raw[a:b], temperature=temp[a:b], t=t[a:b], state=state).gyroscope
         for a, b in ((0, 700), (700, 701), (701, k))
     ]
-    np.testing.assert_array_equal(np.concatenate(parts), one.values)  # type: ignore[arg-type]
+    # chunks agree with one pass to the roundings of the lag's recurrence
+    # (its runs start at each cut), times how far z_in moves per kelvin
+    # (twice the slope of a 1 mK shift: the model is smooth on that scale)
+    per_kelvin = np.max(np.abs(model.compensate(raw, temp + 1e-3, t).values - one.values)) / 1e-3
+    atol = 2.0 * per_kelvin * _lag_rounding(0.1, 30.0, 2.0 * 30.0)
+    np.testing.assert_allclose(np.concatenate(parts), one.values, rtol=0, atol=atol)  # type: ignore[arg-type]
 
 
 def test_a_stream_in_chunks_is_the_whole_recording_and_each_chunks_units_are_held() -> None:
     # the units are checked on the first chunk and a chunk in the same units is
-    # converted without a second check: chunk by chunk equals the whole, bit for
-    # bit (lag carried, deg/s outputs converted from the recording's rad/s); a
-    # chunk in other units is checked again and refused
+    # converted without a second check: chunk by chunk equals the whole (lag
+    # carried, to the roundings of its recurrence; deg/s outputs converted from
+    # the recording's rad/s); a chunk in other units is checked again and refused
     import pytest
 
     from imukit.calibration.match import CalibrationMismatchError
@@ -197,7 +216,18 @@ def test_a_stream_in_chunks_is_the_whole_recording_and_each_chunks_units_are_hel
         cal, gyro=np.degrees(rec.gyro), temperature=rec.temperature, t=t, kelvin=True
     )
     np.testing.assert_allclose(whole.gyro, direct.gyroscope, rtol=1e-13, atol=1e-15)  # type: ignore[arg-type]
-    np.testing.assert_array_equal(np.concatenate([p.gyro for p in parts]), whole.gyro)  # type: ignore[misc]
+    # chunk by chunk agrees with the whole to the roundings of the lag's
+    # recurrence (its runs start at each cut), times how far the output moves
+    # per kelvin (twice the slope of a 1 mK shift)
+    warmer = apply_calibration(
+        cal, Recording(t=t, gyro=rec.gyro, temperature=rec.temperature + 1e-3, units=units)
+    )
+    assert warmer.gyro is not None
+    per_kelvin = float(np.max(np.abs(warmer.gyro - whole.gyro))) / 1e-3
+    atol = 2.0 * per_kelvin * _lag_rounding(0.01, 30.0, 2.0 * 35.0)
+    np.testing.assert_allclose(
+        np.concatenate([p.gyro for p in parts]), whole.gyro, rtol=0, atol=atol
+    )  # type: ignore[misc]
     flags = np.concatenate([p.extra["gyroscope_temperature_flag"] for p in parts])
     np.testing.assert_array_equal(flags, whole.extra["gyroscope_temperature_flag"])
     counts = dict(units, gyro="counts")

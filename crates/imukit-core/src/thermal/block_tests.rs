@@ -10,6 +10,7 @@
 use super::reader::Reader;
 use super::*;
 use crate::models::sensor::{Sensor, SensorParams};
+use ndarray::array;
 use ndarray::Array3;
 
 const OFFSET: f64 = -273.15;
@@ -249,13 +250,43 @@ fn a_non_finite_reading_names_its_sample() {
     }
 }
 
-/// The lagged reading a block at a time (its passes: the steps, decays and
-/// ramp terms vectorised, then the chain of die temperatures) gives the bits
-/// of the reading sample by sample ([`Reader::next`], the N > 3 pass), from
-/// the start of a stream and from a carried state, over steps that vary
-/// (the decay's `exp` taken again), repeat exactly and are zero (no slope).
+/// How far two evaluations of the lag's recurrence `y_k = d_k y_(k-1) + c_k`
+/// (the same `d`, `c`) in different orders can be apart, for `|y|, |c| <=
+/// y_max`. A rounding (relative `eps / 2`, of a value of at most `2 y_max`:
+/// at most `eps y_max`) made at sample j reaches sample k multiplied by
+/// `d_(j+1) ... d_k`, so the roundings add up to at most `eps y_max sum`
+/// per rounding a step, `sum` the largest `sum_(j <= k) d_(j+1) ... d_k`
+/// ([`decay_sum`]; `1 / (1 - d)` for a constant `d < 1`). Sample by sample:
+/// two a step. The scan (`reader::scan`): its three doublings round
+/// `C_k` (each a difference of die temperatures, within `2 y_max`) twice
+/// and `D_k <= 1` once each (`2.5` a doubling, `7.5` in all), and its last
+/// recurrence, over every eighth step of the chain, twice more: `9.5`. Apart
+/// by at most `11.5 eps y_max sum`.
+pub(super) fn scan_tolerance(y_max: f64, sum: f64) -> f64 {
+    12.0 * f64::EPSILON * y_max * (sum + 1.0)
+}
+
+/// The largest `sum_(j <= k) d_(j+1) ... d_k` of the decays
+/// `d = exp(-h / tau)` of the steps of `t` (the recurrence `S_k = d_k S_(k-1) + 1`).
+pub(super) fn decay_sum(t: &[f64], tau: f64) -> f64 {
+    let mut sum = 1.0f64;
+    let mut most = 1.0f64;
+    for w in t.windows(2) {
+        sum = (-(w[1] - w[0]) / tau).exp() * sum + 1.0;
+        most = most.max(sum);
+    }
+    most
+}
+
+/// The lagged reading, the temperatures read a block at a time from the
+/// start of a stream (as the passes read them), gives the bits of
+/// [`lag_filter`] (the same runs), over steps that vary (the decay's `exp`
+/// taken again), repeat exactly and are zero (no slope); read in blocks of
+/// uneven lengths or from a carried state it agrees with it within
+/// [`scan_tolerance`] (its runs start elsewhere), and so does the state it
+/// leaves.
 #[test]
-fn the_lagged_block_reading_has_the_bits_of_the_per_sample_one() {
+fn the_lagged_block_reading_is_the_lag_filter() {
     let k = 1000;
     let mut t = Array1::zeros(k);
     for s in 1..k {
@@ -268,34 +299,60 @@ fn the_lagged_block_reading_has_the_bits_of_the_per_sample_one() {
     }
     let kelvin = Array1::from_shape_fn(k, |s| 273.15 + 25.0 + 40.0 * ((s as f64) * 0.0173).sin());
     let (times, temps) = (t.as_slice().unwrap(), kelvin.as_slice().unwrap());
+    let celsius = kelvin.mapv(|v| v + OFFSET);
+    let r = range();
+    let clamp = |v: f64| v.clamp(r.low, r.high) - r.reference;
+    let read = |state: Option<LagState>, lengths: &[usize]| {
+        let mut reader = Reader::new(temps, times, OFFSET, r, Some(Lag { tau: TAU, state }));
+        let (mut xs, mut flags) = (vec![0.0f64; k], vec![0i8; k]);
+        let mut s0 = 0;
+        for &len in lengths.iter().cycle() {
+            if s0 == k {
+                break;
+            }
+            let end = (s0 + len).min(k);
+            reader
+                .block(s0, &mut xs[s0..end], &mut flags[s0..end])
+                .unwrap();
+            s0 = end;
+        }
+        (xs, reader.last_lag().unwrap())
+    };
+    let die = lag_filter(t.view(), celsius.view(), TAU, None).unwrap();
+    let want: Vec<u64> = die.iter().map(|&v| clamp(v).to_bits()).collect();
+    let (blocks, last) = read(None, &[super::block::BLOCK]);
+    let got: Vec<u64> = blocks.iter().map(|x| x.to_bits()).collect();
+    assert_eq!(got, want);
+    assert_eq!(last.die, die[k - 1]);
+    // |y| <= 70 and |c| = |y_k - d_k y_(k-1)| <= 2 |y|.
+    let tol = scan_tolerance(140.0, decay_sum(times, TAU));
+    let (uneven, last) = read(None, &[1, 130, 128, 5, 300, 436]);
+    for (s, (&g, &w)) in uneven.iter().zip(&die).enumerate() {
+        assert!(
+            (g - clamp(w)).abs() <= tol,
+            "sample {s}: {g} against {}",
+            clamp(w)
+        );
+    }
+    assert!((last.die - die[k - 1]).abs() <= tol);
+    // From a carried state: the filter with that sample in front.
     let carried = LagState {
         t: -0.01,
         temperature: 31.0,
         die: 28.5,
     };
-    for state in [None, Some(carried)] {
-        let lag = Some(Lag { tau: TAU, state });
-        let mut one = Reader::new(temps, times, OFFSET, range(), lag);
-        let want: Vec<(u64, i8)> = (0..k)
-            .map(|s| {
-                let (x, f) = one.next(s).unwrap();
-                (x.to_bits(), f)
-            })
-            .collect();
-        let mut blocks = Reader::new(temps, times, OFFSET, range(), lag);
-        let (mut xs, mut flags) = (vec![0.0f64; k], vec![0i8; k]);
-        // Blocks of uneven lengths, longer and shorter than a run.
-        let mut s0 = 0;
-        for len in [1, 130, 128, 5, 300, 436] {
-            let end = (s0 + len).min(k);
-            blocks
-                .block(s0, &mut xs[s0..end], &mut flags[s0..end])
-                .unwrap();
-            s0 = end;
-        }
-        assert_eq!(s0, k);
-        let got: Vec<(u64, i8)> = xs.iter().map(|x| x.to_bits()).zip(flags).collect();
-        assert_eq!(got, want, "state {state:?}");
-        assert_eq!(blocks.last_lag(), one.last_lag());
+    let t1 = ndarray::concatenate![ndarray::Axis(0), array![carried.t], t];
+    let c1 = ndarray::concatenate![ndarray::Axis(0), array![carried.temperature], celsius];
+    let die = lag_filter(t1.view(), c1.view(), TAU, Some(carried.die)).unwrap();
+    let tol = scan_tolerance(140.0, decay_sum(t1.as_slice().unwrap(), TAU));
+    let (xs, last) = read(Some(carried), &[super::block::BLOCK]);
+    for (s, (&g, &w)) in xs.iter().zip(&die.as_slice().unwrap()[1..]).enumerate() {
+        assert!(
+            (g - clamp(w)).abs() <= tol,
+            "sample {s}: {g} against {}",
+            clamp(w)
+        );
     }
+    assert!((last.die - die[k]).abs() <= tol);
+    assert_eq!((last.t, last.temperature), (t[k - 1], celsius[k - 1]));
 }

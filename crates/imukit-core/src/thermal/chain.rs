@@ -17,7 +17,7 @@
 
 use ndarray::{Array1, Array2, ArrayView1, ArrayView2};
 
-use super::block::{compensate3, singular, Model3, TRIAD};
+use super::block::{compensate3, singular, Model3, BLOCK, TRIAD};
 use super::reader::{Lag, LagState, Reader};
 use super::{check_rows, horner_flat, left_inverse, Polynomials, Range};
 use crate::models::sensor::Sensor;
@@ -333,34 +333,44 @@ pub fn compensate_chain_into(
         };
         compensate3(z, out, flags, &model, &mut reader)?;
     } else {
-        // N > 3: the least-squares inverse (M^T M)^-1 M^T, refreshed when T changes.
+        // N > 3: the least-squares inverse (M^T M)^-1 M^T, refreshed when T
+        // changes; the temperatures read a block at a time, as for N = 3.
         let mut m = vec![0.0; 3 * n];
         let mut e = vec![0.0; n];
         let mut inv = nalgebra::Matrix3::zeros();
         let mut last_x = f64::NAN;
-        for (s, (zrow, orow)) in z.chunks_exact(n).zip(out.chunks_exact_mut(3)).enumerate() {
-            let (x, flag) = reader.next(s)?;
-            flags[s] = flag;
-            horner_flat(&bias, pb, n, x, &mut e);
-            for (i, (ei, zi)) in e.iter_mut().zip(zrow).enumerate() {
-                *ei = match sensors {
-                    None => zi - *ei,
-                    Some(sn) => sn[i].input_with_bias(*zi, sn[i].params().bias + *ei),
-                };
+        let mut xs = [0.0f64; BLOCK];
+        for (blk, ((zb, ob), fb)) in z
+            .chunks(n * BLOCK)
+            .zip(out.chunks_mut(3 * BLOCK))
+            .zip(flags.chunks_mut(BLOCK))
+            .enumerate()
+        {
+            let s0 = blk * BLOCK;
+            reader.block(s0, &mut xs[..fb.len()], fb)?;
+            for (l, (zrow, orow)) in zb.chunks_exact(n).zip(ob.chunks_exact_mut(3)).enumerate() {
+                let x = xs[l];
+                horner_flat(&bias, pb, n, x, &mut e);
+                for (i, (ei, zi)) in e.iter_mut().zip(zrow).enumerate() {
+                    *ei = match sensors {
+                        None => zi - *ei,
+                        Some(sn) => sn[i].input_with_bias(*zi, sn[i].params().bias + *ei),
+                    };
+                }
+                if x.to_bits() != last_x.to_bits() {
+                    horner_flat(&matrix, pq, 3 * n, x, &mut m);
+                    inv = left_inverse(&m, n, s0 + l)?;
+                    last_x = x;
+                }
+                let mut r = nalgebra::Vector3::zeros();
+                for (row, ei) in m.chunks_exact(3).zip(&e) {
+                    r[0] += row[0] * ei;
+                    r[1] += row[1] * ei;
+                    r[2] += row[2] * ei;
+                }
+                let v = inv * r;
+                orow.copy_from_slice(v.as_slice());
             }
-            if x.to_bits() != last_x.to_bits() {
-                horner_flat(&matrix, pq, 3 * n, x, &mut m);
-                inv = left_inverse(&m, n, s)?;
-                last_x = x;
-            }
-            let mut r = nalgebra::Vector3::zeros();
-            for (row, ei) in m.chunks_exact(3).zip(&e) {
-                r[0] += row[0] * ei;
-                r[1] += row[1] * ei;
-                r[2] += row[2] * ei;
-            }
-            let v = inv * r;
-            orow.copy_from_slice(v.as_slice());
         }
     }
     let (below, above) = count_flags(flags);

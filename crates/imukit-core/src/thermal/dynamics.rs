@@ -218,8 +218,15 @@ mod tests {
         let d = Dynamics::new(40.0, 300.0, 25.0, 0.01).unwrap();
         let (out, _) = dynamic_states(t.view(), temp.view(), 0.0, d, None).unwrap();
         let lag = super::super::lag_filter(t.view(), temp.view(), 40.0, None).unwrap();
+        // The die filter here runs sample by sample, the lag filter by its
+        // scan: the same recurrence to its roundings (|y|, |c| <= 2 * 200).
+        let times = t.as_slice().unwrap();
+        let tol = super::super::block_tests::scan_tolerance(
+            400.0,
+            super::super::block_tests::decay_sum(times, 40.0),
+        );
         for k in 0..4000 {
-            assert_eq!(out[[k, 0]], lag[k]);
+            assert!((out[[k, 0]] - lag[k]).abs() <= tol, "sample {k}");
         }
         // After the transients: rate = slope, gradient = D - S = slope (tau_slow - tau_die).
         let last = out.row(3999);

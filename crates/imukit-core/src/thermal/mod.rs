@@ -24,6 +24,7 @@ mod dynamics;
 mod reader;
 pub use chain::{compensate_chain, compensate_chain_into, Chain, Compensation, PassSummary};
 pub use dynamics::{dynamic_states, Dynamics, DynamicsState, STATES};
+use reader::Reader;
 pub use reader::{Lag, LagState};
 
 /// Reference temperature and the fitted range, in the temperature's own unit.
@@ -327,36 +328,56 @@ pub fn lag_filter(
             "the thermal time constant tau must be finite and >= 0 s; got {tau}"
         )));
     }
-    check_finite(temperature)?;
     let mut out = Array1::zeros(t.len());
     if t.is_empty() {
         return Ok(out);
     }
+    // The reader refuses a non-finite reading after the first.
+    check_finite(if tau == 0.0 {
+        temperature
+    } else {
+        temperature.slice(ndarray::s![..1])
+    })?;
     if tau == 0.0 {
         out.assign(&temperature);
         return Ok(out);
     }
-    let mut y = initial.unwrap_or(temperature[0]);
+    let y = initial.unwrap_or(temperature[0]);
     if !y.is_finite() {
         return Err(CoreError::Parameter(format!(
             "the initial die temperature must be finite; got {y}"
         )));
     }
     out[0] = y;
-    for k in 1..t.len() {
-        let h = t[k] - t[k - 1];
-        if !(h.is_finite() && h >= 0.0) {
-            return Err(CoreError::Parameter(format!(
-                "time must be finite and non-decreasing; t[{k}] - t[{}] = {h}",
-                k - 1
-            )));
-        }
-        let (u0, u1) = (temperature[k - 1], temperature[k]);
-        // Exact response to a ramp from u0 to u1 over h.
-        let a = (-h / tau).exp();
-        let slope = if h > 0.0 { (u1 - u0) / h } else { 0.0 };
-        y = u1 - slope * tau + a * (y - u0 + slope * tau);
-        out[k] = y;
+    // The reader of the compensation passes, in the runs a pass from the
+    // start of the stream takes (the first sample, then runs of
+    // `reader::RUN` from sample 0): the same bits as the pass.
+    let (t_std, temp_std) = (t.as_standard_layout(), temperature.as_standard_layout());
+    let (times, temps) = (
+        t_std.as_slice().unwrap_or(&[]),
+        temp_std.as_slice().unwrap_or(&[]),
+    );
+    let state = LagState {
+        t: times[0],
+        temperature: temps[0],
+        die: y,
+    };
+    let unbounded = Range {
+        reference: 0.0,
+        low: f64::NEG_INFINITY,
+        high: f64::INFINITY,
+    };
+    let lag = Lag {
+        tau,
+        state: Some(state),
+    };
+    let mut reader = Reader::new(temps, times, 0.0, unbounded, Some(lag));
+    let die = out.as_slice_mut().expect("a new array is contiguous");
+    let mut s0 = 1;
+    while s0 < die.len() {
+        let end = ((s0 / reader::RUN + 1) * reader::RUN).min(die.len());
+        reader.dies(s0, &mut die[s0..end])?;
+        s0 = end;
     }
     Ok(out)
 }

@@ -91,17 +91,10 @@ impl Decay {
         let e = (h - h0) * inv_tau;
         base * (1.0 - e * (1.0 - 0.5 * e * (1.0 - e * (1.0 / 3.0))))
     }
-
-    #[inline(always)]
-    fn at(&mut self, h: f64) -> f64 {
-        let h0 = Self::cut(h);
-        let base = self.base(h0);
-        Self::series(base, h, h0, self.inv_tau)
-    }
 }
 
 /// Samples per run of the lagged reading's passes (its buffers on the stack).
-const RUN: usize = 128;
+pub(super) const RUN: usize = 128;
 
 #[cold]
 fn not_finite(s: usize, v: f64) -> CoreError {
@@ -115,17 +108,76 @@ fn backwards(s: usize, h: f64) -> CoreError {
     ))
 }
 
+/// The constant `c` of one step of the lag, `y = d y_prev + c`: the exact
+/// response of the die temperature to a reading that ramps from `before` to
+/// `now` over `h` s, with `d = exp(-h / tau)` (`slope tau` cancels in `y`
+/// when the slope is steep; the form is kept as it is for the bits).
+#[inline(always)]
+fn step(before: f64, now: f64, h: f64, tau: f64, d: f64) -> f64 {
+    let slope = if h > 0.0 { (now - before) / h } else { 0.0 };
+    let st = slope * tau;
+    (now - st) + d * (st - before)
+}
+
 /// The die temperature `h` s after `prev`, the reading now `temp` (decay
-/// `exp(-h / tau)`): the exact response to a ramp from the previous reading,
-/// as [`super::lag_filter`] computes it.
+/// `exp(-h / tau)`): one [`step`], for filters that run sample by sample
+/// ([`super::dynamics`]).
 #[inline(always)]
 pub(super) fn ramp(temp: f64, h: f64, tau: f64, decay: f64, prev: LagState) -> f64 {
-    let slope = if h > 0.0 {
-        (temp - prev.temperature) / h
-    } else {
-        0.0
-    };
-    temp - slope * tau + decay * (prev.die - prev.temperature + slope * tau)
+    decay * prev.die + step(prev.temperature, temp, h, tau, decay)
+}
+
+/// Steps [`scan`] composes into one: the lanes of its last recurrence.
+const WIDTH: usize = 8;
+
+/// The steps `(d, c)` of a run with [`WIDTH`] identity steps `(1, 0)` in
+/// front: `[WIDTH + l]` is the run's sample l.
+type Steps = ([f64; WIDTH + RUN], [f64; WIDTH + RUN]);
+
+/// Each step composed with the one `s` before it (`y = d y_prev + c` twice
+/// is `y = (d d') y_pp + (d c' + c)`): from covering `s` samples back to
+/// covering `2 s`.
+#[inline(always)]
+fn compose(from: &Steps, to: &mut Steps, s: usize) {
+    for k in WIDTH..WIDTH + RUN {
+        to.1[k] = from.0[k] * from.1[k - s] + from.1[k];
+        to.0[k] = from.0[k] * from.0[k - s];
+    }
+}
+
+/// The linear recurrence `y_k = d_k y_(k-1) + c_k` over a run (`y_(-1) =
+/// y0`, the steps in `a`, which it overwrites) into `y`.
+///
+/// Sample by sample it is a chain of a multiply and an add from one sample
+/// to the next (about 2 ns a sample). Here each step is first composed with
+/// the steps before it, doubling the span three times (1, 2, 4 back:
+/// vectorised over the samples) into `y_k = D_k y_(k-8) + C_k` (`D_k` the
+/// product of the last 8 decays, `C_k` their sum of terms; a step before
+/// the run is the identity), and that recurrence runs eight samples to a
+/// vector: one multiply and add per eight samples stays in the chain. The
+/// same sums in another order: the result differs from the sample-by-sample
+/// chain by roundings, each of which the later factors `d <= 1` only
+/// shrink (`block_tests::scan_tolerance` bounds it). It depends on where a
+/// run starts, not on the CPU (no FMA): a stream cut in chunks elsewhere
+/// than at runs of [`RUN`] from its start agrees with one pass to those
+/// roundings, not to the bit.
+#[inline(always)]
+fn scan(a: &mut Steps, y0: f64, y: &mut [f64; RUN]) {
+    let mut b: Steps = ([1.0; WIDTH + RUN], [0.0; WIDTH + RUN]);
+    compose(a, &mut b, 1);
+    compose(&b, a, 2);
+    compose(a, &mut b, 4);
+    let mut prev = [y0; WIDTH];
+    for (yv, (dv, cv)) in y.chunks_exact_mut(WIDTH).zip(
+        b.0[WIDTH..]
+            .chunks_exact(WIDTH)
+            .zip(b.1[WIDTH..].chunks_exact(WIDTH)),
+    ) {
+        for i in 0..WIDTH {
+            prev[i] = dv[i] * prev[i] + cv[i];
+            yv[i] = prev[i];
+        }
+    }
 }
 
 impl<'a> Reader<'a> {
@@ -155,7 +207,7 @@ impl<'a> Reader<'a> {
 
     /// Offsets and flags of the samples `s0 ..` (as many as `xs` holds).
     /// Inlined into the block pass so that it is compiled with its target
-    /// features.
+    /// features (the lag's [`Self::dies`] has its own).
     #[inline(always)]
     pub(super) fn block(
         &mut self,
@@ -200,75 +252,151 @@ impl<'a> Reader<'a> {
         Ok(())
     }
 
-    /// The lagged reading of at most [`RUN`] samples `s0 ..` in four passes:
-    /// what does not depend on the die temperature, sample by sample
-    /// independent (the reading, the step `h`, the decay, the ramp's terms:
-    /// vectorised), the die temperatures, a chain of four operations from
-    /// one to the next (all that stays sequential), then the clamp. The
-    /// operations and their order are those of [`ramp`] (the same bits as
-    /// [`Self::lagged_scalar`], which takes the start of a stream and any
-    /// run with a non-finite reading or a step back, to report the first).
-    #[inline(always)]
+    /// The lagged reading of at most [`RUN`] samples `s0 ..`: their die
+    /// temperatures ([`Self::dies`]), then the clamp.
+    #[inline]
     fn lagged_run(&mut self, s0: usize, xs: &mut [f64], flags: &mut [i8]) -> Result<(), CoreError> {
+        let mut die = [0.0f64; RUN];
         let n = xs.len();
-        let Some((tau, Some(prev))) = self.lag else {
-            return self.lagged_scalar(s0, xs, flags);
+        self.dies(s0, &mut die[..n])?;
+        for ((x, f), &v) in xs.iter_mut().zip(flags.iter_mut()).zip(&die[..n]) {
+            (*x, *f) = self.range.offset(v);
+        }
+        Ok(())
+    }
+
+    /// The die temperatures of at most [`RUN`] samples `s0 ..` (as many as
+    /// `die` holds), carried on from the previous sample (at the start of a
+    /// stream the first die temperature is its reading). What does not
+    /// depend on the die temperature is computed sample by sample
+    /// independently (the reading, the step `h`, the decay `d` and the
+    /// constant `c` of [`step`]: vectorised), then the recurrence
+    /// `y_k = d_k y_(k-1) + c_k` by [`scan`]. The one algorithm of the lag:
+    /// [`super::lag_filter`] reads its die temperatures here too, in the
+    /// same runs.
+    ///
+    /// Compiled apart from the pass, for the vector units the CPU has (as
+    /// the pass: no FMA, so every build gives the same bits).
+    pub(super) fn dies(&mut self, s0: usize, die: &mut [f64]) -> Result<(), CoreError> {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: AVX-512F support was just detected.
+                return unsafe { self.dies_avx512(s0, die) };
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: AVX2 support was just detected.
+                return unsafe { self.dies_avx2(s0, die) };
+            }
+        }
+        self.dies_portable(s0, die)
+    }
+
+    /// [`Self::dies`] for AVX-512F.
+    ///
+    /// # Safety
+    /// The CPU must support AVX-512F.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn dies_avx512(&mut self, s0: usize, die: &mut [f64]) -> Result<(), CoreError> {
+        self.dies_portable(s0, die)
+    }
+
+    /// [`Self::dies`] for AVX2.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn dies_avx2(&mut self, s0: usize, die: &mut [f64]) -> Result<(), CoreError> {
+        self.dies_portable(s0, die)
+    }
+
+    #[inline(always)]
+    fn dies_portable(&mut self, s0: usize, die: &mut [f64]) -> Result<(), CoreError> {
+        let n = die.len();
+        let Some((tau, state)) = self.lag else {
+            return Ok(());
         };
         if n == 0 {
             return Ok(());
         }
         let temps = &self.temps[s0..s0 + n];
         let times = &self.times[s0..s0 + n];
+        let (prev, first) = match state {
+            Some(p) => (p, 0),
+            None => {
+                let temp = temps[0] + self.offset;
+                if !temp.is_finite() {
+                    return Err(not_finite(s0, temps[0]));
+                }
+                die[0] = temp;
+                let p = LagState {
+                    t: times[0],
+                    temperature: temp,
+                    die: temp,
+                };
+                (p, 1)
+            }
+        };
+        let m = n - first;
         // The readings and times with the previous sample in front.
         let (mut temp, mut time) = ([0.0f64; RUN + 1], [0.0f64; RUN + 1]);
         (temp[0], time[0]) = (prev.temperature, prev.t);
         let mut ok = true;
-        for ((o, &r), (ot, &t)) in temp[1..=n]
+        for ((o, &r), (ot, &t)) in temp[1..=m]
             .iter_mut()
-            .zip(temps)
-            .zip(time[1..=n].iter_mut().zip(times))
+            .zip(&temps[first..])
+            .zip(time[1..=m].iter_mut().zip(&times[first..]))
         {
             *o = r + self.offset;
             *ot = t;
             ok &= o.is_finite();
         }
         let mut h = [0.0f64; RUN];
-        for (hl, w) in h[..n].iter_mut().zip(time[..=n].windows(2)) {
+        for (hl, w) in h[..m].iter_mut().zip(time[..=m].windows(2)) {
             *hl = w[1] - w[0];
             ok &= hl.is_finite() & (*hl >= 0.0);
         }
         if !ok {
-            return self.lagged_scalar(s0, xs, flags);
+            return Err(self.first_refused(s0 + first, prev.t));
         }
         let mut decay = self.decay;
-        let mut base = [0.0f64; RUN];
-        for (b, &hl) in base[..n].iter_mut().zip(&h[..n]) {
-            *b = decay.base(Decay::cut(hl));
+        let mut base = [1.0f64; RUN];
+        // At a constant rate every step has the cut of the last one: its
+        // `exp` for all, without a test per sample.
+        let key = decay.key;
+        let same = h[..m]
+            .iter()
+            .fold(true, |a, &hl| a & (Decay::cut(hl).to_bits() == key));
+        if same {
+            base[..m].fill(decay.base);
+        } else {
+            for (b, &hl) in base[..m].iter_mut().zip(&h[..m]) {
+                *b = decay.base(Decay::cut(hl));
+            }
         }
-        // a = temp - slope tau, st = slope tau, d = exp(-h / tau).
-        let (mut a, mut st, mut d) = ([0.0f64; RUN], [0.0f64; RUN], [0.0f64; RUN]);
+        // Past the run's end the identity step: h = 0 from the last reading
+        // to itself (d = 1 from base 1 without an `exp`, c = 0).
+        let end = temp[m];
+        temp[m + 1..].fill(end);
+        let mut steps: Steps = ([1.0; WIDTH + RUN], [0.0; WIDTH + RUN]);
         let inv_tau = decay.inv_tau;
-        for l in 0..n {
-            let (hl, now, before) = (h[l], temp[l + 1], temp[l]);
-            d[l] = Decay::series(base[l], hl, Decay::cut(hl), inv_tau);
-            let slope = if hl > 0.0 { (now - before) / hl } else { 0.0 };
-            st[l] = slope * tau;
-            a[l] = now - st[l];
+        for l in 0..RUN {
+            let hl = h[l];
+            let d = Decay::series(base[l], hl, Decay::cut(hl), inv_tau);
+            steps.0[WIDTH + l] = d;
+            steps.1[WIDTH + l] = step(temp[l], temp[l + 1], hl, tau, d);
         }
-        let mut die = [0.0f64; RUN];
-        let mut last = prev.die;
-        for l in 0..n {
-            last = a[l] + d[l] * (last - temp[l] + st[l]);
-            die[l] = last;
-        }
-        for ((x, f), &v) in xs.iter_mut().zip(flags.iter_mut()).zip(&die[..n]) {
-            (*x, *f) = self.range.offset(v);
-        }
+        let mut y = [0.0f64; RUN];
+        scan(&mut steps, prev.die, &mut y);
+        die[first..].copy_from_slice(&y[..m]);
+        let last = if m > 0 { y[m - 1] } else { prev.die };
         self.lag = Some((
             tau,
             Some(LagState {
-                t: time[n],
-                temperature: temp[n],
+                t: time[m],
+                temperature: temp[m],
                 die: last,
             }),
         ));
@@ -276,83 +404,26 @@ impl<'a> Reader<'a> {
         Ok(())
     }
 
-    /// [`Self::lagged_run`] sample by sample.
-    #[inline(always)]
-    fn lagged_scalar(
-        &mut self,
-        s0: usize,
-        xs: &mut [f64],
-        flags: &mut [i8],
-    ) -> Result<(), CoreError> {
-        if let Some((tau, state)) = self.lag {
-            // The previous sample in locals, not behind `self`: kept in
-            // registers, it does not put a store and a reload into the chain
-            // from one die temperature to the next.
-            let mut prev = state;
-            let mut decay = self.decay;
-            let temps = &self.temps[s0..s0 + xs.len()];
-            let times = &self.times[s0..s0 + xs.len()];
-            for (l, ((x, f), (&reading, &t))) in xs
-                .iter_mut()
-                .zip(flags.iter_mut())
-                .zip(temps.iter().zip(times))
-                .enumerate()
-            {
-                let temp = reading + self.offset;
-                if !temp.is_finite() {
-                    return Err(not_finite(s0 + l, reading));
-                }
-                let die = match prev {
-                    None => temp,
-                    Some(p) => {
-                        let h = t - p.t;
-                        if !(h.is_finite() && h >= 0.0) {
-                            return Err(backwards(s0 + l, h));
-                        }
-                        ramp(temp, h, tau, decay.at(h), p)
-                    }
-                };
-                prev = Some(LagState {
-                    t,
-                    temperature: temp,
-                    die,
-                });
-                (*x, *f) = self.range.offset(die);
+    /// The first sample from `s` on whose reading is not finite or whose
+    /// time runs back (from `t`, the previous sample's): looked for only once
+    /// a run found one.
+    #[cold]
+    fn first_refused(&self, s: usize, mut t: f64) -> CoreError {
+        for (l, (&reading, &now)) in self.temps[s..].iter().zip(&self.times[s..]).enumerate() {
+            if !(reading + self.offset).is_finite() {
+                return not_finite(s + l, reading);
             }
-            self.lag = Some((tau, prev));
-            self.decay = decay;
+            let h = now - t;
+            if !(h.is_finite() && h >= 0.0) {
+                return backwards(s + l, h);
+            }
+            t = now;
         }
-        Ok(())
+        unreachable_refusal()
     }
+}
 
-    #[inline]
-    pub(super) fn next(&mut self, s: usize) -> Result<(f64, i8), CoreError> {
-        let temp = self.temps[s] + self.offset;
-        if !temp.is_finite() {
-            return Err(not_finite(s, self.temps[s]));
-        }
-        let die = match &mut self.lag {
-            None => temp,
-            Some((tau, state)) => {
-                let t = self.times[s];
-                let die = match *state {
-                    None => temp,
-                    Some(prev) => {
-                        let h = t - prev.t;
-                        if !(h.is_finite() && h >= 0.0) {
-                            return Err(backwards(s, h));
-                        }
-                        ramp(temp, h, *tau, self.decay.at(h), prev)
-                    }
-                };
-                *state = Some(LagState {
-                    t,
-                    temperature: temp,
-                    die,
-                });
-                die
-            }
-        };
-        Ok(self.range.offset(die))
-    }
+#[cold]
+fn unreachable_refusal() -> CoreError {
+    CoreError::Parameter("a temperature run was refused without a bad sample".to_string())
 }

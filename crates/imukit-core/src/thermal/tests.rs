@@ -181,8 +181,19 @@ fn chain_lag_offset_and_chunks_match_the_separate_steps() {
         .chain(second.values.iter())
         .copied()
         .collect();
-    assert_eq!(joined, one.values.iter().copied().collect::<Vec<_>>());
-    assert_eq!(second.lag, one.lag);
+    // The second chunk's runs start at the cut, not where the one pass's do:
+    // the die temperatures agree within the roundings of the recurrence
+    // (`block_tests::scan_tolerance`: |y|, |c| <= 2 * 50), and z_in moves
+    // with T by at most |b_1| + 2 |b_2| |dT| + |M_1| |z| / 0.99 < 1e-2 per
+    // degree for these polynomials.
+    let times = t.as_slice().unwrap();
+    let tol = super::block_tests::scan_tolerance(100.0, super::block_tests::decay_sum(times, tau));
+    for (s, (a, b)) in joined.iter().zip(one.values.iter()).enumerate() {
+        assert!((a - b).abs() <= 1e-2 * tol, "value {s}: {a} against {b}");
+    }
+    let (a, b) = (second.lag.unwrap(), one.lag.unwrap());
+    assert_eq!((a.t, a.temperature), (b.t, b.temperature));
+    assert!((a.die - b.die).abs() <= tol);
     // Time running backwards is refused.
     let mut back = t.clone();
     back[5] = back[4] - 1.0;

@@ -7,8 +7,11 @@ against the autopilots' cubic.
 Every pass is printed with its absolute time and the ratio. The plain pass is
 memory-bound (a numpy copy of the same array is printed beside it, the floor):
 a pass with temperature reads 4/3 of its bytes and writes a flag per sample, so
-about 1.3x is the floor of the ratio, and a lagged model adds a recurrence from
-sample to sample that no vector unit shortens.
+about 1.3x is the floor of the ratio. A lagged model also reads the time stamps
+(5/3 of the bytes, ~1.4x) and adds the die temperature's recurrence from sample
+to sample: the core runs it by a scan (each step composed with the seven before
+it, one multiply-add per eight samples left in the chain), about 2 ns a sample
+against the 3 of the sample-by-sample chain.
 
 ``python benchmarks/bench_thermal.py [--reference DIR] [--rounds N]`` prints the
 same figures, medians of N rounds, and with ``--reference`` those of another
@@ -70,7 +73,7 @@ PASSES = {
     ),
     "lagged": (
         "compensate 5e6x3 with a lagged temperature model vs without",
-        "ratio <= 1.5 (a recurrence per sample: informative)",
+        "ratio <= 1.5 (reads t too, and a recurrence: informative)",
         "compensate 5e6x3 lagged",
     ),
     "apply": (
@@ -175,7 +178,7 @@ def _apply_figures() -> dict[str, float]:
     best = _paired(lambda: model.compensate(z, temp), lambda: cluster.compensate(z))
     out.update(_store("compensate", best))
     # The same with a thermal lag (tau = 30 s) at 200 Hz: the die temperature
-    # is a recurrence from sample to sample, the one step that cannot vectorise.
+    # is a recurrence from sample to sample (a scan in the core).
     lagged = replace(model, tau=30.0)
     t = np.arange(K_APPLY) * 0.005
     best = _paired(lambda: lagged.compensate(z, temp, t), lambda: cluster.compensate(z))

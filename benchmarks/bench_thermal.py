@@ -10,8 +10,8 @@ a pass with temperature reads 4/3 of its bytes and writes a flag per sample, so
 about 1.3x is the floor of the ratio. A lagged model also reads the time stamps
 (5/3 of the bytes, ~1.4x) and adds the die temperature's recurrence from sample
 to sample: the core runs it by a scan (each step composed with the seven before
-it, one multiply-add per eight samples left in the chain), about 2 ns a sample
-against the 3 of the sample-by-sample chain.
+it, one multiply-add per eight samples left in the chain), which halved the
+lagged reading's time against the sample-by-sample chain of four operations.
 
 ``python benchmarks/bench_thermal.py [--reference DIR] [--rounds N]`` prints the
 same figures, medians of N rounds, and with ``--reference`` those of another

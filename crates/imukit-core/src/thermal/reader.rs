@@ -149,7 +149,7 @@ fn compose(from: &Steps, to: &mut Steps, s: usize) {
 /// y0`, the steps in `a`, which it overwrites) into `y`.
 ///
 /// Sample by sample it is a chain of a multiply and an add from one sample
-/// to the next (about 2 ns a sample). Here each step is first composed with
+/// to the next (their latencies, 5 to 6 cycles a sample, bound it). Here each step is first composed with
 /// the steps before it, doubling the span three times (1, 2, 4 back:
 /// vectorised over the samples) into `y_k = D_k y_(k-8) + C_k` (`D_k` the
 /// product of the last 8 decays, `C_k` their sum of terms; a step before

@@ -427,3 +427,68 @@ impl<'a> Reader<'a> {
 fn unreachable_refusal() -> CoreError {
     CoreError::Parameter("a temperature run was refused without a bad sample".to_string())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every build of the lagged reading the CPU can run (portable, AVX2,
+    /// AVX-512F) gives the same bits: no FMA, the same operations in the
+    /// same order (vectorised in an optimised build: `cargo test --release`),
+    /// at a constant rate and with steps that change (the decay's `exp`
+    /// taken again) or are zero.
+    #[test]
+    fn every_build_of_the_lag_gives_the_same_bits() {
+        let k = 1000;
+        let mut times = vec![0.0f64; k];
+        for s in 1..k {
+            let h = match s % 11 {
+                0 => 0.0,
+                3 => 0.25,
+                _ => 0.005,
+            };
+            times[s] = times[s - 1] + if s < 400 { 0.005 } else { h };
+        }
+        let temps: Vec<f64> = (0..k)
+            .map(|s| 300.0 + 30.0 * (s as f64 * 0.013).sin())
+            .collect();
+        let range = Range {
+            reference: 20.0,
+            low: -40.0,
+            high: 85.0,
+        };
+        // 0: portable, 1: AVX2, 2: AVX-512F.
+        let run = |build: u8| {
+            let lag = Lag {
+                tau: 7.0,
+                state: None,
+            };
+            let mut reader = Reader::new(&temps, &times, -273.15, range, Some(lag));
+            let mut die = vec![0.0f64; k];
+            for (r, chunk) in die.chunks_mut(RUN).enumerate() {
+                match build {
+                    #[cfg(target_arch = "x86_64")]
+                    // SAFETY: only builds whose features were detected.
+                    1 => unsafe { reader.dies_avx2(r * RUN, chunk) },
+                    #[cfg(target_arch = "x86_64")]
+                    // SAFETY: as above.
+                    2 => unsafe { reader.dies_avx512(r * RUN, chunk) },
+                    _ => reader.dies_portable(r * RUN, chunk),
+                }
+                .unwrap();
+            }
+            die.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        };
+        let want = run(0);
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                assert!(run(1) == want, "avx2");
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                assert!(run(2) == want, "avx512");
+            }
+        }
+        assert_eq!(want.len(), k);
+    }
+}

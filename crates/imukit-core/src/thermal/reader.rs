@@ -2,8 +2,9 @@
 //! the model's unit, the die temperature of a sensor that lags its
 //! thermometer (first-order response, carried from one chunk to the next)
 //! and the clamped offset `T - T_0` with its range flag. Both compensation
-//! passes read their temperatures here ([`super::chain`] sample by sample
-//! for N > 3, [`super::block`] a block at a time for N = 3).
+//! passes read their temperatures here a block at a time ([`super::chain`]
+//! for N > 3, [`super::block`] for N = 3), and [`super::lag_filter`] its die
+//! temperatures, in the same runs: one algorithm, the same bits.
 
 use super::Range;
 use crate::CoreError;
@@ -29,7 +30,7 @@ pub struct Lag {
     pub state: Option<LagState>,
 }
 
-/// Reading -> die temperature -> clamped offset, sample by sample.
+/// Reading -> die temperature -> clamped offset, a block at a time.
 pub(super) struct Reader<'a> {
     temps: &'a [f64],
     times: &'a [f64],

@@ -25,7 +25,7 @@ import numpy.typing as npt
 
 from imukit._arrays import FloatArray
 from imukit.errors import BadInputError
-from imukit.units import MAG_UNITS, parse_unit
+from imukit.units import MAG_UNITS, ZERO_CELSIUS, parse_unit
 
 if TYPE_CHECKING:
     from collections.abc import Iterator
@@ -306,7 +306,7 @@ def ulog_magnetometer(path: Path) -> UlogMagnetometer | None:
         if "temperature" in d:
             c = np.asarray(d["temperature"], dtype=np.float64)
             if np.all(np.isfinite(c)):
-                temp = c + 273.15  # PX4 logs deg C
+                temp = c + ZERO_CELSIUS  # PX4 logs deg C
         return UlogMagnetometer(t_ns, mag, temp, topic, int(found[0].multi_id), tuple(notes))
     return None
 

@@ -382,6 +382,36 @@ def test_every_scenario_writes_valid_json(tmp_path) -> None:
         assert sim.read_truth(p)[0] == truth
 
 
+def test_the_drift_is_kept_and_the_truth_gives_the_bias_of_every_sample(tmp_path) -> None:
+    """The realised drift is what the outputs hold besides M z + b and the white noise:
+    the outputs with the drift taken out are those of the same IMU without drift in that
+    sensor, within one output step (the same white draws: each sensor draws its white
+    noise before its drift, the accelerometer first)."""
+    mems = ImuTruth.mems(0)
+    run = sim.handheld(mems, 6, seed=3)
+    assert run.gyro_drift is not None and run.accel_drift is not None
+    assert np.abs(run.gyro_drift).max() > 1e-6  # the MEMS preset's drift moves the bias
+
+    def white(s: SensorTruth) -> SensorTruth:
+        return replace(s, noise=NoiseModel(s.noise.white_noise_density))
+
+    a_plain = sim.handheld(replace(mems, accelerometer=white(mems.accelerometer)), 6, seed=3)
+    g_plain = sim.handheld(replace(mems, gyroscope=white(mems.gyroscope)), 6, seed=3)
+    assert a_plain.accel_drift is None and g_plain.gyro_drift is None
+    qa, qg = (s.model.sensors[0].quantum for s in (mems.accelerometer, mems.gyroscope))
+    assert qa > 0 and qg > 0
+    assert np.abs(run.accel - run.accel_drift - a_plain.accel).max() <= qa * 1.0001
+    assert np.abs(run.gyro - run.gyro_drift - g_plain.gyro).max() <= qg * 1.0001
+    p = tmp_path / "truth.json"
+    sim.write_truth(p, run, bias_by_sample=True)
+    doc = json.loads(p.read_text())["bias_by_sample"]
+    b = mems.gyroscope.model.cluster.b
+    assert np.array_equal(np.asarray(doc["gyro"]), b + run.gyro_drift)
+    assert doc["units"] == {"accel": "m/s^2", "gyro": "rad/s"}
+    sim.write_truth(p, run)
+    assert "bias_by_sample" not in json.loads(p.read_text())
+
+
 def test_readers_refuse_bad_files(tmp_path) -> None:
     p = tmp_path / "x.csv"
     p.write_text("t,ax,ay,az,gx,gy,gz\n0,1,2,3,4,5,6\n")

@@ -86,7 +86,12 @@ def device(
     ] = False,
     truth: Annotated[
         Path | None,
-        typer.Option("--truth", help="Write the session's truth JSON here.", dir_okay=False),
+        typer.Option(
+            "--truth",
+            help="Write the session's truth JSON here, with the true bias of every sample "
+            "(its drift included: bias_by_sample).",
+            dir_okay=False,
+        ),
     ] = None,
 ) -> None:
     """Stream a scripted hand-held session like a board does (serial pty or MAVLink).
@@ -123,7 +128,7 @@ def device(
     except ValueError as exc:
         fail(str(exc))
     if truth is not None:
-        sim.write_truth(truth, run)
+        sim.write_truth(truth, run, bias_by_sample=True)
     what = f"{script} session, {run.t.size} samples at {rate_hz:g} Hz, {speed:g}x real time"
     try:
         if serial:

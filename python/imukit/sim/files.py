@@ -17,7 +17,8 @@ skiprows=2)``, :func:`imukit.io.read` (which understands the units line), or
 The truth JSON (:func:`write_truth`) holds ``"format": "imukit-sim-truth"``,
 ``"version": 1``, the scenario, seed, sample rate, site, every truth parameter
 with its unit and the known orientations / rates with sample index ranges into
-the CSV rows.
+the CSV rows; on request (``imukit simulate device --truth``) also
+``"bias_by_sample"``, the true bias of every row, its drift included.
 
 Both are written through :mod:`imukit.io.atomic` (a temporary file in the target
 directory renamed into place), so a failure never leaves a half-written file.
@@ -81,8 +82,11 @@ def _csv_writer(sim: Simulation) -> Callable[[IO[str]], None]:
     return write
 
 
-def _truth_writer(sim: Simulation) -> Callable[[IO[str]], None]:
-    text = json.dumps(sim.truth_dict(), indent=2, allow_nan=False)
+def _truth_writer(sim: Simulation, bias_by_sample: bool = False) -> Callable[[IO[str]], None]:
+    doc = sim.truth_dict()
+    if bias_by_sample:
+        doc["bias_by_sample"] = sim.bias_by_sample()
+    text = json.dumps(doc, indent=2, allow_nan=False)
 
     def write(f: IO[str]) -> None:
         f.write(text + "\n")
@@ -95,9 +99,15 @@ def write_csv(path: str | os.PathLike[str], sim: Simulation) -> Path:
     return _atomic_write(path, _csv_writer(sim))
 
 
-def write_truth(path: str | os.PathLike[str], sim: Simulation) -> Path:
-    """Write the truth JSON of ``sim`` (format ``imukit-sim-truth``, version 1)."""
-    return _atomic_write(path, _truth_writer(sim))
+def write_truth(
+    path: str | os.PathLike[str], sim: Simulation, *, bias_by_sample: bool = False
+) -> Path:
+    """Write the truth JSON of ``sim`` (format ``imukit-sim-truth``, version 1).
+
+    ``bias_by_sample``: add ``"bias_by_sample"``, the true bias of every sample (the
+    bias drift included, :meth:`~imukit.sim.scenarios.Simulation.bias_by_sample`).
+    """
+    return _atomic_write(path, _truth_writer(sim, bias_by_sample))
 
 
 def write_pairs(path: str | os.PathLike[str], sim: Simulation, kind: str) -> Path:

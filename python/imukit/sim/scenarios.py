@@ -66,6 +66,11 @@ class Simulation:
     true_accel, true_gyro
         (K, 3) the known inputs: specific force (m/s^2) and angular rate
         (rad/s, inertial, Earth rate included) in body axes.
+    accel_drift, gyro_drift
+        (K, N) the realised bias drift of each sample (random walk plus Gauss-Markov,
+        :meth:`~imukit.sim.NoiseModel.sample_parts`), output units: the bias of sample
+        k is the cluster ``b`` plus row k (docs/model.md section 4: a field fit's ``b``
+        is its mean over the samples fitted); None when the noise has no drift.
     """
 
     scenario: str
@@ -80,6 +85,8 @@ class Simulation:
     true_gyro: FloatArray
     # Injected sensor faults (imukit.sim.faults), JSON-ready, recorded in the truth.
     faults: tuple[dict[str, Any], ...] = field(default=(), kw_only=True)
+    accel_drift: FloatArray | None = field(default=None, kw_only=True)
+    gyro_drift: FloatArray | None = field(default=None, kw_only=True)
 
     def known(self) -> dict[str, Any]:
         """The scenario's known inputs, JSON-ready (overridden per scenario)."""
@@ -91,6 +98,21 @@ class Simulation:
         if na == 3 and ng == 3:
             return ("t", "ax", "ay", "az", "gx", "gy", "gz")
         return ("t", *(f"a{i + 1}" for i in range(na)), *(f"g{i + 1}" for i in range(ng)))
+
+    def bias_by_sample(self) -> dict[str, Any]:
+        """The true bias of every sample, JSON-ready: ``accel`` and ``gyro`` (K, N)
+        lists, the cluster ``b`` plus the realised drift (:attr:`accel_drift`), in the
+        output units (``units``); one row per sample, in the order of :attr:`t`.
+        """
+        out: dict[str, Any] = {"units": {}}
+        for name, s, drift in (
+            ("accel", self.truth.accelerometer, self.accel_drift),
+            ("gyro", self.truth.gyroscope, self.gyro_drift),
+        ):
+            b = np.broadcast_to(s.model.cluster.b, (self.t.shape[0], s.model.cluster.b.size))
+            out[name] = (b if drift is None else b + drift).tolist()
+            out["units"][name] = s.unit
+        return out
 
     def truth_dict(self) -> dict[str, Any]:
         """Everything a truth JSON holds: format, scenario, site, IMU truth, known inputs."""
@@ -312,10 +334,27 @@ def _measure(
     true_gyro: FloatArray,
     rate_hz: float,
     rng: np.random.Generator,
-) -> tuple[FloatArray, FloatArray]:
-    accel = truth.accelerometer.output(true_accel, rate_hz=rate_hz, rng=rng)
-    gyro = truth.gyroscope.output(true_gyro, rate_hz=rate_hz, rng=rng, specific_force=true_accel)
-    return accel, gyro
+) -> tuple[FloatArray, FloatArray, dict[str, Any]]:
+    """The outputs of both sensors and their realised drift (``accel_drift``,
+    ``gyro_drift`` of :class:`Simulation`, output units, None without drift); the draws
+    are those :meth:`SensorTruth.output` makes (:meth:`NoiseModel.sample_parts` gives
+    the same numbers apart), so keeping the drift changes no output.
+    """
+    outputs: list[FloatArray] = []
+    drifts: dict[str, Any] = {}
+    for name, s, z in (
+        ("accel_drift", truth.accelerometer, true_accel),
+        ("gyro_drift", truth.gyroscope, true_gyro),
+    ):
+        drifts[name] = None
+        if s.noise.is_zero:
+            outputs.append(s.output(z, rate_hz=rate_hz, rng=rng, specific_force=true_accel))
+            continue
+        white, drift = s.noise.sample_parts(rate_hz, z.shape[0], s.model.cluster.M.shape[0], rng)
+        outputs.append(s.output(z, rate_hz=rate_hz, specific_force=true_accel, noise=white + drift))
+        if np.any(drift):
+            drifts[name] = drift * np.linalg.norm(s.model.cluster.M, axis=1)
+    return outputs[0], outputs[1], drifts
 
 
 def _means(x: FloatArray, ranges: IntArray) -> FloatArray:
@@ -396,7 +435,7 @@ def tumble(
     w = inv.apply(env.earth_rate_enu).reshape(p, 3)
     position = np.repeat(np.arange(p, dtype=np.int64), n)
     true_accel, true_gyro = f[position], w[position]
-    accel, gyro = _measure(truth, true_accel, true_gyro, rate, rng)
+    accel, gyro, drifts = _measure(truth, true_accel, true_gyro, rate, rng)
     starts = np.arange(p, dtype=np.int64) * n
     ranges = np.column_stack([starts, starts + n])
     return TumbleResult(
@@ -410,6 +449,7 @@ def tumble(
         gyro=gyro,
         true_accel=true_accel,
         true_gyro=true_gyro,
+        **drifts,
         orientations=orient,
         ranges=ranges,
         position=position,
@@ -502,7 +542,7 @@ def rate_table(
         rows = slice(i * n, (i + 1) * n)
         true_accel[rows] = inv.apply(env.specific_force_enu)
         true_gyro[rows] = seg_rates[i] * seg_axes[i] + inv.apply(env.earth_rate_enu)
-    accel, gyro = _measure(truth, true_accel, true_gyro, rate, rng)
+    accel, gyro, drifts = _measure(truth, true_accel, true_gyro, rate, rng)
     starts = np.arange(s, dtype=np.int64) * n
     ranges = np.column_stack([starts, starts + n])
     return RateTableResult(
@@ -516,6 +556,7 @@ def rate_table(
         gyro=gyro,
         true_accel=true_accel,
         true_gyro=true_gyro,
+        **drifts,
         axes=seg_axes,
         table_rates=seg_rates,
         mounts=mounts,
@@ -629,7 +670,7 @@ def handheld(
             )
         static[i : i + lengths[j]] = True
         i += lengths[j]
-    accel, gyro = _measure(truth, true_accel, true_gyro, rate, rng)
+    accel, gyro, drifts = _measure(truth, true_accel, true_gyro, rate, rng)
     return HandheldResult(
         scenario="handheld",
         truth=truth,
@@ -641,6 +682,7 @@ def handheld(
         gyro=gyro,
         true_accel=true_accel,
         true_gyro=true_gyro,
+        **drifts,
         orientations=orient,
         rests=rests,
         rotations=rotations,

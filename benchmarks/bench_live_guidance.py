@@ -216,6 +216,8 @@ def flagging(per_kind: int, good: int) -> dict[str, Any]:
 # through the pty: the device and the recorder as the user runs them ------------------
 
 PTY_SPEED = 10.0
+SAVE: Path | None = None
+"""``--save``: where :func:`honesty_pty` writes each session's figures (npz)."""
 GOOD_S = 210.0  # 40 poses after the 10 s initial rest (as the in-process honesty sessions)
 BAD_S = 100.0  # 18 poses of each bad kind
 
@@ -274,17 +276,19 @@ def through_pty(script: str, seed: int, duration_s: float, until_done: bool) -> 
     Returns the exit code, the warnings shown before the end (the page's states, polled
     every 0.2 s as a browser polls them, while the recorder had seen fewer samples than
     the device sends), the recording's field fit (values, std: what the recorder's last
-    state shows, :func:`~imukit.live.guidance.fitting.fit_field` of the same samples)
-    and the samples kept.
+    state shows, :func:`~imukit.live.guidance.fitting.fit_field` of the same samples),
+    the samples kept and ``moving``: :func:`drift_run`'s ``moving(n)`` for the samples
+    the recorder kept (the mean true bias over them, from the device's ``--truth``).
     """
     from imukit.io import read
     from imukit.live.guidance.fitting import fit_field
 
     work = Path(tempfile.mkdtemp(prefix="bench-guide-"))
+    truth_path = work / "truth.json"
     dev = _cli(
         "simulate", "device", "--serial", "--script", script, "--seed", str(seed),
         "--imu-seed", "0", "--speed", f"{PTY_SPEED:g}", "--duration", f"{duration_s:g}",
-        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+        "--truth", str(truth_path), stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
     )  # fmt: skip
     assert dev.stdout is not None
     path = dev.stdout.readline().strip()
@@ -322,16 +326,48 @@ def through_pty(script: str, seed: int, duration_s: float, until_done: bool) -> 
         "source": fit.source,
         "samples": int(got.t.shape[0]),
         "t_end": float(got.t[-1]),
+        "moving": mean_true_bias(truth_path, got.t),
         "stdout": stdout,
     }
 
 
+def mean_true_bias(truth_path: Path, t: np.ndarray) -> np.ndarray:
+    """(30,) the mean true bias over the samples at times ``t`` (s) at the field plan's
+    bias places, NaN elsewhere (as :func:`drift_run`'s ``moving``), from the truth
+    ``imukit simulate device --truth`` wrote (``bias_by_sample``: one row per sample
+    sent, the sample k at ``t = k / rate_hz``); ``t`` the time stamps of the samples
+    the recorder kept, matched exactly (the text is shortest round-trip).
+    """
+    import json
+
+    doc = json.loads(truth_path.read_text())
+    sent = np.arange(int(doc["n_samples"])) / float(doc["rate_hz"])
+    idx = np.searchsorted(sent, t)
+    if idx.size == 0 or idx[-1] >= sent.size or not np.array_equal(sent[idx], t):
+        raise RuntimeError(f"{truth_path}: the recording's time stamps are not samples sent")
+    names = [n for n, _, _ in plan_layout("field")]
+    out = np.full(len(names), np.nan)
+    for sensor in ("accel", "gyro"):
+        mean = np.asarray(doc["bias_by_sample"][sensor])[idx].mean(axis=0)
+        for k, axis in enumerate("xyz"):
+            out[names.index(f"{sensor}.b_{axis}")] = mean[k]
+    return out
+
+
 def honesty_pty(sessions: int) -> dict[str, Any]:
     """:func:`honesty` through the pty: one IMU (MEMS preset, seed 0, its bias drift
-    included), a new session seed each, stopped by ``--until done``."""
+    included), a new session seed each, stopped by ``--until done``.
+
+    Two yardsticks: ``ratio``, the std shown over the spread of the final estimates
+    across sessions (the mean bias of each session wanders with the drift, and that
+    wander is in this spread), and ``ratio_mean_bias``, over the spread of each
+    session's errors, the biases against the session's mean true bias over the
+    samples the recorder fitted (what the field fit's ``b`` estimates, docs/model.md
+    section 4; :func:`honesty` with ``drift``). The two differ at the biases only.
+    """
     parameters = Guide("field").parameters
     targets = np.array([p.target for p in parameters])
-    est, shown, met, times, undone, wrong = [], [], 0, [], 0, 0
+    est, err, shown, met, times, undone, wrong = [], [], [], 0, [], 0, 0
     for k in range(sessions):
         r = through_pty("good", 1000 + k, GOOD_S, until_done=True)
         wrong += bool(r["warned"] & DEGENERATE_CODES)
@@ -340,15 +376,20 @@ def honesty_pty(sessions: int) -> dict[str, Any]:
             print(f"# session {k}: exit {r['code']}: {r['stdout'][-300:]}", file=sys.stderr)
             continue
         est.append(r["values"])
+        err.append(np.where(np.isnan(r["moving"]), r["values"], r["values"] - r["moving"]))
         shown.append(r["stds"])
         times.append(r["t_end"])
         met += bool(np.all(r["stds"] <= targets))
-    e, s = np.array(est), np.array(shown)
+    e, d, s = np.array(est), np.array(err), np.array(shown)
+    if SAVE is not None:  # each session's figures, to look at again without running
+        np.savez(SAVE, estimates=e, errors=d, stds=s, done_s=np.array(times))
     ratio = np.sqrt(np.mean(s**2, axis=0)) / np.std(e, axis=0, ddof=1)
     return {
         "ratio": ratio,
         "shown2": np.mean(s**2, axis=0),
         "spread2": np.var(e, axis=0, ddof=1),
+        "ratio_mean_bias": np.sqrt(np.mean(s**2, axis=0)) / np.std(d, axis=0, ddof=1),
+        "spread2_mean_bias": np.var(d, axis=0, ddof=1),
         "met": met,
         "done": len(est),
         "undone": undone,
@@ -400,27 +441,37 @@ def rows(
         h = honesty_pty(sessions) if pty else honesty(sessions, drift, noise_file)
         names = [n for n, _, _ in plan_layout("field")]
         groups = [g for _, g, _ in plan_layout("field")]
+        # through the pty the biases have two yardsticks (honesty_pty): both shown
+        yardsticks = [("ratio", "spread2", "spread across sessions")]
+        if "ratio_mean_bias" in h:
+            yardsticks.append(("ratio_mean_bias", "spread2_mean_bias", "session's mean bias"))
         for group in dict.fromkeys(groups):
             idx = [i for i, g in enumerate(groups) if g == group]
-            r = h["ratio"][idx]
-            worst = names[idx[int(np.argmax(np.abs(np.log(r))))]]
-            # pooled over the group's P parameters: the spread known to ~1/sqrt(2 (S-1) P)
-            pooled = float(np.sqrt(np.sum(h["shown2"][idx]) / np.sum(h["spread2"][idx])))
-            out.append(
-                {
-                    "figure": f"std shown at done / spread, {group} (min..max; worst {worst}), "
-                    f"{h['done']} sessions",
-                    "imukit": f"{r.min():.2f}..{r.max():.2f} (pooled {pooled:.2f})",
-                    "reference": "",
-                    "ratio": "",
-                    "unit": "",
-                    "target": "0.8-1.25",
-                }
-            )
-        inside = np.mean((h["ratio"] >= 0.8) & (h["ratio"] <= 1.25))
+            for key, spread, what in yardsticks:
+                if key != "ratio" and not group.endswith(".bias"):
+                    continue  # the same figure: only the biases move with the drift
+                label = f" against the {what}" if len(yardsticks) > 1 else ""
+                r = h[key][idx]
+                worst = names[idx[int(np.argmax(np.abs(np.log(r))))]]
+                # pooled over the group's P parameters: the spread known to ~1/sqrt(2 (S-1) P)
+                pooled = float(np.sqrt(np.sum(h["shown2"][idx]) / np.sum(h[spread][idx])))
+                out.append(
+                    {
+                        "figure": f"std shown at done / spread, {group}{label} (min..max; "
+                        f"worst {worst}), {h['done']} sessions",
+                        "imukit": f"{r.min():.2f}..{r.max():.2f} (pooled {pooled:.2f})",
+                        "reference": "",
+                        "ratio": "",
+                        "unit": "",
+                        "target": "0.8-1.25",
+                    }
+                )
+        final = h.get("ratio_mean_bias", h["ratio"])
+        inside = np.mean((final >= 0.8) & (final <= 1.25))
         out.append(
             {
-                "figure": f"parameters with ratio in 0.8-1.25 (of {len(names)})",
+                "figure": f"parameters with ratio in 0.8-1.25 (of {len(names)}"
+                + ("; biases against the session's mean bias)" if "ratio_mean_bias" in h else ")"),
                 "imukit": f"{inside:.0%}",
                 "unit": "",
                 "target": "100 %",
@@ -490,7 +541,10 @@ def main(argv: list[str]) -> int:
         action="store_true",
         help="--drift: the guide given the part's noise file (imukit record --noise)",
     )
+    p.add_argument("--save", type=Path, default=None, help="--through-pty: sessions' figures (npz)")
     a = p.parse_args(argv)
+    global SAVE
+    SAVE = a.save
     start = time.perf_counter()
     table = rows(a.sessions, a.degenerate, a.good, a.drift, a.through_pty, a.noise_file)
     width = max(len(r["figure"]) for r in table)

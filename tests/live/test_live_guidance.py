@@ -406,10 +406,17 @@ def test_the_bias_std_holds_under_drift() -> None:
 
 
 def _coverage_direct(
-    t: np.ndarray, a: np.ndarray, g: np.ndarray, st: StaticIntervals, gyro_limit: float | None
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-    """The coverage's turns, rest means and saturation straight from their definitions."""
+    t: np.ndarray,
+    a: np.ndarray,
+    g: np.ndarray,
+    st: StaticIntervals,
+    gyro_limit: float | None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+    """The coverage's rest means, turns, excitation and saturation straight from their
+    definitions, and per axis the width of the rate bin holding the bias times the
+    moving time in that bin (:mod:`imukit.live.guidance.turns`)."""
     from imukit.calibrate.field import rest_summary
+    from imukit.live.guidance.turns import rate_bin_edges
     from imukit.statics import saturated_samples
 
     counts = rest_summary(a, st).counts.astype(np.float64)
@@ -419,7 +426,13 @@ def _coverage_direct(
     w = (g - bias)[moving]
     wdt = w * dt[moving, None]
     gsat = saturated_samples(g, gyro_limit)
-    return rest_summary(a, st).means, np.abs(wdt).sum(axis=0), w.T @ wdt, int(gsat.sum())
+    in_bin = np.empty(3)
+    for c in range(3):
+        lo, hi = rate_bin_edges(float(bias[c]))
+        wc = g[moving, c]
+        in_bin[c] = (hi - lo) * dt[moving][(wc >= lo) & (wc < hi)].sum()
+    turned = np.abs(wdt).sum(axis=0)
+    return rest_summary(a, st).means, turned, in_bin, w.T @ wdt, int(gsat.sum())
 
 
 @pytest.mark.parametrize(
@@ -428,7 +441,7 @@ def _coverage_direct(
 def test_coverage_looked_at_in_chunks_is_the_coverage_of_the_whole(
     script: str, gyro_limit: float | None, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from imukit.live.guidance import coverage
+    from imukit.live.guidance import turns
     from imukit.live.guidance.coverage import CoverageTracker, measure
     from imukit.live.guidance.rests import GrowingRests
     from imukit.live.scripts import script_session
@@ -439,7 +452,8 @@ def test_coverage_looked_at_in_chunks_is_the_coverage_of_the_whole(
         GrowingRests(gyro_limit=gyro_limit),
     )
     looks = [*range(300, run.t.size, 137), run.t.size]  # looks across block edges
-    monkeypatch.setattr(coverage, "BLOCK", 1000)  # 9 blocks kept at 100 Hz
+    monkeypatch.setattr(turns, "BLOCK", 1000)  # 9 blocks at 100 Hz
+    monkeypatch.setattr(turns, "SETTLED_S", 25.0)  # the older ones in the fixed bins
     for n in looks:
         t, a, g = run.t[:n], run.accel[:n], run.gyro[:n]
         st = rests.update(t, a, g)
@@ -449,10 +463,44 @@ def test_coverage_looked_at_in_chunks_is_the_coverage_of_the_whole(
         )
         for field in whole.__dataclass_fields__:  # the same, bit for bit
             assert np.array_equal(getattr(got, field), getattr(whole, field)), (n, field)
-    # and the one pass is the definition, to rounding (sums in another order)
-    means, turned, excitation, gsat = _coverage_direct(t, a, g, st, gyro_limit)
+    # and the one pass is the definition, to rounding (sums in another order), but for
+    # the turns of the rate bin holding the bias, counted as all on one side of it: off
+    # by at most that bin's width times the moving time in it, per axis
+    means, turned, in_bin, excitation, gsat = _coverage_direct(t, a, g, st, gyro_limit)
     assert np.array_equal(whole.rest_means, means)
-    assert np.allclose(whole.turned, turned, rtol=1e-11, atol=0)
+    assert np.all(np.abs(whole.turned - turned) <= in_bin + 1e-11 * turned)
+    assert np.all(in_bin < 1e-3 * turned)  # the bins: 0.5 % of the bias wide
     assert np.allclose(whole.excitation, excitation, rtol=1e-11, atol=1e-14)
     assert whole.gyro_saturated == gsat and whole.rests >= 3 and turned.min() > 1.0
     assert (gsat > 0) == (script == "gyro-saturated" or gyro_limit is not None)
+
+
+def test_turn_sums_settle_into_fixed_bins_and_notice_a_changed_decision(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from imukit.live.guidance import turns
+    from imukit.live.guidance.turns import BINS, TurnSums
+
+    monkeypatch.setattr(turns, "BLOCK", 800)
+    rng = np.random.default_rng(7)
+    n = 40_000  # 400 s at 100 Hz: 50 blocks
+    t = np.arange(n) / 100.0
+    g = rng.normal(0.0, 0.5, (n, 3))
+    moving = rng.random(n) < 0.6
+    bias = np.array([0.01, -0.02, 0.003])
+    sums, sizes = TurnSums(), []
+    for k in range(8_000, n + 1, 8_000):
+        got = sums.update(t[:k], g[:k], moving[:k], bias)
+        sizes.append(sums.nbytes)
+        whole = TurnSums().update(t[:k], g[:k], moving[:k], bias)
+        assert all(np.array_equal(x, y) for x, y in zip(got, whole, strict=True))
+    # bounded: the fixed bins and the newer blocks, plus one bit per settled sample
+    fixed = 3 * BINS * 2 * 8
+    assert fixed < sizes[-1] < fixed + n / 8 + 5 * 800 * 3 * 24
+    assert sizes[-1] - sizes[1] < 1.01 * (n - 16_000) / 8 + 5 * 800 * 3 * 24
+    # a look of the whole recording that changes an old decision: summed again
+    changed = moving.copy()
+    changed[100:300] = ~changed[100:300]
+    got = sums.update(t, g, changed, bias)
+    whole = TurnSums().update(t, g, changed, bias)
+    assert all(np.array_equal(x, y) for x, y in zip(got, whole, strict=True))

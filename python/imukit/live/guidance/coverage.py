@@ -14,6 +14,7 @@ import numpy as np
 import numpy.typing as npt
 
 from imukit._arrays import FloatArray
+from imukit.live.guidance.turns import TurnSums
 from imukit.statics import StaticIntervals, saturated_samples
 
 FACES = ("+x", "-x", "+y", "-y", "+z", "-z")
@@ -125,52 +126,6 @@ def _run_back(mask: np.ndarray) -> int:
         span *= 4
 
 
-BLOCK = 8192
-"""Samples per block of the turn sums: each full block is summed once and kept."""
-
-
-@dataclass(frozen=True, eq=False)
-class _TurnBlock:
-    """The moving samples of one block, per axis sorted by rate, with running sums:
-    ``sum |w - b| dt`` and ``sum (w - b)(w - b)^T dt`` for any bias ``b`` from them.
-    """
-
-    moving: npt.NDArray[np.bool_]
-    rates: FloatArray  # (3, m) sorted rates, rad/s
-    dts: FloatArray  # (3, m + 1) running sum of dt in that order, s
-    wdts: FloatArray  # (3, m + 1) running sum of w dt, rad
-    s0: float  # sum dt, s
-    s1: FloatArray  # (3,) sum w dt, rad
-    s2: FloatArray  # (3, 3) sum w w^T dt, rad^2/s
-
-    @classmethod
-    def of(cls, dt: FloatArray, g: FloatArray, moving: npt.NDArray[np.bool_]) -> _TurnBlock:
-        w, d = g[moving], dt[moving]
-        order = np.argsort(w, axis=0, kind="stable")
-        rates = np.take_along_axis(w, order, axis=0).T
-        zero = np.zeros((3, 1))
-        dts = np.hstack([zero, np.cumsum(d[order].T, axis=1)])
-        wdts = np.hstack([zero, np.cumsum((rates.T * d[order]).T, axis=1)])
-        wd = w * d[:, None]
-        return cls(moving.copy(), rates, dts, wdts, float(d.sum()), wd.sum(axis=0), w.T @ wd)
-
-    def turned(self, bias: FloatArray) -> FloatArray:
-        """(3,) ``sum |w - bias| dt`` over the block, rad."""
-        out = np.empty(3)
-        for c in range(3):
-            k = int(np.searchsorted(self.rates[c], bias[c]))
-            d, wd = self.dts[c], self.wdts[c]
-            above = (wd[-1] - wd[k]) - bias[c] * (d[-1] - d[k])
-            below = bias[c] * d[k] - wd[k]
-            out[c] = above + below
-        return out
-
-    def excitation(self, bias: FloatArray) -> FloatArray:
-        """(3, 3) ``sum (w - bias)(w - bias)^T dt`` over the block, rad^2/s."""
-        cross = np.outer(bias, self.s1)
-        return self.s2 - cross - cross.T + self.s0 * np.outer(bias, bias)
-
-
 class _Saturation:
     """Saturated samples of one growing (n, 3) signal: their count and the time of the last.
 
@@ -222,9 +177,9 @@ class CoverageTracker:
     of the samples new since the last (and of the rests), not of the whole session.
 
     Kept between looks: the rest means of every rest group (a group's samples do not
-    change once its spans are known), the turn sums of every full block of
-    :data:`BLOCK` samples (checked against the still/moving decision of each look, and
-    summed again where that changed), the extremes of each channel for the saturation.
+    change once its spans are known), the turn sums in fixed rate bins
+    (:class:`~imukit.live.guidance.turns.TurnSums`: bounded however long the session),
+    the extremes of each channel for the saturation.
     The result of a look depends only on the samples and rests of that look, never on
     the looks before: a tracker fed in chunks gives what a new one gives on the whole.
 
@@ -248,7 +203,7 @@ class CoverageTracker:
     def _reset(self) -> None:
         self._n = 0
         self._means: dict[tuple[tuple[int, int], ...], tuple[FloatArray, FloatArray, int]] = {}
-        self._blocks: list[_TurnBlock] = []
+        self._turns = TurnSums()
         self._asat = _Saturation(self.accel_limit)
         self._gsat = _Saturation(self.gyro_limit)
 
@@ -278,33 +233,6 @@ class CoverageTracker:
             np.array([v[1] for v in vals]).reshape(-1, 3),
             np.array([v[2] for v in vals], dtype=np.float64),
         )
-
-    def _turns(
-        self, t: FloatArray, g: FloatArray, moving: npt.NDArray[np.bool_], bias: FloatArray
-    ) -> tuple[FloatArray, FloatArray]:
-        n = t.size
-        full = n // BLOCK
-        del self._blocks[full:]
-        for i, blk in enumerate(self._blocks):  # a decision changed: that block again
-            if not np.array_equal(blk.moving, moving[i * BLOCK : (i + 1) * BLOCK]):
-                self._blocks[i] = self._block(t, g, moving, i * BLOCK, (i + 1) * BLOCK)
-        for i in range(len(self._blocks), full):
-            self._blocks.append(self._block(t, g, moving, i * BLOCK, (i + 1) * BLOCK))
-        blocks = list(self._blocks)
-        if n > full * BLOCK:
-            blocks.append(self._block(t, g, moving, full * BLOCK, n))
-        turned, excitation = np.zeros(3), np.zeros((3, 3))
-        for blk in blocks:
-            turned = turned + blk.turned(bias)
-            excitation = excitation + blk.excitation(bias)
-        return np.abs(turned), excitation
-
-    @staticmethod
-    def _block(
-        t: FloatArray, g: FloatArray, moving: npt.NDArray[np.bool_], s: int, e: int
-    ) -> _TurnBlock:
-        dt = t[s:e] - (t[s - 1 : e - 1] if s else np.concatenate([t[:1], t[: e - 1]]))
-        return _TurnBlock.of(dt, g[s:e], moving[s:e])
 
     def measure(self, t: FloatArray, a: FloatArray, g: FloatArray, st: StaticIntervals) -> Coverage:
         """The :class:`Coverage` of t (n,) s, a (n, 3) m/s^2, g (n, 3) rad/s with the rests
@@ -337,7 +265,7 @@ class CoverageTracker:
             np.argmax(directions @ CENTRES.T, axis=1) if len(directions) else np.zeros(0, np.int64),
             minlength=SPHERE_BINS,
         )
-        turned, excitation = self._turns(t, g, ~static & ~st.excluded, gyro_bias)
+        turned, excitation = self._turns.update(t, g, ~static & ~st.excluded, gyro_bias)
         asat, asat_last = self._asat.update(t, a)
         gsat, gsat_last = self._gsat.update(t, g)
         members = st.group_members()

@@ -28,6 +28,7 @@ import argparse
 import dataclasses
 import os
 import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -123,12 +124,41 @@ DRIFT_PART = "BMI160"
 """The consumer part of the drift sessions (:data:`imukit.sim.parts.PARTS`)."""
 
 
-def honesty(sessions: int, drift: bool = False, noise_file: bool = False) -> dict[str, Any]:
+def kept_drift(run: sim.HandheldResult) -> Any:
+    """``moving(n)`` of :func:`drift_run` from the drift the simulation kept
+    (``run.accel_drift``, ``run.gyro_drift``): the mean true bias over the first ``n``
+    samples at the biases' places, NaN elsewhere."""
+    names = [n for n, _, _ in plan_layout("field")]
+
+    def moving(n: int) -> np.ndarray:
+        out = np.full(len(names), np.nan)
+        for sensor, s, d in (
+            ("accel", run.truth.accelerometer, run.accel_drift),
+            ("gyro", run.truth.gyroscope, run.gyro_drift),
+        ):
+            mean = s.model.cluster.b + (0.0 if d is None else d[:n].mean(axis=0))
+            for k, axis in enumerate("xyz"):
+                out[names.index(f"{sensor}.b_{axis}")] = mean[k]
+        return out
+
+    return moving
+
+
+def honesty(
+    sessions: int,
+    drift: bool = False,
+    noise_file: bool = False,
+    device: bool = False,
+    first_seed: int = 1000,
+) -> dict[str, Any]:
     """Shown std at "done" against the spread of the estimates, and targets met on stopping.
 
     ``drift``: one :data:`DRIFT_PART` IMU (seed 0), its bias drift kept (the biases
     judged against each recording's mean bias); ``noise_file``: the guide given the
-    part's noise file (its terms, as ``imukit record --noise``).
+    part's noise file (its terms, as ``imukit record --noise``); ``device``: the
+    sessions ``imukit simulate device --imu-seed 0`` streams (the MEMS preset with its
+    drift, :func:`through_pty`'s samples, in-process), the biases judged against each
+    session's mean bias. Session seeds from ``first_seed``.
     """
     from imukit.sim.parts import PARTS
 
@@ -136,14 +166,19 @@ def honesty(sessions: int, drift: bool = False, noise_file: bool = False) -> dic
     if drift:
         truth = PARTS[DRIFT_PART].truth(0, gyro_g_sensitivity=1e-4)
         noise = PARTS[DRIFT_PART].noise_file() if noise_file else None
+    elif device:
+        truth = sim.ImuTruth.mems(0)
     else:
         truth = white_only(sim.ImuTruth.mems(seed=0))
     est, shown, met, times, undone = [], [], 0, [], 0
-    for k in range(sessions):
+    for k in range(first_seed, first_seed + sessions):
         if drift:  # the biases judged against the recording's mean bias
-            run, moving = drift_run(truth, 1000 + k)
+            run, moving = drift_run(truth, k)
+        elif device:
+            run = script_session("good", truth, duration_s=GOOD_S, seed=k)
+            moving = kept_drift(run)
         else:
-            run, moving = sim.handheld(truth, 40, seed=1000 + k), lambda n: np.full(30, np.nan)
+            run, moving = sim.handheld(truth, 40, seed=k), lambda n: np.full(30, np.nan)
         out = _feed_until_done(run, noise)
         if out is None:
             undone += 1
@@ -313,11 +348,14 @@ def through_pty(script: str, seed: int, duration_s: float, until_done: bool) -> 
         if samples < sent:  # shown while the device was still streaming
             warned |= codes
     if not out.is_file():  # the recorder refused or failed: say so, count it as not done
+        shutil.rmtree(work, ignore_errors=True)
         return {"code": rec.returncode, "warned": warned, "values": None, "stds": None,
                 "source": "none", "samples": 0, "t_end": float("nan"),
                 "stdout": stdout + stderr}  # fmt: skip
     got = read(out)
     fit = fit_field(got.t, got.accel, got.gyro, latitude=LATITUDE)
+    moving = mean_true_bias(truth_path, got.t)
+    shutil.rmtree(work, ignore_errors=True)  # a truth of a few MB each session
     return {
         "code": rec.returncode,
         "warned": warned,
@@ -326,7 +364,7 @@ def through_pty(script: str, seed: int, duration_s: float, until_done: bool) -> 
         "source": fit.source,
         "samples": int(got.t.shape[0]),
         "t_end": float(got.t[-1]),
-        "moving": mean_true_bias(truth_path, got.t),
+        "moving": moving,
         "stdout": stdout,
     }
 
@@ -354,7 +392,7 @@ def mean_true_bias(truth_path: Path, t: np.ndarray) -> np.ndarray:
     return out
 
 
-def honesty_pty(sessions: int) -> dict[str, Any]:
+def honesty_pty(sessions: int, first_seed: int = 1000) -> dict[str, Any]:
     """:func:`honesty` through the pty: one IMU (MEMS preset, seed 0, its bias drift
     included), a new session seed each, stopped by ``--until done``.
 
@@ -369,7 +407,7 @@ def honesty_pty(sessions: int) -> dict[str, Any]:
     targets = np.array([p.target for p in parameters])
     est, err, shown, met, times, undone, wrong = [], [], [], 0, [], 0, 0
     for k in range(sessions):
-        r = through_pty("good", 1000 + k, GOOD_S, until_done=True)
+        r = through_pty("good", first_seed + k, GOOD_S, until_done=True)
         wrong += bool(r["warned"] & DEGENERATE_CODES)
         if r["code"] != 0 or r["source"] != "fit":
             undone += 1
@@ -398,12 +436,16 @@ def honesty_pty(sessions: int) -> dict[str, Any]:
     }
 
 
+BAD_SEED = 2000
+"""Seed of the first session of each bad kind (``--bad-first-seed``)."""
+
+
 def flagging_pty(per_kind: int, good: int) -> dict[str, Any]:
-    """:func:`flagging` through the pty (each kind's script, seeds 2000 + k)."""
+    """:func:`flagging` through the pty (each kind's script, seeds :data:`BAD_SEED` + k)."""
     named = {}
     for kind in DEGENERATE_KINDS:
         named[kind] = sum(
-            kind in through_pty(kind, 2000 + k, BAD_S, until_done=False)["warned"]
+            kind in through_pty(kind, BAD_SEED + k, BAD_S, until_done=False)["warned"]
             for k in range(per_kind)
         )
     wrong, codes = 0, {}
@@ -430,6 +472,8 @@ def rows(
     drift: bool = False,
     pty: bool = False,
     noise_file: bool = False,
+    device: bool = False,
+    first_seed: int = 1000,
 ) -> list[dict[str, Any]]:
     """The table's rows (``pty``: every session through the pty, :func:`through_pty`)."""
     ds, dk, dg = _counts()
@@ -438,7 +482,11 @@ def rows(
     good = dg if good is None else good
     out: list[dict[str, Any]] = []
     if sessions:
-        h = honesty_pty(sessions) if pty else honesty(sessions, drift, noise_file)
+        h = (
+            honesty_pty(sessions, first_seed)
+            if pty
+            else honesty(sessions, drift, noise_file, device, first_seed)
+        )
         names = [n for n, _, _ in plan_layout("field")]
         groups = [g for _, g, _ in plan_layout("field")]
         # through the pty the biases have two yardsticks (honesty_pty): both shown
@@ -541,12 +589,25 @@ def main(argv: list[str]) -> int:
         action="store_true",
         help="--drift: the guide given the part's noise file (imukit record --noise)",
     )
+    p.add_argument(
+        "--device",
+        action="store_true",
+        help="honesty sessions in-process on the samples --through-pty streams (the MEMS "
+        "preset with its drift; the biases judged against each session's mean bias)",
+    )
+    p.add_argument("--first-seed", type=int, default=1000, help="seed of the first session")
+    p.add_argument(
+        "--bad-first-seed", type=int, default=BAD_SEED, help="--through-pty: first bad seed"
+    )
     p.add_argument("--save", type=Path, default=None, help="--through-pty: sessions' figures (npz)")
     a = p.parse_args(argv)
-    global SAVE
-    SAVE = a.save
+    global SAVE, BAD_SEED
+    SAVE, BAD_SEED = a.save, a.bad_first_seed
     start = time.perf_counter()
-    table = rows(a.sessions, a.degenerate, a.good, a.drift, a.through_pty, a.noise_file)
+    table = rows(
+        a.sessions, a.degenerate, a.good, a.drift, a.through_pty, a.noise_file, a.device,
+        a.first_seed,
+    )  # fmt: skip
     width = max(len(r["figure"]) for r in table)
     print(f"{'figure'.ljust(width)} | imukit                   | target")
     print("-" * (width + 28))

@@ -9,7 +9,9 @@ state is what tracemalloc still holds, after a look, of the memory allocated wit
 ``live/guidance/coverage.py`` or ``live/guidance/turns.py`` on the call stack (the
 samples themselves, the guidance's buffer, are not counted: they are bounded by
 ``max_samples``). Figures: the state after each quarter of the session and its growth
-per sample over the second half. Run it on another tree for a before/after::
+per sample over the second half; and the time of one look from 100 to 160 s (the
+tracker's, and one pass over the whole, its peer, in the same run). Run it on another
+tree for a before/after::
 
     python benchmarks/bench_live_memory.py --duration 600 --rate 2000
     PYTHONPATH=OTHER/python python benchmarks/bench_live_memory.py --duration 600 --rate 2000
@@ -66,6 +68,29 @@ def coverage_memory(duration_s: float, rate_hz: float, every_s: float) -> dict[s
     return {"samples": n, "moving": moving, "held": held, "looks": len(looks), "s": elapsed}
 
 
+def look_times(rate_hz: float, lo_s: float = 100.0, hi_s: float = 160.0) -> dict[str, float]:
+    """Median time of one coverage look (the tracker's, and one pass, :func:`measure`,
+    its peer) at every 0.5 s of recording from ``lo_s`` to ``hi_s``, ms (no tracemalloc)."""
+    from imukit.live.guidance.coverage import measure
+
+    run = sim.handheld(sim.ImuTruth.mems(0), int((hi_s - 10.0) / 5.0) + 1, rate_hz=rate_hz, seed=1)
+    rests, tracker = GrowingRests(), CoverageTracker(face_tolerance_deg=50.0)
+    step = int(0.5 * rate_hz)
+    inc, one = [], []
+    for k in range(step, int(hi_s * rate_hz) + 1, step):
+        t, a, g = run.t[:k], run.accel[:k], run.gyro[:k]
+        st = rests.update(t, a, g)
+        start = time.perf_counter()
+        tracker.measure(t, a, g, st)
+        took = time.perf_counter() - start
+        if t[-1] >= lo_s:
+            inc.append(took)
+            start = time.perf_counter()
+            measure(t, a, g, st, face_tolerance_deg=50.0)
+            one.append(time.perf_counter() - start)
+    return {"tracker": 1e3 * float(np.median(inc)), "one_pass": 1e3 * float(np.median(one))}
+
+
 def rows(
     duration_s: float | None = None, rate_hz: float | None = None, every_s: float = 1.0
 ) -> list[dict[str, Any]]:
@@ -93,6 +118,16 @@ def rows(
             "target": "",
         }
     )
+    lt = look_times(r)
+    out.append(
+        {
+            "figure": f"one coverage look from 100 to 160 s at {r:g} Hz, median (peer: one pass)",
+            "imukit": f"{lt['tracker']:.2f}",
+            "reference": f"{lt['one_pass']:.2f}",
+            "unit": "ms",
+            "target": "",
+        }
+    )
     print(f"# {m['looks']} looks in {m['s']:.0f} s", file=sys.stderr)
     return out
 
@@ -107,7 +142,8 @@ def main(argv: list[str]) -> int:
     table = rows(a.duration, a.rate, a.every)
     width = max(len(r["figure"]) for r in table)
     for r in table:
-        print(f"{r['figure'].ljust(width)} | {str(r['imukit']).rjust(22)} {r['unit']}")
+        ref = f" (peer {r['reference']})" if r.get("reference") else ""
+        print(f"{r['figure'].ljust(width)} | {str(r['imukit']).rjust(22)} {r['unit']}{ref}")
     return 0
 
 

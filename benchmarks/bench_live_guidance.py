@@ -568,6 +568,7 @@ def rows(
 
 def main(argv: list[str]) -> int:
     """Print the rows as a table."""
+    global SAVE, BAD_SEED
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--sessions", type=int, default=None, help="honesty sessions (default 6)")
     p.add_argument("--degenerate", type=int, default=None, help="sessions per bad kind (default 4)")
@@ -601,7 +602,6 @@ def main(argv: list[str]) -> int:
     )
     p.add_argument("--save", type=Path, default=None, help="--through-pty: sessions' figures (npz)")
     a = p.parse_args(argv)
-    global SAVE, BAD_SEED
     SAVE, BAD_SEED = a.save, a.bad_first_seed
     start = time.perf_counter()
     table = rows(

@@ -82,10 +82,27 @@ def _csv_writer(sim: Simulation) -> Callable[[IO[str]], None]:
     return write
 
 
-def _truth_writer(sim: Simulation, bias_by_sample: bool = False) -> Callable[[IO[str]], None]:
+def bias_by_sample(sim: Simulation) -> dict[str, Any]:
+    """The true bias of every sample of ``sim``, JSON-ready: ``accel`` and ``gyro``
+    (K, N) lists, the cluster ``b`` plus the realised drift (``sim.accel_drift``,
+    ``sim.gyro_drift``), in the output units (``units``); one row per sample, in the
+    order of ``sim.t``.
+    """
+    out: dict[str, Any] = {"units": {}}
+    for name, s, drift in (
+        ("accel", sim.truth.accelerometer, sim.accel_drift),
+        ("gyro", sim.truth.gyroscope, sim.gyro_drift),
+    ):
+        b = np.broadcast_to(s.model.cluster.b, (sim.t.shape[0], s.model.cluster.b.size))
+        out[name] = (b if drift is None else b + drift).tolist()
+        out["units"][name] = s.unit
+    return out
+
+
+def _truth_writer(sim: Simulation, with_bias: bool = False) -> Callable[[IO[str]], None]:
     doc = sim.truth_dict()
-    if bias_by_sample:
-        doc["bias_by_sample"] = sim.bias_by_sample()
+    if with_bias:
+        doc["bias_by_sample"] = bias_by_sample(sim)
     text = json.dumps(doc, indent=2, allow_nan=False)
 
     def write(f: IO[str]) -> None:
@@ -105,7 +122,7 @@ def write_truth(
     """Write the truth JSON of ``sim`` (format ``imukit-sim-truth``, version 1).
 
     ``bias_by_sample``: add ``"bias_by_sample"``, the true bias of every sample (the
-    bias drift included, :meth:`~imukit.sim.scenarios.Simulation.bias_by_sample`).
+    bias drift included, :func:`bias_by_sample`).
     """
     return _atomic_write(path, _truth_writer(sim, bias_by_sample))
 

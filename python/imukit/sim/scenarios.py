@@ -70,7 +70,8 @@ class Simulation:
         (K, N) the realised bias drift of each sample (random walk plus Gauss-Markov,
         :meth:`~imukit.sim.NoiseModel.sample_parts`), output units: the bias of sample
         k is the cluster ``b`` plus row k (docs/model.md section 4: a field fit's ``b``
-        is its mean over the samples fitted); None when the noise has no drift.
+        is its mean over the samples fitted; the truth file's ``bias_by_sample``,
+        :func:`imukit.sim.write_truth`); None when the noise has no drift.
     """
 
     scenario: str
@@ -98,21 +99,6 @@ class Simulation:
         if na == 3 and ng == 3:
             return ("t", "ax", "ay", "az", "gx", "gy", "gz")
         return ("t", *(f"a{i + 1}" for i in range(na)), *(f"g{i + 1}" for i in range(ng)))
-
-    def bias_by_sample(self) -> dict[str, Any]:
-        """The true bias of every sample, JSON-ready: ``accel`` and ``gyro`` (K, N)
-        lists, the cluster ``b`` plus the realised drift (:attr:`accel_drift`), in the
-        output units (``units``); one row per sample, in the order of :attr:`t`.
-        """
-        out: dict[str, Any] = {"units": {}}
-        for name, s, drift in (
-            ("accel", self.truth.accelerometer, self.accel_drift),
-            ("gyro", self.truth.gyroscope, self.gyro_drift),
-        ):
-            b = np.broadcast_to(s.model.cluster.b, (self.t.shape[0], s.model.cluster.b.size))
-            out[name] = (b if drift is None else b + drift).tolist()
-            out["units"][name] = s.unit
-        return out
 
     def truth_dict(self) -> dict[str, Any]:
         """Everything a truth JSON holds: format, scenario, site, IMU truth, known inputs."""

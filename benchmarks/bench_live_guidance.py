@@ -28,6 +28,7 @@ import argparse
 import dataclasses
 import os
 import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -123,12 +124,41 @@ DRIFT_PART = "BMI160"
 """The consumer part of the drift sessions (:data:`imukit.sim.parts.PARTS`)."""
 
 
-def honesty(sessions: int, drift: bool = False, noise_file: bool = False) -> dict[str, Any]:
+def kept_drift(run: sim.HandheldResult) -> Any:
+    """``moving(n)`` of :func:`drift_run` from the drift the simulation kept
+    (``run.accel_drift``, ``run.gyro_drift``): the mean true bias over the first ``n``
+    samples at the biases' places, NaN elsewhere."""
+    names = [n for n, _, _ in plan_layout("field")]
+
+    def moving(n: int) -> np.ndarray:
+        out = np.full(len(names), np.nan)
+        for sensor, s, d in (
+            ("accel", run.truth.accelerometer, run.accel_drift),
+            ("gyro", run.truth.gyroscope, run.gyro_drift),
+        ):
+            mean = s.model.cluster.b + (0.0 if d is None else d[:n].mean(axis=0))
+            for k, axis in enumerate("xyz"):
+                out[names.index(f"{sensor}.b_{axis}")] = mean[k]
+        return out
+
+    return moving
+
+
+def honesty(
+    sessions: int,
+    drift: bool = False,
+    noise_file: bool = False,
+    device: bool = False,
+    first_seed: int = 1000,
+) -> dict[str, Any]:
     """Shown std at "done" against the spread of the estimates, and targets met on stopping.
 
     ``drift``: one :data:`DRIFT_PART` IMU (seed 0), its bias drift kept (the biases
     judged against each recording's mean bias); ``noise_file``: the guide given the
-    part's noise file (its terms, as ``imukit record --noise``).
+    part's noise file (its terms, as ``imukit record --noise``); ``device``: the
+    sessions ``imukit simulate device --imu-seed 0`` streams (the MEMS preset with its
+    drift, :func:`through_pty`'s samples, in-process), the biases judged against each
+    session's mean bias. Session seeds from ``first_seed``.
     """
     from imukit.sim.parts import PARTS
 
@@ -136,14 +166,19 @@ def honesty(sessions: int, drift: bool = False, noise_file: bool = False) -> dic
     if drift:
         truth = PARTS[DRIFT_PART].truth(0, gyro_g_sensitivity=1e-4)
         noise = PARTS[DRIFT_PART].noise_file() if noise_file else None
+    elif device:
+        truth = sim.ImuTruth.mems(0)
     else:
         truth = white_only(sim.ImuTruth.mems(seed=0))
     est, shown, met, times, undone = [], [], 0, [], 0
-    for k in range(sessions):
+    for k in range(first_seed, first_seed + sessions):
         if drift:  # the biases judged against the recording's mean bias
-            run, moving = drift_run(truth, 1000 + k)
+            run, moving = drift_run(truth, k)
+        elif device:
+            run = script_session("good", truth, duration_s=GOOD_S, seed=k)
+            moving = kept_drift(run)
         else:
-            run, moving = sim.handheld(truth, 40, seed=1000 + k), lambda n: np.full(30, np.nan)
+            run, moving = sim.handheld(truth, 40, seed=k), lambda n: np.full(30, np.nan)
         out = _feed_until_done(run, noise)
         if out is None:
             undone += 1
@@ -216,6 +251,8 @@ def flagging(per_kind: int, good: int) -> dict[str, Any]:
 # through the pty: the device and the recorder as the user runs them ------------------
 
 PTY_SPEED = 10.0
+SAVE: Path | None = None
+"""``--save``: where :func:`honesty_pty` writes each session's figures (npz)."""
 GOOD_S = 210.0  # 40 poses after the 10 s initial rest (as the in-process honesty sessions)
 BAD_S = 100.0  # 18 poses of each bad kind
 
@@ -274,17 +311,19 @@ def through_pty(script: str, seed: int, duration_s: float, until_done: bool) -> 
     Returns the exit code, the warnings shown before the end (the page's states, polled
     every 0.2 s as a browser polls them, while the recorder had seen fewer samples than
     the device sends), the recording's field fit (values, std: what the recorder's last
-    state shows, :func:`~imukit.live.guidance.fitting.fit_field` of the same samples)
-    and the samples kept.
+    state shows, :func:`~imukit.live.guidance.fitting.fit_field` of the same samples),
+    the samples kept and ``moving``: :func:`drift_run`'s ``moving(n)`` for the samples
+    the recorder kept (the mean true bias over them, from the device's ``--truth``).
     """
     from imukit.io import read
     from imukit.live.guidance.fitting import fit_field
 
     work = Path(tempfile.mkdtemp(prefix="bench-guide-"))
+    truth_path = work / "truth.json"
     dev = _cli(
         "simulate", "device", "--serial", "--script", script, "--seed", str(seed),
         "--imu-seed", "0", "--speed", f"{PTY_SPEED:g}", "--duration", f"{duration_s:g}",
-        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+        "--truth", str(truth_path), stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
     )  # fmt: skip
     assert dev.stdout is not None
     path = dev.stdout.readline().strip()
@@ -309,11 +348,14 @@ def through_pty(script: str, seed: int, duration_s: float, until_done: bool) -> 
         if samples < sent:  # shown while the device was still streaming
             warned |= codes
     if not out.is_file():  # the recorder refused or failed: say so, count it as not done
+        shutil.rmtree(work, ignore_errors=True)
         return {"code": rec.returncode, "warned": warned, "values": None, "stds": None,
                 "source": "none", "samples": 0, "t_end": float("nan"),
                 "stdout": stdout + stderr}  # fmt: skip
     got = read(out)
     fit = fit_field(got.t, got.accel, got.gyro, latitude=LATITUDE)
+    moving = mean_true_bias(truth_path, got.t)
+    shutil.rmtree(work, ignore_errors=True)  # a truth of a few MB each session
     return {
         "code": rec.returncode,
         "warned": warned,
@@ -322,33 +364,70 @@ def through_pty(script: str, seed: int, duration_s: float, until_done: bool) -> 
         "source": fit.source,
         "samples": int(got.t.shape[0]),
         "t_end": float(got.t[-1]),
+        "moving": moving,
         "stdout": stdout,
     }
 
 
-def honesty_pty(sessions: int) -> dict[str, Any]:
+def mean_true_bias(truth_path: Path, t: np.ndarray) -> np.ndarray:
+    """(30,) the mean true bias over the samples at times ``t`` (s) at the field plan's
+    bias places, NaN elsewhere (as :func:`drift_run`'s ``moving``), from the truth
+    ``imukit simulate device --truth`` wrote (``bias_by_sample``: one row per sample
+    sent, the sample k at ``t = k / rate_hz``); ``t`` the time stamps of the samples
+    the recorder kept, matched exactly (the text is shortest round-trip).
+    """
+    import json
+
+    doc = json.loads(truth_path.read_text())
+    sent = np.arange(int(doc["n_samples"])) / float(doc["rate_hz"])
+    idx = np.searchsorted(sent, t)
+    if idx.size == 0 or idx[-1] >= sent.size or not np.array_equal(sent[idx], t):
+        raise RuntimeError(f"{truth_path}: the recording's time stamps are not samples sent")
+    names = [n for n, _, _ in plan_layout("field")]
+    out = np.full(len(names), np.nan)
+    for sensor in ("accel", "gyro"):
+        mean = np.asarray(doc["bias_by_sample"][sensor])[idx].mean(axis=0)
+        for k, axis in enumerate("xyz"):
+            out[names.index(f"{sensor}.b_{axis}")] = mean[k]
+    return out
+
+
+def honesty_pty(sessions: int, first_seed: int = 1000) -> dict[str, Any]:
     """:func:`honesty` through the pty: one IMU (MEMS preset, seed 0, its bias drift
-    included), a new session seed each, stopped by ``--until done``."""
+    included), a new session seed each, stopped by ``--until done``.
+
+    Two yardsticks: ``ratio``, the std shown over the spread of the final estimates
+    across sessions (the mean bias of each session wanders with the drift, and that
+    wander is in this spread), and ``ratio_mean_bias``, over the spread of each
+    session's errors, the biases against the session's mean true bias over the
+    samples the recorder fitted (what the field fit's ``b`` estimates, docs/model.md
+    section 4; :func:`honesty` with ``drift``). The two differ at the biases only.
+    """
     parameters = Guide("field").parameters
     targets = np.array([p.target for p in parameters])
-    est, shown, met, times, undone, wrong = [], [], 0, [], 0, 0
+    est, err, shown, met, times, undone, wrong = [], [], [], 0, [], 0, 0
     for k in range(sessions):
-        r = through_pty("good", 1000 + k, GOOD_S, until_done=True)
+        r = through_pty("good", first_seed + k, GOOD_S, until_done=True)
         wrong += bool(r["warned"] & DEGENERATE_CODES)
         if r["code"] != 0 or r["source"] != "fit":
             undone += 1
             print(f"# session {k}: exit {r['code']}: {r['stdout'][-300:]}", file=sys.stderr)
             continue
         est.append(r["values"])
+        err.append(np.where(np.isnan(r["moving"]), r["values"], r["values"] - r["moving"]))
         shown.append(r["stds"])
         times.append(r["t_end"])
         met += bool(np.all(r["stds"] <= targets))
-    e, s = np.array(est), np.array(shown)
+    e, d, s = np.array(est), np.array(err), np.array(shown)
+    if SAVE is not None:  # each session's figures, to look at again without running
+        np.savez(SAVE, estimates=e, errors=d, stds=s, done_s=np.array(times))
     ratio = np.sqrt(np.mean(s**2, axis=0)) / np.std(e, axis=0, ddof=1)
     return {
         "ratio": ratio,
         "shown2": np.mean(s**2, axis=0),
         "spread2": np.var(e, axis=0, ddof=1),
+        "ratio_mean_bias": np.sqrt(np.mean(s**2, axis=0)) / np.std(d, axis=0, ddof=1),
+        "spread2_mean_bias": np.var(d, axis=0, ddof=1),
         "met": met,
         "done": len(est),
         "undone": undone,
@@ -357,12 +436,16 @@ def honesty_pty(sessions: int) -> dict[str, Any]:
     }
 
 
+BAD_SEED = 2000
+"""Seed of the first session of each bad kind (``--bad-first-seed``)."""
+
+
 def flagging_pty(per_kind: int, good: int) -> dict[str, Any]:
-    """:func:`flagging` through the pty (each kind's script, seeds 2000 + k)."""
+    """:func:`flagging` through the pty (each kind's script, seeds :data:`BAD_SEED` + k)."""
     named = {}
     for kind in DEGENERATE_KINDS:
         named[kind] = sum(
-            kind in through_pty(kind, 2000 + k, BAD_S, until_done=False)["warned"]
+            kind in through_pty(kind, BAD_SEED + k, BAD_S, until_done=False)["warned"]
             for k in range(per_kind)
         )
     wrong, codes = 0, {}
@@ -389,6 +472,8 @@ def rows(
     drift: bool = False,
     pty: bool = False,
     noise_file: bool = False,
+    device: bool = False,
+    first_seed: int = 1000,
 ) -> list[dict[str, Any]]:
     """The table's rows (``pty``: every session through the pty, :func:`through_pty`)."""
     ds, dk, dg = _counts()
@@ -397,30 +482,44 @@ def rows(
     good = dg if good is None else good
     out: list[dict[str, Any]] = []
     if sessions:
-        h = honesty_pty(sessions) if pty else honesty(sessions, drift, noise_file)
+        h = (
+            honesty_pty(sessions, first_seed)
+            if pty
+            else honesty(sessions, drift, noise_file, device, first_seed)
+        )
         names = [n for n, _, _ in plan_layout("field")]
         groups = [g for _, g, _ in plan_layout("field")]
+        # through the pty the biases have two yardsticks (honesty_pty): both shown
+        yardsticks = [("ratio", "spread2", "spread across sessions")]
+        if "ratio_mean_bias" in h:
+            yardsticks.append(("ratio_mean_bias", "spread2_mean_bias", "session's mean bias"))
         for group in dict.fromkeys(groups):
             idx = [i for i, g in enumerate(groups) if g == group]
-            r = h["ratio"][idx]
-            worst = names[idx[int(np.argmax(np.abs(np.log(r))))]]
-            # pooled over the group's P parameters: the spread known to ~1/sqrt(2 (S-1) P)
-            pooled = float(np.sqrt(np.sum(h["shown2"][idx]) / np.sum(h["spread2"][idx])))
-            out.append(
-                {
-                    "figure": f"std shown at done / spread, {group} (min..max; worst {worst}), "
-                    f"{h['done']} sessions",
-                    "imukit": f"{r.min():.2f}..{r.max():.2f} (pooled {pooled:.2f})",
-                    "reference": "",
-                    "ratio": "",
-                    "unit": "",
-                    "target": "0.8-1.25",
-                }
-            )
-        inside = np.mean((h["ratio"] >= 0.8) & (h["ratio"] <= 1.25))
+            for key, spread, what in yardsticks:
+                if key != "ratio" and not group.endswith(".bias"):
+                    continue  # the same figure: only the biases move with the drift
+                label = f" against the {what}" if len(yardsticks) > 1 else ""
+                r = h[key][idx]
+                worst = names[idx[int(np.argmax(np.abs(np.log(r))))]]
+                # pooled over the group's P parameters: the spread known to ~1/sqrt(2 (S-1) P)
+                pooled = float(np.sqrt(np.sum(h["shown2"][idx]) / np.sum(h[spread][idx])))
+                out.append(
+                    {
+                        "figure": f"std shown at done / spread, {group}{label} (min..max; "
+                        f"worst {worst}), {h['done']} sessions",
+                        "imukit": f"{r.min():.2f}..{r.max():.2f} (pooled {pooled:.2f})",
+                        "reference": "",
+                        "ratio": "",
+                        "unit": "",
+                        "target": "0.8-1.25",
+                    }
+                )
+        final = h.get("ratio_mean_bias", h["ratio"])
+        inside = np.mean((final >= 0.8) & (final <= 1.25))
         out.append(
             {
-                "figure": f"parameters with ratio in 0.8-1.25 (of {len(names)})",
+                "figure": f"parameters with ratio in 0.8-1.25 (of {len(names)}"
+                + ("; biases against the session's mean bias)" if "ratio_mean_bias" in h else ")"),
                 "imukit": f"{inside:.0%}",
                 "unit": "",
                 "target": "100 %",
@@ -469,6 +568,7 @@ def rows(
 
 def main(argv: list[str]) -> int:
     """Print the rows as a table."""
+    global SAVE, BAD_SEED
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--sessions", type=int, default=None, help="honesty sessions (default 6)")
     p.add_argument("--degenerate", type=int, default=None, help="sessions per bad kind (default 4)")
@@ -490,9 +590,24 @@ def main(argv: list[str]) -> int:
         action="store_true",
         help="--drift: the guide given the part's noise file (imukit record --noise)",
     )
+    p.add_argument(
+        "--device",
+        action="store_true",
+        help="honesty sessions in-process on the samples --through-pty streams (the MEMS "
+        "preset with its drift; the biases judged against each session's mean bias)",
+    )
+    p.add_argument("--first-seed", type=int, default=1000, help="seed of the first session")
+    p.add_argument(
+        "--bad-first-seed", type=int, default=BAD_SEED, help="--through-pty: first bad seed"
+    )
+    p.add_argument("--save", type=Path, default=None, help="--through-pty: sessions' figures (npz)")
     a = p.parse_args(argv)
+    SAVE, BAD_SEED = a.save, a.bad_first_seed
     start = time.perf_counter()
-    table = rows(a.sessions, a.degenerate, a.good, a.drift, a.through_pty, a.noise_file)
+    table = rows(
+        a.sessions, a.degenerate, a.good, a.drift, a.through_pty, a.noise_file, a.device,
+        a.first_seed,
+    )  # fmt: skip
     width = max(len(r["figure"]) for r in table)
     print(f"{'figure'.ljust(width)} | imukit                   | target")
     print("-" * (width + 28))

@@ -17,7 +17,8 @@ skiprows=2)``, :func:`imukit.io.read` (which understands the units line), or
 The truth JSON (:func:`write_truth`) holds ``"format": "imukit-sim-truth"``,
 ``"version": 1``, the scenario, seed, sample rate, site, every truth parameter
 with its unit and the known orientations / rates with sample index ranges into
-the CSV rows.
+the CSV rows; on request (``imukit simulate device --truth``) also
+``"bias_by_sample"``, the true bias of every row, its drift included.
 
 Both are written through :mod:`imukit.io.atomic` (a temporary file in the target
 directory renamed into place), so a failure never leaves a half-written file.
@@ -81,8 +82,28 @@ def _csv_writer(sim: Simulation) -> Callable[[IO[str]], None]:
     return write
 
 
-def _truth_writer(sim: Simulation) -> Callable[[IO[str]], None]:
-    text = json.dumps(sim.truth_dict(), indent=2, allow_nan=False)
+def bias_by_sample(sim: Simulation) -> dict[str, Any]:
+    """The true bias of every sample of ``sim``, JSON-ready: ``accel`` and ``gyro``
+    (K, N) lists, the cluster ``b`` plus the realised drift (``sim.accel_drift``,
+    ``sim.gyro_drift``), in the output units (``units``); one row per sample, in the
+    order of ``sim.t``.
+    """
+    out: dict[str, Any] = {"units": {}}
+    for name, s, drift in (
+        ("accel", sim.truth.accelerometer, sim.accel_drift),
+        ("gyro", sim.truth.gyroscope, sim.gyro_drift),
+    ):
+        b = np.broadcast_to(s.model.cluster.b, (sim.t.shape[0], s.model.cluster.b.size))
+        out[name] = (b if drift is None else b + drift).tolist()
+        out["units"][name] = s.unit
+    return out
+
+
+def _truth_writer(sim: Simulation, with_bias: bool = False) -> Callable[[IO[str]], None]:
+    doc = sim.truth_dict()
+    if with_bias:
+        doc["bias_by_sample"] = bias_by_sample(sim)
+    text = json.dumps(doc, indent=2, allow_nan=False)
 
     def write(f: IO[str]) -> None:
         f.write(text + "\n")
@@ -95,9 +116,15 @@ def write_csv(path: str | os.PathLike[str], sim: Simulation) -> Path:
     return _atomic_write(path, _csv_writer(sim))
 
 
-def write_truth(path: str | os.PathLike[str], sim: Simulation) -> Path:
-    """Write the truth JSON of ``sim`` (format ``imukit-sim-truth``, version 1)."""
-    return _atomic_write(path, _truth_writer(sim))
+def write_truth(
+    path: str | os.PathLike[str], sim: Simulation, *, bias_by_sample: bool = False
+) -> Path:
+    """Write the truth JSON of ``sim`` (format ``imukit-sim-truth``, version 1).
+
+    ``bias_by_sample``: add ``"bias_by_sample"``, the true bias of every sample (the
+    bias drift included, :func:`bias_by_sample`).
+    """
+    return _atomic_write(path, _truth_writer(sim, bias_by_sample))
 
 
 def write_pairs(path: str | os.PathLike[str], sim: Simulation, kind: str) -> Path:

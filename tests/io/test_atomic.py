@@ -126,6 +126,9 @@ def test_apply_killed_by_sigterm_or_sighup_leaves_nothing(tmp_path: Path, sig: i
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
+        # a run under nohup ignores SIGHUP, and so would the child (imukit respects that):
+        # the child gets the default disposition a terminal session gives it
+        preexec_fn=lambda: signal.signal(signal.SIGHUP, signal.SIG_DFL),
     )
     deadline = time.monotonic() + 60
 
